@@ -1,0 +1,93 @@
+# cofs: Controllable Furniture layout Synthesis (COFS) in C++.
+# Two libraries: cofs_core (no torch: layout, data, synth, render, export, core) and
+# cofs (torch: model, train, sample, eval, serve). Sources are globbed by area so that
+# adding a file to src/<area>/ needs no edit here.
+cmake_minimum_required(VERSION 3.18)
+project(cofs LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+option(COFS_SANITIZE "Build with ASan + UBSan" OFF)
+option(COFS_FUZZ "Build libFuzzer targets (clang only)" OFF)
+option(COFS_TESTS "Build tests" ON)
+option(COFS_BENCH "Build benchmarks" ON)
+option(COFS_WITH_TORCH "Build the torch part (model, train, sample, eval, CLI)" ON)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+set(COFS_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wno-unused-parameter)
+if(COFS_FUZZ)
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+elseif(COFS_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+find_package(PkgConfig REQUIRED)
+find_package(ZLIB REQUIRED)
+find_package(PNG REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(fmt REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(Boost REQUIRED)
+find_package(TinyGLTF REQUIRED)
+pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
+
+file(GLOB_RECURSE COFS_CORE_SOURCES CONFIGURE_DEPENDS
+  src/core/*.cpp src/layout/*.cpp src/data/*.cpp src/synth/*.cpp src/render/*.cpp src/export/*.cpp)
+add_library(cofs_core STATIC ${COFS_CORE_SOURCES})
+# Boost.Geometry's rescale policy trips one -Wmaybe-uninitialized in its own headers.
+file(GLOB COFS_BOOST_GEOMETRY_USERS CONFIGURE_DEPENDS src/layout/*.cpp)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  set_source_files_properties(${COFS_BOOST_GEOMETRY_USERS} PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
+endif()
+target_include_directories(cofs_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_compile_options(cofs_core PRIVATE ${COFS_WARNINGS})
+target_link_libraries(cofs_core PUBLIC
+  ZLIB::ZLIB PNG::PNG nlohmann_json::nlohmann_json spdlog::spdlog fmt::fmt yaml-cpp
+  Boost::headers TinyGLTF::TinyGLTF PkgConfig::CAIRO ${CMAKE_DL_LIBS})
+
+if(COFS_WITH_TORCH)
+  find_package(Torch REQUIRED)
+  pkg_check_modules(HTTPLIB IMPORTED_TARGET cpp-httplib)
+  file(GLOB_RECURSE COFS_TORCH_SOURCES CONFIGURE_DEPENDS
+    src/runtime/*.cpp src/model/*.cpp src/train/*.cpp src/sample/*.cpp src/eval/*.cpp src/serve/*.cpp)
+  add_library(cofs STATIC ${COFS_TORCH_SOURCES})
+  target_compile_options(cofs PRIVATE ${COFS_WARNINGS})
+  target_link_libraries(cofs PUBLIC cofs_core torch)
+  if(HTTPLIB_FOUND)
+    target_link_libraries(cofs PUBLIC PkgConfig::HTTPLIB)
+  endif()
+
+  file(GLOB COFS_APP_SOURCES CONFIGURE_DEPENDS apps/cofs/*.cpp)
+  add_executable(cofs_cli ${COFS_APP_SOURCES})
+  set_target_properties(cofs_cli PROPERTIES OUTPUT_NAME cofs RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+  target_compile_options(cofs_cli PRIVATE ${COFS_WARNINGS})
+  target_link_libraries(cofs_cli PRIVATE cofs CLI11::CLI11)
+endif()
+
+if(COFS_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(COFS_BENCH AND COFS_WITH_TORCH)
+  find_package(benchmark QUIET)
+  if(benchmark_FOUND)
+    add_subdirectory(bench)
+  endif()
+endif()
+if(COFS_FUZZ)
+  add_subdirectory(fuzz)
+endif()

@@ -1,0 +1,53 @@
+#!/usr/bin/env bash
+# Idempotent set-up for a fresh Debian bookworm machine: installs every Debian package
+# cofs needs (OpenBLAS included: the default reference BLAS is ~20x slower) and builds
+# build/cofs. Usage: scripts/setup.sh [--no-build] [--sanitize]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+PKGS=(
+  build-essential cmake ninja-build ccache pkg-config git
+  clang-14 libclang-rt-14-dev
+  libtorch-dev libopenblas0-pthread libgloo-dev
+  nlohmann-json3-dev libcli11-dev libspdlog-dev libfmt-dev
+  libcpp-httplib-dev libcairo2-dev libyaml-cpp-dev
+  zlib1g-dev libpng-dev libboost-dev libtinygltf-dev
+  googletest libgtest-dev libgmock-dev libbenchmark-dev
+  python3-numpy fonts-dejavu-core
+)
+
+missing=()
+for p in "${PKGS[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ "${#missing[@]}" -gt 0 ]; then
+  echo "setup: installing ${missing[*]}" >&2
+  SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO=sudo
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+fi
+
+# Torch must call OpenBLAS, not the reference BLAS: select it through alternatives.
+for lib in libblas.so.3 liblapack.so.3; do
+  alt=$(update-alternatives --list "${lib}-x86_64-linux-gnu" 2>/dev/null | grep -m1 openblas-pthread || true)
+  [ -n "$alt" ] && update-alternatives --set "${lib}-x86_64-linux-gnu" "$alt" >/dev/null 2>&1 || true
+done
+
+build=1; sanitize=0
+for a in "$@"; do
+  case "$a" in
+    --no-build) build=0 ;;
+    --sanitize) sanitize=1 ;;
+    *) echo "setup: unknown option $a" >&2; exit 2 ;;
+  esac
+done
+[ "$build" -eq 1 ] || exit 0
+
+gen=(); command -v ninja >/dev/null && gen=(-G Ninja)
+cmake -S . -B build "${gen[@]}" -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER_LAUNCHER=ccache
+cmake --build build -j "$(nproc)"
+if [ "$sanitize" -eq 1 ]; then
+  cmake -S . -B build-asan "${gen[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCOFS_SANITIZE=ON \
+    -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 -DCMAKE_CXX_COMPILER_LAUNCHER=ccache
+  cmake --build build-asan -j "$(nproc)"
+fi

@@ -1,0 +1,86 @@
+#include "layout/room_type.h"
+
+#include <algorithm>
+
+#include "core/error.h"
+
+namespace cofs {
+
+namespace {
+
+std::vector<RoomType> make_room_types() {
+  const std::vector<std::string> bedroom = {
+      "armchair",     "bookshelf",      "cabinet",     "ceiling_lamp", "chair",
+      "children_cabinet", "coffee_table", "desk",      "double_bed",   "dressing_chair",
+      "dressing_table", "kids_bed",     "nightstand",  "pendant_lamp", "shelf",
+      "single_bed",   "sofa",           "stool",       "table",        "tv_stand",
+      "wardrobe"};
+  const std::vector<std::string> living = {
+      "armchair",        "bookshelf",         "cabinet",        "ceiling_lamp",
+      "chaise_longue_sofa", "chinese_chair",  "coffee_table",   "console_table",
+      "corner_side_table", "desk",            "dining_chair",   "dining_table",
+      "l_shaped_sofa",   "lazy_sofa",         "lounge_chair",   "loveseat_sofa",
+      "multi_seat_sofa", "pendant_lamp",      "round_end_table", "shelf",
+      "stool",           "tv_stand",          "wardrobe",       "wine_cabinet"};
+  std::vector<std::string> library;
+  for (const auto& c : living) {
+    if (c != "tv_stand") library.push_back(c);
+  }
+  library.push_back("dressing_chair");
+  library.push_back("dressing_table");
+  std::sort(library.begin(), library.end());
+
+  std::vector<RoomType> rows;
+  rows.push_back({"bedroom", bedroom, 3, 13, 3.1f, 6.0f});
+  rows.push_back({"livingroom", living, 3, 21, 6.2f, 12.0f});
+  rows.push_back({"diningroom", living, 3, 21, 6.2f, 12.0f});
+  // ATISS gives libraries no upper object limit; 21 (as living/dining) bounds the
+  // sequence length of the model.
+  rows.push_back({"library", library, 3, 21, 3.1f, 6.0f});
+  return rows;
+}
+
+}  // namespace
+
+std::vector<std::string> RoomType::class_labels() const {
+  std::vector<std::string> labels = object_types;
+  labels.push_back("start");
+  labels.push_back("end");
+  return labels;
+}
+
+int RoomType::class_index(std::string_view label) const {
+  const auto it = std::find(object_types.begin(), object_types.end(), label);
+  return it == object_types.end() ? -1 : static_cast<int>(it - object_types.begin());
+}
+
+int RoomType::require_class(std::string_view label) const {
+  const int i = class_index(label);
+  if (i < 0) {
+    throw InputError("unknown class '" + std::string(label) + "' for room type " + name);
+  }
+  return i;
+}
+
+const std::vector<RoomType>& all_room_types() {
+  static const std::vector<RoomType> rows = make_room_types();
+  return rows;
+}
+
+const RoomType& room_type(std::string_view name) {
+  std::string n(name);
+  if (n == "living") n = "livingroom";
+  if (n == "dining") n = "diningroom";
+  for (const auto& rt : all_room_types()) {
+    if (rt.name == n) return rt;
+  }
+  std::string known;
+  for (const auto& rt : all_room_types()) known += (known.empty() ? "" : ", ") + rt.name;
+  throw InputError("unknown room type '" + std::string(name) + "' (known: " + known + ")");
+}
+
+bool is_ceiling_object(std::string_view label) {
+  return label == "ceiling_lamp" || label == "pendant_lamp";
+}
+
+}  // namespace cofs

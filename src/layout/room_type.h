@@ -1,0 +1,42 @@
+// Room types and their ATISS class lists, object-count limits and render windows.
+//
+// The table lives in room_type.cpp as data (one row per room type), taken from the
+// ATISS configs (see shared/notes/atiss-3dfront.md). A dataset read from disk carries its
+// own class list in dataset_stats.txt; these built-in rows are what the synthetic data
+// generator, the default configs and the CLI use.
+#pragma once
+
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace cofs {
+
+struct RoomType {
+  std::string name;                       // "bedroom", "livingroom", "diningroom", "library"
+  std::vector<std::string> object_types;  // sorted ATISS object types (no start/end)
+  int min_objects = 3;                    // ATISS filter: fewer objects -> room dropped
+  int max_objects = 13;                   // ATISS filter: more objects -> room dropped
+  float room_side = 3.1f;                 // half width of the top-down window, metres
+  float max_extent = 6.0f;                // floor extent limit per axis, metres
+
+  int n_object_types() const { return static_cast<int>(object_types.size()); }
+  // ATISS class_labels: object types + "start", "end" (in that order, last).
+  std::vector<std::string> class_labels() const;
+  // Index into object_types, or -1 for an unknown name.
+  int class_index(std::string_view label) const;
+  // Like class_index but throws InputError naming the label and the room type.
+  int require_class(std::string_view label) const;
+};
+
+// All built-in room types, in a fixed order.
+const std::vector<RoomType>& all_room_types();
+
+// The built-in room type called `name` (also accepts ATISS spellings such as "living"
+// or "dining"); throws InputError listing the known names.
+const RoomType& room_type(std::string_view name);
+
+// Objects hanging from the ceiling: their footprints may overlap floor furniture.
+bool is_ceiling_object(std::string_view label);
+
+}  // namespace cofs

@@ -1,0 +1,104 @@
+#include "layout/geometry.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "core/error.h"
+#include "layout/room_type.h"
+
+namespace cofs {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+Object box(double x, double z, double hx, double hz, double yaw, const char* label = "cabinet") {
+  Object o;
+  o.label = label;
+  o.position = {static_cast<float>(x), 0.5f, static_cast<float>(z)};
+  o.half_size = {static_cast<float>(hx), 0.5f, static_cast<float>(hz)};
+  o.yaw = static_cast<float>(yaw);
+  return o;
+}
+
+TEST(Geometry, FrontDirectionFollowsYaw) {
+  const Vec2 f0 = front_direction(0.0);
+  EXPECT_NEAR(f0.x, 0.0, 1e-12);
+  EXPECT_NEAR(f0.z, 1.0, 1e-12);
+  const Vec2 f90 = front_direction(kPi / 2);
+  EXPECT_NEAR(f90.x, 1.0, 1e-12);
+  // The local +z corner of a rotated footprint is where the front points.
+  const Vec2 r = rotate_yaw({0.0, 1.0}, kPi / 2);
+  EXPECT_NEAR(r.x, f90.x, 1e-12);
+  EXPECT_NEAR(r.z, f90.z, 1e-12);
+}
+
+TEST(Geometry, OverlapAreaOfAxisAlignedBoxes) {
+  EXPECT_NEAR(overlap_area(box(0, 0, 1, 1, 0), box(1, 0, 1, 1, 0)), 2.0, 1e-9);
+  EXPECT_NEAR(overlap_area(box(0, 0, 1, 1, 0), box(3, 0, 1, 1, 0)), 0.0, 1e-12);
+  EXPECT_NEAR(overlap_area(box(0, 0, 1, 1, 0), box(0, 0, 0.5, 0.5, 0.3)), 1.0, 1e-9);
+}
+
+TEST(Geometry, OverlapOfRotatedSquareIsOctagon) {
+  // A unit square and the same square rotated by 45 degrees overlap in a regular octagon.
+  const double a = overlap_area(box(0, 0, 1, 1, 0), box(0, 0, 1, 1, kPi / 4));
+  EXPECT_NEAR(a, 8.0 * (std::sqrt(2.0) - 1.0), 1e-9);
+}
+
+TEST(Geometry, OutsideAreaAndDistance) {
+  const FloorPlan f = FloorPlan::from_points({{-2, -2}, {2, -2}, {2, 2}, {-2, 2}});
+  EXPECT_NEAR(outside_area(box(0, 0, 1, 1, 0), f), 0.0, 1e-9);
+  EXPECT_NEAR(outside_area(box(2, 0, 1, 1, 0), f), 2.0, 1e-9);
+  EXPECT_NEAR(outside_distance(box(2.5, 0, 1, 1, 0), f), 1.5, 1e-9);
+  EXPECT_TRUE(f.contains({1.9, -1.9}));
+  EXPECT_FALSE(f.contains({2.1, 0}));
+}
+
+TEST(FloorPlanTest, FromPointsRejectsBadRings) {
+  EXPECT_THROW(FloorPlan::from_points({{0, 0}, {1, 0}}), InputError);
+  EXPECT_THROW(FloorPlan::from_points({{0, 0}, {1, 1}, {1, 0}, {0, 1}}), InputError);  // bow tie
+  EXPECT_THROW(FloorPlan::from_points({{0, 0}, {1, 0}, {2, 0}}), InputError);          // no area
+  EXPECT_THROW(FloorPlan::from_points({{0, 0}, {NAN, 0}, {1, 1}}), InputError);
+  const FloorPlan cw = FloorPlan::from_points({{0, 0}, {0, 1}, {1, 1}, {1, 0}});
+  EXPECT_GT(signed_area(cw.polygons[0].outer), 0.0);  // stored counter-clockwise
+}
+
+TEST(FloorPlanTest, TrianglesRoundTripForLShape) {
+  const FloorPlan l = FloorPlan::from_points({{0, 0}, {4, 0}, {4, 2}, {2, 2}, {2, 4}, {0, 4}},
+                                             Vec3{10.0f, 0.0f, -5.0f});
+  EXPECT_NEAR(l.area(), 12.0, 1e-9);
+  std::vector<std::array<double, 3>> v;
+  std::vector<std::array<int64_t, 3>> faces;
+  l.to_triangles(v, faces);
+  EXPECT_EQ(faces.size(), 4u);
+  EXPECT_NEAR(v[0][0], 10.0, 1e-9);  // world coordinates
+  const FloorPlan back = FloorPlan::from_triangles(v, faces, l.centroid);
+  ASSERT_EQ(back.polygons.size(), 1u);
+  EXPECT_NEAR(back.area(), 12.0, 1e-6);
+  EXPECT_EQ(back.polygons[0].outer.size(), 6u);
+}
+
+TEST(FloorPlanTest, FromTrianglesRejectsBadIndex) {
+  std::vector<std::array<double, 3>> v = {{0, 0, 0}, {1, 0, 0}, {0, 0, 1}};
+  EXPECT_THROW(FloorPlan::from_triangles(v, {{0, 1, 3}}, {}), InputError);
+}
+
+TEST(RoomTypeTest, TablesMatchAtiss) {
+  EXPECT_EQ(room_type("bedroom").n_object_types(), 21);
+  EXPECT_EQ(room_type("livingroom").n_object_types(), 24);
+  EXPECT_EQ(room_type("diningroom").n_object_types(), 24);
+  EXPECT_EQ(room_type("library").n_object_types(), 25);
+  EXPECT_EQ(room_type("library").class_index("tv_stand"), -1);
+  EXPECT_EQ(room_type("bedroom").class_labels().back(), "end");
+  EXPECT_FLOAT_EQ(room_type("living").room_side, 6.2f);
+  EXPECT_THROW(room_type("kitchen"), InputError);
+  EXPECT_THROW(room_type("bedroom").require_class("piano"), InputError);
+}
+
+TEST(LayoutTest, WrapAngle) {
+  EXPECT_NEAR(wrap_angle(static_cast<float>(3 * kPi / 2)), -kPi / 2, 1e-5);
+  EXPECT_NEAR(wrap_angle(0.5f), 0.5f, 1e-6);
+}
+
+}  // namespace
+}  // namespace cofs
