@@ -1,0 +1,60 @@
+// dataset_stats.txt (ATISS's JSON of dataset-wide statistics, computed on train+val)
+// and the normalisation of the 7 continuous attributes to [-1, 1] by its bounds.
+#pragma once
+
+#include <array>
+#include <filesystem>
+#include <map>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "layout/layout.h"
+
+namespace cofs {
+
+// The continuous attributes of an object, in token order after the class token.
+enum Attr : int { kTx = 0, kTy, kTz, kSx, kSy, kSz, kYaw, kNumAttrs };
+const char* attr_name(int attr);  // "tx", ..., "yaw"
+
+// Per-attribute [lo, hi] bounds; normalisation clips to the bounds and maps to [-1, 1].
+struct AttrBounds {
+  std::array<float, kNumAttrs> lo{};
+  std::array<float, kNumAttrs> hi{};
+  float normalize(int attr, float value) const;    // clipped to [-1, 1]
+  float denormalize(int attr, float unit) const;   // unit clipped to [-1, 1]
+  bool contains(int attr, float value, float tol = 1e-4f) const;
+  // The 7 attribute values of an object in token order (translation, half size, yaw).
+  static std::array<float, kNumAttrs> values_of(const Object& o);
+  static void assign(Object& o, const std::array<float, kNumAttrs>& values);
+};
+
+struct DatasetStats {
+  std::array<float, 6> bounds_translations{};  // min x y z, max x y z
+  std::array<float, 6> bounds_sizes{};         // half sizes, min xyz then max xyz
+  std::array<float, 2> bounds_angles{};        // min, max (radians)
+  std::vector<std::string> class_labels;       // object_types + "start", "end"
+  std::vector<std::string> object_types;       // sorted
+  std::map<std::string, double> class_frequencies;
+  std::map<std::string, int> class_order;      // label -> rank by frequency (0 = most common)
+  std::map<std::string, int> count_furniture;  // label -> number of objects
+  std::string room_type;                       // cofs extension (absent in ATISS files)
+  std::vector<int> object_counts;              // cofs extension: histogram, index = #objects
+
+  AttrBounds bounds() const;
+  int n_object_types() const { return static_cast<int>(object_types.size()); }
+  int class_index(std::string_view label) const;  // -1 if unknown
+
+  // Computes the statistics of `rooms` (pass train+val only) for the given object types.
+  static DatasetStats compute(const std::vector<Layout>& rooms,
+                              const std::vector<std::string>& object_types,
+                              const std::string& room_type);
+
+  // Parses the JSON text; `where` (a path) prefixes every InputError.
+  static DatasetStats parse(std::string_view json_text, const std::string& where);
+  static DatasetStats read(const std::filesystem::path& path);
+  std::string to_json() const;
+  void write(const std::filesystem::path& path) const;  // atomic
+};
+
+}  // namespace cofs
