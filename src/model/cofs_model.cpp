@@ -1,0 +1,160 @@
+#include "model/cofs_model.h"
+
+#include <torch/torch.h>
+
+#include "model/mixture.h"
+
+namespace cofs {
+
+namespace nn = torch::nn;
+
+namespace {
+
+nn::Sequential make_head(const ModelConfig& c) {
+  return nn::Sequential(nn::Linear(c.d_model, c.head_hidden), nn::ReLU(),
+                        nn::Linear(c.head_hidden, c.head_hidden2), nn::ReLU(),
+                        nn::Linear(c.head_hidden2, 3 * c.n_mixtures));
+}
+
+}  // namespace
+
+torch::Tensor TokenNll::sum() const {
+  return (cls * cls_valid).sum() + (cont * obj_valid.unsqueeze(-1)).sum();
+}
+
+torch::Tensor TokenNll::count() const {
+  return cls_valid.sum() + obj_valid.sum() * (kTokensPerObject - 1);
+}
+
+CofsModelImpl::CofsModelImpl(const ModelConfig& cfg) : cfg_(cfg) {
+  cfg_.validate();
+  const int64_t d = cfg_.d_model;
+  boundary_encoder = register_module("boundary_encoder", ResNet18(1, cfg_.resnet_width, d));
+  class_embedding = register_module("class_embedding", nn::Embedding(cfg_.n_classes + 3, d));
+  attribute_embedding = register_module("attribute_embedding", nn::Embedding(kTokensPerObject, d));
+  object_embedding = register_module("object_embedding", nn::Embedding(cfg_.max_objects, d));
+  position_embedding = register_module("position_embedding", nn::Embedding(cfg_.n_positions(), d));
+  encoder_layers = register_module("encoder_layers", nn::ModuleList());
+  for (int i = 0; i < cfg_.n_encoder_layers; ++i) {
+    encoder_layers->push_back(EncoderLayer(d, cfg_.n_heads, cfg_.d_ff, cfg_.dropout, cfg_.norm_first));
+  }
+  decoder_layers = register_module("decoder_layers", nn::ModuleList());
+  for (int i = 0; i < cfg_.n_decoder_layers; ++i) {
+    decoder_layers->push_back(DecoderLayer(d, cfg_.n_heads, cfg_.d_ff, cfg_.dropout, cfg_.norm_first));
+  }
+  class_head = register_module("class_head", nn::Linear(d, cfg_.n_classes + 1));
+  translation_head = register_module("translation_head", make_head(cfg_));
+  size_head = register_module("size_head", make_head(cfg_));
+  angle_head = register_module("angle_head", make_head(cfg_));
+}
+
+torch::Tensor CofsModelImpl::embed_tokens(const torch::Tensor& cls, const torch::Tensor& val,
+                                          const torch::Tensor& masked) {
+  const int64_t b = cls.size(0), k = cls.size(1), d = cfg_.d_model;
+  auto cls_emb = class_embedding(cls).unsqueeze(2);                   // (B, K, 1, D)
+  auto val_emb = value_encoding(val, cfg_.value_encoding_dims);       // (B, K, 7, D)
+  auto tok = torch::cat({cls_emb, val_emb}, 2);                       // (B, K, 8, D)
+  if (masked.defined()) {
+    auto mask_vec = class_embedding->weight[cfg_.mask_token()].view({1, 1, 1, d});
+    tok = torch::where(masked.unsqueeze(-1), mask_vec, tok);
+  }
+  (void)b;
+  (void)k;
+  return tok;
+}
+
+std::pair<torch::Tensor, torch::Tensor> CofsModelImpl::encode(const ModelInput& in) {
+  const int64_t b = in.cond_cls.size(0), k = in.cond_cls.size(1), d = cfg_.d_model;
+  TORCH_CHECK(k <= cfg_.max_objects, "encode: ", k, " objects exceed the model's max_objects ",
+              cfg_.max_objects);
+  auto masked = torch::cat({(in.cond_cls == cfg_.mask_token()).unsqueeze(-1), in.cond_masked}, -1);  // (B, K, 8)
+  auto cls = in.cond_cls;
+  auto tok = embed_tokens(cls, in.cond_val, masked);  // (B, K, 8, D)
+  auto dev = tok.device();
+  auto r = attribute_embedding->weight.view({1, 1, kTokensPerObject, d});
+  auto o = object_embedding->weight.narrow(0, 0, k).view({1, k, 1, d});
+  tok = (tok + r + o).reshape({b, k * kTokensPerObject, d});  // (B, T, D)
+  auto boundary = boundary_encoder(in.floor).unsqueeze(1);    // (B, 1, D)
+  auto x = torch::cat({boundary, tok}, 1);                    // (B, T + 1, D)
+  auto obj = torch::arange(k, torch::TensorOptions().dtype(torch::kLong).device(dev));
+  auto obj_pad = obj.unsqueeze(0) >= in.n_objects.unsqueeze(1);  // (B, K)
+  auto tok_pad = obj_pad.unsqueeze(-1).expand({b, k, kTokensPerObject}).reshape({b, k * kTokensPerObject});
+  auto pad = torch::cat({torch::zeros({b, 1}, tok_pad.options()), tok_pad}, 1);  // (B, T + 1)
+  auto mask = padding_mask(pad, x.options());                 // (B, 1, 1, T + 1)
+  for (auto& layer : *encoder_layers) x = layer->as<EncoderLayer>()->forward(x, mask);
+  return {x, mask};
+}
+
+torch::Tensor CofsModelImpl::decode(const torch::Tensor& memory, const torch::Tensor& memory_mask,
+                                    const torch::Tensor& seq_cls, const torch::Tensor& seq_val,
+                                    int64_t length) {
+  const int64_t b = seq_cls.size(0), k = seq_cls.size(1), d = cfg_.d_model;
+  TORCH_CHECK(length >= 1 && length <= k * kTokensPerObject + 1, "decode: length ", length,
+              " outside [1, ", k * kTokensPerObject + 1, "]");
+  auto tok = embed_tokens(seq_cls, seq_val, torch::Tensor()).reshape({b, k * kTokensPerObject, d});
+  auto sos = class_embedding->weight[cfg_.sos_token()].view({1, 1, d}).expand({b, 1, d});
+  auto x = torch::cat({sos, tok.narrow(1, 0, length - 1)}, 1);  // (B, L, D)
+  x = x + position_embedding->weight.narrow(0, 0, length).unsqueeze(0);
+  auto self_mask = causal_mask(length, x.options());
+  for (auto& layer : *decoder_layers) {
+    x = layer->as<DecoderLayer>()->forward(x, memory, self_mask, memory_mask);
+  }
+  return x;
+}
+
+torch::Tensor CofsModelImpl::class_logits(const torch::Tensor& h) { return class_head(h); }
+
+torch::Tensor CofsModelImpl::mixture_params(const torch::Tensor& h, int attr) {
+  TORCH_CHECK(attr >= 0 && attr < kTokensPerObject - 1, "mixture_params: attr ", attr);
+  if (attr < 3) return translation_head->forward(h);
+  if (attr < 6) return size_head->forward(h);
+  return angle_head->forward(h);
+}
+
+ModelOutput CofsModelImpl::heads(const torch::Tensor& h, int64_t k) {
+  const int64_t b = h.size(0), d = cfg_.d_model;
+  auto slots = h.narrow(1, 0, k * kTokensPerObject).view({b, k, kTokensPerObject, d});  // (B, K, 8, D)
+  auto cls_h = torch::cat({slots.select(2, 0), h.narrow(1, k * kTokensPerObject, 1)}, 1);  // (B, K + 1, D)
+  ModelOutput out;
+  out.cls_logits = class_head(cls_h);
+  out.mix_params = torch::cat({translation_head->forward(slots.narrow(2, 1, 3)),
+                               size_head->forward(slots.narrow(2, 4, 3)),
+                               angle_head->forward(slots.narrow(2, 7, 1))},
+                              2);  // (B, K, 7, 3M)
+  return out;
+}
+
+ModelOutput CofsModelImpl::forward(const ModelInput& in) {
+  auto [memory, memory_mask] = encode(in);
+  const int64_t k = in.seq_cls.size(1);
+  auto h = decode(memory, memory_mask, in.seq_cls, in.seq_val, k * kTokensPerObject + 1);
+  return heads(h, k);
+}
+
+TokenNll CofsModelImpl::token_nll(const ModelOutput& out, const ModelInput& in) const {
+  const int64_t b = in.seq_cls.size(0), k = in.seq_cls.size(1);
+  auto opts = in.seq_cls.options();
+  auto j = torch::arange(k + 1, opts).unsqueeze(0);                   // (1, K + 1)
+  auto n = in.n_objects.unsqueeze(1);                                 // (B, 1)
+  auto target = torch::cat({in.seq_cls, torch::full({b, 1}, cfg_.end_token(), opts)}, 1);
+  target = torch::where(j == n, torch::full_like(target, cfg_.end_token()), target);
+  TokenNll t;
+  t.cls_valid = j <= n;
+  target = torch::where(t.cls_valid, target, torch::zeros_like(target));
+  t.cls = -torch::log_softmax(out.cls_logits, -1).gather(-1, target.unsqueeze(-1)).squeeze(-1);
+  t.obj_valid = j.narrow(1, 0, k) < n;
+  t.cont = mixture_nll(out.mix_params, in.seq_val);
+  return t;
+}
+
+bool is_class_dependent_parameter(const std::string& name) {
+  return name.rfind("class_embedding.", 0) == 0 || name.rfind("class_head.", 0) == 0;
+}
+
+int64_t count_parameters(torch::nn::Module& m) {
+  int64_t n = 0;
+  for (const auto& p : m.parameters()) n += p.numel();
+  return n;
+}
+
+}  // namespace cofs

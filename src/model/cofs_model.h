@@ -1,0 +1,102 @@
+// The COFS network: boundary encoder g_psi (ResNet-18 on the floor mask), condition
+// encoder g_phi (bidirectional transformer over the condition C, with the boundary
+// feature prepended), generative model f_theta (causal transformer decoder with
+// cross-attention over the encoded condition C^g), and the output heads (class logits;
+// logistic-mixture parameters for the continuous tokens).
+//
+// Embeddings (supplement): encoder  gamma(c_i) + E_r[R_i] + E_o[O_i];
+//                          decoder  gamma(s_i) + E_p[P_i].
+// gamma is the sinusoidal value encoding for continuous tokens and class_embedding for
+// class tokens (rows: C classes, end, sos, mask); a MASK token in C, of any attribute,
+// is the class_embedding row `mask`.
+#pragma once
+
+#include <torch/nn/module.h>
+#include <torch/nn/modules/container/modulelist.h>
+#include <torch/nn/modules/container/sequential.h>
+#include <torch/nn/modules/embedding.h>
+#include <torch/nn/modules/linear.h>
+#include <torch/nn/pimpl.h>
+
+#include "model/layers.h"
+#include "model/model_config.h"
+#include "model/resnet.h"
+
+namespace cofs {
+
+// One batch of sequences (letters as in model_config.h). Objects j >= n_objects[b] are
+// padding. A class of `mask_token()` or a true entry of cond_masked marks a MASK in C.
+struct ModelInput {
+  torch::Tensor floor;        // (B, 1, m, m) float in [0, 1]
+  torch::Tensor cond_cls;     // (B, K) long: class in C, or mask_token
+  torch::Tensor cond_val;     // (B, K, 7) float in [-1, 1] (ignored where masked)
+  torch::Tensor cond_masked;  // (B, K, 7) bool: continuous token masked in C
+  torch::Tensor seq_cls;      // (B, K) long: classes of S (teacher forcing)
+  torch::Tensor seq_val;      // (B, K, 7) float in [-1, 1]
+  torch::Tensor n_objects;    // (B) long, in [0, K]
+};
+
+struct ModelOutput {
+  torch::Tensor cls_logits;  // (B, K + 1, C + 1): object j's class (j < K), or end
+  torch::Tensor mix_params;  // (B, K, 7, 3M)
+};
+
+// Per-token negative log-likelihood (nats) and which tokens count.
+struct TokenNll {
+  torch::Tensor cls;        // (B, K + 1)
+  torch::Tensor cont;       // (B, K, 7)
+  torch::Tensor cls_valid;  // (B, K + 1) bool: j <= n_objects
+  torch::Tensor obj_valid;  // (B, K) bool: j < n_objects
+  torch::Tensor sum() const;    // scalar: sum over valid tokens
+  torch::Tensor count() const;  // scalar: number of valid tokens
+};
+
+class CofsModelImpl : public torch::nn::Module {
+ public:
+  explicit CofsModelImpl(const ModelConfig& cfg);
+
+  // Teacher-forced pass over whole sequences.
+  ModelOutput forward(const ModelInput& in);
+
+  // Encoder: memory (B, T + 1, D) and its additive padding mask (B, 1, 1, T + 1).
+  std::pair<torch::Tensor, torch::Tensor> encode(const ModelInput& in);
+  // Decoder over the first `length` positions (SOS + length - 1 tokens of S): (B, L, D).
+  torch::Tensor decode(const torch::Tensor& memory, const torch::Tensor& memory_mask,
+                       const torch::Tensor& seq_cls, const torch::Tensor& seq_val, int64_t length);
+  // Heads on decoder states h (..., D).
+  torch::Tensor class_logits(const torch::Tensor& h);              // (..., C + 1)
+  torch::Tensor mixture_params(const torch::Tensor& h, int attr);  // (..., 3M), attr in 0..6
+  // Heads for full sequences from decoder states (B, 8K + 1, D).
+  ModelOutput heads(const torch::Tensor& h, int64_t k);
+
+  TokenNll token_nll(const ModelOutput& out, const ModelInput& in) const;
+
+  const ModelConfig& config() const { return cfg_; }
+
+  // Token embeddings (B, K, 8, D) of classes (B, K) and values (B, K, 7); `masked`
+  // (B, K, 8) bool or undefined.
+  torch::Tensor embed_tokens(const torch::Tensor& cls, const torch::Tensor& val,
+                             const torch::Tensor& masked);
+
+  ModelConfig cfg_;
+  ResNet18 boundary_encoder{nullptr};          // "boundary_encoder"
+  torch::nn::Embedding class_embedding{nullptr};     // "class_embedding" (C + 3, D)
+  torch::nn::Embedding attribute_embedding{nullptr}; // "attribute_embedding" E_r (8, D)
+  torch::nn::Embedding object_embedding{nullptr};    // "object_embedding" E_o (k_max, D)
+  torch::nn::Embedding position_embedding{nullptr};  // "position_embedding" E_p (8 k_max + 1, D)
+  torch::nn::ModuleList encoder_layers{nullptr};     // "encoder_layers.<i>"
+  torch::nn::ModuleList decoder_layers{nullptr};     // "decoder_layers.<i>"
+  torch::nn::Linear class_head{nullptr};             // "class_head" (C + 1, D)
+  torch::nn::Sequential translation_head{nullptr};   // MLP D -> h1 -> h2 -> 3M
+  torch::nn::Sequential size_head{nullptr};
+  torch::nn::Sequential angle_head{nullptr};
+};
+TORCH_MODULE(CofsModel);
+
+// Names of the parameters whose shape depends on the number of classes (re-initialised
+// from N(0, 0.01) when transferring between room types).
+bool is_class_dependent_parameter(const std::string& name);
+
+int64_t count_parameters(torch::nn::Module& m);
+
+}  // namespace cofs

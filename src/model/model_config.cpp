@@ -1,0 +1,120 @@
+#include "model/model_config.h"
+
+#include <nlohmann/json.hpp>
+
+#include <functional>
+#include <map>
+
+#include "core/error.h"
+
+namespace cofs {
+
+namespace {
+
+using Json = nlohmann::json;
+
+struct Field {
+  std::function<Json(const ModelConfig&)> get;
+  std::function<void(ModelConfig&, const Json&)> put;
+};
+
+template <typename T>
+Field field(T ModelConfig::*m) {
+  return {[m](const ModelConfig& c) { return Json(c.*m); },
+          [m](ModelConfig& c, const Json& j) { c.*m = j.get<T>(); }};
+}
+
+const std::map<std::string, Field>& fields() {
+  static const std::map<std::string, Field> f = {
+      {"n_classes", field(&ModelConfig::n_classes)},
+      {"max_objects", field(&ModelConfig::max_objects)},
+      {"d_model", field(&ModelConfig::d_model)},
+      {"n_heads", field(&ModelConfig::n_heads)},
+      {"d_ff", field(&ModelConfig::d_ff)},
+      {"n_encoder_layers", field(&ModelConfig::n_encoder_layers)},
+      {"n_decoder_layers", field(&ModelConfig::n_decoder_layers)},
+      {"dropout", field(&ModelConfig::dropout)},
+      {"norm_first", field(&ModelConfig::norm_first)},
+      {"n_mixtures", field(&ModelConfig::n_mixtures)},
+      {"head_hidden", field(&ModelConfig::head_hidden)},
+      {"head_hidden2", field(&ModelConfig::head_hidden2)},
+      {"resnet_width", field(&ModelConfig::resnet_width)},
+      {"mask_size", field(&ModelConfig::mask_size)},
+      {"value_encoding_dims", field(&ModelConfig::value_encoding_dims)},
+  };
+  return f;
+}
+
+void require(bool ok, const std::string& what) {
+  if (!ok) throw InputError("model config: " + what);
+}
+
+}  // namespace
+
+void ModelConfig::validate() const {
+  require(n_classes >= 1 && n_classes <= 1000, "n_classes must be in [1, 1000], got " + std::to_string(n_classes));
+  require(max_objects >= 1 && max_objects <= 256, "max_objects must be in [1, 256], got " + std::to_string(max_objects));
+  require(d_model >= 8 && d_model % 2 == 0, "d_model must be even and >= 8, got " + std::to_string(d_model));
+  require(n_heads >= 1 && d_model % n_heads == 0,
+          "n_heads must divide d_model (" + std::to_string(d_model) + "), got " + std::to_string(n_heads));
+  require(d_ff >= 1, "d_ff must be >= 1, got " + std::to_string(d_ff));
+  require(n_encoder_layers >= 0 && n_encoder_layers <= 64, "n_encoder_layers out of range");
+  require(n_decoder_layers >= 1 && n_decoder_layers <= 64, "n_decoder_layers out of range");
+  require(dropout >= 0.0 && dropout < 1.0, "dropout must be in [0, 1), got " + std::to_string(dropout));
+  require(n_mixtures >= 1 && n_mixtures <= 64, "n_mixtures must be in [1, 64]");
+  require(head_hidden >= 1 && head_hidden2 >= 1, "head sizes must be >= 1");
+  require(resnet_width >= 4 && resnet_width % 4 == 0, "resnet_width must be a multiple of 4, >= 4");
+  require(mask_size >= 16 && mask_size % 16 == 0, "mask_size must be a multiple of 16, >= 16");
+  require(value_encoding_dims == d_model,
+          "value_encoding_dims must equal d_model (" + std::to_string(d_model) + ")");
+}
+
+std::string ModelConfig::to_json() const {
+  Json j;
+  for (const auto& [k, f] : fields()) j[k] = f.get(*this);
+  return j.dump();
+}
+
+ModelConfig ModelConfig::from_json(const std::string& text, const std::string& where) {
+  Json j;
+  try {
+    j = Json::parse(text);
+  } catch (const std::exception& e) {
+    throw InputError(where + ": model config is not valid JSON: " + e.what());
+  }
+  if (!j.is_object()) throw InputError(where + ": model config must be a JSON object");
+  ModelConfig c;
+  for (const auto& [k, v] : j.items()) {
+    const auto it = fields().find(k);
+    if (it == fields().end()) throw InputError(where + ": unknown model config field '" + k + "'");
+    try {
+      it->second.put(c, v);
+    } catch (const std::exception& e) {
+      throw InputError(where + ": model config field '" + k + "': " + e.what());
+    }
+  }
+  try {
+    c.validate();
+  } catch (const InputError& e) {
+    rethrow_with_context(where, e);
+  }
+  return c;
+}
+
+void ModelConfig::set(const std::string& key, const std::string& value) {
+  const auto it = fields().find(key);
+  if (it == fields().end()) throw InputError("unknown model setting '" + key + "'");
+  Json v;
+  try {
+    v = Json::parse(value);
+  } catch (const std::exception&) {
+    v = value;
+  }
+  try {
+    it->second.put(*this, v);
+  } catch (const std::exception& e) {
+    throw InputError("model setting '" + key + "': cannot use value '" + value + "'");
+  }
+}
+
+}  // namespace cofs

@@ -1,0 +1,51 @@
+// Hyper-parameters of the COFS network (one plain struct), validated and serialised to
+// JSON; it travels inside every checkpoint so a checkpoint alone is enough to sample.
+//
+// Shape letters used throughout src/model, src/train and src/sample:
+//   B  batch size
+//   K  objects per sequence (padded to the longest in the batch), K <= max_objects
+//   T  condition tokens, T = 8 K (8 tokens per object: class, tx, ty, tz, sx, sy, sz, yaw)
+//   S  decoder positions, S = T + 1 (SOS followed by the T tokens; the last position
+//      predicts EOS)
+//   D  d_model;  C  object classes (without start/end);  M  mixture components
+#pragma once
+
+#include <string>
+
+namespace cofs {
+
+// Tokens per object, in this order: class, tx, ty, tz, sx, sy, sz, yaw.
+constexpr int kTokensPerObject = 8;
+
+struct ModelConfig {
+  int n_classes = 21;       // C: object classes of the room type (ATISS object_types)
+  int max_objects = 13;     // k_max: rows of E_o; decoder positions = 8 k_max + 1
+  int d_model = 256;        // D
+  int n_heads = 4;
+  int d_ff = 1024;          // feed-forward width
+  int n_encoder_layers = 4; // condition encoder g_phi (bidirectional)
+  int n_decoder_layers = 4; // generative model f_theta (causal + cross-attention)
+  double dropout = 0.1;     // as ATISS's transformer layers
+  bool norm_first = false;  // post-norm (BART / the paper); true = pre-norm
+  int n_mixtures = 10;      // M logistic components per continuous token
+  int head_hidden = 512;    // MLP 256 -> 512 -> 256 -> 3M (paper); hidden sizes
+  int head_hidden2 = 256;
+  int resnet_width = 64;    // ResNet-18 base width (64 = the standard ResNet-18)
+  int mask_size = 64;       // floor mask input, pixels
+  int value_encoding_dims = 256;  // gamma: 128 frequencies x (sin, cos); must equal d_model
+
+  int n_positions() const { return kTokensPerObject * max_objects + 1; }
+  int mask_token() const { return n_classes + 2; }  // class_embedding rows: C, end, sos, mask
+  int end_token() const { return n_classes; }
+  int sos_token() const { return n_classes + 1; }
+
+  // Throws InputError naming the first bad field.
+  void validate() const;
+  std::string to_json() const;
+  // Missing fields keep their defaults; unknown fields are an error.
+  static ModelConfig from_json(const std::string& text, const std::string& where);
+  // Sets one field from a string ("d_model", "128"); throws InputError for unknown keys.
+  void set(const std::string& key, const std::string& value);
+};
+
+}  // namespace cofs

@@ -1,0 +1,64 @@
+#include "model/resnet.h"
+
+#include <torch/torch.h>
+
+namespace cofs {
+
+namespace nn = torch::nn;
+
+namespace {
+
+nn::Conv2d conv(int64_t in, int64_t out, int64_t k, int64_t stride, int64_t pad) {
+  return nn::Conv2d(nn::Conv2dOptions(in, out, k).stride(stride).padding(pad).bias(false));
+}
+
+nn::Sequential make_layer(int64_t in, int64_t out, int64_t stride) {
+  nn::Sequential s;
+  s->push_back(BasicBlock(in, out, stride));
+  s->push_back(BasicBlock(out, out, 1));
+  return s;
+}
+
+}  // namespace
+
+BasicBlockImpl::BasicBlockImpl(int64_t in, int64_t out, int64_t stride) {
+  conv1 = register_module("conv1", conv(in, out, 3, stride, 1));
+  bn1 = register_module("bn1", nn::BatchNorm2d(out));
+  conv2 = register_module("conv2", conv(out, out, 3, 1, 1));
+  bn2 = register_module("bn2", nn::BatchNorm2d(out));
+  if (stride != 1 || in != out) {
+    downsample = register_module("downsample", nn::Sequential(conv(in, out, 1, stride, 0), nn::BatchNorm2d(out)));
+  }
+}
+
+torch::Tensor BasicBlockImpl::forward(const torch::Tensor& x) {
+  auto y = torch::relu(bn1(conv1(x)));
+  y = bn2(conv2(y));
+  auto identity = downsample ? downsample->forward(x) : x;
+  return torch::relu(y + identity);
+}
+
+ResNet18Impl::ResNet18Impl(int64_t in_channels, int64_t w, int64_t out_features) {
+  conv1 = register_module("conv1", conv(in_channels, w, 7, 2, 3));
+  bn1 = register_module("bn1", nn::BatchNorm2d(w));
+  layer1 = register_module("layer1", make_layer(w, w, 1));
+  layer2 = register_module("layer2", make_layer(w, 2 * w, 2));
+  layer3 = register_module("layer3", make_layer(2 * w, 4 * w, 2));
+  layer4 = register_module("layer4", make_layer(4 * w, 8 * w, 2));
+  fc = register_module("fc", nn::Linear(8 * w, out_features));
+  for (auto& m : modules(/*include_self=*/false)) {
+    if (auto* c = m->as<nn::Conv2d>()) {
+      nn::init::kaiming_normal_(c->weight, 0.0, torch::kFanOut, torch::kReLU);
+    }
+  }
+}
+
+torch::Tensor ResNet18Impl::forward(const torch::Tensor& x) {
+  auto y = torch::relu(bn1(conv1(x)));                           // (B, w, H/2, W/2)
+  y = torch::max_pool2d(y, /*kernel=*/3, /*stride=*/2, /*padding=*/1);  // (B, w, H/4, W/4)
+  y = layer4->forward(layer3->forward(layer2->forward(layer1->forward(y))));  // (B, 8w, H/32, W/32)
+  y = torch::adaptive_avg_pool2d(y, {1, 1}).flatten(1);          // (B, 8w)
+  return fc(y);                                                  // (B, out_features)
+}
+
+}  // namespace cofs

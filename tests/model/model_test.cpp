@@ -1,0 +1,190 @@
+// Shapes of every stage, the parameter count of the paper configuration, and the
+// mixture-of-logistics likelihood against a direct computation.
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <cmath>
+#include <cstdio>
+
+#include "core/error.h"
+#include "model/cofs_model.h"
+#include "model/mixture.h"
+
+namespace cofs {
+namespace {
+
+ModelConfig tiny_config() {
+  ModelConfig c;
+  c.n_classes = 5;
+  c.max_objects = 4;
+  c.d_model = 32;
+  c.value_encoding_dims = 32;
+  c.n_heads = 4;
+  c.d_ff = 64;
+  c.n_encoder_layers = 1;
+  c.n_decoder_layers = 2;
+  c.head_hidden = 32;
+  c.head_hidden2 = 16;
+  c.resnet_width = 8;
+  c.dropout = 0.0;
+  return c;
+}
+
+ModelInput random_input(const ModelConfig& c, int64_t b, int64_t k) {
+  ModelInput in;
+  in.floor = torch::rand({b, 1, c.mask_size, c.mask_size});
+  in.seq_cls = torch::randint(0, c.n_classes, {b, k}, torch::kLong);
+  in.seq_val = torch::rand({b, k, 7}) * 2 - 1;
+  in.cond_cls = in.seq_cls.clone();
+  in.cond_val = in.seq_val.clone();
+  in.cond_masked = torch::rand({b, k, 7}) < 0.5;
+  in.n_objects = torch::randint(1, k + 1, {b}, torch::kLong);
+  return in;
+}
+
+TEST(CofsModel, PaperConfigurationHasAbout19_44MParameters) {
+  ModelConfig c;  // defaults are the paper configuration (bedroom: 21 classes, 13 objects)
+  CofsModel m(c);
+  const double n = static_cast<double>(count_parameters(*m));
+  EXPECT_NEAR(n / 19.44e6, 1.0, 0.01) << "parameters: " << n;
+  std::printf("paper configuration: %.0f parameters (ResNet-18 %.0f)\n", n,
+              static_cast<double>(count_parameters(*m->boundary_encoder)));
+  const double resnet = static_cast<double>(count_parameters(*m->boundary_encoder));
+  EXPECT_GT(resnet, 10e6);
+  EXPECT_LT(resnet, 12e6);
+}
+
+TEST(CofsModel, ShapesOfEveryStage) {
+  torch::manual_seed(0);
+  const ModelConfig c = tiny_config();
+  CofsModel m(c);
+  const int64_t b = 3, k = 4, t = k * kTokensPerObject;
+  ModelInput in = random_input(c, b, k);
+  auto feat = m->boundary_encoder(in.floor);
+  EXPECT_EQ(feat.sizes(), torch::IntArrayRef({b, c.d_model}));
+  auto [memory, mmask] = m->encode(in);
+  EXPECT_EQ(memory.sizes(), torch::IntArrayRef({b, t + 1, c.d_model}));
+  EXPECT_EQ(mmask.sizes(), torch::IntArrayRef({b, 1, 1, t + 1}));
+  auto h = m->decode(memory, mmask, in.seq_cls, in.seq_val, t + 1);
+  EXPECT_EQ(h.sizes(), torch::IntArrayRef({b, t + 1, c.d_model}));
+  auto out = m->heads(h, k);
+  EXPECT_EQ(out.cls_logits.sizes(), torch::IntArrayRef({b, k + 1, c.n_classes + 1}));
+  EXPECT_EQ(out.mix_params.sizes(), torch::IntArrayRef({b, k, 7, 3 * c.n_mixtures}));
+  auto nll = m->token_nll(out, in);
+  EXPECT_TRUE(torch::isfinite(nll.sum()).item<bool>());
+  EXPECT_EQ(nll.count().item<int64_t>(),
+            (in.n_objects.sum().item<int64_t>() * 8 + b));
+}
+
+TEST(CofsModel, DecoderIsCausalAndPrefixConsistent) {
+  torch::manual_seed(1);
+  const ModelConfig c = tiny_config();
+  CofsModel m(c);
+  m->eval();
+  ModelInput in = random_input(c, 2, 3);
+  auto [memory, mmask] = m->encode(in);
+  auto full = m->decode(memory, mmask, in.seq_cls, in.seq_val, 25);
+  auto prefix = m->decode(memory, mmask, in.seq_cls, in.seq_val, 10);
+  EXPECT_TRUE(torch::allclose(full.narrow(1, 0, 10), prefix, 1e-4, 1e-5));
+}
+
+TEST(CofsModel, PaddingObjectsDoNotChangeValidOutputs) {
+  torch::manual_seed(2);
+  const ModelConfig c = tiny_config();
+  CofsModel m(c);
+  m->eval();
+  ModelInput in = random_input(c, 1, 4);
+  in.n_objects = torch::tensor({2}, torch::kLong);
+  auto a = m->forward(in);
+  ModelInput in2 = in;
+  in2.cond_cls = in.cond_cls.clone();
+  in2.cond_cls.index_put_({0, 3}, 0);
+  in2.cond_val = in.cond_val.clone();
+  in2.cond_val.index_put_({0, 3}, 0.7);
+  auto b = m->forward(in2);
+  // Object slots 0, 1 and the end position 2 only see valid tokens.
+  EXPECT_TRUE(torch::allclose(a.cls_logits.narrow(1, 0, 3), b.cls_logits.narrow(1, 0, 3), 1e-4, 1e-5));
+}
+
+TEST(ModelConfigTest, JsonRoundTripAndValidation) {
+  ModelConfig c = tiny_config();
+  const ModelConfig back = ModelConfig::from_json(c.to_json(), "test");
+  EXPECT_EQ(back.to_json(), c.to_json());
+  EXPECT_THROW(ModelConfig::from_json("{\"d_model\": 30, \"n_heads\": 4}", "x"), InputError);
+  EXPECT_THROW(ModelConfig::from_json("{\"bogus\": 1}", "x"), InputError);
+  EXPECT_THROW(ModelConfig::from_json("not json", "x"), InputError);
+  EXPECT_THROW(c.set("n_heads", "three"), InputError);
+}
+
+// Direct computation of the discretised logistic mixture likelihood of one value.
+double direct_nll(const std::vector<double>& logits, const std::vector<double>& mu,
+                  const std::vector<double>& log_s, double x) {
+  const double b = 1.0 / 255.0;
+  double zmax = -1e300;
+  for (double l : logits) zmax = std::max(zmax, l);
+  double z = 0;
+  for (double l : logits) z += std::exp(l - zmax);
+  double p = 0;
+  for (size_t i = 0; i < logits.size(); ++i) {
+    const double s = std::exp(std::max(log_s[i], -7.0));
+    auto cdf = [&](double v) { return 1.0 / (1.0 + std::exp(-(v - mu[i]) / s)); };
+    const double hi = x > 0.999 ? 1.0 : cdf(x + b);
+    const double lo = x < -0.999 ? 0.0 : cdf(x - b);
+    p += std::exp(logits[i] - zmax) / z * (hi - lo);
+  }
+  return -std::log(p);
+}
+
+TEST(Mixture, NllMatchesDirectComputation) {
+  torch::manual_seed(3);
+  const int m = 10;
+  auto params = torch::randn({6, 3 * m}, torch::kDouble);
+  params.narrow(1, 2 * m, m).mul_(0.5).sub_(2.0);  // moderate scales
+  auto x = torch::tensor({-1.0, -0.5, 0.0, 0.3, 0.999 + 0.0005, 1.0}, torch::kDouble);
+  auto nll = mixture_nll(params, x);
+  for (int64_t r = 0; r < 6; ++r) {
+    std::vector<double> l(m), mu(m), ls(m);
+    for (int i = 0; i < m; ++i) {
+      l[i] = params[r][i].item<double>();
+      mu[i] = params[r][m + i].item<double>();
+      ls[i] = params[r][2 * m + i].item<double>();
+    }
+    EXPECT_NEAR(nll[r].item<double>(), direct_nll(l, mu, ls, x[r].item<double>()), 1e-6) << r;
+  }
+}
+
+TEST(Mixture, BinProbabilitiesSumToOneAndMatchNll) {
+  torch::manual_seed(4);
+  auto params = torch::randn({4, 30}, torch::kDouble);
+  auto probs = mixture_bin_probs(params);
+  EXPECT_EQ(probs.size(-1), kMixtureBins);
+  EXPECT_TRUE(torch::allclose(probs.sum(-1), torch::ones({4}, torch::kDouble), 1e-9, 1e-9));
+  // The NLL of a bin centre is minus the log of that bin's probability.
+  auto centres = torch::linspace(-1.0, 1.0, kMixtureBins, torch::kDouble);
+  auto x = centres.index({torch::tensor({0, 17, 128, 255})});
+  auto nll = mixture_nll(params, x);
+  for (int r = 0; r < 4; ++r) {
+    const int64_t bin = std::vector<int64_t>{0, 17, 128, 255}[static_cast<size_t>(r)];
+    const double p = probs[r][bin].item<double>();
+    if (p > 1e-4) {
+      EXPECT_NEAR(nll[r].item<double>(), -std::log(p), 1e-6);
+    }
+  }
+}
+
+TEST(Mixture, SamplesStayInRangeAndFollowTheMode) {
+  auto params = torch::zeros({1000, 30});
+  params.narrow(1, 0, 10).fill_(-10.0);
+  params.index_put_({torch::indexing::Slice(), 3}, 10.0);     // component 3 dominates
+  params.index_put_({torch::indexing::Slice(), 13}, 0.4);     // its mean
+  params.narrow(1, 20, 10).fill_(-4.0);                        // small scales
+  auto gen = at::detail::createCPUGenerator(7);
+  auto s = mixture_sample(params, 1.0, gen);
+  EXPECT_LE(s.max().item<float>(), 1.0f);
+  EXPECT_GE(s.min().item<float>(), -1.0f);
+  EXPECT_NEAR(s.mean().item<float>(), 0.4f, 0.01f);
+  EXPECT_NEAR(mixture_mode(params)[0].item<float>(), 0.4f, 1e-6);
+}
+
+}  // namespace
+}  // namespace cofs
