@@ -47,6 +47,9 @@ using Npz = std::map<std::string, NpyArray>;  // key without the ".npy" suffix
 Npz parse_npz(std::string_view bytes, const std::string& where);
 // compressed = true writes deflate entries like np.savez_compressed.
 std::string serialize_npz(const Npz& arrays, bool compressed = true);
+// As above; force_zip64 writes ZIP64 records for every entry (as numpy does), otherwise
+// they are written only where a size or offset needs them.
+std::string serialize_npz(const Npz& arrays, bool compressed, bool force_zip64);
 Npz read_npz(const std::filesystem::path& path);
 void write_npz(const std::filesystem::path& path, const Npz& arrays, bool compressed = true);  // atomic
 
