@@ -1,0 +1,332 @@
+// The rules checker: the synthetic generator's interior-design rules as checks on any
+// layout (generated, synthetic or from 3D-FRONT).
+//
+// Every check is one (rule, object) or (rule, room) test; a failed test is one
+// violation, and RuleReport::score() is the share of tests that passed. Thresholds:
+//   overlap          two floor objects (not ceiling/pendant lamps) whose footprints
+//                    overlap by more than max(0.01 m^2, 5% of the smaller footprint) and
+//                    whose height ranges overlap by more than 5 cm; one test per floor
+//                    object (a violation lists the object, then those it overlaps)
+//   outside_floor    a footprint corner more than 0.1 m outside the floor, or more than
+//                    10% of the footprint outside it
+//   against a wall   three points of the back edge (at -70%, 0, +70% of its width) within
+//                    0.15 m of the floor boundary, and the point 0.3 m behind the back
+//                    outside the floor (so the back, not the front, is at the wall)
+//   chair near table a chair whose centre is within 0.5 m of a table's footprint
+//   faces            the front direction within 60 degrees (chair -> table) or 45
+//                    degrees (sofa/bed -> TV) of the direction to the target
+// Objects with non-finite or non-positive values fail "valid_values" and skip the
+// geometric tests; a layout without a floor fails "floor_plan" and skips the floor tests.
+#include "synth/rules.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include "layout/geometry.h"
+#include "layout/room_type.h"
+
+namespace cofs {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kOverlapArea = 0.01;      // m^2
+constexpr double kOverlapShare = 0.05;     // of the smaller footprint
+constexpr double kOverlapHeight = 0.05;    // m of shared height range
+constexpr double kOutsideDistance = 0.1;   // m
+constexpr double kOutsideShare = 0.1;      // of the footprint
+constexpr double kWallDistance = 0.15;     // m
+constexpr double kBehindProbe = 0.3;       // m behind the back edge
+constexpr double kNightstandReach = 0.6;   // m from the bed's footprint
+constexpr double kChairReach = 0.5;        // m from the chair centre to the table footprint
+constexpr double kChairAngle = 60.0;       // degrees
+constexpr double kTvAngle = 45.0;          // degrees
+constexpr double kFloating = 0.1;          // m of bottom above the floor
+constexpr double kBelowFloor = 0.05;       // m of bottom below the floor
+constexpr double kLampTopLo = 2.0, kLampTopHi = 4.0;  // m
+constexpr double kCeilingLampBottom = 1.8, kPendantBottom = 1.2;  // m
+
+bool in(const std::string& s, std::initializer_list<const char*> list) {
+  for (const char* x : list) {
+    if (s == x) return true;
+  }
+  return false;
+}
+
+bool is_bed(const std::string& l) { return in(l, {"double_bed", "single_bed", "kids_bed"}); }
+bool is_sofa(const std::string& l) {
+  return in(l, {"multi_seat_sofa", "loveseat_sofa", "l_shaped_sofa", "chaise_longue_sofa", "lazy_sofa", "sofa"});
+}
+bool is_wall_object(const std::string& l) {
+  return in(l, {"wardrobe", "bookshelf", "shelf", "cabinet", "children_cabinet", "tv_stand", "wine_cabinet",
+                "dressing_table", "console_table"});
+}
+bool is_chair(const std::string& l) { return in(l, {"dining_chair", "chair", "chinese_chair", "dressing_chair"}); }
+bool is_table(const std::string& l) {
+  return in(l, {"dining_table", "table", "desk", "dressing_table", "coffee_table"});
+}
+
+bool valid(const Object& o) {
+  const float v[7] = {o.position.x, o.position.y, o.position.z, o.half_size.x, o.half_size.y, o.half_size.z, o.yaw};
+  for (float x : v) {
+    if (!std::isfinite(x)) return false;
+  }
+  return !o.label.empty() && o.half_size.x > 0 && o.half_size.y > 0 && o.half_size.z > 0;
+}
+
+std::string fmt(double v, int digits = 2) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.*f", digits, v);
+  return buf;
+}
+
+std::string name(const Layout& l, int i) {
+  return l.objects[static_cast<size_t>(i)].label + " #" + std::to_string(i);
+}
+
+Vec2 centre(const Object& o) { return {o.position.x, o.position.z}; }
+
+// p in the local (x, z) frame of o.
+Vec2 to_local(const Object& o, Vec2 p) { return rotate_yaw({p.x - o.position.x, p.z - o.position.z}, -o.yaw); }
+
+// Distance from p to the footprint rectangle of o (0 inside).
+double distance_to_box(const Object& o, Vec2 p) {
+  const Vec2 l = to_local(o, p);
+  const double dx = std::max(0.0, std::abs(l.x) - o.half_size.x);
+  const double dz = std::max(0.0, std::abs(l.z) - o.half_size.z);
+  return std::hypot(dx, dz);
+}
+
+// The point of o's footprint nearest to p (p itself when inside).
+Vec2 nearest_on_box(const Object& o, Vec2 p) {
+  const Vec2 l = to_local(o, p);
+  const Vec2 c = {std::clamp(l.x, -static_cast<double>(o.half_size.x), static_cast<double>(o.half_size.x)),
+                  std::clamp(l.z, -static_cast<double>(o.half_size.z), static_cast<double>(o.half_size.z))};
+  const Vec2 w = rotate_yaw(c, o.yaw);
+  return {o.position.x + w.x, o.position.z + w.z};
+}
+
+// Angle in degrees between the front of o and the direction from `from` to `to`.
+double facing_angle(const Object& o, Vec2 from, Vec2 to) {
+  const Vec2 f = front_direction(o.yaw);
+  const double dx = to.x - from.x, dz = to.z - from.z;
+  const double len = std::hypot(dx, dz);
+  if (len < 1e-9) return 0.0;
+  const double c = std::clamp((f.x * dx + f.z * dz) / len, -1.0, 1.0);
+  return std::acos(c) * 180.0 / kPi;
+}
+
+// Back against a wall (see the header comment); `worst` gets the largest back-point
+// distance to the boundary.
+bool against_wall(const Object& o, const FloorPlan& floor, double* worst) {
+  double w = 0;
+  for (double s : {-0.7, 0.0, 0.7}) {
+    const Vec2 l = rotate_yaw({s * o.half_size.x, -static_cast<double>(o.half_size.z)}, o.yaw);
+    w = std::max(w, distance_to_boundary(floor, {o.position.x + l.x, o.position.z + l.z}));
+  }
+  if (worst) *worst = w;
+  if (w > kWallDistance) return false;
+  const Vec2 b = rotate_yaw({0.0, -(o.half_size.z + kBehindProbe)}, o.yaw);
+  return !floor.contains({o.position.x + b.x, o.position.z + b.z});
+}
+
+class Checker {
+ public:
+  explicit Checker(const Layout& l) : l_(l) {}
+
+  void check(bool passed, const std::string& rule, std::vector<int> objects, const std::string& message) {
+    ++r_.rules_checked;
+    if (!passed) r_.violations.push_back({rule, std::move(objects), message});
+  }
+
+  RuleReport run();
+
+ private:
+  const Layout& l_;
+  RuleReport r_;
+};
+
+RuleReport Checker::run() {
+  const auto& objs = l_.objects;
+  const int n = static_cast<int>(objs.size());
+  const RoomType* rt = nullptr;
+  for (const auto& t : all_room_types()) {
+    if (t.name == l_.room_type) rt = &t;
+  }
+  std::vector<bool> ok(static_cast<size_t>(n));
+  for (int i = 0; i < n; ++i) {
+    ok[static_cast<size_t>(i)] = valid(objs[static_cast<size_t>(i)]);
+    check(ok[static_cast<size_t>(i)], "valid_values", {i},
+          name(l_, i) + ": non-finite position/size/yaw, non-positive size or empty label");
+  }
+  auto obj = [&](int i) -> const Object& { return objs[static_cast<size_t>(i)]; };
+  auto good = [&](int i) { return static_cast<bool>(ok[static_cast<size_t>(i)]); };
+  bool floor_ok = !l_.floor.empty();
+  if (floor_ok) {
+    for (const auto& p : l_.floor.polygons) {
+      for (const auto& v : p.outer) floor_ok = floor_ok && std::isfinite(v.x) && std::isfinite(v.z);
+    }
+  }
+  check(floor_ok, "floor_plan", {}, "the layout has no (finite) floor plan");
+
+  // Room-level rules.
+  if (rt) {
+    check(n >= rt->min_objects && n <= rt->max_objects, "object_count", {},
+          std::to_string(n) + " objects, " + rt->name + " allows " + std::to_string(rt->min_objects) + ".." +
+              std::to_string(rt->max_objects));
+    for (int i = 0; i < n; ++i) {
+      if (!good(i)) continue;
+      check(rt->class_index(obj(i).label) >= 0, "known_class", {i},
+            name(l_, i) + ": not a class of room type " + rt->name);
+    }
+  }
+  auto any = [&](bool (*pred)(const std::string&)) {
+    for (int i = 0; i < n; ++i) {
+      if (good(i) && pred(obj(i).label)) return true;
+    }
+    return false;
+  };
+  if (l_.room_type == "bedroom") {
+    check(any(is_bed), "bed_present", {}, "bedroom without a double_bed, single_bed or kids_bed");
+  }
+  if (l_.room_type == "livingroom") check(any(is_sofa), "sofa_present", {}, "living room without a sofa");
+  if (l_.room_type == "diningroom") {
+    check(any([](const std::string& s) { return s == "dining_table"; }), "dining_table_present", {},
+          "dining room without a dining_table");
+  }
+
+  // Per-object rules.
+  for (int i = 0; i < n; ++i) {
+    if (!good(i)) continue;
+    const Object& o = obj(i);
+    const bool ceiling = is_ceiling_object(o.label);
+    if (floor_ok) {
+      const double dist = outside_distance(o, l_.floor);
+      const double area = outside_area(o, l_.floor);
+      check(dist <= kOutsideDistance && area <= kOutsideShare * footprint_area(o), "outside_floor", {i},
+            name(l_, i) + " is outside the floor by " + fmt(dist) + " m (" + fmt(area) + " m^2)");
+    }
+    if (!ceiling) {
+      std::vector<int> partners = {i};
+      double worst = 0;
+      for (int j = 0; j < n; ++j) {
+        if (j == i || !good(j) || is_ceiling_object(obj(j).label)) continue;
+        if (vertical_overlap(o, obj(j)) <= kOverlapHeight) continue;
+        const double a = overlap_area(o, obj(j));
+        const double limit = std::max(kOverlapArea, kOverlapShare * std::min(footprint_area(o), footprint_area(obj(j))));
+        if (a > limit) {
+          partners.push_back(j);
+          worst = std::max(worst, a);
+        }
+      }
+      std::string with;
+      for (size_t k = 1; k < partners.size(); ++k) with += (k > 1 ? ", " : "") + name(l_, partners[k]);
+      check(partners.size() == 1, "overlap", partners,
+            name(l_, i) + " overlaps " + with + " (up to " + fmt(worst, 3) + " m^2)");
+      const double bottom = o.position.y - o.half_size.y;
+      check(bottom <= kFloating, "floating", {i}, name(l_, i) + " floats " + fmt(bottom) + " m above the floor");
+      check(bottom >= -kBelowFloor, "below_floor", {i}, name(l_, i) + " sinks " + fmt(-bottom) + " m below the floor");
+    } else {
+      const double top = o.position.y + o.half_size.y, bottom = o.position.y - o.half_size.y;
+      const double min_bottom = o.label == "ceiling_lamp" ? kCeilingLampBottom : kPendantBottom;
+      check(top >= kLampTopLo && top <= kLampTopHi && bottom >= min_bottom, "lamp_height", {i},
+            name(l_, i) + " spans " + fmt(bottom) + ".." + fmt(top) + " m (top must be in " + fmt(kLampTopLo, 1) +
+                ".." + fmt(kLampTopHi, 1) + ", bottom >= " + fmt(min_bottom, 1) + ")");
+    }
+    if (floor_ok && is_bed(o.label)) {
+      double worst = 0;
+      check(against_wall(o, l_.floor, &worst), "bed_against_wall", {i},
+            name(l_, i) + ": headboard not against a wall (back edge up to " + fmt(worst) + " m from it)");
+    }
+    if (floor_ok && is_wall_object(o.label)) {
+      double worst = 0;
+      check(against_wall(o, l_.floor, &worst), "wall_objects_against_wall", {i},
+            name(l_, i) + ": back not against a wall (back edge up to " + fmt(worst) + " m from it)");
+    }
+    if (o.label == "nightstand") {
+      bool near = false;
+      int nearest = -1;
+      for (int j = 0; j < n && !near; ++j) {
+        if (!good(j) || !is_bed(obj(j).label)) continue;
+        nearest = j;
+        const Object& b = obj(j);
+        near = distance_to_box(b, centre(o)) <= kNightstandReach && to_local(b, centre(o)).z <= 0.0;
+      }
+      std::vector<int> involved = {i};
+      if (nearest >= 0) involved.push_back(nearest);
+      check(near, "nightstand_near_bed", involved, name(l_, i) + " is not beside the head of a bed");
+    }
+    if (is_chair(o.label)) {
+      int table = -1;
+      double best = kChairReach;
+      for (int j = 0; j < n; ++j) {
+        if (!good(j) || !is_table(obj(j).label)) continue;
+        const double d = distance_to_box(obj(j), centre(o));
+        if (d <= best) {
+          best = d;
+          table = j;
+        }
+      }
+      if (table >= 0) {
+        const Object& t = obj(table);
+        Vec2 target = nearest_on_box(t, centre(o));
+        if (distance_to_box(t, centre(o)) < 1e-6) target = centre(t);
+        const double ang = facing_angle(o, centre(o), target);
+        check(ang <= kChairAngle, "chair_faces_table", {i, table},
+              name(l_, i) + " faces " + fmt(ang, 0) + " degrees away from " + name(l_, table));
+      }
+    }
+  }
+
+  // Every TV stand is watched from a sofa (or, in bedrooms, a bed).
+  for (int i = 0; i < n; ++i) {
+    if (!good(i) || obj(i).label != "tv_stand") continue;
+    bool seats = false, faced = false;
+    int nearest = -1;
+    for (int j = 0; j < n && !faced; ++j) {
+      if (!good(j) || !(is_sofa(obj(j).label) || is_bed(obj(j).label))) continue;
+      seats = true;
+      nearest = j;
+      faced = facing_angle(obj(j), centre(obj(j)), centre(obj(i))) <= kTvAngle;
+    }
+    if (!seats) continue;
+    check(faced, "sofa_faces_tv", {i, nearest}, name(l_, i) + " is not faced by a sofa or bed");
+  }
+  return r_;
+}
+
+}  // namespace
+
+double RuleReport::score() const {
+  if (rules_checked <= 0) return 1.0;
+  return std::clamp(1.0 - static_cast<double>(violations.size()) / rules_checked, 0.0, 1.0);
+}
+
+RuleReport check_layout(const Layout& layout) { return Checker(layout).run(); }
+
+std::vector<std::pair<std::string, std::string>> rule_descriptions() {
+  return {
+      {"valid_values", "positions, sizes and yaws are finite, sizes positive, labels non-empty"},
+      {"floor_plan", "the layout has a floor plan"},
+      {"object_count", "the object count is within the room type's limits (bedroom 3..13, living/dining 3..21)"},
+      {"known_class", "every label is a class of the room type"},
+      {"bed_present", "a bedroom has a double_bed, single_bed or kids_bed"},
+      {"sofa_present", "a living room has a sofa"},
+      {"dining_table_present", "a dining room has a dining_table"},
+      {"outside_floor", "no footprint corner more than 0.1 m, and no more than 10% of a footprint, outside the floor"},
+      {"overlap", "no floor object overlaps another by more than max(0.01 m^2, 5% of the smaller footprint) "
+                  "(ceiling and pendant lamps excepted)"},
+      {"floating", "floor objects stand on the floor (bottom at most 0.1 m above it)"},
+      {"below_floor", "no object's bottom more than 0.05 m below the floor"},
+      {"lamp_height", "lamp tops within 2.0..4.0 m; bottoms at least 1.8 m (ceiling lamps) or 1.2 m (pendants)"},
+      {"bed_against_wall", "a bed's headboard (back edge) is within 0.15 m of a wall, with the wall behind it"},
+      {"wall_objects_against_wall", "wardrobes, shelves, bookshelves, cabinets, TV stands, wine cabinets, dressing "
+                                    "and console tables stand with their back within 0.15 m of a wall"},
+      {"nightstand_near_bed", "a nightstand stands within 0.6 m of a bed, beside its head half"},
+      {"chair_faces_table", "a chair within 0.5 m of a table faces it (within 60 degrees)"},
+      {"sofa_faces_tv", "a TV stand is faced (within 45 degrees) by a sofa or bed, where the room has one"},
+  };
+}
+
+}  // namespace cofs
