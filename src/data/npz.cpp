@@ -95,17 +95,19 @@ void parse_descr(const std::string& d, DType& t, int64_t& str_len, const std::st
   if (order != '<' && order != '>' && order != '|' && order != '=') {
     fail("has no byte-order prefix (supported: <f4 <f8 <i4 <i8 |u1 |b1 <U)");
   }
+  bool multi_byte = true;
   if (code == "u1" || code == "b1") {
     t = code == "u1" ? DType::kU1 : DType::kB1;
-    return;
-  }
-  if (order == '>') fail("is big-endian (only little-endian arrays are supported)");
-  if (order == '|') fail("has no byte order for a multi-byte type");
-  if (code == "f4") { t = DType::kF4; return; }
-  if (code == "f8") { t = DType::kF8; return; }
-  if (code == "i4") { t = DType::kI4; return; }
-  if (code == "i8") { t = DType::kI8; return; }
-  if (code[0] == 'U') {
+    multi_byte = false;
+  } else if (code == "f4") {
+    t = DType::kF4;
+  } else if (code == "f8") {
+    t = DType::kF8;
+  } else if (code == "i4") {
+    t = DType::kI4;
+  } else if (code == "i8") {
+    t = DType::kI8;
+  } else if (code[0] == 'U') {
     const std::string digits = code.substr(1);
     if (digits.empty() || digits.size() > 9 ||
         !std::all_of(digits.begin(), digits.end(), [](char c) { return c >= '0' && c <= '9'; })) {
@@ -113,9 +115,11 @@ void parse_descr(const std::string& d, DType& t, int64_t& str_len, const std::st
     }
     t = DType::kU;
     str_len = std::stoll(digits);
-    return;
+  } else {
+    fail("is not supported (supported: <f4 <f8 <i4 <i8 |u1 |b1 <U)");
   }
-  fail("is not supported (supported: <f4 <f8 <i4 <i8 |u1 |b1 <U)");
+  if (multi_byte && order == '>') fail("is big-endian (only little-endian arrays are supported)");
+  if (multi_byte && order == '|') fail("has no byte order for a multi-byte type");
 }
 
 // ---------------------------------------------------------------- npy header literal
