@@ -1,12 +1,20 @@
 // Top-down renders of a layout on its floor plan with cairo: PNG for people and for FID
-// (the ATISS 256x256 window), and SVG. Same camera as the floor mask (floor_mask.h).
-// Each class has a fixed colour (class_color); each box gets a mark on its front side.
+// (the ATISS 256x256 window), and SVG. Same camera as the floor mask (floor_mask.h):
+// image column grows with +x, row grows with +z, the window is +-room_side around the
+// floor centroid. Each class has a fixed colour (class_color, documented in
+// docs/render.md); each box gets a mark on its front side (local +z).
+//
+// Drawing order: floor, then floor objects by the height of their top (y + half_y),
+// lowest first, as a camera above sees them; ceiling objects (ceiling_lamp,
+// pendant_lamp) last as translucent circles so that they never hide furniture; then
+// labels, the scale bar and the legend.
 #pragma once
 
 #include <array>
 #include <cstdint>
 #include <filesystem>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "layout/layout.h"
@@ -31,12 +39,21 @@ struct Image {
   int width = 0, height = 0;
   std::vector<uint8_t> rgb;
 };
+// Throws InputError for an invalid layout (validate_layout), an unknown room type when
+// opts.room_side is 0, or a size outside [16, 8192].
 Image render_image(const Layout& layout, const RenderOptions& opts);
 void write_png(const Image& img, const std::filesystem::path& path);  // atomic
 void render_png(const Layout& layout, const std::filesystem::path& path, const RenderOptions& opts);
 void render_svg(const Layout& layout, const std::filesystem::path& path, const RenderOptions& opts);
+// The SVG document as text (what render_svg writes).
+std::string render_svg_string(const Layout& layout, const RenderOptions& opts);
 
 // Fixed, documented colour of a class (sRGB 0..255); unknown labels get grey.
 std::array<uint8_t, 3> class_color(const std::string& label);
+// The colour of unknown labels.
+constexpr std::array<uint8_t, 3> kUnknownClassColor = {150, 150, 150};
+// The whole table (class name -> colour), in a fixed order: every class of every
+// built-in room type appears once.
+const std::vector<std::pair<std::string, std::array<uint8_t, 3>>>& class_color_table();
 
 }  // namespace cofs
