@@ -14,7 +14,8 @@ enum class SizeVariant {
   kDefault,
   kLiving,   // the bigger living-room pieces (tv_stand, cabinet, coffee_table)
   kBench,    // a stool used as a bench at the foot of a bed
-  kRound,    // a round piece: half x == half z
+  kRound,    // a round piece: half x == half z (a round coffee or tea table is smaller)
+  kOffice,   // a lounge_chair used as an office chair at a desk
 };
 
 // Half extents of a random instance of `label`. Unknown labels get a 0.3 m cube.

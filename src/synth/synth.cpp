@@ -146,6 +146,10 @@ void place_lamp_near(Furnisher& f, const std::string& label, Vec2 c, double jitt
   }
 }
 
+SizeVariant seat_variant(const std::string& seat) {
+  return seat == "lounge_chair" ? SizeVariant::kOffice : SizeVariant::kDefault;
+}
+
 // A seat (chair, stool) in front of a wall piece (desk, dressing table), facing it.
 Candidate seat_in_front(Furnisher& f, const Frame& fr, const std::string& label, Vec3 half,
                         double piece_front_v) {
@@ -165,7 +169,7 @@ bool place_piece_with_seat(Furnisher& f, const std::string& piece, const std::st
   auto& rng = f.rng();
   if (f.slots_left() < (seat.empty() ? 1 : 2)) return false;
   const Vec3 ph = sample_half_size(piece, rng);
-  const Vec3 sh = seat.empty() ? Vec3{} : sample_half_size(seat, rng);
+  const Vec3 sh = seat.empty() ? Vec3{} : sample_half_size(seat, rng, seat_variant(seat));
   return place_wall_group(f, ph.x, corner, 40, [&](const Frame& fr) {
     const double gap = uniform(rng, 0.0, 0.03);
     std::vector<Candidate> m;
@@ -189,11 +193,18 @@ bool furnish_bedroom(Furnisher& f) {
   const std::string bed_label = kind == 0 ? "double_bed" : kind == 1 ? "single_bed" : "kids_bed";
   const Vec3 bh = sample_half_size(bed_label, rng);
 
-  // The bed: head against a wall with room at its foot; single beds often in a corner.
+  // The bed: head against a wall with room at its foot; single beds often in a corner,
+  // some single-bed rooms have twin beds with a nightstand between them.
+  const bool twin = kind == 1 && chance(rng, 0.2);
+  const Vec3 nh = sample_half_size("nightstand", rng);
+  const double ns_gap = uniform(rng, 0.02, 0.08);
+  const double mid = twin ? 2 * (nh.x + ns_gap) : 0.0;  // between twin beds
+  const double bed_u = twin ? bh.x + 0.5 * mid : 0.0;   // bed centres at +-bed_u
+  const double half_width = bed_u + bh.x;
   const int bed_group = f.new_group();
   std::vector<double> weights;
   for (const Wall& w : s.walls) {
-    const bool fits = w.length >= 2 * bh.x + 0.1;
+    const bool fits = w.length >= 2 * half_width + 0.1;
     weights.push_back(fits ? w.length * w.length : 0.0);
   }
   int bed = -1;
@@ -202,23 +213,28 @@ bool furnish_bedroom(Furnisher& f) {
   int blocked_side = 0;  // -1 / +1: that side of the bed is against a wall
   for (int k = 0; k < 60 && bed < 0; ++k) {
     const Wall& w = s.walls[pick_weighted(rng, weights)];
-    const double free_len = w.length - 2 * bh.x;
+    const double free_len = w.length - 2 * half_width;
     if (free_len < 0) continue;
     int side = 0;
     double t;
-    if (kind != 0 && chance(rng, 0.45)) {
+    if (kind != 0 && !twin && chance(rng, 0.45)) {
       side = chance(rng, 0.5) ? -1 : 1;
       const double g = uniform(rng, 0.0, 0.03);
-      t = side < 0 ? bh.x + g : w.length - bh.x - g;
+      t = side < 0 ? half_width + g : w.length - half_width - g;
     } else {
       t = 0.5 * w.length + (u01(rng) - 0.5) * 0.5 * free_len;
     }
     const Frame fr = wall_frame(w, t);
     const double gap = uniform(rng, 0.0, 0.03);
-    Candidate c{Furnisher::make(bed_label, bh, fr.at(0, gap + bh.z), fr.yaw), {}};
-    c.zones.push_back(Furnisher::front_zone(c.obj, 0.55));
-    if (!s.contains(c.zones.back())) continue;
-    if (f.try_add(c, bed_group)) {
+    std::vector<Candidate> beds;
+    for (double u : twin ? std::vector<double>{-bed_u, bed_u} : std::vector<double>{0.0}) {
+      Candidate c{Furnisher::make(bed_label, bh, fr.at(u, gap + bh.z), fr.yaw), {}};
+      c.zones.push_back(Furnisher::front_zone(c.obj, 0.55));
+      if (!s.contains(c.zones.back())) break;
+      beds.push_back(std::move(c));
+    }
+    if (beds.size() != (twin ? 2u : 1u)) continue;
+    if (f.try_add(beds, bed_group)) {
       bed = f.count() - 1;
       bed_frame = fr;
       bed_gap = gap;
@@ -228,19 +244,21 @@ bool furnish_bedroom(Furnisher& f) {
   if (bed < 0) return false;
   const Object bed_obj = f.placed()[static_cast<size_t>(bed)].obj;
 
-  // Nightstands beside the head, one model for both.
-  const int n_ns = kind == 0 ? pick_count(rng, {0.15, 0.2, 0.65}) : pick_count(rng, {0.4, 0.48, 0.12});
-  std::vector<int> sides;
-  if (n_ns == 2) sides = {-1, 1};
-  if (n_ns == 1) sides = {chance(rng, 0.5) ? -1 : 1};
-  if (blocked_side != 0) {
-    sides.erase(std::remove(sides.begin(), sides.end(), blocked_side), sides.end());
-    if (n_ns >= 1 && sides.empty()) sides = {-blocked_side};
+  // Nightstands beside the head(s), one model for all.
+  const int n_ns = kind == 0 ? pick_count(rng, {0.1, 0.2, 0.7}) : pick_count(rng, {0.35, 0.5, 0.15});
+  std::vector<double> spots;  // u of each nightstand
+  const double outer = half_width + ns_gap + nh.x;
+  if (twin) spots.push_back(0.0);
+  if (n_ns == 2) spots.insert(spots.end(), {-outer, outer});
+  if (n_ns == 1) {
+    int side = chance(rng, 0.5) ? -1 : 1;
+    if (side == blocked_side) side = -side;
+    if (!twin) spots.push_back(side * outer);
   }
-  const Vec3 nh = sample_half_size("nightstand", rng);
-  const double ns_gap = uniform(rng, 0.02, 0.08);
-  for (int side : sides) {
-    const double u = side * (bh.x + ns_gap + nh.x);
+  if (blocked_side != 0) {
+    spots.erase(std::remove(spots.begin(), spots.end(), blocked_side * outer), spots.end());
+  }
+  for (double u : spots) {
     const double v = uniform(rng, 0.0, 0.03) + nh.z;
     f.try_add(Candidate{Furnisher::make("nightstand", nh, bed_frame.at(u, v), bed_frame.yaw), {}}, bed_group);
   }
@@ -249,17 +267,17 @@ bool furnish_bedroom(Furnisher& f) {
   if (chance(rng, 0.04)) {
     const Vec3 sh = sample_half_size("stool", rng, SizeVariant::kBench);
     const double v = bed_gap + 2 * bh.z + uniform(rng, 0.05, 0.15) + sh.z;
-    f.try_add(Candidate{Furnisher::make("stool", sh, bed_frame.at(0, v), bed_frame.yaw), {}}, bed_group);
+    f.try_add(Candidate{Furnisher::make("stool", sh, bed_frame.at(twin ? -bed_u : 0.0, v), bed_frame.yaw), {}}, bed_group);
   }
 
   // Wardrobes.
-  const int n_wardrobes = pick_count(rng, {0.2, 0.64, 0.16});
+  const int n_wardrobes = pick_count(rng, {0.15, 0.65, 0.2});
   for (int i = 0; i < n_wardrobes; ++i) {
     f.place_on_wall("wardrobe", sample_half_size("wardrobe", rng), 0.6, 0.55);
   }
 
   // A TV stand on the wall the bed faces, in line with the bed.
-  if (chance(rng, 0.23) && f.slots_left() > 0) {
+  if (chance(rng, 0.3) && f.slots_left() > 0) {
     const Vec3 th = sample_half_size("tv_stand", rng);
     const Vec2 front = front_direction(bed_obj.yaw);
     const Vec2 bc = centre_of(bed_obj);
@@ -278,24 +296,24 @@ bool furnish_bedroom(Furnisher& f) {
   }
 
   // A dressing table with its seat.
-  if (chance(rng, 0.13)) {
+  if (chance(rng, 0.16)) {
     const size_t k = pick_weighted(rng, {0.35, 0.4, 0.1, 0.15});
     const char* seat = k == 0 ? "dressing_chair" : k == 1 ? "stool" : k == 2 ? "chair" : "";
     place_piece_with_seat(f, "dressing_table", seat, 0.3);
   }
   // A desk with a chair.
-  if (chance(rng, 0.11)) place_piece_with_seat(f, "desk", chance(rng, 0.92) ? "chair" : "", 0.35);
+  if (chance(rng, 0.15)) place_piece_with_seat(f, "desk", chance(rng, 0.92) ? "chair" : "", 0.35);
 
   // Storage along the walls.
-  if (chance(rng, 0.12)) f.place_on_wall("cabinet", sample_half_size("cabinet", rng), 0.4, 0.3);
-  if (chance(rng, 0.08)) f.place_on_wall("shelf", sample_half_size("shelf", rng), 0.3, 0.3);
-  if (chance(rng, 0.05)) f.place_on_wall("bookshelf", sample_half_size("bookshelf", rng), 0.4, 0.4);
+  if (chance(rng, 0.2)) f.place_on_wall("cabinet", sample_half_size("cabinet", rng), 0.4, 0.3);
+  if (chance(rng, 0.1)) f.place_on_wall("shelf", sample_half_size("shelf", rng), 0.3, 0.3);
+  if (chance(rng, 0.07)) f.place_on_wall("bookshelf", sample_half_size("bookshelf", rng), 0.4, 0.4);
   if (chance(rng, kind == 2 ? 0.6 : 0.015)) {
     f.place_on_wall("children_cabinet", sample_half_size("children_cabinet", rng), 0.4, 0.4);
   }
 
   // A small table with chairs (a tea or work corner).
-  if (chance(rng, 0.1) && f.slots_left() > 0) {
+  if (chance(rng, 0.13) && f.slots_left() > 0) {
     const Vec3 tbh = sample_half_size("table", rng);
     const int seats = std::min(f.slots_left() - 1, pick_count(rng, {0.35, 0.45, 0.2}));
     const std::string seat = chance(rng, 0.8) ? "chair" : "armchair";
@@ -337,7 +355,7 @@ bool furnish_bedroom(Furnisher& f) {
   for (int i = 0; i < 2; ++i) {
     const bool pendant = (i == 0) ? lamp == 0 : lamp == 1;
     if (i == 0 && lamp == 2) continue;
-    if (i == 1 && !chance(rng, 0.07)) continue;
+    if (i == 1 && !chance(rng, 0.15)) continue;
     if (pendant && chance(rng, 0.5)) {
       place_lamp_near(f, "pendant_lamp", bed_spot, 0.05);
     } else {
@@ -645,13 +663,14 @@ bool furnish_library(Furnisher& f) {
   // A desk with a chair: against a wall, or free-standing with the chair behind it
   // (between desk and wall) so that the user faces the room.
   if (chance(rng, 0.8)) {
-    const size_t k = pick_weighted(rng, {0.35, 0.3, 0.2, 0.15});
+    // (3D-FUTURE files office chairs under lounge_chair.)
+    const size_t k = pick_weighted(rng, {0.25, 0.2, 0.45, 0.1});
     const char* seat = k == 0 ? "dining_chair" : k == 1 ? "chinese_chair" : k == 2 ? "lounge_chair" : "armchair";
     if (chance(rng, 0.55)) {
       place_piece_with_seat(f, "desk", seat, 0.3);
     } else if (f.slots_left() >= 2) {
       const Vec3 dh = sample_half_size("desk", rng);
-      const Vec3 ch = sample_half_size(seat, rng);
+      const Vec3 ch = sample_half_size(seat, rng, seat_variant(seat));
       place_wall_group(f, dh.x, 0.1, 40, [&](const Frame& fr) {
         const double chair_v = uniform(rng, 0.35, 0.6) + ch.z;
         const double desk_v = chair_v + ch.z + uniform(rng, 0.0, 0.08) + dh.z;

@@ -109,7 +109,8 @@ TEST(Synth, MainFurnitureOfEachRoomType) {
   };
   for (uint64_t i = 0; i < 200; ++i) {
     const Layout bed = synth_room(room_type("bedroom"), 9, i);
-    EXPECT_EQ(count(bed, "double_bed") + count(bed, "single_bed") + count(bed, "kids_bed"), 1);
+    const int beds = count(bed, "double_bed") + count(bed, "single_bed") + count(bed, "kids_bed");
+    EXPECT_TRUE(beds == 1 || (beds == 2 && count(bed, "single_bed") == 2)) << beds;  // or twin beds
     const Layout din = synth_room(room_type("diningroom"), 9, i);
     EXPECT_GE(count(din, "dining_table"), 1);
     EXPECT_GE(count(din, "dining_chair"), 2);
