@@ -40,5 +40,6 @@ GlobalOptions& global_options();
 
 #define COFS_CONCAT_INNER(a, b) a##b
 #define COFS_CONCAT(a, b) COFS_CONCAT_INNER(a, b)
-#define COFS_COMMAND(name, description, setup) \
-  static ::cofs::cli::Registrar COFS_CONCAT(cofs_command_, __LINE__)(name, description, setup)
+// Variadic so that commas inside the setup lambda's braces need no extra parentheses.
+#define COFS_COMMAND(name, description, ...) \
+  static ::cofs::cli::Registrar COFS_CONCAT(cofs_command_, __LINE__)(name, description, __VA_ARGS__)
