@@ -36,6 +36,7 @@ constexpr size_t kMaxHoles = 256;
 constexpr size_t kMaxObjects = 4096;
 constexpr double kMaxCoordinate = 1e5;  // metres, |x| for positions, points, centroid
 constexpr double kMaxHalfSize = 1e3;    // metres
+constexpr int kMaxDepth = 32;           // JSON nesting
 
 // Short text of a JSON value for error messages.
 std::string show(const json& j) {
@@ -182,13 +183,17 @@ Object read_object(const Reader& r, const json& j, const std::string& path, cons
     if (!(h[i] > 0.0f)) r.fail(ip, "must be > 0, got " + num_text(v));
   }
   o.half_size = {h[0], h[1], h[2]};
-  // Any finite yaw is accepted and wrapped into [-pi, pi].
-  o.yaw = wrap_angle(static_cast<float>(r.number(r.member(j, path, "yaw"), path + ".yaw", 1e6)));
+  // Any finite yaw is accepted; one outside [-pi, pi] (pi as a float) is wrapped into it.
+  // In-range values are kept bit for bit.
+  const float yaw = static_cast<float>(r.number(r.member(j, path, "yaw"), path + ".yaw", 1e6));
+  constexpr float kPiF = static_cast<float>(M_PI);
+  o.yaw = (yaw >= -kPiF && yaw <= kPiF) ? yaw : wrap_angle(yaw);
   return o;
 }
 
 // Shortest text that reads back (as a double, then cast) to exactly `f`.
 std::string float_text(float f) {
+  if (f == 0.0f && std::signbit(f)) return "-0.0";  // "-0" would read back as the integer 0
   std::string s = fmt::format("{}", f);
   double d = 0.0;
   const auto res = std::from_chars(s.data(), s.data() + s.size(), d);
@@ -196,7 +201,10 @@ std::string float_text(float f) {
   return s;
 }
 
-std::string double_text(double v) { return fmt::format("{}", v); }
+std::string double_text(double v) {
+  if (v == 0.0 && std::signbit(v)) return "-0.0";
+  return fmt::format("{}", v);
+}
 
 std::string quote(const std::string& s) { return json(s).dump(-1, ' ', false, json::error_handler_t::replace); }
 
@@ -262,8 +270,16 @@ Layout scene_from_json(std::string_view text, const std::string& where) {
   const Reader r(where);
   json doc;
   try {
-    doc = json::parse(text.begin(), text.end());
-  } catch (const json::parse_error& e) {
+    // Bounded nesting: the document is 5 levels deep; a hostile one could be 10^6 deep,
+    // and printing or destroying such a value recurses.
+    const json::parser_callback_t limit_depth = [&](int depth, json::parse_event_t, json&) {
+      if (depth > kMaxDepth) {
+        throw InputError(where + ": not valid JSON: nested deeper than " + std::to_string(kMaxDepth) + " levels");
+      }
+      return true;
+    };
+    doc = json::parse(text.begin(), text.end(), limit_depth);
+  } catch (const json::exception& e) {  // parse_error, or out_of_range for 1e400
     std::string msg = e.what();
     const auto close = msg.find("] ");
     if (msg.rfind("[json.exception", 0) == 0 && close != std::string::npos) msg = msg.substr(close + 2);
