@@ -168,10 +168,11 @@ class Reader {
   float number(const json& v, const std::string& key) const {
     if (!v.is_number()) fail(key, std::string("expected a number, got ") + v.type_name());
     const double d = v.get<double>();
-    if (!std::isfinite(d) || std::abs(d) > std::numeric_limits<float>::max()) {
-      fail(key, "value " + v.dump() + " is not a finite float");
-    }
-    return static_cast<float>(d);
+    // Values up to FLT_MAX + half an ulp round to FLT_MAX (e.g. "3.4028235e+38").
+    constexpr double kRoundsToMax = 3.4028235677973366e38;
+    if (!(std::abs(d) < kRoundsToMax)) fail(key, "value " + v.dump() + " is not a finite float");
+    constexpr float kMax = std::numeric_limits<float>::max();
+    return std::abs(d) > kMax ? std::copysign(kMax, static_cast<float>(d > 0 ? 1 : -1)) : static_cast<float>(d);
   }
 
   int integer(const json& v, const std::string& key) const {

@@ -1,0 +1,62 @@
+#!/usr/bin/env bash
+# Builds the libFuzzer targets (fuzz/*_fuzz.cpp -> fuzz_<name>, clang-14 with ASan +
+# UBSan) and runs every fuzz_* target found for a bounded time from its committed seed
+# corpus fuzz/corpus/<name>/ (read only; new inputs go to a scratch corpus in the build
+# folder). Exits non-zero if any target crashes; the crashing input is kept as
+# <build>/fuzz-artifacts/<name>-crash-* (rerun: <build>/fuzz/fuzz_<name> <file>).
+#
+# Usage: scripts/fuzz.sh [seconds-per-fuzzer]     (default 30)
+# Env:   COFS_FUZZ_BUILD (default build-fuzz), COFS_FUZZ_JOBS (build -j, default 2)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+secs="${1:-30}"
+build="${COFS_FUZZ_BUILD:-build-fuzz}"
+jobs="${COFS_FUZZ_JOBS:-2}"
+case "$secs" in ''|*[!0-9]*) echo "fuzz.sh: seconds must be a whole number, got '$secs'" >&2; exit 2;; esac
+
+cmake -S . -B "$build" -G Ninja -DCOFS_FUZZ=ON -DCOFS_WITH_TORCH=OFF -DCOFS_TESTS=OFF \
+  -DCOFS_BENCH=OFF -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 >/dev/null
+targets=()
+for src in fuzz/*_fuzz.cpp; do
+  name="$(basename "$src" _fuzz.cpp)"
+  targets+=("fuzz_$name")
+done
+if [ "${#targets[@]}" -eq 0 ]; then
+  echo "fuzz.sh: no fuzz/*_fuzz.cpp targets" >&2
+  exit 2
+fi
+cmake --build "$build" -j "$jobs" --target "${targets[@]}"
+
+# UBSan reports must stop the run (the build does not use -fno-sanitize-recover).
+export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1:${UBSAN_OPTIONS:-}"
+export ASAN_OPTIONS="detect_leaks=1:${ASAN_OPTIONS:-}"
+
+mkdir -p "$build/fuzz-artifacts"
+failed=()
+for exe in "$build"/fuzz/fuzz_*; do
+  [ -x "$exe" ] && [ -f "$exe" ] || continue
+  name="$(basename "$exe")"
+  name="${name#fuzz_}"
+  work="$build/fuzz-corpus/$name"
+  mkdir -p "$work"
+  seeds=()
+  [ -d "fuzz/corpus/$name" ] && seeds+=("fuzz/corpus/$name")
+  echo "=== fuzz_$name: ${secs}s (seeds: ${seeds[*]:-none})" >&2
+  if ! "$exe" -max_total_time="$secs" -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 \
+       -artifact_prefix="$build/fuzz-artifacts/$name-" "$work" "${seeds[@]}" \
+       >"$build/fuzz-artifacts/$name.log" 2>&1; then
+    echo "fuzz_$name: FAILED (log: $build/fuzz-artifacts/$name.log)" >&2
+    tail -n 40 "$build/fuzz-artifacts/$name.log" >&2
+    failed+=("$name")
+  else
+    grep -E "stat::number_of_executed_units|stat::new_units_added" "$build/fuzz-artifacts/$name.log" \
+      | sed "s/^/fuzz_$name: /" >&2 || true
+  fi
+done
+
+if [ "${#failed[@]}" -gt 0 ]; then
+  echo "fuzz.sh: crashes in: ${failed[*]}" >&2
+  exit 1
+fi
+echo "fuzz.sh: all fuzzers ran ${secs}s without a crash" >&2
