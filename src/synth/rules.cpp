@@ -236,12 +236,14 @@ RuleReport Checker::run() {
     }
     if (floor_ok && is_bed(o.label)) {
       double worst = 0;
-      check(against_wall(o, l_.floor, &worst), "bed_against_wall", {i},
+      const bool at_wall = against_wall(o, l_.floor, &worst);
+      check(at_wall, "bed_against_wall", {i},
             name(l_, i) + ": headboard not against a wall (back edge up to " + fmt(worst) + " m from it)");
     }
     if (floor_ok && is_wall_object(o.label)) {
       double worst = 0;
-      check(against_wall(o, l_.floor, &worst), "wall_objects_against_wall", {i},
+      const bool at_wall = against_wall(o, l_.floor, &worst);
+      check(at_wall, "wall_objects_against_wall", {i},
             name(l_, i) + ": back not against a wall (back edge up to " + fmt(worst) + " m from it)");
     }
     if (o.label == "nightstand") {

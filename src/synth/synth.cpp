@@ -277,22 +277,28 @@ bool furnish_bedroom(Furnisher& f) {
   }
 
   // A TV stand on the wall the bed faces, in line with the bed.
-  if (chance(rng, 0.3) && f.slots_left() > 0) {
+  if (chance(rng, 0.42) && f.slots_left() > 0) {
     const Vec3 th = sample_half_size("tv_stand", rng);
     const Vec2 front = front_direction(bed_obj.yaw);
     const Vec2 bc = centre_of(bed_obj);
     bool done = false;
     const int group = f.new_group();
-    for (const Wall& w : s.walls) {
-      if (done || w.normal.x * front.x + w.normal.z * front.z > -0.99) continue;
-      const double t = (bc.x - w.a.x) * w.dir.x + (bc.z - w.a.z) * w.dir.z;
-      if (t < th.x || t > w.length - th.x) continue;
-      const Frame fr = wall_frame(w, t);
-      Candidate c{Furnisher::make("tv_stand", th, fr.at(0, uniform(rng, 0.0, 0.03) + th.z), fr.yaw), {}};
-      c.zones.push_back(Furnisher::front_zone(c.obj, 0.5));
-      done = f.try_add(c, group);
+    // In line with the bed first, then anywhere on such a wall within 40 degrees of the
+    // bed's axis; no TV when there is no such spot.
+    for (int k = 0; k < 12 && !done; ++k) {
+      for (const Wall& w : s.walls) {
+        if (done || w.normal.x * front.x + w.normal.z * front.z > -0.99 || w.length < 2 * th.x) continue;
+        double t = (bc.x - w.a.x) * w.dir.x + (bc.z - w.a.z) * w.dir.z;
+        if (k > 0) t = th.x + u01(rng) * (w.length - 2 * th.x);
+        if (t < th.x || t > w.length - th.x) continue;
+        const Frame fr = wall_frame(w, t);
+        Candidate c{Furnisher::make("tv_stand", th, fr.at(0, uniform(rng, 0.0, 0.03) + th.z), fr.yaw), {}};
+        const Vec2 to = {c.obj.position.x - bc.x, c.obj.position.z - bc.z};
+        if (front.x * to.x + front.z * to.z < std::cos(40.0 * kPi / 180.0) * std::hypot(to.x, to.z)) continue;
+        c.zones.push_back(Furnisher::front_zone(c.obj, 0.5));
+        done = f.try_add(c, group);
+      }
     }
-    if (!done) f.place_on_wall("tv_stand", th, 0.6, 0.2);
   }
 
   // A dressing table with its seat.
