@@ -108,6 +108,10 @@ int Furnisher::place_lamp(const std::string& label, Vec2 c) {
   const Vec3 half = sample_half_size(label, rng_);
   Object o = make(label, half, c, 0.0);
   o.position.y = static_cast<float>(ceiling_ - half.y);
+  // One lamp per spot: keep 1 m between lamp centres.
+  for (const Placed& p : placed_) {
+    if (p.ceiling && std::hypot(p.obj.position.x - c.x, p.obj.position.z - c.z) < 1.0) return -1;
+  }
   if (!try_add(Candidate{o, {}}, new_group())) return -1;
   return count() - 1;
 }

@@ -592,10 +592,10 @@ void place_living_extras(Furnisher& f, bool dining) {
   auto& rng = f.rng();
   struct Extra { const char* label; double p_living, p_dining, clear; };
   const Extra extras[] = {
-      {"cabinet", 0.3, 0.45, 0.5},       {"wine_cabinet", 0.12, 0.3, 0.5},
-      {"bookshelf", 0.12, 0.06, 0.5},    {"shelf", 0.14, 0.1, 0.4},
-      {"console_table", 0.12, 0.1, 0.5}, {"wardrobe", 0.04, 0.03, 0.6},
-      {"cabinet", 0.1, 0.12, 0.5},
+      {"cabinet", 0.35, 0.5, 0.5},       {"wine_cabinet", 0.15, 0.35, 0.5},
+      {"bookshelf", 0.15, 0.08, 0.5},    {"shelf", 0.18, 0.12, 0.4},
+      {"console_table", 0.15, 0.12, 0.5}, {"wardrobe", 0.05, 0.04, 0.6},
+      {"cabinet", 0.15, 0.2, 0.5},       {"wine_cabinet", 0.0, 0.1, 0.5},
   };
   for (const Extra& e : extras) {
     if (!chance(rng, dining ? e.p_dining : e.p_living)) continue;
@@ -606,7 +606,7 @@ void place_living_extras(Furnisher& f, bool dining) {
   }
   // Loose seats: a stool, a lounge chair or a lazy sofa in a free spot facing the room.
   const char* loose[] = {"stool", "lounge_chair", "chinese_chair", "lazy_sofa", "armchair"};
-  const double p_loose[] = {0.1, 0.06, 0.05, 0.04, 0.05};
+  const double p_loose[] = {0.12, 0.08, 0.06, 0.04, 0.08};
   for (int i = 0; i < 5; ++i) {
     if (!chance(rng, p_loose[i])) continue;
     f.place_on_wall(loose[i], sample_half_size(loose[i], rng), 0.4, 0.3, 20);
@@ -617,8 +617,8 @@ bool furnish_living(Furnisher& f, bool dining_room) {
   auto& rng = f.rng();
   const RoomShape& s = f.shape();
   const double area = s.area();
-  bool has_sofa_group = !dining_room || (area >= 20 && chance(rng, 0.6));
-  const bool has_dining = dining_room || (area >= 22 && chance(rng, 0.55));
+  bool has_sofa_group = !dining_room || (area >= 18 && chance(rng, 0.65));
+  const bool has_dining = dining_room || (area >= 18 && chance(rng, 0.6));
   SofaGroupResult sofa;
   DiningResult table;
   if (dining_room) {

@@ -1,7 +1,9 @@
 // Renders sample synthetic rooms for a person to look at, when COFS_SYNTH_RENDER_DIR
-// names a folder (skipped otherwise): <dir>/<roomtype>_<index>.png with labels.
+// names a folder (skipped otherwise): <dir>/<roomtype>_<index>.png with labels, and
+// <dir>/<roomtype>_grid.png with the first 9 rooms side by side (3 x 3).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <string>
@@ -24,10 +26,27 @@ TEST(SynthRender, SampleRooms) {
   opts.size = 512;
   opts.labels = true;
   for (const RoomType& rt : all_room_types()) {
+    Image grid;
+    const int cell = 400;
+    grid.width = grid.height = 3 * cell;
+    grid.rgb.assign(static_cast<size_t>(grid.width) * grid.height * 3, 255);
     for (int i = 0; i < n; ++i) {
       const Layout l = synth_room(rt, seed, static_cast<uint64_t>(i));
       render_png(l, std::filesystem::path(dir) / (rt.name + "_" + std::to_string(i) + ".png"), opts);
+      if (i >= 9) continue;
+      RenderOptions small = opts;
+      small.size = cell;
+      const Image im = render_image(l, small);
+      for (int y = 0; y < std::min(cell, im.height); ++y) {
+        for (int x = 0; x < std::min(cell, im.width); ++x) {
+          for (int c = 0; c < 3; ++c) {
+            grid.rgb[(static_cast<size_t>((i / 3) * cell + y) * grid.width + (i % 3) * cell + x) * 3 + c] =
+                im.rgb[(static_cast<size_t>(y) * im.width + x) * 3 + c];
+          }
+        }
+      }
     }
+    write_png(grid, std::filesystem::path(dir) / (rt.name + "_grid.png"));
   }
 }
 

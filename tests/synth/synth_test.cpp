@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -98,6 +99,23 @@ TEST(Synth, ObjectsRestOnTheFloorAndLampsHang) {
         EXPECT_LE(o.yaw, 3.1416f);
       }
     }
+  }
+}
+
+TEST(Synth, ObjectCountsPerRoomType) {
+  for (const RoomType& rt : all_room_types()) {
+    const auto rooms = synth_rooms(rt, 2, 1000, 2);
+    size_t total = 0, lo = 1000, hi = 0;
+    for (const Layout& l : rooms) {
+      total += l.objects.size();
+      lo = std::min(lo, l.objects.size());
+      hi = std::max(hi, l.objects.size());
+    }
+    const double mean = static_cast<double>(total) / rooms.size();
+    std::printf("%s: mean %.2f objects, %zu..%zu\n", rt.name.c_str(), mean, lo, hi);
+    EXPECT_GE(mean, rt.name == "library" ? 4.0 : 5.0) << rt.name;
+    EXPECT_GE(static_cast<int>(lo), rt.min_objects);
+    EXPECT_LE(static_cast<int>(hi), rt.max_objects);
   }
 }
 
