@@ -25,6 +25,7 @@
 #include <cmath>
 #include <thread>
 
+#include "core/error.h"
 #include "synth/furnisher.h"
 #include "synth/room_shape.h"
 #include "synth/rules.h"
@@ -754,6 +755,20 @@ bool main_furniture_present(const std::string& room_type, const Layout& l) {
   return true;
 }
 
+// Datasets store the floor as triangles; readers rebuild it by a polygon union, which
+// (Boost.Geometry, in rare near-degenerate configurations) can lose a triangle. A floor
+// that does not come back whole is drawn again.
+bool survives_triangles(const FloorPlan& floor) {
+  std::vector<std::array<double, 3>> v;
+  std::vector<std::array<int64_t, 3>> f;
+  floor.to_triangles(v, f);
+  try {
+    return std::abs(FloorPlan::from_triangles(v, f, floor.centroid).area() - floor.area()) < 1e-4;
+  } catch (const InputError&) {
+    return false;
+  }
+}
+
 }  // namespace
 
 Layout synth_room(const RoomType& rt, uint64_t seed, uint64_t index) {
@@ -778,6 +793,7 @@ Layout synth_room(const RoomType& rt, uint64_t seed, uint64_t index) {
     if (!ok || f.count() < rt.min_objects) continue;
     Layout l = f.take_layout(rt, scene_id);
     l.floor = FloorPlan::from_points(shape.ring, centroid);
+    if (!survives_triangles(l.floor)) continue;
     if (!main_furniture_present(rt.name, l)) continue;
     if (check_layout(l).ok()) return l;
     best = std::move(l);

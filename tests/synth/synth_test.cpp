@@ -168,3 +168,23 @@ TEST(Synth, BedroomStatisticsResemble3DFront) {
 
 }  // namespace
 }  // namespace cofs
+
+namespace cofs {
+namespace {
+
+// ATISS stores floors as triangles: the synthetic floors must survive the round trip.
+TEST(Synth, FloorSurvivesTriangleRoundTrip) {
+  for (const RoomType& rt : all_room_types()) {
+    for (uint64_t i = 0; i < 2000; ++i) {
+      const Layout l = synth_room(rt, i < 1000 ? 1 : 2, i % 1000 + (i < 1000 ? 3000 : 4000));
+      std::vector<std::array<double, 3>> v;
+      std::vector<std::array<int64_t, 3>> f;
+      l.floor.to_triangles(v, f);
+      const FloorPlan back = FloorPlan::from_triangles(v, f, l.floor.centroid);
+      ASSERT_NEAR(back.area(), l.floor.area(), 1e-3) << rt.name << " " << i << " ring of " << l.floor.polygons[0].outer.size();
+    }
+  }
+}
+
+}  // namespace
+}  // namespace cofs
