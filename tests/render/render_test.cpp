@@ -19,6 +19,10 @@
 #include "layout/scene_json.h"
 #include "render/render.h"
 
+// cairo 1.16's toy text API keeps a few fontconfig patterns for the life of the process
+// (1 KB, the same after 1 or 100 renders); LeakSanitizer would report them at exit.
+extern "C" const char* __lsan_default_suppressions() { return "leak:libfontconfig.so\n"; }
+
 namespace cofs {
 namespace {
 
