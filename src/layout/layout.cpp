@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <string>
 
 #include "core/error.h"
@@ -181,6 +182,104 @@ FloorPlan FloorPlan::from_points(const std::vector<Vec2>& points, Vec3 centroid)
   return f;
 }
 
+namespace {
+
+// Boundary of a triangle mesh: directed edges of counter-clockwise triangles whose
+// reverse edge is not in the mesh, chained into rings (outer rings counter-clockwise,
+// holes clockwise). Exact for a proper mesh (shared vertices, no overlaps); returns
+// false when the edges do not chain or the area does not match the triangles', so the
+// caller can fall back to a polygon union.
+bool rings_from_mesh(const std::vector<Vec2>& pts, const std::vector<std::array<size_t, 3>>& tris,
+                     double tri_area, std::vector<Polygon>& out) {
+  std::map<std::pair<size_t, size_t>, int> edges;
+  for (const auto& t : tris) {
+    for (int e = 0; e < 3; ++e) {
+      const size_t u = t[static_cast<size_t>(e)], v = t[static_cast<size_t>((e + 1) % 3)];
+      auto rev = edges.find({v, u});
+      if (rev != edges.end()) {
+        if (--rev->second == 0) edges.erase(rev);
+      } else {
+        edges[{u, v}] += 1;
+      }
+    }
+  }
+  std::multimap<size_t, size_t> next;
+  for (const auto& [e, n] : edges) {
+    if (n != 1) return false;  // overlapping triangles
+    next.emplace(e.first, e.second);
+  }
+  std::vector<std::vector<Vec2>> rings;
+  while (!next.empty()) {
+    auto it = next.begin();
+    const size_t start = it->first;
+    size_t cur = it->second;
+    next.erase(it);
+    std::vector<Vec2> ring = {pts[start]};
+    size_t guard = 0;
+    while (cur != start) {
+      ring.push_back(pts[cur]);
+      auto nx = next.find(cur);
+      if (nx == next.end() || ++guard > pts.size() + 1) return false;
+      const size_t to = nx->second;
+      next.erase(nx);
+      cur = to;
+    }
+    ring = clean_ring(ring);
+    if (ring.size() >= 3 && std::abs(signed_area(ring)) > 1e-10) rings.push_back(std::move(ring));
+  }
+  std::vector<Polygon> polys;
+  std::vector<std::vector<Vec2>> holes;
+  for (auto& r : rings) {
+    if (signed_area(r) > 0) {
+      polys.push_back({std::move(r), {}});
+    } else {
+      holes.push_back(std::move(r));
+    }
+  }
+  for (auto& h : holes) {
+    bool placed = false;
+    for (auto& p : polys) {
+      bgx::Poly outer;
+      outer.outer() = bgx::to_ring(p.outer);
+      boost::geometry::correct(outer);
+      if (boost::geometry::covered_by(bgx::Point(h[0].x, h[0].z), outer)) {
+        p.holes.push_back(std::move(h));
+        placed = true;
+        break;
+      }
+    }
+    if (!placed) return false;
+  }
+  double area = 0;
+  for (const auto& p : polys) {
+    area += signed_area(p.outer);
+    for (const auto& h : p.holes) area += signed_area(h);
+  }
+  if (polys.empty() || std::abs(area - tri_area) > 1e-6 + 1e-4 * tri_area) return false;
+  if (polys.size() > 1) {
+    // Pieces meeting along T-junctions come out as separate rings: merge what touches.
+    bgx::MultiPoly acc;
+    for (const auto& p : polys) {
+      bgx::MultiPoly merged_next;
+      boost::geometry::union_(acc, bgx::to_poly(p), merged_next);
+      acc.swap(merged_next);
+    }
+    polys.clear();
+    for (auto& p : bgx::from_multi(acc)) {
+      p.outer = clean_ring(p.outer);
+      for (auto& h : p.holes) h = clean_ring(h);
+      if (p.outer.size() >= 3) polys.push_back(std::move(p));
+    }
+    double merged = 0;
+    for (const auto& p : polys) merged += std::abs(boost::geometry::area(bgx::to_poly(p)));
+    if (polys.empty() || std::abs(merged - tri_area) > 1e-6 + 1e-4 * tri_area) return false;
+  }
+  out = std::move(polys);
+  return true;
+}
+
+}  // namespace
+
 FloorPlan FloorPlan::from_triangles(const std::vector<std::array<double, 3>>& vertices,
                                     const std::vector<std::array<int64_t, 3>>& faces,
                                     Vec3 centroid) {
@@ -191,35 +290,62 @@ FloorPlan FloorPlan::from_triangles(const std::vector<std::array<double, 3>>& ve
       }
     }
   }
-  bgx::MultiPoly acc;
+  // Vertices at the same place (0.1 mm grid, world coordinates) are one vertex, so that
+  // meshes concatenated from several floor pieces share their edges.
+  std::map<std::pair<long long, long long>, size_t> ids;
+  std::vector<Vec2> pts;
+  std::vector<size_t> id_of(vertices.size());
+  for (size_t i = 0; i < vertices.size(); ++i) {
+    const auto key = std::make_pair(std::llround(vertices[i][0] * 1e4), std::llround(vertices[i][2] * 1e4));
+    auto [it, fresh] = ids.emplace(key, pts.size());
+    if (fresh) {
+      pts.push_back({static_cast<double>(key.first) / 1e4 - centroid.x,
+                     static_cast<double>(key.second) / 1e4 - centroid.z});
+    }
+    id_of[i] = it->second;
+  }
+  std::vector<std::array<size_t, 3>> tris;
+  double tri_area = 0;
   for (size_t f = 0; f < faces.size(); ++f) {
-    std::vector<Vec2> tri;
-    for (int64_t k : faces[f]) {
+    std::array<size_t, 3> t{};
+    for (size_t c = 0; c < 3; ++c) {
+      const int64_t k = faces[f][c];
       if (k < 0 || k >= static_cast<int64_t>(vertices.size())) {
         throw InputError("floor_plan_faces: face " + std::to_string(f) + " has index " +
                          std::to_string(k) + " outside [0, " + std::to_string(vertices.size()) + ")");
       }
-      const auto& v = vertices[static_cast<size_t>(k)];
-      // Snap to 0.1 mm so that edges shared by neighbouring triangles coincide exactly.
-      tri.push_back({std::round((v[0] - centroid.x) * 1e4) / 1e4,
-                     std::round((v[2] - centroid.z) * 1e4) / 1e4});
+      t[c] = id_of[static_cast<size_t>(k)];
     }
-    if (std::abs(signed_area(tri)) < 1e-10) continue;  // degenerate triangle
-    if (signed_area(tri) < 0) std::swap(tri[1], tri[2]);
+    if (t[0] == t[1] || t[1] == t[2] || t[0] == t[2]) continue;
+    double a = signed_area({pts[t[0]], pts[t[1]], pts[t[2]]});
+    if (std::abs(a) < 1e-10) continue;  // degenerate triangle
+    if (a < 0) {
+      std::swap(t[1], t[2]);
+      a = -a;
+    }
+    tri_area += a;
+    tris.push_back(t);
+  }
+  if (tris.empty()) throw InputError("floor plan: the floor triangles have no area");
+  FloorPlan out;
+  out.centroid = centroid;
+  if (rings_from_mesh(pts, tris, tri_area, out.polygons)) return out;
+
+  // Not a proper mesh (overlapping or T-junctioned triangles): union of the triangles.
+  bgx::MultiPoly acc;
+  for (const auto& t : tris) {
     bgx::Poly p;
-    p.outer() = bgx::to_ring(tri);
+    p.outer() = bgx::to_ring({pts[t[0]], pts[t[1]], pts[t[2]]});
     bgx::MultiPoly next;
     boost::geometry::union_(acc, p, next);
     acc.swap(next);
   }
-  if (acc.empty()) throw InputError("floor plan: the floor triangles have no area");
-  FloorPlan out;
-  out.centroid = centroid;
   for (auto& poly : bgx::from_multi(acc)) {
     poly.outer = clean_ring(poly.outer);
     for (auto& h : poly.holes) h = clean_ring(h);
     if (poly.outer.size() >= 3) out.polygons.push_back(std::move(poly));
   }
+  if (out.polygons.empty()) throw InputError("floor plan: the floor triangles have no area");
   return out;
 }
 

@@ -102,3 +102,39 @@ TEST(LayoutTest, WrapAngle) {
 
 }  // namespace
 }  // namespace cofs
+
+namespace cofs {
+namespace {
+
+TEST(FloorPlanTest, FromTrianglesOfConcatenatedMeshesWithDuplicateVertices) {
+  // Two floor pieces (a 2x1 and a 1x1 square) with their own copies of shared vertices,
+  // one triangle clockwise: one L-shaped polygon of area 3.
+  std::vector<std::array<double, 3>> v = {{0, 0, 0}, {2, 0, 0}, {2, 0, 1}, {0, 0, 1},
+                                          {0, 0, 1}, {1, 0, 1}, {1, 0, 2}, {0, 0, 2}};
+  std::vector<std::array<int64_t, 3>> f = {{0, 1, 2}, {0, 2, 3}, {4, 5, 6}, {4, 7, 6}};
+  const FloorPlan p = FloorPlan::from_triangles(v, f, Vec3{1.0f, 0.0f, 1.0f});
+  ASSERT_EQ(p.polygons.size(), 1u);
+  EXPECT_NEAR(p.area(), 3.0, 1e-9);
+  EXPECT_EQ(p.polygons[0].outer.size(), 6u);
+  EXPECT_TRUE(p.contains({-0.5, 0.5}));   // centred frame
+  EXPECT_FALSE(p.contains({0.5, 0.5}));   // the missing corner
+}
+
+TEST(FloorPlanTest, FromTrianglesKeepsHolesAndOverlapsFallBackToUnion) {
+  // A 3x3 square with a 1x1 hole, as 8 triangles around the hole.
+  std::vector<std::array<double, 3>> v = {{0, 0, 0}, {3, 0, 0}, {3, 0, 3}, {0, 0, 3},
+                                          {1, 0, 1}, {2, 0, 1}, {2, 0, 2}, {1, 0, 2}};
+  std::vector<std::array<int64_t, 3>> f = {{0, 1, 5}, {0, 5, 4}, {1, 2, 6}, {1, 6, 5},
+                                           {2, 3, 7}, {2, 7, 6}, {3, 0, 4}, {3, 4, 7}};
+  const FloorPlan p = FloorPlan::from_triangles(v, f, {});
+  ASSERT_EQ(p.polygons.size(), 1u);
+  EXPECT_EQ(p.polygons[0].holes.size(), 1u);
+  EXPECT_NEAR(p.area(), 8.0, 1e-9);
+  // Two overlapping triangles: not a mesh, the union is used.
+  std::vector<std::array<double, 3>> w = {{0, 0, 0}, {2, 0, 0}, {0, 0, 2}, {2, 0, 2}};
+  const FloorPlan u = FloorPlan::from_triangles(w, {{0, 1, 2}, {0, 1, 3}}, {});
+  EXPECT_NEAR(u.area(), 3.0, 1e-9);
+}
+
+}  // namespace
+}  // namespace cofs

@@ -1,0 +1,161 @@
+#include "model/checkpoint.h"
+
+#include <nlohmann/json.hpp>
+#include <torch/torch.h>
+
+#include <sstream>
+
+#include "core/error.h"
+#include "core/file_io.h"
+
+namespace cofs {
+
+namespace {
+
+using Json = nlohmann::json;
+
+torch::serialize::InputArchive open_archive(const std::filesystem::path& path, std::string& bytes) {
+  bytes = read_file(path);
+  torch::serialize::InputArchive ar;
+  try {
+    ar.load_from(bytes.data(), bytes.size());
+  } catch (const std::exception& e) {
+    std::string what = e.what();
+    what = what.substr(0, what.find('\n'));
+    throw InputError(path.string() + ": not a readable cofs checkpoint (" + what + ")");
+  }
+  return ar;
+}
+
+ModelMeta read_meta(torch::serialize::InputArchive& ar, const std::string& where) {
+  c10::IValue v;
+  if (!ar.try_read("meta", v) || !v.isString()) {
+    throw InputError(where + ": not a cofs checkpoint (no 'meta' record)");
+  }
+  return ModelMeta::from_json(v.toStringRef(), where);
+}
+
+}  // namespace
+
+std::string ModelMeta::to_json() const {
+  Json j;
+  j["format"] = "cofs-checkpoint";
+  j["format_version"] = kCheckpointFormatVersion;
+  j["model_config"] = Json::parse(config.to_json());
+  j["room_type"] = room_type;
+  j["object_types"] = object_types;
+  j["bounds_lo"] = bounds.lo;
+  j["bounds_hi"] = bounds.hi;
+  j["room_side"] = room_side;
+  j["object_counts"] = object_counts;
+  j["train_state"] = train_state.empty() ? Json::object() : Json::parse(train_state);
+  j["train_config"] = train_config.empty() ? Json::object() : Json::parse(train_config);
+  j["command"] = command;
+  return j.dump();
+}
+
+ModelMeta ModelMeta::from_json(const std::string& text, const std::string& where) {
+  ModelMeta m;
+  try {
+    const Json j = Json::parse(text);
+    if (j.value("format", "") != "cofs-checkpoint") throw InputError("not a cofs checkpoint");
+    const int version = j.at("format_version").get<int>();
+    if (version != kCheckpointFormatVersion) {
+      throw InputError("checkpoint format version " + std::to_string(version) +
+                       " is not supported (this build reads version " +
+                       std::to_string(kCheckpointFormatVersion) + ")");
+    }
+    m.config = ModelConfig::from_json(j.at("model_config").dump(), where);
+    m.room_type = j.at("room_type").get<std::string>();
+    m.object_types = j.at("object_types").get<std::vector<std::string>>();
+    m.bounds.lo = j.at("bounds_lo").get<std::array<float, kNumAttrs>>();
+    m.bounds.hi = j.at("bounds_hi").get<std::array<float, kNumAttrs>>();
+    m.room_side = j.at("room_side").get<float>();
+    m.object_counts = j.value("object_counts", std::vector<int>{});
+    m.train_state = j.value("train_state", Json::object()).dump();
+    m.train_config = j.value("train_config", Json::object()).dump();
+    m.command = j.value("command", "");
+  } catch (const InputError& e) {
+    rethrow_with_context(where, e);
+  } catch (const std::exception& e) {
+    throw InputError(where + ": bad checkpoint metadata: " + e.what());
+  }
+  if (static_cast<int>(m.object_types.size()) != m.config.n_classes) {
+    throw InputError(where + ": checkpoint lists " + std::to_string(m.object_types.size()) +
+                     " classes but its model has " + std::to_string(m.config.n_classes));
+  }
+  return m;
+}
+
+void save_checkpoint(const std::filesystem::path& path, CofsModel& model, const ModelMeta& meta,
+                     torch::optim::Optimizer* optimizer, bool half) {
+  torch::NoGradGuard no_grad;
+  torch::serialize::OutputArchive ar;
+  ar.write("meta", c10::IValue(meta.to_json()));
+  auto store = [&](const std::string& name, const torch::Tensor& t, bool is_buffer) {
+    auto cpu = t.detach().to(torch::kCPU);
+    if (half && cpu.is_floating_point()) cpu = cpu.to(torch::kHalf);
+    ar.write("model/" + name, cpu, is_buffer);
+  };
+  for (const auto& p : model->named_parameters()) store(p.key(), p.value(), false);
+  for (const auto& b : model->named_buffers()) store(b.key(), b.value(), true);
+  if (optimizer != nullptr) {
+    torch::serialize::OutputArchive opt;
+    optimizer->save(opt);
+    ar.write("optimizer", opt);
+  }
+  std::ostringstream os;
+  ar.save_to(os);
+  write_file_atomic(path, os.str());
+}
+
+ModelMeta read_checkpoint_meta(const std::filesystem::path& path) {
+  std::string bytes;
+  auto ar = open_archive(path, bytes);
+  return read_meta(ar, path.string());
+}
+
+LoadedModel load_checkpoint(const std::filesystem::path& path, const torch::Device& device) {
+  std::string bytes;
+  auto ar = open_archive(path, bytes);
+  LoadedModel out;
+  out.meta = read_meta(ar, path.string());
+  out.model = CofsModel(out.meta.config);
+  torch::NoGradGuard no_grad;
+  auto restore = [&](const std::string& name, torch::Tensor& dst, bool is_buffer) {
+    torch::Tensor t;
+    try {
+      ar.read("model/" + name, t, is_buffer);
+    } catch (const std::exception&) {
+      throw InputError(path.string() + ": checkpoint has no tensor '" + name + "'");
+    }
+    if (t.sizes() != dst.sizes()) {
+      std::ostringstream s;
+      s << path.string() << ": tensor '" << name << "' has shape " << t.sizes()
+        << ", the model config expects " << dst.sizes();
+      throw InputError(s.str());
+    }
+    dst.copy_(t.to(dst.dtype()));
+  };
+  for (auto& p : out.model->named_parameters()) restore(p.key(), p.value(), false);
+  for (auto& b : out.model->named_buffers()) restore(b.key(), b.value(), true);
+  out.model->to(device);
+  out.model->eval();
+  return out;
+}
+
+bool load_optimizer_state(const std::filesystem::path& path, torch::optim::Optimizer& optimizer) {
+  std::string bytes;
+  auto ar = open_archive(path, bytes);
+  torch::serialize::InputArchive opt;
+  if (!ar.try_read("optimizer", opt)) return false;
+  try {
+    optimizer.load(opt);
+  } catch (const std::exception& e) {
+    std::string what = e.what();
+    throw InputError(path.string() + ": optimizer state does not fit: " + what.substr(0, what.find('\n')));
+  }
+  return true;
+}
+
+}  // namespace cofs

@@ -1,0 +1,54 @@
+// Self-describing checkpoints: format version, model config, room type, class list,
+// attribute bounds, render window and object-count histogram travel with the weights,
+// so that a checkpoint alone is enough to sample. Training checkpoints also hold the
+// optimizer state and the training position, so `--resume` continues exactly.
+//
+// File: a torch::serialize archive with "meta" (JSON string), "model/<name>" tensors
+// (parameters and buffers; optionally stored as fp16) and "optimizer". Written
+// atomically (temp file + rename).
+#pragma once
+
+#include <torch/optim/optimizer.h>
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "data/dataset_stats.h"
+#include "model/cofs_model.h"
+
+namespace cofs {
+
+constexpr int kCheckpointFormatVersion = 1;
+
+struct ModelMeta {
+  ModelConfig config;
+  std::string room_type;
+  std::vector<std::string> object_types;  // C names, index = class id
+  AttrBounds bounds;                       // normalisation of the 7 continuous attributes
+  float room_side = 3.1f;                  // floor-mask window, metres
+  std::vector<int> object_counts;          // training histogram, index = number of objects
+  std::string train_state;                 // JSON: step, epoch, best validation NLL, ...
+  std::string train_config;                // JSON of the training config that made it
+  std::string command;                     // command line that trained it
+
+  std::string to_json() const;
+  static ModelMeta from_json(const std::string& text, const std::string& where);
+};
+
+void save_checkpoint(const std::filesystem::path& path, CofsModel& model, const ModelMeta& meta,
+                     torch::optim::Optimizer* optimizer = nullptr, bool half = false);
+
+struct LoadedModel {
+  ModelMeta meta;
+  CofsModel model{nullptr};
+};
+
+// Loads onto `device` in eval mode. A missing, corrupt, truncated or incompatible file is
+// an InputError naming the path and the problem.
+LoadedModel load_checkpoint(const std::filesystem::path& path, const torch::Device& device);
+ModelMeta read_checkpoint_meta(const std::filesystem::path& path);
+// Restores the optimizer state saved with the checkpoint (false if it has none).
+bool load_optimizer_state(const std::filesystem::path& path, torch::optim::Optimizer& optimizer);
+
+}  // namespace cofs

@@ -1,0 +1,216 @@
+#include "train/train_config.h"
+
+#include <nlohmann/json.hpp>
+#include <yaml-cpp/yaml.h>
+
+#include <functional>
+#include <map>
+#include <sstream>
+
+#include "core/error.h"
+#include "core/file_io.h"
+
+namespace cofs {
+
+namespace {
+
+using Json = nlohmann::json;
+
+std::vector<std::string> parse_list(const std::string& v) {
+  std::string s = v;
+  if (!s.empty() && s.front() == '[' && s.back() == ']') s = s.substr(1, s.size() - 2);
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    const auto b = item.find_first_not_of(" \t'\"");
+    const auto e = item.find_last_not_of(" \t'\"");
+    if (b != std::string::npos) out.push_back(item.substr(b, e - b + 1));
+  }
+  return out;
+}
+
+template <typename T>
+T parse_number(const std::string& key, const std::string& v) {
+  try {
+    size_t used = 0;
+    T out;
+    if constexpr (std::is_same_v<T, int>) {
+      out = std::stoi(v, &used);
+    } else if constexpr (std::is_same_v<T, int64_t>) {
+      out = std::stoll(v, &used);
+    } else if constexpr (std::is_same_v<T, uint64_t>) {
+      out = std::stoull(v, &used);
+    } else {
+      out = std::stod(v, &used);
+    }
+    if (used != v.size()) throw std::invalid_argument("trailing characters");
+    return out;
+  } catch (const std::exception&) {
+    throw InputError("config key '" + key + "': '" + v + "' is not a valid number");
+  }
+}
+
+struct Key {
+  std::function<void(TrainConfig&, const std::string&, const std::string&)> set;
+  std::function<Json(const TrainConfig&)> get;
+};
+
+template <typename T>
+Key num(T TrainConfig::*m) {
+  return {[m](TrainConfig& c, const std::string& k, const std::string& v) { c.*m = parse_number<T>(k, v); },
+          [m](const TrainConfig& c) { return Json(c.*m); }};
+}
+Key str(std::string TrainConfig::*m) {
+  return {[m](TrainConfig& c, const std::string&, const std::string& v) { c.*m = v; },
+          [m](const TrainConfig& c) { return Json(c.*m); }};
+}
+Key list(std::vector<std::string> TrainConfig::*m) {
+  return {[m](TrainConfig& c, const std::string&, const std::string& v) { c.*m = parse_list(v); },
+          [m](const TrainConfig& c) { return Json(c.*m); }};
+}
+
+const std::map<std::string, Key>& keys() {
+  static const std::map<std::string, Key> k = {
+      {"data.dataset", str(&TrainConfig::dataset)},
+      {"data.train_splits", list(&TrainConfig::train_splits)},
+      {"data.val_splits", list(&TrainConfig::val_splits)},
+      {"data.augment_rotation", str(&TrainConfig::augment_rotation)},
+      {"data.max_objects", num(&TrainConfig::max_objects)},
+      {"training.batch_size", num(&TrainConfig::batch_size)},
+      {"training.lr", num(&TrainConfig::lr)},
+      {"training.weight_decay", num(&TrainConfig::weight_decay)},
+      {"training.warmup_steps", num(&TrainConfig::warmup_steps)},
+      {"training.grad_clip", num(&TrainConfig::grad_clip)},
+      {"training.epochs", num(&TrainConfig::epochs)},
+      {"training.max_steps", num(&TrainConfig::max_steps)},
+      {"training.seed", num(&TrainConfig::seed)},
+      {"training.mask_min", num(&TrainConfig::mask_min)},
+      {"training.mask_max", num(&TrainConfig::mask_max)},
+      {"training.log_every", num(&TrainConfig::log_every)},
+      {"training.checkpoint_every", num(&TrainConfig::checkpoint_every)},
+      {"training.init_from", str(&TrainConfig::init_from)},
+      {"validation.every_epochs", num(&TrainConfig::val_every_epochs)},
+      {"validation.every_steps", num(&TrainConfig::val_every_steps)},
+      {"validation.batch_size", num(&TrainConfig::val_batch_size)},
+      {"validation.max_rooms", num(&TrainConfig::val_max_rooms)},
+  };
+  return k;
+}
+
+void require(bool ok, const std::string& msg) {
+  if (!ok) throw InputError("config: " + msg);
+}
+
+std::string scalar_text(const YAML::Node& n) {
+  if (n.IsSequence()) {
+    std::string s;
+    for (const auto& e : n) s += (s.empty() ? "" : ",") + e.as<std::string>();
+    return s;
+  }
+  return n.as<std::string>();
+}
+
+}  // namespace
+
+void TrainConfig::validate() const {
+  require(augment_rotation == "any" || augment_rotation == "quarter" || augment_rotation == "none",
+          "data.augment_rotation must be any, quarter or none, got '" + augment_rotation + "'");
+  require(!train_splits.empty(), "data.train_splits is empty");
+  require(max_objects >= 0, "data.max_objects must be >= 0");
+  require(batch_size >= 1, "training.batch_size must be >= 1, got " + std::to_string(batch_size));
+  require(lr > 0 && lr < 1, "training.lr must be in (0, 1)");
+  require(weight_decay >= 0, "training.weight_decay must be >= 0");
+  require(warmup_steps >= 0, "training.warmup_steps must be >= 0");
+  require(grad_clip > 0, "training.grad_clip must be > 0");
+  require(epochs >= 1, "training.epochs must be >= 1");
+  require(max_steps >= 0, "training.max_steps must be >= 0");
+  require(mask_min >= 0 && mask_max <= 1 && mask_min <= mask_max,
+          "training.mask_min/mask_max must satisfy 0 <= min <= max <= 1");
+  require(log_every >= 1 && checkpoint_every >= 1, "training.log_every/checkpoint_every must be >= 1");
+  require(val_every_epochs >= 1 && val_every_steps >= 0, "validation.every_* out of range");
+  require(val_batch_size >= 1 && val_max_rooms >= 0, "validation.batch_size/max_rooms out of range");
+}
+
+void TrainConfig::set(const std::string& key, const std::string& value) {
+  if (key.rfind("network.", 0) == 0) {
+    network.set(key.substr(8), value);
+    return;
+  }
+  const auto it = keys().find(key);
+  if (it == keys().end()) throw InputError("unknown config key '" + key + "'");
+  it->second.set(*this, key, value);
+}
+
+void TrainConfig::apply_override(const std::string& assignment) {
+  const auto eq = assignment.find('=');
+  if (eq == std::string::npos || eq == 0) {
+    throw InputError("--set expects section.key=value, got '" + assignment + "'");
+  }
+  set(assignment.substr(0, eq), assignment.substr(eq + 1));
+}
+
+std::string TrainConfig::to_json() const {
+  Json j;
+  for (const auto& [k, f] : keys()) {
+    const auto dot = k.find('.');
+    j[k.substr(0, dot)][k.substr(dot + 1)] = f.get(*this);
+  }
+  j["network"] = Json::parse(network.to_json());
+  return j.dump();
+}
+
+std::string TrainConfig::to_yaml() const {
+  const Json j = Json::parse(to_json());
+  YAML::Emitter out;
+  out << YAML::BeginMap;
+  for (const char* section : {"data", "network", "training", "validation"}) {
+    out << YAML::Key << section << YAML::Value << YAML::BeginMap;
+    for (const auto& [k, v] : j.at(section).items()) {
+      out << YAML::Key << k << YAML::Value;
+      if (v.is_array()) {
+        out << YAML::Flow << v.get<std::vector<std::string>>();
+      } else if (v.is_string()) {
+        out << v.get<std::string>();
+      } else {
+        out << v.dump();
+      }
+    }
+    out << YAML::EndMap;
+  }
+  out << YAML::EndMap;
+  return std::string(out.c_str()) + "\n";
+}
+
+TrainConfig TrainConfig::from_yaml_text(const std::string& text, const std::string& where) {
+  YAML::Node root;
+  try {
+    root = YAML::Load(text);
+  } catch (const std::exception& e) {
+    throw InputError(where + ": not valid YAML: " + e.what());
+  }
+  TrainConfig c;
+  if (root.IsNull()) return c;
+  if (!root.IsMap()) throw InputError(where + ": expected a map of sections");
+  for (const auto& section : root) {
+    const std::string name = section.first.as<std::string>();
+    if (!section.second.IsMap()) throw InputError(where + ": section '" + name + "' must be a map");
+    for (const auto& kv : section.second) {
+      const std::string key = name + "." + kv.first.as<std::string>();
+      try {
+        c.set(key, scalar_text(kv.second));
+      } catch (const InputError& e) {
+        rethrow_with_context(where, e);
+      } catch (const std::exception& e) {
+        throw InputError(where + ": " + key + ": " + e.what());
+      }
+    }
+  }
+  return c;
+}
+
+TrainConfig TrainConfig::from_yaml_file(const std::filesystem::path& path) {
+  return from_yaml_text(read_file(path), path.string());
+}
+
+}  // namespace cofs

@@ -1,0 +1,61 @@
+// Training configuration: a YAML file with ATISS-like sections (data, network, training,
+// validation), overridable per key with `--set section.key=value`. Torch-free.
+//
+//   data:       dataset, train_splits, val_splits, augment_rotation (any|quarter|none),
+//               max_objects (0 = the room type's limit)
+//   network:    every ModelConfig field (n_classes / max_objects come from the data)
+//   training:   batch_size, lr, weight_decay, warmup_steps, grad_clip, epochs, max_steps,
+//               seed, mask_min, mask_max, log_every, checkpoint_every, init_from
+//   validation: every_epochs, every_steps, batch_size, max_rooms
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "model/model_config.h"
+
+namespace cofs {
+
+struct TrainConfig {
+  // data
+  std::string dataset;                              // folder in ATISS format
+  std::vector<std::string> train_splits = {"train"};
+  std::vector<std::string> val_splits = {"val"};
+  std::string augment_rotation = "any";             // uniform 0..360 degrees (COFS)
+  int max_objects = 0;                              // 0 = the room type's max_objects
+  // network
+  ModelConfig network;
+  // training (the paper's values)
+  int batch_size = 128;
+  double lr = 1e-4;
+  double weight_decay = 1e-3;
+  int warmup_steps = 2000;
+  double grad_clip = 30.0;
+  int epochs = 1000;
+  int64_t max_steps = 0;       // 0 = epochs * steps per epoch
+  uint64_t seed = 1;
+  double mask_min = 0.0;       // masking ratio of C drawn per sequence from U(mask_min, mask_max)
+  double mask_max = 1.0;
+  int log_every = 20;          // steps
+  int checkpoint_every = 200;  // steps between last.pt writes
+  std::string init_from;       // transfer learning from a checkpoint
+  // validation
+  int val_every_epochs = 5;
+  int64_t val_every_steps = 0;  // > 0 overrides val_every_epochs
+  int val_batch_size = 128;
+  int val_max_rooms = 0;        // 0 = all
+
+  void validate() const;  // throws InputError naming the key
+  // "section.key" = value (YAML scalar syntax; lists as [a, b] or a,b).
+  void set(const std::string& key, const std::string& value);
+  // Applies "section.key=value".
+  void apply_override(const std::string& assignment);
+  std::string to_json() const;
+  std::string to_yaml() const;
+  static TrainConfig from_yaml_text(const std::string& text, const std::string& where);
+  static TrainConfig from_yaml_file(const std::filesystem::path& path);
+};
+
+}  // namespace cofs
