@@ -161,10 +161,21 @@ void cairo_fill(const FloorPlan& floor, double side, int n, uint8_t* out) {
 // for the triangle filter, as 22-bit fixed point.
 constexpr int kPrecisionBits = 32 - 8 - 2;
 
+inline uint8_t clip8(int32_t v) {
+  if (v >= (int32_t{1} << kPrecisionBits << 8)) return 255;
+  if (v <= 0) return 0;
+  return static_cast<uint8_t>(v >> kPrecisionBits);
+}
+
 struct Coeffs {
   int in = 0, out = 0, ksize = 0;
   std::vector<int> bounds;  // (xmin, count) per output pixel
   std::vector<int32_t> k;   // out * ksize
+  std::vector<uint8_t> full;  // per output pixel: the result when every tap reads 255
+  // Windows [xmin, xmin + count) start and end non-decreasingly with the output pixel, so
+  // the windows inside an input run [a, b) are the outputs [first_start_ge[a],
+  // first_end_gt[b]). Both tables have in + 1 entries.
+  std::vector<int> first_start_ge, first_end_gt;
 };
 
 Coeffs make_coeffs(int in_size, int out_size) {
@@ -203,13 +214,25 @@ Coeffs make_coeffs(int in_size, int out_size) {
     c.bounds[static_cast<size_t>(xx) * 2] = xmin;
     c.bounds[static_cast<size_t>(xx) * 2 + 1] = xmax;
   }
+  c.full.resize(static_cast<size_t>(out_size));
+  for (int xx = 0; xx < out_size; ++xx) {
+    int32_t ss = int32_t{1} << (kPrecisionBits - 1);
+    for (int x = 0; x < c.bounds[static_cast<size_t>(xx) * 2 + 1]; ++x) {
+      ss += 255 * c.k[static_cast<size_t>(xx) * static_cast<size_t>(c.ksize) + static_cast<size_t>(x)];
+    }
+    c.full[static_cast<size_t>(xx)] = clip8(ss);
+  }
+  c.first_start_ge.assign(static_cast<size_t>(in_size) + 1, out_size);
+  c.first_end_gt.assign(static_cast<size_t>(in_size) + 1, out_size);
+  for (int p = 0, xx = 0; p <= in_size; ++p) {
+    while (xx < out_size && c.bounds[static_cast<size_t>(xx) * 2] < p) ++xx;
+    c.first_start_ge[static_cast<size_t>(p)] = xx;
+  }
+  for (int p = 0, xx = 0; p <= in_size; ++p) {
+    while (xx < out_size && c.bounds[static_cast<size_t>(xx) * 2] + c.bounds[static_cast<size_t>(xx) * 2 + 1] <= p) ++xx;
+    c.first_end_gt[static_cast<size_t>(p)] = xx;
+  }
   return c;
-}
-
-inline uint8_t clip8(int32_t v) {
-  if (v >= (int32_t{1} << kPrecisionBits << 8)) return 255;
-  if (v <= 0) return 0;
-  return static_cast<uint8_t>(v >> kPrecisionBits);
 }
 
 const Coeffs& cached_coeffs(int in_size, int out_size) {
@@ -223,6 +246,85 @@ const Coeffs& cached_coeffs(int in_size, int out_size) {
   next = 1 - next;
   s = make_coeffs(in_size, out_size);
   return s;
+}
+
+// PIL's horizontal pass of one row. Binary masks are long runs of 0 and 255: every
+// window inside a run of 0 gives 0 and inside a run of 255 gives Coeffs::full (the same
+// fixed-point sum), so those are filled in bulk and only the windows across a value
+// change need the multiply-adds. The result is identical to the plain loop.
+void horizontal_row(const uint8_t* __restrict src, const Coeffs& c, uint8_t* __restrict dst) {
+  constexpr int32_t kHalf = int32_t{1} << (kPrecisionBits - 1);
+  const int n = c.in;
+  const size_t ks = static_cast<size_t>(c.ksize);
+  auto mac = [&](int xx) {
+    const int xmin = c.bounds[static_cast<size_t>(xx) * 2], cnt = c.bounds[static_cast<size_t>(xx) * 2 + 1];
+    const int32_t* k = c.k.data() + static_cast<size_t>(xx) * ks;
+    int32_t ss = kHalf;
+    for (int x = 0; x < cnt; ++x) ss += static_cast<int32_t>(src[xmin + x]) * k[x];
+    dst[xx] = clip8(ss);
+  };
+  int next = 0;  // outputs [0, next) are done
+  auto run = [&](int a, int b) {  // src[a, b) holds one value
+    const int lo = c.first_start_ge[static_cast<size_t>(a)], hi = c.first_end_gt[static_cast<size_t>(b)];
+    if (lo >= hi) return;
+    for (int xx = next; xx < lo; ++xx) mac(xx);  // these windows straddle a change
+    const uint8_t v = src[a];
+    if (v == 0) {
+      std::memset(dst + lo, 0, static_cast<size_t>(hi - lo));
+    } else if (v == 255) {
+      std::memcpy(dst + lo, c.full.data() + lo, static_cast<size_t>(hi - lo));
+    } else {
+      for (int xx = lo; xx < hi; ++xx) mac(xx);
+    }
+    next = hi;
+  };
+  // Runs, found 8 bytes at a time: a byte differs from its left neighbour where the
+  // word xor its one-byte shift is non-zero.
+  int start = 0, i = 1;
+  for (; i + 8 <= n; i += 8) {
+    uint64_t w, left;
+    std::memcpy(&w, src + i, 8);
+    std::memcpy(&left, src + i - 1, 8);
+    uint64_t d = w ^ left;
+    while (d != 0) {
+      const int p = i + __builtin_ctzll(d) / 8;
+      run(start, p);
+      start = p;
+      d &= ~(uint64_t{0xFF} << (8 * (p - i)));
+    }
+  }
+  for (; i < n; ++i) {
+    if (src[i] != src[i - 1]) {
+      run(start, i);
+      start = i;
+    }
+  }
+  run(start, n);
+  for (int xx = next; xx < c.out; ++xx) mac(xx);
+}
+
+// PIL's vertical pass over the (in, out) uint8 image `tmp` into (out, out) floats / 255.
+// Columns go in blocks of 64 through a local accumulator so that the inner loop
+// vectorises (no aliasing between the accumulator and the rows).
+void vertical_pass(const uint8_t* __restrict tmp, size_t uout, const int* bounds, const int32_t* kk, size_t ks,
+                   float* __restrict res) {
+  constexpr int32_t kHalf = int32_t{1} << (kPrecisionBits - 1);
+  constexpr size_t kBlock = 64;
+  for (size_t yy = 0; yy < uout; ++yy) {
+    const int ymin = bounds[yy * 2], cnt = bounds[yy * 2 + 1];
+    const int32_t* k = kk + yy * ks;
+    for (size_t x0 = 0; x0 < uout; x0 += kBlock) {
+      const size_t n = std::min(kBlock, uout - x0);
+      int32_t acc[kBlock];
+      for (size_t i = 0; i < kBlock; ++i) acc[i] = kHalf;
+      for (int y = 0; y < cnt; ++y) {
+        const uint8_t* row = tmp + static_cast<size_t>(ymin + y) * uout + x0;
+        const int32_t w = k[y];
+        for (size_t i = 0; i < n; ++i) acc[i] += static_cast<int32_t>(row[i]) * w;
+      }
+      for (size_t i = 0; i < n; ++i) res[yy * uout + x0 + i] = static_cast<float>(clip8(acc[i])) / 255.0f;
+    }
+  }
 }
 
 }  // namespace
@@ -260,67 +362,12 @@ std::vector<float> resize_mask(const std::vector<uint8_t>& mask, int in, int out
   const int* bounds = c.bounds.data();
   const int32_t* kk = c.k.data();
   // int32 accumulators as PIL's: 255 * 2^22 * (sum of weights ~ 1) < 2^31.
-  constexpr int32_t kHalf = int32_t{1} << (kPrecisionBits - 1);
   // Horizontal pass: (in rows, out cols), rounded to uint8 as PIL's temporary image.
   thread_local std::vector<uint8_t> tmp_buf;
-  thread_local std::vector<int32_t> acc_buf;
   tmp_buf.resize(uin * uout);
-  acc_buf.resize(uout);
   uint8_t* tmp = tmp_buf.data();
-  int32_t* acc = acc_buf.data();
-  const uint8_t* src_all = mask.data();
-  // Binary masks are long runs of 0 and 255: a window of <= 8 taps that is all 0 gives
-  // 0 and one that is all 255 gives full[xx] (the same fixed-point sum, precomputed),
-  // so only the windows across an edge need the multiply-adds. Results are identical.
-  thread_local std::vector<uint8_t> full_buf, row_buf;
-  full_buf.resize(uout);
-  row_buf.assign(uin + 8, 0);
-  for (size_t xx = 0; xx < uout; ++xx) {
-    int32_t ss = kHalf;
-    for (int x = 0; x < bounds[xx * 2 + 1]; ++x) ss += 255 * kk[xx * ks + static_cast<size_t>(x)];
-    full_buf[xx] = clip8(ss);
-  }
-  const uint8_t* full = full_buf.data();
-  uint8_t* padded = row_buf.data();
-  for (size_t y = 0; y < uin; ++y) {
-    std::memcpy(padded, src_all + y * uin, uin);
-    uint8_t* dst = tmp + y * uout;
-    for (size_t xx = 0; xx < uout; ++xx) {
-      const uint8_t* s = padded + bounds[xx * 2];
-      const int cnt = bounds[xx * 2 + 1];
-      if (cnt <= 8) {
-        uint64_t w;
-        std::memcpy(&w, s, 8);
-        const uint64_t m = cnt == 8 ? ~uint64_t{0} : ((uint64_t{1} << (8 * cnt)) - 1);
-        w &= m;
-        if (w == 0) {
-          dst[xx] = 0;
-          continue;
-        }
-        if (w == m) {
-          dst[xx] = full[xx];
-          continue;
-        }
-      }
-      const int32_t* k = kk + xx * ks;
-      int32_t ss = kHalf;
-      for (int x = 0; x < cnt; ++x) ss += static_cast<int32_t>(s[x]) * k[x];
-      dst[xx] = clip8(ss);
-    }
-  }
-  // Vertical pass, accumulated row by row so that the inner loop runs over columns.
-  float* res = result.data();
-  for (size_t yy = 0; yy < uout; ++yy) {
-    const int ymin = bounds[yy * 2], cnt = bounds[yy * 2 + 1];
-    const int32_t* k = kk + yy * ks;
-    for (size_t xx = 0; xx < uout; ++xx) acc[xx] = kHalf;
-    for (int y = 0; y < cnt; ++y) {
-      const uint8_t* row = tmp + static_cast<size_t>(ymin + y) * uout;
-      const int32_t w = k[y];
-      for (size_t xx = 0; xx < uout; ++xx) acc[xx] += static_cast<int32_t>(row[xx]) * w;
-    }
-    for (size_t xx = 0; xx < uout; ++xx) res[yy * uout + xx] = static_cast<float>(clip8(acc[xx])) / 255.0f;
-  }
+  for (size_t y = 0; y < uin; ++y) horizontal_row(mask.data() + y * uin, c, tmp + y * uout);
+  vertical_pass(tmp, uout, bounds, kk, ks, result.data());
   return result;
 }
 

@@ -8,8 +8,10 @@
 #include <cstdio>
 #include <fstream>
 #include <iterator>
+#include <random>
 #include <string>
 
+#include "core/error.h"
 #include "render/floor_mask.h"
 
 namespace cofs {
@@ -172,6 +174,82 @@ TEST(ResizeMask, MatchesPillowBilinearExactly) {
   expect_pil("random", 256, 100);
   expect_pil("random", 37, 64);
   expect_pil("floor", 256, 64);
+}
+
+// The straightforward PIL algorithm (Resample.c), to check the run-based fast path on
+// shapes and sizes the Pillow fixtures do not cover.
+std::vector<uint8_t> reference_resize(const std::vector<uint8_t>& src, int in, int out) {
+  const int bits = 22;
+  const double scale = static_cast<double>(in) / out, fs = std::max(scale, 1.0), support = fs;
+  std::vector<std::vector<int32_t>> k(static_cast<size_t>(out));
+  std::vector<int> xmin(static_cast<size_t>(out));
+  for (int xx = 0; xx < out; ++xx) {
+    const double center = (xx + 0.5) * scale;
+    int lo = std::max(0, static_cast<int>(center - support + 0.5));
+    int hi = std::min(in, static_cast<int>(center + support + 0.5));
+    std::vector<double> w;
+    double ww = 0.0;
+    for (int x = lo; x < hi; ++x) {
+      const double t = std::abs((x - center + 0.5) / fs);
+      w.push_back(t < 1.0 ? 1.0 - t : 0.0);
+      ww += w.back();
+    }
+    xmin[static_cast<size_t>(xx)] = lo;
+    for (double v : w) k[static_cast<size_t>(xx)].push_back(static_cast<int32_t>(0.5 + (ww != 0.0 ? v / ww : v) * (1 << bits)));
+  }
+  auto clip = [&](int64_t v) { return static_cast<uint8_t>(v <= 0 ? 0 : v >= (int64_t{255} << bits) ? 255 : v >> bits); };
+  std::vector<uint8_t> tmp(static_cast<size_t>(in * out)), res(static_cast<size_t>(out * out));
+  for (int y = 0; y < in; ++y) {
+    for (int xx = 0; xx < out; ++xx) {
+      int64_t ss = 1 << (bits - 1);
+      const auto& kx = k[static_cast<size_t>(xx)];
+      for (size_t t = 0; t < kx.size(); ++t) ss += src[static_cast<size_t>(y * in + xmin[static_cast<size_t>(xx)]) + t] * int64_t{kx[t]};
+      tmp[static_cast<size_t>(y * out + xx)] = clip(ss);
+    }
+  }
+  for (int yy = 0; yy < out; ++yy) {
+    for (int xx = 0; xx < out; ++xx) {
+      int64_t ss = 1 << (bits - 1);
+      const auto& ky = k[static_cast<size_t>(yy)];
+      for (size_t t = 0; t < ky.size(); ++t) {
+        ss += tmp[static_cast<size_t>((xmin[static_cast<size_t>(yy)] + static_cast<int>(t)) * out + xx)] * int64_t{ky[t]};
+      }
+      res[static_cast<size_t>(yy * out + xx)] = clip(ss);
+    }
+  }
+  return res;
+}
+
+TEST(ResizeMask, FastPathEqualsTheReferenceOnRandomShapes) {
+  std::mt19937 rng(3);
+  const int sizes[][2] = {{256, 64}, {256, 100}, {37, 64}, {100, 7}, {300, 64}, {64, 1}, {50, 200}, {9, 4}};
+  for (const auto& sz : sizes) {
+    const int in = sz[0], out = sz[1];
+    for (int trial = 0; trial < 6; ++trial) {
+      // Random polygons (binary), some pixels with other values, or noise.
+      std::vector<uint8_t> m;
+      if (trial < 4) {
+        std::uniform_real_distribution<double> u(-3.0, 3.0);
+        std::vector<Vec2> pts;
+        for (int i = 0; i < 3 + trial; ++i) pts.push_back({u(rng), u(rng)});
+        FloorPlan f;
+        try {
+          f = FloorPlan::from_points(pts);
+        } catch (const InputError&) {
+          f = rect(-1, -1, 1, 2);
+        }
+        m = rasterize_floor_mask(f, 3.1f, in, trial == 3);
+      } else {
+        m.resize(static_cast<size_t>(in * in));
+        for (auto& v : m) v = static_cast<uint8_t>(trial == 4 ? (rng() % 3) * 127 : rng() % 256);
+      }
+      const auto got = resize_mask(m, in, out);
+      const auto want = reference_resize(m, in, out);
+      for (size_t i = 0; i < want.size(); ++i) {
+        ASSERT_EQ(got[i], static_cast<float>(want[i]) / 255.0f) << in << "->" << out << " trial " << trial << " at " << i;
+      }
+    }
+  }
 }
 
 TEST(ResizeMask, FullFloorStaysOne) {
