@@ -2,7 +2,8 @@
 //
 //   {"format": "cofs-scene", "version": 1, "units": "m", "up": "+y",
 //    "room_type": "bedroom", "scene_id": "...",
-//    "floor": {"polygons": [[[x, z], ...], ...], "centroid": [x, y, z]},
+//    "floor": {"polygons": [[[x, z], ...], ...], "centroid": [x, y, z],
+//              "holes": [[ring, ...] per polygon]   (optional)},
 //    "objects": [{"class": "double_bed", "position": [x, y, z],
 //                 "half_size": [x, y, z], "yaw": 0.0}, ...]}
 // Positions are relative to the floor centroid (the ATISS convention); yaw in radians.

@@ -142,27 +142,55 @@ void footprint_path(cairo_t* cr, const Footprint& f) {
   cairo_close_path(cr);
 }
 
-// Text centred at device point (x, y), turned by `angle` (radians, device frame), with
-// a light halo for legibility; shrunk (down to 75%) to fit `max_width_px`.
-void centred_label(cairo_t* cr, const std::string& text, double x, double y, double angle, double font_px,
-                   double max_width_px) {
+struct Rect {
+  double x0, y0, x1, y1;
+  bool overlaps(const Rect& o) const { return x0 < o.x1 && o.x0 < x1 && y0 < o.y1 && o.y0 < y1; }
+};
+
+// A label: text centred at device point (x, y), turned by `angle` (radians).
+struct Label {
+  std::string text;
+  double x = 0, y = 0, angle = 0, font_px = 0;
+  Rect box{};  // device-space bounds, halo included
+};
+
+// Sizes a label (shrinking the font down to 75% to fit `max_width_px`) and computes
+// its device-space bounds.
+Label measure_label(cairo_t* cr, const std::string& text, double x, double y, double angle, double font_px,
+                    double max_width_px) {
   cairo_save(cr);
   cairo_identity_matrix(cr);
-  cairo_translate(cr, x, y);
-  cairo_rotate(cr, angle);
   cairo_select_font_face(cr, "DejaVu Sans", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_NORMAL);
   cairo_set_font_size(cr, font_px);
   cairo_text_extents_t te;
   cairo_text_extents(cr, text.c_str(), &te);
   if (max_width_px > 0 && te.x_advance > max_width_px) {
-    const double f = std::max(0.75, max_width_px / te.x_advance);
-    cairo_set_font_size(cr, font_px * f);
+    font_px *= std::max(0.75, max_width_px / te.x_advance);
+    cairo_set_font_size(cr, font_px);
     cairo_text_extents(cr, text.c_str(), &te);
   }
+  cairo_restore(cr);
+  const double pad = std::max(2.0, font_px * 0.2);
+  const double w = te.width + 2 * pad, h = te.height + 2 * pad;
+  const double c = std::abs(std::cos(angle)), s = std::abs(std::sin(angle));
+  const double hx = (c * w + s * h) / 2, hy = (s * w + c * h) / 2;
+  return {text, x, y, angle, font_px, {x - hx, y - hy, x + hx, y + hy}};
+}
+
+// Draws a label with a light halo for legibility.
+void draw_label(cairo_t* cr, const Label& l) {
+  cairo_save(cr);
+  cairo_identity_matrix(cr);
+  cairo_translate(cr, l.x, l.y);
+  cairo_rotate(cr, l.angle);
+  cairo_select_font_face(cr, "DejaVu Sans", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_NORMAL);
+  cairo_set_font_size(cr, l.font_px);
+  cairo_text_extents_t te;
+  cairo_text_extents(cr, l.text.c_str(), &te);
   cairo_move_to(cr, -te.x_bearing - te.width / 2.0, -te.y_bearing - te.height / 2.0);
-  cairo_text_path(cr, text.c_str());
+  cairo_text_path(cr, l.text.c_str());
   cairo_set_source_rgba(cr, 1, 1, 1, 0.85);
-  cairo_set_line_width(cr, std::max(2.0, font_px * 0.28));
+  cairo_set_line_width(cr, std::max(2.0, l.font_px * 0.28));
   cairo_set_line_join(cr, CAIRO_LINE_JOIN_ROUND);
   cairo_stroke_preserve(cr);
   set_rgb(cr, kText);
@@ -172,7 +200,7 @@ void centred_label(cairo_t* cr, const std::string& text, double x, double y, dou
 
 // The label of an object: along the long side of its footprint when it is clearly
 // elongated (reading left to right, or bottom to top), horizontal otherwise.
-void object_label(cairo_t* cr, const Object& o, const Frame& fr) {
+Label object_label(cairo_t* cr, const Object& o, const Frame& fr) {
   double x = o.position.x, y = o.position.z;
   cairo_user_to_device(cr, &x, &y);
   const double font = std::max(8.0, 12.0 * fr.k);
@@ -190,7 +218,28 @@ void object_label(cairo_t* cr, const Object& o, const Frame& fr) {
   } else {
     width = std::max(short_px, long_px);
   }
-  centred_label(cr, o.label, x, y, angle, font, 0.92 * std::max(width, 30.0 * fr.k));
+  return measure_label(cr, o.label, x, y, angle, font, 0.92 * std::max(width, 30.0 * fr.k));
+}
+
+// Labels of all objects, larger footprints first (ceiling objects after floor ones); a
+// label that would overlap one already placed is left out (the legend names it).
+void draw_labels(cairo_t* cr, const Layout& layout, const Frame& fr) {
+  std::vector<size_t> order(layout.objects.size());
+  std::iota(order.begin(), order.end(), size_t{0});
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+    const Object& oa = layout.objects[a];
+    const Object& ob = layout.objects[b];
+    const bool ca = is_ceiling_object(oa.label), cb = is_ceiling_object(ob.label);
+    if (ca != cb) return cb;
+    return footprint_area(oa) > footprint_area(ob);
+  });
+  std::vector<Rect> placed;
+  for (size_t i : order) {
+    const Label l = object_label(cr, layout.objects[i], fr);
+    if (std::any_of(placed.begin(), placed.end(), [&](const Rect& r) { return r.overlaps(l.box); })) continue;
+    placed.push_back(l.box);
+    draw_label(cr, l);
+  }
 }
 
 std::vector<size_t> draw_order(const Layout& layout) {
@@ -495,7 +544,7 @@ void draw_scene(cairo_t* cr, const Layout& layout, const RenderOptions& opts, co
   }
 
   if (!fid && opts.labels) {
-    for (size_t i : order) object_label(cr, layout.objects[i], fr);
+    draw_labels(cr, layout, fr);
   }
   cairo_restore(cr);  // back to device space, no clip
   if (!fid) draw_scale_bar(cr, fr);
