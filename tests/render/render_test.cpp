@@ -256,3 +256,27 @@ TEST(Render, ExampleBedroom) {
 
 }  // namespace
 }  // namespace cofs
+
+namespace cofs {
+namespace {
+
+TEST(Render, ExtremeButValidValuesDoNotBreakCairo) {
+  // The largest values the scene JSON reader accepts: far outside the window.
+  Layout l = small_layout();
+  l.objects.push_back({"wardrobe", {1e5f, 0.5f, -1e5f}, {1e3f, 1e3f, 1e3f}, 3.0f});
+  l.objects.push_back({"ceiling_lamp", {-1e5f, 2.0f, 1e5f}, {1e3f, 0.1f, 1e-6f}, 0.0f});
+  l.objects.push_back({"chair", {0.0f, 0.5f, 0.0f}, {1e-6f, 1e-6f, 1e-6f}, -3.0f});
+  l.floor = FloorPlan::from_points({{-1e5, -1e5}, {1e5, -1e5}, {1e5, 1e5}, {-1e5, 1e5}});
+  RenderOptions o;
+  o.size = 128;
+  o.labels = true;
+  o.legend = true;
+  const Image img = render_image(l, o);
+  EXPECT_EQ(img.height, 128);
+  EXPECT_FALSE(render_svg_string(l, o).empty());
+  const Image fid = render_image(l, fid_render_options());
+  EXPECT_EQ(pixel(fid, 5, 5), (Rgb{255, 255, 255}));  // all floor
+}
+
+}  // namespace
+}  // namespace cofs
