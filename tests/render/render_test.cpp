@@ -280,3 +280,21 @@ TEST(Render, ExtremeButValidValuesDoNotBreakCairo) {
 
 }  // namespace
 }  // namespace cofs
+
+namespace cofs {
+namespace {
+
+TEST(Render, FloorHolesStayEmpty) {
+  Layout l = small_layout();
+  l.floor.polygons[0].holes.push_back({{-0.5, 0.5}, {0.5, 0.5}, {0.5, -0.5}, {-0.5, -0.5}});
+  const Image fid = render_image(l, fid_render_options());
+  EXPECT_EQ(pixel_at(fid, 0.0, 0.0, 3.1), (Rgb{0, 0, 0}));
+  EXPECT_EQ(pixel_at(fid, -1.5, 1.5, 3.1), (Rgb{255, 255, 255}));
+  RenderOptions o;
+  o.size = 256;
+  const Image img = render_image(l, o);
+  EXPECT_EQ(pixel_at(img, 0.0, 0.0, 3.1), (Rgb{247, 247, 245}));
+}
+
+}  // namespace
+}  // namespace cofs
