@@ -141,6 +141,7 @@ TEST(DatasetStats, RejectsMalformedFiles) {
   EXPECT_INPUT_ERROR(DatasetStats::parse("{", "stats.txt"), "stats.txt: invalid JSON");
   EXPECT_INPUT_ERROR(DatasetStats::parse("[1]", "stats.txt"), "expected a JSON object");
   EXPECT_INPUT_ERROR(DatasetStats::parse(R"({"bounds_translations": [NaN]})", "s"), "invalid JSON");
+  EXPECT_INPUT_ERROR(DatasetStats::parse(R"({"bounds_translations": [1e400]})", "s"), "invalid JSON");
   EXPECT_INPUT_ERROR(DatasetStats::parse(edit([](J& j) { j.erase("bounds_sizes"); }), "s"),
                      "s: missing key 'bounds_sizes'");
   EXPECT_INPUT_ERROR(DatasetStats::parse(edit([](J& j) { j["bounds_angles"] = {1, 2, 3}; }), "s"),
