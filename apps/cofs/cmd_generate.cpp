@@ -1,0 +1,116 @@
+// `cofs generate` (layouts for a floor plan, optionally under an attribute-level
+// condition) and `cofs complete` (add objects to a scene, keeping the given ones).
+#include <spdlog/spdlog.h>
+
+#include <iostream>
+#include <map>
+#include <memory>
+
+#include "command.h"
+#include "core/error.h"
+#include "layout/condition.h"
+#include "layout/scene_json.h"
+#include "sampling_cli.h"
+
+namespace {
+
+using namespace cofs;
+
+void report(const std::vector<Layout>& layouts, const std::vector<std::string>& paths, const SampleStats& st) {
+  for (size_t i = 0; i < layouts.size(); ++i) {
+    std::map<std::string, int> counts;
+    for (const auto& o : layouts[i].objects) counts[o.label] += 1;
+    std::string classes;
+    for (const auto& [c, n] : counts) classes += (classes.empty() ? "" : ", ") + (n > 1 ? std::to_string(n) + " " : "") + c;
+    std::cout << paths[i] << ": " << layouts[i].objects.size() << " objects (" << classes << ")\n";
+  }
+  spdlog::info("{} layouts, {} objects in {:.2f} s ({:.1f} ms per layout; {} encoder and {} decoder passes)",
+               st.layouts, st.objects, st.seconds, 1000.0 * st.seconds / std::max<int64_t>(1, st.layouts),
+               st.encoder_runs, st.decoder_runs);
+  if (st.retries > 0 || st.unresolved > 0) {
+    spdlog::info("max-retries: {} objects resampled, {} still colliding or outside the floor", st.retries,
+                 st.unresolved);
+  }
+}
+
+struct GenerateArgs {
+  cli::ModelArgs model;
+  cli::SamplingArgs sampling;
+  cli::OutputArgs out;
+  std::string floorplan, condition;
+  int objects = 0, num = 1;
+};
+
+COFS_COMMAND("generate", "Generate layouts for a floor plan (optionally with a --condition file)", [](CLI::App& app) {
+  auto a = std::make_shared<GenerateArgs>();
+  cli::add_model_options(app, a->model);
+  cli::add_sampling_options(app, a->sampling);
+  cli::add_output_options(app, a->out, true);
+  app.add_option("--floorplan", a->floorplan, "floor plan: scene JSON, ATISS room folder or boxes.npz "
+                                              "(default: a procedural floor of the room type)");
+  app.add_option("--objects", a->objects, "number of objects (default: drawn from the training data)");
+  app.add_option("--num", a->num, "number of layouts, generated in one batch")->capture_default_str();
+  app.add_option("--condition", a->condition, "condition JSON: fixed classes/positions/sizes/yaws (docs/condition-json.md)");
+  return [a]() {
+    if (a->num < 1 || a->num > 4096) throw InputError("--num must be in [1, 4096], got " + std::to_string(a->num));
+    if (a->objects < 0) throw InputError("--objects must be >= 0");
+    LayoutCondition cond;
+    if (!a->condition.empty()) {
+      cond = read_condition_json(a->condition);
+      if (a->model.room_type.empty() && a->model.model.empty()) a->model.room_type = cond.room_type;
+    }
+    auto session = cli::open_model(a->model);
+    const SamplingConfig cfg = cli::sampling_config(a->sampling);
+    const FloorPlan floor = cli::floor_for(a->floorplan, session->model.meta.room_type, a->sampling.seed);
+    std::vector<SampleRequest> reqs(static_cast<size_t>(a->num));
+    for (auto& r : reqs) {
+      r.floor = floor;
+      r.n_objects = a->objects;
+      r.condition = cond;
+    }
+    SampleStats st;
+    const auto layouts = session->sampler->sample(reqs, cfg, &st);
+    report(layouts, cli::write_layouts(layouts, a->out, "layout"), st);
+    return 0;
+  };
+});
+
+struct CompleteArgs {
+  cli::ModelArgs model;
+  cli::SamplingArgs sampling;
+  cli::OutputArgs out;
+  std::string scene;
+  int add = 1, num = 1;
+};
+
+COFS_COMMAND("complete", "Add objects to a scene, keeping the given ones exactly", [](CLI::App& app) {
+  auto a = std::make_shared<CompleteArgs>();
+  cli::add_model_options(app, a->model);
+  cli::add_sampling_options(app, a->sampling);
+  cli::add_output_options(app, a->out, true);
+  app.add_option("--scene", a->scene, "scene JSON with the objects to keep")->required();
+  app.add_option("--add", a->add, "number of objects to add")->capture_default_str();
+  app.add_option("--num", a->num, "number of completions")->capture_default_str();
+  return [a]() {
+    if (a->add < 1) throw InputError("--add must be >= 1, got " + std::to_string(a->add));
+    if (a->num < 1 || a->num > 4096) throw InputError("--num must be in [1, 4096]");
+    const Layout scene = read_scene_json(a->scene);
+    if (a->model.room_type.empty() && a->model.model.empty()) a->model.room_type = scene.room_type;
+    auto session = cli::open_model(a->model);
+    SampleRequest r;
+    r.floor = scene.floor;
+    for (const auto& o : scene.objects) r.condition.objects.push_back(ObjectCondition::from_object(o));
+    r.n_objects = static_cast<int>(scene.objects.size()) + a->add;
+    std::vector<SampleRequest> reqs(static_cast<size_t>(a->num), r);
+    SampleStats st;
+    auto layouts = session->sampler->sample(reqs, cli::sampling_config(a->sampling), &st);
+    for (auto& l : layouts) {
+      l.scene_id = scene.scene_id;
+      l.floor.centroid = scene.floor.centroid;
+    }
+    report(layouts, cli::write_layouts(layouts, a->out, "completed"), st);
+    return 0;
+  };
+});
+
+}  // namespace

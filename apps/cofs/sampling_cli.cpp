@@ -1,0 +1,125 @@
+#include "sampling_cli.h"
+
+#include <spdlog/spdlog.h>
+#include <unistd.h>
+
+#include <filesystem>
+
+#include "core/error.h"
+#include "export/gltf.h"
+#include "layout/room_type.h"
+#include "layout/scene_json.h"
+#include "layout_input.h"
+#include "render/render.h"
+#include "synth/synth.h"
+
+namespace cofs::cli {
+
+namespace fs = std::filesystem;
+
+void add_model_options(CLI::App& app, ModelArgs& a) {
+  app.add_option("--model", a.model, "checkpoint (default: the shipped models/<room-type>.pt)");
+  app.add_option("--room-type", a.room_type, "bedroom, livingroom, diningroom, library (picks the shipped model)");
+  app.add_option("--device", a.device, "cpu, cuda, cuda:N")->capture_default_str();
+}
+
+void add_sampling_options(CLI::App& app, SamplingArgs& a) {
+  app.add_option("--seed", a.seed, "random seed (same seed, same output)")->capture_default_str();
+  app.add_option("--temperature", a.temperature, "sampling temperature")->capture_default_str();
+  app.add_option("--refresh", a.refresh,
+                 "encoder re-run: token (the paper's sampler), object, once (standard conditional sampler)")
+      ->capture_default_str();
+  app.add_option("--max-retries", a.max_retries,
+                 "resample an object that collides or leaves the floor up to R times (beyond the paper)")
+      ->capture_default_str();
+}
+
+void add_output_options(CLI::App& app, OutputArgs& a, bool required) {
+  auto* o = app.add_option("--out", a.out, "output folder");
+  if (required) o->required();
+  app.add_flag("--glb", a.glb, "also write glTF binary (.glb)");
+  app.add_flag("--no-png", a.no_png, "do not render PNGs");
+  app.add_option("--png-size", a.png_size, "PNG size in pixels")->capture_default_str();
+}
+
+std::string shipped_model_path(const std::string& room_type_name) {
+  const std::string name = room_type(room_type_name).name + ".pt";
+  std::vector<fs::path> dirs;
+  if (const char* env = std::getenv("COFS_MODELS")) dirs.emplace_back(env);
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec) dirs.push_back(exe.parent_path().parent_path() / "models");
+  dirs.emplace_back("models");
+  for (const auto& d : dirs) {
+    if (fs::exists(d / name)) return (d / name).string();
+  }
+  throw InputError("no shipped model for " + room_type_name + " (looked for " + name +
+                   " in $COFS_MODELS, <exe>/../models and ./models); pass --model");
+}
+
+std::unique_ptr<ModelSession> open_model(const ModelArgs& a) {
+  auto s = std::make_unique<ModelSession>();
+  if (!a.model.empty()) {
+    s->path = a.model;
+  } else if (!a.room_type.empty()) {
+    s->path = shipped_model_path(a.room_type);
+  } else {
+    throw InputError("give --model CKPT or --room-type ROOM (for the shipped model)");
+  }
+  torch::Device device(torch::kCPU);
+  try {
+    device = torch::Device(a.device);
+  } catch (const std::exception&) {
+    throw InputError("unknown device '" + a.device + "' (use cpu, cuda or cuda:N)");
+  }
+  if (device.is_cuda() && !torch::cuda::is_available()) {
+    throw InputError("device '" + a.device + "' requested but this LibTorch build has no CUDA device");
+  }
+  s->model = load_checkpoint(s->path, device);
+  if (!a.room_type.empty() && room_type(a.room_type).name != s->model.meta.room_type) {
+    throw InputError(s->path + " is a " + s->model.meta.room_type + " model, not " + a.room_type);
+  }
+  s->sampler = std::make_unique<Sampler>(s->model, device);
+  spdlog::info("model {} ({}, {} classes, up to {} objects)", s->path, s->model.meta.room_type,
+               s->model.meta.config.n_classes, s->model.meta.config.max_objects);
+  return s;
+}
+
+SamplingConfig sampling_config(const SamplingArgs& a) {
+  SamplingConfig c;
+  c.seed = a.seed;
+  c.temperature = a.temperature;
+  c.refresh = parse_refresh(a.refresh);
+  c.max_retries = a.max_retries;
+  c.validate();
+  return c;
+}
+
+FloorPlan floor_for(const std::string& path, const std::string& rt, uint64_t seed) {
+  if (!path.empty()) {
+    const LayoutInput in = read_layout_input(path, rt);
+    if (in.layout.floor.empty()) throw InputError(path + ": has no floor plan");
+    return in.layout.floor;
+  }
+  return synth_room(room_type(rt), seed, 0).floor;
+}
+
+std::vector<std::string> write_layouts(const std::vector<Layout>& layouts, const OutputArgs& a,
+                                       const std::string& stem) {
+  std::vector<std::string> paths;
+  RenderOptions ro;
+  ro.size = a.png_size;
+  ro.labels = true;
+  ro.legend = true;
+  for (size_t i = 0; i < layouts.size(); ++i) {
+    const std::string base = layouts.size() == 1 ? stem : stem + "_" + std::to_string(i);
+    const fs::path p = fs::path(a.out) / base;
+    write_scene_json(p.string() + ".json", layouts[i]);
+    if (!a.no_png) render_png(layouts[i], p.string() + ".png", ro);
+    if (a.glb) write_glb(layouts[i], p.string() + ".glb");
+    paths.push_back(p.string() + ".json");
+  }
+  return paths;
+}
+
+}  // namespace cofs::cli

@@ -1,0 +1,64 @@
+// Options and plumbing shared by the commands that run a trained model (generate,
+// complete, query, outliers, score): which checkpoint (default: the shipped
+// models/<room_type>.pt), device, seed, temperature, refresh mode, and writing the
+// resulting layouts as scene JSON + PNG (+ GLB).
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "layout/layout.h"
+#include "model/checkpoint.h"
+#include "sample/sampler.h"
+
+namespace cofs::cli {
+
+struct ModelArgs {
+  std::string model;      // checkpoint path; empty = shipped model of room_type
+  std::string room_type;  // picks the shipped model
+  std::string device = "cpu";
+};
+
+struct SamplingArgs {
+  uint64_t seed = 1;
+  double temperature = 1.0;
+  std::string refresh = "token";
+  int max_retries = 0;
+};
+
+struct OutputArgs {
+  std::string out;  // folder
+  bool glb = false;
+  bool no_png = false;
+  int png_size = 768;
+};
+
+void add_model_options(CLI::App& app, ModelArgs& a);
+void add_sampling_options(CLI::App& app, SamplingArgs& a);
+void add_output_options(CLI::App& app, OutputArgs& a, bool required);
+
+// The shipped model of a room type: $COFS_MODELS/<room>.pt, else <exe>/../models, else ./models.
+std::string shipped_model_path(const std::string& room_type);
+
+struct ModelSession {
+  LoadedModel model;
+  std::unique_ptr<Sampler> sampler;
+  std::string path;
+};
+// Loads the checkpoint named by the args (InputError naming the path when missing).
+std::unique_ptr<ModelSession> open_model(const ModelArgs& a);
+
+SamplingConfig sampling_config(const SamplingArgs& a);
+
+// A floor plan for a request: from --floorplan (scene JSON, ATISS room folder or
+// boxes.npz), else a procedural floor of the room type (seeded).
+FloorPlan floor_for(const std::string& floorplan_path, const std::string& room_type, uint64_t seed);
+
+// Writes <out>/<stem>.json, .png (and .glb); returns the JSON paths.
+std::vector<std::string> write_layouts(const std::vector<Layout>& layouts, const OutputArgs& a,
+                                       const std::string& stem);
+
+}  // namespace cofs::cli

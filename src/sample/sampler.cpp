@@ -1,0 +1,443 @@
+#include "sample/sampler.h"
+
+#include <torch/torch.h>
+
+#include <chrono>
+#include <cmath>
+
+#include "core/error.h"
+#include "layout/geometry.h"
+#include "layout/room_type.h"
+#include "model/mixture.h"
+
+namespace cofs {
+
+namespace {
+
+constexpr int kT = kTokensPerObject;
+
+const char* const kAttrField[7] = {"position.x", "position.y", "position.z", "half_size.x",
+                                   "half_size.y", "half_size.z", "yaw"};
+
+// Requests as tensors: classes/values of S (fixed tokens set), which tokens are fixed,
+// and the floor masks. Padding objects (j >= k_b) count as fixed.
+struct Prepared {
+  int64_t b = 0, k = 0;
+  std::vector<int> counts;
+  std::vector<uint8_t> fixed;  // (B, K, 8) host
+  torch::Tensor floor;         // (B, 1, m, m)
+  torch::Tensor cls;           // (B, K) long
+  torch::Tensor val;           // (B, K, 7) float
+  bool is_fixed(int64_t bi, int64_t j, int64_t r) const {
+    return fixed[static_cast<size_t>((bi * k + j) * kT + r)] != 0;
+  }
+};
+
+}  // namespace
+
+Refresh parse_refresh(const std::string& s) {
+  if (s == "token") return Refresh::kToken;
+  if (s == "object") return Refresh::kObject;
+  if (s == "once") return Refresh::kOnce;
+  throw InputError("--refresh must be token, object or once, got '" + s + "'");
+}
+
+const char* refresh_name(Refresh r) {
+  switch (r) {
+    case Refresh::kToken: return "token";
+    case Refresh::kObject: return "object";
+    case Refresh::kOnce: return "once";
+  }
+  return "?";
+}
+
+void SamplingConfig::validate() const {
+  if (!(temperature > 0.0 && temperature <= 10.0)) {
+    throw InputError("temperature must be in (0, 10], got " + std::to_string(temperature));
+  }
+  if (max_retries < 0 || max_retries > 100) {
+    throw InputError("max-retries must be in [0, 100], got " + std::to_string(max_retries));
+  }
+}
+
+Sampler::Sampler(LoadedModel& model, torch::Device device)
+    : model_(model),
+      device_(device),
+      tok_{model.meta.object_types, model.meta.bounds, model.meta.room_side, model.meta.config.mask_size} {
+  model_.model->eval();
+}
+
+int Sampler::resolve_count(const SampleRequest& r, std::mt19937_64& rng, const std::string& where) const {
+  const int max_k = model_.meta.config.max_objects;
+  const int given = static_cast<int>(r.condition.objects.size());
+  int k = r.n_objects > 0 ? r.n_objects : r.condition.n_objects;
+  if (k == 0) {
+    const auto& h = model_.meta.object_counts;
+    std::vector<double> w(h.begin(), h.end());
+    for (int i = 0; i < static_cast<int>(w.size()) && i < given; ++i) w[static_cast<size_t>(i)] = 0;
+    double total = 0;
+    for (double x : w) total += x;
+    k = total > 0 ? static_cast<int>(std::discrete_distribution<int>(w.begin(), w.end())(rng))
+                  : std::max(given, 1);
+    k = std::max(k, given);
+  }
+  if (k < 1) throw InputError(where + ": the number of objects must be >= 1");
+  if (k > max_k) {
+    throw InputError(where + ": " + std::to_string(k) + " objects requested, the model handles at most " +
+                     std::to_string(max_k));
+  }
+  if (given > k) {
+    throw InputError(where + ": the condition lists " + std::to_string(given) + " objects but only " +
+                     std::to_string(k) + " are to be generated");
+  }
+  if (!r.condition.room_type.empty() && room_type(r.condition.room_type).name != model_.meta.room_type) {
+    throw InputError(where + ": condition is for room type " + r.condition.room_type + ", the model for " +
+                     model_.meta.room_type);
+  }
+  if (r.floor.empty()) throw InputError(where + ": no floor plan");
+  return k;
+}
+
+namespace {
+
+Prepared prepare(const std::vector<SampleRequest>& reqs, const std::vector<int>& counts,
+                 const Tokenizer& tok, const ModelConfig& mc, const torch::Device& device) {
+  Prepared p;
+  p.b = static_cast<int64_t>(reqs.size());
+  p.counts = counts;
+  p.k = 1;
+  for (int c : counts) p.k = std::max<int64_t>(p.k, c);
+  p.fixed.assign(static_cast<size_t>(p.b * p.k * kT), 1);
+  const int64_t m = mc.mask_size;
+  auto floor = torch::zeros({p.b, 1, m, m});
+  auto cls = torch::zeros({p.b, p.k}, torch::kLong);
+  auto val = torch::zeros({p.b, p.k, 7});
+  auto* fl = floor.data_ptr<float>();
+  auto* cl = cls.data_ptr<int64_t>();
+  auto* va = val.data_ptr<float>();
+  for (int64_t bi = 0; bi < p.b; ++bi) {
+    const SampleRequest& r = reqs[static_cast<size_t>(bi)];
+    const std::string where = "request " + std::to_string(bi);
+    const std::vector<float> mask = tok.encode_floor(r.floor);
+    std::copy(mask.begin(), mask.end(), fl + bi * m * m);
+    for (int64_t j = 0; j < counts[static_cast<size_t>(bi)]; ++j) {
+      for (int64_t t = 0; t < kT; ++t) p.fixed[static_cast<size_t>((bi * p.k + j) * kT + t)] = 0;
+      if (j >= static_cast<int64_t>(r.condition.objects.size())) continue;
+      const ObjectCondition& oc = r.condition.objects[static_cast<size_t>(j)];
+      const std::string ow = where + ": objects[" + std::to_string(j) + "]";
+      if (oc.label) {
+        const auto it = std::find(tok.object_types.begin(), tok.object_types.end(), *oc.label);
+        if (it == tok.object_types.end()) {
+          throw InputError(ow + ".class: unknown class '" + *oc.label + "' for this " + "model");
+        }
+        cl[bi * p.k + j] = it - tok.object_types.begin();
+        p.fixed[static_cast<size_t>((bi * p.k + j) * kT)] = 1;
+      }
+      for (int a = 0; a < 7; ++a) {
+        const auto& v = oc.values[static_cast<size_t>(a)];
+        if (!v) continue;
+        if (!std::isfinite(*v)) throw InputError(ow + "." + kAttrField[a] + " is not finite");
+        const float tol = a == kYaw ? 1e-3f : 1e-4f + 1e-3f * (tok.bounds.hi[static_cast<size_t>(a)] - tok.bounds.lo[static_cast<size_t>(a)]);
+        if (!tok.bounds.contains(a, *v, tol)) {
+          throw InputError(ow + "." + kAttrField[a] + " = " + std::to_string(*v) + " is outside the model's range [" +
+                           std::to_string(tok.bounds.lo[static_cast<size_t>(a)]) + ", " +
+                           std::to_string(tok.bounds.hi[static_cast<size_t>(a)]) + "]");
+        }
+        va[(bi * p.k + j) * 7 + a] = tok.bounds.normalize(a, *v);
+        p.fixed[static_cast<size_t>((bi * p.k + j) * kT + 1 + a)] = 1;
+      }
+    }
+  }
+  p.floor = floor.to(device);
+  p.cls = cls.to(device);
+  p.val = val.to(device);
+  return p;
+}
+
+torch::Tensor fixed_tensor(const Prepared& p, const torch::Device& device) {
+  auto f = torch::from_blob(const_cast<uint8_t*>(p.fixed.data()), {p.b, p.k, kT}, torch::kUInt8);
+  return f.to(torch::kBool).to(device);
+}
+
+// Does object j of layout b collide with an earlier object or leave the floor?
+bool object_is_bad(const std::vector<Object>& objs, size_t j, const FloorPlan& floor, const SamplingConfig& cfg) {
+  const Object& o = objs[j];
+  if (!is_ceiling_object(o.label)) {
+    for (size_t i = 0; i < j; ++i) {
+      if (is_ceiling_object(objs[i].label)) continue;
+      if (overlap_area(o, objs[i]) > cfg.collision_area && vertical_overlap(o, objs[i]) > 0.05) return true;
+    }
+  }
+  return outside_distance(o, floor) > cfg.outside_margin;
+}
+
+}  // namespace
+
+std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, const SamplingConfig& cfg,
+                                    SampleStats* stats) {
+  cfg.validate();
+  if (requests.empty()) return {};
+  const auto t0 = std::chrono::steady_clock::now();
+  torch::NoGradGuard no_grad;
+  std::mt19937_64 count_rng(cfg.seed ^ 0x5eed5eedULL);
+  std::vector<int> counts;
+  for (size_t i = 0; i < requests.size(); ++i) {
+    counts.push_back(resolve_count(requests[i], count_rng, "request " + std::to_string(i)));
+  }
+  const ModelConfig& mc = model_.meta.config;
+  Prepared p = prepare(requests, counts, tok_, mc, device_);
+  const int64_t b = p.b, k = p.k, n_cls = mc.n_classes;
+  auto gen = at::detail::createCPUGenerator(cfg.seed);
+
+  ModelInput in;
+  in.floor = p.floor;
+  in.seq_cls = p.cls.clone();
+  in.seq_val = p.val.clone();
+  auto fixed = fixed_tensor(p, device_);                          // (B, K, 8)
+  in.cond_cls = torch::where(fixed.select(2, 0), p.cls, torch::full_like(p.cls, mc.mask_token()));
+  in.cond_val = in.seq_val;                                       // shared storage: C and S agree
+  in.cond_masked = fixed.narrow(2, 1, 7).logical_not();
+  in.n_objects = torch::tensor(std::vector<int64_t>(counts.begin(), counts.end()), torch::kLong).to(device_);
+
+  torch::Tensor memory, memory_mask;
+  bool dirty = true, encoded = false;
+  SampleStats st;
+  auto encode_if_needed = [&](bool object_start) {
+    const bool need = !encoded || (dirty && (cfg.refresh == Refresh::kToken ||
+                                             (cfg.refresh == Refresh::kObject && object_start)));
+    if (!need) return;
+    std::tie(memory, memory_mask) = model_.model->encode(in);
+    encoded = true;
+    dirty = false;
+    ++st.encoder_runs;
+  };
+
+  std::vector<uint8_t> redo(static_cast<size_t>(b));
+  for (int64_t j = 0; j < k; ++j) {
+    for (int64_t bi = 0; bi < b; ++bi) {
+      bool any_free = false;
+      for (int64_t r = 0; r < kT; ++r) any_free |= !p.is_fixed(bi, j, r);
+      redo[static_cast<size_t>(bi)] = any_free;
+    }
+    for (int attempt = 0;; ++attempt) {
+      bool object_start = true;
+      for (int64_t r = 0; r < kT; ++r) {
+        std::vector<uint8_t> act(static_cast<size_t>(b));
+        bool any = false;
+        for (int64_t bi = 0; bi < b; ++bi) {
+          act[static_cast<size_t>(bi)] = redo[static_cast<size_t>(bi)] && !p.is_fixed(bi, j, r);
+          any |= act[static_cast<size_t>(bi)] != 0;
+        }
+        if (!any) continue;
+        encode_if_needed(object_start);
+        object_start = false;
+        const int64_t t = j * kT + r;
+        auto h = model_.model->decode(memory, memory_mask, in.seq_cls, in.seq_val, t + 1).select(1, t);  // (B, D)
+        ++st.decoder_runs;
+        auto act_t = torch::from_blob(act.data(), {b}, torch::kUInt8).to(torch::kBool).to(device_);
+        if (r == 0) {
+          auto logits = model_.model->class_logits(h).narrow(-1, 0, n_cls).to(torch::kCPU).to(torch::kFloat);
+          auto probs = torch::softmax(logits / cfg.temperature, -1);
+          auto c = torch::multinomial(probs, 1, false, gen).squeeze(-1).to(device_);  // (B)
+          auto col = in.seq_cls.select(1, j);
+          col.copy_(torch::where(act_t, c, col));
+          auto ccol = in.cond_cls.select(1, j);
+          ccol.copy_(torch::where(act_t, c, ccol));
+        } else {
+          auto params = model_.model->mixture_params(h, static_cast<int>(r - 1)).to(torch::kCPU).to(torch::kFloat);
+          auto v = mixture_sample(params, cfg.temperature, gen).to(device_);  // (B)
+          auto col = in.seq_val.select(1, j).select(1, r - 1);
+          col.copy_(torch::where(act_t, v, col));
+          auto mcol = in.cond_masked.select(1, j).select(1, r - 1);
+          mcol.copy_(torch::where(act_t, torch::zeros_like(mcol), mcol));
+        }
+        dirty = true;
+      }
+      if (cfg.max_retries == 0) break;
+      // Check the objects just sampled; resample the ones that collide or leave the floor.
+      auto cls_cpu = in.seq_cls.to(torch::kCPU);
+      auto val_cpu = in.seq_val.to(torch::kCPU).contiguous();
+      bool any_bad = false;
+      for (int64_t bi = 0; bi < b; ++bi) {
+        if (!redo[static_cast<size_t>(bi)]) continue;
+        std::vector<Object> objs;
+        for (int64_t i = 0; i <= j; ++i) {
+          objs.push_back(tok_.decode_object(cls_cpu[bi][i].item<int64_t>(), val_cpu.data_ptr<float>() + (bi * k + i) * 7));
+        }
+        const bool bad = object_is_bad(objs, static_cast<size_t>(j), requests[static_cast<size_t>(bi)].floor, cfg);
+        redo[static_cast<size_t>(bi)] = bad;
+        if (bad && attempt >= cfg.max_retries) ++st.unresolved;
+        any_bad |= bad;
+      }
+      if (!any_bad || attempt >= cfg.max_retries) break;
+      // Reset the free tokens of the bad objects to MASK in C.
+      for (int64_t bi = 0; bi < b; ++bi) {
+        if (!redo[static_cast<size_t>(bi)]) continue;
+        ++st.retries;
+        if (!p.is_fixed(bi, j, 0)) in.cond_cls.index_put_({bi, j}, mc.mask_token());
+        for (int64_t r = 1; r < kT; ++r) {
+          if (!p.is_fixed(bi, j, r)) in.cond_masked.index_put_({bi, j, r - 1}, true);
+        }
+      }
+      dirty = true;
+    }
+  }
+
+  auto cls_cpu = in.seq_cls.to(torch::kCPU);
+  auto val_cpu = in.seq_val.to(torch::kCPU).contiguous();
+  std::vector<Layout> out;
+  out.reserve(static_cast<size_t>(b));
+  for (int64_t bi = 0; bi < b; ++bi) {
+    const SampleRequest& r = requests[static_cast<size_t>(bi)];
+    Layout l;
+    l.room_type = model_.meta.room_type;
+    l.floor = r.floor;
+    for (int64_t j = 0; j < counts[static_cast<size_t>(bi)]; ++j) {
+      Object o = tok_.decode_object(cls_cpu[bi][j].item<int64_t>(), val_cpu.data_ptr<float>() + (bi * k + j) * 7);
+      if (j < static_cast<int64_t>(r.condition.objects.size())) {
+        // Fixed values exactly as given (not through the [-1, 1] round trip).
+        const ObjectCondition& oc = r.condition.objects[static_cast<size_t>(j)];
+        std::array<float, kNumAttrs> v = AttrBounds::values_of(o);
+        for (size_t a = 0; a < 7; ++a) {
+          if (oc.values[a]) v[a] = *oc.values[a];
+        }
+        AttrBounds::assign(o, v);
+        if (oc.label) o.label = *oc.label;
+      }
+      l.objects.push_back(std::move(o));
+    }
+    out.push_back(std::move(l));
+  }
+  st.layouts = b;
+  for (int c : counts) st.objects += c;
+  st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (stats != nullptr) *stats = st;
+  return out;
+}
+
+namespace {
+
+// Log-likelihood of every token of `layout` for each of B copies of C, where copy i masks
+// the tokens marked in masks[i] (K x 8 bools). Returns (B, K, 8) log-likelihoods.
+torch::Tensor masked_token_logp(CofsModel& model, const Tokenizer& tok, const Layout& layout,
+                                const std::vector<std::vector<uint8_t>>& masks, const torch::Device& device) {
+  const ModelConfig& mc = model->config();
+  const int64_t k = static_cast<int64_t>(layout.objects.size());
+  const int64_t b = static_cast<int64_t>(masks.size());
+  if (k == 0) throw InputError("the layout has no objects");
+  if (k > mc.max_objects) {
+    throw InputError("the layout has " + std::to_string(k) + " objects, the model handles at most " +
+                     std::to_string(mc.max_objects));
+  }
+  const RoomTokens rt = tok.encode(layout, 0.0, {});
+  auto cls = torch::tensor(rt.cls, torch::kLong).view({1, k});
+  auto val = torch::tensor(rt.val).view({1, k, 7});
+  std::vector<uint8_t> flat;
+  for (const auto& m : masks) flat.insert(flat.end(), m.begin(), m.end());
+  auto mask = torch::from_blob(flat.data(), {b, k, kT}, torch::kUInt8).to(torch::kBool);
+  ModelInput in;
+  in.floor = torch::tensor(rt.floor).view({1, 1, mc.mask_size, mc.mask_size}).expand({b, 1, mc.mask_size, mc.mask_size}).to(device);
+  in.seq_cls = cls.expand({b, k}).to(device);
+  in.seq_val = val.expand({b, k, 7}).to(device);
+  in.cond_cls = torch::where(mask.select(2, 0), torch::full({b, k}, mc.mask_token(), torch::kLong), cls.expand({b, k})).to(device);
+  in.cond_val = in.seq_val;
+  in.cond_masked = mask.narrow(2, 1, 7).to(device);
+  in.n_objects = torch::full({b}, k, torch::kLong).to(device);
+  ModelOutput out = model->forward(in);
+  auto cls_logp = torch::log_softmax(out.cls_logits.narrow(1, 0, k).narrow(2, 0, mc.n_classes), -1)
+                      .gather(-1, in.seq_cls.unsqueeze(-1));         // (B, K, 1)
+  auto val_logp = -mixture_nll(out.mix_params, in.seq_val);          // (B, K, 7)
+  return torch::cat({cls_logp, val_logp}, -1).to(torch::kCPU).to(torch::kDouble);  // (B, K, 8)
+}
+
+}  // namespace
+
+std::vector<ObjectScore> Sampler::object_scores(const Layout& layout) {
+  torch::NoGradGuard no_grad;
+  const int64_t k = static_cast<int64_t>(layout.objects.size());
+  std::vector<std::vector<uint8_t>> masks;
+  for (int64_t i = 0; i < k * kT; ++i) {
+    std::vector<uint8_t> m(static_cast<size_t>(k * kT), 0);
+    m[static_cast<size_t>(i)] = 1;
+    masks.push_back(std::move(m));
+  }
+  auto logp = masked_token_logp(model_.model, tok_, layout, masks, device_);  // (8k, K, 8)
+  std::vector<ObjectScore> scores(static_cast<size_t>(k));
+  for (int64_t j = 0; j < k; ++j) {
+    ObjectScore& s = scores[static_cast<size_t>(j)];
+    s.index = static_cast<int>(j);
+    s.log_likelihood = 0;
+    for (int64_t r = 0; r < kT; ++r) {
+      const double v = logp[j * kT + r][j][r].item<double>();
+      s.token_log_likelihood[static_cast<size_t>(r)] = v;
+      s.log_likelihood += v;
+    }
+  }
+  return scores;
+}
+
+std::pair<double, int64_t> Sampler::layout_nll(const Layout& layout) {
+  torch::NoGradGuard no_grad;
+  const int64_t k = static_cast<int64_t>(layout.objects.size());
+  std::vector<std::vector<uint8_t>> masks;
+  for (int64_t t = 0; t < k * kT; ++t) {
+    std::vector<uint8_t> m(static_cast<size_t>(k * kT), 0);
+    for (int64_t u = t; u < k * kT; ++u) m[static_cast<size_t>(u)] = 1;  // C holds the tokens before t
+    masks.push_back(std::move(m));
+  }
+  auto logp = masked_token_logp(model_.model, tok_, layout, masks, device_);
+  double nll = 0;
+  for (int64_t t = 0; t < k * kT; ++t) nll -= logp[t][t / kT][t % kT].item<double>();
+  return {nll, k * kT};
+}
+
+std::vector<std::vector<ClassProbability>> Sampler::class_probabilities(const std::vector<SampleRequest>& requests) {
+  torch::NoGradGuard no_grad;
+  if (requests.empty()) return {};
+  std::mt19937_64 rng(1);
+  std::vector<int> counts;
+  for (size_t i = 0; i < requests.size(); ++i) {
+    const SampleRequest& r = requests[i];
+    const std::string where = "query " + std::to_string(i);
+    if (r.condition.objects.empty()) throw InputError(where + ": no object to query");
+    for (size_t j = 0; j + 1 < r.condition.objects.size(); ++j) {
+      if (!r.condition.objects[j].complete()) {
+        throw InputError(where + ": objects[" + std::to_string(j) + "] must be complete (only the last object is queried)");
+      }
+    }
+    SampleRequest exact = r;
+    exact.n_objects = static_cast<int>(r.condition.objects.size());
+    counts.push_back(resolve_count(exact, rng, where));
+  }
+  const ModelConfig& mc = model_.meta.config;
+  Prepared p = prepare(requests, counts, tok_, mc, device_);
+  auto fixed = fixed_tensor(p, device_);
+  ModelInput in;
+  in.floor = p.floor;
+  in.seq_cls = p.cls;
+  in.seq_val = p.val;
+  in.cond_cls = torch::where(fixed.select(2, 0), p.cls, torch::full_like(p.cls, mc.mask_token()));
+  in.cond_val = p.val;
+  in.cond_masked = fixed.narrow(2, 1, 7).logical_not();
+  in.n_objects = torch::tensor(std::vector<int64_t>(counts.begin(), counts.end()), torch::kLong).to(device_);
+  auto [memory, memory_mask] = model_.model->encode(in);
+  int64_t longest = 0;
+  for (int c : counts) longest = std::max<int64_t>(longest, (c - 1) * kT + 1);
+  auto h = model_.model->decode(memory, memory_mask, in.seq_cls, in.seq_val, longest);  // (B, L, D)
+  std::vector<int64_t> pos;
+  for (int c : counts) pos.push_back((c - 1) * kT);
+  auto idx = torch::tensor(pos, torch::kLong).to(device_).view({p.b, 1, 1}).expand({p.b, 1, h.size(2)});
+  auto hq = h.gather(1, idx).squeeze(1);  // (B, D)
+  auto probs = torch::softmax(model_.model->class_logits(hq).narrow(-1, 0, mc.n_classes), -1).to(torch::kCPU).to(torch::kDouble);
+  std::vector<std::vector<ClassProbability>> out(static_cast<size_t>(p.b));
+  for (int64_t bi = 0; bi < p.b; ++bi) {
+    for (int64_t c = 0; c < mc.n_classes; ++c) {
+      out[static_cast<size_t>(bi)].push_back({tok_.object_types[static_cast<size_t>(c)], probs[bi][c].item<double>()});
+    }
+    std::sort(out[static_cast<size_t>(bi)].begin(), out[static_cast<size_t>(bi)].end(),
+              [](const auto& a, const auto& c) { return a.probability > c.probability; });
+  }
+  return out;
+}
+
+}  // namespace cofs

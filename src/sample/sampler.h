@@ -1,0 +1,104 @@
+// The COFS sampler and the likelihood queries built on the same network.
+//
+// Sampling (supplement, "Our Sampling"): C starts as MASK everywhere except the tokens the
+// user fixed; tokens are generated one at a time in sequence order, and after every
+// sampled token the encoder re-runs on the updated C (`Refresh::kToken`, the default).
+// `kObject` re-runs it once per object and `kOnce` runs it once (the standard
+// conditional sampler): cheaper approximations. Fixed tokens are copied, not sampled, and
+// a step whose tokens are all fixed costs nothing (the paper's "sampling trick" for a
+// resampled object placed last). N layouts are generated in one batched pass.
+//
+// Likelihoods: token_log_likelihoods() gives the pseudo-log-likelihood of every token
+// (masking one token at a time, one batched pass: outlier detection), layout_nll() the
+// exact NLL of a layout under the refresh-token sampler, class_probabilities() the class
+// distribution of a partially specified object (object queries, heatmaps).
+#pragma once
+
+#include <cstdint>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "layout/condition.h"
+#include "layout/layout.h"
+#include "model/checkpoint.h"
+#include "model/tokenizer.h"
+
+namespace cofs {
+
+enum class Refresh { kToken, kObject, kOnce };
+Refresh parse_refresh(const std::string& s);  // "token", "object", "once"
+const char* refresh_name(Refresh r);
+
+struct SamplingConfig {
+  Refresh refresh = Refresh::kToken;
+  double temperature = 1.0;  // class logits / T; mixture weights / T, scales * T
+  uint64_t seed = 1;
+  int max_retries = 0;       // resample an object that collides or leaves the floor
+  double collision_area = 0.05;  // m^2 of footprint overlap that counts as a collision
+  double outside_margin = 0.1;   // m a footprint may leave the floor plan
+  void validate() const;
+};
+
+// One layout to generate: a floor plan, the number of objects k, and the condition (its
+// objects come first in the sequence, in order; the rest of the k objects are free).
+struct SampleRequest {
+  FloorPlan floor;
+  int n_objects = 0;  // 0 = draw from the model's training histogram (>= condition size)
+  LayoutCondition condition;
+};
+
+struct SampleStats {
+  int64_t layouts = 0;
+  int64_t objects = 0;
+  int64_t retries = 0;           // objects resampled because of --max-retries
+  int64_t unresolved = 0;        // objects still colliding / outside after the retries
+  int64_t encoder_runs = 0;
+  int64_t decoder_runs = 0;
+  double seconds = 0;
+};
+
+struct ObjectScore {
+  int index = 0;          // object index in the layout
+  double log_likelihood;  // sum over its 8 tokens (nats)
+  std::array<double, 8> token_log_likelihood;  // class, tx, ty, tz, sx, sy, sz, yaw
+};
+
+struct ClassProbability {
+  std::string label;
+  double probability;
+};
+
+class Sampler {
+ public:
+  // The model stays owned by the caller; `device` is where it lives.
+  Sampler(LoadedModel& model, torch::Device device);
+
+  const ModelMeta& meta() const { return model_.meta; }
+  const Tokenizer& tokenizer() const { return tok_; }
+
+  // Generates one layout per request, all in one batched pass. Fixed values appear
+  // exactly in the output. Bad requests (unknown class, value outside the model's
+  // bounds, too many objects) are InputErrors naming the request and field.
+  std::vector<Layout> sample(const std::vector<SampleRequest>& requests, const SamplingConfig& cfg,
+                             SampleStats* stats = nullptr);
+
+  // Pseudo-log-likelihood of every object of `layout` (one batched pass of 8k sequences).
+  std::vector<ObjectScore> object_scores(const Layout& layout);
+  // Exact negative log-likelihood of the layout (objects in the given order) under the
+  // refresh-token sampler, with k given: sum over tokens, and the token count.
+  std::pair<double, int64_t> layout_nll(const Layout& layout);
+  // Class distribution of the last object of each request (its other attributes as the
+  // request fixes them; the objects before it must be complete). Sorted, highest first.
+  std::vector<std::vector<ClassProbability>> class_probabilities(const std::vector<SampleRequest>& requests);
+
+  // Validates a request and returns its object count (drawing it if 0).
+  int resolve_count(const SampleRequest& r, std::mt19937_64& rng, const std::string& where) const;
+
+ private:
+  LoadedModel& model_;
+  torch::Device device_;
+  Tokenizer tok_;
+};
+
+}  // namespace cofs
