@@ -3,6 +3,8 @@
 #include <spdlog/spdlog.h>
 #include <unistd.h>
 
+#include <torch/cuda.h>
+
 #include <filesystem>
 
 #include "core/error.h"

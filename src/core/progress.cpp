@@ -57,7 +57,7 @@ void Progress::set(int64_t done, const std::string& info) {
 void Progress::finish(const std::string& info) {
   if (finished_) return;
   if (!info.empty()) info_ = info;
-  draw(true);
+  if (tty_ || last_drawn_ != done_ || !info.empty()) draw(true);
   if (tty_) std::fputc('\n', stderr);
   finished_ = true;
 }
@@ -68,6 +68,7 @@ void Progress::draw(bool force) {
   const double min_interval = tty_ ? 0.1 : plain_interval_s_;
   if (!force && since < min_interval && done_ < total_) return;
   last_draw_ = now;
+  last_drawn_ = done_;
   const double r = rate();
   const double eta = (r > 0 && total_ > 0) ? static_cast<double>(total_ - done_) / r : NAN;
   const double frac = total_ > 0 ? std::min(1.0, static_cast<double>(done_) / total_) : 0.0;

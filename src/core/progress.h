@@ -35,6 +35,7 @@ class Progress {
   double plain_interval_s_;
   bool tty_;
   bool finished_ = false;
+  int64_t last_drawn_ = -1;  // done_ at the last plain line (no repeat on finish)
   std::chrono::steady_clock::time_point start_;
   std::chrono::steady_clock::time_point last_draw_;
 };

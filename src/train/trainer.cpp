@@ -287,6 +287,7 @@ TrainResult train_model(const TrainConfig& cfg_in, const TrainOptions& opts) {
   auto window_t0 = t0;
   int64_t steps_this_run = 0;
   std::vector<int64_t> perm;
+  std::vector<std::pair<int64_t, int64_t>> batch_ranges;  // [lo, hi) into perm per batch
   int64_t perm_epoch = -1;
   std::vector<RoomTokens> batch_tokens;
   while (step < total_steps) {
@@ -300,10 +301,32 @@ TrainResult train_model(const TrainConfig& cfg_in, const TrainOptions& opts) {
       std::iota(perm.begin(), perm.end(), 0);
       std::mt19937_64 prng(seed_mix(cfg.seed, 0xe90c, static_cast<uint64_t>(epoch)));
       std::shuffle(perm.begin(), perm.end(), prng);
+      // Length bucketing: within chunks of 16 batches, rooms of similar object counts
+      // share a batch (less padding), then the batches of the epoch are shuffled.
+      const int64_t chunk = 16 * bsz;
+      for (int64_t c0 = 0; c0 < n_train; c0 += chunk) {
+        auto first = perm.begin() + c0, last = perm.begin() + std::min(n_train, c0 + chunk);
+        std::stable_sort(first, last, [&](int64_t a, int64_t b) {
+          return train_rooms[static_cast<size_t>(a)].objects.size() < train_rooms[static_cast<size_t>(b)].objects.size();
+        });
+      }
+      std::vector<int64_t> order(static_cast<size_t>(steps_per_epoch));
+      std::iota(order.begin(), order.end(), 0);
+      std::shuffle(order.begin(), order.end(), prng);
+      std::vector<int64_t> bucketed;
+      bucketed.reserve(perm.size());
+      batch_ranges.clear();
+      for (int64_t bi : order) {
+        const int64_t start = static_cast<int64_t>(bucketed.size());
+        for (int64_t i = bi * bsz; i < std::min(n_train, (bi + 1) * bsz); ++i) bucketed.push_back(perm[static_cast<size_t>(i)]);
+        batch_ranges.emplace_back(start, static_cast<int64_t>(bucketed.size()));
+      }
+      perm.swap(bucketed);
       perm_epoch = epoch;
     }
     const int64_t pos = step % steps_per_epoch;
-    const int64_t lo = pos * bsz, hi = std::min(n_train, lo + bsz);
+    const int64_t lo = batch_ranges[static_cast<size_t>(pos)].first;
+    const int64_t hi = batch_ranges[static_cast<size_t>(pos)].second;
     batch_tokens.clear();
     for (int64_t i = lo; i < hi; ++i) {
       std::mt19937_64 rng(seed_mix(cfg.seed, static_cast<uint64_t>(step), static_cast<uint64_t>(i - lo)));
