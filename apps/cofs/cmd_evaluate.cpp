@@ -1,0 +1,116 @@
+// `cofs evaluate`: the paper's evaluation of one or more checkpoints on a dataset's test
+// split (KL, FID/KID, CAS, collisions, out-of-boundary rate, rule score, test NLL,
+// synthesis time, parameters); writes report.md, report.json and plots to --out.
+#include <spdlog/spdlog.h>
+
+#include <iostream>
+#include <memory>
+#include <set>
+#include <sstream>
+
+#include "command.h"
+#include "core/error.h"
+#include "eval/evaluate.h"
+
+namespace {
+
+using namespace cofs;
+
+struct EvaluateArgs {
+  std::string model;
+  std::vector<std::string> compare;
+  std::vector<std::string> refresh;
+  std::string refresh_modes;
+  std::string data, split = "test", out;
+  std::string inception, feature_net, alexnet;
+  bool no_cas = false, no_nll = false;
+  EvalOptions opts;
+};
+
+// The command line as given (for the report).
+std::string command_line(const CLI::App& app) {
+  std::string c = "cofs evaluate";
+  for (const CLI::Option* o : app.get_options()) {
+    if (o->count() == 0 || o->get_name() == "--help") continue;
+    const std::string name = o->get_name(false, true);
+    if (o->get_type_size() == 0) {
+      c += " " + name;
+      continue;
+    }
+    for (const auto& v : o->results()) c += " " + name + " " + v;
+  }
+  return c;
+}
+
+COFS_COMMAND("evaluate", "Evaluate checkpoints on a test split (KL, FID/KID, CAS, collisions, NLL, time)", [](CLI::App& app) {
+  auto a = std::make_shared<EvaluateArgs>();
+  EvalOptions& o = a->opts;
+  app.add_option("--model", a->model, "checkpoint to evaluate")->required();
+  app.add_option("--compare", a->compare, "another checkpoint to put side by side (repeatable)");
+  app.add_option("--data", a->data, "ATISS-format dataset folder")->required();
+  app.add_option("--split", a->split, "split to evaluate on")->capture_default_str();
+  app.add_option("--out", a->out, "report folder (report.md, report.json, plots)")->required();
+  app.add_flag("--overwrite", o.overwrite, "replace an existing report folder");
+  app.add_option("--max-rooms", o.max_rooms, "evaluate only the first N rooms of the split (0 = all)")->capture_default_str();
+  app.add_option("--batch-size", o.batch_size, "generation requests per sampler call")->capture_default_str();
+  app.add_option("--seed", o.seed, "sampling seed")->capture_default_str();
+  app.add_option("--temperature", o.temperature, "sampling temperature")->capture_default_str();
+  app.add_option("--device", o.device, "torch device (cpu, cuda, cuda:N)")->capture_default_str();
+  app.add_option("--refresh", a->refresh, "refresh mode token|object|once (repeatable; default token)");
+  app.add_option("--refresh-modes", a->refresh_modes, "comma-separated refresh modes, e.g. token,once");
+  app.add_option("--inception", a->inception,
+                 "clean-fid's Inception-v3 TorchScript inception-2015-12-05.pt (without it FID/KID are skipped)");
+  app.add_option("--feature-net", a->feature_net,
+                 "any TorchScript (N,3,H,W) 0..255 -> (N,F) feature network instead of Inception (reported as such)");
+  app.add_option("--fid-repeats", o.fid_repeats, "FID/KID resampling repeats (ATISS: 10)")->capture_default_str();
+  app.add_option("--kid-subsets", o.kid_subsets, "KID subsets (clean-fid: 100)")->capture_default_str();
+  app.add_option("--kid-subset-size", o.kid_subset_size, "KID subset size (clean-fid: 1000)")->capture_default_str();
+  app.add_option("--alexnet", a->alexnet,
+                 "ImageNet AlexNet for CAS: TorchScript of torchvision's alexnet, or torch.save(dict(state_dict)) "
+                 "(without it the classifier is trained from scratch)");
+  app.add_option("--cas-epochs", o.cas_options.epochs, "CAS training epochs (ATISS: 10)")->capture_default_str();
+  app.add_option("--cas-repeats", o.cas_options.repeats, "CAS repeats (ATISS: 10)")->capture_default_str();
+  app.add_option("--cas-size", o.cas_options.image_size, "CAS input size in pixels (ATISS: 256)")->capture_default_str();
+  app.add_option("--cas-batch", o.cas_options.batch_size, "CAS batch size (ATISS: 256)")->capture_default_str();
+  app.add_flag("--no-cas", a->no_cas, "skip the classification accuracy score");
+  app.add_flag("--no-nll", a->no_nll, "skip the teacher-forced test NLL");
+  app.add_option("--collision-area", o.physical.collision_area, "footprint overlap (m^2) counted as a collision")
+      ->capture_default_str();
+  app.add_option("--outside-margin", o.physical.outside_margin, "metres a footprint may leave the floor plan")
+      ->capture_default_str();
+  app.add_option("--timing-rooms", o.timing_rooms, "layouts generated one at a time for the batch-1 time")
+      ->capture_default_str();
+  app.add_option("--grid-rooms", o.grid_rooms, "floor plans shown in renders_grid.png")->capture_default_str();
+  return [a, &app]() {
+    EvalOptions& opts = a->opts;
+    opts.models.push_back(a->model);
+    for (const auto& m : a->compare) opts.models.push_back(m);
+    std::vector<std::string> modes = a->refresh;
+    std::stringstream ss(a->refresh_modes);
+    for (std::string m; std::getline(ss, m, ',');) {
+      if (!m.empty()) modes.push_back(m);
+    }
+    if (!modes.empty()) {
+      opts.refresh_modes.clear();
+      std::set<std::string> seen;
+      for (const auto& m : modes) {
+        if (seen.insert(m).second) opts.refresh_modes.push_back(parse_refresh(m));
+      }
+    }
+    opts.data = a->data;
+    opts.split = a->split;
+    opts.out = a->out;
+    opts.inception = a->inception;
+    opts.feature_net = a->feature_net;
+    opts.cas_options.alexnet_weights = a->alexnet;
+    opts.cas = !a->no_cas;
+    opts.nll = !a->no_nll;
+    opts.command = command_line(app);
+    const EvalSummary s = run_evaluation(opts);
+    spdlog::info("report written to {} in {:.1f} s", s.report_dir.string(), s.seconds);
+    std::cout << (s.report_dir / "report.md").string() << "\n";
+    return 0;
+  };
+});
+
+}  // namespace

@@ -1,0 +1,541 @@
+// The evaluation pipeline (see evaluate.h).
+#include "eval/evaluate.h"
+
+#include <spdlog/spdlog.h>
+#include <torch/torch.h>
+
+#include <chrono>
+#include <map>
+#include <memory>
+#include <optional>
+
+#include "core/error.h"
+#include "core/file_io.h"
+#include "core/progress.h"
+#include "data/dataset.h"
+#include "eval/features.h"
+#include "eval/report.h"
+#include "model/checkpoint.h"
+#include "model/tokenizer.h"
+#include "render/render.h"
+#include "train/batch.h"
+
+namespace cofs {
+
+namespace {
+
+using Json = nlohmann::json;
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+Json mean_std_json(const std::vector<double>& v, double scale = 1.0) {
+  std::vector<double> s;
+  for (double x : v) s.push_back(x * scale);
+  const MeanStd m = mean_std(s);
+  return Json{{"mean", m.mean}, {"std", m.std}, {"n", m.n}, {"values", s}};
+}
+
+Json physical_json(const PhysicalStats& s, const PhysicalOptions& o) {
+  return Json{{"scenes", s.scenes},
+              {"objects", s.objects},
+              {"floor_objects", s.floor_objects},
+              {"collision_area_m2", o.collision_area},
+              {"outside_margin_m", o.outside_margin},
+              {"colliding_scenes", s.colliding_scenes},
+              {"colliding_objects", s.colliding_objects},
+              {"colliding_pairs", s.colliding_pairs},
+              {"collision_scene_rate", s.collision_scene_rate()},
+              {"collision_object_rate", s.collision_object_rate()},
+              {"outside_scenes", s.outside_scenes},
+              {"outside_objects", s.outside_objects},
+              {"outside_scene_rate", s.outside_scene_rate()},
+              {"outside_object_rate", s.outside_object_rate()}};
+}
+
+Json rules_json(const RuleStats& r) {
+  Json by = Json::object();
+  for (const auto& [rule, n] : r.violations_by_rule) by[rule] = n;
+  return Json{{"layouts", r.layouts}, {"mean_score", r.mean_score}, {"pass_rate", r.pass_rate},
+              {"layouts_breaking_rule", by}};
+}
+
+// The trainer's validation pass (trainer.cpp validate()) on `rooms`: teacher forcing
+// with the training config's masking ratio range, batch size and per-batch seeds.
+Json test_nll(LoadedModel& lm, const std::vector<Layout>& rooms, const torch::Device& device) {
+  Json tc = Json::object();
+  try {
+    if (!lm.meta.train_config.empty()) tc = Json::parse(lm.meta.train_config);
+  } catch (const std::exception&) {
+    tc = Json::object();
+  }
+  auto get = [&](const char* sec, const char* key, double def) {
+    if (tc.contains(sec) && tc[sec].contains(key) && tc[sec][key].is_number()) return tc[sec][key].get<double>();
+    return def;
+  };
+  const double mask_min = get("training", "mask_min", 0.0), mask_max = get("training", "mask_max", 1.0);
+  const uint64_t seed = static_cast<uint64_t>(get("training", "seed", 1));
+  const size_t vb = static_cast<size_t>(std::max(1.0, get("validation", "batch_size", 128)));
+  Tokenizer tok{lm.meta.object_types, lm.meta.bounds, lm.meta.room_side, lm.meta.config.mask_size};
+  std::vector<RoomTokens> tokens;
+  for (const auto& r : rooms) tokens.push_back(tok.encode(r, 0.0, {}));
+  torch::NoGradGuard ng;
+  lm.model->eval();
+  double sum = 0, count = 0;
+  for (size_t start = 0, bi = 0; start < tokens.size(); start += vb, ++bi) {
+    std::vector<const RoomTokens*> batch;
+    for (size_t i = start; i < std::min(tokens.size(), start + vb); ++i) batch.push_back(&tokens[i]);
+    std::mt19937_64 rng(seed_mix(seed, 0xfa1, bi));
+    ModelInput in = make_batch(batch, lm.meta.config, {mask_min, mask_max}, rng, device);
+    TokenNll nll = lm.model->token_nll(lm.model->forward(in), in);
+    sum += nll.sum().item<double>();
+    count += nll.count().item<double>();
+  }
+  return Json{{"per_token", count > 0 ? sum / count : 0.0},
+              {"per_room", rooms.empty() ? 0.0 : sum / static_cast<double>(rooms.size())},
+              {"tokens", count},
+              {"rooms", rooms.size()},
+              {"masking", {mask_min, mask_max}},
+              {"batch_size", vb},
+              {"seed", seed}};
+}
+
+std::vector<Image> render_all(const std::vector<Layout>& layouts, const std::string& label, bool quiet) {
+  const RenderOptions ro = fid_render_options();
+  std::vector<Image> out;
+  out.reserve(layouts.size());
+  std::unique_ptr<Progress> p;
+  if (!quiet) p = std::make_unique<Progress>(label, static_cast<int64_t>(layouts.size()));
+  for (const auto& l : layouts) {
+    out.push_back(render_image(l, ro));
+    if (p) p->update();
+  }
+  if (p) p->finish();
+  return out;
+}
+
+struct System {
+  size_t model_index = 0;
+  Refresh refresh = Refresh::kToken;
+  std::string name;
+  std::vector<Layout> layouts;
+  std::vector<Image> renders;
+};
+
+std::string model_label(const std::vector<std::filesystem::path>& models, size_t i) {
+  std::string s = models[i].filename().string();
+  for (size_t j = 0; j < models.size(); ++j) {
+    if (j != i && models[j].filename() == models[i].filename()) {
+      s = models[i].parent_path().filename().string() + "/" + s;
+      break;
+    }
+  }
+  return s;
+}
+
+// Histogram panels of the 7 attributes and the object count.
+std::vector<HistogramPanel> attribute_panels(const std::vector<std::pair<std::string, const std::vector<Layout>*>>& sets) {
+  std::vector<HistogramPanel> panels(kNumAttrs + 1);
+  const char* titles[kNumAttrs] = {"position x (m)", "position y (m)", "position z (m)", "half size x (m)",
+                                   "half size y (m)", "half size z (m)", "yaw (deg)"};
+  for (int a = 0; a < kNumAttrs; ++a) panels[static_cast<size_t>(a)].title = titles[a];
+  panels[kNumAttrs].title = "objects per room";
+  for (const auto& [name, layouts] : sets) {
+    for (auto& p : panels) p.series.push_back({name, {}});
+    for (const auto& l : *layouts) {
+      for (const auto& o : l.objects) {
+        const auto v = AttrBounds::values_of(o);
+        for (int a = 0; a < kNumAttrs; ++a) {
+          panels[static_cast<size_t>(a)].series.back().values.push_back(a == kYaw ? v[a] * 180.0 / M_PI : v[a]);
+        }
+      }
+      panels[kNumAttrs].series.back().values.push_back(static_cast<double>(l.objects.size()));
+    }
+  }
+  return panels;
+}
+
+}  // namespace
+
+void EvalOptions::validate() const {
+  if (models.empty()) throw InputError("no model to evaluate (--model)");
+  if (refresh_modes.empty()) throw InputError("no refresh mode (--refresh)");
+  if (data.empty()) throw InputError("no dataset (--data)");
+  if (out.empty()) throw InputError("no report folder (--out)");
+  if (max_rooms < 0) throw InputError("--max-rooms must be >= 0, got " + std::to_string(max_rooms));
+  if (batch_size < 1 || batch_size > 4096) throw InputError("--batch-size must be in [1, 4096], got " + std::to_string(batch_size));
+  if (!(temperature > 0)) throw InputError("--temperature must be > 0");
+  if (fid_repeats < 1) throw InputError("--fid-repeats must be >= 1, got " + std::to_string(fid_repeats));
+  if (kid_subsets < 1 || kid_subset_size < 2) throw InputError("--kid-subsets must be >= 1 and the subset size >= 2");
+  if (feature_batch < 1) throw InputError("feature batch size must be >= 1");
+  if (timing_rooms < 0) throw InputError("--timing-rooms must be >= 0");
+  if (grid_rooms < 0) throw InputError("--grid-rooms must be >= 0");
+  if (!(physical.collision_area >= 0) || !(physical.outside_margin >= 0)) {
+    throw InputError("--collision-area and --outside-margin must be >= 0");
+  }
+  if (!inception.empty() && !feature_net.empty()) throw InputError("give --inception or --feature-net, not both");
+  if (cas) cas_options.validate();
+}
+
+EvalSummary run_evaluation(const EvalOptions& opts) {
+  opts.validate();
+  const auto t_start = Clock::now();
+  std::unique_ptr<torch::Device> dev_ptr;
+  try {
+    dev_ptr = std::make_unique<torch::Device>(opts.device);
+  } catch (const std::exception&) {
+    throw InputError("unknown device '" + opts.device + "' (use cpu, cuda or cuda:N)");
+  }
+  const torch::Device device = *dev_ptr;
+  if (device.is_cuda() && !torch::cuda::is_available()) {
+    throw InputError("device '" + opts.device + "' requested but this LibTorch build has no CUDA device");
+  }
+  // Fail early on a report folder we may not replace.
+  if (std::filesystem::exists(opts.out) && !opts.overwrite) {
+    throw InputError(opts.out.string() + ": already exists (pass --overwrite to replace it)");
+  }
+
+  // Feature network first: a bad file should fail before minutes of generation.
+  std::optional<FeatureExtractor> fx;
+  std::string fid_skipped;
+  if (!opts.inception.empty()) {
+    fx.emplace(FeatureExtractor::inception(opts.inception));
+  } else if (!opts.feature_net.empty()) {
+    fx.emplace(FeatureExtractor::custom(opts.feature_net));
+  } else {
+    fid_skipped = "FID/KID skipped: no --inception file. " + inception_download_hint() + ".";
+    spdlog::warn("{}", fid_skipped);
+  }
+
+  // Models.
+  std::vector<LoadedModel> models;
+  for (const auto& p : opts.models) models.push_back(load_checkpoint(p, device));
+  const std::string room_type = models[0].meta.room_type;
+  for (size_t i = 1; i < models.size(); ++i) {
+    if (models[i].meta.room_type != room_type) {
+      throw InputError(opts.models[i].string() + ": room type '" + models[i].meta.room_type + "', but " +
+                       opts.models[0].string() + " is '" + room_type + "'");
+    }
+  }
+
+  // Test rooms.
+  DatasetOptions dopt;
+  dopt.splits = {opts.split};
+  const Dataset test_ds = Dataset::open(opts.data, dopt);
+  const std::vector<std::string>& classes = test_ds.stats().object_types;
+  int max_objects = models[0].meta.config.max_objects;
+  for (const auto& m : models) max_objects = std::min(max_objects, m.meta.config.max_objects);
+  std::vector<Layout> gt;
+  int64_t skipped_many = 0, skipped_empty = 0;
+  {
+    const size_t n = opts.max_rooms > 0 ? std::min(test_ds.size(), static_cast<size_t>(opts.max_rooms)) : test_ds.size();
+    std::unique_ptr<Progress> p;
+    if (!opts.quiet) p = std::make_unique<Progress>("load " + opts.split, static_cast<int64_t>(n));
+    for (size_t i = 0; i < n; ++i) {
+      Layout l = test_ds.load(i);
+      if (static_cast<int>(l.objects.size()) > max_objects) {
+        ++skipped_many;
+      } else if (l.objects.empty() || l.floor.empty()) {
+        ++skipped_empty;
+      } else {
+        gt.push_back(std::move(l));
+      }
+      if (p) p->update();
+    }
+    if (p) p->finish();
+  }
+  if (gt.size() < 2) {
+    throw InputError(opts.data.string() + ": " + std::to_string(gt.size()) + " usable room(s) in split '" + opts.split +
+                     "' (need >= 2)");
+  }
+  if (skipped_many > 0) spdlog::warn("skipped {} test room(s) with more than {} objects", skipped_many, max_objects);
+  if (skipped_empty > 0) spdlog::warn("skipped {} test room(s) without objects or floor", skipped_empty);
+
+  Json report;
+  report["cofs_evaluate_version"] = 1;
+  report["command"] = opts.command;
+  report["classes"] = classes;
+  report["dataset"] = {{"path", opts.data.string()},
+                       {"split", opts.split},
+                       {"room_type", room_type},
+                       {"rooms_in_split", test_ds.size()},
+                       {"max_rooms", opts.max_rooms},
+                       {"rooms_evaluated", gt.size()},
+                       {"skipped_too_many_objects", skipped_many},
+                       {"skipped_empty", skipped_empty},
+                       {"max_objects", max_objects}};
+
+  // Ground truth.
+  double render_s = 0, feature_s = 0, cas_s = 0, generate_s = 0;
+  auto t0 = Clock::now();
+  const std::vector<Image> gt_renders = render_all(gt, "render " + opts.split, opts.quiet);
+  render_s += seconds_since(t0);
+  const auto gt_hist = class_histogram(gt, classes);
+  {
+    int64_t n_obj = 0;
+    for (const auto& l : gt) n_obj += static_cast<int64_t>(l.objects.size());
+    report["ground_truth"] = {{"objects", n_obj},
+                              {"objects_per_room", static_cast<double>(n_obj) / static_cast<double>(gt.size())},
+                              {"class_histogram", gt_hist},
+                              {"physical", physical_json(physical_stats(gt, opts.physical), opts.physical)},
+                              {"rules", rules_json(rule_stats(gt))}};
+  }
+  FeatureMatrix gt_features;
+  if (fx) {
+    t0 = Clock::now();
+    gt_features = fx->extract(gt_renders, opts.feature_batch, opts.quiet ? "" : "features " + opts.split);
+    feature_s += seconds_since(t0);
+  }
+
+  // Systems: each model x each refresh mode.
+  std::vector<System> systems;
+  for (size_t m = 0; m < models.size(); ++m) {
+    for (Refresh r : opts.refresh_modes) {
+      System s;
+      s.model_index = m;
+      s.refresh = r;
+      s.name = model_label(opts.models, m) + " / " + refresh_name(r);
+      systems.push_back(std::move(s));
+    }
+  }
+  std::vector<Json> nll_by_model(models.size());
+  std::vector<Image> real_train;  // CAS: first N train+val renders, shared by the systems
+  Json sys_json = Json::array();
+  for (auto& s : systems) {
+    LoadedModel& lm = models[s.model_index];
+    Sampler sampler(lm, device);
+    SamplingConfig cfg;
+    cfg.refresh = s.refresh;
+    cfg.temperature = opts.temperature;
+    Json sj;
+    sj["name"] = s.name;
+    sj["model"] = opts.models[s.model_index].string();
+    sj["refresh"] = refresh_name(s.refresh);
+    sj["parameters"] = count_parameters(*lm.model);
+    try {
+      sj["train_state"] = Json::parse(lm.meta.train_state.empty() ? "{}" : lm.meta.train_state);
+    } catch (const std::exception&) {
+      sj["train_state"] = Json::object();
+    }
+    spdlog::info("{}: generating {} layouts", s.name, gt.size());
+
+    // Generation, batched; one seed per batch so that results do not depend on timing.
+    t0 = Clock::now();
+    {
+      std::unique_ptr<Progress> p;
+      if (!opts.quiet) p = std::make_unique<Progress>("generate " + std::string(refresh_name(s.refresh)),
+                                                      static_cast<int64_t>(gt.size()));
+      SampleStats total;
+      for (size_t start = 0, bi = 0; start < gt.size(); start += static_cast<size_t>(opts.batch_size), ++bi) {
+        std::vector<SampleRequest> reqs;
+        for (size_t i = start; i < std::min(gt.size(), start + static_cast<size_t>(opts.batch_size)); ++i) {
+          SampleRequest r;
+          r.floor = gt[i].floor;
+          r.n_objects = static_cast<int>(gt[i].objects.size());
+          reqs.push_back(std::move(r));
+        }
+        cfg.seed = seed_mix(opts.seed, 0xe7a1, bi);
+        SampleStats st;
+        auto out = sampler.sample(reqs, cfg, &st);
+        for (size_t k = 0; k < out.size(); ++k) {
+          out[k].scene_id = gt[start + k].scene_id;
+          out[k].floor.centroid = gt[start + k].floor.centroid;
+          s.layouts.push_back(std::move(out[k]));
+        }
+        total.seconds += st.seconds;
+        if (p) p->update(static_cast<int64_t>(reqs.size()));
+      }
+      if (p) p->finish();
+      const double gen_s = seconds_since(t0);
+      generate_s += gen_s;
+      sj["time"] = {{"batch_size", opts.batch_size},
+                    {"generation_seconds", gen_s},
+                    {"batched_ms_per_layout", 1000.0 * gen_s / static_cast<double>(gt.size())}};
+    }
+    // Batch-1 synthesis time: the first timing_rooms floor plans one at a time.
+    if (opts.timing_rooms > 0) {
+      const size_t n = std::min(gt.size(), static_cast<size_t>(opts.timing_rooms));
+      t0 = Clock::now();
+      for (size_t i = 0; i < n; ++i) {
+        SampleRequest r;
+        r.floor = gt[i].floor;
+        r.n_objects = static_cast<int>(gt[i].objects.size());
+        cfg.seed = seed_mix(opts.seed, 0x71e, i);
+        sampler.sample({r}, cfg);
+      }
+      sj["time"]["batch1_layouts"] = n;
+      sj["time"]["batch1_ms_per_layout"] = 1000.0 * seconds_since(t0) / static_cast<double>(n);
+    }
+
+    // Layout metrics.
+    int64_t unknown = 0;
+    const auto hist = class_histogram(s.layouts, classes, &unknown);
+    int64_t n_obj = 0;
+    for (const auto& l : s.layouts) n_obj += static_cast<int64_t>(l.objects.size());
+    sj["objects"] = n_obj;
+    sj["class_histogram"] = hist;
+    sj["unknown_labels"] = unknown;
+    sj["kl"] = category_kl(gt_hist, hist);
+    sj["kl_x1e3"] = 1e3 * sj["kl"].get<double>();
+    sj["physical"] = physical_json(physical_stats(s.layouts, opts.physical), opts.physical);
+    sj["rules"] = rules_json(rule_stats(s.layouts));
+
+    // Renders, FID / KID.
+    t0 = Clock::now();
+    s.renders = render_all(s.layouts, "render " + s.name, opts.quiet);
+    render_s += seconds_since(t0);
+    if (fx) {
+      t0 = Clock::now();
+      const FeatureMatrix gen_f = fx->extract(s.renders, opts.feature_batch, opts.quiet ? "" : "features " + s.name);
+      const ResampledScores sc = resampled_fid_kid(gt_features, gen_f, opts.fid_repeats, seed_mix(opts.seed, 0xf1d),
+                                                   opts.kid_subsets, opts.kid_subset_size);
+      feature_s += seconds_since(t0);
+      sj["fid"] = mean_std_json(sc.fid);
+      sj["kid"] = mean_std_json(sc.kid);
+      sj["kid_x1e3"] = mean_std_json(sc.kid, 1e3);
+    } else {
+      sj["fid"] = nullptr;
+      sj["kid"] = nullptr;
+      sj["kid_x1e3"] = nullptr;
+    }
+
+    // CAS.
+    if (opts.cas) {
+      t0 = Clock::now();
+      if (real_train.empty()) {
+        DatasetOptions topt;
+        topt.splits = {"train", "val"};
+        const Dataset train_ds = Dataset::open(opts.data, topt);
+        const int64_t need = cas_real_train_needed(static_cast<int64_t>(train_ds.size()),
+                                                   static_cast<int64_t>(s.renders.size()));
+        std::vector<Layout> rooms;
+        for (int64_t i = 0; i < need; ++i) rooms.push_back(train_ds.load(static_cast<size_t>(i)));
+        const auto tr = Clock::now();
+        real_train = render_all(rooms, "render train+val", opts.quiet);
+        render_s += seconds_since(tr);
+      }
+      CasOptions co = opts.cas_options;
+      co.quiet = opts.quiet;
+      const CasResult cr = classification_accuracy(real_train, gt_renders, s.renders, co);
+      cas_s += seconds_since(t0);
+      sj["cas"] = mean_std_json(cr.accuracies);
+      sj["cas"]["pretrained"] = cr.pretrained;
+      sj["cas"]["weights"] = cr.weights;
+      sj["cas"]["train_per_class"] = cr.train_per_class;
+      sj["cas"]["test_per_class"] = cr.test_per_class;
+      sj["cas"]["seconds"] = cr.seconds;
+    } else {
+      sj["cas"] = nullptr;
+    }
+
+    // Test NLL (teacher forced; once per model, refresh modes share it).
+    if (opts.nll) {
+      if (nll_by_model[s.model_index].is_null()) nll_by_model[s.model_index] = test_nll(lm, gt, device);
+      sj["nll"] = nll_by_model[s.model_index];
+    } else {
+      sj["nll"] = nullptr;
+    }
+    sys_json.push_back(sj);
+  }
+  report["systems"] = sys_json;
+
+  Json protocol;
+  protocol["generation"] = "one layout per " + opts.split + " floor plan with its ground-truth object count; " +
+                           std::to_string(opts.batch_size) + " requests per Sampler::sample call; seed " +
+                           std::to_string(opts.seed) + ", temperature " + std::to_string(opts.temperature).substr(0, 5) +
+                           ", no max-retries";
+  protocol["renders"] = "top-down 256x256 renders of ground truth and generated rooms with the same renderer "
+                        "(fid_render_options: black background, white floor, class-coloured boxes, ATISS window of "
+                        "+-room_side around the floor centroid)";
+  protocol["kl"] = "KL(gt || gen) = sum_i gt_i log((gt_i + 1e-6) / (gen_i + 1e-6)) over normalised class histograms "
+                   "of all objects (COFS supplement), reported x1e3";
+  if (fx) {
+    protocol["features"] = fx->description();
+    protocol["features_are_inception"] = fx->is_inception();
+  } else {
+    protocol["features"] = nullptr;
+    protocol["features_are_inception"] = false;
+  }
+  protocol["fid_skipped"] = fid_skipped.empty() ? Json(nullptr) : Json(fid_skipped);
+  protocol["fid"] = "Frechet distance of feature means/covariances (ddof 1), matrix square root by symmetric "
+                    "eigendecomposition in double precision; generated set resampled with replacement to the size of "
+                    "the real set, " + std::to_string(opts.fid_repeats) + " repeats, mean +- std (ATISS)";
+  protocol["kid"] = "clean-fid kernel_distance: cubic polynomial kernel, unbiased MMD^2, " +
+                    std::to_string(opts.kid_subsets) + " subsets of min(n, " + std::to_string(opts.kid_subset_size) +
+                    ") rows, on the same resampled sets; reported x1e3";
+  if (opts.cas) {
+    const CasOptions& c = opts.cas_options;
+    protocol["cas"] = {{"epochs", c.epochs},       {"repeats", c.repeats},
+                       {"batch_size", c.batch_size}, {"lr", c.lr},
+                       {"image_size", c.image_size}, {"pretrained", !c.alexnet_weights.empty()},
+                       {"atiss_defaults", c.epochs == 10 && c.repeats == 10 && c.batch_size == 256 &&
+                                              c.image_size == 256 && c.lr == 1e-4 && !c.alexnet_weights.empty()},
+                       {"description",
+                        "AlexNet features + 6x6 avgpool + Linear(9216, 1), BCE, Adam; real train = first N train+val "
+                        "renders, real test = test renders, generated renders split in half (train/test), balanced; "
+                        "test accuracy after the last epoch; each repeat a fresh network; 50% is ideal"}};
+  } else {
+    protocol["cas"] = nullptr;
+  }
+  protocol["physical"] = "collision: a pair of floor objects (ceiling_lamp / pendant_lamp excluded) whose footprints "
+                         "overlap by more than " + std::to_string(opts.physical.collision_area).substr(0, 5) +
+                         " m^2; out of boundary: a footprint corner more than " +
+                         std::to_string(opts.physical.outside_margin).substr(0, 5) +
+                         " m outside the floor plan (all objects)";
+  protocol["rules"] = "the synthetic generator's rule checker (check_layout): mean score() = share of passed checks; "
+                      "pass rate = share of rooms breaking no rule";
+  protocol["nll"] = "teacher-forced NLL per token on the evaluated rooms, exactly the trainer's validation pass "
+                    "(training config's masking range, validation batch size and per-batch seeds, no rotation)";
+  protocol["time"] = "wall time on this machine (" + opts.device + ", " + std::to_string(at::get_num_threads()) +
+                     " torch threads): batched = generation of all rooms / rooms; batch 1 = first rooms one at a time";
+  report["protocol"] = protocol;
+
+  // Report folder.
+  AtomicDir dir(opts.out, opts.overwrite);
+  {
+    std::vector<PlotSeries> hs;
+    hs.push_back({"ground truth", normalize_histogram(gt_hist)});
+    for (const auto& sj : sys_json) {
+      hs.push_back({sj["name"].get<std::string>(),
+                    normalize_histogram(sj["class_histogram"].get<std::vector<double>>())});
+    }
+    write_file_atomic(dir.path() / "class_histograms.png", plot_class_histograms_png(classes, hs));
+
+    const size_t rows = std::min(gt.size(), static_cast<size_t>(opts.grid_rooms));
+    if (rows > 0) {
+      std::vector<std::string> cols = {"ground truth"}, row_names;
+      std::vector<std::vector<const Image*>> cells(1);
+      for (size_t r = 0; r < rows; ++r) {
+        cells[0].push_back(&gt_renders[r]);
+        row_names.push_back(gt[r].scene_id);
+      }
+      for (const auto& s : systems) {
+        cols.push_back(s.name);
+        cells.emplace_back();
+        for (size_t r = 0; r < rows; ++r) cells.back().push_back(&s.renders[r]);
+      }
+      write_file_atomic(dir.path() / "renders_grid.png", plot_render_grid_png(cols, cells, row_names));
+    }
+    std::vector<std::pair<std::string, const std::vector<Layout>*>> sets = {{"ground truth", &gt}};
+    for (const auto& s : systems) sets.emplace_back(s.name, &s.layouts);
+    write_file_atomic(dir.path() / "attribute_histograms.png", plot_histogram_panels_png(attribute_panels(sets)));
+  }
+  report["timings"] = {{"total_seconds", seconds_since(t_start)},
+                       {"generation_seconds", generate_s},
+                       {"render_seconds", render_s},
+                       {"feature_seconds", feature_s},
+                       {"cas_seconds", cas_s}};
+  report["plots"] = {"class_histograms.png", "renders_grid.png", "attribute_histograms.png"};
+  const std::string json_text = report.dump(2) + "\n";
+  write_file_atomic(dir.path() / "report.json", json_text);
+  write_file_atomic(dir.path() / "report.md", format_report_markdown(report));
+  dir.commit();
+
+  EvalSummary sum;
+  sum.report_dir = opts.out;
+  sum.report_json = json_text;
+  sum.seconds = seconds_since(t_start);
+  return sum;
+}
+
+}  // namespace cofs

@@ -1,0 +1,300 @@
+// Evaluation metrics (see metrics.h). The linear algebra of FID/KID runs in double
+// precision with torch (linalg_eigh for the symmetric square roots).
+#include "eval/metrics.h"
+
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <numeric>
+#include <random>
+
+#include "core/error.h"
+#include "layout/geometry.h"
+#include "layout/room_type.h"
+#include "synth/rules.h"
+
+namespace cofs {
+
+namespace {
+
+torch::Tensor to_double_tensor(const FeatureMatrix& f) {
+  if (f.rows < 0 || f.cols < 0 || static_cast<int64_t>(f.data.size()) != f.rows * f.cols) {
+    throw InputError("feature matrix: " + std::to_string(f.data.size()) + " values for " +
+                     std::to_string(f.rows) + " x " + std::to_string(f.cols));
+  }
+  if (f.rows == 0 || f.cols == 0) return torch::zeros({f.rows, f.cols}, torch::kFloat64);
+  // from_blob does not own the data: clone before the matrix goes away.
+  return torch::from_blob(const_cast<float*>(f.data.data()), {f.rows, f.cols}, torch::kFloat32)
+      .to(torch::kFloat64)
+      .clone();
+}
+
+// Square root of a symmetric PSD matrix by eigendecomposition (negative eigenvalues,
+// numerical noise of a PSD matrix, are clipped at 0).
+torch::Tensor sqrt_psd(const torch::Tensor& m) {
+  auto [evals, evecs] = torch::linalg_eigh(0.5 * (m + m.t()));
+  return torch::matmul(evecs * evals.clamp_min(0).sqrt().unsqueeze(0), evecs.t());
+}
+
+void check_finite(const torch::Tensor& t, const char* what) {
+  if (!torch::isfinite(t).all().item<bool>()) throw InputError(std::string(what) + " contain NaN or infinity");
+}
+
+}  // namespace
+
+FeatureMatrix FeatureMatrix::select(const std::vector<int64_t>& index) const {
+  FeatureMatrix out;
+  out.cols = cols;
+  out.rows = static_cast<int64_t>(index.size());
+  out.data.resize(static_cast<size_t>(out.rows * cols));
+  for (size_t i = 0; i < index.size(); ++i) {
+    if (index[i] < 0 || index[i] >= rows) {
+      throw InputError("feature row " + std::to_string(index[i]) + " out of range [0, " + std::to_string(rows) + ")");
+    }
+    std::copy(row(index[i]), row(index[i]) + cols, out.data.begin() + static_cast<int64_t>(i) * cols);
+  }
+  return out;
+}
+
+MeanStd mean_std(const std::vector<double>& values) {
+  MeanStd r;
+  r.n = static_cast<int>(values.size());
+  if (values.empty()) return r;
+  r.mean = std::accumulate(values.begin(), values.end(), 0.0) / static_cast<double>(values.size());
+  double ss = 0;
+  for (double v : values) ss += (v - r.mean) * (v - r.mean);
+  r.std = std::sqrt(ss / static_cast<double>(values.size()));
+  return r;
+}
+
+std::vector<double> class_histogram(const std::vector<Layout>& layouts, const std::vector<std::string>& classes,
+                                    int64_t* unknown) {
+  std::map<std::string, size_t> index;
+  for (size_t i = 0; i < classes.size(); ++i) index.emplace(classes[i], i);
+  std::vector<double> counts(classes.size(), 0.0);
+  int64_t n_unknown = 0;
+  for (const auto& l : layouts) {
+    for (const auto& o : l.objects) {
+      auto it = index.find(o.label);
+      if (it == index.end()) {
+        ++n_unknown;
+      } else {
+        counts[it->second] += 1;
+      }
+    }
+  }
+  if (unknown) *unknown = n_unknown;
+  return counts;
+}
+
+std::vector<double> normalize_histogram(const std::vector<double>& counts) {
+  const double sum = std::accumulate(counts.begin(), counts.end(), 0.0);
+  std::vector<double> p(counts.size(), 0.0);
+  if (sum > 0) {
+    for (size_t i = 0; i < counts.size(); ++i) p[i] = counts[i] / sum;
+  }
+  return p;
+}
+
+double category_kl(const std::vector<double>& gt_counts, const std::vector<double>& gen_counts, double eps) {
+  if (gt_counts.size() != gen_counts.size()) {
+    throw InputError("category KL: histograms of " + std::to_string(gt_counts.size()) + " and " +
+                     std::to_string(gen_counts.size()) + " classes");
+  }
+  for (const auto* h : {&gt_counts, &gen_counts}) {
+    for (double v : *h) {
+      if (!std::isfinite(v) || v < 0) throw InputError("category KL: histogram value " + std::to_string(v));
+    }
+  }
+  const auto gt = normalize_histogram(gt_counts);
+  const auto gen = normalize_histogram(gen_counts);
+  double kl = 0;
+  for (size_t i = 0; i < gt.size(); ++i) {
+    if (gt[i] > 0) kl += gt[i] * std::log((gt[i] + eps) / (gen[i] + eps));
+  }
+  return kl;
+}
+
+double frechet_distance(const std::vector<double>& mu1, const std::vector<double>& sigma1,
+                        const std::vector<double>& mu2, const std::vector<double>& sigma2) {
+  const int64_t d = static_cast<int64_t>(mu1.size());
+  if (mu2.size() != mu1.size() || sigma1.size() != static_cast<size_t>(d * d) ||
+      sigma2.size() != static_cast<size_t>(d * d) || d == 0) {
+    throw InputError("Frechet distance: means of " + std::to_string(mu1.size()) + " and " +
+                     std::to_string(mu2.size()) + " values, covariances of " + std::to_string(sigma1.size()) +
+                     " and " + std::to_string(sigma2.size()));
+  }
+  torch::NoGradGuard ng;
+  const auto opt = torch::TensorOptions().dtype(torch::kFloat64);
+  auto m1 = torch::tensor(mu1, opt), m2 = torch::tensor(mu2, opt);
+  auto s1 = torch::tensor(sigma1, opt).view({d, d}), s2 = torch::tensor(sigma2, opt).view({d, d});
+  check_finite(m1, "Frechet distance: means");
+  check_finite(m2, "Frechet distance: means");
+  check_finite(s1, "Frechet distance: covariances");
+  check_finite(s2, "Frechet distance: covariances");
+  const auto r1 = sqrt_psd(s1);
+  auto inner = torch::matmul(torch::matmul(r1, s2), r1);
+  auto evals = torch::linalg_eigvalsh(0.5 * (inner + inner.t()));
+  const double tr_covmean = evals.clamp_min(0).sqrt().sum().item<double>();
+  const auto diff = m1 - m2;
+  return diff.dot(diff).item<double>() + s1.trace().item<double>() + s2.trace().item<double>() - 2 * tr_covmean;
+}
+
+void feature_statistics(const FeatureMatrix& f, std::vector<double>& mu, std::vector<double>& sigma) {
+  if (f.rows < 2) throw InputError("feature statistics need at least 2 rows, got " + std::to_string(f.rows));
+  torch::NoGradGuard ng;
+  const auto x = to_double_tensor(f);
+  check_finite(x, "features");
+  const auto m = x.mean(0);
+  const auto xc = x - m;
+  const auto cov = torch::matmul(xc.t(), xc) / static_cast<double>(f.rows - 1);
+  mu.assign(m.data_ptr<double>(), m.data_ptr<double>() + f.cols);
+  const auto c = cov.contiguous();
+  sigma.assign(c.data_ptr<double>(), c.data_ptr<double>() + f.cols * f.cols);
+}
+
+double fid_from_features(const FeatureMatrix& a, const FeatureMatrix& b) {
+  if (a.cols != b.cols) {
+    throw InputError("FID: features of width " + std::to_string(a.cols) + " and " + std::to_string(b.cols));
+  }
+  std::vector<double> mu1, s1, mu2, s2;
+  feature_statistics(a, mu1, s1);
+  feature_statistics(b, mu2, s2);
+  return frechet_distance(mu1, s1, mu2, s2);
+}
+
+namespace {
+
+// m distinct indices of [0, n) (partial Fisher-Yates).
+std::vector<int64_t> choose_without_replacement(int64_t n, int64_t m, std::mt19937_64& rng) {
+  std::vector<int64_t> all(static_cast<size_t>(n));
+  std::iota(all.begin(), all.end(), 0);
+  for (int64_t i = 0; i < m; ++i) {
+    std::uniform_int_distribution<int64_t> pick(i, n - 1);
+    std::swap(all[static_cast<size_t>(i)], all[static_cast<size_t>(pick(rng))]);
+  }
+  all.resize(static_cast<size_t>(m));
+  return all;
+}
+
+}  // namespace
+
+double kid_from_features(const FeatureMatrix& a, const FeatureMatrix& b, int num_subsets, int max_subset_size,
+                         uint64_t seed) {
+  if (a.cols != b.cols || a.cols == 0) {
+    throw InputError("KID: features of width " + std::to_string(a.cols) + " and " + std::to_string(b.cols));
+  }
+  if (num_subsets < 1 || max_subset_size < 2) throw InputError("KID: need >= 1 subset of >= 2 rows");
+  const int64_t m = std::min<int64_t>({a.rows, b.rows, max_subset_size});
+  if (m < 2) throw InputError("KID needs at least 2 rows in each set, got " + std::to_string(std::min(a.rows, b.rows)));
+  torch::NoGradGuard ng;
+  const auto fa = to_double_tensor(a), fb = to_double_tensor(b);
+  check_finite(fa, "features");
+  check_finite(fb, "features");
+  const double n = static_cast<double>(a.cols);
+  std::mt19937_64 rng(seed);
+  double t = 0;
+  for (int s = 0; s < num_subsets; ++s) {
+    // As clean-fid: x from the second set, y from the first.
+    const auto ix = choose_without_replacement(b.rows, m, rng);
+    const auto iy = choose_without_replacement(a.rows, m, rng);
+    const auto x = fb.index_select(0, torch::tensor(ix, torch::kLong));
+    const auto y = fa.index_select(0, torch::tensor(iy, torch::kLong));
+    const auto ka = (torch::matmul(x, x.t()) / n + 1).pow(3) + (torch::matmul(y, y.t()) / n + 1).pow(3);
+    const auto kb = (torch::matmul(x, y.t()) / n + 1).pow(3);
+    t += (ka.sum().item<double>() - ka.diagonal().sum().item<double>()) / static_cast<double>(m - 1) -
+         kb.sum().item<double>() * 2 / static_cast<double>(m);
+  }
+  return t / num_subsets / static_cast<double>(m);
+}
+
+ResampledScores resampled_fid_kid(const FeatureMatrix& real, const FeatureMatrix& generated, int repeats,
+                                  uint64_t seed, int kid_subsets, int kid_subset_size) {
+  if (generated.rows < 1) throw InputError("FID: no generated features");
+  ResampledScores r;
+  std::mt19937_64 rng(seed);
+  for (int i = 0; i < repeats; ++i) {
+    std::vector<int64_t> pick(static_cast<size_t>(real.rows));
+    std::uniform_int_distribution<int64_t> d(0, generated.rows - 1);
+    for (auto& p : pick) p = d(rng);
+    const FeatureMatrix g = generated.select(pick);
+    r.fid.push_back(fid_from_features(real, g));
+    r.kid.push_back(kid_from_features(real, g, kid_subsets, kid_subset_size, rng()));
+  }
+  return r;
+}
+
+double PhysicalStats::collision_scene_rate() const {
+  return scenes > 0 ? static_cast<double>(colliding_scenes) / static_cast<double>(scenes) : 0.0;
+}
+double PhysicalStats::collision_object_rate() const {
+  return floor_objects > 0 ? static_cast<double>(colliding_objects) / static_cast<double>(floor_objects) : 0.0;
+}
+double PhysicalStats::outside_scene_rate() const {
+  return scenes > 0 ? static_cast<double>(outside_scenes) / static_cast<double>(scenes) : 0.0;
+}
+double PhysicalStats::outside_object_rate() const {
+  return objects > 0 ? static_cast<double>(outside_objects) / static_cast<double>(objects) : 0.0;
+}
+
+PhysicalStats physical_stats(const std::vector<Layout>& layouts, const PhysicalOptions& opts) {
+  PhysicalStats s;
+  for (const auto& l : layouts) {
+    s.scenes += 1;
+    const size_t n = l.objects.size();
+    std::vector<Footprint> fp(n);
+    std::vector<bool> floor_obj(n), colliding(n, false);
+    for (size_t i = 0; i < n; ++i) {
+      fp[i] = footprint(l.objects[i]);
+      floor_obj[i] = !is_ceiling_object(l.objects[i].label);
+    }
+    bool scene_collides = false, scene_outside = false;
+    for (size_t i = 0; i < n; ++i) {
+      s.objects += 1;
+      if (floor_obj[i]) s.floor_objects += 1;
+      if (!l.floor.empty() && outside_distance(l.objects[i], l.floor) > opts.outside_margin) {
+        s.outside_objects += 1;
+        scene_outside = true;
+      }
+      if (!floor_obj[i]) continue;
+      for (size_t j = i + 1; j < n; ++j) {
+        if (!floor_obj[j]) continue;
+        if (overlap_area(fp[i], fp[j]) > opts.collision_area) {
+          s.colliding_pairs += 1;
+          colliding[i] = colliding[j] = true;
+          scene_collides = true;
+        }
+      }
+    }
+    for (size_t i = 0; i < n; ++i) s.colliding_objects += colliding[i] ? 1 : 0;
+    s.colliding_scenes += scene_collides ? 1 : 0;
+    s.outside_scenes += scene_outside ? 1 : 0;
+  }
+  return s;
+}
+
+RuleStats rule_stats(const std::vector<Layout>& layouts) {
+  RuleStats r;
+  std::map<std::string, int64_t> by_rule;
+  double score_sum = 0;
+  int64_t pass = 0;
+  for (const auto& l : layouts) {
+    const RuleReport rep = check_layout(l);
+    r.layouts += 1;
+    score_sum += rep.score();
+    pass += rep.ok() ? 1 : 0;
+    std::map<std::string, bool> seen;
+    for (const auto& v : rep.violations) seen[v.rule] = true;
+    for (const auto& [rule, _] : seen) by_rule[rule] += 1;
+  }
+  if (r.layouts > 0) {
+    r.mean_score = score_sum / static_cast<double>(r.layouts);
+    r.pass_rate = static_cast<double>(pass) / static_cast<double>(r.layouts);
+  }
+  r.violations_by_rule.assign(by_rule.begin(), by_rule.end());
+  return r;
+}
+
+}  // namespace cofs

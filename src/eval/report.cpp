@@ -1,0 +1,462 @@
+// Evaluation report: markdown and cairo plots (see report.h).
+#include "eval/report.h"
+
+#include <cairo.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+
+#include "core/error.h"
+
+namespace cofs {
+
+namespace {
+
+using Json = nlohmann::json;
+
+// Series colours: ground truth first (dark grey), then distinct hues.
+constexpr std::array<std::array<double, 3>, 8> kSeriesColors = {{{0.2, 0.2, 0.2},
+                                                                  {0.84, 0.15, 0.16},
+                                                                  {0.12, 0.47, 0.71},
+                                                                  {0.17, 0.63, 0.17},
+                                                                  {1.0, 0.5, 0.05},
+                                                                  {0.58, 0.4, 0.74},
+                                                                  {0.55, 0.34, 0.29},
+                                                                  {0.89, 0.47, 0.76}}};
+
+void set_color(cairo_t* cr, size_t i, double alpha = 1.0) {
+  const auto& c = kSeriesColors[i % kSeriesColors.size()];
+  cairo_set_source_rgba(cr, c[0], c[1], c[2], alpha);
+}
+
+cairo_status_t append_png(void* closure, const unsigned char* data, unsigned int length) {
+  static_cast<std::string*>(closure)->append(reinterpret_cast<const char*>(data), length);
+  return CAIRO_STATUS_SUCCESS;
+}
+
+// Owns a cairo image surface and context; png() encodes it.
+struct Canvas {
+  cairo_surface_t* surf = nullptr;
+  cairo_t* cr = nullptr;
+  Canvas(int w, int h) {
+    if (w < 1 || h < 1 || w > 32768 || h > 32768) throw InputError("plot size " + std::to_string(w) + "x" + std::to_string(h));
+    surf = cairo_image_surface_create(CAIRO_FORMAT_RGB24, w, h);
+    cr = cairo_create(surf);
+    cairo_set_source_rgb(cr, 1, 1, 1);
+    cairo_paint(cr);
+    cairo_select_font_face(cr, "DejaVu Sans", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_NORMAL);
+  }
+  ~Canvas() {
+    cairo_destroy(cr);
+    cairo_surface_destroy(surf);
+  }
+  Canvas(const Canvas&) = delete;
+  Canvas& operator=(const Canvas&) = delete;
+  std::string png() {
+    cairo_surface_flush(surf);
+    std::string out;
+    if (cairo_surface_write_to_png_stream(surf, append_png, &out) != CAIRO_STATUS_SUCCESS) {
+      throw std::runtime_error("cairo could not encode a PNG");
+    }
+    return out;
+  }
+};
+
+void text(cairo_t* cr, double x, double y, const std::string& s, double size, double align = 0.0) {
+  cairo_set_font_size(cr, size);
+  cairo_text_extents_t ext;
+  cairo_text_extents(cr, s.c_str(), &ext);
+  cairo_move_to(cr, x - align * ext.x_advance, y);
+  cairo_show_text(cr, s.c_str());
+}
+
+// A legend row of coloured squares and names at (x, y).
+void legend(cairo_t* cr, double x, double y, const std::vector<std::string>& names) {
+  for (size_t i = 0; i < names.size(); ++i) {
+    set_color(cr, i);
+    cairo_rectangle(cr, x, y - 10, 12, 12);
+    cairo_fill(cr);
+    cairo_set_source_rgb(cr, 0, 0, 0);
+    cairo_set_font_size(cr, 13);
+    cairo_text_extents_t ext;
+    cairo_text_extents(cr, names[i].c_str(), &ext);
+    text(cr, x + 16, y, names[i], 13);
+    x += 16 + ext.x_advance + 20;
+  }
+}
+
+std::string fmt(double v, int prec) {
+  if (!std::isfinite(v)) return "n/a";
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*f", prec, v);
+  return buf;
+}
+
+std::string pct(double v) { return fmt(100.0 * v, 1) + "%"; }
+
+}  // namespace
+
+std::string plot_class_histograms_png(const std::vector<std::string>& classes, const std::vector<PlotSeries>& series) {
+  const int n = std::max<int>(1, static_cast<int>(classes.size()));
+  const int ns = std::max<int>(1, static_cast<int>(series.size()));
+  const int group_w = std::max(24, 8 * ns + 8);
+  const int ml = 60, mr = 20, mt = 50, mb = 150;
+  const int w = ml + mr + n * group_w, h = 520;
+  Canvas c(w, h);
+  cairo_t* cr = c.cr;
+  double ymax = 0;
+  for (const auto& s : series) {
+    for (double v : s.values) {
+      if (std::isfinite(v)) ymax = std::max(ymax, v);
+    }
+  }
+  if (ymax <= 0) ymax = 1;
+  ymax *= 1.08;
+  const double ph = h - mt - mb;
+  auto py = [&](double v) { return mt + ph - v / ymax * ph; };
+  // Axes and grid.
+  cairo_set_line_width(cr, 1);
+  for (int t = 0; t <= 4; ++t) {
+    const double v = ymax * t / 4;
+    cairo_set_source_rgb(cr, 0.88, 0.88, 0.88);
+    cairo_move_to(cr, ml, py(v));
+    cairo_line_to(cr, w - mr, py(v));
+    cairo_stroke(cr);
+    cairo_set_source_rgb(cr, 0, 0, 0);
+    text(cr, ml - 6, py(v) + 4, fmt(v, 2), 11, 1.0);
+  }
+  const double bw = static_cast<double>(group_w - 6) / ns;
+  for (int i = 0; i < static_cast<int>(classes.size()); ++i) {
+    const double gx = ml + i * group_w + 3;
+    for (int s = 0; s < static_cast<int>(series.size()); ++s) {
+      const auto& vals = series[static_cast<size_t>(s)].values;
+      const double v = static_cast<size_t>(i) < vals.size() && std::isfinite(vals[static_cast<size_t>(i)])
+                           ? vals[static_cast<size_t>(i)] : 0.0;
+      set_color(cr, static_cast<size_t>(s));
+      cairo_rectangle(cr, gx + s * bw, py(v), std::max(1.0, bw - 1), mt + ph - py(v));
+      cairo_fill(cr);
+    }
+    cairo_save(cr);
+    cairo_set_source_rgb(cr, 0, 0, 0);
+    cairo_move_to(cr, gx + group_w / 2.0, mt + ph + 8);
+    cairo_rotate(cr, M_PI / 3.5);
+    cairo_set_font_size(cr, 11);
+    cairo_show_text(cr, classes[static_cast<size_t>(i)].c_str());
+    cairo_restore(cr);
+  }
+  cairo_set_source_rgb(cr, 0, 0, 0);
+  cairo_move_to(cr, ml, mt);
+  cairo_line_to(cr, ml, mt + ph);
+  cairo_line_to(cr, w - mr, mt + ph);
+  cairo_stroke(cr);
+  text(cr, ml, 20, "class frequency (share of all objects)", 14);
+  std::vector<std::string> names;
+  for (const auto& s : series) names.push_back(s.name);
+  legend(cr, ml, 40, names);
+  return c.png();
+}
+
+std::string plot_render_grid_png(const std::vector<std::string>& column_names,
+                                 const std::vector<std::vector<const Image*>>& columns,
+                                 const std::vector<std::string>& row_names) {
+  const int cell = 256, gap = 6, top = 28, left = 0, label_h = 16;
+  const int ncol = std::max<int>(1, static_cast<int>(columns.size()));
+  size_t nrow = row_names.size();
+  for (const auto& c : columns) nrow = std::max(nrow, c.size());
+  if (nrow == 0) nrow = 1;
+  const int w = left + ncol * (cell + gap) + gap;
+  const int h = top + static_cast<int>(nrow) * (cell + label_h + gap) + gap;
+  Canvas c(w, h);
+  cairo_t* cr = c.cr;
+  for (int ci = 0; ci < static_cast<int>(columns.size()); ++ci) {
+    const double x0 = left + gap + ci * (cell + gap);
+    cairo_set_source_rgb(cr, 0, 0, 0);
+    cairo_save(cr);
+    cairo_rectangle(cr, x0, 0, cell, top);
+    cairo_clip(cr);
+    text(cr, x0 + cell / 2.0, 19, ci < static_cast<int>(column_names.size()) ? column_names[static_cast<size_t>(ci)] : "",
+         14, 0.5);
+    cairo_restore(cr);
+    for (size_t r = 0; r < columns[static_cast<size_t>(ci)].size(); ++r) {
+      const double y0 = top + static_cast<double>(r) * (cell + label_h + gap);
+      if (ci == 0 && r < row_names.size()) {
+        cairo_set_source_rgb(cr, 0.3, 0.3, 0.3);
+        text(cr, x0, y0 + 12, row_names[r], 11);
+      }
+      const Image* img = columns[static_cast<size_t>(ci)][r];
+      if (!img || img->width < 1 || img->height < 1 ||
+          img->rgb.size() != static_cast<size_t>(img->width) * img->height * 3) {
+        continue;
+      }
+      cairo_surface_t* s = cairo_image_surface_create(CAIRO_FORMAT_RGB24, img->width, img->height);
+      cairo_surface_flush(s);
+      unsigned char* data = cairo_image_surface_get_data(s);
+      const int stride = cairo_image_surface_get_stride(s);
+      for (int y = 0; y < img->height; ++y) {
+        auto* row = reinterpret_cast<uint32_t*>(data + static_cast<size_t>(y) * stride);
+        for (int x = 0; x < img->width; ++x) {
+          const uint8_t* p = &img->rgb[(static_cast<size_t>(y) * img->width + x) * 3];
+          row[x] = (uint32_t{p[0]} << 16) | (uint32_t{p[1]} << 8) | uint32_t{p[2]};
+        }
+      }
+      cairo_surface_mark_dirty(s);
+      cairo_save(cr);
+      cairo_translate(cr, x0, y0 + label_h);
+      cairo_scale(cr, static_cast<double>(cell) / img->width, static_cast<double>(cell) / img->height);
+      cairo_set_source_surface(cr, s, 0, 0);
+      cairo_paint(cr);
+      cairo_restore(cr);
+      cairo_surface_destroy(s);
+    }
+  }
+  return c.png();
+}
+
+std::string plot_histogram_panels_png(const std::vector<HistogramPanel>& panels, int bins, int cols) {
+  bins = std::clamp(bins, 1, 1000);
+  cols = std::max(1, cols);
+  const int pw = 300, ph = 220, top = 40;
+  const int npan = std::max<int>(1, static_cast<int>(panels.size()));
+  const int rows = (npan + cols - 1) / cols;
+  const int w = cols * pw, h = top + rows * ph;
+  Canvas c(w, h);
+  cairo_t* cr = c.cr;
+  std::vector<std::string> names;
+  if (!panels.empty()) {
+    for (const auto& s : panels[0].series) names.push_back(s.name);
+  }
+  legend(cr, 10, 25, names);
+  for (int p = 0; p < static_cast<int>(panels.size()); ++p) {
+    const auto& panel = panels[static_cast<size_t>(p)];
+    const double ox = (p % cols) * pw, oy = top + (p / cols) * ph;
+    const double ml = 10, mr = 10, mt = 22, mb = 30;
+    double lo = INFINITY, hi = -INFINITY;
+    for (const auto& s : panel.series) {
+      for (double v : s.values) {
+        if (!std::isfinite(v)) continue;
+        lo = std::min(lo, v);
+        hi = std::max(hi, v);
+      }
+    }
+    cairo_set_source_rgb(cr, 0, 0, 0);
+    text(cr, ox + pw / 2.0, oy + 15, panel.title, 13, 0.5);
+    if (!(hi >= lo)) continue;
+    if (hi - lo < 1e-9) {
+      lo -= 0.5;
+      hi += 0.5;
+    }
+    std::vector<std::vector<double>> dens;
+    double dmax = 0;
+    for (const auto& s : panel.series) {
+      std::vector<double> d(static_cast<size_t>(bins), 0.0);
+      double n = 0;
+      for (double v : s.values) {
+        if (!std::isfinite(v)) continue;
+        const int b = std::clamp(static_cast<int>((v - lo) / (hi - lo) * bins), 0, bins - 1);
+        d[static_cast<size_t>(b)] += 1;
+        n += 1;
+      }
+      for (auto& x : d) {
+        x = n > 0 ? x / n : 0;
+        dmax = std::max(dmax, x);
+      }
+      dens.push_back(std::move(d));
+    }
+    if (dmax <= 0) dmax = 1;
+    const double x0 = ox + ml, x1 = ox + pw - mr, y0 = oy + mt, y1 = oy + ph - mb;
+    cairo_set_source_rgb(cr, 0, 0, 0);
+    cairo_set_line_width(cr, 1);
+    cairo_move_to(cr, x0, y1);
+    cairo_line_to(cr, x1, y1);
+    cairo_stroke(cr);
+    text(cr, x0, y1 + 14, fmt(lo, 2), 10);
+    text(cr, x1, y1 + 14, fmt(hi, 2), 10, 1.0);
+    for (size_t s = 0; s < dens.size(); ++s) {
+      set_color(cr, s);
+      cairo_set_line_width(cr, s == 0 ? 2.0 : 1.5);
+      for (int b = 0; b < bins; ++b) {
+        const double bx0 = x0 + (x1 - x0) * b / bins, bx1 = x0 + (x1 - x0) * (b + 1) / bins;
+        const double by = y1 - (y1 - y0) * dens[s][static_cast<size_t>(b)] / dmax;
+        if (b == 0) {
+          cairo_move_to(cr, bx0, y1);
+        }
+        cairo_line_to(cr, bx0, by);
+        cairo_line_to(cr, bx1, by);
+      }
+      cairo_line_to(cr, x1, y1);
+      cairo_stroke(cr);
+    }
+  }
+  return c.png();
+}
+
+namespace {
+
+// A cell "mean +- std" of a {mean, std} object, scaled; "-" for null.
+std::string ms(const Json& j, int prec, double scale = 1.0) {
+  if (!j.is_object() || !j.contains("mean")) return "-";
+  return fmt(scale * j["mean"].get<double>(), prec) + " ± " + fmt(scale * j["std"].get<double>(), prec);
+}
+
+std::string num(const Json& j, const char* key, int prec, double scale = 1.0) {
+  if (!j.is_object() || !j.contains(key) || !j[key].is_number()) return "-";
+  return fmt(scale * j[key].get<double>(), prec);
+}
+
+std::string rate(const Json& j, const char* key) {
+  if (!j.is_object() || !j.contains(key) || !j[key].is_number()) return "-";
+  return pct(j[key].get<double>());
+}
+
+std::string str(const Json& j, const char* key) {
+  if (!j.is_object() || !j.contains(key) || j[key].is_null()) return "-";
+  if (j[key].is_string()) return j[key].get<std::string>();
+  return j[key].dump();
+}
+
+}  // namespace
+
+std::string format_report_markdown(const Json& r) {
+  std::ostringstream md;
+  const Json& ds = r.at("dataset");
+  const Json& sys = r.at("systems");
+  const Json& gt = r.at("ground_truth");
+  const Json& pr = r.at("protocol");
+  md << "# cofs evaluate: " << str(ds, "room_type") << ", split " << str(ds, "split") << "\n\n";
+  md << "Dataset `" << str(ds, "path") << "`: " << str(ds, "rooms_evaluated") << " of " << str(ds, "rooms_in_split")
+     << " rooms evaluated";
+  if (ds.value("max_rooms", 0) > 0) md << " (--max-rooms " << ds["max_rooms"].get<int>() << ")";
+  md << "; skipped " << str(ds, "skipped_too_many_objects") << " with more than " << str(ds, "max_objects")
+     << " objects and " << str(ds, "skipped_empty") << " without objects.\n\n";
+  if (r.contains("command") && !r["command"].get<std::string>().empty()) {
+    md << "Command: `" << r["command"].get<std::string>() << "`\n\n";
+  }
+  const bool inception = pr.value("features_are_inception", false);
+  if (!pr["fid_skipped"].is_null()) {
+    md << "> **FID/KID not computed.** " << pr["fid_skipped"].get<std::string>() << "\n\n";
+  } else if (!inception) {
+    md << "> **FID/KID below use a custom feature network, NOT Inception-v3**: they do not compare with published "
+          "FID/KID values.\n\n";
+  }
+  bool cas_scratch = false;
+  for (const auto& s : sys) {
+    if (s["cas"].is_object() && !s["cas"].value("pretrained", false)) cas_scratch = true;
+  }
+  if (cas_scratch) {
+    md << "> **CAS classifier trained from scratch** (no ImageNet AlexNet weights given with --alexnet): the "
+          "numbers do not compare with the paper's.\n\n";
+  }
+
+  md << "## Results\n\n| metric | ground truth |";
+  for (const auto& s : sys) md << " " << s["name"].get<std::string>() << " |";
+  md << "\n|---|---|";
+  for (size_t i = 0; i < sys.size(); ++i) md << "---|";
+  md << "\n";
+  auto row = [&](const std::string& name, const std::string& gt_cell, auto cell) {
+    md << "| " << name << " | " << gt_cell << " |";
+    for (const auto& s : sys) md << " " << cell(s) << " |";
+    md << "\n";
+  };
+  const std::string feat = inception ? "" : " (not Inception)";
+  row("KL divergence x1e3 (lower is better)", "0", [](const Json& s) { return num(s, "kl_x1e3", 2); });
+  row("FID" + feat + " (mean ± std)", "-", [](const Json& s) { return ms(s["fid"], 2); });
+  row("KID x1e3" + feat + " (mean ± std)", "-", [](const Json& s) { return ms(s["kid_x1e3"], 2); });
+  row("CAS % (50 is ideal)", "-", [](const Json& s) { return ms(s["cas"], 1, 100.0); });
+  const Json& gp = gt["physical"];
+  row("rooms with a collision", rate(gp, "collision_scene_rate"),
+      [](const Json& s) { return rate(s["physical"], "collision_scene_rate"); });
+  row("floor objects in a collision", rate(gp, "collision_object_rate"),
+      [](const Json& s) { return rate(s["physical"], "collision_object_rate"); });
+  row("rooms with an object out of bounds", rate(gp, "outside_scene_rate"),
+      [](const Json& s) { return rate(s["physical"], "outside_scene_rate"); });
+  row("objects out of bounds", rate(gp, "outside_object_rate"),
+      [](const Json& s) { return rate(s["physical"], "outside_object_rate"); });
+  row("rule score (mean)", num(gt["rules"], "mean_score", 3), [](const Json& s) { return num(s["rules"], "mean_score", 3); });
+  row("rooms passing every rule", rate(gt["rules"], "pass_rate"), [](const Json& s) { return rate(s["rules"], "pass_rate"); });
+  row("test NLL per token (teacher forced)", "-", [](const Json& s) { return num(s["nll"], "per_token", 4); });
+  row("synthesis ms / layout, batched", "-", [](const Json& s) { return num(s["time"], "batched_ms_per_layout", 1); });
+  row("synthesis ms / layout, batch 1", "-", [](const Json& s) { return num(s["time"], "batch1_ms_per_layout", 1); });
+  row("parameters (M)", "-", [](const Json& s) { return num(s, "parameters", 2, 1e-6); });
+  row("objects", str(gt, "objects"), [](const Json& s) { return str(s, "objects"); });
+  md << "\n";
+
+  md << "Plots: `class_histograms.png` (class frequencies), `renders_grid.png` (ground truth and generated rooms "
+        "for the same floor plans), `attribute_histograms.png` (positions, sizes, yaw, objects per room).\n\n";
+  md << "![class histograms](class_histograms.png)\n\n![renders](renders_grid.png)\n\n"
+        "![attributes](attribute_histograms.png)\n\n";
+
+  md << "## Protocol\n\n";
+  md << "- Generation: " << str(pr, "generation") << ".\n";
+  md << "- Renders: " << str(pr, "renders") << ".\n";
+  md << "- KL: " << str(pr, "kl") << ".\n";
+  md << "- Features: " << (pr["features"].is_null() ? std::string("none (FID/KID skipped)") : str(pr, "features")) << ".\n";
+  md << "- FID: " << str(pr, "fid") << ".\n";
+  md << "- KID: " << str(pr, "kid") << ".\n";
+  if (pr["cas"].is_object()) {
+    const Json& c = pr["cas"];
+    md << "- CAS: " << str(c, "description") << ". Used: " << c["epochs"] << " epochs, " << c["repeats"]
+       << " repeats, batch " << c["batch_size"] << ", Adam lr " << c["lr"] << ", input " << c["image_size"] << "x"
+       << c["image_size"] << ", " << (c.value("pretrained", false) ? "ImageNet weights" : "trained from scratch")
+       << " (ATISS: 10 epochs, 10 repeats, batch 256, lr 1e-4, 256x256, ImageNet weights"
+       << (c.value("atiss_defaults", false) ? ": all as ATISS" : "") << ").";
+    for (const auto& s : sys) {
+      if (s["cas"].is_object()) {
+        md << " " << s["name"].get<std::string>() << ": " << s["cas"]["train_per_class"] << " real + "
+           << s["cas"]["train_per_class"] << " generated to train, " << s["cas"]["test_per_class"] << " + "
+           << s["cas"]["test_per_class"] << " to test.";
+        break;
+      }
+    }
+    md << "\n";
+  } else {
+    md << "- CAS: not run (--no-cas).\n";
+  }
+  md << "- Physical plausibility: " << str(pr, "physical") << ".\n";
+  md << "- Rules: " << str(pr, "rules") << ".\n";
+  md << "- NLL: " << str(pr, "nll") << ".\n";
+  md << "- Time: " << str(pr, "time") << ".\n\n";
+
+  md << "## Rule violations (rooms breaking each rule)\n\n| rule | ground truth |";
+  for (const auto& s : sys) md << " " << s["name"].get<std::string>() << " |";
+  md << "\n|---|---|";
+  for (size_t i = 0; i < sys.size(); ++i) md << "---|";
+  md << "\n";
+  std::vector<std::string> rules;
+  auto collect = [&](const Json& j) {
+    if (!j.contains("layouts_breaking_rule")) return;
+    for (const auto& [k, v] : j["layouts_breaking_rule"].items()) {
+      if (std::find(rules.begin(), rules.end(), k) == rules.end()) rules.push_back(k);
+    }
+  };
+  collect(gt["rules"]);
+  for (const auto& s : sys) collect(s["rules"]);
+  std::sort(rules.begin(), rules.end());
+  for (const auto& rule : rules) {
+    auto cnt = [&](const Json& j) {
+      const Json& b = j["layouts_breaking_rule"];
+      return b.contains(rule) ? b[rule].dump() : std::string("0");
+    };
+    md << "| " << rule << " | " << cnt(gt["rules"]) << " |";
+    for (const auto& s : sys) md << " " << cnt(s["rules"]) << " |";
+    md << "\n";
+  }
+  md << "\n## Models\n\n";
+  for (const auto& s : sys) {
+    md << "- " << s["name"].get<std::string>() << ": `" << s["model"].get<std::string>() << "`, refresh "
+       << s["refresh"].get<std::string>() << ", " << s["parameters"] << " parameters";
+    if (s["train_state"].is_object() && s["train_state"].contains("step")) md << ", trained " << s["train_state"]["step"] << " steps";
+    md << "\n";
+  }
+  if (r.contains("timings")) {
+    const Json& t = r["timings"];
+    md << "\nRun time: " << num(t, "total_seconds", 1) << " s (generation " << num(t, "generation_seconds", 1)
+       << " s, renders " << num(t, "render_seconds", 1) << " s, features + FID/KID " << num(t, "feature_seconds", 1)
+       << " s, CAS " << num(t, "cas_seconds", 1) << " s).\n";
+  }
+  return md.str();
+}
+
+}  // namespace cofs
