@@ -3,7 +3,9 @@
 data:
   train_splits: [train]
   val_splits: [val]
-  augment_rotation: any
+  # The paper rotates by any angle (augment_rotation: any, the default). The synthetic
+  # rooms are axis-aligned; on a 2-core CPU budget quarter turns learn them faster.
+  augment_rotation: quarter
 network:
   d_model: 128
   value_encoding_dims: 128

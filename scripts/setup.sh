@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Idempotent set-up for a fresh Debian bookworm machine: installs every Debian package
 # cofs needs (OpenBLAS included: the default reference BLAS is ~20x slower) and builds
-# build/cofs. Usage: scripts/setup.sh [--no-build] [--sanitize]
+# build/cofs. Usage: scripts/setup.sh [--no-build]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -33,21 +33,15 @@ for lib in libblas.so.3 liblapack.so.3; do
   [ -n "$alt" ] && update-alternatives --set "${lib}-x86_64-linux-gnu" "$alt" >/dev/null 2>&1 || true
 done
 
-build=1; sanitize=0
+build=1
 for a in "$@"; do
   case "$a" in
     --no-build) build=0 ;;
-    --sanitize) sanitize=1 ;;
     *) echo "setup: unknown option $a" >&2; exit 2 ;;
   esac
 done
 [ "$build" -eq 1 ] || exit 0
 
-gen=(); command -v ninja >/dev/null && gen=(-G Ninja)
-cmake -S . -B build "${gen[@]}" -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER_LAUNCHER=ccache
+cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER_LAUNCHER=ccache
 cmake --build build -j "$(nproc)"
-if [ "$sanitize" -eq 1 ]; then
-  cmake -S . -B build-asan "${gen[@]}" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCOFS_SANITIZE=ON \
-    -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 -DCMAKE_CXX_COMPILER_LAUNCHER=ccache
-  cmake --build build-asan -j "$(nproc)"
-fi
+echo "setup: built build/cofs ($(build/cofs --help >/dev/null 2>&1 && echo ok || echo FAILED))" >&2

@@ -8,22 +8,38 @@ set(COFS_TORCH_AREAS model train sample eval serve)
 set(COFS_INPUT_AREAS core layout data render export)
 set(COFS_FIXTURES ${CMAKE_CURRENT_SOURCE_DIR}/fixtures)
 
-function(cofs_area_tests area lib)
-  file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/*_test.cpp)
-  if(NOT srcs)
-    return()
-  endif()
-  add_executable(test_${area} ${srcs})
-  target_compile_options(test_${area} PRIVATE ${COFS_WARNINGS})
-  target_compile_definitions(test_${area} PRIVATE COFS_FIXTURES="${COFS_FIXTURES}"
+# tests/<area>/*_test.cpp -> test_<area>; tests/<area>/*_slow_test.cpp -> test_<area>_slow
+# (label "slow": still run in CI, but can be left out with ctest -LE slow).
+function(cofs_test_executable name area lib srcs extra_label)
+  add_executable(${name} ${srcs})
+  target_compile_options(${name} PRIVATE ${COFS_WARNINGS})
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_compile_definitions(${name} PRIVATE COFS_FIXTURES="${COFS_FIXTURES}"
     COFS_SOURCE_DIR="${PROJECT_SOURCE_DIR}" COFS_BINARY_DIR="${PROJECT_BINARY_DIR}")
-  target_link_libraries(test_${area} PRIVATE ${lib} GTest::gtest GTest::gtest_main)
-  set(labels ${area})
+  target_link_libraries(${name} PRIVATE ${lib} GTest::gtest GTest::gtest_main)
+  set(labels ${area} ${extra_label})
   if(area IN_LIST COFS_INPUT_AREAS)
     list(APPEND labels input)
   endif()
-  gtest_discover_tests(test_${area} PROPERTIES LABELS "${labels}" DISCOVERY_TIMEOUT 60
-    TEST_PREFIX "${area}.")
+  # Tests are found by scanning the sources (TEST / TEST_F; no parameterised tests), so
+  # that each gets the labels at configure time.
+  gtest_add_tests(TARGET ${name} SOURCES ${srcs} TEST_PREFIX "${area}." TEST_LIST found)
+  set_tests_properties(${found} PROPERTIES LABELS "${labels}" TIMEOUT 1200)
+endfunction()
+
+function(cofs_area_tests area lib)
+  file(GLOB all CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/*_test.cpp)
+  file(GLOB slow CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/*_slow_test.cpp)
+  set(fast ${all})
+  if(slow)
+    list(REMOVE_ITEM fast ${slow})
+  endif()
+  if(fast)
+    cofs_test_executable(test_${area} ${area} ${lib} "${fast}" "")
+  endif()
+  if(slow)
+    cofs_test_executable(test_${area}_slow ${area} ${lib} "${slow}" slow)
+  endif()
 endfunction()
 
 foreach(area ${COFS_CORE_AREAS})

@@ -54,11 +54,11 @@ Object Tokenizer::decode_object(int64_t cls, const float* val) const {
   return o;
 }
 
-AttrBounds rotation_safe_bounds(const AttrBounds& b) {
+AttrBounds rotation_safe_bounds(const AttrBounds& b, bool quarter_turns_only) {
   AttrBounds r = b;
   const double mx = std::max(std::abs(b.lo[kTx]), std::abs(b.hi[kTx]));
   const double mz = std::max(std::abs(b.lo[kTz]), std::abs(b.hi[kTz]));
-  const float radius = static_cast<float>(std::sqrt(mx * mx + mz * mz));
+  const float radius = static_cast<float>(quarter_turns_only ? std::max(mx, mz) : std::sqrt(mx * mx + mz * mz));
   r.lo[kTx] = r.lo[kTz] = -radius;
   r.hi[kTx] = r.hi[kTz] = radius;
   r.lo[kYaw] = static_cast<float>(-M_PI);

@@ -35,9 +35,10 @@ struct Tokenizer {
   Object decode_object(int64_t cls, const float* val) const;
 };
 
-// Bounds that keep every rotation of the dataset inside [-1, 1]: x and z translation
-// bounds widened to the largest radius of the bounds box, yaw to [-pi, pi]. Used when
-// training with arbitrary rotation augmentation.
-AttrBounds rotation_safe_bounds(const AttrBounds& b);
+// Bounds that keep every augmented rotation of the dataset inside [-1, 1], yaw in
+// [-pi, pi]. quarter_turns_only: rotations by multiples of 90 degrees (x and z bounds
+// become one symmetric interval); otherwise any angle (they are widened to the largest
+// radius of the bounds box).
+AttrBounds rotation_safe_bounds(const AttrBounds& b, bool quarter_turns_only = false);
 
 }  // namespace cofs

@@ -185,7 +185,9 @@ TrainResult train_model(const TrainConfig& cfg_in, const TrainOptions& opts) {
   meta.config.validate();
   meta.room_type = rt ? rt->name : rt_name;
   meta.object_types = stats.object_types;
-  meta.bounds = cfg.augment_rotation == "any" ? rotation_safe_bounds(stats.bounds()) : stats.bounds();
+  meta.bounds = cfg.augment_rotation == "none"
+                    ? stats.bounds()
+                    : rotation_safe_bounds(stats.bounds(), cfg.augment_rotation == "quarter");
   meta.room_side = rt ? rt->room_side : 3.1f;
   meta.object_counts.assign(static_cast<size_t>(max_objects) + 1, 0);
   for (const auto& r : train_rooms) meta.object_counts[r.objects.size()] += 1;

@@ -2,6 +2,7 @@
 // names a folder (skipped otherwise): <dir>/<roomtype>_<index>.png with labels, and
 // <dir>/<roomtype>_grid.png with the first 9 rooms side by side (3 x 3).
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cstdlib>
@@ -15,10 +16,13 @@ namespace cofs {
 namespace {
 
 TEST(SynthRender, SampleRooms) {
-  const char* dir = std::getenv("COFS_SYNTH_RENDER_DIR");
-  if (!dir) GTEST_SKIP() << "set COFS_SYNTH_RENDER_DIR to render sample rooms";
+  // COFS_SYNTH_RENDER_DIR keeps the renders (e.g. for docs/); by default 3 rooms per type
+  // go to a temporary folder and the test checks that they were drawn.
+  const char* dir_env = std::getenv("COFS_SYNTH_RENDER_DIR");
+  const std::string tmp = (std::filesystem::temp_directory_path() / ("cofs_synth_render_" + std::to_string(::getpid()))).string();
+  const char* dir = dir_env ? dir_env : tmp.c_str();
   const char* n_env = std::getenv("COFS_SYNTH_RENDER_N");
-  const int n = n_env ? std::atoi(n_env) : 6;
+  const int n = n_env ? std::atoi(n_env) : (dir_env ? 6 : 3);
   const char* seed_env = std::getenv("COFS_SYNTH_RENDER_SEED");
   const uint64_t seed = seed_env ? std::strtoull(seed_env, nullptr, 10) : 1;
   std::filesystem::create_directories(dir);
@@ -47,7 +51,13 @@ TEST(SynthRender, SampleRooms) {
       }
     }
     write_png(grid, std::filesystem::path(dir) / (rt.name + "_grid.png"));
+    for (int i = 0; i < n; ++i) {
+      const auto png = std::filesystem::path(dir) / (rt.name + "_" + std::to_string(i) + ".png");
+      ASSERT_TRUE(std::filesystem::exists(png)) << png;
+      EXPECT_GT(std::filesystem::file_size(png), 1000u) << png;
+    }
   }
+  if (!dir_env) std::filesystem::remove_all(tmp);
 }
 
 }  // namespace

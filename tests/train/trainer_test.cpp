@@ -13,50 +13,12 @@
 #include "runtime/runtime.h"
 #include "synth/synth.h"
 #include "train/trainer.h"
+#include "train/train_fixtures.h"
 
 namespace cofs {
 namespace {
 
-namespace fs = std::filesystem;
-
-fs::path temp_dir(const std::string& name) {
-  const fs::path p = fs::temp_directory_path() / ("cofs_train_test_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(p);
-  return p;
-}
-
-// A small synthetic bedroom dataset; all rooms in train and val so that validation
-// measures how well the rooms were memorised.
-fs::path make_dataset(const std::string& name, size_t n_rooms, const std::string& room = "bedroom") {
-  const fs::path dir = temp_dir(name) / "data";
-  const auto rooms = synth_rooms(room_type(room), 7, n_rooms);
-  write_dataset(dir, rooms, room, SplitFractions{1.0, 0.0}, 1, true);
-  return dir;
-}
-
-TrainConfig tiny_config(const fs::path& data) {
-  TrainConfig c;
-  c.dataset = data.string();
-  c.val_splits = {"train"};
-  c.augment_rotation = "none";
-  c.network.d_model = 64;
-  c.network.value_encoding_dims = 64;
-  c.network.n_heads = 4;
-  c.network.d_ff = 128;
-  c.network.n_encoder_layers = 1;
-  c.network.n_decoder_layers = 2;
-  c.network.head_hidden = 64;
-  c.network.head_hidden2 = 64;
-  c.network.resnet_width = 8;
-  c.network.dropout = 0.0;
-  c.batch_size = 8;
-  c.lr = 2e-3;
-  c.warmup_steps = 10;
-  c.log_every = 10;
-  c.checkpoint_every = 50;
-  c.val_every_steps = 50;
-  return c;
-}
+using namespace test;
 
 TEST(TrainConfigTest, YamlSectionsAndOverrides) {
   const std::string yaml =
@@ -82,32 +44,6 @@ TEST(TrainConfigTest, YamlSectionsAndOverrides) {
   // Round trip through the YAML the trainer writes next to its checkpoints.
   const TrainConfig back = TrainConfig::from_yaml_text(c.to_yaml(), "back.yaml");
   EXPECT_EQ(back.to_json(), c.to_json());
-}
-
-TEST(Trainer, TinyModelOverfitsAHandfulOfRooms) {
-  runtime_init({1, 1, false});  // one thread: the same numbers on every run
-  const fs::path data = make_dataset("overfit", 6);
-  TrainConfig cfg = tiny_config(data);
-  cfg.max_steps = 800;
-  cfg.lr = 1e-3;
-  cfg.val_every_steps = 100;
-  cfg.mask_min = 0.0;
-  cfg.mask_max = 1.0;
-  TrainOptions opts;
-  opts.out_dir = data.parent_path() / "run";
-  opts.quiet = true;
-  const TrainResult r = train_model(cfg, opts);
-  EXPECT_EQ(r.steps, 800);
-  // Validation NLL per token starts near 4.5 nats (uniform bins and classes) and was
-  // 2.15 after 800 steps when this test was written (threshold with a margin).
-  EXPECT_LT(r.best_val_nll, 2.6) << "val NLL " << r.best_val_nll;
-  EXPECT_TRUE(fs::exists(opts.out_dir / "best.pt"));
-  EXPECT_TRUE(fs::exists(opts.out_dir / "train_curves.png"));
-  EXPECT_TRUE(fs::exists(opts.out_dir / "train_log.jsonl"));
-  const LoadedModel m = load_checkpoint(opts.out_dir / "best.pt", torch::kCPU);
-  EXPECT_EQ(m.meta.room_type, "bedroom");
-  EXPECT_EQ(m.meta.object_types, room_type("bedroom").object_types);
-  fs::remove_all(data.parent_path());
 }
 
 TEST(Trainer, InterruptedAndResumedRunEqualsUninterrupted) {
