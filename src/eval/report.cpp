@@ -104,7 +104,7 @@ std::string plot_class_histograms_png(const std::vector<std::string>& classes, c
   const int ns = std::max<int>(1, static_cast<int>(series.size()));
   const int group_w = std::max(24, 8 * ns + 8);
   const int ml = 60, mr = 20, mt = 50, mb = 150;
-  const int w = ml + mr + n * group_w, h = 520;
+  const int w = ml + mr + 60 + n * group_w, h = 520;
   Canvas c(w, h);
   cairo_t* cr = c.cr;
   double ymax = 0;
@@ -360,7 +360,7 @@ std::string format_report_markdown(const Json& r) {
     for (const auto& s : sys) md << " " << cell(s) << " |";
     md << "\n";
   };
-  const std::string feat = inception ? "" : " (not Inception)";
+  const std::string feat = inception || pr["features"].is_null() ? "" : " (not Inception)";
   row("KL divergence x1e3 (lower is better)", "0", [](const Json& s) { return num(s, "kl_x1e3", 2); });
   row("FID" + feat + " (mean ± std)", "-", [](const Json& s) { return ms(s["fid"], 2); });
   row("KID x1e3" + feat + " (mean ± std)", "-", [](const Json& s) { return ms(s["kid_x1e3"], 2); });

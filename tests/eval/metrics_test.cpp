@@ -1,0 +1,200 @@
+// Metrics on hand-made inputs: KL on hand-computed histograms, the Frechet distance and
+// KID against scipy/numpy (tests/fixtures/eval/reference.json, made by
+// make_eval_fixtures.py) and closed forms, collision / out-of-boundary rates on
+// constructed layouts, the rule checker summary.
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+
+#include "core/error.h"
+#include "core/file_io.h"
+#include "eval/metrics.h"
+#include "layout/room_type.h"
+#include "synth/synth.h"
+
+namespace cofs {
+namespace {
+
+nlohmann::json reference() {
+  return nlohmann::json::parse(read_file(std::string(COFS_FIXTURES) + "/eval/reference.json"));
+}
+
+FeatureMatrix matrix(const nlohmann::json& rows) {
+  FeatureMatrix m;
+  m.rows = static_cast<int64_t>(rows.size());
+  m.cols = static_cast<int64_t>(rows.at(0).size());
+  for (const auto& r : rows) {
+    for (const auto& v : r) m.data.push_back(v.get<float>());
+  }
+  return m;
+}
+
+TEST(CategoryKl, HandComputedHistograms) {
+  const double e = 1e-6;
+  // gt = (0.5, 0.25, 0.25), gen = (0.25, 0.25, 0.5)
+  const double expected = 0.5 * std::log((0.5 + e) / (0.25 + e)) + 0.25 * std::log((0.25 + e) / (0.5 + e));
+  EXPECT_NEAR(category_kl({2, 1, 1}, {1, 1, 2}), expected, 1e-12);
+  EXPECT_NEAR(category_kl({2, 1, 1}, {1, 1, 2}), 0.25 * std::log(2.0), 1e-5);
+  // Counts are normalised: scaling changes nothing; KL(p || p) = 0.
+  EXPECT_NEAR(category_kl({20, 10, 10}, {1, 1, 2}), expected, 1e-12);
+  EXPECT_DOUBLE_EQ(category_kl({3, 0, 1}, {6, 0, 2}), 0.0);
+  // A class the generator never produces: the eps keeps it finite.
+  EXPECT_NEAR(category_kl({1, 0}, {0, 1}), std::log((1 + e) / e), 1e-9);
+  // Classes absent from the ground truth contribute nothing.
+  EXPECT_NEAR(category_kl({0, 1}, {1, 1}), std::log((1 + e) / (0.5 + e)), 1e-12);
+  EXPECT_THROW(category_kl({1, 2}, {1, 2, 3}), InputError);
+  EXPECT_THROW(category_kl({1, -2}, {1, 2}), InputError);
+  EXPECT_THROW(category_kl({1, NAN}, {1, 2}), InputError);
+}
+
+TEST(CategoryKl, ClassHistogramCountsLabels) {
+  Layout a, b;
+  a.objects.resize(3);
+  a.objects[0].label = "bed";
+  a.objects[1].label = "lamp";
+  a.objects[2].label = "bed";
+  b.objects.resize(2);
+  b.objects[0].label = "chair";
+  b.objects[1].label = "ufo";
+  int64_t unknown = -1;
+  const auto h = class_histogram({a, b}, {"bed", "chair", "lamp", "sofa"}, &unknown);
+  EXPECT_EQ(h, (std::vector<double>{2, 1, 1, 0}));
+  EXPECT_EQ(unknown, 1);
+  EXPECT_EQ(normalize_histogram(h), (std::vector<double>{0.5, 0.25, 0.25, 0}));
+  EXPECT_EQ(normalize_histogram({0, 0}), (std::vector<double>{0, 0}));
+}
+
+TEST(Frechet, MatchesScipyOnFixedFeatures) {
+  const auto ref = reference();
+  const FeatureMatrix a = matrix(ref["fid"]["a"]), b = matrix(ref["fid"]["b"]);
+  const double expected = ref["fid"]["value"].get<double>();
+  EXPECT_NEAR(fid_from_features(a, b), expected, 1e-5 * std::max(1.0, expected));
+  EXPECT_NEAR(fid_from_features(b, a), expected, 1e-5 * std::max(1.0, expected));
+  EXPECT_NEAR(fid_from_features(a, a), 0.0, 1e-6);
+}
+
+TEST(Frechet, ClosedForms) {
+  // Same covariance, shifted means: |d mu|^2.
+  EXPECT_NEAR(frechet_distance({0, 0}, {2, 0.5, 0.5, 1}, {3, 4}, {2, 0.5, 0.5, 1}), 25.0, 1e-9);
+  // Diagonal covariances: sum (sqrt(s1) - sqrt(s2))^2.
+  EXPECT_NEAR(frechet_distance({0, 0}, {4, 0, 0, 9}, {0, 0}, {1, 0, 0, 1}), 1.0 + 4.0, 1e-9);
+  // A singular (rank-deficient) covariance is fine.
+  EXPECT_NEAR(frechet_distance({0, 0}, {1, 0, 0, 0}, {0, 0}, {1, 0, 0, 0}), 0.0, 1e-9);
+  EXPECT_THROW(frechet_distance({0}, {1}, {0, 0}, {1, 0, 0, 1}), InputError);
+  EXPECT_THROW(frechet_distance({NAN}, {1}, {0}, {1}), InputError);
+  FeatureMatrix one;
+  one.rows = 1;
+  one.cols = 2;
+  one.data = {1, 2};
+  EXPECT_THROW(fid_from_features(one, one), InputError);
+}
+
+TEST(Kid, TinyHandComputedCase) {
+  // d = 1, k(x, y) = (x y + 1)^3; first set {0, 1}, second {0, 2}, m = 2:
+  // off-diagonal kernel sums 2 + 2, divided by m - 1: 4; cross sum 1 + 1 + 1 + 27 = 30,
+  // times 2 / m: 30; (4 - 30) / m = -13.
+  FeatureMatrix a, b;
+  a.rows = b.rows = 2;
+  a.cols = b.cols = 1;
+  a.data = {0, 1};
+  b.data = {0, 2};
+  EXPECT_NEAR(kid_from_features(a, b, 1, 1000, 7), -13.0, 1e-9);
+  EXPECT_NEAR(kid_from_features(a, b, 5, 1000, 9), -13.0, 1e-9);  // every subset is the full set
+  EXPECT_THROW(kid_from_features(a, FeatureMatrix{}, 1, 10), InputError);
+}
+
+TEST(Kid, MatchesNumpyWithFullSubsets) {
+  const auto ref = reference();
+  const FeatureMatrix a = matrix(ref["fid"]["a"]), b = matrix(ref["fid"]["b"]);
+  EXPECT_NEAR(kid_from_features(a, b, 3, 1000, 1), ref["kid"]["value"].get<double>(), 1e-6);
+  // Subsets smaller than the sets: deterministic per seed.
+  EXPECT_DOUBLE_EQ(kid_from_features(a, b, 4, 10, 5), kid_from_features(a, b, 4, 10, 5));
+}
+
+TEST(Kid, ResampledScoresHaveOneValuePerRepeat) {
+  const auto ref = reference();
+  const FeatureMatrix a = matrix(ref["fid"]["a"]), b = matrix(ref["fid"]["b"]);
+  const ResampledScores s = resampled_fid_kid(a, b, 4, 3, 5, 20);
+  ASSERT_EQ(s.fid.size(), 4u);
+  ASSERT_EQ(s.kid.size(), 4u);
+  for (double f : s.fid) EXPECT_GT(f, 0.0);
+  const MeanStd m = mean_std(s.fid);
+  EXPECT_EQ(m.n, 4);
+  EXPECT_GT(m.std, 0.0);  // resampling with replacement changes the value
+  const MeanStd h = mean_std({1, 3});
+  EXPECT_DOUBLE_EQ(h.mean, 2.0);
+  EXPECT_DOUBLE_EQ(h.std, 1.0);  // population std, as np.std
+}
+
+Object box(const std::string& label, float x, float y, float z, float hx, float hy, float hz) {
+  Object o;
+  o.label = label;
+  o.position = {x, y, z};
+  o.half_size = {hx, hy, hz};
+  return o;
+}
+
+TEST(Physical, CollisionAndOutOfBoundaryRatesOnConstructedLayouts) {
+  const FloorPlan floor = FloorPlan::from_points({{-2, -2}, {2, -2}, {2, 2}, {-2, 2}});
+  Layout l1;
+  l1.room_type = "bedroom";
+  l1.floor = floor;
+  l1.objects = {
+      box("double_bed", -1, 0.3f, -1, 0.5f, 0.3f, 0.5f),       // [-1.5, -0.5]^2
+      box("nightstand", -0.2f, 0.3f, -1, 0.5f, 0.3f, 0.5f),    // overlaps the bed by 0.2 m^2
+      box("pendant_lamp", -1, 2.5f, -1, 0.3f, 0.2f, 0.3f),     // above the bed: ignored
+      box("wardrobe", 2.0f, 1, 1, 0.2f, 1, 0.3f),              // 0.2 m outside
+      box("chair", 1.0f, 0.4f, -1.8f, 0.2f, 0.4f, 0.25f),      // 0.05 m outside: within the margin
+      box("stool", 0.5f, 0.2f, 1.0f, 0.2f, 0.2f, 0.2f),        // overlaps the table by 0.02 m^2 only
+      box("table", 0.85f, 0.4f, 1.0f, 0.2f, 0.4f, 0.2f),
+  };
+  Layout l2;
+  l2.room_type = "bedroom";
+  l2.floor = floor;
+  l2.objects = {box("double_bed", 0, 0.3f, 0, 0.8f, 0.3f, 1.0f),
+                box("ceiling_lamp", 2.5f, 2.6f, 0, 0.2f, 0.1f, 0.2f)};  // a lamp outside the room counts
+  const PhysicalStats s = physical_stats({l1, l2});
+  EXPECT_EQ(s.scenes, 2);
+  EXPECT_EQ(s.objects, 9);
+  EXPECT_EQ(s.floor_objects, 7);
+  EXPECT_EQ(s.colliding_pairs, 1);
+  EXPECT_EQ(s.colliding_objects, 2);
+  EXPECT_EQ(s.colliding_scenes, 1);
+  EXPECT_EQ(s.outside_objects, 2);
+  EXPECT_EQ(s.outside_scenes, 2);
+  EXPECT_DOUBLE_EQ(s.collision_scene_rate(), 0.5);
+  EXPECT_DOUBLE_EQ(s.collision_object_rate(), 2.0 / 7.0);
+  EXPECT_DOUBLE_EQ(s.outside_scene_rate(), 1.0);
+  EXPECT_DOUBLE_EQ(s.outside_object_rate(), 2.0 / 9.0);
+
+  // Thresholds are options: a stricter collision area catches the stool and table, a
+  // tighter margin the chair.
+  PhysicalOptions strict;
+  strict.collision_area = 0.01;
+  strict.outside_margin = 0.01;
+  const PhysicalStats t = physical_stats({l1, l2}, strict);
+  EXPECT_EQ(t.colliding_pairs, 2);
+  EXPECT_EQ(t.colliding_objects, 4);
+  EXPECT_EQ(t.outside_objects, 3);
+  EXPECT_DOUBLE_EQ(physical_stats({}).collision_scene_rate(), 0.0);
+}
+
+TEST(Rules, SynthRoomsPassAndBrokenRoomsDoNot) {
+  const auto rooms = synth_rooms(room_type("bedroom"), 3, 4);
+  const RuleStats s = rule_stats(rooms);
+  EXPECT_EQ(s.layouts, 4);
+  EXPECT_DOUBLE_EQ(s.pass_rate, 1.0);
+  EXPECT_DOUBLE_EQ(s.mean_score, 1.0);
+  Layout broken = rooms[0];
+  for (auto& o : broken.objects) o.position.x += 20;  // everything outside the floor
+  const RuleStats b = rule_stats({rooms[1], broken});
+  EXPECT_DOUBLE_EQ(b.pass_rate, 0.5);
+  EXPECT_LT(b.mean_score, 1.0);
+  bool outside = false;
+  for (const auto& [rule, n] : b.violations_by_rule) outside |= rule == "outside_floor" && n == 1;
+  EXPECT_TRUE(outside);
+}
+
+}  // namespace
+}  // namespace cofs
