@@ -325,6 +325,7 @@ torch::Tensor masked_token_logp(CofsModel& model, const Tokenizer& tok, const La
   const int64_t k = static_cast<int64_t>(layout.objects.size());
   const int64_t b = static_cast<int64_t>(masks.size());
   if (k == 0) throw InputError("the layout has no objects");
+  if (layout.floor.empty()) throw InputError("the layout has no floor plan");
   if (k > mc.max_objects) {
     throw InputError("the layout has " + std::to_string(k) + " objects, the model handles at most " +
                      std::to_string(mc.max_objects));
@@ -350,25 +351,48 @@ torch::Tensor masked_token_logp(CofsModel& model, const Tokenizer& tok, const La
   return torch::cat({cls_logp, val_logp}, -1).to(torch::kCPU).to(torch::kDouble);  // (B, K, 8)
 }
 
+// A layout scored by a model of another room type would be scored with the wrong classes.
+void check_room_type(const Layout& layout, const ModelMeta& meta) {
+  if (!layout.room_type.empty() && room_type(layout.room_type).name != meta.room_type) {
+    throw InputError("the layout is a " + layout.room_type + ", the model is for " + meta.room_type);
+  }
+}
+
 }  // namespace
 
 std::vector<ObjectScore> Sampler::object_scores(const Layout& layout) {
+  std::vector<int> all(layout.objects.size());
+  for (size_t i = 0; i < all.size(); ++i) all[i] = static_cast<int>(i);
+  return object_scores(layout, all);
+}
+
+std::vector<ObjectScore> Sampler::object_scores(const Layout& layout, const std::vector<int>& objects) {
   torch::NoGradGuard no_grad;
+  check_room_type(layout, model_.meta);
   const int64_t k = static_cast<int64_t>(layout.objects.size());
+  if (objects.empty()) return {};
   std::vector<std::vector<uint8_t>> masks;
-  for (int64_t i = 0; i < k * kT; ++i) {
-    std::vector<uint8_t> m(static_cast<size_t>(k * kT), 0);
-    m[static_cast<size_t>(i)] = 1;
-    masks.push_back(std::move(m));
+  for (int j : objects) {
+    if (j < 0 || j >= k) {
+      throw InputError("object index " + std::to_string(j) + " is outside the layout's " + std::to_string(k) +
+                       " objects");
+    }
+    for (int64_t r = 0; r < kT; ++r) {
+      std::vector<uint8_t> m(static_cast<size_t>(k * kT), 0);
+      m[static_cast<size_t>(j * kT + r)] = 1;
+      masks.push_back(std::move(m));
+    }
   }
-  auto logp = masked_token_logp(model_.model, tok_, layout, masks, device_);  // (8k, K, 8)
-  std::vector<ObjectScore> scores(static_cast<size_t>(k));
-  for (int64_t j = 0; j < k; ++j) {
-    ObjectScore& s = scores[static_cast<size_t>(j)];
+  auto logp = masked_token_logp(model_.model, tok_, layout, masks, device_).contiguous();  // (8n, K, 8)
+  const double* lp = logp.data_ptr<double>();
+  std::vector<ObjectScore> scores(objects.size());
+  for (size_t n = 0; n < objects.size(); ++n) {
+    const int64_t j = objects[n];
+    ObjectScore& s = scores[n];
     s.index = static_cast<int>(j);
     s.log_likelihood = 0;
     for (int64_t r = 0; r < kT; ++r) {
-      const double v = logp[j * kT + r][j][r].item<double>();
+      const double v = lp[((static_cast<int64_t>(n) * kT + r) * k + j) * kT + r];
       s.token_log_likelihood[static_cast<size_t>(r)] = v;
       s.log_likelihood += v;
     }
@@ -378,6 +402,7 @@ std::vector<ObjectScore> Sampler::object_scores(const Layout& layout) {
 
 std::pair<double, int64_t> Sampler::layout_nll(const Layout& layout) {
   torch::NoGradGuard no_grad;
+  check_room_type(layout, model_.meta);
   const int64_t k = static_cast<int64_t>(layout.objects.size());
   std::vector<std::vector<uint8_t>> masks;
   for (int64_t t = 0; t < k * kT; ++t) {

@@ -85,6 +85,9 @@ class Sampler {
 
   // Pseudo-log-likelihood of every object of `layout` (one batched pass of 8k sequences).
   std::vector<ObjectScore> object_scores(const Layout& layout);
+  // The same for the listed objects only (8 sequences each), in the order given; an
+  // index outside the layout is an InputError.
+  std::vector<ObjectScore> object_scores(const Layout& layout, const std::vector<int>& objects);
   // Exact negative log-likelihood of the layout (objects in the given order) under the
   // refresh-token sampler, with k given: sum over tokens, and the token count.
   std::pair<double, int64_t> layout_nll(const Layout& layout);

@@ -1,0 +1,439 @@
+// The sampler with a tiny untrained model (properties that hold whatever the model's
+// quality): fixed values of random condition files appear exactly, seeded runs repeat
+// byte for byte, completion keeps the given objects, the paper's class-token example,
+// values in range over 1000 batched samples, likelihood queries, and bad input as
+// InputErrors with clear messages. --max-retries is checked with the shipped model.
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <filesystem>
+#include <random>
+
+#include "core/error.h"
+#include "layout/condition.h"
+#include "layout/geometry.h"
+#include "layout/scene_json.h"
+#include "sample/sampler.h"
+#include "sample_test_util.h"
+
+namespace cofs {
+namespace {
+
+namespace fs = std::filesystem;
+using Json = nlohmann::json;
+
+// Expects `f` to throw an InputError whose message contains `needle`.
+template <typename F>
+void expect_input_error(F&& f, const std::string& needle) {
+  try {
+    f();
+    ADD_FAILURE() << "no InputError (expected one mentioning '" << needle << "')";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << "message: " << e.what();
+  }
+}
+
+class SamplerTest : public ::testing::Test {
+ protected:
+  LoadedModel model = test::tiny_model();
+  Sampler sampler{model, torch::kCPU};
+  FloorPlan floor = test::test_floor();
+};
+
+// A random condition file: random n_objects (or none), random subsets of class /
+// position / size (full or half) / yaw (radians or degrees) per object, values drawn
+// inside the model's bounds.
+std::string random_condition_json(std::mt19937_64& rng, const ModelMeta& meta) {
+  auto u = [&](double lo, double hi) { return std::uniform_real_distribution<double>(lo, hi)(rng); };
+  auto coin = [&](double p) { return std::bernoulli_distribution(p)(rng); };
+  const AttrBounds& b = meta.bounds;
+  const int given = std::uniform_int_distribution<int>(0, 6)(rng);
+  Json j;
+  if (coin(0.5)) j["format"] = "cofs-condition";
+  if (coin(0.3)) j["room_type"] = "bedroom";
+  // At most 8 objects: the refresh-token sampler re-runs the encoder per token, and
+  // shorter sequences keep this test at seconds.
+  if (coin(0.6)) j["n_objects"] = std::uniform_int_distribution<int>(std::max(1, given), 8)(rng);
+  j["objects"] = Json::array();
+  for (int i = 0; i < given; ++i) {
+    Json o = Json::object();
+    if (coin(0.5)) {
+      o["class"] = meta.object_types[std::uniform_int_distribution<size_t>(0, meta.object_types.size() - 1)(rng)];
+    }
+    if (coin(0.6)) {
+      Json p = Json::array();
+      for (int a = 0; a < 3; ++a) p.push_back(coin(0.6) ? Json(u(b.lo[a], b.hi[a])) : Json(nullptr));
+      o["position"] = p;
+    }
+    if (coin(0.5)) {
+      const bool full = coin(0.5);
+      Json s = Json::object();
+      for (int a = 0; a < 3; ++a) {
+        if (!coin(0.6)) continue;
+        const double half = u(b.lo[3 + a], b.hi[3 + a]);
+        s[std::string(1, "xyz"[a])] = full ? 2 * half : half;
+      }
+      o[full ? "size" : "half_size"] = s;
+    }
+    if (coin(0.4)) {
+      if (coin(0.5)) {
+        o["yaw"] = u(-3.14, 3.14);
+      } else {
+        o["yaw_deg"] = u(-179.9, 179.9);
+      }
+    }
+    j["objects"].push_back(o);
+  }
+  return j.dump();
+}
+
+TEST_F(SamplerTest, FixedValuesOfRandomConditionFilesAppearExactly) {
+  std::mt19937_64 rng(2024);
+  std::vector<SampleRequest> reqs;
+  for (int i = 0; i < 200; ++i) {
+    SampleRequest r;
+    r.floor = floor;
+    r.condition = condition_from_json(random_condition_json(rng, model.meta), "random " + std::to_string(i));
+    if (r.condition.n_objects == 0) r.n_objects = std::max<int>(1, static_cast<int>(r.condition.objects.size()));
+    reqs.push_back(std::move(r));
+  }
+  SamplingConfig cfg;
+  cfg.seed = 11;
+  const auto layouts = sampler.sample(reqs, cfg);
+  ASSERT_EQ(layouts.size(), reqs.size());
+  int checked = 0, violations = 0;
+  for (size_t i = 0; i < reqs.size(); ++i) {
+    const LayoutCondition& c = reqs[i].condition;
+    const Layout& l = layouts[i];
+    ASSERT_GE(l.objects.size(), c.objects.size());
+    if (c.n_objects > 0) {
+      EXPECT_EQ(static_cast<int>(l.objects.size()), c.n_objects) << "request " << i;
+    }
+    for (size_t j = 0; j < c.objects.size(); ++j) {
+      const ObjectCondition& oc = c.objects[j];
+      const Object& o = l.objects[j];
+      if (oc.label) {
+        ++checked;
+        violations += o.label != *oc.label;
+      }
+      const auto v = AttrBounds::values_of(o);
+      for (size_t a = 0; a < 7; ++a) {
+        if (!oc.values[a]) continue;
+        ++checked;
+        if (v[a] != *oc.values[a]) {
+          ++violations;
+          ADD_FAILURE() << "request " << i << " object " << j << " attribute " << a << ": " << v[a]
+                        << " != " << *oc.values[a];
+        }
+      }
+    }
+  }
+  EXPECT_GT(checked, 300);
+  EXPECT_EQ(violations, 0) << "of " << checked << " fixed values";
+}
+
+TEST_F(SamplerTest, SameSeedSameBytesDifferentSeedDifferentLayouts) {
+  std::vector<SampleRequest> reqs(3);
+  for (auto& r : reqs) r.floor = floor;
+  reqs[1].condition.objects.push_back(ObjectCondition{});
+  reqs[1].condition.objects.back().label = "double_bed";
+  SamplingConfig cfg;
+  cfg.seed = 5;
+  const auto a = sampler.sample(reqs, cfg);
+  const auto b = sampler.sample(reqs, cfg);
+  cfg.seed = 6;
+  const auto c = sampler.sample(reqs, cfg);
+  int differ = 0;
+  for (size_t i = 0; i < reqs.size(); ++i) {
+    EXPECT_EQ(scene_to_json(a[i]), scene_to_json(b[i])) << "layout " << i;
+    differ += scene_to_json(a[i]) != scene_to_json(c[i]);
+  }
+  EXPECT_EQ(differ, 3);
+  for (Refresh r : {Refresh::kObject, Refresh::kOnce}) {
+    cfg.refresh = r;
+    EXPECT_EQ(scene_to_json(sampler.sample(reqs, cfg)[0]), scene_to_json(sampler.sample(reqs, cfg)[0]))
+        << refresh_name(r);
+  }
+}
+
+TEST_F(SamplerTest, CompletionKeepsTheGivenObjectsExactly) {
+  std::vector<Object> given = {
+      {"double_bed", {0.1f, 0.45f, -1.2f}, {0.9f, 0.45f, 0.95f}, 0.0f},
+      {"nightstand", {-1.23456f, 0.27f, -1.9f}, {0.25f, 0.27f, 0.21f}, 0.001f},
+      {"wardrobe", {2.1f, 1.1f, 0.75f}, {0.9f, 0.99f, 0.3f}, -1.5707964f},
+      {"ceiling_lamp", {0.3f, 2.62f, 0.8f}, {0.3f, 0.08f, 0.3f}, 3.1415f},
+  };
+  SampleRequest r;
+  r.floor = floor;
+  for (const auto& o : given) r.condition.objects.push_back(ObjectCondition::from_object(o));
+  r.n_objects = 7;
+  SamplingConfig cfg;
+  for (uint64_t seed = 1; seed <= 4; ++seed) {
+    cfg.seed = seed;
+    cfg.max_retries = seed == 4 ? 3 : 0;
+    const auto l = sampler.sample({r, r}, cfg);
+    for (const auto& layout : l) {
+      ASSERT_EQ(layout.objects.size(), 7u);
+      for (size_t j = 0; j < given.size(); ++j) {
+        const Object& o = layout.objects[j];
+        EXPECT_EQ(o.label, given[j].label);
+        EXPECT_EQ(AttrBounds::values_of(o), AttrBounds::values_of(given[j])) << "object " << j << " seed " << seed;
+      }
+    }
+  }
+}
+
+TEST_F(SamplerTest, PaperExampleClassTokensFixed) {
+  const LayoutCondition c = read_condition_json(fs::path(COFS_SOURCE_DIR) / "examples" / "condition_paper_classes.json");
+  ASSERT_EQ(c.objects.size(), 4u);
+  const std::vector<std::string> want = {"ceiling_lamp", "double_bed", "wardrobe", "table"};
+  std::vector<SampleRequest> reqs(20);
+  for (auto& r : reqs) {
+    r.floor = floor;
+    r.condition = c;
+  }
+  const auto layouts = sampler.sample(reqs, SamplingConfig{});
+  for (const auto& l : layouts) {
+    ASSERT_GE(l.objects.size(), 4u);
+    for (size_t j = 0; j < 4; ++j) EXPECT_EQ(l.objects[j].label, want[j]);
+  }
+}
+
+TEST_F(SamplerTest, EveryShippedConditionExampleSamples) {
+  int n = 0;
+  for (const auto& e : fs::directory_iterator(fs::path(COFS_SOURCE_DIR) / "examples")) {
+    const std::string name = e.path().filename().string();
+    if (name.rfind("condition_", 0) != 0 || e.path().extension() != ".json") continue;
+    ++n;
+    SampleRequest r;
+    r.floor = floor;
+    r.condition = read_condition_json(e.path());
+    const auto l = sampler.sample({r}, SamplingConfig{});
+    ASSERT_EQ(l.size(), 1u) << name;
+    EXPECT_GE(l[0].objects.size(), r.condition.objects.size()) << name;
+  }
+  EXPECT_GE(n, 3);
+}
+
+TEST_F(SamplerTest, ThousandBatchedSamplesAreFiniteAndInRange) {
+  std::vector<SampleRequest> reqs(1000);
+  std::mt19937_64 rng(3);
+  for (auto& r : reqs) {
+    r.floor = floor;
+    r.n_objects = std::uniform_int_distribution<int>(1, 4)(rng);  // short sequences keep this fast
+  }
+  SamplingConfig cfg;
+  cfg.seed = 9;
+  cfg.refresh = Refresh::kOnce;  // the value ranges do not depend on the refresh mode
+  cfg.temperature = 1.5;           // a wide distribution reaches the edges of the bounds
+  SampleStats st;
+  const auto layouts = sampler.sample(reqs, cfg, &st);
+  ASSERT_EQ(layouts.size(), 1000u);
+  const AttrBounds& b = model.meta.bounds;
+  int64_t objects = 0;
+  for (const auto& l : layouts) {
+    for (const auto& o : l.objects) {
+      ++objects;
+      ASSERT_NE(std::find(model.meta.object_types.begin(), model.meta.object_types.end(), o.label),
+                model.meta.object_types.end());
+      const auto v = AttrBounds::values_of(o);
+      for (size_t a = 0; a < 7; ++a) {
+        ASSERT_TRUE(std::isfinite(v[a])) << "attribute " << a;
+        ASSERT_GE(v[a], b.lo[a] - 1e-5f) << "attribute " << a;
+        ASSERT_LE(v[a], b.hi[a] + 1e-5f) << "attribute " << a;
+      }
+      ASSERT_GT(o.half_size.x, 0.0f);
+      ASSERT_GT(o.half_size.y, 0.0f);
+      ASSERT_GT(o.half_size.z, 0.0f);
+      ASSERT_LE(std::abs(o.yaw), static_cast<float>(M_PI));
+    }
+    EXPECT_NO_THROW(validate_layout(l));
+  }
+  EXPECT_EQ(objects, st.objects);
+  std::cout << "1000 layouts, " << objects << " objects in " << st.seconds << " s\n";
+}
+
+TEST_F(SamplerTest, LikelihoodQueriesAreFiniteAndConsistent) {
+  Layout l;
+  l.room_type = "bedroom";
+  l.floor = floor;
+  l.objects = {{"double_bed", {0.1f, 0.45f, -1.2f}, {0.9f, 0.45f, 0.95f}, 0.0f},
+               {"nightstand", {-1.2f, 0.27f, -1.9f}, {0.25f, 0.27f, 0.21f}, 0.0f},
+               {"wardrobe", {2.1f, 1.1f, 0.75f}, {0.9f, 0.99f, 0.3f}, -1.57f}};
+  const auto all = sampler.object_scores(l);
+  ASSERT_EQ(all.size(), 3u);
+  const auto one = sampler.object_scores(l, {2});
+  ASSERT_EQ(one.size(), 1u);
+  EXPECT_EQ(one[0].index, 2);
+  EXPECT_NEAR(one[0].log_likelihood, all[2].log_likelihood, 1e-3);
+  for (const auto& s : all) {
+    EXPECT_TRUE(std::isfinite(s.log_likelihood));
+    EXPECT_LT(s.log_likelihood, 0.0);
+  }
+  const auto [nll, tokens] = sampler.layout_nll(l);
+  EXPECT_EQ(tokens, 24);
+  EXPECT_TRUE(std::isfinite(nll));
+  EXPECT_GT(nll, 0.0);
+
+  SampleRequest q;
+  q.floor = floor;
+  for (const auto& o : l.objects) q.condition.objects.push_back(ObjectCondition::from_object(o));
+  q.condition.objects.push_back(ObjectCondition{});
+  q.condition.objects.back().values[kTx] = 1.0f;
+  q.condition.objects.back().values[kTz] = -0.5f;
+  const auto probs = sampler.class_probabilities({q, q});
+  ASSERT_EQ(probs.size(), 2u);
+  double sum = 0;
+  for (size_t i = 0; i < probs[0].size(); ++i) {
+    sum += probs[0][i].probability;
+    if (i > 0) {
+      EXPECT_GE(probs[0][i - 1].probability, probs[0][i].probability);
+    }
+    EXPECT_NEAR(probs[0][i].probability, probs[1][i].probability, 1e-6);
+  }
+  EXPECT_EQ(probs[0].size(), model.meta.object_types.size());
+  EXPECT_NEAR(sum, 1.0, 1e-6);
+  expect_input_error([&] { sampler.object_scores(l, {3}); }, "outside the layout");
+}
+
+// --- bad input ---------------------------------------------------------------------
+
+TEST_F(SamplerTest, UnknownClassIsAnInputError) {
+  expect_input_error([] { condition_from_json(R"({"room_type": "bedroom", "objects": [{"class": "spaceship"}]})", "c.json"); },
+                     "unknown class 'spaceship'");
+  SampleRequest r;
+  r.floor = floor;
+  r.condition = condition_from_json(R"({"objects": [{"class": "spaceship"}]})", "c.json");
+  expect_input_error([&] { sampler.sample({r}, SamplingConfig{}); }, "unknown class 'spaceship'");
+  r.condition.objects.push_back(ObjectCondition{});
+  expect_input_error([&] { sampler.class_probabilities({r}); }, "must be complete");
+  Layout l;
+  l.room_type = "bedroom";
+  l.floor = floor;
+  l.objects = {{"spaceship", {0, 0.5f, 0}, {0.5f, 0.5f, 0.5f}, 0}};
+  EXPECT_THROW(sampler.object_scores(l), InputError);
+}
+
+TEST_F(SamplerTest, ValueOutsideTheModelsBoundsIsAnInputError) {
+  SampleRequest r;
+  r.floor = floor;
+  r.condition = condition_from_json(R"({"objects": [{"class": "table", "position": [50, null, 0]}]})", "c.json");
+  expect_input_error([&] { sampler.sample({r}, SamplingConfig{}); }, "position.x = 50");
+  r.condition = condition_from_json(R"({"objects": [{"size": {"y": 9.0}}]})", "c.json");
+  expect_input_error([&] { sampler.sample({r}, SamplingConfig{}); }, "outside the model's range");
+  expect_input_error([] { condition_from_json(R"({"objects": [{"size": [1, -2, 1]}]})", "c.json"); }, "must be > 0");
+  expect_input_error([] { condition_from_json(R"({"objects": [{"position": [1e9, 0, 0]}]})", "c.json"); },
+                     "out of range");
+}
+
+TEST_F(SamplerTest, MoreObjectsThanTheModelsMaximumIsAnInputError) {
+  SampleRequest r;
+  r.floor = floor;
+  r.n_objects = 14;
+  expect_input_error([&] { sampler.sample({r}, SamplingConfig{}); }, "at most 13");
+  r.n_objects = 0;
+  r.condition = condition_from_json(R"({"n_objects": 20})", "c.json");
+  expect_input_error([&] { sampler.sample({r}, SamplingConfig{}); }, "at most 13");
+  r.condition.n_objects = 0;
+  r.condition.objects.assign(14, ObjectCondition{});
+  expect_input_error([&] { sampler.sample({r}, SamplingConfig{}); }, "at most 13");
+  r.condition.objects.assign(5, ObjectCondition{});
+  r.n_objects = 3;
+  expect_input_error([&] { sampler.sample({r}, SamplingConfig{}); }, "lists 5 objects but only 3");
+}
+
+TEST_F(SamplerTest, SelfContradictingConditionIsAnInputError) {
+  expect_input_error([] { condition_from_json(R"({"n_objects": 1, "objects": [{}, {}]})", "c.json"); },
+                     "n_objects (1) is smaller than the 2 objects listed");
+  expect_input_error(
+      [] { condition_from_json(R"({"objects": [{"size": [1, 1, 1], "half_size": [0.5, 0.5, 0.5]}]})", "c.json"); },
+      "give size or half_size, not both");
+  expect_input_error([] { condition_from_json(R"({"objects": [{"yaw": 1, "yaw_deg": 50}]})", "c.json"); },
+                     "not both");
+  expect_input_error([] { condition_from_json(R"({"objects": [{"colour": "red"}]})", "c.json"); },
+                     "unknown field 'colour'");
+  SampleRequest r;
+  r.floor = test::test_floor();
+  r.condition = condition_from_json(R"({"room_type": "livingroom"})", "c.json");
+  expect_input_error([&] { sampler.sample({r}, SamplingConfig{}); }, "the model for bedroom");
+  // Errors name the file.
+  expect_input_error([] { condition_from_json("[1, 2]", "cond.json"); }, "cond.json");
+}
+
+TEST_F(SamplerTest, SceneWithoutAFloorPlanIsAnInputError) {
+  SampleRequest r;  // no floor
+  expect_input_error([&] { sampler.sample({r}, SamplingConfig{}); }, "no floor plan");
+  r.condition.objects.push_back(ObjectCondition{});
+  expect_input_error([&] { sampler.class_probabilities({r}); }, "no floor plan");
+  Layout l;
+  l.room_type = "bedroom";
+  l.objects = {{"table", {0, 0.4f, 0}, {0.5f, 0.4f, 0.5f}, 0}};
+  expect_input_error([&] { sampler.object_scores(l); }, "no floor plan");
+  expect_input_error([&] { sampler.layout_nll(l); }, "no floor plan");
+  expect_input_error(
+      [] {
+        scene_from_json(R"({"format": "cofs-scene", "version": 1, "room_type": "bedroom", "objects": []})", "s.json");
+      },
+      "floor");
+}
+
+TEST_F(SamplerTest, BadSamplingConfigIsAnInputError) {
+  SampleRequest r;
+  r.floor = floor;
+  SamplingConfig cfg;
+  cfg.temperature = 0;
+  expect_input_error([&] { sampler.sample({r}, cfg); }, "temperature");
+  cfg.temperature = 1;
+  cfg.max_retries = -1;
+  expect_input_error([&] { sampler.sample({r}, cfg); }, "max-retries");
+  expect_input_error([] { parse_refresh("always"); }, "token, object or once");
+}
+
+// --- with the trained model -----------------------------------------------------------
+
+int count_problems(const Layout& l, const SamplingConfig& cfg) {
+  int n = 0;
+  for (size_t j = 0; j < l.objects.size(); ++j) {
+    const Object& o = l.objects[j];
+    if (!is_ceiling_object(o.label)) {
+      for (size_t i = 0; i < j; ++i) {
+        if (is_ceiling_object(l.objects[i].label)) continue;
+        n += overlap_area(o, l.objects[i]) > cfg.collision_area && vertical_overlap(o, l.objects[i]) > 0.05;
+      }
+    }
+    n += outside_distance(o, l.floor) > cfg.outside_margin;
+  }
+  return n;
+}
+
+TEST(SamplerTrained, MaxRetriesReducesCollisionsOnAverage) {
+  const fs::path path = test::shipped_bedroom_model();
+  if (!fs::exists(path)) GTEST_SKIP() << "needs the shipped model " << path << " (see OutlierTest for the failure)";
+  LoadedModel m = load_checkpoint(path, torch::kCPU);
+  Sampler s(m, torch::kCPU);
+  std::vector<SampleRequest> reqs(32);
+  for (auto& r : reqs) {
+    r.floor = test::test_floor();
+    r.n_objects = 8;
+  }
+  SamplingConfig cfg;
+  cfg.seed = 21;
+  SampleStats st0, st1;
+  const auto plain = s.sample(reqs, cfg, &st0);
+  cfg.max_retries = 8;
+  const auto retried = s.sample(reqs, cfg, &st1);
+  double p0 = 0, p1 = 0;
+  for (const auto& l : plain) p0 += count_problems(l, cfg);
+  for (const auto& l : retried) p1 += count_problems(l, cfg);
+  p0 /= static_cast<double>(reqs.size());
+  p1 /= static_cast<double>(reqs.size());
+  std::cout << "collisions + outside per layout: " << p0 << " without retries (" << st0.seconds << " s), " << p1
+            << " with --max-retries 8 (" << st1.seconds << " s, " << st1.retries << " objects resampled, "
+            << st1.unresolved << " unresolved)\n";
+  EXPECT_GT(st1.retries, 0);
+  EXPECT_LT(p1, p0);
+}
+
+}  // namespace
+}  // namespace cofs
