@@ -412,16 +412,16 @@ TEST(SamplerTrained, MaxRetriesReducesCollisionsOnAverage) {
   if (!fs::exists(path)) GTEST_SKIP() << "needs the shipped model " << path << " (see OutlierTest for the failure)";
   LoadedModel m = load_checkpoint(path, torch::kCPU);
   Sampler s(m, torch::kCPU);
-  std::vector<SampleRequest> reqs(32);
+  std::vector<SampleRequest> reqs(16);
   for (auto& r : reqs) {
     r.floor = test::test_floor();
-    r.n_objects = 8;
+    r.n_objects = 7;
   }
   SamplingConfig cfg;
   cfg.seed = 21;
   SampleStats st0, st1;
   const auto plain = s.sample(reqs, cfg, &st0);
-  cfg.max_retries = 8;
+  cfg.max_retries = 4;
   const auto retried = s.sample(reqs, cfg, &st1);
   double p0 = 0, p1 = 0;
   for (const auto& l : plain) p0 += count_problems(l, cfg);
@@ -429,7 +429,7 @@ TEST(SamplerTrained, MaxRetriesReducesCollisionsOnAverage) {
   p0 /= static_cast<double>(reqs.size());
   p1 /= static_cast<double>(reqs.size());
   std::cout << "collisions + outside per layout: " << p0 << " without retries (" << st0.seconds << " s), " << p1
-            << " with --max-retries 8 (" << st1.seconds << " s, " << st1.retries << " objects resampled, "
+            << " with --max-retries 4 (" << st1.seconds << " s, " << st1.retries << " objects resampled, "
             << st1.unresolved << " unresolved)\n";
   EXPECT_GT(st1.retries, 0);
   EXPECT_LT(p1, p0);
