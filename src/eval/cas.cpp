@@ -199,9 +199,10 @@ CasResult classification_accuracy(const std::vector<Image>& real_train, const st
     torch::optim::Adam adam(net->parameters(), torch::optim::AdamOptions(opts.lr));
     std::mt19937_64 rng(mix(opts.seed ^ 0xca5, static_cast<uint64_t>(rep)));
     std::vector<int64_t> perm(static_cast<size_t>(n_train));
-    double last_loss = 0;
+    double last_loss = 0, epoch_loss = 0;
     for (int e = 0; e < opts.epochs; ++e) {
       net->train();
+      epoch_loss = 0;
       std::iota(perm.begin(), perm.end(), 0);
       std::shuffle(perm.begin(), perm.end(), rng);
       for (int64_t s = 0; s < steps_per_epoch; ++s) {
@@ -213,6 +214,7 @@ CasResult classification_accuracy(const std::vector<Image>& real_train, const st
         loss.backward();
         adam.step();
         last_loss = loss.item<double>();
+        epoch_loss += last_loss * static_cast<double>(hi - lo) / static_cast<double>(n_train);
         if (progress) {
           progress->update(1, "repeat " + std::to_string(rep + 1) + " epoch " + std::to_string(e + 1) + " loss " +
                                   std::to_string(last_loss).substr(0, 6));
@@ -228,9 +230,11 @@ CasResult classification_accuracy(const std::vector<Image>& real_train, const st
       correct += ((p - y_test.slice(0, lo, hi)).abs() < 0.5).sum().item<int64_t>();
     }
     r.accuracies.push_back(static_cast<double>(correct) / static_cast<double>(x_test.size(0)));
+    r.last_epoch_loss += epoch_loss / opts.repeats;
     spdlog::debug("CAS repeat {}: accuracy {:.4f} (last train loss {:.4f})", rep + 1, r.accuracies.back(), last_loss);
   }
   if (progress) progress->finish();
+  r.steps_per_repeat = int64_t{opts.epochs} * steps_per_epoch;
   r.accuracy = mean_std(r.accuracies);
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return r;

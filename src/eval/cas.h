@@ -42,6 +42,10 @@ struct CasResult {
   std::string weights;             // what was loaded, or "none: trained from scratch"
   int64_t train_per_class = 0;     // N of the training split (real = generated = N)
   int64_t test_per_class = 0;
+  int64_t steps_per_repeat = 0;    // optimiser steps of one repeat (epochs x batches)
+  // Mean training BCE of the last epoch, averaged over repeats: near ln 2 = 0.693 the
+  // classifier learned nothing and a CAS near 50% says nothing about the layouts.
+  double last_epoch_loss = 0;
   double seconds = 0;
 };
 

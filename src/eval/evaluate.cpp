@@ -325,7 +325,6 @@ EvalSummary run_evaluation(const EvalOptions& opts) {
       std::unique_ptr<Progress> p;
       if (!opts.quiet) p = std::make_unique<Progress>("generate " + std::string(refresh_name(s.refresh)),
                                                       static_cast<int64_t>(gt.size()));
-      SampleStats total;
       for (size_t start = 0, bi = 0; start < gt.size(); start += static_cast<size_t>(opts.batch_size), ++bi) {
         std::vector<SampleRequest> reqs;
         for (size_t i = start; i < std::min(gt.size(), start + static_cast<size_t>(opts.batch_size)); ++i) {
@@ -335,14 +334,12 @@ EvalSummary run_evaluation(const EvalOptions& opts) {
           reqs.push_back(std::move(r));
         }
         cfg.seed = seed_mix(opts.seed, 0xe7a1, bi);
-        SampleStats st;
-        auto out = sampler.sample(reqs, cfg, &st);
+        auto out = sampler.sample(reqs, cfg);
         for (size_t k = 0; k < out.size(); ++k) {
           out[k].scene_id = gt[start + k].scene_id;
           out[k].floor.centroid = gt[start + k].floor.centroid;
           s.layouts.push_back(std::move(out[k]));
         }
-        total.seconds += st.seconds;
         if (p) p->update(static_cast<int64_t>(reqs.size()));
       }
       if (p) p->finish();
@@ -423,6 +420,8 @@ EvalSummary run_evaluation(const EvalOptions& opts) {
       sj["cas"]["weights"] = cr.weights;
       sj["cas"]["train_per_class"] = cr.train_per_class;
       sj["cas"]["test_per_class"] = cr.test_per_class;
+      sj["cas"]["steps_per_repeat"] = cr.steps_per_repeat;
+      sj["cas"]["last_epoch_loss"] = cr.last_epoch_loss;
       sj["cas"]["seconds"] = cr.seconds;
     } else {
       sj["cas"] = nullptr;
@@ -525,7 +524,9 @@ EvalSummary run_evaluation(const EvalOptions& opts) {
                        {"render_seconds", render_s},
                        {"feature_seconds", feature_s},
                        {"cas_seconds", cas_s}};
-  report["plots"] = {"class_histograms.png", "renders_grid.png", "attribute_histograms.png"};
+  report["plots"] = opts.grid_rooms > 0
+                        ? Json::array({"class_histograms.png", "renders_grid.png", "attribute_histograms.png"})
+                        : Json::array({"class_histograms.png", "attribute_histograms.png"});
   const std::string json_text = report.dump(2) + "\n";
   write_file_atomic(dir.path() / "report.json", json_text);
   write_file_atomic(dir.path() / "report.md", format_report_markdown(report));

@@ -350,6 +350,14 @@ std::string format_report_markdown(const Json& r) {
           "numbers do not compare with the paper's.\n\n";
   }
 
+  for (const auto& s : sys) {
+    if (s["cas"].is_object() && s["cas"].value("last_epoch_loss", 0.0) > 0.65) {
+      md << "> **The CAS classifier of " << s["name"].get<std::string>() << " barely trained** (last-epoch train "
+            "BCE " << fmt(s["cas"]["last_epoch_loss"].get<double>(), 3) << ", ln 2 = 0.693 after "
+         << s["cas"].value("steps_per_repeat", 0) << " steps): its CAS near 50% says little; use more rooms, "
+            "--cas-epochs or a smaller --cas-batch.\n\n";
+    }
+  }
   md << "## Results\n\n| metric | ground truth |";
   for (const auto& s : sys) md << " " << s["name"].get<std::string>() << " |";
   md << "\n|---|---|";
@@ -365,6 +373,8 @@ std::string format_report_markdown(const Json& r) {
   row("FID" + feat + " (mean ± std)", "-", [](const Json& s) { return ms(s["fid"], 2); });
   row("KID x1e3" + feat + " (mean ± std)", "-", [](const Json& s) { return ms(s["kid_x1e3"], 2); });
   row("CAS % (50 is ideal)", "-", [](const Json& s) { return ms(s["cas"], 1, 100.0); });
+  row("CAS classifier: last-epoch train BCE (ln 2 = 0.693: learned nothing)", "-",
+      [](const Json& s) { return num(s["cas"], "last_epoch_loss", 3); });
   const Json& gp = gt["physical"];
   row("rooms with a collision", rate(gp, "collision_scene_rate"),
       [](const Json& s) { return rate(s["physical"], "collision_scene_rate"); });
@@ -406,7 +416,8 @@ std::string format_report_markdown(const Json& r) {
       if (s["cas"].is_object()) {
         md << " " << s["name"].get<std::string>() << ": " << s["cas"]["train_per_class"] << " real + "
            << s["cas"]["train_per_class"] << " generated to train, " << s["cas"]["test_per_class"] << " + "
-           << s["cas"]["test_per_class"] << " to test.";
+           << s["cas"]["test_per_class"] << " to test, " << s["cas"]["steps_per_repeat"]
+           << " optimiser steps per repeat.";
         break;
       }
     }

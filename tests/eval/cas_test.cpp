@@ -43,6 +43,8 @@ TEST(Cas, SplitsAndRepeats) {
     EXPECT_GE(a, 0.0);
     EXPECT_LE(a, 1.0);
   }
+  EXPECT_EQ(r.steps_per_repeat, 2);  // 2 epochs of one batch of 8
+  EXPECT_GT(r.last_epoch_loss, 0.0);
   EXPECT_FALSE(r.pretrained);
   EXPECT_NE(r.weights.find("scratch"), std::string::npos);
   EXPECT_EQ(cas_real_train_needed(10, 8), 4);
