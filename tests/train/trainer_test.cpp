@@ -46,6 +46,22 @@ TEST(TrainConfigTest, YamlSectionsAndOverrides) {
   EXPECT_EQ(back.to_json(), c.to_json());
 }
 
+TEST(TrainConfigTest, ShippedConfigsParseAndValidate) {
+  int n = 0;
+  for (const auto& e : fs::directory_iterator(fs::path(COFS_SOURCE_DIR) / "configs")) {
+    if (e.path().extension() != ".yaml") continue;
+    const TrainConfig c = TrainConfig::from_yaml_file(e.path());
+    EXPECT_NO_THROW(c.validate()) << e.path();
+    EXPECT_NO_THROW(c.network.validate()) << e.path();
+    if (e.path().stem() != "embedded") {
+      EXPECT_EQ(c.network.d_model, 256) << e.path();  // the paper configuration
+      EXPECT_EQ(c.batch_size, 128) << e.path();
+    }
+    ++n;
+  }
+  EXPECT_GE(n, 5);
+}
+
 TEST(Trainer, InterruptedAndResumedRunEqualsUninterrupted) {
   runtime_init({1, 1, false});
   const fs::path data = make_dataset("resume", 5);

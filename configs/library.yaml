@@ -1,0 +1,36 @@
+# The paper configuration (COFS supplement, "Detailed Architecture and Training Setup")
+# for library rooms. Train: cofs train --config configs/library.yaml --data data/library --out runs/library-paper
+data:
+  dataset: data/library
+  train_splits: [train]
+  val_splits: [val]
+  augment_rotation: any          # uniform 0..360 degrees about +y
+network:
+  d_model: 256
+  value_encoding_dims: 256       # gamma: 128 frequencies x (sin, cos)
+  n_heads: 4
+  d_ff: 1024
+  n_encoder_layers: 4
+  n_decoder_layers: 4
+  dropout: 0.1
+  norm_first: false
+  n_mixtures: 10
+  head_hidden: 512
+  head_hidden2: 256
+  resnet_width: 64               # ResNet-18
+  mask_size: 64
+training:
+  batch_size: 128
+  lr: 1.0e-4
+  weight_decay: 1.0e-3
+  warmup_steps: 2000
+  grad_clip: 30
+  epochs: 1000
+  seed: 1
+  mask_min: 0.0                  # masking ratio of C drawn per sequence from U(0, 1)
+  mask_max: 1.0
+  # The paper initialises from the bedroom model (transfer learning):
+  init_from: models/bedroom-paper.pt
+validation:
+  every_epochs: 5
+  batch_size: 128

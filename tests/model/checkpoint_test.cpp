@@ -1,0 +1,155 @@
+// Checkpoints: a round trip keeps every tensor and the metadata; corrupt, truncated,
+// foreign and incompatible files are InputErrors naming the file.
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "core/error.h"
+#include "core/file_io.h"
+#include "layout/room_type.h"
+#include "model/checkpoint.h"
+#include "model/tokenizer.h"
+
+namespace cofs {
+namespace {
+
+namespace fs = std::filesystem;
+
+ModelMeta tiny_meta() {
+  ModelMeta m;
+  m.config.n_classes = 21;
+  m.config.max_objects = 5;
+  m.config.d_model = 32;
+  m.config.value_encoding_dims = 32;
+  m.config.d_ff = 64;
+  m.config.n_encoder_layers = 1;
+  m.config.n_decoder_layers = 1;
+  m.config.head_hidden = 16;
+  m.config.head_hidden2 = 16;
+  m.config.resnet_width = 4;
+  m.room_type = "bedroom";
+  m.object_types = room_type("bedroom").object_types;
+  m.bounds.lo = {-3, 0, -3, 0.1f, 0.1f, 0.1f, -3.14f};
+  m.bounds.hi = {3, 3, 3, 1.5f, 1.5f, 1.5f, 3.14f};
+  m.object_counts = {0, 0, 0, 4, 3, 1};
+  m.command = "cofs train --test";
+  return m;
+}
+
+fs::path tmp(const std::string& name) {
+  return fs::temp_directory_path() / ("cofs_ckpt_" + name + "_" + std::to_string(::getpid()) + ".pt");
+}
+
+TEST(Checkpoint, RoundTripKeepsTensorsAndMeta) {
+  torch::manual_seed(0);
+  const ModelMeta meta = tiny_meta();
+  CofsModel model(meta.config);
+  const fs::path p = tmp("roundtrip");
+  save_checkpoint(p, model, meta);
+  const LoadedModel back = load_checkpoint(p, torch::kCPU);
+  EXPECT_EQ(back.meta.to_json(), meta.to_json());
+  auto orig = model->named_parameters();
+  for (const auto& q : back.model->named_parameters()) {
+    EXPECT_TRUE(torch::equal(q.value(), *orig.find(q.key()))) << q.key();
+  }
+  // fp16 storage loads into float32 tensors within half precision.
+  save_checkpoint(p, model, meta, nullptr, /*half=*/true);
+  const LoadedModel h = load_checkpoint(p, torch::kCPU);
+  for (const auto& q : h.model->named_parameters()) {
+    EXPECT_EQ(q.value().dtype(), torch::kFloat);
+    EXPECT_TRUE(torch::allclose(q.value(), *orig.find(q.key()), 1e-2, 1e-3)) << q.key();
+  }
+  fs::remove(p);
+}
+
+TEST(Checkpoint, BadFilesAreClearErrors) {
+  const ModelMeta meta = tiny_meta();
+  CofsModel model(meta.config);
+  const fs::path p = tmp("bad");
+  save_checkpoint(p, model, meta);
+  const std::string bytes = read_file(p);
+  auto expect_error = [&](const std::string& content, const std::string& needle) {
+    write_file_atomic(p, content);
+    try {
+      load_checkpoint(p, torch::kCPU);
+      ADD_FAILURE() << "no error for " << needle;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(p.string()), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+  };
+  expect_error(bytes.substr(0, bytes.size() / 2), "not a readable cofs checkpoint");  // truncated
+  expect_error("garbage that is not a zip archive", "not a readable cofs checkpoint");
+  std::string flipped = bytes;
+  for (size_t i = 200; i < flipped.size(); i += 97) flipped[i] = static_cast<char>(flipped[i] ^ 0x5a);
+  write_file_atomic(p, flipped);
+  EXPECT_THROW(load_checkpoint(p, torch::kCPU), InputError);
+  // A torch archive without our metadata.
+  {
+    torch::serialize::OutputArchive ar;
+    ar.write("x", torch::ones({2}));
+    ar.save_to(p.string());
+  }
+  EXPECT_THROW(load_checkpoint(p, torch::kCPU), InputError);
+  EXPECT_THROW(load_checkpoint(tmp("missing"), torch::kCPU), InputError);
+  fs::remove(p);
+}
+
+TEST(Checkpoint, IncompatibleMetaIsAClearError) {
+  ModelMeta meta = tiny_meta();
+  std::string j = meta.to_json();
+  EXPECT_THROW(ModelMeta::from_json(j.replace(j.find("\"format_version\":1"), 18, "\"format_version\":9"), "x.pt"),
+               InputError);
+  meta.object_types.pop_back();  // 20 names for a 21-class model
+  EXPECT_THROW(ModelMeta::from_json(meta.to_json(), "x.pt"), InputError);
+}
+
+TEST(TokenizerTest, EncodeDecodeRoundTripAndRotation) {
+  const ModelMeta meta = tiny_meta();
+  const Tokenizer tok{meta.object_types, meta.bounds, 3.1f, 64};
+  Layout l;
+  l.room_type = "bedroom";
+  l.floor = FloorPlan::from_points({{-2, -2}, {2, -2}, {2, 2}, {-2, 2}});
+  Object o;
+  o.label = "wardrobe";
+  o.position = {1.0f, 1.0f, -1.5f};
+  o.half_size = {0.6f, 1.0f, 0.3f};
+  o.yaw = 0.5f;
+  l.objects = {o};
+  const RoomTokens t = tok.encode(l, 0.0, {});
+  ASSERT_EQ(t.cls.size(), 1u);
+  EXPECT_EQ(t.cls[0], room_type("bedroom").class_index("wardrobe"));
+  EXPECT_EQ(t.floor.size(), 64u * 64u);
+  const Object back = tok.decode_object(t.cls[0], t.val.data());
+  EXPECT_NEAR(back.position.x, 1.0f, 1e-5);
+  EXPECT_NEAR(back.half_size.z, 0.3f, 1e-5);
+  EXPECT_NEAR(back.yaw, 0.5f, 1e-5);
+  // A quarter turn maps (x, z) -> (z, -x) and adds pi/2 to the yaw.
+  const RoomTokens r = tok.encode(l, M_PI / 2, {});
+  const Object rot = tok.decode_object(r.cls[0], r.val.data());
+  EXPECT_NEAR(rot.position.x, -1.5f, 1e-4);
+  EXPECT_NEAR(rot.position.z, -1.0f, 1e-4);
+  EXPECT_NEAR(rot.yaw, 0.5f + M_PI / 2, 1e-4);
+  Object bad = o;
+  bad.label = "piano";
+  l.objects = {bad};
+  EXPECT_THROW(tok.encode(l, 0.0, {}), InputError);
+}
+
+TEST(TokenizerTest, RotationSafeBoundsContainEveryRotation) {
+  AttrBounds b;
+  b.lo = {-2, 0, -3, 0.1f, 0.1f, 0.1f, -1};
+  b.hi = {2.5f, 3, 1, 1, 1, 1, 1};
+  const AttrBounds any = rotation_safe_bounds(b);
+  const AttrBounds quarter = rotation_safe_bounds(b, true);
+  EXPECT_FLOAT_EQ(quarter.hi[kTx], 3.0f);
+  EXPECT_FLOAT_EQ(quarter.lo[kTz], -3.0f);
+  EXPECT_NEAR(any.hi[kTx], std::sqrt(2.5 * 2.5 + 3.0 * 3.0), 1e-5);
+  EXPECT_NEAR(any.hi[kYaw], M_PI, 1e-6);
+}
+
+}  // namespace
+}  // namespace cofs

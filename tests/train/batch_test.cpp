@@ -1,0 +1,61 @@
+// Batches: padding, and the masking statistics of the condition (ratio drawn per sequence).
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include "train/batch.h"
+
+namespace cofs {
+namespace {
+
+RoomTokens room(int k, int m) {
+  RoomTokens t;
+  for (int j = 0; j < k; ++j) {
+    t.cls.push_back(j % 3);
+    for (int a = 0; a < 7; ++a) t.val.push_back(0.1f * static_cast<float>(a));
+  }
+  t.floor.assign(static_cast<size_t>(m * m), 1.0f);
+  return t;
+}
+
+TEST(Batch, PaddingAndShapes) {
+  ModelConfig c;
+  c.max_objects = 6;
+  const RoomTokens a = room(2, c.mask_size), b = room(5, c.mask_size);
+  std::mt19937_64 rng(1);
+  const ModelInput in = make_batch({&a, &b}, c, {0.0, 0.0}, rng, torch::kCPU);
+  EXPECT_EQ(in.seq_cls.sizes(), torch::IntArrayRef({2, 5}));
+  EXPECT_EQ(in.n_objects[0].item<int64_t>(), 2);
+  EXPECT_EQ(in.n_objects[1].item<int64_t>(), 5);
+  // Ratio 0: nothing of the real objects is masked; padding stays masked.
+  EXPECT_EQ(in.cond_cls[0][1].item<int64_t>(), 1);
+  EXPECT_EQ(in.cond_cls[0][3].item<int64_t>(), c.mask_token());
+  EXPECT_FALSE(in.cond_masked[1][4][6].item<bool>());
+  const RoomTokens big = room(7, c.mask_size);
+  EXPECT_THROW(make_batch({&big}, c, {}, rng, torch::kCPU), c10::Error);
+}
+
+TEST(Batch, MaskingRatioIsDrawnPerSequence) {
+  ModelConfig c;
+  c.max_objects = 13;
+  const RoomTokens r = room(13, c.mask_size);
+  std::vector<const RoomTokens*> rooms(400, &r);
+  std::mt19937_64 rng(7);
+  const ModelInput in = make_batch(rooms, c, {0.0, 1.0}, rng, torch::kCPU);
+  auto masked = torch::cat({(in.cond_cls == c.mask_token()).unsqueeze(-1), in.cond_masked}, -1)
+                    .to(torch::kFloat)
+                    .view({400, -1})
+                    .mean(1);  // per-sequence masked share (B)
+  // Uniform ratio on [0, 1]: mean 1/2, spread like U(0, 1) (std 0.289), extremes reached.
+  EXPECT_NEAR(masked.mean().item<double>(), 0.5, 0.05);
+  EXPECT_NEAR(masked.std().item<double>(), 0.289, 0.04);
+  EXPECT_LT(masked.min().item<double>(), 0.08);
+  EXPECT_GT(masked.max().item<double>(), 0.92);
+  // A fixed 15% ratio (the ablation the supplement warns about) masks 15% everywhere.
+  const ModelInput f = make_batch(rooms, c, {0.15, 0.15}, rng, torch::kCPU);
+  auto fm = f.cond_masked.to(torch::kFloat).view({400, -1}).mean(1);
+  EXPECT_NEAR(fm.mean().item<double>(), 0.15, 0.01);
+  EXPECT_LT(fm.std().item<double>(), 0.05);
+}
+
+}  // namespace
+}  // namespace cofs
