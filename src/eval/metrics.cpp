@@ -117,6 +117,30 @@ double category_kl(const std::vector<double>& gt_counts, const std::vector<doubl
   return kl;
 }
 
+namespace {
+
+// The Frechet distance with sqrt(S1) given (reused when S1 is fixed across repeats).
+double frechet_from_tensors(const torch::Tensor& m1, const torch::Tensor& s1, const torch::Tensor& r1,
+                            const torch::Tensor& m2, const torch::Tensor& s2) {
+  auto inner = torch::matmul(torch::matmul(r1, s2), r1);
+  auto evals = torch::linalg_eigvalsh(0.5 * (inner + inner.t()));
+  const double tr_covmean = evals.clamp_min(0).sqrt().sum().item<double>();
+  const auto diff = m1 - m2;
+  return diff.dot(diff).item<double>() + s1.trace().item<double>() + s2.trace().item<double>() - 2 * tr_covmean;
+}
+
+// Mean (d) and covariance (d, d), ddof 1, of the rows, in double precision.
+std::pair<torch::Tensor, torch::Tensor> statistics_tensors(const FeatureMatrix& f) {
+  if (f.rows < 2) throw InputError("feature statistics need at least 2 rows, got " + std::to_string(f.rows));
+  const auto x = to_double_tensor(f);
+  check_finite(x, "features");
+  const auto m = x.mean(0);
+  const auto xc = x - m;
+  return {m, torch::matmul(xc.t(), xc) / static_cast<double>(f.rows - 1)};
+}
+
+}  // namespace
+
 double frechet_distance(const std::vector<double>& mu1, const std::vector<double>& sigma1,
                         const std::vector<double>& mu2, const std::vector<double>& sigma2) {
   const int64_t d = static_cast<int64_t>(mu1.size());
@@ -134,22 +158,12 @@ double frechet_distance(const std::vector<double>& mu1, const std::vector<double
   check_finite(m2, "Frechet distance: means");
   check_finite(s1, "Frechet distance: covariances");
   check_finite(s2, "Frechet distance: covariances");
-  const auto r1 = sqrt_psd(s1);
-  auto inner = torch::matmul(torch::matmul(r1, s2), r1);
-  auto evals = torch::linalg_eigvalsh(0.5 * (inner + inner.t()));
-  const double tr_covmean = evals.clamp_min(0).sqrt().sum().item<double>();
-  const auto diff = m1 - m2;
-  return diff.dot(diff).item<double>() + s1.trace().item<double>() + s2.trace().item<double>() - 2 * tr_covmean;
+  return frechet_from_tensors(m1, s1, sqrt_psd(s1), m2, s2);
 }
 
 void feature_statistics(const FeatureMatrix& f, std::vector<double>& mu, std::vector<double>& sigma) {
-  if (f.rows < 2) throw InputError("feature statistics need at least 2 rows, got " + std::to_string(f.rows));
   torch::NoGradGuard ng;
-  const auto x = to_double_tensor(f);
-  check_finite(x, "features");
-  const auto m = x.mean(0);
-  const auto xc = x - m;
-  const auto cov = torch::matmul(xc.t(), xc) / static_cast<double>(f.rows - 1);
+  const auto [m, cov] = statistics_tensors(f);
   mu.assign(m.data_ptr<double>(), m.data_ptr<double>() + f.cols);
   const auto c = cov.contiguous();
   sigma.assign(c.data_ptr<double>(), c.data_ptr<double>() + f.cols * f.cols);
@@ -159,10 +173,10 @@ double fid_from_features(const FeatureMatrix& a, const FeatureMatrix& b) {
   if (a.cols != b.cols) {
     throw InputError("FID: features of width " + std::to_string(a.cols) + " and " + std::to_string(b.cols));
   }
-  std::vector<double> mu1, s1, mu2, s2;
-  feature_statistics(a, mu1, s1);
-  feature_statistics(b, mu2, s2);
-  return frechet_distance(mu1, s1, mu2, s2);
+  torch::NoGradGuard ng;
+  const auto [m1, s1] = statistics_tensors(a);
+  const auto [m2, s2] = statistics_tensors(b);
+  return frechet_from_tensors(m1, s1, sqrt_psd(s1), m2, s2);
 }
 
 namespace {
@@ -181,47 +195,104 @@ std::vector<int64_t> choose_without_replacement(int64_t n, int64_t m, std::mt199
 
 }  // namespace
 
+namespace {
+
+// clean-fid's cubic polynomial kernel k(x, y) = (x.y / d + 1)^3 between all rows of two
+// sets, (rows a, rows b) doubles: computed once, then every subset only gathers from it.
+torch::Tensor poly_kernel(const torch::Tensor& a, const torch::Tensor& b) {
+  const double d = static_cast<double>(a.size(1));
+  return (torch::matmul(a, b.t()) / d + 1).pow(3).contiguous();
+}
+
+// KID over subsets of two sets given as row maps into precomputed kernels: set A's row i
+// is kernel row map_a[i] (kaa, and kab's rows), set B's row j is map_b[j] (kbb, kab's
+// columns). As clean-fid: x drawn from B, y from A, m rows each without replacement.
+double kid_from_kernels(const torch::Tensor& kaa, const torch::Tensor& kbb, const torch::Tensor& kab,
+                        const std::vector<int64_t>& map_a, const std::vector<int64_t>& map_b, int num_subsets,
+                        int max_subset_size, uint64_t seed) {
+  const int64_t na = static_cast<int64_t>(map_a.size()), nb = static_cast<int64_t>(map_b.size());
+  const int64_t m = std::min<int64_t>({na, nb, max_subset_size});
+  if (m < 2) throw InputError("KID needs at least 2 rows in each set, got " + std::to_string(std::min(na, nb)));
+  const double* A = kaa.data_ptr<double>();
+  const double* B = kbb.data_ptr<double>();
+  const double* AB = kab.data_ptr<double>();
+  const int64_t sa = kaa.size(1), sb = kbb.size(1), sab = kab.size(1);
+  std::mt19937_64 rng(seed);
+  std::vector<int64_t> xb(static_cast<size_t>(m)), ya(static_cast<size_t>(m));
+  double t = 0;
+  for (int s = 0; s < num_subsets; ++s) {
+    const auto ix = choose_without_replacement(nb, m, rng);
+    const auto iy = choose_without_replacement(na, m, rng);
+    for (int64_t i = 0; i < m; ++i) {
+      xb[static_cast<size_t>(i)] = map_b[static_cast<size_t>(ix[static_cast<size_t>(i)])];
+      ya[static_cast<size_t>(i)] = map_a[static_cast<size_t>(iy[static_cast<size_t>(i)])];
+    }
+    double sum_a = 0, diag_a = 0, sum_b = 0;
+    for (int64_t i = 0; i < m; ++i) {
+      const double* bx = B + xb[static_cast<size_t>(i)] * sb;
+      const double* ay = A + ya[static_cast<size_t>(i)] * sa;
+      const double* aby = AB + ya[static_cast<size_t>(i)] * sab;
+      for (int64_t j = 0; j < m; ++j) {
+        sum_a += bx[xb[static_cast<size_t>(j)]] + ay[ya[static_cast<size_t>(j)]];
+        sum_b += aby[xb[static_cast<size_t>(j)]];
+      }
+      diag_a += bx[xb[static_cast<size_t>(i)]] + ay[ya[static_cast<size_t>(i)]];
+    }
+    t += (sum_a - diag_a) / static_cast<double>(m - 1) - sum_b * 2 / static_cast<double>(m);
+  }
+  return t / num_subsets / static_cast<double>(m);
+}
+
+std::vector<int64_t> identity_map(int64_t n) {
+  std::vector<int64_t> v(static_cast<size_t>(n));
+  std::iota(v.begin(), v.end(), 0);
+  return v;
+}
+
+}  // namespace
+
 double kid_from_features(const FeatureMatrix& a, const FeatureMatrix& b, int num_subsets, int max_subset_size,
                          uint64_t seed) {
   if (a.cols != b.cols || a.cols == 0) {
     throw InputError("KID: features of width " + std::to_string(a.cols) + " and " + std::to_string(b.cols));
   }
   if (num_subsets < 1 || max_subset_size < 2) throw InputError("KID: need >= 1 subset of >= 2 rows");
-  const int64_t m = std::min<int64_t>({a.rows, b.rows, max_subset_size});
-  if (m < 2) throw InputError("KID needs at least 2 rows in each set, got " + std::to_string(std::min(a.rows, b.rows)));
+  if (std::min(a.rows, b.rows) < 2) {
+    throw InputError("KID needs at least 2 rows in each set, got " + std::to_string(std::min(a.rows, b.rows)));
+  }
   torch::NoGradGuard ng;
   const auto fa = to_double_tensor(a), fb = to_double_tensor(b);
   check_finite(fa, "features");
   check_finite(fb, "features");
-  const double n = static_cast<double>(a.cols);
-  std::mt19937_64 rng(seed);
-  double t = 0;
-  for (int s = 0; s < num_subsets; ++s) {
-    // As clean-fid: x from the second set, y from the first.
-    const auto ix = choose_without_replacement(b.rows, m, rng);
-    const auto iy = choose_without_replacement(a.rows, m, rng);
-    const auto x = fb.index_select(0, torch::tensor(ix, torch::kLong));
-    const auto y = fa.index_select(0, torch::tensor(iy, torch::kLong));
-    const auto ka = (torch::matmul(x, x.t()) / n + 1).pow(3) + (torch::matmul(y, y.t()) / n + 1).pow(3);
-    const auto kb = (torch::matmul(x, y.t()) / n + 1).pow(3);
-    t += (ka.sum().item<double>() - ka.diagonal().sum().item<double>()) / static_cast<double>(m - 1) -
-         kb.sum().item<double>() * 2 / static_cast<double>(m);
-  }
-  return t / num_subsets / static_cast<double>(m);
+  return kid_from_kernels(poly_kernel(fa, fa), poly_kernel(fb, fb), poly_kernel(fa, fb), identity_map(a.rows),
+                          identity_map(b.rows), num_subsets, max_subset_size, seed);
 }
 
 ResampledScores resampled_fid_kid(const FeatureMatrix& real, const FeatureMatrix& generated, int repeats,
                                   uint64_t seed, int kid_subsets, int kid_subset_size) {
   if (generated.rows < 1) throw InputError("FID: no generated features");
+  if (real.cols != generated.cols) {
+    throw InputError("FID: features of width " + std::to_string(real.cols) + " and " + std::to_string(generated.cols));
+  }
+  torch::NoGradGuard ng;
   ResampledScores r;
+  // The real set is fixed: its statistics and sqrt(S1) are computed once.
+  const auto [m1, s1] = statistics_tensors(real);
+  const auto r1 = sqrt_psd(s1);
+  if (kid_subsets < 1 || kid_subset_size < 2) throw InputError("KID: need >= 1 subset of >= 2 rows");
+  const auto fa = to_double_tensor(real), fb = to_double_tensor(generated);
+  check_finite(fb, "features");
+  const auto kaa = poly_kernel(fa, fa), kbb = poly_kernel(fb, fb), kab = poly_kernel(fa, fb);
+  const auto real_map = identity_map(real.rows);
   std::mt19937_64 rng(seed);
   for (int i = 0; i < repeats; ++i) {
     std::vector<int64_t> pick(static_cast<size_t>(real.rows));
     std::uniform_int_distribution<int64_t> d(0, generated.rows - 1);
     for (auto& p : pick) p = d(rng);
     const FeatureMatrix g = generated.select(pick);
-    r.fid.push_back(fid_from_features(real, g));
-    r.kid.push_back(kid_from_features(real, g, kid_subsets, kid_subset_size, rng()));
+    const auto [m2, s2] = statistics_tensors(g);
+    r.fid.push_back(frechet_from_tensors(m1, s1, r1, m2, s2));
+    r.kid.push_back(kid_from_kernels(kaa, kbb, kab, real_map, pick, kid_subsets, kid_subset_size, rng()));
   }
   return r;
 }
