@@ -1,6 +1,7 @@
 // The real-vs-generated classifier on tiny images: split sizes, repeats, ImageNet-style
 // weights loaded from a pickled state dict, and bad weights.
 #include <gtest/gtest.h>
+#include <torch/script.h>
 #include <torch/serialize.h>
 #include <torch/torch.h>
 
@@ -98,6 +99,35 @@ TEST(Cas, LoadsStateDictWeightsAndRejectsBadOnes) {
   EXPECT_THROW(classification_accuracy(real, real, gen, o), InputError);
   o.alexnet_weights = dir.path() / "missing.pt";
   EXPECT_THROW(classification_accuracy(real, real, gen, o), InputError);
+}
+
+TEST(Cas, LoadsTorchScriptWeights) {
+  // A TorchScript module with torchvision's parameter names (features.<i>.weight/bias),
+  // as torch.jit.script(torchvision.models.alexnet(...)) has them.
+  test::TempDir dir;
+  torch::jit::Module features("Features");
+  for (const auto& entry : alexnet_features_dict()) {
+    const std::string k = entry.key();
+    const at::Tensor t = entry.value();
+    if (k.rfind("features.", 0) != 0) continue;
+    const std::string idx = k.substr(9, k.find('.', 9) - 9), name = k.substr(k.find('.', 9) + 1);
+    if (!features.hasattr(idx)) {
+      torch::jit::Module conv("Conv" + idx);
+      features.register_module(idx, conv);
+    }
+    features.attr(idx).toModule().register_parameter(name, t, false);
+  }
+  torch::jit::Module net("AlexNet");
+  net.register_module("features", features);
+  net.define("def forward(self, x):\n    return x\n");
+  const auto path = dir.path() / "alexnet_script.pt";
+  net.save(path.string());
+  CasOptions o = tiny();
+  o.repeats = 1;
+  o.epochs = 1;
+  o.alexnet_weights = path;
+  const auto real = images(4, 200), gen = images(4, 10);
+  EXPECT_TRUE(classification_accuracy(real, real, gen, o).pretrained);
 }
 
 }  // namespace
