@@ -33,7 +33,7 @@ std::string command_line(const CLI::App& app) {
   for (const CLI::Option* o : app.get_options()) {
     if (o->count() == 0 || o->get_name() == "--help") continue;
     const std::string name = o->get_name(false, true);
-    if (o->get_type_size_max() == 0) {  // a flag
+    if (name == "--overwrite" || name == "--no-cas" || name == "--no-nll") {  // flags
       c += " " + name;
       continue;
     }
