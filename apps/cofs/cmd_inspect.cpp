@@ -17,6 +17,7 @@
 #include "command.h"
 #include "core/error.h"
 #include "data/atiss_room.h"
+#include "model/checkpoint.h"
 #include "data/dataset.h"
 #include "data/dataset_stats.h"
 #include "data/npz.h"
@@ -185,7 +186,7 @@ int inspect_dataset(const InspectArgs& a) {
 
 cofs::cli::Runner setup_inspect(CLI::App& app) {
   auto a = std::make_shared<InspectArgs>();
-  app.add_option("path", a->path, "dataset folder, ATISS room folder, or boxes.npz")->required();
+  app.add_option("path", a->path, "dataset folder, ATISS room folder, boxes.npz, or a checkpoint (.pt)")->required();
   app.add_option("--room-type", a->room_type, "class list for a room without dataset_stats.txt beside it");
   app.add_option("--split-csv", a->split_csv, "split CSV of a dataset (default: splits.csv or the only *.csv)");
   app.add_flag("--json", a->json, "machine-readable JSON on stdout");
@@ -193,6 +194,11 @@ cofs::cli::Runner setup_inspect(CLI::App& app) {
     fs::path p = a->path;
     if (p.filename().empty()) p = p.parent_path();  // "room/" -> "room"
     if (!fs::exists(p)) throw cofs::InputError(a->path + ": no such file or folder");
+    if (p.extension() == ".pt") {  // a checkpoint: its self-describing metadata
+      const nlohmann::json meta = nlohmann::json::parse(cofs::read_checkpoint_meta(p).to_json());
+      std::printf("%s\n", meta.dump(a->json ? -1 : 2).c_str());
+      return 0;
+    }
     if (fs::is_directory(p) && !fs::exists(p / "boxes.npz")) {
       if (!fs::exists(p / "dataset_stats.txt")) {
         throw cofs::InputError(a->path + ": neither a dataset folder (no dataset_stats.txt) nor a room folder "
@@ -204,6 +210,6 @@ cofs::cli::Runner setup_inspect(CLI::App& app) {
   };
 }
 
-COFS_COMMAND("inspect", "Summarise an ATISS-format dataset folder or one room", setup_inspect);
+COFS_COMMAND("inspect", "Summarise an ATISS-format dataset folder, one room, or a checkpoint", setup_inspect);
 
 }  // namespace

@@ -1,3 +1,4 @@
+#include "runtime/device.h"
 #include "sampling_cli.h"
 
 #include <spdlog/spdlog.h>
@@ -68,15 +69,7 @@ std::unique_ptr<ModelSession> open_model(const ModelArgs& a) {
   } else {
     throw InputError("give --model CKPT or --room-type ROOM (for the shipped model)");
   }
-  torch::Device device(torch::kCPU);
-  try {
-    device = torch::Device(a.device);
-  } catch (const std::exception&) {
-    throw InputError("unknown device '" + a.device + "' (use cpu, cuda or cuda:N)");
-  }
-  if (device.is_cuda() && !torch::cuda::is_available()) {
-    throw InputError("device '" + a.device + "' requested but this LibTorch build has no CUDA device");
-  }
+  const torch::Device device = parse_device(a.device);
   s->model = load_checkpoint(s->path, device);
   if (!a.room_type.empty() && room_type(a.room_type).name != s->model.meta.room_type) {
     throw InputError(s->path + " is a " + s->model.meta.room_type + " model, not " + a.room_type);

@@ -1,4 +1,5 @@
 // The evaluation pipeline (see evaluate.h).
+#include "runtime/device.h"
 #include "eval/evaluate.h"
 
 #include <spdlog/spdlog.h>
@@ -79,18 +80,7 @@ Json test_nll(LoadedModel& lm, const std::vector<Layout>& rooms, const torch::De
   Tokenizer tok{lm.meta.object_types, lm.meta.bounds, lm.meta.room_side, lm.meta.config.mask_size};
   std::vector<RoomTokens> tokens;
   for (const auto& r : rooms) tokens.push_back(tok.encode(r, 0.0, {}));
-  torch::NoGradGuard ng;
-  lm.model->eval();
-  double sum = 0, count = 0;
-  for (size_t start = 0, bi = 0; start < tokens.size(); start += vb, ++bi) {
-    std::vector<const RoomTokens*> batch;
-    for (size_t i = start; i < std::min(tokens.size(), start + vb); ++i) batch.push_back(&tokens[i]);
-    std::mt19937_64 rng(seed_mix(seed, 0xfa1, bi));
-    ModelInput in = make_batch(batch, lm.meta.config, {mask_min, mask_max}, rng, device);
-    TokenNll nll = lm.model->token_nll(lm.model->forward(in), in);
-    sum += nll.sum().item<double>();
-    count += nll.count().item<double>();
-  }
+  const auto [sum, count] = teacher_forced_nll(lm.model, tokens, {mask_min, mask_max}, seed, vb, device);
   return Json{{"per_token", count > 0 ? sum / count : 0.0},
               {"per_room", rooms.empty() ? 0.0 : sum / static_cast<double>(rooms.size())},
               {"tokens", count},
@@ -180,16 +170,7 @@ void EvalOptions::validate() const {
 EvalSummary run_evaluation(const EvalOptions& opts) {
   opts.validate();
   const auto t_start = Clock::now();
-  std::unique_ptr<torch::Device> dev_ptr;
-  try {
-    dev_ptr = std::make_unique<torch::Device>(opts.device);
-  } catch (const std::exception&) {
-    throw InputError("unknown device '" + opts.device + "' (use cpu, cuda or cuda:N)");
-  }
-  const torch::Device device = *dev_ptr;
-  if (device.is_cuda() && !torch::cuda::is_available()) {
-    throw InputError("device '" + opts.device + "' requested but this LibTorch build has no CUDA device");
-  }
+  const torch::Device device = parse_device(opts.device);
   // Fail early on a report folder we may not replace.
   if (std::filesystem::exists(opts.out) && !opts.overwrite) {
     throw InputError(opts.out.string() + ": already exists (pass --overwrite to replace it)");

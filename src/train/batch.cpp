@@ -65,4 +65,25 @@ ModelInput make_batch(const std::vector<const RoomTokens*>& rooms, const ModelCo
   return in;
 }
 
+std::pair<double, double> teacher_forced_nll(CofsModel& model, const std::vector<RoomTokens>& rooms,
+                                             const MaskingOptions& masking, uint64_t seed,
+                                             size_t batch_size, const torch::Device& device) {
+  TORCH_CHECK(batch_size > 0, "teacher_forced_nll: batch size 0");
+  torch::NoGradGuard no_grad;
+  const bool was_training = model->is_training();
+  model->eval();
+  double sum = 0, count = 0;
+  for (size_t start = 0, bi = 0; start < rooms.size(); start += batch_size, ++bi) {
+    std::vector<const RoomTokens*> batch;
+    for (size_t i = start; i < std::min(rooms.size(), start + batch_size); ++i) batch.push_back(&rooms[i]);
+    std::mt19937_64 rng(seed_mix(seed, 0xfa1, bi));
+    ModelInput in = make_batch(batch, model->config(), masking, rng, device);
+    TokenNll nll = model->token_nll(model->forward(in), in);
+    sum += nll.sum().item<double>();
+    count += nll.count().item<double>();
+  }
+  model->train(was_training);
+  return {sum, count};
+}
+
 }  // namespace cofs

@@ -22,6 +22,13 @@ ModelInput make_batch(const std::vector<const RoomTokens*>& rooms, const ModelCo
                       const MaskingOptions& masking, std::mt19937_64& rng,
                       const torch::Device& device);
 
+// Teacher-forced NLL of `rooms` (the trainer's validation pass, also the test NLL of
+// `cofs evaluate`): batches of `batch_size`, masking drawn from seed_mix(seed, 0xfa1,
+// batch index), eval mode, no gradients. Returns {sum over tokens, token count}.
+std::pair<double, double> teacher_forced_nll(CofsModel& model, const std::vector<RoomTokens>& rooms,
+                                             const MaskingOptions& masking, uint64_t seed,
+                                             size_t batch_size, const torch::Device& device);
+
 // 64-bit mix of several integers (splitmix64), for per-step / per-sample seeds.
 uint64_t seed_mix(uint64_t a, uint64_t b, uint64_t c = 0);
 

@@ -1,3 +1,4 @@
+#include "runtime/device.h"
 #include "train/trainer.h"
 
 #include <nlohmann/json.hpp>
@@ -86,6 +87,13 @@ void transfer_from(CofsModel& model, const fs::path& path, const std::vector<std
     } else if (s != nullptr && s->sizes() == dst.sizes()) {
       dst.copy_(s->to(dst.device(), dst.dtype()));
       ++copied;
+    } else if (s != nullptr && s->dim() == 2 && dst.dim() == 2 && s->size(1) == dst.size(1) &&
+               (name.rfind("object_embedding.", 0) == 0 || name.rfind("position_embedding.", 0) == 0)) {
+      // Another max_objects: the rows both models have (the first objects / positions).
+      const int64_t rows = std::min(s->size(0), dst.size(0));
+      dst.narrow(0, 0, rows).copy_(s->narrow(0, 0, rows).to(dst.device(), dst.dtype()));
+      ++copied;
+      spdlog::info("init-from: '{}' copied its first {} rows", name, rows);
     } else {
       ++kept;
       spdlog::info("init-from: '{}' has no tensor of the same shape in {}: kept fresh", name, path.string());
@@ -131,16 +139,7 @@ TrainResult train_model(const TrainConfig& cfg_in, const TrainOptions& opts) {
   cfg.validate();
   if (cfg.dataset.empty()) throw InputError("no dataset: set data.dataset or pass --data DIR");
   if (opts.out_dir.empty()) throw InputError("no output folder (--out)");
-  std::unique_ptr<torch::Device> dev_ptr;
-  try {
-    dev_ptr = std::make_unique<torch::Device>(opts.device);
-  } catch (const std::exception&) {
-    throw InputError("unknown device '" + opts.device + "' (use cpu, cuda or cuda:N)");
-  }
-  const torch::Device device = *dev_ptr;
-  if (device.is_cuda() && !torch::cuda::is_available()) {
-    throw InputError("device '" + opts.device + "' requested but this LibTorch build has no CUDA device");
-  }
+  const torch::Device device = parse_device(opts.device);
 
   // Data.
   DatasetOptions dopt;
@@ -262,20 +261,8 @@ TrainResult train_model(const TrainConfig& cfg_in, const TrainOptions& opts) {
   };
   auto validate = [&]() -> double {
     if (val_tokens.empty()) return NAN;
-    torch::NoGradGuard ng;
-    model->eval();
-    double sum = 0, count = 0;
-    const size_t vb = static_cast<size_t>(cfg.val_batch_size);
-    for (size_t start = 0, bi = 0; start < val_tokens.size(); start += vb, ++bi) {
-      std::vector<const RoomTokens*> rooms;
-      for (size_t i = start; i < std::min(val_tokens.size(), start + vb); ++i) rooms.push_back(&val_tokens[i]);
-      std::mt19937_64 rng(seed_mix(cfg.seed, 0xfa1, bi));
-      ModelInput in = make_batch(rooms, meta.config, {cfg.mask_min, cfg.mask_max}, rng, device);
-      TokenNll nll = model->token_nll(model->forward(in), in);
-      sum += nll.sum().item<double>();
-      count += nll.count().item<double>();
-    }
-    model->train();
+    const auto [sum, count] = teacher_forced_nll(model, val_tokens, {cfg.mask_min, cfg.mask_max}, cfg.seed,
+                                                 static_cast<size_t>(cfg.val_batch_size), device);
     return sum / std::max(1.0, count);
   };
 

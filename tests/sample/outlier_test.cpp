@@ -1,5 +1,5 @@
 // Outlier detection with the shipped bedroom model (paper, "Outlier Detection"): in 50
-// test rooms of data/bedroom, one object is displaced (a nightstand moved into the middle
+// held-out synthetic bedrooms (seed 12345; the model was trained on seed 1), one object is displaced (a nightstand moved into the middle
 // of the room, or a bed pushed through a wall, alternately), and the displaced object
 // must be the lowest-scoring object (Sampler::object_scores) in at least 80% of them.
 // A missing model is a failure, not a skip: the shipped model is part of the product.
@@ -8,7 +8,8 @@
 #include <chrono>
 #include <filesystem>
 
-#include "data/dataset.h"
+#include "layout/room_type.h"
+#include "synth/synth.h"
 #include "layout/geometry.h"
 #include "sample/sampler.h"
 #include "sample_test_util.h"
@@ -51,19 +52,15 @@ TEST(OutlierTest, DisplacedObjectIsTheTopRankedOutlierIn80PercentOf50TestRooms) 
     FAIL() << "the shipped model is missing: " << model_path
            << " (commit models/bedroom.pt, or set COFS_TEST_BEDROOM_MODEL to a checkpoint)";
   }
-  const fs::path data_dir = fs::path(COFS_SOURCE_DIR) / "data" / "bedroom";
-  if (!fs::exists(data_dir)) FAIL() << "the bedroom dataset is missing: " << data_dir;
   LoadedModel m = load_checkpoint(model_path, torch::kCPU);
   Sampler sampler(m, torch::kCPU);
-  DatasetOptions opts;
-  opts.splits = {"test"};
-  const Dataset ds = Dataset::open(data_dir, opts);
+  const RoomType& rt = room_type("bedroom");
 
   int cases = 0, hits = 0, night_cases = 0, night_hits = 0, bed_cases = 0, bed_hits = 0;
   double rank_sum = 0;
   const auto t0 = std::chrono::steady_clock::now();
-  for (size_t r = 0; r < ds.size() && cases < 50; ++r) {
-    Layout l = ds.load(r);
+  for (uint64_t r = 0; r < 500 && cases < 50; ++r) {
+    Layout l = synth_room(rt, 12345, r);
     if (l.objects.size() < 3 || static_cast<int>(l.objects.size()) > m.meta.config.max_objects) continue;
     // Alternate the two displacements; fall back to the other when the room lacks one.
     int night = -1, bed = -1;
