@@ -23,6 +23,7 @@
 #include <memory>
 #include <optional>
 
+#include "render/cairo_util.h"
 #include "command.h"
 #include "core/error.h"
 #include "layout/condition.h"
@@ -341,22 +342,6 @@ struct HeatCell {
 using SurfacePtr = std::unique_ptr<cairo_surface_t, decltype(&cairo_surface_destroy)>;
 using ContextPtr = std::unique_ptr<cairo_t, decltype(&cairo_destroy)>;
 
-void floor_path(cairo_t* cr, const FloorPlan& floor) {
-  auto ring = [&](const std::vector<Vec2>& r) {
-    for (size_t i = 0; i < r.size(); ++i) {
-      if (i == 0) {
-        cairo_move_to(cr, r[i].x, r[i].z);
-      } else {
-        cairo_line_to(cr, r[i].x, r[i].z);
-      }
-    }
-    if (!r.empty()) cairo_close_path(cr);
-  };
-  for (const auto& p : floor.polygons) {
-    ring(p.outer);
-    for (const auto& h : p.holes) ring(h);
-  }
-}
 
 // The scene render with the cells drawn over the floor, and a colour bar (class mode) or
 // a class legend (argmax mode) on the right.
@@ -398,7 +383,7 @@ Image render_heatmap(const Layout& scene, const std::vector<HeatCell>& cells, do
   cairo_save(c);
   cairo_scale(c, size / (2.0 * side), size / (2.0 * side));
   cairo_translate(c, side, side);
-  floor_path(c, scene.floor);
+  cairo_floor_path(c, scene.floor);
   cairo_set_fill_rule(c, CAIRO_FILL_RULE_EVEN_ODD);
   cairo_clip(c);
   for (const auto& hc : cells) {

@@ -1,4 +1,5 @@
 // Evaluation report: markdown and cairo plots (see report.h).
+#include "render/cairo_util.h"
 #include "eval/report.h"
 
 #include <cairo.h>
@@ -32,10 +33,6 @@ void set_color(cairo_t* cr, size_t i, double alpha = 1.0) {
   cairo_set_source_rgba(cr, c[0], c[1], c[2], alpha);
 }
 
-cairo_status_t append_png(void* closure, const unsigned char* data, unsigned int length) {
-  static_cast<std::string*>(closure)->append(reinterpret_cast<const char*>(data), length);
-  return CAIRO_STATUS_SUCCESS;
-}
 
 // Owns a cairo image surface and context; png() encodes it.
 struct Canvas {
@@ -57,11 +54,7 @@ struct Canvas {
   Canvas& operator=(const Canvas&) = delete;
   std::string png() {
     cairo_surface_flush(surf);
-    std::string out;
-    if (cairo_surface_write_to_png_stream(surf, append_png, &out) != CAIRO_STATUS_SUCCESS) {
-      throw std::runtime_error("cairo could not encode a PNG");
-    }
-    return out;
+    return cairo_png_bytes(surf, "report: PNG encoding failed");
   }
 };
 

@@ -20,6 +20,7 @@
 //     tests/render/floor_mask_test.cpp compares with a fixture written by Pillow 9.4.
 //     (ATISS then rotates the 64x64 float mask with scipy.ndimage.rotate for its
 //     augmentation; COFS rotates the floor plan itself and rasterises again.)
+#include "render/cairo_util.h"
 #include "render/floor_mask.h"
 
 #include <cairo.h>
@@ -133,18 +134,8 @@ void cairo_fill(const FloorPlan& floor, double side, int n, uint8_t* out) {
   cairo_set_fill_rule(cr, CAIRO_FILL_RULE_EVEN_ODD);
   cairo_set_source_rgba(cr, 0, 0, 0, 1);
   for (const auto& poly : floor.polygons) {
-    auto ring = [&](const std::vector<Vec2>& r) {
-      for (size_t i = 0; i < r.size(); ++i) {
-        if (i == 0) {
-          cairo_move_to(cr, r[i].x, r[i].z);
-        } else {
-          cairo_line_to(cr, r[i].x, r[i].z);
-        }
-      }
-      cairo_close_path(cr);
-    };
-    ring(poly.outer);
-    for (const auto& h : poly.holes) ring(h);
+    cairo_ring_path(cr, poly.outer);
+    for (const auto& h : poly.holes) cairo_ring_path(cr, h);
     cairo_fill(cr);
   }
   cairo_surface_flush(surf);

@@ -6,6 +6,8 @@
 // 256 px and a 2048 px render look alike. The "fid" style is the bare evaluation render.
 #include "render/render.h"
 
+#include "render/cairo_util.h"
+
 #include <cairo-svg.h>
 #include <cairo.h>
 
@@ -118,23 +120,6 @@ double resolve_side(const Layout& layout, const RenderOptions& opts) {
   }
 }
 
-void ring_path(cairo_t* cr, const std::vector<Vec2>& ring) {
-  for (size_t i = 0; i < ring.size(); ++i) {
-    if (i == 0) {
-      cairo_move_to(cr, ring[i].x, ring[i].z);
-    } else {
-      cairo_line_to(cr, ring[i].x, ring[i].z);
-    }
-  }
-  if (!ring.empty()) cairo_close_path(cr);
-}
-
-void floor_path(cairo_t* cr, const FloorPlan& floor) {
-  for (const auto& p : floor.polygons) {
-    ring_path(cr, p.outer);
-    for (const auto& h : p.holes) ring_path(cr, h);
-  }
-}
 
 void footprint_path(cairo_t* cr, const Footprint& f) {
   cairo_move_to(cr, f[0].x, f[0].z);
@@ -343,7 +328,7 @@ void draw_ceiling_object(cairo_t* cr, const Object& o, const Frame& fr, bool fid
 
 void draw_grid(cairo_t* cr, const FloorPlan& floor, const Frame& fr) {
   cairo_save(cr);
-  floor_path(cr, floor);
+  cairo_floor_path(cr, floor);
   cairo_set_fill_rule(cr, CAIRO_FILL_RULE_EVEN_ODD);
   cairo_clip(cr);
   const double step = fr.side > 4.0 ? 1.0 : 0.5;
@@ -513,7 +498,7 @@ void draw_scene(cairo_t* cr, const Layout& layout, const RenderOptions& opts, co
 
   // Floor.
   cairo_set_fill_rule(cr, CAIRO_FILL_RULE_EVEN_ODD);
-  floor_path(cr, layout.floor);
+  cairo_floor_path(cr, layout.floor);
   if (fid) {
     cairo_set_source_rgb(cr, 1, 1, 1);
     cairo_fill(cr);
@@ -532,7 +517,7 @@ void draw_scene(cairo_t* cr, const Layout& layout, const RenderOptions& opts, co
   }
   if (!fid) {
     // Walls over the furniture edges that touch them.
-    floor_path(cr, layout.floor);
+    cairo_floor_path(cr, layout.floor);
     set_rgb(cr, kWall);
     cairo_set_line_width(cr, fr.px(3.5));
     cairo_set_line_join(cr, CAIRO_LINE_JOIN_MITER);
@@ -668,9 +653,7 @@ void write_png(const Image& img, const std::filesystem::path& path) {
     }
   }
   cairo_surface_mark_dirty(surf.get());
-  std::string bytes;
-  check_cairo(cairo_surface_write_to_png_stream(surf.get(), append_to_string, &bytes), "PNG encoding failed");
-  write_file_atomic(path, bytes);
+  write_file_atomic(path, cairo_png_bytes(surf.get(), "render: PNG encoding failed"));
 }
 
 void render_png(const Layout& layout, const std::filesystem::path& path, const RenderOptions& opts) {

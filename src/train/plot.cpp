@@ -1,3 +1,4 @@
+#include "render/cairo_util.h"
 #include "train/plot.h"
 
 #include <cairo.h>
@@ -20,10 +21,6 @@ struct Series {
   std::vector<double> x, y;
 };
 
-cairo_status_t append_png(void* closure, const unsigned char* data, unsigned int length) {
-  static_cast<std::string*>(closure)->append(reinterpret_cast<const char*>(data), length);
-  return CAIRO_STATUS_SUCCESS;
-}
 
 }  // namespace
 
@@ -130,8 +127,7 @@ void plot_training_log(const std::filesystem::path& log_jsonl, const std::filesy
   draw(train, 0.12, 0.47, 0.71, false);
   draw(val, 1.0, 0.5, 0.05, true);
   cairo_destroy(cr);
-  std::string bytes;
-  cairo_surface_write_to_png_stream(surf, append_png, &bytes);
+  const std::string bytes = cairo_png_bytes(surf, "plot: PNG encoding failed");
   cairo_surface_destroy(surf);
   write_file_atomic(png, bytes);
 }
