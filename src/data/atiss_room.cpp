@@ -22,14 +22,6 @@ namespace {
 
 constexpr int kMaskSize = 256;
 
-std::string shape_str(const std::vector<int64_t>& shape) {
-  std::string s = "(";
-  for (size_t i = 0; i < shape.size(); ++i) {
-    s += std::to_string(shape[i]);
-    if (shape.size() == 1 || i + 1 < shape.size()) s += shape.size() == 1 ? "," : ", ";
-  }
-  return s + ")";
-}
 
 class RoomReader {
  public:

@@ -75,14 +75,6 @@ const char* dtype_name(DType t) {
   return "?";
 }
 
-std::string shape_str(const std::vector<int64_t>& shape) {
-  std::string s = "(";
-  for (size_t i = 0; i < shape.size(); ++i) {
-    s += std::to_string(shape[i]);
-    if (shape.size() == 1 || i + 1 < shape.size()) s += shape.size() == 1 ? "," : ", ";
-  }
-  return s + ")";
-}
 
 // Parses a numpy dtype string of the supported kinds; throws a message on failure.
 void parse_descr(const std::string& d, DType& t, int64_t& str_len, const std::string& where) {
@@ -1001,6 +993,15 @@ Npz read_npz(const std::filesystem::path& path) {
 
 void write_npz(const std::filesystem::path& path, const Npz& arrays, bool compressed) {
   write_file_atomic(path, serialize_npz(arrays, compressed));
+}
+
+std::string shape_str(const std::vector<int64_t>& shape) {
+  std::string s = "(";
+  for (size_t i = 0; i < shape.size(); ++i) {
+    s += std::to_string(shape[i]);
+    if (shape.size() == 1 || i + 1 < shape.size()) s += shape.size() == 1 ? "," : ", ";
+  }
+  return s + ")";
 }
 
 }  // namespace cofs

@@ -38,6 +38,9 @@ struct NpyArray {
   static NpyArray from_string(const std::string& s);  // 0-d <U
 };
 
+// numpy's spelling of a shape: "()", "(3,)", "(2, 3)".
+std::string shape_str(const std::vector<int64_t>& shape);
+
 // .npy bytes <-> array. `where` prefixes every InputError.
 NpyArray parse_npy(std::string_view bytes, const std::string& where);
 std::string serialize_npy(const NpyArray& a);
