@@ -50,7 +50,7 @@ CofsModelImpl::CofsModelImpl(const ModelConfig& cfg) : cfg_(cfg) {
 
 torch::Tensor CofsModelImpl::embed_tokens(const torch::Tensor& cls, const torch::Tensor& val,
                                           const torch::Tensor& masked) {
-  const int64_t b = cls.size(0), k = cls.size(1), d = cfg_.d_model;
+  const int64_t d = cfg_.d_model;
   auto cls_emb = class_embedding(cls).unsqueeze(2);                   // (B, K, 1, D)
   auto val_emb = value_encoding(val, cfg_.value_encoding_dims);       // (B, K, 7, D)
   auto tok = torch::cat({cls_emb, val_emb}, 2);                       // (B, K, 8, D)
@@ -58,8 +58,6 @@ torch::Tensor CofsModelImpl::embed_tokens(const torch::Tensor& cls, const torch:
     auto mask_vec = class_embedding->weight[cfg_.mask_token()].view({1, 1, 1, d});
     tok = torch::where(masked.unsqueeze(-1), mask_vec, tok);
   }
-  (void)b;
-  (void)k;
   return tok;
 }
 

@@ -206,18 +206,27 @@ Label object_label(cairo_t* cr, const Object& o, const Frame& fr) {
   return measure_label(cr, o.label, x, y, angle, font, 0.92 * std::max(width, 30.0 * fr.k));
 }
 
-// Labels of all objects, larger footprints first (ceiling objects after floor ones); a
-// label that would overlap one already placed is left out (the legend names it).
-void draw_labels(cairo_t* cr, const Layout& layout, const Frame& fr) {
+// Object indices with floor objects before ceiling objects, each group stably sorted by
+// `before` (a strict weak order on objects).
+template <typename Before>
+std::vector<size_t> floor_then_ceiling(const Layout& layout, Before before) {
   std::vector<size_t> order(layout.objects.size());
   std::iota(order.begin(), order.end(), size_t{0});
   std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
     const Object& oa = layout.objects[a];
     const Object& ob = layout.objects[b];
     const bool ca = is_ceiling_object(oa.label), cb = is_ceiling_object(ob.label);
-    if (ca != cb) return cb;
-    return footprint_area(oa) > footprint_area(ob);
+    if (ca != cb) return cb;  // ceiling objects last
+    return before(oa, ob);
   });
+  return order;
+}
+
+// Labels of all objects, larger footprints first (ceiling objects after floor ones); a
+// label that would overlap one already placed is left out (the legend names it).
+void draw_labels(cairo_t* cr, const Layout& layout, const Frame& fr) {
+  const std::vector<size_t> order = floor_then_ceiling(
+      layout, [](const Object& a, const Object& b) { return footprint_area(a) > footprint_area(b); });
   std::vector<Rect> placed;
   for (size_t i : order) {
     const Label l = object_label(cr, layout.objects[i], fr);
@@ -228,16 +237,9 @@ void draw_labels(cairo_t* cr, const Layout& layout, const Frame& fr) {
 }
 
 std::vector<size_t> draw_order(const Layout& layout) {
-  std::vector<size_t> order(layout.objects.size());
-  std::iota(order.begin(), order.end(), size_t{0});
-  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
-    const Object& oa = layout.objects[a];
-    const Object& ob = layout.objects[b];
-    const bool ca = is_ceiling_object(oa.label), cb = is_ceiling_object(ob.label);
-    if (ca != cb) return cb;  // ceiling objects last
-    return oa.position.y + oa.half_size.y < ob.position.y + ob.half_size.y;
+  return floor_then_ceiling(layout, [](const Object& a, const Object& b) {
+    return a.position.y + a.half_size.y < b.position.y + b.half_size.y;  // lowest top first
   });
-  return order;
 }
 
 void draw_box(cairo_t* cr, const Object& o, const Frame& fr, bool fid, bool marks) {
