@@ -23,7 +23,9 @@ struct EvaluateArgs {
   std::string refresh_modes;
   std::string data, split = "test", out;
   std::string inception, feature_net, alexnet;
-  bool no_cas = false, no_nll = false;
+  bool no_cas = false, no_nll = false, no_cas_sanity = false;
+  std::string cas_preset = "atiss", cas_net = "alexnet";
+  CasOptions cas;  // explicit --cas-* values; they override the preset's
   EvalOptions opts;
 };
 
@@ -33,7 +35,7 @@ std::string command_line(const CLI::App& app) {
   for (const CLI::Option* o : app.get_options()) {
     if (o->count() == 0 || o->get_name() == "--help") continue;
     const std::string name = o->get_name(false, true);
-    if (name == "--overwrite" || name == "--no-cas" || name == "--no-nll") {  // flags
+    if (name == "--overwrite" || name == "--no-cas" || name == "--no-nll" || name == "--no-cas-sanity") {  // flags
       c += " " + name;
       continue;
     }
@@ -68,11 +70,28 @@ COFS_COMMAND("evaluate", "Evaluate checkpoints on a test split (KL, FID/KID, CAS
   app.add_option("--alexnet", a->alexnet,
                  "ImageNet AlexNet for CAS: TorchScript of torchvision's alexnet, or torch.save(dict(state_dict)) "
                  "(without it the classifier is trained from scratch)");
-  app.add_option("--cas-epochs", o.cas_options.epochs, "CAS training epochs (ATISS: 10)")->capture_default_str();
-  app.add_option("--cas-repeats", o.cas_options.repeats, "CAS repeats (ATISS: 10)")->capture_default_str();
-  app.add_option("--cas-size", o.cas_options.image_size, "CAS input size in pixels (ATISS: 256)")->capture_default_str();
-  app.add_option("--cas-batch", o.cas_options.batch_size, "CAS batch size (ATISS: 256)")->capture_default_str();
+  app.add_option("--cas-preset", a->cas_preset,
+                 "CAS settings: atiss (ATISS's protocol: AlexNet, 256 px, 10 epochs, 10 repeats, batch 256, Adam "
+                 "1e-4, no augmentation; meant for --alexnet ImageNet weights) or cpu (NOT ATISS, chosen by measurement "
+                 "for a CPU without ImageNet weights: small CNN, 64 px, 30 epochs, 3 repeats, batch 16, Adam 1e-3, "
+                 "flip/rotation augmentation; see src/eval/cas.h). The --cas-* options below override the preset")
+      ->capture_default_str();
+  app.add_option("--cas-net", a->cas_net, "CAS classifier: alexnet (ATISS) or small (not ATISS: 4 conv3x3+BN blocks, "
+                                          "for CPU runs from scratch)");
+  app.add_option("--cas-epochs", a->cas.epochs, "CAS training epochs (ATISS: 10)");
+  app.add_option("--cas-repeats", a->cas.repeats, "CAS repeats (ATISS: 10)");
+  app.add_option("--cas-size", a->cas.image_size, "CAS input size in pixels (ATISS: 256)");
+  app.add_option("--cas-batch", a->cas.batch_size, "CAS batch size (ATISS: 256)");
+  app.add_option("--cas-lr", a->cas.lr, "CAS Adam learning rate (ATISS: 1e-4)");
+  app.add_option("--cas-augment", a->cas.augment,
+                 "CAS: random flips / quarter turns of the training renders, true|false (ATISS: false)");
   app.add_flag("--no-cas", a->no_cas, "skip the classification accuracy score");
+  app.add_flag("--no-cas-sanity", a->no_cas_sanity,
+               "skip the CAS sanity check (the classifier on ground truth vs the same rooms with shuffled object "
+               "positions, run before CAS; CAS is flagged as not meaningful when it fails)");
+  app.add_option("--cas-sanity-threshold", o.cas_sanity_threshold,
+                 "sanity-check accuracy below which CAS is flagged as not meaningful")
+      ->capture_default_str();
   app.add_flag("--no-nll", a->no_nll, "skip the teacher-forced test NLL");
   app.add_option("--collision-area", o.physical.collision_area, "footprint overlap (m^2) counted as a collision")
       ->capture_default_str();
@@ -102,8 +121,18 @@ COFS_COMMAND("evaluate", "Evaluate checkpoints on a test split (KL, FID/KID, CAS
     opts.out = a->out;
     opts.inception = a->inception;
     opts.feature_net = a->feature_net;
+    // CAS: the preset, then the explicit --cas-* options.
+    opts.cas_options = cas_preset(a->cas_preset);
+    if (app.count("--cas-net") > 0) opts.cas_options.net = parse_cas_net(a->cas_net);
+    if (app.count("--cas-epochs") > 0) opts.cas_options.epochs = a->cas.epochs;
+    if (app.count("--cas-repeats") > 0) opts.cas_options.repeats = a->cas.repeats;
+    if (app.count("--cas-size") > 0) opts.cas_options.image_size = a->cas.image_size;
+    if (app.count("--cas-batch") > 0) opts.cas_options.batch_size = a->cas.batch_size;
+    if (app.count("--cas-lr") > 0) opts.cas_options.lr = a->cas.lr;
+    if (app.count("--cas-augment") > 0) opts.cas_options.augment = a->cas.augment;
     opts.cas_options.alexnet_weights = a->alexnet;
     opts.cas = !a->no_cas;
+    opts.cas_sanity = !a->no_cas_sanity;
     opts.nll = !a->no_nll;
     opts.command = command_line(app);
     const EvalSummary s = run_evaluation(opts);

@@ -12,6 +12,7 @@
 #include <chrono>
 #include <numeric>
 #include <random>
+#include <sstream>
 
 #include "core/error.h"
 #include "core/file_io.h"
@@ -55,6 +56,64 @@ struct CasNetImpl : nn::Module {
   nn::Linear fc{nullptr};
 };
 TORCH_MODULE(CasNet);
+
+// The CPU option (CasNetKind::kSmall): conv3x3 + BatchNorm + ReLU blocks, global
+// max-pool (a misplaced box anywhere in the image is evidence), Linear(64, 1).
+struct SmallCasNetImpl : nn::Module {
+  SmallCasNetImpl() {
+    nn::Sequential seq;
+    const int channels[] = {16, 32, 64, 64};
+    int in = 3;
+    for (int i = 0; i < 4; ++i) {
+      seq->push_back(nn::Conv2d(nn::Conv2dOptions(in, channels[i], 3).padding(1).bias(false)));
+      seq->push_back(nn::BatchNorm2d(channels[i]));
+      seq->push_back(nn::ReLU(nn::ReLUOptions(true)));
+      if (i < 3) seq->push_back(nn::MaxPool2d(nn::MaxPool2dOptions(2)));
+      in = channels[i];
+    }
+    features = register_module("features", seq);
+    fc = register_module("fc", nn::Linear(in, 1));
+  }
+  torch::Tensor forward(const torch::Tensor& x) {
+    return fc(torch::amax(features->forward(x), {2, 3}));
+  }
+  nn::Sequential features{nullptr};
+  nn::Linear fc{nullptr};
+};
+TORCH_MODULE(SmallCasNet);
+
+// One of the two networks behind one interface.
+struct Classifier {
+  CasNet alex{nullptr};
+  SmallCasNet small{nullptr};
+  explicit Classifier(CasNetKind k) {
+    if (k == CasNetKind::kAlexNet) {
+      alex = CasNet();
+    } else {
+      small = SmallCasNet();
+    }
+  }
+  torch::nn::Module& module() { return alex ? static_cast<torch::nn::Module&>(*alex) : *small; }
+  torch::Tensor forward(const torch::Tensor& x) { return alex ? alex->forward(x) : small->forward(x); }
+};
+
+// Each image of x (B, 3, S, S) under a random one of the 8 symmetries of the square
+// (one batched transform per symmetry).
+torch::Tensor random_dihedral(const torch::Tensor& x, std::mt19937_64& rng) {
+  std::vector<std::vector<int64_t>> by_kind(8);
+  for (int64_t i = 0; i < x.size(0); ++i) by_kind[rng() % 8].push_back(i);
+  torch::Tensor out = torch::empty_like(x);
+  for (size_t k = 0; k < 8; ++k) {
+    if (by_kind[k].empty()) continue;
+    const auto idx = torch::tensor(by_kind[k], torch::kLong);
+    torch::Tensor t = x.index_select(0, idx);
+    if (k & 1) t = t.flip({3});
+    if (k & 2) t = t.flip({2});
+    if (k & 4) t = t.transpose(2, 3);
+    out.index_copy_(0, idx, t.contiguous());
+  }
+  return out;
+}
 
 // name -> tensor of the weights file (TorchScript module or a pickled dict).
 std::map<std::string, torch::Tensor> read_alexnet_weights(const std::filesystem::path& path) {
@@ -143,9 +202,85 @@ void CasOptions::validate() const {
   if (repeats < 1) throw InputError("--cas-repeats must be >= 1, got " + std::to_string(repeats));
   if (batch_size < 1) throw InputError("--cas-batch must be >= 1, got " + std::to_string(batch_size));
   if (!(lr > 0)) throw InputError("CAS learning rate must be > 0");
-  if (image_size < 63 || image_size > 1024) {
+  if (net == CasNetKind::kSmall && !alexnet_weights.empty()) {
+    throw InputError("--alexnet weights need --cas-net alexnet (the small net has no ImageNet weights)");
+  }
+  if (net == CasNetKind::kSmall && (image_size < 16 || image_size > 1024)) {
+    throw InputError("--cas-size must be in [16, 1024] for the small net, got " + std::to_string(image_size));
+  }
+  if (net == CasNetKind::kAlexNet && (image_size < 63 || image_size > 1024)) {
     throw InputError("--cas-size must be in [63, 1024] (AlexNet needs >= 63 px), got " + std::to_string(image_size));
   }
+}
+
+const char* cas_net_name(CasNetKind k) { return k == CasNetKind::kAlexNet ? "alexnet" : "small"; }
+
+CasNetKind parse_cas_net(const std::string& s) {
+  if (s == "alexnet") return CasNetKind::kAlexNet;
+  if (s == "small") return CasNetKind::kSmall;
+  throw InputError("--cas-net must be alexnet or small, got '" + s + "'");
+}
+
+std::string CasOptions::describe() const {
+  std::ostringstream o;
+  o << cas_net_name(net) << (net == CasNetKind::kAlexNet && !alexnet_weights.empty() ? " (ImageNet weights)" : "")
+    << ", " << image_size << " px, " << epochs << " epochs, " << repeats << " repeats, batch " << batch_size
+    << ", Adam lr " << lr << (augment ? ", flip/rotation augmentation" : ", no augmentation");
+  return o.str();
+}
+
+bool CasOptions::is_atiss() const {
+  const CasOptions a = cas_atiss_options();
+  return epochs == a.epochs && repeats == a.repeats && batch_size == a.batch_size && lr == a.lr &&
+         image_size == a.image_size && net == a.net && augment == a.augment && !alexnet_weights.empty();
+}
+
+CasOptions cas_atiss_options() { return CasOptions{}; }
+
+CasOptions cas_cpu_options() {
+  CasOptions o;
+  o.net = CasNetKind::kSmall;
+  o.image_size = 64;
+  o.epochs = 30;
+  o.batch_size = 16;
+  o.lr = 1e-3;
+  o.augment = true;
+  o.repeats = 3;
+  return o;
+}
+
+CasOptions cas_preset(const std::string& name) {
+  if (name == "atiss") return cas_atiss_options();
+  if (name == "cpu") return cas_cpu_options();
+  throw InputError("--cas-preset must be atiss or cpu, got '" + name + "'");
+}
+
+std::vector<Layout> cas_shuffle_positions(const std::vector<Layout>& rooms, uint64_t seed) {
+  std::vector<Layout> out = rooms;
+  for (size_t r = 0; r < out.size(); ++r) {
+    std::mt19937_64 rng(mix(seed ^ 0x5a11, r));
+    auto& objs = out[r].objects;
+    const size_t n = objs.size();
+    if (n == 1) {
+      const Bounds2 b = out[r].floor.bounds();
+      std::uniform_real_distribution<double> ux(b.min_x, b.max_x), uz(b.min_z, b.max_z);
+      objs[0].position.x = static_cast<float>(ux(rng));
+      objs[0].position.z = static_cast<float>(uz(rng));
+      continue;
+    }
+    // Sattolo's algorithm: a uniformly random n-cycle, so no object keeps its position.
+    std::vector<size_t> perm(n);
+    std::iota(perm.begin(), perm.end(), size_t{0});
+    for (size_t i = n - 1; i > 0; --i) {
+      std::uniform_int_distribution<size_t> u(0, i - 1);
+      std::swap(perm[i], perm[u(rng)]);
+    }
+    for (size_t i = 0; i < n; ++i) {
+      objs[i].position.x = rooms[r].objects[perm[i]].position.x;
+      objs[i].position.z = rooms[r].objects[perm[i]].position.z;
+    }
+  }
+  return out;
 }
 
 int64_t cas_real_train_needed(int64_t n_real_train, int64_t n_generated) {
@@ -185,7 +320,8 @@ CasResult classification_accuracy(const std::vector<Image>& real_train, const st
     r.pretrained = true;
     r.weights = opts.alexnet_weights.string();
   } else {
-    r.weights = "none: AlexNet trained from scratch (no --alexnet)";
+    r.weights = opts.net == CasNetKind::kAlexNet ? "none: AlexNet trained from scratch (no --alexnet)"
+                                                 : "none: small net trained from scratch";
   }
 
   const int64_t n_train = x_train.size(0);
@@ -194,14 +330,14 @@ CasResult classification_accuracy(const std::vector<Image>& real_train, const st
   if (!opts.quiet) progress = std::make_unique<Progress>("CAS", int64_t{opts.repeats} * opts.epochs * steps_per_epoch);
   for (int rep = 0; rep < opts.repeats; ++rep) {
     torch::manual_seed(mix(opts.seed, static_cast<uint64_t>(rep)));
-    CasNet net;
-    if (r.pretrained) load_features(net, weights, opts.alexnet_weights.string());
-    torch::optim::Adam adam(net->parameters(), torch::optim::AdamOptions(opts.lr));
+    Classifier net(opts.net);
+    if (r.pretrained) load_features(net.alex, weights, opts.alexnet_weights.string());
+    torch::optim::Adam adam(net.module().parameters(), torch::optim::AdamOptions(opts.lr));
     std::mt19937_64 rng(mix(opts.seed ^ 0xca5, static_cast<uint64_t>(rep)));
     std::vector<int64_t> perm(static_cast<size_t>(n_train));
     double last_loss = 0, epoch_loss = 0;
     for (int e = 0; e < opts.epochs; ++e) {
-      net->train();
+      net.module().train();
       epoch_loss = 0;
       std::iota(perm.begin(), perm.end(), 0);
       std::shuffle(perm.begin(), perm.end(), rng);
@@ -209,8 +345,9 @@ CasResult classification_accuracy(const std::vector<Image>& real_train, const st
         const int64_t lo = s * opts.batch_size, hi = std::min(n_train, lo + opts.batch_size);
         const auto idx = torch::tensor(std::vector<int64_t>(perm.begin() + lo, perm.begin() + hi), torch::kLong);
         adam.zero_grad();
-        auto loss = torch::binary_cross_entropy_with_logits(net->forward(x_train.index_select(0, idx)),
-                                                            y_train.index_select(0, idx));
+        torch::Tensor xb = x_train.index_select(0, idx);
+        if (opts.augment) xb = random_dihedral(xb, rng);
+        auto loss = torch::binary_cross_entropy_with_logits(net.forward(xb), y_train.index_select(0, idx));
         loss.backward();
         adam.step();
         last_loss = loss.item<double>();
@@ -222,11 +359,11 @@ CasResult classification_accuracy(const std::vector<Image>& real_train, const st
       }
     }
     torch::NoGradGuard ng;
-    net->eval();
+    net.module().eval();
     int64_t correct = 0;
     for (int64_t lo = 0; lo < x_test.size(0); lo += opts.batch_size) {
       const int64_t hi = std::min(x_test.size(0), lo + opts.batch_size);
-      auto p = torch::sigmoid(net->forward(x_test.slice(0, lo, hi)));
+      auto p = torch::sigmoid(net.forward(x_test.slice(0, lo, hi)));
       correct += ((p - y_test.slice(0, lo, hi)).abs() < 0.5).sum().item<int64_t>();
     }
     r.accuracies.push_back(static_cast<double>(correct) / static_cast<double>(x_test.size(0)));

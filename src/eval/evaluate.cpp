@@ -165,6 +165,9 @@ void EvalOptions::validate() const {
   }
   if (!inception.empty() && !feature_net.empty()) throw InputError("give --inception or --feature-net, not both");
   if (cas) cas_options.validate();
+  if (!(cas_sanity_threshold >= 0 && cas_sanity_threshold <= 1)) {
+    throw InputError("--cas-sanity-threshold must be in [0, 1], got " + std::to_string(cas_sanity_threshold));
+  }
 }
 
 EvalSummary run_evaluation(const EvalOptions& opts) {
@@ -281,6 +284,55 @@ EvalSummary run_evaluation(const EvalOptions& opts) {
   }
   std::vector<Json> nll_by_model(models.size());
   std::vector<Image> real_train;  // CAS: first N train+val renders, shared by the systems
+  Json cas_sanity = nullptr;      // CAS sanity check: ground truth vs its shuffled positions
+  bool cas_meaningful = true;
+  if (opts.cas) {
+    t0 = Clock::now();
+    DatasetOptions topt;
+    topt.splits = {"train", "val"};
+    const Dataset train_ds = Dataset::open(opts.data, topt);
+    // Every system generates one layout per ground-truth room.
+    const int64_t need = cas_real_train_needed(static_cast<int64_t>(train_ds.size()), static_cast<int64_t>(gt.size()));
+    std::vector<Layout> rooms;
+    for (int64_t i = 0; i < need; ++i) rooms.push_back(train_ds.load(static_cast<size_t>(i)));
+    real_train = render_all(rooms, "render train+val", opts.quiet);
+    render_s += seconds_since(t0);
+    if (opts.cas_sanity) {
+      // The classifier must tell ground truth from the same rooms with shuffled positions
+      // before its CAS means anything (cas.h).
+      t0 = Clock::now();
+      const std::vector<Image> shuffled =
+          render_all(cas_shuffle_positions(gt, seed_mix(opts.seed, 0x5a)), "render shuffled " + opts.split, opts.quiet);
+      render_s += seconds_since(t0);
+      t0 = Clock::now();
+      CasOptions co = opts.cas_options;
+      co.quiet = opts.quiet;
+      spdlog::info("CAS sanity check: ground truth vs shuffled positions ({})", co.describe());
+      const CasResult cr = classification_accuracy(real_train, gt_renders, shuffled, co);
+      cas_s += seconds_since(t0);
+      cas_meaningful = cr.accuracy.mean >= opts.cas_sanity_threshold;
+      cas_sanity = mean_std_json(cr.accuracies);
+      cas_sanity["threshold"] = opts.cas_sanity_threshold;
+      cas_sanity["passed"] = cas_meaningful;
+      cas_sanity["last_epoch_loss"] = cr.last_epoch_loss;
+      cas_sanity["train_per_class"] = cr.train_per_class;
+      cas_sanity["test_per_class"] = cr.test_per_class;
+      cas_sanity["steps_per_repeat"] = cr.steps_per_repeat;
+      cas_sanity["seconds"] = cr.seconds;
+      cas_sanity["negatives"] = "the " + opts.split + " ground-truth rooms with each room's object positions (x, z) "
+                                "permuted by a random cyclic permutation (cas_shuffle_positions), in place of the "
+                                "generated renders; same classifier, options and split sizes as CAS";
+      if (cas_meaningful) {
+        spdlog::info("CAS sanity check passed: accuracy {:.3f} >= {:.2f} (last-epoch BCE {:.3f})", cr.accuracy.mean,
+                     opts.cas_sanity_threshold, cr.last_epoch_loss);
+      } else {
+        spdlog::warn("CAS sanity check FAILED: accuracy {:.3f} < {:.2f} on ground truth vs shuffled positions "
+                     "(last-epoch BCE {:.3f}): CAS below is not meaningful; try --cas-preset cpu, more rooms or epochs",
+                     cr.accuracy.mean, opts.cas_sanity_threshold, cr.last_epoch_loss);
+      }
+    }
+  }
+  report["cas_sanity"] = cas_sanity;
   Json sys_json = Json::array();
   for (auto& s : systems) {
     LoadedModel& lm = models[s.model_index];
@@ -380,18 +432,6 @@ EvalSummary run_evaluation(const EvalOptions& opts) {
     // CAS.
     if (opts.cas) {
       t0 = Clock::now();
-      if (real_train.empty()) {
-        DatasetOptions topt;
-        topt.splits = {"train", "val"};
-        const Dataset train_ds = Dataset::open(opts.data, topt);
-        const int64_t need = cas_real_train_needed(static_cast<int64_t>(train_ds.size()),
-                                                   static_cast<int64_t>(s.renders.size()));
-        std::vector<Layout> rooms;
-        for (int64_t i = 0; i < need; ++i) rooms.push_back(train_ds.load(static_cast<size_t>(i)));
-        const auto tr = Clock::now();
-        real_train = render_all(rooms, "render train+val", opts.quiet);
-        render_s += seconds_since(tr);
-      }
       CasOptions co = opts.cas_options;
       co.quiet = opts.quiet;
       const CasResult cr = classification_accuracy(real_train, gt_renders, s.renders, co);
@@ -404,6 +444,8 @@ EvalSummary run_evaluation(const EvalOptions& opts) {
       sj["cas"]["steps_per_repeat"] = cr.steps_per_repeat;
       sj["cas"]["last_epoch_loss"] = cr.last_epoch_loss;
       sj["cas"]["seconds"] = cr.seconds;
+      // false: the classifier failed the sanity check, this CAS says nothing; null: not checked.
+      sj["cas"]["meaningful"] = opts.cas_sanity ? Json(cas_meaningful) : Json(nullptr);
     } else {
       sj["cas"] = nullptr;
     }
@@ -445,15 +487,26 @@ EvalSummary run_evaluation(const EvalOptions& opts) {
                     ") rows, on the same resampled sets; reported x1e3";
   if (opts.cas) {
     const CasOptions& c = opts.cas_options;
-    protocol["cas"] = {{"epochs", c.epochs},       {"repeats", c.repeats},
-                       {"batch_size", c.batch_size}, {"lr", c.lr},
-                       {"image_size", c.image_size}, {"pretrained", !c.alexnet_weights.empty()},
-                       {"atiss_defaults", c.epochs == 10 && c.repeats == 10 && c.batch_size == 256 &&
-                                              c.image_size == 256 && c.lr == 1e-4 && !c.alexnet_weights.empty()},
+    protocol["cas"] = {{"epochs", c.epochs},
+                       {"repeats", c.repeats},
+                       {"batch_size", c.batch_size},
+                       {"lr", c.lr},
+                       {"image_size", c.image_size},
+                       {"net", cas_net_name(c.net)},
+                       {"augment", c.augment},
+                       {"pretrained", !c.alexnet_weights.empty()},
+                       {"atiss_defaults", c.is_atiss()},
+                       {"settings", c.describe()},
+                       {"sanity_check", opts.cas_sanity},
+                       {"sanity_threshold", opts.cas_sanity_threshold},
                        {"description",
-                        "AlexNet features + 6x6 avgpool + Linear(9216, 1), BCE, Adam; real train = first N train+val "
-                        "renders, real test = test renders, generated renders split in half (train/test), balanced; "
-                        "test accuracy after the last epoch; each repeat a fresh network; 50% is ideal"}};
+                        std::string(c.net == CasNetKind::kAlexNet
+                                        ? "AlexNet features + 6x6 avgpool + Linear(9216, 1)"
+                                        : "small CNN (4 conv3x3+BN+ReLU blocks, global max-pool, Linear(64, 1); not "
+                                          "ATISS)") +
+                            ", BCE, Adam; real train = first N train+val renders, real test = test renders, generated "
+                            "renders split in half (train/test), balanced; test accuracy after the last epoch; each "
+                            "repeat a fresh network; 50% is ideal"}};
   } else {
     protocol["cas"] = nullptr;
   }

@@ -44,6 +44,10 @@ struct EvalOptions {
   // CAS
   bool cas = true;
   CasOptions cas_options;
+  // Before CAS, the same classifier on ground truth vs its shuffled positions (cas.h);
+  // CAS is flagged as not meaningful when that accuracy is below the threshold.
+  bool cas_sanity = true;
+  double cas_sanity_threshold = kCasSanityThreshold;
   // physical plausibility
   PhysicalOptions physical;
   // timing and plots

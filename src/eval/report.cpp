@@ -351,6 +351,23 @@ std::string format_report_markdown(const Json& r) {
             "--cas-epochs or a smaller --cas-batch.\n\n";
     }
   }
+  // CAS sanity check (cas.h): ground truth vs the same rooms with shuffled positions.
+  const Json cas_sanity = r.value("cas_sanity", Json(nullptr));
+  if (cas_sanity.is_object()) {
+    const std::string acc = fmt(100.0 * cas_sanity["mean"].get<double>(), 1);
+    const std::string thr = fmt(100.0 * cas_sanity.value("threshold", 0.75), 0);
+    const std::string bce = fmt(cas_sanity.value("last_epoch_loss", 0.0), 3);
+    if (cas_sanity.value("passed", false)) {
+      md << "> CAS sanity check passed: the classifier tells ground truth from the same rooms with shuffled object "
+            "positions with " << acc << "% accuracy (>= " << thr << "%; last-epoch train BCE " << bce
+         << "), so it can see misplaced furniture.\n\n";
+    } else {
+      md << "> **CAS is not meaningful here**: the classifier tells ground truth from the same rooms with shuffled "
+            "object positions with only " << acc << "% accuracy (< " << thr << "%; last-epoch train BCE " << bce
+         << ", ln 2 = 0.693 is chance). A CAS near 50% below says nothing about the layouts; use --cas-preset cpu, "
+            "more rooms or more epochs.\n\n";
+    }
+  }
   md << "## Results\n\n| metric | ground truth |";
   for (const auto& s : sys) md << " " << s["name"].get<std::string>() << " |";
   md << "\n|---|---|";
@@ -365,9 +382,20 @@ std::string format_report_markdown(const Json& r) {
   row("KL divergence x1e3 (lower is better)", "0", [](const Json& s) { return num(s, "kl_x1e3", 2); });
   row("FID" + feat + " (mean ± std)", "-", [](const Json& s) { return ms(s["fid"], 2); });
   row("KID x1e3" + feat + " (mean ± std)", "-", [](const Json& s) { return ms(s["kid_x1e3"], 2); });
-  row("CAS % (50 is ideal)", "-", [](const Json& s) { return ms(s["cas"], 1, 100.0); });
-  row("CAS classifier: last-epoch train BCE (ln 2 = 0.693: learned nothing)", "-",
+  row("CAS % (50 is ideal)", "-", [](const Json& s) {
+    const std::string c = ms(s["cas"], 1, 100.0);
+    return s["cas"].is_object() && s["cas"].value("meaningful", Json(nullptr)) == Json(false) ? c + " (not meaningful)"
+                                                                                             : c;
+  });
+  row(std::string("CAS classifier: last-epoch train BCE (ln 2 = 0.693: learned nothing") +
+          (cas_sanity.is_object() ? "; ground-truth column: the sanity check's)" : ")"),
+      num(cas_sanity, "last_epoch_loss", 3),
       [](const Json& s) { return num(s["cas"], "last_epoch_loss", 3); });
+  if (cas_sanity.is_object()) {
+    row("CAS sanity: accuracy % on ground truth vs shuffled positions (>= " +
+            fmt(100.0 * cas_sanity.value("threshold", 0.75), 0) + " for CAS to mean anything)",
+        ms(cas_sanity, 1, 100.0), [](const Json&) { return std::string("-"); });
+  }
   const Json& gp = gt["physical"];
   row("rooms with a collision", rate(gp, "collision_scene_rate"),
       [](const Json& s) { return rate(s["physical"], "collision_scene_rate"); });
@@ -402,8 +430,10 @@ std::string format_report_markdown(const Json& r) {
     const Json& c = pr["cas"];
     md << "- CAS: " << str(c, "description") << ". Used: " << c["epochs"] << " epochs, " << c["repeats"]
        << " repeats, batch " << c["batch_size"] << ", Adam lr " << c["lr"] << ", input " << c["image_size"] << "x"
-       << c["image_size"] << ", " << (c.value("pretrained", false) ? "ImageNet weights" : "trained from scratch")
-       << " (ATISS: 10 epochs, 10 repeats, batch 256, lr 1e-4, 256x256, ImageNet weights"
+       << c["image_size"] << ", net " << str(c, "net") << ", "
+       << (c.value("augment", false) ? "flip/rotation augmentation" : "no augmentation") << ", "
+       << (c.value("pretrained", false) ? "ImageNet weights" : "trained from scratch")
+       << " (ATISS: AlexNet, 10 epochs, 10 repeats, batch 256, lr 1e-4, 256x256, no augmentation, ImageNet weights"
        << (c.value("atiss_defaults", false) ? ": all as ATISS" : "") << ").";
     for (const auto& s : sys) {
       if (s["cas"].is_object()) {
@@ -413,6 +443,14 @@ std::string format_report_markdown(const Json& r) {
            << " optimiser steps per repeat.";
         break;
       }
+    }
+    if (cas_sanity.is_object()) {
+      md << " Sanity check (not ATISS) before CAS: " << str(cas_sanity, "negatives") << "; "
+         << cas_sanity["train_per_class"] << " + " << cas_sanity["train_per_class"] << " to train, "
+         << cas_sanity["test_per_class"] << " + " << cas_sanity["test_per_class"] << " to test; CAS counts as "
+         << "meaningful when its accuracy is >= " << fmt(100.0 * cas_sanity.value("threshold", 0.75), 0) << "%.";
+    } else if (!c.value("sanity_check", true)) {
+      md << " No sanity check (--no-cas-sanity).";
     }
     md << "\n";
   } else {

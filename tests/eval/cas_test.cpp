@@ -1,14 +1,20 @@
 // The real-vs-generated classifier on tiny images: split sizes, repeats, ImageNet-style
-// weights loaded from a pickled state dict, and bad weights.
+// weights loaded from a pickled state dict, and bad weights; the small CPU net, presets,
+// and the shuffled-position negatives of the sanity check. (That the classifier learns
+// ground truth vs shuffled renders: cas_slow_test.cpp.)
 #include <gtest/gtest.h>
 #include <torch/script.h>
 #include <torch/serialize.h>
 #include <torch/torch.h>
 
+#include <algorithm>
+
 #include "core/error.h"
 #include "core/file_io.h"
 #include "eval/cas.h"
 #include "eval_test_util.h"
+#include "layout/room_type.h"
+#include "synth/synth.h"
 
 namespace cofs {
 namespace {
@@ -54,6 +60,109 @@ TEST(Cas, SplitsAndRepeats) {
   CasOptions bad = tiny();
   bad.image_size = 32;
   EXPECT_THROW(classification_accuracy(real_train, real_test, gen, bad), InputError);
+}
+
+TEST(Cas, SmallNetLearnsAnEasySplit) {
+  // Bright vs dark images: any classifier that learns at all gets them right.
+  CasOptions o = cas_cpu_options();
+  o.repeats = 1;
+  o.epochs = 8;
+  o.batch_size = 4;
+  o.image_size = 32;
+  o.quiet = true;
+  const auto real = images(8, 200), gen = images(16, 10);
+  const CasResult r = classification_accuracy(real, real, gen, o);
+  EXPECT_EQ(r.train_per_class, 8);
+  EXPECT_DOUBLE_EQ(r.accuracy.mean, 1.0);
+  EXPECT_LT(r.last_epoch_loss, 0.5);
+  EXPECT_FALSE(r.pretrained);
+}
+
+TEST(Cas, PresetsAndValidation) {
+  const CasOptions atiss = cas_preset("atiss");
+  EXPECT_EQ(atiss.net, CasNetKind::kAlexNet);
+  EXPECT_EQ(atiss.epochs, 10);
+  EXPECT_EQ(atiss.repeats, 10);
+  EXPECT_EQ(atiss.batch_size, 256);
+  EXPECT_DOUBLE_EQ(atiss.lr, 1e-4);
+  EXPECT_EQ(atiss.image_size, 256);
+  EXPECT_FALSE(atiss.augment);
+  EXPECT_FALSE(atiss.is_atiss());  // no ImageNet weights given
+  CasOptions with_weights = atiss;
+  with_weights.alexnet_weights = "alexnet.pt";
+  EXPECT_TRUE(with_weights.is_atiss());
+  const CasOptions cpu = cas_preset("cpu");
+  EXPECT_EQ(cpu.net, CasNetKind::kSmall);
+  EXPECT_TRUE(cpu.augment);
+  EXPECT_FALSE(cpu.is_atiss());
+  EXPECT_NO_THROW(cpu.validate());
+  EXPECT_NE(cpu.describe().find("small"), std::string::npos);
+  EXPECT_THROW(cas_preset("fast"), InputError);
+  EXPECT_EQ(parse_cas_net("small"), CasNetKind::kSmall);
+  EXPECT_EQ(parse_cas_net("alexnet"), CasNetKind::kAlexNet);
+  EXPECT_STREQ(cas_net_name(CasNetKind::kSmall), "small");
+  EXPECT_THROW(parse_cas_net("resnet"), InputError);
+  CasOptions bad = cpu;
+  bad.alexnet_weights = "alexnet.pt";  // ImageNet weights only fit AlexNet
+  EXPECT_THROW(bad.validate(), InputError);
+  bad = cpu;
+  bad.image_size = 32;  // fine for the small net, too small for AlexNet
+  EXPECT_NO_THROW(bad.validate());
+  bad.net = CasNetKind::kAlexNet;
+  EXPECT_THROW(bad.validate(), InputError);
+}
+
+TEST(Cas, ShufflePositionsMovesEveryObjectAndKeepsTheRest) {
+  const auto rooms = synth_rooms(room_type("bedroom"), 3, 20);
+  const auto shuffled = cas_shuffle_positions(rooms, 5);
+  ASSERT_EQ(shuffled.size(), rooms.size());
+  for (size_t r = 0; r < rooms.size(); ++r) {
+    const auto& a = rooms[r].objects;
+    const auto& b = shuffled[r].objects;
+    ASSERT_EQ(a.size(), b.size());
+    EXPECT_EQ(shuffled[r].scene_id, rooms[r].scene_id);
+    EXPECT_EQ(shuffled[r].floor.polygons.size(), rooms[r].floor.polygons.size());
+    std::vector<std::pair<float, float>> pa, pb;
+    for (size_t i = 0; i < a.size(); ++i) {
+      EXPECT_EQ(b[i].label, a[i].label);
+      EXPECT_EQ(b[i].half_size.x, a[i].half_size.x);
+      EXPECT_EQ(b[i].yaw, a[i].yaw);
+      EXPECT_EQ(b[i].position.y, a[i].position.y);
+      if (a.size() > 1) {
+        // a cyclic permutation: no object keeps its index's position
+        pa.emplace_back(a[i].position.x, a[i].position.z);
+        pb.emplace_back(b[i].position.x, b[i].position.z);
+      }
+    }
+    if (a.size() > 1) {
+      int kept = 0;
+      for (size_t i = 0; i < a.size(); ++i) kept += pa[i] == pb[i];
+      EXPECT_EQ(kept, 0) << rooms[r].scene_id;
+      std::sort(pa.begin(), pa.end());
+      std::sort(pb.begin(), pb.end());
+      EXPECT_EQ(pa, pb);  // the same positions, permuted
+    }
+  }
+  // Deterministic in the seed; another seed, another permutation somewhere.
+  const auto again = cas_shuffle_positions(rooms, 5), other = cas_shuffle_positions(rooms, 6);
+  bool differs = false;
+  for (size_t r = 0; r < rooms.size(); ++r) {
+    for (size_t i = 0; i < rooms[r].objects.size(); ++i) {
+      EXPECT_EQ(again[r].objects[i].position.x, shuffled[r].objects[i].position.x);
+      differs |= other[r].objects[i].position.x != shuffled[r].objects[i].position.x;
+    }
+  }
+  EXPECT_TRUE(differs);
+  // An object alone moves to a point of the floor's bounding box.
+  Layout one = rooms[0];
+  one.objects.resize(1);
+  const auto moved = cas_shuffle_positions({one}, 1);
+  const Bounds2 b = one.floor.bounds();
+  EXPECT_GE(moved[0].objects[0].position.x, b.min_x);
+  EXPECT_LE(moved[0].objects[0].position.x, b.max_x);
+  EXPECT_GE(moved[0].objects[0].position.z, b.min_z);
+  EXPECT_LE(moved[0].objects[0].position.z, b.max_z);
+  EXPECT_NE(moved[0].objects[0].position.x, one.objects[0].position.x);
 }
 
 // torchvision's alexnet feature shapes, keyed as its state dict.

@@ -93,6 +93,7 @@ TEST(Pipeline, EndToEndWithCustomFeaturesAndTwoRefreshModes) {
     EXPECT_EQ(sys["kid"]["values"].size(), 2u);
     EXPECT_EQ(sys["cas"]["values"].size(), 2u);
     EXPECT_FALSE(sys["cas"]["pretrained"].get<bool>());
+    EXPECT_EQ(sys["cas"]["meaningful"], j["cas_sanity"]["passed"]);  // flagged by the sanity check
     EXPECT_GT(sys["nll"]["per_token"].get<double>(), 0.0);
     EXPECT_GT(sys["parameters"].get<int64_t>(), 0);
     EXPECT_GT(sys["time"]["batch1_ms_per_layout"].get<double>(), 0.0);
@@ -101,6 +102,11 @@ TEST(Pipeline, EndToEndWithCustomFeaturesAndTwoRefreshModes) {
     // The ground-truth object count is kept.
     EXPECT_EQ(sys["objects"], j["ground_truth"]["objects"]);
   }
+  // The CAS sanity check ran once, with the CAS options (1 epoch: whatever it gives).
+  ASSERT_TRUE(j["cas_sanity"].is_object());
+  EXPECT_EQ(j["cas_sanity"]["values"].size(), 2u);
+  EXPECT_TRUE(j["cas_sanity"]["passed"].is_boolean());
+  EXPECT_GT(j["cas_sanity"]["last_epoch_loss"].get<double>(), 0.0);
   EXPECT_EQ(j["systems"][0]["refresh"], "token");
   EXPECT_EQ(j["systems"][1]["refresh"], "once");
   // Same model: the teacher-forced NLL is shared.
@@ -110,6 +116,7 @@ TEST(Pipeline, EndToEndWithCustomFeaturesAndTwoRefreshModes) {
   EXPECT_NE(md.find("NOT Inception"), std::string::npos);
   EXPECT_NE(md.find("trained from scratch"), std::string::npos);
   EXPECT_NE(md.find("tiny.pt / once"), std::string::npos);
+  EXPECT_NE(md.find("CAS sanity"), std::string::npos);
 
   // The folder exists now: without overwrite it is an error, with it a replacement.
   EXPECT_THROW(run_evaluation(o), InputError);
@@ -125,6 +132,7 @@ TEST(Pipeline, WithoutInceptionFidIsSkippedNotFaked) {
   EXPECT_LE(j["dataset"]["rooms_evaluated"].get<int>(), 3);
   EXPECT_TRUE(j["systems"][0]["fid"].is_null());
   EXPECT_TRUE(j["systems"][0]["cas"].is_null());
+  EXPECT_TRUE(j["cas_sanity"].is_null());
   EXPECT_NE(j["protocol"]["fid_skipped"].get<std::string>().find("inception-2015-12-05.pt"), std::string::npos);
   const std::string md = read_file(o.out / "report.md");
   EXPECT_NE(md.find("FID/KID not computed"), std::string::npos);
