@@ -62,6 +62,14 @@ torch::Tensor CofsModelImpl::embed_tokens(const torch::Tensor& cls, const torch:
 }
 
 std::pair<torch::Tensor, torch::Tensor> CofsModelImpl::encode(const ModelInput& in) {
+  return encode(in, boundary_feature(in.floor));
+}
+
+torch::Tensor CofsModelImpl::boundary_feature(const torch::Tensor& floor) {
+  return boundary_encoder(floor);  // (B, D)
+}
+
+std::pair<torch::Tensor, torch::Tensor> CofsModelImpl::encode(const ModelInput& in, const torch::Tensor& boundary_bd) {
   const int64_t b = in.cond_cls.size(0), k = in.cond_cls.size(1), d = cfg_.d_model;
   TORCH_CHECK(k <= cfg_.max_objects, "encode: ", k, " objects exceed the model's max_objects ",
               cfg_.max_objects);
@@ -72,7 +80,7 @@ std::pair<torch::Tensor, torch::Tensor> CofsModelImpl::encode(const ModelInput& 
   auto r = attribute_embedding->weight.view({1, 1, kTokensPerObject, d});
   auto o = object_embedding->weight.narrow(0, 0, k).view({1, k, 1, d});
   tok = (tok + r + o).reshape({b, k * kTokensPerObject, d});  // (B, T, D)
-  auto boundary = boundary_encoder(in.floor).unsqueeze(1);    // (B, 1, D)
+  auto boundary = boundary_bd.unsqueeze(1);                   // (B, 1, D)
   auto x = torch::cat({boundary, tok}, 1);                    // (B, T + 1, D)
   auto obj = torch::arange(k, torch::TensorOptions().dtype(torch::kLong).device(dev));
   auto obj_pad = obj.unsqueeze(0) >= in.n_objects.unsqueeze(1);  // (B, K)

@@ -60,6 +60,11 @@ class CofsModelImpl : public torch::nn::Module {
 
   // Encoder: memory (B, T + 1, D) and its additive padding mask (B, 1, 1, T + 1).
   std::pair<torch::Tensor, torch::Tensor> encode(const ModelInput& in);
+  // The same with the boundary feature (B, D) = boundary_feature(in.floor) given (the
+  // sampler computes it once per layout; in.floor is not read).
+  std::pair<torch::Tensor, torch::Tensor> encode(const ModelInput& in, const torch::Tensor& boundary);
+  // g_psi: floor masks (B, 1, m, m) -> boundary features (B, D).
+  torch::Tensor boundary_feature(const torch::Tensor& floor);
   // Decoder over the first `length` positions (SOS + length - 1 tokens of S): (B, L, D).
   torch::Tensor decode(const torch::Tensor& memory, const torch::Tensor& memory_mask,
                        const torch::Tensor& seq_cls, const torch::Tensor& seq_val, int64_t length);

@@ -199,6 +199,9 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, 
   in.cond_masked = fixed.narrow(2, 1, 7).logical_not();
   in.n_objects = torch::tensor(std::vector<int64_t>(counts.begin(), counts.end()), torch::kLong).to(device_);
 
+  // g_psi depends on the floor alone: once per layout, not at every encoder refresh.
+  const torch::Tensor boundary = model_.model->boundary_feature(p.floor);  // (B, D)
+
   torch::Tensor memory, memory_mask;
   bool dirty = true, encoded = false;
   SampleStats st;
@@ -206,7 +209,7 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, 
     const bool need = !encoded || (dirty && (cfg.refresh == Refresh::kToken ||
                                              (cfg.refresh == Refresh::kObject && object_start)));
     if (!need) return;
-    std::tie(memory, memory_mask) = model_.model->encode(in);
+    std::tie(memory, memory_mask) = model_.model->encode(in, boundary);
     encoded = true;
     dirty = false;
     ++st.encoder_runs;
