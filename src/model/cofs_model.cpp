@@ -108,6 +108,105 @@ torch::Tensor CofsModelImpl::decode(const torch::Tensor& memory, const torch::Te
   return x;
 }
 
+torch::Tensor CofsModelImpl::decoder_inputs(const torch::Tensor& seq_cls, const torch::Tensor& seq_val, int64_t a,
+                                            int64_t b_end) {
+  const int64_t b = seq_cls.size(0), k = seq_cls.size(1), d = cfg_.d_model;
+  TORCH_CHECK(a >= 0 && a < b_end && b_end <= k * kTokensPerObject + 1, "decoder_inputs: positions [", a, ", ",
+              b_end, ") outside [0, ", k * kTokensPerObject + 1, ")");
+  std::vector<torch::Tensor> parts;
+  if (a == 0) parts.push_back(class_embedding->weight[cfg_.sos_token()].view({1, 1, d}).expand({b, 1, d}));
+  // Position i > 0 reads token i - 1: tokens [t0, t1) of objects [j0, j1].
+  const int64_t t0 = std::max<int64_t>(a - 1, 0), t1 = b_end - 1;
+  if (t1 > t0) {
+    const int64_t j0 = t0 / kTokensPerObject, j1 = (t1 - 1) / kTokensPerObject;
+    auto tok = embed_tokens(seq_cls.narrow(1, j0, j1 - j0 + 1), seq_val.narrow(1, j0, j1 - j0 + 1), torch::Tensor())
+                   .reshape({b, (j1 - j0 + 1) * kTokensPerObject, d});  // (B, objects * 8, D)
+    parts.push_back(tok.narrow(1, t0 - j0 * kTokensPerObject, t1 - t0));
+  }
+  auto x = parts.size() == 1 ? parts[0] : torch::cat(parts, 1);  // (B, b - a, D)
+  return x + position_embedding->weight.narrow(0, a, b_end - a).unsqueeze(0);
+}
+
+void DecoderCache::keep_rows(const torch::Tensor& rows) {
+  auto sel = [&](torch::Tensor& t) {
+    if (t.defined()) t = t.index_select(0, rows);
+  };
+  for (auto& kv : self_kv) {
+    sel(kv.k);
+    sel(kv.v);
+  }
+  for (auto& kv : memory_kv) {
+    sel(kv.k);
+    sel(kv.v);
+  }
+  sel(memory_mask);
+  sel(layer0);
+}
+
+void DecoderCache::truncate(int64_t positions) {
+  auto cut = [&](AttentionKV& kv, int64_t n) {
+    if (kv.length() > n) {
+      kv.k = n == 0 ? torch::Tensor() : kv.k.narrow(2, 0, n);
+      kv.v = n == 0 ? torch::Tensor() : kv.v.narrow(2, 0, n);
+    }
+  };
+  length = std::min(length, positions);
+  deep_length = std::min(deep_length, positions);
+  for (size_t l = 0; l < self_kv.size(); ++l) cut(self_kv[l], l == 0 ? length : deep_length);
+  if (layer0.defined() && layer0.size(1) > length) layer0 = length == 0 ? torch::Tensor() : layer0.narrow(1, 0, length);
+}
+
+void CofsModelImpl::set_memory(DecoderCache& cache, const torch::Tensor& memory, const torch::Tensor& memory_mask) {
+  const size_t n_layers = decoder_layers->size();
+  cache.self_kv.resize(n_layers);
+  cache.memory_kv.resize(n_layers);
+  for (size_t l = 0; l < n_layers; ++l) {
+    cache.memory_kv[l] = decoder_layers[l]->as<DecoderLayer>()->cross_attn->project_kv(memory);  // (B', H, T', dh)
+  }
+  cache.memory_mask = memory_mask;
+  cache.deep_length = 0;
+  for (size_t l = 1; l < n_layers; ++l) cache.self_kv[l] = AttentionKV{};
+}
+
+torch::Tensor CofsModelImpl::decode_step(DecoderCache& cache, const torch::Tensor& seq_cls,
+                                         const torch::Tensor& seq_val, int64_t position) {
+  const int64_t n_layers = static_cast<int64_t>(decoder_layers->size());
+  TORCH_CHECK(static_cast<int64_t>(cache.memory_kv.size()) == n_layers, "decode_step: no memory set");
+  TORCH_CHECK(!is_training(), "decode_step: eval mode only");
+  const int64_t t = position, end = t + 1;
+  cache.truncate(end);                                        // nothing beyond `position` is kept
+  if (cache.deep_length == end) cache.truncate(t);            // position t itself is recomputed
+  auto opts = cache.memory_kv[0].k.options();
+  // Rows [from, end) of the causal mask over keys [0, end): (end - from, end), none for one row.
+  auto rows_mask = [&](int64_t from) {
+    return end - from == 1 ? torch::Tensor() : causal_mask(end, opts).narrow(0, from, end - from);
+  };
+  auto layer = [&](int64_t l) { return decoder_layers[static_cast<size_t>(l)]->as<DecoderLayer>(); };
+  // Layer 0's self-attention block for the positions not fed yet.
+  if (cache.length < end) {
+    const int64_t from = cache.length;
+    auto x_new = decoder_inputs(seq_cls, seq_val, from, end);  // (B', end - from, D)
+    auto y = layer(0)->self_block(x_new, cache.self_kv[0], rows_mask(from), end - from);  // (B', end - from, D)
+    cache.layer0 = from == 0 ? y : torch::cat({cache.layer0, y}, 1);  // (B', end, D)
+    cache.length = end;
+  }
+  // The rest of the network for positions [from, end) under the current memory.
+  const int64_t from = cache.deep_length;
+  auto h = cache.layer0.narrow(1, from, end - from);  // (B', n, D)
+  for (int64_t l = 0; l < n_layers; ++l) {
+    const bool last = l == n_layers - 1;
+    if (l > 0) {
+      const int64_t n_query = last ? 1 : end - from;
+      h = layer(l)->self_block(h, cache.self_kv[static_cast<size_t>(l)], rows_mask(end - n_query), n_query);
+    } else if (last) {
+      h = h.narrow(1, end - from - 1, 1);  // (B', 1, D)
+    }
+    h = layer(l)->cross_block(h, cache.memory_kv[static_cast<size_t>(l)], cache.memory_mask);
+  }
+  cache.deep_length = end;
+  return h.select(1, h.size(1) - 1);  // (B', D)
+}
+
 torch::Tensor CofsModelImpl::class_logits(const torch::Tensor& h) { return class_head(h); }
 
 torch::Tensor CofsModelImpl::mixture_params(const torch::Tensor& h, int attr) {

@@ -18,6 +18,8 @@
 #include <torch/nn/modules/linear.h>
 #include <torch/nn/pimpl.h>
 
+#include <vector>
+
 #include "model/layers.h"
 #include "model/model_config.h"
 #include "model/resnet.h"
@@ -51,6 +53,26 @@ struct TokenNll {
   torch::Tensor count() const;  // scalar: number of valid tokens
 };
 
+// State of incremental decoding (the sampler's cache; see CofsModelImpl::decode_step).
+// Per decoder layer the self-attention keys/values of the positions fed so far and the
+// cross-attention keys/values of the memory; layer 0's residual stream after its
+// self-attention block, which depends on the tokens alone and so stays valid when the
+// memory changes (refresh per token), while every later layer depends on the memory.
+// Letters: B' rows kept, T' memory positions, L positions fed, dh = D / H.
+struct DecoderCache {
+  std::vector<AttentionKV> self_kv;    // per layer (B', H, L_l, dh): L_0 = length, later layers deep_length
+  std::vector<AttentionKV> memory_kv;  // per layer (B', H, T', dh)
+  torch::Tensor memory_mask;           // (B', 1, 1, T')
+  torch::Tensor layer0;                // (B', length, D): layer 0 after its self-attention block
+  int64_t length = 0;       // positions fed through layer 0's self-attention block
+  int64_t deep_length = 0;  // positions whose later-layer keys/values match the current memory
+
+  // Keeps the rows `rows` (B'') long, in that order.
+  void keep_rows(const torch::Tensor& rows);
+  // Forgets every position >= `positions` (their inputs changed).
+  void truncate(int64_t positions);
+};
+
 class CofsModelImpl : public torch::nn::Module {
  public:
   explicit CofsModelImpl(const ModelConfig& cfg);
@@ -68,6 +90,22 @@ class CofsModelImpl : public torch::nn::Module {
   // Decoder over the first `length` positions (SOS + length - 1 tokens of S): (B, L, D).
   torch::Tensor decode(const torch::Tensor& memory, const torch::Tensor& memory_mask,
                        const torch::Tensor& seq_cls, const torch::Tensor& seq_val, int64_t length);
+  // Incremental decoding. set_memory: the memory (B', T', D) and its mask (B', 1, 1, T')
+  // the decoder attends to from now on (computes every layer's cross-attention keys and
+  // values; the later layers' self-attention caches become stale). decode_step: the
+  // decoder state (B', D) at `position`, equal to decode(memory, memory_mask, seq_cls,
+  // seq_val, position + 1).select(1, position) up to float rounding, computing only what
+  // the cache lacks: layer 0's self-attention for positions not yet fed, and the later
+  // layers for positions not yet computed under the current memory (all positions after
+  // set_memory; in the last layer only `position` queries). seq_cls (B', K), seq_val
+  // (B', K, 7) hold the tokens before `position`. Eval mode only (no dropout).
+  void set_memory(DecoderCache& cache, const torch::Tensor& memory, const torch::Tensor& memory_mask);
+  torch::Tensor decode_step(DecoderCache& cache, const torch::Tensor& seq_cls, const torch::Tensor& seq_val,
+                            int64_t position);
+  // Decoder inputs (B, b - a, D) of positions [a, b): SOS, then the tokens of S shifted
+  // by one, plus E_p (as decode() builds them).
+  torch::Tensor decoder_inputs(const torch::Tensor& seq_cls, const torch::Tensor& seq_val, int64_t a, int64_t b);
+
   // Heads on decoder states h (..., D).
   torch::Tensor class_logits(const torch::Tensor& h);              // (..., C + 1)
   torch::Tensor mixture_params(const torch::Tensor& h, int attr);  // (..., 3M), attr in 0..6

@@ -63,6 +63,78 @@ torch::Tensor MultiheadAttentionImpl::forward(const torch::Tensor& query,
   return out_proj(out);
 }
 
+namespace {
+
+// x (..., in) W^T + b for W (out, in) -> (..., out). One row (batch 1, one new position:
+// every step of incremental decoding at batch 1) is a matrix-vector product: a GEMM would
+// pack the whole weight matrix to multiply it with a single row. More rows: addmm, as
+// Linear does.
+torch::Tensor rows_linear(const torch::Tensor& x, const torch::Tensor& w, const torch::Tensor& b) {
+  const int64_t in = w.size(1), out = w.size(0), rows = x.numel() / in;
+  auto sizes = x.sizes().vec();
+  sizes.back() = out;
+  if (rows == 1) return torch::addmv(b, w, x.reshape({in})).view(sizes);
+  return torch::addmm(b, x.reshape({rows, in}), w.t()).view(sizes);
+}
+
+// softmax(q k^T / sqrt(dh) + mask) v for q (B, H, Tq, dh), k, v (B, H, Tk, dh), heads
+// merged: (B, Tq, D) before the output projection. forward()'s arithmetic.
+torch::Tensor attention_core(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
+                             const torch::Tensor& mask, torch::nn::Dropout& dropout, int64_t d_model) {
+  const int64_t b = q.size(0), tq = q.size(2), dh = q.size(3);
+  auto scores = torch::matmul(q, k.transpose(-2, -1)) / std::sqrt(static_cast<double>(dh));  // (B, H, Tq, Tk)
+  if (mask.defined()) scores = scores + mask;
+  auto attn = dropout(torch::softmax(scores, -1));
+  return torch::matmul(attn, v).transpose(1, 2).reshape({b, tq, d_model});  // (B, Tq, D)
+}
+
+}  // namespace
+
+AttentionKV MultiheadAttentionImpl::project_kv(const torch::Tensor& key_value) {
+  const int64_t b = key_value.size(0), tk = key_value.size(1), dh = d_model / n_heads;
+  auto wkv = in_proj_weight.narrow(0, d_model, 2 * d_model);
+  auto bkv = in_proj_bias.narrow(0, d_model, 2 * d_model);
+  auto kv = rows_linear(key_value, wkv, bkv).view({b, tk, 2, n_heads, dh}).permute({2, 0, 3, 1, 4});  // (2, B, H, Tk, dh)
+  return {kv[0], kv[1]};
+}
+
+torch::Tensor MultiheadAttentionImpl::attend(const torch::Tensor& query, const AttentionKV& kv,
+                                             const torch::Tensor& mask) {
+  const int64_t b = query.size(0), tq = query.size(1), dh = d_model / n_heads;
+  auto wq = in_proj_weight.narrow(0, 0, d_model);
+  auto bq = in_proj_bias.narrow(0, 0, d_model);
+  auto q = rows_linear(query, wq, bq).view({b, tq, n_heads, dh}).transpose(1, 2);  // (B, H, Tq, dh)
+  return rows_linear(attention_core(q, kv.k, kv.v, mask, attn_dropout, d_model), out_proj->weight, out_proj->bias);
+}
+
+torch::Tensor MultiheadAttentionImpl::self_attend_cached(const torch::Tensor& x_new, AttentionKV& cache,
+                                                         const torch::Tensor& mask, int64_t n_query) {
+  const int64_t b = x_new.size(0), tn = x_new.size(1), dh = d_model / n_heads;
+  TORCH_CHECK(n_query >= 1 && n_query <= tn, "self_attend_cached: n_query ", n_query, " outside [1, ", tn, "]");
+  torch::Tensor q;
+  AttentionKV added;
+  if (n_query == tn) {  // every new position queries: one fused projection, as forward()
+    auto qkv = rows_linear(x_new, in_proj_weight, in_proj_bias);                    // (B, Tn, 3D)
+    auto parts = qkv.view({b, tn, 3, n_heads, dh}).permute({2, 0, 3, 1, 4});  // (3, B, H, Tn, dh)
+    q = parts[0];
+    added = {parts[1], parts[2]};
+  } else {
+    auto xq = x_new.narrow(1, tn - n_query, n_query);  // (B, n_query, D)
+    q = rows_linear(xq, in_proj_weight.narrow(0, 0, d_model), in_proj_bias.narrow(0, 0, d_model))
+            .view({b, n_query, n_heads, dh})
+            .transpose(1, 2);  // (B, H, n_query, dh)
+    added = project_kv(x_new);
+  }
+  if (cache.length() == 0) {
+    cache = added;
+  } else {
+    cache.k = torch::cat({cache.k, added.k}, 2);  // (B, H, Tc + Tn, dh)
+    cache.v = torch::cat({cache.v, added.v}, 2);
+  }
+  return rows_linear(attention_core(q, cache.k, cache.v, mask, attn_dropout, d_model), out_proj->weight,
+                     out_proj->bias);  // (B, n_query, D)
+}
+
 EncoderLayerImpl::EncoderLayerImpl(int64_t d, int64_t h, int64_t ff, double p, bool nf)
     : norm_first(nf) {
   self_attn = register_module("self_attn", MultiheadAttention(d, h, p));
@@ -109,6 +181,31 @@ torch::Tensor DecoderLayerImpl::forward(const torch::Tensor& x, const torch::Ten
   auto y = norm1(x + dropout(self_attn(x, x, self_mask)));
   y = norm2(y + dropout(cross_attn(y, memory, memory_mask)));
   return norm3(y + dropout(ff(y)));
+}
+
+torch::Tensor DecoderLayerImpl::self_block(const torch::Tensor& x_new, AttentionKV& cache,
+                                           const torch::Tensor& mask, int64_t n_query) {
+  const int64_t tn = x_new.size(1);
+  auto x_q = x_new.narrow(1, tn - n_query, n_query);  // (B, n_query, D)
+  if (norm_first) {
+    auto h = norm1(x_new);  // (B, Tn, D)
+    return x_q + dropout(self_attn->self_attend_cached(h, cache, mask, n_query));
+  }
+  return norm1(x_q + dropout(self_attn->self_attend_cached(x_new, cache, mask, n_query)));
+}
+
+torch::Tensor DecoderLayerImpl::cross_block(const torch::Tensor& y, const AttentionKV& memory_kv,
+                                            const torch::Tensor& memory_mask) {
+  auto ff = [&](const torch::Tensor& z) {
+    auto hidden = dropout(F::gelu(rows_linear(z, linear1->weight, linear1->bias)));  // (B, Tq, d_ff)
+    return rows_linear(hidden, linear2->weight, linear2->bias);
+  };
+  if (norm_first) {
+    auto z = y + dropout(cross_attn->attend(norm2(y), memory_kv, memory_mask));
+    return z + dropout(ff(norm3(z)));
+  }
+  auto z = norm2(y + dropout(cross_attn->attend(y, memory_kv, memory_mask)));
+  return norm3(z + dropout(ff(z)));
 }
 
 torch::Tensor causal_mask(int64_t s, const torch::TensorOptions& opts) {

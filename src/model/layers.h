@@ -5,6 +5,14 @@
 // Module members are named exactly as their checkpoint keys (e.g.
 // "encoder_layers.0.self_attn.in_proj_weight"); shapes are given in comments using the
 // letters of model_config.h. Masks are additive floats: 0 = attend, -inf = do not.
+//
+// Incremental decoding (the sampler's cache): attention over precomputed keys/values,
+// and the decoder layer split into its self-attention block and its cross-attention +
+// feed-forward blocks. These paths compute what forward() computes for the rows they
+// need (the same projections, scaling and softmax), so they agree with it up to float
+// rounding (summation order: a single row is a matrix-vector product, not a GEMM);
+// forward() itself is untouched. Letters: Tn new positions, Tc cached positions,
+// dh = D / H.
 #pragma once
 
 #include <torch/nn/module.h>
@@ -22,6 +30,12 @@ namespace cofs {
 // x: (...) -> (..., dims)
 torch::Tensor value_encoding(const torch::Tensor& x, int64_t dims);
 
+// Keys and values of one attention layer, (B, H, T, dh) each; undefined = no positions.
+struct AttentionKV {
+  torch::Tensor k, v;
+  int64_t length() const { return k.defined() ? k.size(2) : 0; }
+};
+
 class MultiheadAttentionImpl : public torch::nn::Module {
  public:
   MultiheadAttentionImpl(int64_t d_model, int64_t n_heads, double dropout);
@@ -30,6 +44,18 @@ class MultiheadAttentionImpl : public torch::nn::Module {
   // matmul). Returns (B, Tq, D).
   torch::Tensor forward(const torch::Tensor& query, const torch::Tensor& key_value,
                         const torch::Tensor& mask);
+
+  // Keys and values (B, H, T, dh) of key_value (B, T, D), as forward() projects them.
+  AttentionKV project_kv(const torch::Tensor& key_value);
+  // Attention of query (B, Tq, D) over precomputed keys/values (B, H, Tk, dh); mask as in
+  // forward(). Returns (B, Tq, D).
+  torch::Tensor attend(const torch::Tensor& query, const AttentionKV& kv, const torch::Tensor& mask);
+  // Self-attention of the last n_query positions of x_new (B, Tn, D) over the cached
+  // positions and all of x_new; appends x_new's keys/values to `cache` (B, H, Tc, dh) ->
+  // (B, H, Tc + Tn, dh). mask (n_query, Tc + Tn) additive, or undefined for none (a
+  // single query at the last position needs none). Returns (B, n_query, D).
+  torch::Tensor self_attend_cached(const torch::Tensor& x_new, AttentionKV& cache, const torch::Tensor& mask,
+                                   int64_t n_query);
 
   int64_t d_model, n_heads;
   torch::Tensor in_proj_weight;  // "in_proj_weight" (3D, D): rows [q; k; v]
@@ -60,6 +86,17 @@ class DecoderLayerImpl : public torch::nn::Module {
   // x (B, S, D), memory (B, T', D); self_mask (S, S) causal; memory_mask (B, 1, 1, T')
   torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& memory,
                         const torch::Tensor& self_mask, const torch::Tensor& memory_mask);
+
+  // forward() in two halves, for incremental decoding. self_block: the residual stream
+  // after the self-attention block, for the last n_query positions of x_new (B, Tn, D),
+  // appending x_new's self-attention keys/values to `cache`; mask (n_query, Tc + Tn) or
+  // undefined. Returns (B, n_query, D).
+  torch::Tensor self_block(const torch::Tensor& x_new, AttentionKV& cache, const torch::Tensor& mask,
+                           int64_t n_query);
+  // The cross-attention block (over the memory's keys/values from
+  // cross_attn->project_kv(memory)) and the feed-forward block on y (B, Tq, D); memory_mask
+  // (B, 1, 1, T'). Returns (B, Tq, D).
+  torch::Tensor cross_block(const torch::Tensor& y, const AttentionKV& memory_kv, const torch::Tensor& memory_mask);
 
   bool norm_first;
   MultiheadAttention self_attn{nullptr};   // "self_attn"

@@ -202,6 +202,46 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, 
   // g_psi depends on the floor alone: once per layout, not at every encoder refresh.
   const torch::Tensor boundary = model_.model->boundary_feature(p.floor);  // (B, D)
 
+  // The cache (cfg.use_cache): the decoder is fed only what it has not seen (see
+  // CofsModelImpl::decode_step), and works on the live rows only: layouts with a free
+  // token in the current object or a later one (an object boundary is where a layout can
+  // finish; retries stay inside an object). The encoder runs on the live rows, cut to
+  // their longest k (the rest is padding for all of them). Rows that are not live get a
+  // zero decoder state: they are inactive, and the heads still run on all B rows, so that
+  // the generator draws exactly what the uncached path draws.
+  const bool use_cache = cfg.use_cache;
+  DecoderCache cache;
+  std::vector<int64_t> last_free_object(static_cast<size_t>(b), -1);  // per layout, -1 = none
+  for (int64_t bi = 0; bi < b; ++bi) {
+    for (int64_t j = 0; j < k; ++j) {
+      for (int64_t r = 0; r < kT; ++r) {
+        if (!p.is_fixed(bi, j, r)) last_free_object[static_cast<size_t>(bi)] = j;
+      }
+    }
+  }
+  std::vector<int64_t> live;  // rows of the batch in the cache, ascending
+  for (int64_t bi = 0; bi < b; ++bi) live.push_back(bi);
+  torch::Tensor live_t = torch::tensor(live, torch::kLong).to(device_);  // (B') long
+  int64_t live_k = k;  // longest k among the live rows
+  auto update_live = [&](int64_t j) {
+    std::vector<int64_t> keep, keep_pos;
+    for (size_t i = 0; i < live.size(); ++i) {
+      if (last_free_object[static_cast<size_t>(live[i])] >= j) {
+        keep.push_back(live[i]);
+        keep_pos.push_back(static_cast<int64_t>(i));
+      }
+    }
+    if (keep.size() == live.size()) return;
+    if (!cache.memory_kv.empty()) cache.keep_rows(torch::tensor(keep_pos, torch::kLong).to(device_));
+    live = std::move(keep);
+    live_t = torch::tensor(live, torch::kLong).to(device_);
+    live_k = 1;
+    for (int64_t bi : live) live_k = std::max<int64_t>(live_k, counts[static_cast<size_t>(bi)]);
+  };
+  auto live_rows = [&](const torch::Tensor& x) {  // (B, ...) -> (B', ...)
+    return static_cast<int64_t>(live.size()) == b ? x : x.index_select(0, live_t);
+  };
+
   torch::Tensor memory, memory_mask;
   bool dirty = true, encoded = false;
   SampleStats st;
@@ -209,10 +249,27 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, 
     const bool need = !encoded || (dirty && (cfg.refresh == Refresh::kToken ||
                                              (cfg.refresh == Refresh::kObject && object_start)));
     if (!need) return;
-    std::tie(memory, memory_mask) = model_.model->encode(in, boundary);
+    if (use_cache) {
+      ModelInput sub;
+      sub.cond_cls = live_rows(in.cond_cls).narrow(1, 0, live_k);        // (B', K')
+      sub.cond_val = live_rows(in.cond_val).narrow(1, 0, live_k);        // (B', K', 7)
+      sub.cond_masked = live_rows(in.cond_masked).narrow(1, 0, live_k);  // (B', K', 7)
+      sub.n_objects = live_rows(in.n_objects);                           // (B')
+      auto [mem, mem_mask] = model_.model->encode(sub, live_rows(boundary));  // (B', 8K' + 1, D)
+      model_.model->set_memory(cache, mem, mem_mask);
+    } else {
+      std::tie(memory, memory_mask) = model_.model->encode(in, boundary);
+    }
     encoded = true;
     dirty = false;
     ++st.encoder_runs;
+  };
+  // Decoder state (B, D) at position t.
+  auto decode_at = [&](int64_t t) {
+    if (!use_cache) return model_.model->decode(memory, memory_mask, in.seq_cls, in.seq_val, t + 1).select(1, t);
+    auto h_live = model_.model->decode_step(cache, live_rows(in.seq_cls), live_rows(in.seq_val), t);  // (B', D)
+    if (static_cast<int64_t>(live.size()) == b) return h_live;
+    return torch::zeros({b, h_live.size(1)}, h_live.options()).index_copy_(0, live_t, h_live);
   };
 
   std::vector<uint8_t> redo(static_cast<size_t>(b));
@@ -232,10 +289,11 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, 
           any |= act[static_cast<size_t>(bi)] != 0;
         }
         if (!any) continue;
+        if (use_cache) update_live(j);
         encode_if_needed(object_start);
         object_start = false;
         const int64_t t = j * kT + r;
-        auto h = model_.model->decode(memory, memory_mask, in.seq_cls, in.seq_val, t + 1).select(1, t);  // (B, D)
+        auto h = decode_at(t);  // (B, D)
         ++st.decoder_runs;
         auto act_t = torch::from_blob(act.data(), {b}, torch::kUInt8).to(torch::kBool).to(device_);
         if (r == 0) {
@@ -283,6 +341,8 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, 
         }
       }
       dirty = true;
+      // Positions after object j's first one read its tokens, which are resampled.
+      if (use_cache) cache.truncate(j * kT + 1);
     }
   }
 

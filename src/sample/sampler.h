@@ -37,6 +37,9 @@ struct SamplingConfig {
   int max_retries = 0;       // resample an object that collides or leaves the floor
   double collision_area = 0.05;  // m^2 of footprint overlap that counts as a collision
   double outside_margin = 0.1;   // m a footprint may leave the floor plan
+  // Incremental decoding (decoder K/V cache, finished layouts dropped, encoder at the
+  // live layouts' real length). Same layouts as without it up to float rounding.
+  bool use_cache = true;
   void validate() const;
 };
 

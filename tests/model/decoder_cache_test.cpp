@@ -1,0 +1,168 @@
+// Incremental decoding (DecoderCache, CofsModelImpl::decode_step) against the uncached
+// decoder on tiny random-weight models: decoder states, class logits and mixture
+// parameters agree within 1e-5 at every position, whether positions are fed one at a
+// time or several at once, when the memory changes between steps (the refresh modes),
+// after rows are dropped and after a truncation with changed tokens; post- and pre-norm.
+// Also: the split encoder (boundary feature passed in) is bit-identical to encode().
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include "model/cofs_model.h"
+
+namespace cofs {
+namespace {
+
+ModelConfig cache_config(bool norm_first, int decoder_layers) {
+  ModelConfig c;
+  c.n_classes = 6;
+  c.max_objects = 5;
+  c.d_model = 32;
+  c.value_encoding_dims = 32;
+  c.n_heads = 4;
+  c.d_ff = 64;
+  c.n_encoder_layers = 2;
+  c.n_decoder_layers = decoder_layers;
+  c.head_hidden = 32;
+  c.head_hidden2 = 16;
+  c.resnet_width = 8;
+  c.mask_size = 32;
+  c.dropout = 0.1;  // eval mode: off
+  c.norm_first = norm_first;
+  return c;
+}
+
+ModelInput random_input(const ModelConfig& c, int64_t b, int64_t k, uint64_t seed) {
+  torch::manual_seed(seed);
+  ModelInput in;
+  in.floor = (torch::rand({b, 1, c.mask_size, c.mask_size}) > 0.3).to(torch::kFloat);  // (B, 1, m, m)
+  in.seq_cls = torch::randint(0, c.n_classes, {b, k}, torch::kLong);                   // (B, K)
+  in.seq_val = torch::rand({b, k, 7}) * 2 - 1;                                          // (B, K, 7)
+  in.cond_cls = torch::where(torch::rand({b, k}) < 0.5, in.seq_cls, torch::full_like(in.seq_cls, c.mask_token()));
+  in.cond_val = in.seq_val.clone();
+  in.cond_masked = torch::rand({b, k, 7}) < 0.5;                                        // (B, K, 7)
+  in.n_objects = torch::full({b}, k, torch::kLong);
+  return in;
+}
+
+double max_diff(const torch::Tensor& a, const torch::Tensor& b) { return (a - b).abs().max().item<double>(); }
+
+// Decoder state, class logits and the three mixture heads at position t: cached vs decode().
+void expect_same_at(CofsModel& m, const torch::Tensor& cached_h, const torch::Tensor& memory,
+                    const torch::Tensor& memory_mask, const ModelInput& in, int64_t t, const std::string& what) {
+  auto ref = m->decode(memory, memory_mask, in.seq_cls, in.seq_val, t + 1).select(1, t);  // (B, D)
+  EXPECT_LT(max_diff(cached_h, ref), 1e-5) << what << " position " << t;
+  EXPECT_LT(max_diff(m->class_logits(cached_h), m->class_logits(ref)), 1e-5) << what << " logits at " << t;
+  for (int attr : {0, 3, 6}) {
+    EXPECT_LT(max_diff(m->mixture_params(cached_h, attr), m->mixture_params(ref, attr)), 1e-5)
+        << what << " mixture " << attr << " at " << t;
+  }
+}
+
+void run_all_modes(bool norm_first, int layers) {
+  torch::NoGradGuard no_grad;
+  const ModelConfig c = cache_config(norm_first, layers);
+  torch::manual_seed(3);
+  CofsModel m(c);
+  m->eval();
+  const int64_t b = 3, k = 4, s = k * kTokensPerObject + 1;
+  const std::string what = std::string(norm_first ? "pre-norm" : "post-norm") + ", " + std::to_string(layers) + " layers";
+  const ModelInput in = random_input(c, b, k, 11);
+  auto [memory, memory_mask] = m->encode(in);
+
+  // One memory for the whole sequence (refresh once), one position per step.
+  {
+    DecoderCache cache;
+    m->set_memory(cache, memory, memory_mask);
+    for (int64_t t = 0; t < s; ++t) {
+      expect_same_at(m, m->decode_step(cache, in.seq_cls, in.seq_val, t), memory, memory_mask, in, t, what + ", once");
+    }
+  }
+  // Positions skipped (fed several at once), as when tokens are fixed.
+  {
+    DecoderCache cache;
+    m->set_memory(cache, memory, memory_mask);
+    for (int64_t t : {2, 3, 9, 10, 11, 20, 32}) {
+      expect_same_at(m, m->decode_step(cache, in.seq_cls, in.seq_val, t), memory, memory_mask, in, t, what + ", jumps");
+    }
+  }
+  // A new memory at every step (refresh token) or at every object start (refresh object).
+  for (int every : {1, kTokensPerObject}) {
+    DecoderCache cache;
+    torch::Tensor mem, mask;
+    for (int64_t t = 0; t < s; ++t) {
+      if (t % every == 0) {
+        ModelInput changed = in;
+        changed.cond_masked = in.cond_masked.clone();
+        changed.cond_masked.view({-1}).narrow(0, 0, std::min<int64_t>(t, b * k * 7)).fill_(false);
+        std::tie(mem, mask) = m->encode(changed);
+        m->set_memory(cache, mem, mask);
+      }
+      expect_same_at(m, m->decode_step(cache, in.seq_cls, in.seq_val, t), mem, mask, in, t,
+                     what + (every == 1 ? ", new memory per token" : ", new memory per object"));
+    }
+  }
+  // Rows dropped half-way, then a truncation after the tokens of object 2 change (a retry).
+  {
+    DecoderCache cache;
+    m->set_memory(cache, memory, memory_mask);
+    for (int64_t t = 0; t < 12; ++t) m->decode_step(cache, in.seq_cls, in.seq_val, t);
+    auto rows = torch::tensor(std::vector<int64_t>{0, 2}, torch::kLong);
+    cache.keep_rows(rows);
+    ModelInput sub = in;
+    sub.seq_cls = in.seq_cls.index_select(0, rows).clone();
+    sub.seq_val = in.seq_val.index_select(0, rows).clone();
+    auto sub_mem = memory.index_select(0, rows), sub_mask = memory_mask.index_select(0, rows);
+    for (int64_t t = 12; t < 22; ++t) {
+      expect_same_at(m, m->decode_step(cache, sub.seq_cls, sub.seq_val, t), sub_mem, sub_mask, sub, t, what + ", rows dropped");
+    }
+    sub.seq_cls.select(1, 2).fill_(1);
+    sub.seq_val.select(1, 2).mul_(-0.5);
+    cache.truncate(2 * kTokensPerObject + 1);
+    for (int64_t t = 2 * kTokensPerObject + 1; t < s; ++t) {
+      expect_same_at(m, m->decode_step(cache, sub.seq_cls, sub.seq_val, t), sub_mem, sub_mask, sub, t, what + ", truncated");
+    }
+  }
+}
+
+TEST(DecoderCache, MatchesUncachedDecoderPostNorm) {
+  run_all_modes(false, 3);
+  run_all_modes(false, 1);
+}
+
+TEST(DecoderCache, MatchesUncachedDecoderPreNorm) {
+  run_all_modes(true, 3);
+  run_all_modes(true, 1);
+}
+
+TEST(DecoderCache, SplitEncoderIsBitIdentical) {
+  torch::NoGradGuard no_grad;
+  const ModelConfig c = cache_config(false, 2);
+  torch::manual_seed(5);
+  CofsModel m(c);
+  m->eval();
+  const ModelInput in = random_input(c, 4, 3, 2);
+  auto [mem_a, mask_a] = m->encode(in);
+  auto [mem_b, mask_b] = m->encode(in, m->boundary_feature(in.floor));
+  EXPECT_TRUE(torch::equal(mem_a, mem_b));
+  EXPECT_TRUE(torch::equal(mask_a, mask_b));
+}
+
+TEST(DecoderCache, DecoderInputsMatchDecode) {
+  torch::NoGradGuard no_grad;
+  const ModelConfig c = cache_config(false, 1);
+  torch::manual_seed(6);
+  CofsModel m(c);
+  m->eval();
+  const ModelInput in = random_input(c, 2, 3, 4);
+  const int64_t s = 3 * kTokensPerObject + 1, d = c.d_model;
+  auto tok = m->embed_tokens(in.seq_cls, in.seq_val, torch::Tensor()).reshape({2, 3 * kTokensPerObject, d});
+  auto sos = m->class_embedding->weight[c.sos_token()].view({1, 1, d}).expand({2, 1, d});
+  auto all = torch::cat({sos, tok.narrow(1, 0, s - 1)}, 1) + m->position_embedding->weight.narrow(0, 0, s).unsqueeze(0);
+  for (auto [a, e] : {std::pair<int64_t, int64_t>{0, 1}, {0, s}, {1, 2}, {5, 17}, {8, 9}, {9, 10}, {16, s}}) {
+    EXPECT_TRUE(torch::equal(m->decoder_inputs(in.seq_cls, in.seq_val, a, e), all.narrow(1, a, e - a)))
+        << "positions [" << a << ", " << e << ")";
+  }
+}
+
+}  // namespace
+}  // namespace cofs

@@ -1,0 +1,147 @@
+// The sampler with and without its decoder cache (SamplingConfig::use_cache) on tiny
+// random-weight models: for every refresh mode, the same seed gives the same layouts
+// (classes exactly, values within 1e-4 — the two paths differ only in float rounding)
+// and the same encoder/decoder pass counts, with layouts of different k in one batch,
+// objects fixed by a condition (layouts that finish early are dropped from the cache),
+// and --max-retries (resampled objects truncate the cache).
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "sample/sampler.h"
+#include "sample_test_util.h"
+
+namespace cofs {
+namespace {
+
+// The tiny test model with more decoder layers (the cache keeps layer 0 across memory
+// refreshes and recomputes the others, so one layer would not exercise it).
+LoadedModel deeper_tiny_model(bool norm_first) {
+  LoadedModel m = test::tiny_model();
+  m.meta.config.n_decoder_layers = 3;
+  m.meta.config.n_encoder_layers = 2;
+  m.meta.config.norm_first = norm_first;
+  torch::manual_seed(17);
+  m.model = CofsModel(m.meta.config);
+  m.model->eval();
+  return m;
+}
+
+void expect_same_layouts(const std::vector<Layout>& a, const std::vector<Layout>& b, const std::string& what) {
+  ASSERT_EQ(a.size(), b.size()) << what;
+  for (size_t i = 0; i < a.size(); ++i) {
+    ASSERT_EQ(a[i].objects.size(), b[i].objects.size()) << what << " layout " << i;
+    for (size_t j = 0; j < a[i].objects.size(); ++j) {
+      const Object& x = a[i].objects[j];
+      const Object& y = b[i].objects[j];
+      EXPECT_EQ(x.label, y.label) << what << " layout " << i << " object " << j;
+      const auto vx = AttrBounds::values_of(x), vy = AttrBounds::values_of(y);
+      for (size_t v = 0; v < vx.size(); ++v) {
+        EXPECT_NEAR(vx[v], vy[v], 1e-4) << what << " layout " << i << " object " << j << " value " << v;
+      }
+    }
+  }
+}
+
+// Requests of different k, one with a condition whose last objects are fully given
+// (that layout finishes before its last object) and one with scattered fixed tokens.
+std::vector<SampleRequest> mixed_requests(const ModelMeta& meta) {
+  const FloorPlan floor = test::test_floor();
+  std::vector<SampleRequest> reqs;
+  for (int k : {2, 6, 4}) {
+    SampleRequest r;
+    r.floor = floor;
+    r.n_objects = k;
+    reqs.push_back(r);
+  }
+  SampleRequest fixed_tail;
+  fixed_tail.floor = floor;
+  fixed_tail.n_objects = 5;
+  for (int j = 0; j < 5; ++j) {
+    ObjectCondition oc;
+    if (j >= 3) {  // objects 3 and 4 fully given
+      oc.label = meta.object_types[static_cast<size_t>(j)];
+      oc.values = {0.5f * static_cast<float>(j) - 1.0f, 0.4f, -0.3f, 0.4f, 0.3f, 0.5f, 0.25f};
+    } else if (j == 1) {  // a class and a yaw
+      oc.label = meta.object_types[2];
+      oc.values[6] = -1.0f;
+    }
+    fixed_tail.condition.objects.push_back(oc);
+  }
+  reqs.push_back(fixed_tail);
+  SampleRequest partial;
+  partial.floor = floor;
+  partial.n_objects = 3;
+  ObjectCondition oc;
+  oc.values[0] = 0.7f;  // x only
+  oc.values[4] = 0.2f;  // half height only
+  partial.condition.objects.push_back(oc);
+  reqs.push_back(partial);
+  return reqs;
+}
+
+void check_cache_on_off(LoadedModel& model, const std::vector<SampleRequest>& reqs, int max_retries,
+                        const std::string& what) {
+  Sampler sampler(model, torch::kCPU);
+  for (Refresh mode : {Refresh::kToken, Refresh::kObject, Refresh::kOnce}) {
+    for (uint64_t seed : {1u, 2u}) {
+      SamplingConfig cfg;
+      cfg.refresh = mode;
+      cfg.seed = seed;
+      cfg.max_retries = max_retries;
+      cfg.temperature = 0.9;
+      cfg.use_cache = false;
+      SampleStats off_stats, on_stats;
+      const auto off = sampler.sample(reqs, cfg, &off_stats);
+      cfg.use_cache = true;
+      const auto on = sampler.sample(reqs, cfg, &on_stats);
+      const std::string w = what + ", refresh " + refresh_name(mode) + ", seed " + std::to_string(seed);
+      expect_same_layouts(off, on, w);
+      EXPECT_EQ(off_stats.encoder_runs, on_stats.encoder_runs) << w;
+      EXPECT_EQ(off_stats.decoder_runs, on_stats.decoder_runs) << w;
+      EXPECT_EQ(off_stats.retries, on_stats.retries) << w;
+      if (max_retries > 0) {
+        EXPECT_GT(on_stats.retries, 0) << w << ": no retry exercised";
+      }
+    }
+  }
+}
+
+TEST(SamplerCache, SameLayoutsWithAndWithoutCacheEveryRefreshMode) {
+  LoadedModel model = deeper_tiny_model(false);
+  check_cache_on_off(model, mixed_requests(model.meta), 0, "post-norm");
+}
+
+TEST(SamplerCache, SameLayoutsWithAndWithoutCachePreNormOneLayer) {
+  LoadedModel model = deeper_tiny_model(true);
+  check_cache_on_off(model, mixed_requests(model.meta), 0, "pre-norm");
+  LoadedModel shallow = test::tiny_model();  // one decoder layer: layer 0 is also the last
+  check_cache_on_off(shallow, mixed_requests(shallow.meta), 0, "one layer");
+}
+
+TEST(SamplerCache, SameLayoutsWithAndWithoutCacheWithRetries) {
+  LoadedModel model = deeper_tiny_model(false);
+  std::vector<SampleRequest> reqs = mixed_requests(model.meta);
+  check_cache_on_off(model, reqs, 3, "max-retries 3");
+}
+
+TEST(SamplerCache, SingleLayoutAndSameSeedRepeats) {
+  LoadedModel model = deeper_tiny_model(false);
+  Sampler sampler(model, torch::kCPU);
+  SampleRequest r;
+  r.floor = test::test_floor();
+  r.n_objects = 8;
+  SamplingConfig cfg;
+  for (Refresh mode : {Refresh::kToken, Refresh::kObject, Refresh::kOnce}) {
+    cfg.refresh = mode;
+    cfg.use_cache = true;
+    const auto a = sampler.sample({r}, cfg);
+    const auto b = sampler.sample({r}, cfg);
+    expect_same_layouts(a, b, std::string("repeat, refresh ") + refresh_name(mode));
+    cfg.use_cache = false;
+    expect_same_layouts(a, sampler.sample({r}, cfg), std::string("batch 1, refresh ") + refresh_name(mode));
+  }
+}
+
+}  // namespace
+}  // namespace cofs
