@@ -8,6 +8,7 @@ data:
 network:
   d_model: 256
   value_encoding_dims: 256       # gamma: 128 frequencies x (sin, cos)
+  value_encoding_min_freq: 1.5707963267948966  # ATISS: 6.283185307179586 (2 pi), see docs/quality.md
   n_heads: 4
   d_ff: 1024
   n_encoder_layers: 4

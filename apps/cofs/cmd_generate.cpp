@@ -8,8 +8,11 @@
 
 #include "command.h"
 #include "core/error.h"
+#include "core/file_io.h"
+#include "eval/report.h"
 #include "layout/condition.h"
 #include "layout/scene_json.h"
+#include "render/render.h"
 #include "sampling_cli.h"
 
 namespace {
@@ -27,19 +30,39 @@ void report(const std::vector<Layout>& layouts, const std::vector<std::string>& 
   spdlog::info("{} layouts, {} objects in {:.2f} s ({:.1f} ms per layout; {} encoder and {} decoder passes)",
                st.layouts, st.objects, st.seconds, 1000.0 * st.seconds / std::max<int64_t>(1, st.layouts),
                st.encoder_runs, st.decoder_runs);
-  if (st.retries > 0 || st.unresolved > 0) {
-    spdlog::info("max-retries: {} objects resampled, {} still colliding or outside the floor", st.retries,
-                 st.unresolved);
-  }
+  spdlog::info("plausibility guard: {} objects resampled, {} still colliding or outside the floor", st.retries,
+               st.unresolved);
 }
 
 struct GenerateArgs {
   cli::ModelArgs model;
   cli::SamplingArgs sampling;
   cli::OutputArgs out;
-  std::string floorplan, condition;
-  int objects = 0, num = 1;
+  std::string floorplan, condition, grid;
+  int objects = 0, num = 1, floors = 1;
 };
+
+// A contact sheet of the layouts: one column per floor plan, `per_floor` rows.
+void write_grid(const std::vector<Layout>& layouts, int per_floor, const std::string& path) {
+  RenderOptions ro;
+  ro.size = 256;
+  std::vector<Image> images;
+  images.reserve(layouts.size());
+  for (const auto& l : layouts) images.push_back(render_image(l, ro));
+  std::vector<std::vector<const Image*>> columns;
+  std::vector<std::string> names, rows;
+  for (size_t i = 0; i < images.size(); ++i) {
+    const size_t c = i / static_cast<size_t>(per_floor);
+    if (columns.size() <= c) {
+      columns.emplace_back();
+      names.push_back("floor " + std::to_string(c));
+    }
+    columns[c].push_back(&images[i]);
+  }
+  for (int r = 0; r < per_floor; ++r) rows.push_back("layout " + std::to_string(r));
+  write_file_atomic(path, plot_render_grid_png(names, columns, rows));
+  std::cout << path << ": grid of " << layouts.size() << " layouts\n";
+}
 
 COFS_COMMAND("generate", "Generate layouts for a floor plan (optionally with a --condition file)", [](CLI::App& app) {
   auto a = std::make_shared<GenerateArgs>();
@@ -49,11 +72,18 @@ COFS_COMMAND("generate", "Generate layouts for a floor plan (optionally with a -
   app.add_option("--floorplan", a->floorplan, "floor plan: scene JSON, ATISS room folder or boxes.npz "
                                               "(default: a procedural floor of the room type)");
   app.add_option("--objects", a->objects, "number of objects (default: drawn from the training data)");
-  app.add_option("--num", a->num, "number of layouts, generated in one batch")->capture_default_str();
+  app.add_option("--num", a->num, "number of layouts per floor plan, generated in one batch")->capture_default_str();
+  app.add_option("--floors", a->floors,
+                 "number of procedural floor plans (seeds --seed, --seed + 1, ...; not with --floorplan)")
+      ->capture_default_str();
+  app.add_option("--grid", a->grid, "also write a PNG contact sheet of all layouts (one column per floor plan)");
   app.add_option("--condition", a->condition, "condition JSON: fixed classes/positions/sizes/yaws (docs/condition-json.md)");
   return [a]() {
     if (a->num < 1 || a->num > 4096) throw InputError("--num must be in [1, 4096], got " + std::to_string(a->num));
     if (a->objects < 0) throw InputError("--objects must be >= 0");
+    if (a->floors < 1 || a->floors > 256) throw InputError("--floors must be in [1, 256], got " + std::to_string(a->floors));
+    if (a->floors > 1 && !a->floorplan.empty()) throw InputError("--floors > 1 needs procedural floors: drop --floorplan");
+    if (static_cast<int64_t>(a->floors) * a->num > 4096) throw InputError("--floors x --num must be at most 4096");
     LayoutCondition cond;
     if (!a->condition.empty()) {
       cond = read_condition_json(a->condition);
@@ -61,16 +91,21 @@ COFS_COMMAND("generate", "Generate layouts for a floor plan (optionally with a -
     }
     auto session = cli::open_model(a->model);
     const SamplingConfig cfg = cli::sampling_config(a->sampling);
-    const FloorPlan floor = cli::floor_for(a->floorplan, session->model.meta.room_type, a->sampling.seed);
-    std::vector<SampleRequest> reqs(static_cast<size_t>(a->num));
-    for (auto& r : reqs) {
-      r.floor = floor;
-      r.n_objects = a->objects;
-      r.condition = cond;
+    std::vector<SampleRequest> reqs;
+    for (int f = 0; f < a->floors; ++f) {
+      const FloorPlan floor = cli::floor_for(a->floorplan, session->model.meta.room_type, a->sampling.seed + static_cast<uint64_t>(f));
+      for (int i = 0; i < a->num; ++i) {
+        SampleRequest r;
+        r.floor = floor;
+        r.n_objects = a->objects;
+        r.condition = cond;
+        reqs.push_back(std::move(r));
+      }
     }
     SampleStats st;
     const auto layouts = session->sampler->sample(reqs, cfg, &st);
     report(layouts, cli::write_layouts(layouts, a->out, "layout"), st);
+    if (!a->grid.empty()) write_grid(layouts, a->num, a->grid);
     return 0;
   };
 });

@@ -33,7 +33,8 @@ void add_sampling_options(CLI::App& app, SamplingArgs& a) {
                  "encoder re-run: token (the paper's sampler), object, once (standard conditional sampler)")
       ->capture_default_str();
   app.add_option("--max-retries", a.max_retries,
-                 "resample an object that collides or leaves the floor up to R times (beyond the paper)")
+                 "plausibility guard: resample an object that collides or leaves the floor up to R times "
+                 "(beyond the paper; 0 = the paper's raw sampler)")
       ->capture_default_str();
 }
 

@@ -26,7 +26,7 @@ struct SamplingArgs {
   uint64_t seed = 1;
   double temperature = 1.0;
   std::string refresh = "token";
-  int max_retries = 0;
+  int max_retries = 8;  // the plausibility guard, on by default; 0 = the paper's raw sampler
 };
 
 struct OutputArgs {

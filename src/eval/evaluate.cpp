@@ -12,6 +12,7 @@
 
 #include "core/error.h"
 #include "core/file_io.h"
+#include "eval/behaviour.h"
 #include "core/progress.h"
 #include "data/dataset.h"
 #include "eval/features.h"
@@ -51,7 +52,22 @@ Json physical_json(const PhysicalStats& s, const PhysicalOptions& o) {
               {"outside_scenes", s.outside_scenes},
               {"outside_objects", s.outside_objects},
               {"outside_scene_rate", s.outside_scene_rate()},
-              {"outside_object_rate", s.outside_object_rate()}};
+              {"outside_object_rate", s.outside_object_rate()},
+              {"wall_objects", s.wall_objects},
+              {"wall_objects_facing", s.wall_objects_facing},
+              {"orientation_rate", s.orientation_rate()}};
+}
+
+// Copy test and yaw dependence (behaviour.h) on the evaluated rooms (the first 100).
+Json behaviour_json(LoadedModel& lm, const std::vector<Layout>& rooms, const torch::Device& device) {
+  const std::vector<Layout> some(rooms.begin(), rooms.begin() + static_cast<std::ptrdiff_t>(std::min<size_t>(rooms.size(), 100)));
+  const CopyStats c = copy_test(lm, some, 3.0, device);
+  int64_t n = 0;
+  const double dep = yaw_dependence(lm, some, device, &n);
+  Json copy = {{"objects", c.objects}, {"tolerance_bins", 3.0}, {"class", c.class_rate()}};
+  const char* names[7] = {"tx", "ty", "tz", "sx", "sy", "sz", "yaw"};
+  for (int a = 0; a < 7; ++a) copy[names[a]] = c.value_rate(a);
+  return Json{{"copy", copy}, {"yaw_dependence_tv", dep}, {"yaw_dependence_rooms", n}};
 }
 
 Json rules_json(const RuleStats& r) {
@@ -78,12 +94,16 @@ Json test_nll(LoadedModel& lm, const std::vector<Layout>& rooms, const torch::De
   const uint64_t seed = static_cast<uint64_t>(get("training", "seed", 1));
   const size_t vb = static_cast<size_t>(std::max(1.0, get("validation", "batch_size", 128)));
   Tokenizer tok{lm.meta.object_types, lm.meta.bounds, lm.meta.room_side, lm.meta.config.mask_size};
-  std::vector<RoomTokens> tokens;
-  for (const auto& r : rooms) tokens.push_back(tok.encode(r, 0.0, {}));
-  const auto [sum, count] = teacher_forced_nll(lm.model, tokens, {mask_min, mask_max}, seed, vb, device);
-  return Json{{"per_token", count > 0 ? sum / count : 0.0},
-              {"per_room", rooms.empty() ? 0.0 : sum / static_cast<double>(rooms.size())},
-              {"tokens", count},
+  // Random object order per room (as training sees them), unrotated.
+  const std::vector<RoomTokens> tokens = encode_for_scoring(tok, rooms, "none", seed);
+  const NllBreakdown nll = teacher_forced_nll(lm.model, tokens, {mask_min, mask_max}, seed, vb, device);
+  Json by_attribute;
+  for (int g = 0; g < 4; ++g) by_attribute[NllBreakdown::group_name(g)] = nll.mean(g);
+  return Json{{"per_token", nll.per_token()},
+              {"per_room", rooms.empty() ? 0.0 : nll.total_sum() / static_cast<double>(rooms.size())},
+              {"by_attribute", by_attribute},
+              {"tokens", nll.total_count()},
+              {"behaviour", behaviour_json(lm, rooms, device)},
               {"rooms", rooms.size()},
               {"masking", {mask_min, mask_max}},
               {"batch_size", vb},

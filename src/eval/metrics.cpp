@@ -310,6 +310,10 @@ double PhysicalStats::outside_object_rate() const {
   return objects > 0 ? static_cast<double>(outside_objects) / static_cast<double>(objects) : 0.0;
 }
 
+double PhysicalStats::orientation_rate() const {
+  return wall_objects > 0 ? static_cast<double>(wall_objects_facing) / static_cast<double>(wall_objects) : 1.0;
+}
+
 PhysicalStats physical_stats(const std::vector<Layout>& layouts, const PhysicalOptions& opts) {
   PhysicalStats s;
   for (const auto& l : layouts) {
@@ -329,6 +333,10 @@ PhysicalStats physical_stats(const std::vector<Layout>& layouts, const PhysicalO
         s.outside_objects += 1;
         scene_outside = true;
       }
+      if (is_wall_standing(l.objects[i].label)) {
+        s.wall_objects += 1;
+        if (back_faces_nearest_wall(l.objects[i], l.floor)) s.wall_objects_facing += 1;
+      }
       if (!floor_obj[i]) continue;
       for (size_t j = i + 1; j < n; ++j) {
         if (!floor_obj[j]) continue;
@@ -344,6 +352,10 @@ PhysicalStats physical_stats(const std::vector<Layout>& layouts, const PhysicalO
     s.outside_scenes += scene_outside ? 1 : 0;
   }
   return s;
+}
+
+double implausibility(const PhysicalStats& s) {
+  return (s.collision_scene_rate() + s.outside_object_rate() + (1.0 - s.orientation_rate())) / 3.0;
 }
 
 RuleStats rule_stats(const std::vector<Layout>& layouts) {

@@ -89,15 +89,24 @@ struct PhysicalStats {
   int64_t colliding_pairs = 0;
   int64_t outside_scenes = 0;     // scenes with an object outside the floor plan
   int64_t outside_objects = 0;    // objects (ceiling objects too) outside the floor plan
+  int64_t wall_objects = 0;       // is_wall_standing() objects
+  int64_t wall_objects_facing = 0;  // ... of them with their back to the nearest wall
   double collision_scene_rate() const;
   double collision_object_rate() const;
   double outside_scene_rate() const;
   double outside_object_rate() const;
+  // Share of wall-standing objects whose back faces the nearest wall (1 when none).
+  double orientation_rate() const;
 };
 // Collisions: pairs of floor objects (is_ceiling_object excluded) whose footprints
 // overlap by more than `collision_area`. Out of boundary: outside_distance() above
 // `outside_margin` (every object: a lamp hanging outside the room is wrong too).
+// Orientation: back_faces_nearest_wall() over the is_wall_standing() objects.
 PhysicalStats physical_stats(const std::vector<Layout>& layouts, const PhysicalOptions& opts = {});
+// One number for checkpoint choice (lower is better, 0 for the synthetic ground truth):
+// the mean of the share of rooms with a collision, the share of objects out of the floor
+// and the share of wall-standing objects not facing away from their nearest wall.
+double implausibility(const PhysicalStats& s);
 
 // check_layout() over layouts: mean score() and the share that passes every rule; the
 // number of layouts breaking each rule.

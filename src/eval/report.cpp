@@ -405,9 +405,27 @@ std::string format_report_markdown(const Json& r) {
       [](const Json& s) { return rate(s["physical"], "outside_scene_rate"); });
   row("objects out of bounds", rate(gp, "outside_object_rate"),
       [](const Json& s) { return rate(s["physical"], "outside_object_rate"); });
+  row("wall objects with their back to the nearest wall", rate(gp, "orientation_rate"),
+      [](const Json& s) { return rate(s["physical"], "orientation_rate"); });
   row("rule score (mean)", num(gt["rules"], "mean_score", 3), [](const Json& s) { return num(s["rules"], "mean_score", 3); });
   row("rooms passing every rule", rate(gt["rules"], "pass_rate"), [](const Json& s) { return rate(s["rules"], "pass_rate"); });
   row("test NLL per token (teacher forced)", "-", [](const Json& s) { return num(s["nll"], "per_token", 4); });
+  for (const char* g : {"class", "translation", "size", "angle"}) {
+    row(std::string("... ") + g + " tokens", "-", [g](const Json& s) {
+      return s["nll"].contains("by_attribute") ? num(s["nll"]["by_attribute"], g, 4) : std::string("-");
+    });
+  }
+  auto behaviour = [](const Json& s, const char* key, const char* sub) -> std::string {
+    if (!s["nll"].is_object() || !s["nll"].contains("behaviour")) return "-";
+    const Json& b = s["nll"]["behaviour"];
+    return sub ? num(b[key], sub, 3) : num(b, key, 3);
+  };
+  row("copy test (C shows the layout): class copied", "-", [&](const Json& s) { return behaviour(s, "copy", "class"); });
+  row("copy test: position x / yaw within 3 bins", "-", [&](const Json& s) {
+    return behaviour(s, "copy", "tx") + " / " + behaviour(s, "copy", "yaw");
+  });
+  row("yaw dependence on position (total variation, 0 = none)", "-",
+      [&](const Json& s) { return behaviour(s, "yaw_dependence_tv", nullptr); });
   row("synthesis ms / layout, batched", "-", [](const Json& s) { return num(s["time"], "batched_ms_per_layout", 1); });
   row("synthesis ms / layout, batch 1", "-", [](const Json& s) { return num(s["time"], "batch1_ms_per_layout", 1); });
   row("parameters (M)", "-", [](const Json& s) { return num(s, "parameters", 2, 1e-6); });

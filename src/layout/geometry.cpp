@@ -147,6 +147,42 @@ double distance_to_boundary(const FloorPlan& floor, Vec2 p) {
   return best;
 }
 
+double ray_distance_to_boundary(const FloorPlan& floor, Vec2 p, Vec2 dir) {
+  double best = std::numeric_limits<double>::infinity();
+  auto ring_hit = [&](const std::vector<Vec2>& r) {
+    const size_t n = r.size();
+    for (size_t i = 0; i < n; ++i) {
+      const Vec2 a = r[i], b = r[(i + 1) % n];
+      // p + t dir = a + u (b - a), t >= 0, u in [0, 1].
+      const double ex = b.x - a.x, ez = b.z - a.z;
+      const double den = dir.x * ez - dir.z * ex;
+      if (std::abs(den) < 1e-12) continue;  // parallel
+      const double wx = a.x - p.x, wz = a.z - p.z;
+      const double t = (wx * ez - wz * ex) / den;
+      const double u = (wx * dir.z - wz * dir.x) / den;
+      if (t >= 0 && u >= -1e-9 && u <= 1 + 1e-9) best = std::min(best, t);
+    }
+  };
+  for (const auto& poly : floor.polygons) {
+    ring_hit(poly.outer);
+    for (const auto& h : poly.holes) ring_hit(h);
+  }
+  return best;
+}
+
+bool back_faces_nearest_wall(const Object& o, const FloorPlan& floor, double tolerance) {
+  const Vec2 c{o.position.x, o.position.z};
+  if (floor.empty() || !floor.contains(c)) return false;
+  const Vec2 front = front_direction(o.yaw);
+  const Vec2 right{front.z, -front.x};  // local +x
+  const double hz = o.half_size.z, hx = o.half_size.x;
+  const double back_gap = ray_distance_to_boundary(floor, c, {-front.x, -front.z}) - hz;
+  const double front_gap = ray_distance_to_boundary(floor, c, front) - hz;
+  const double right_gap = ray_distance_to_boundary(floor, c, right) - hx;
+  const double left_gap = ray_distance_to_boundary(floor, c, {-right.x, -right.z}) - hx;
+  return back_gap <= std::min({front_gap, right_gap, left_gap}) + tolerance;
+}
+
 double outside_distance(const Object& o, const FloorPlan& floor) {
   double worst = 0.0;
   for (const auto& c : footprint(o)) {

@@ -33,6 +33,14 @@ double outside_area(const Object& o, const FloorPlan& floor);
 double outside_distance(const Object& o, const FloorPlan& floor);
 // Distance from a point to the floor boundary.
 double distance_to_boundary(const FloorPlan& floor, Vec2 p);
+// Distance from p along the unit direction `dir` to the first crossing of the floor
+// boundary (infinity when the ray crosses none).
+double ray_distance_to_boundary(const FloorPlan& floor, Vec2 p, Vec2 dir);
+// Orientation check: the gaps between the object's footprint and the floor boundary,
+// measured from its centre along its four local axes (back, front, left, right), and
+// whether the back gap is the smallest (within `tolerance` metres), i.e. the object
+// turns its back to its nearest wall. False when the centre is outside the floor.
+bool back_faces_nearest_wall(const Object& o, const FloorPlan& floor, double tolerance = 0.05);
 
 // Shoelace area of an open ring: positive when counter-clockwise in (x, z).
 double signed_area(const std::vector<Vec2>& ring);

@@ -83,4 +83,14 @@ bool is_ceiling_object(std::string_view label) {
   return label == "ceiling_lamp" || label == "pendant_lamp";
 }
 
+bool is_wall_standing(std::string_view label) {
+  static const char* const kLabels[] = {"double_bed", "single_bed", "kids_bed", "wardrobe", "bookshelf",
+                                        "shelf", "cabinet", "children_cabinet", "tv_stand", "wine_cabinet",
+                                        "dressing_table", "console_table"};
+  for (const char* l : kLabels) {
+    if (label == l) return true;
+  }
+  return false;
+}
+
 }  // namespace cofs

@@ -52,7 +52,7 @@ torch::Tensor CofsModelImpl::embed_tokens(const torch::Tensor& cls, const torch:
                                           const torch::Tensor& masked) {
   const int64_t d = cfg_.d_model;
   auto cls_emb = class_embedding(cls).unsqueeze(2);                   // (B, K, 1, D)
-  auto val_emb = value_encoding(val, cfg_.value_encoding_dims);       // (B, K, 7, D)
+  auto val_emb = value_encoding(val, cfg_.value_encoding_dims, cfg_.value_encoding_min_freq);  // (B, K, 7, D)
   auto tok = torch::cat({cls_emb, val_emb}, 2);                       // (B, K, 8, D)
   if (masked.defined()) {
     auto mask_vec = class_embedding->weight[cfg_.mask_token()].view({1, 1, 1, d});
@@ -214,6 +214,21 @@ torch::Tensor CofsModelImpl::mixture_params(const torch::Tensor& h, int attr) {
   if (attr < 3) return translation_head->forward(h);
   if (attr < 6) return size_head->forward(h);
   return angle_head->forward(h);
+}
+
+torch::Tensor CofsModelImpl::class_logits_step(const torch::Tensor& h) {
+  return linear_rows(h, class_head->weight, class_head->bias);
+}
+
+torch::Tensor CofsModelImpl::mixture_params_step(const torch::Tensor& h, int attr) {
+  TORCH_CHECK(attr >= 0 && attr < kTokensPerObject - 1, "mixture_params_step: attr ", attr);
+  nn::Sequential& head = attr < 3 ? translation_head : attr < 6 ? size_head : angle_head;
+  // make_head: Linear, ReLU, Linear, ReLU, Linear.
+  auto lin = [&](size_t i, const torch::Tensor& x) {
+    auto& l = *head[i]->as<nn::Linear>();
+    return linear_rows(x, l.weight, l.bias);
+  };
+  return lin(4, torch::relu(lin(2, torch::relu(lin(0, h)))));  // (..., 3M)
 }
 
 ModelOutput CofsModelImpl::heads(const torch::Tensor& h, int64_t k) {

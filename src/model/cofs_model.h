@@ -109,6 +109,10 @@ class CofsModelImpl : public torch::nn::Module {
   // Heads on decoder states h (..., D).
   torch::Tensor class_logits(const torch::Tensor& h);              // (..., C + 1)
   torch::Tensor mixture_params(const torch::Tensor& h, int attr);  // (..., 3M), attr in 0..6
+  // The same heads for the cached sampler, equal up to float rounding (through
+  // linear_rows: a single row is a matrix-vector product).
+  torch::Tensor class_logits_step(const torch::Tensor& h);              // (..., C + 1)
+  torch::Tensor mixture_params_step(const torch::Tensor& h, int attr);  // (..., 3M)
   // Heads for full sequences from decoder states (B, 8K + 1, D).
   ModelOutput heads(const torch::Tensor& h, int64_t k);
 

@@ -9,12 +9,19 @@ namespace cofs {
 
 namespace F = torch::nn::functional;
 
-torch::Tensor value_encoding(const torch::Tensor& x, int64_t dims) {
+torch::Tensor value_encoding(const torch::Tensor& x, int64_t dims, double min_freq) {
   TORCH_CHECK(dims % 2 == 0, "value_encoding: dims must be even, got ", dims);
+  TORCH_CHECK(min_freq > 0, "value_encoding: min_freq must be > 0, got ", min_freq);
   const int64_t half = dims / 2;
   auto i = torch::arange(half, x.options().dtype(torch::kFloat));
-  // sigma_i = 2 pi / 0.1^(2 i / dims) = 2 pi * 10^(2 i / dims)
-  auto sigma = 2.0 * M_PI * torch::pow(10.0, 2.0 * i / static_cast<double>(dims));  // (dims/2)
+  torch::Tensor sigma;  // (dims/2)
+  if (min_freq == 2.0 * M_PI || half < 2) {
+    // sigma_i = 2 pi / 0.1^(2 i / dims) = 2 pi * 10^(2 i / dims)
+    sigma = 2.0 * M_PI * torch::pow(10.0, 2.0 * i / static_cast<double>(dims));
+  } else {
+    const double top = 2.0 * M_PI * std::pow(10.0, static_cast<double>(dims - 2) / static_cast<double>(dims));
+    sigma = min_freq * torch::pow(top / min_freq, i / static_cast<double>(half - 1));
+  }
   auto arg = x.to(torch::kFloat).unsqueeze(-1) * sigma;  // (..., dims/2)
   return torch::cat({torch::sin(arg), torch::cos(arg)}, -1);  // (..., dims)
 }
@@ -63,19 +70,15 @@ torch::Tensor MultiheadAttentionImpl::forward(const torch::Tensor& query,
   return out_proj(out);
 }
 
-namespace {
-
-// x (..., in) W^T + b for W (out, in) -> (..., out). One row (batch 1, one new position:
-// every step of incremental decoding at batch 1) is a matrix-vector product: a GEMM would
-// pack the whole weight matrix to multiply it with a single row. More rows: addmm, as
-// Linear does.
-torch::Tensor rows_linear(const torch::Tensor& x, const torch::Tensor& w, const torch::Tensor& b) {
+torch::Tensor linear_rows(const torch::Tensor& x, const torch::Tensor& w, const torch::Tensor& b) {
   const int64_t in = w.size(1), out = w.size(0), rows = x.numel() / in;
   auto sizes = x.sizes().vec();
   sizes.back() = out;
   if (rows == 1) return torch::addmv(b, w, x.reshape({in})).view(sizes);
   return torch::addmm(b, x.reshape({rows, in}), w.t()).view(sizes);
 }
+
+namespace {
 
 // softmax(q k^T / sqrt(dh) + mask) v for q (B, H, Tq, dh), k, v (B, H, Tk, dh), heads
 // merged: (B, Tq, D) before the output projection. forward()'s arithmetic.
@@ -94,7 +97,7 @@ AttentionKV MultiheadAttentionImpl::project_kv(const torch::Tensor& key_value) {
   const int64_t b = key_value.size(0), tk = key_value.size(1), dh = d_model / n_heads;
   auto wkv = in_proj_weight.narrow(0, d_model, 2 * d_model);
   auto bkv = in_proj_bias.narrow(0, d_model, 2 * d_model);
-  auto kv = rows_linear(key_value, wkv, bkv).view({b, tk, 2, n_heads, dh}).permute({2, 0, 3, 1, 4});  // (2, B, H, Tk, dh)
+  auto kv = linear_rows(key_value, wkv, bkv).view({b, tk, 2, n_heads, dh}).permute({2, 0, 3, 1, 4});  // (2, B, H, Tk, dh)
   return {kv[0], kv[1]};
 }
 
@@ -103,8 +106,8 @@ torch::Tensor MultiheadAttentionImpl::attend(const torch::Tensor& query, const A
   const int64_t b = query.size(0), tq = query.size(1), dh = d_model / n_heads;
   auto wq = in_proj_weight.narrow(0, 0, d_model);
   auto bq = in_proj_bias.narrow(0, 0, d_model);
-  auto q = rows_linear(query, wq, bq).view({b, tq, n_heads, dh}).transpose(1, 2);  // (B, H, Tq, dh)
-  return rows_linear(attention_core(q, kv.k, kv.v, mask, attn_dropout, d_model), out_proj->weight, out_proj->bias);
+  auto q = linear_rows(query, wq, bq).view({b, tq, n_heads, dh}).transpose(1, 2);  // (B, H, Tq, dh)
+  return linear_rows(attention_core(q, kv.k, kv.v, mask, attn_dropout, d_model), out_proj->weight, out_proj->bias);
 }
 
 torch::Tensor MultiheadAttentionImpl::self_attend_cached(const torch::Tensor& x_new, AttentionKV& cache,
@@ -114,13 +117,13 @@ torch::Tensor MultiheadAttentionImpl::self_attend_cached(const torch::Tensor& x_
   torch::Tensor q;
   AttentionKV added;
   if (n_query == tn) {  // every new position queries: one fused projection, as forward()
-    auto qkv = rows_linear(x_new, in_proj_weight, in_proj_bias);                    // (B, Tn, 3D)
+    auto qkv = linear_rows(x_new, in_proj_weight, in_proj_bias);                    // (B, Tn, 3D)
     auto parts = qkv.view({b, tn, 3, n_heads, dh}).permute({2, 0, 3, 1, 4});  // (3, B, H, Tn, dh)
     q = parts[0];
     added = {parts[1], parts[2]};
   } else {
     auto xq = x_new.narrow(1, tn - n_query, n_query);  // (B, n_query, D)
-    q = rows_linear(xq, in_proj_weight.narrow(0, 0, d_model), in_proj_bias.narrow(0, 0, d_model))
+    q = linear_rows(xq, in_proj_weight.narrow(0, 0, d_model), in_proj_bias.narrow(0, 0, d_model))
             .view({b, n_query, n_heads, dh})
             .transpose(1, 2);  // (B, H, n_query, dh)
     added = project_kv(x_new);
@@ -131,7 +134,7 @@ torch::Tensor MultiheadAttentionImpl::self_attend_cached(const torch::Tensor& x_
     cache.k = torch::cat({cache.k, added.k}, 2);  // (B, H, Tc + Tn, dh)
     cache.v = torch::cat({cache.v, added.v}, 2);
   }
-  return rows_linear(attention_core(q, cache.k, cache.v, mask, attn_dropout, d_model), out_proj->weight,
+  return linear_rows(attention_core(q, cache.k, cache.v, mask, attn_dropout, d_model), out_proj->weight,
                      out_proj->bias);  // (B, n_query, D)
 }
 
@@ -197,8 +200,8 @@ torch::Tensor DecoderLayerImpl::self_block(const torch::Tensor& x_new, Attention
 torch::Tensor DecoderLayerImpl::cross_block(const torch::Tensor& y, const AttentionKV& memory_kv,
                                             const torch::Tensor& memory_mask) {
   auto ff = [&](const torch::Tensor& z) {
-    auto hidden = dropout(F::gelu(rows_linear(z, linear1->weight, linear1->bias)));  // (B, Tq, d_ff)
-    return rows_linear(hidden, linear2->weight, linear2->bias);
+    auto hidden = dropout(F::gelu(linear_rows(z, linear1->weight, linear1->bias)));  // (B, Tq, d_ff)
+    return linear_rows(hidden, linear2->weight, linear2->bias);
   };
   if (norm_first) {
     auto z = y + dropout(cross_attn->attend(norm2(y), memory_kv, memory_mask));

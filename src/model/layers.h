@@ -24,11 +24,18 @@
 
 namespace cofs {
 
-// gamma(x) = [sin(sigma_i x), cos(sigma_i x)], sigma_i = 2 pi / 0.1^(2 i / dims),
-// i = 0 .. dims/2 - 1: ATISS's FixedPositionalEncoding, the sane reading of the paper's
-// "128 levels" (its literal 2^k pi, k < 128, overflows float precision).
+// gamma(x) = [sin(sigma_i x), cos(sigma_i x)], i = 0 .. dims/2 - 1. With min_freq = 2 pi
+// (kAtissMinFrequency): sigma_i = 2 pi / 0.1^(2 i / dims), ATISS's FixedPositionalEncoding,
+// the sane reading of the paper's "128 levels" (its literal 2^k pi, k < 128, overflows
+// float precision). Otherwise sigma_i runs geometrically from min_freq to ATISS's top
+// frequency 2 pi 10^((dims - 2) / dims) (model_config.h says why).
 // x: (...) -> (..., dims)
-torch::Tensor value_encoding(const torch::Tensor& x, int64_t dims);
+torch::Tensor value_encoding(const torch::Tensor& x, int64_t dims, double min_freq = 6.283185307179586);
+
+// x (..., in) W^T + b for W (out, in) -> (..., out), what Linear computes up to float
+// rounding; a single row is a matrix-vector product (a GEMM would pack all of W to
+// multiply it with one row: every step of incremental decoding at batch 1).
+torch::Tensor linear_rows(const torch::Tensor& x, const torch::Tensor& w, const torch::Tensor& b);
 
 // Keys and values of one attention layer, (B, H, T, dh) each; undefined = no positions.
 struct AttentionKV {

@@ -2,6 +2,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <cmath>
 #include <functional>
 #include <map>
 
@@ -41,6 +42,7 @@ const std::map<std::string, Field>& fields() {
       {"resnet_width", field(&ModelConfig::resnet_width)},
       {"mask_size", field(&ModelConfig::mask_size)},
       {"value_encoding_dims", field(&ModelConfig::value_encoding_dims)},
+      {"value_encoding_min_freq", field(&ModelConfig::value_encoding_min_freq)},
   };
   return f;
 }
@@ -65,6 +67,9 @@ void ModelConfig::validate() const {
   require(head_hidden >= 1 && head_hidden2 >= 1, "head sizes must be >= 1");
   require(resnet_width >= 4 && resnet_width % 4 == 0, "resnet_width must be a multiple of 4, >= 4");
   require(mask_size >= 16 && mask_size % 16 == 0, "mask_size must be a multiple of 16, >= 16");
+  require(std::isfinite(value_encoding_min_freq) && value_encoding_min_freq > 0 &&
+              value_encoding_min_freq <= kAtissMinFrequency,
+          "value_encoding_min_freq must be in (0, 2 pi], got " + std::to_string(value_encoding_min_freq));
   require(value_encoding_dims == d_model,
           "value_encoding_dims must equal d_model (" + std::to_string(d_model) + ")");
 }
@@ -84,6 +89,7 @@ ModelConfig ModelConfig::from_json(const std::string& text, const std::string& w
   }
   if (!j.is_object()) throw InputError(where + ": model config must be a JSON object");
   ModelConfig c;
+  c.value_encoding_min_freq = kAtissMinFrequency;  // checkpoints written before the field existed
   for (const auto& [k, v] : j.items()) {
     const auto it = fields().find(k);
     if (it == fields().end()) throw InputError(where + ": unknown model config field '" + k + "'");

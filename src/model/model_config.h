@@ -16,6 +16,8 @@ namespace cofs {
 
 // Tokens per object, in this order: class, tx, ty, tz, sx, sy, sz, yaw.
 constexpr int kTokensPerObject = 8;
+// ATISS's lowest value-encoding frequency, 2 pi.
+constexpr double kAtissMinFrequency = 6.283185307179586;
 
 struct ModelConfig {
   int n_classes = 21;       // C: object classes of the room type (ATISS object_types)
@@ -33,6 +35,12 @@ struct ModelConfig {
   int resnet_width = 64;    // ResNet-18 base width (64 = the standard ResNet-18)
   int mask_size = 64;       // floor mask input, pixels
   int value_encoding_dims = 256;  // gamma: 128 frequencies x (sin, cos); must equal d_model
+  // gamma's lowest angular frequency; the highest stays ATISS's 2 pi 10^((D-2)/D), with
+  // geometric spacing between them. ATISS (FixedPositionalEncoding) starts at 2 pi, so a
+  // value and the value 1 away (x = -0.5 and 0.5: opposite walls) share the coarse bands;
+  // pi / 2 makes the lowest band monotone over [-1, 1] (a deviation, docs/quality.md).
+  // Checkpoints without the field are ATISS's: kAtissMinFrequency.
+  double value_encoding_min_freq = 1.5707963267948966;
 
   int n_positions() const { return kTokensPerObject * max_objects + 1; }
   int mask_token() const { return n_classes + 2; }  // class_embedding rows: C, end, sos, mask

@@ -297,7 +297,8 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, 
         ++st.decoder_runs;
         auto act_t = torch::from_blob(act.data(), {b}, torch::kUInt8).to(torch::kBool).to(device_);
         if (r == 0) {
-          auto logits = model_.model->class_logits(h).narrow(-1, 0, n_cls).to(torch::kCPU).to(torch::kFloat);
+          auto all_logits = use_cache ? model_.model->class_logits_step(h) : model_.model->class_logits(h);  // (B, C + 1)
+          auto logits = all_logits.narrow(-1, 0, n_cls).to(torch::kCPU).to(torch::kFloat);
           auto probs = torch::softmax(logits / cfg.temperature, -1);
           auto c = torch::multinomial(probs, 1, false, gen).squeeze(-1).to(device_);  // (B)
           auto col = in.seq_cls.select(1, j);
@@ -305,7 +306,10 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, 
           auto ccol = in.cond_cls.select(1, j);
           ccol.copy_(torch::where(act_t, c, ccol));
         } else {
-          auto params = model_.model->mixture_params(h, static_cast<int>(r - 1)).to(torch::kCPU).to(torch::kFloat);
+          const int attr = static_cast<int>(r - 1);
+          auto params = (use_cache ? model_.model->mixture_params_step(h, attr) : model_.model->mixture_params(h, attr))
+                            .to(torch::kCPU)
+                            .to(torch::kFloat);  // (B, 3M)
           auto v = mixture_sample(params, cfg.temperature, gen).to(device_);  // (B)
           auto col = in.seq_val.select(1, j).select(1, r - 1);
           col.copy_(torch::where(act_t, v, col));

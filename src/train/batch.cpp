@@ -2,6 +2,12 @@
 
 #include <torch/torch.h>
 
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+#include "model/mixture.h"
+
 namespace cofs {
 
 uint64_t seed_mix(uint64_t a, uint64_t b, uint64_t c) {
@@ -65,25 +71,81 @@ ModelInput make_batch(const std::vector<const RoomTokens*>& rooms, const ModelCo
   return in;
 }
 
-std::pair<double, double> teacher_forced_nll(CofsModel& model, const std::vector<RoomTokens>& rooms,
-                                             const MaskingOptions& masking, uint64_t seed,
-                                             size_t batch_size, const torch::Device& device) {
+double draw_rotation(const std::string& mode, std::mt19937_64& rng) {
+  if (mode == "none") return 0.0;
+  if (mode == "quarter") return static_cast<double>(rng() % 4) * M_PI / 2.0;
+  return std::uniform_real_distribution<double>(0.0, 2.0 * M_PI)(rng);
+}
+
+std::vector<RoomTokens> encode_for_scoring(const Tokenizer& tok, const std::vector<Layout>& rooms,
+                                           const std::string& augment_rotation, uint64_t seed) {
+  std::vector<RoomTokens> out;
+  out.reserve(rooms.size());
+  for (size_t i = 0; i < rooms.size(); ++i) {
+    std::mt19937_64 rng(seed_mix(seed, 0x5c0e, i));
+    const double angle = draw_rotation(augment_rotation, rng);
+    std::vector<int> order(rooms[i].objects.size());
+    std::iota(order.begin(), order.end(), 0);
+    std::shuffle(order.begin(), order.end(), rng);
+    out.push_back(tok.encode(rooms[i], angle, order));
+  }
+  return out;
+}
+
+void dequantize(RoomTokens& room, double bins, double angle_bins, std::mt19937_64& rng) {
+  if (bins <= 0 && angle_bins <= 0) return;
+  const double bin = 2.0 / (kMixtureBins - 1);
+  std::uniform_real_distribution<double> unit(-1.0, 1.0);
+  for (size_t i = 0; i < room.val.size(); ++i) {
+    const double w = (i % 7 == 6 ? angle_bins : bins) * bin;
+    if (w <= 0) continue;
+    room.val[i] = static_cast<float>(std::clamp(room.val[i] + w * unit(rng), -1.0, 1.0));
+  }
+}
+
+double NllBreakdown::per_token() const {
+  const double c = total_count();
+  return c > 0 ? total_sum() / c : 0.0;
+}
+
+double NllBreakdown::mean(int group) const { return count[group] > 0 ? sum[group] / count[group] : 0.0; }
+
+const char* NllBreakdown::group_name(int group) {
+  static const char* names[4] = {"class", "translation", "size", "angle"};
+  return names[group];
+}
+
+void NllBreakdown::add(const TokenNll& nll) {
+  auto cls = (nll.cls * nll.cls_valid).sum();
+  torch::Tensor cont = (nll.cont * nll.obj_valid.unsqueeze(-1)).sum(std::vector<int64_t>{0, 1});  // (7)
+  const double n_obj = nll.obj_valid.sum().item<double>();
+  sum[kClass] += cls.item<double>();
+  count[kClass] += nll.cls_valid.sum().item<double>();
+  sum[kTranslation] += cont.narrow(0, 0, 3).sum().item<double>();
+  sum[kSize] += cont.narrow(0, 3, 3).sum().item<double>();
+  sum[kAngle] += cont.narrow(0, 6, 1).sum().item<double>();
+  count[kTranslation] += 3 * n_obj;
+  count[kSize] += 3 * n_obj;
+  count[kAngle] += n_obj;
+}
+
+NllBreakdown teacher_forced_nll(CofsModel& model, const std::vector<RoomTokens>& rooms,
+                                const MaskingOptions& masking, uint64_t seed, size_t batch_size,
+                                const torch::Device& device) {
   TORCH_CHECK(batch_size > 0, "teacher_forced_nll: batch size 0");
   torch::NoGradGuard no_grad;
   const bool was_training = model->is_training();
   model->eval();
-  double sum = 0, count = 0;
+  NllBreakdown out;
   for (size_t start = 0, bi = 0; start < rooms.size(); start += batch_size, ++bi) {
     std::vector<const RoomTokens*> batch;
     for (size_t i = start; i < std::min(rooms.size(), start + batch_size); ++i) batch.push_back(&rooms[i]);
     std::mt19937_64 rng(seed_mix(seed, 0xfa1, bi));
     ModelInput in = make_batch(batch, model->config(), masking, rng, device);
-    TokenNll nll = model->token_nll(model->forward(in), in);
-    sum += nll.sum().item<double>();
-    count += nll.count().item<double>();
+    out.add(model->token_nll(model->forward(in), in));
   }
   model->train(was_training);
-  return {sum, count};
+  return out;
 }
 
 }  // namespace cofs

@@ -22,12 +22,39 @@ ModelInput make_batch(const std::vector<const RoomTokens*>& rooms, const ModelCo
                       const MaskingOptions& masking, std::mt19937_64& rng,
                       const torch::Device& device);
 
+// Uniform dequantisation noise (a deviation from the paper, see train_config.h): every
+// position and size value of `room` moves by U(-bins, bins) bin widths of the 256-bin
+// mixture (bin width 2/255), the yaw by U(-angle_bins, angle_bins); clipped to [-1, 1].
+// The same noisy room feeds C and S.
+void dequantize(RoomTokens& room, double bins, double angle_bins, std::mt19937_64& rng);
+
+// Rooms tokenised the way training sees them: a random object order per room and a
+// rotation drawn by `augment_rotation` ("any", "quarter", "none"), both from
+// seed_mix(seed, 0x5c0e, room index), so every validation scores the same sequences.
+std::vector<RoomTokens> encode_for_scoring(const Tokenizer& tok, const std::vector<Layout>& rooms,
+                                           const std::string& augment_rotation, uint64_t seed);
+// A rotation in radians for the augmentation mode (any: U(0, 2 pi); quarter: k pi / 2).
+double draw_rotation(const std::string& augment_rotation, std::mt19937_64& rng);
+
+// Sums and counts of the per-token NLL, in total and by attribute group.
+struct NllBreakdown {
+  enum Group { kClass = 0, kTranslation = 1, kSize = 2, kAngle = 3 };
+  double sum[4] = {0, 0, 0, 0};
+  double count[4] = {0, 0, 0, 0};
+  double total_sum() const { return sum[0] + sum[1] + sum[2] + sum[3]; }
+  double total_count() const { return count[0] + count[1] + count[2] + count[3]; }
+  double per_token() const;       // total NLL / total count (0 when empty)
+  double mean(int group) const;   // per token of one group (0 when empty)
+  void add(const TokenNll& nll);  // accumulates one batch (valid tokens only)
+  static const char* group_name(int group);  // "class", "translation", "size", "angle"
+};
+
 // Teacher-forced NLL of `rooms` (the trainer's validation pass, also the test NLL of
 // `cofs evaluate`): batches of `batch_size`, masking drawn from seed_mix(seed, 0xfa1,
-// batch index), eval mode, no gradients. Returns {sum over tokens, token count}.
-std::pair<double, double> teacher_forced_nll(CofsModel& model, const std::vector<RoomTokens>& rooms,
-                                             const MaskingOptions& masking, uint64_t seed,
-                                             size_t batch_size, const torch::Device& device);
+// batch index), eval mode, no gradients.
+NllBreakdown teacher_forced_nll(CofsModel& model, const std::vector<RoomTokens>& rooms,
+                                const MaskingOptions& masking, uint64_t seed, size_t batch_size,
+                                const torch::Device& device);
 
 // 64-bit mix of several integers (splitmix64), for per-step / per-sample seeds.
 uint64_t seed_mix(uint64_t a, uint64_t b, uint64_t c = 0);

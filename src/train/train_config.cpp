@@ -1,5 +1,7 @@
 #include "train/train_config.h"
 
+#include <cmath>
+
 #include <nlohmann/json.hpp>
 #include <yaml-cpp/yaml.h>
 
@@ -77,6 +79,8 @@ const std::map<std::string, Key>& keys() {
       {"data.val_splits", list(&TrainConfig::val_splits)},
       {"data.augment_rotation", str(&TrainConfig::augment_rotation)},
       {"data.max_objects", num(&TrainConfig::max_objects)},
+      {"data.dequantize_bins", num(&TrainConfig::dequantize_bins)},
+      {"data.dequantize_angle_bins", num(&TrainConfig::dequantize_angle_bins)},
       {"training.batch_size", num(&TrainConfig::batch_size)},
       {"training.lr", num(&TrainConfig::lr)},
       {"training.weight_decay", num(&TrainConfig::weight_decay)},
@@ -94,6 +98,9 @@ const std::map<std::string, Key>& keys() {
       {"validation.every_steps", num(&TrainConfig::val_every_steps)},
       {"validation.batch_size", num(&TrainConfig::val_batch_size)},
       {"validation.max_rooms", num(&TrainConfig::val_max_rooms)},
+      {"validation.sample_rooms", num(&TrainConfig::val_sample_rooms)},
+      {"validation.sample_every", num(&TrainConfig::val_sample_every)},
+      {"validation.sample_refresh", str(&TrainConfig::val_sample_refresh)},
   };
   return k;
 }
@@ -118,6 +125,10 @@ void TrainConfig::validate() const {
           "data.augment_rotation must be any, quarter or none, got '" + augment_rotation + "'");
   require(!train_splits.empty(), "data.train_splits is empty");
   require(max_objects >= 0, "data.max_objects must be >= 0");
+  require(std::isfinite(dequantize_bins) && dequantize_bins >= 0 && dequantize_bins <= 16,
+          "data.dequantize_bins must be in [0, 16], got " + std::to_string(dequantize_bins));
+  require(std::isfinite(dequantize_angle_bins) && dequantize_angle_bins >= 0 && dequantize_angle_bins <= 32,
+          "data.dequantize_angle_bins must be in [0, 32], got " + std::to_string(dequantize_angle_bins));
   require(batch_size >= 1, "training.batch_size must be >= 1, got " + std::to_string(batch_size));
   require(lr > 0 && lr < 1, "training.lr must be in (0, 1)");
   require(weight_decay >= 0, "training.weight_decay must be >= 0");
@@ -130,6 +141,9 @@ void TrainConfig::validate() const {
   require(log_every >= 1 && checkpoint_every >= 1, "training.log_every/checkpoint_every must be >= 1");
   require(val_every_epochs >= 1 && val_every_steps >= 0, "validation.every_* out of range");
   require(val_batch_size >= 1 && val_max_rooms >= 0, "validation.batch_size/max_rooms out of range");
+  require(val_sample_rooms >= 0 && val_sample_every >= 1, "validation.sample_rooms/sample_every out of range");
+  require(val_sample_refresh == "token" || val_sample_refresh == "object" || val_sample_refresh == "once",
+          "validation.sample_refresh must be token, object or once, got '" + val_sample_refresh + "'");
 }
 
 void TrainConfig::set(const std::string& key, const std::string& value) {

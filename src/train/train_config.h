@@ -2,11 +2,12 @@
 // validation), overridable per key with `--set section.key=value`. Torch-free.
 //
 //   data:       dataset, train_splits, val_splits, augment_rotation (any|quarter|none),
-//               max_objects (0 = the room type's limit)
+//               dequantize_bins, dequantize_angle_bins, max_objects (0 = the room type's limit)
 //   network:    every ModelConfig field (n_classes / max_objects come from the data)
 //   training:   batch_size, lr, weight_decay, warmup_steps, grad_clip, epochs, max_steps,
 //               seed, mask_min, mask_max, log_every, checkpoint_every, init_from
-//   validation: every_epochs, every_steps, batch_size, max_rooms
+//   validation: every_epochs, every_steps, batch_size, max_rooms, sample_rooms,
+//               sample_every, sample_refresh
 #pragma once
 
 #include <cstdint>
@@ -25,6 +26,15 @@ struct TrainConfig {
   std::vector<std::string> val_splits = {"val"};
   std::string augment_rotation = "any";             // uniform 0..360 degrees (COFS)
   int max_objects = 0;                              // 0 = the room type's max_objects
+  // Uniform dequantisation noise on every continuous value, in bins of the 256-bin
+  // mixture: U(-d, d) bin widths (2/255 each). A deviation from the paper (0 = the
+  // paper): values that sit on exact numbers (quarter-turn yaws, catalogue sizes) let
+  // the log-scales reach their floor and the yaw head collapse to input-independent
+  // spikes; with the noise the density has a width of about a bin (docs/quality.md).
+  double dequantize_bins = 1.0;
+  // The same for the yaw, wider: quarter-turn yaws with 1 bin still collapsed (a tiny
+  // model copied a yaw shown in C 18% of the time; with 8 bins 92%, docs/quality.md).
+  double dequantize_angle_bins = 8.0;
   // network
   ModelConfig network;
   // training (the paper's values)
@@ -46,6 +56,13 @@ struct TrainConfig {
   int64_t val_every_steps = 0;  // > 0 overrides val_every_epochs
   int val_batch_size = 128;
   int val_max_rooms = 0;        // 0 = all
+  // Plausibility of sampled layouts on the first `sample_rooms` validation floors (their
+  // object counts, raw sampler, temperature 1), every `sample_every` validations: rooms
+  // with a collision, objects out of the floor, orientation (logged). When on, best.pt is
+  // the checkpoint with the lowest implausibility() rather than the lowest NLL.
+  int val_sample_rooms = 0;
+  int val_sample_every = 1;
+  std::string val_sample_refresh = "once";  // token | object | once
 
   void validate() const;  // throws InputError naming the key
   // "section.key" = value (YAML scalar syntax; lists as [a, b] or a,b).

@@ -20,6 +20,8 @@
 #include "layout/room_type.h"
 #include "model/checkpoint.h"
 #include "model/tokenizer.h"
+#include "eval/metrics.h"
+#include "sample/sampler.h"
 #include "train/batch.h"
 #include "train/plot.h"
 
@@ -105,12 +107,6 @@ void transfer_from(CofsModel& model, const fs::path& path, const std::vector<std
                path.string(), copied, reinit, kept);
 }
 
-double rotation_for(const std::string& mode, std::mt19937_64& rng) {
-  if (mode == "none") return 0.0;
-  if (mode == "quarter") return static_cast<double>(rng() % 4) * M_PI / 2.0;
-  return std::uniform_real_distribution<double>(0.0, 2.0 * M_PI)(rng);
-}
-
 void append_line(const fs::path& path, const std::string& line) {
   std::ofstream out(path, std::ios::app);
   out << line << "\n";
@@ -194,9 +190,9 @@ TrainResult train_model(const TrainConfig& cfg_in, const TrainOptions& opts) {
   meta.command = opts.command;
 
   Tokenizer tok{meta.object_types, meta.bounds, meta.room_side, meta.config.mask_size};
-  std::vector<RoomTokens> val_tokens;
-  val_tokens.reserve(val_rooms.size());
-  for (const auto& r : val_rooms) val_tokens.push_back(tok.encode(r, 0.0, {}));
+  // Validation scores the sequences the way training draws them (object order, rotation,
+  // masking), fixed by the seed so that every validation sees the same ones.
+  const std::vector<RoomTokens> val_tokens = encode_for_scoring(tok, val_rooms, cfg.augment_rotation, cfg.seed);
 
   // Model and optimizer.
   torch::manual_seed(seed_mix(cfg.seed, 0x1417));
@@ -210,6 +206,7 @@ TrainResult train_model(const TrainConfig& cfg_in, const TrainOptions& opts) {
   const fs::path log_path = opts.out_dir / "train_log.jsonl";
   int64_t step = 0;
   double best_val = INFINITY, last_val = 0;
+  double best_implausible = INFINITY;  // implausibility() of best.pt, when sampling is on
   if (opts.resume && fs::exists(last_path)) {
     LoadedModel prev = load_checkpoint(last_path, device);
     if (prev.meta.config.to_json() != meta.config.to_json() || prev.meta.object_types != meta.object_types) {
@@ -226,9 +223,13 @@ TrainResult train_model(const TrainConfig& cfg_in, const TrainOptions& opts) {
     load_optimizer_state(last_path, optimizer);
     const Json st = Json::parse(prev.meta.train_state);
     step = st.value("step", int64_t{0});
-    best_val = st.value("best_val_nll", INFINITY);
-    if (st.contains("best_val_nll") && st["best_val_nll"].is_null()) best_val = INFINITY;
-    last_val = st.value("val_nll", 0.0);
+    // null before the first validation; read as double (a float default would round it).
+    best_val = st.contains("best_val_nll") && st["best_val_nll"].is_number() ? st["best_val_nll"].get<double>()
+                                                                               : INFINITY;
+    last_val = st.contains("val_nll") && st["val_nll"].is_number() ? st["val_nll"].get<double>() : 0.0;
+    if (st.contains("best_implausibility") && st["best_implausibility"].is_number()) {
+      best_implausible = st["best_implausibility"].get<double>();
+    }
     truncate_log(log_path, step);
     spdlog::info("resumed from {} at step {}", last_path.string(), step);
   } else {
@@ -253,17 +254,43 @@ TrainResult train_model(const TrainConfig& cfg_in, const TrainOptions& opts) {
     st["epoch"] = s / steps_per_epoch;
     st["best_val_nll"] = std::isfinite(best_val) ? Json(best_val) : Json(nullptr);
     st["val_nll"] = last_val;
+    st["best_implausibility"] = std::isfinite(best_implausible) ? Json(best_implausible) : Json(nullptr);
     return st.dump();
   };
   auto save = [&](const fs::path& p, int64_t s, bool with_optimizer) {
     meta.train_state = state_json(s);
     save_checkpoint(p, model, meta, with_optimizer ? &optimizer : nullptr);
   };
-  auto validate = [&]() -> double {
-    if (val_tokens.empty()) return NAN;
-    const auto [sum, count] = teacher_forced_nll(model, val_tokens, {cfg.mask_min, cfg.mask_max}, cfg.seed,
-                                                 static_cast<size_t>(cfg.val_batch_size), device);
-    return sum / std::max(1.0, count);
+  auto validate = [&]() -> NllBreakdown {
+    return teacher_forced_nll(model, val_tokens, {cfg.mask_min, cfg.mask_max}, cfg.seed,
+                              static_cast<size_t>(cfg.val_batch_size), device);
+  };
+
+  // Layouts sampled on the first validation floors (their object counts, no guard):
+  // how plausible the model's rooms are, which the NLL alone does not tell.
+  const bool sample_val = cfg.val_sample_rooms > 0 && !val_rooms.empty();
+  auto sample_plausibility = [&]() -> PhysicalStats {
+    torch::NoGradGuard ng;
+    LoadedModel lm{meta, model};
+    Sampler sampler(lm, device);
+    SamplingConfig sc;
+    sc.refresh = parse_refresh(cfg.val_sample_refresh);
+    sc.max_retries = 0;
+    std::vector<Layout> generated;
+    const size_t n = std::min(val_rooms.size(), static_cast<size_t>(cfg.val_sample_rooms));
+    for (size_t start = 0; start < n; start += 32) {
+      std::vector<SampleRequest> requests;
+      for (size_t i = start; i < std::min(n, start + 32); ++i) {
+        SampleRequest r;
+        r.floor = val_rooms[i].floor;
+        r.n_objects = std::max<int>(1, static_cast<int>(val_rooms[i].objects.size()));
+        requests.push_back(std::move(r));
+      }
+      sc.seed = seed_mix(cfg.seed, 0x5a3e, start);
+      for (auto& l : sampler.sample(requests, sc)) generated.push_back(std::move(l));
+    }
+    model->train();
+    return physical_stats(generated);
   };
 
   SignalScope signals;
@@ -271,6 +298,7 @@ TrainResult train_model(const TrainConfig& cfg_in, const TrainOptions& opts) {
   TrainResult result;
   model->train();
   double window_loss = 0;
+  NllBreakdown window_parts;
   int64_t window_steps = 0, samples_done = 0;
   const auto t0 = std::chrono::steady_clock::now();
   auto window_t0 = t0;
@@ -320,11 +348,12 @@ TrainResult train_model(const TrainConfig& cfg_in, const TrainOptions& opts) {
     for (int64_t i = lo; i < hi; ++i) {
       std::mt19937_64 rng(seed_mix(cfg.seed, static_cast<uint64_t>(step), static_cast<uint64_t>(i - lo)));
       const Layout& room = train_rooms[static_cast<size_t>(perm[static_cast<size_t>(i)])];
-      const double angle = rotation_for(cfg.augment_rotation, rng);
+      const double angle = draw_rotation(cfg.augment_rotation, rng);
       std::vector<int> order(room.objects.size());
       std::iota(order.begin(), order.end(), 0);
       std::shuffle(order.begin(), order.end(), rng);
       batch_tokens.push_back(tok.encode(room, angle, order));
+      dequantize(batch_tokens.back(), cfg.dequantize_bins, cfg.dequantize_angle_bins, rng);
     }
     std::vector<const RoomTokens*> ptrs;
     for (const auto& t : batch_tokens) ptrs.push_back(&t);
@@ -339,6 +368,10 @@ TrainResult train_model(const TrainConfig& cfg_in, const TrainOptions& opts) {
     optimizer.zero_grad();
     TokenNll nll = model->token_nll(model->forward(in), in);
     auto loss = nll.sum() / nll.count();
+    {
+      torch::NoGradGuard ng;
+      window_parts.add(nll);
+    }
     loss.backward();
     const double grad_norm = torch::nn::utils::clip_grad_norm_(model->parameters(), cfg.grad_clip);
     optimizer.step();
@@ -367,23 +400,40 @@ TrainResult train_model(const TrainConfig& cfg_in, const TrainOptions& opts) {
       row["lr"] = lr;
       row["grad_norm"] = grad_norm;
       row["samples_per_s"] = dt > 0 ? window_steps * bsz / dt : 0.0;
+      for (int g = 0; g < 4; ++g) row[std::string("train_") + NllBreakdown::group_name(g)] = window_parts.mean(g);
       append_line(log_path, row.dump());
       result.last_train_loss = window_loss / window_steps;
       window_loss = 0;
+      window_parts = NllBreakdown();
       window_steps = 0;
       window_t0 = now;
     }
-    if (do_val || (step == total_steps && !val_tokens.empty())) {
-      last_val = validate();
+    if ((do_val || step == total_steps) && !val_tokens.empty()) {
+      const NllBreakdown v = validate();
+      last_val = v.per_token();
       Json row;
       row["step"] = step;
       row["epoch"] = static_cast<double>(step) / steps_per_epoch;
       row["val_nll"] = last_val;
-      append_line(log_path, row.dump());
-      if (last_val < best_val) {
-        best_val = last_val;
-        save(best_path, step, false);
+      for (int g = 0; g < 4; ++g) row[std::string("val_") + NllBreakdown::group_name(g)] = v.mean(g);
+      const int64_t val_index = cfg.val_every_steps > 0 ? step / cfg.val_every_steps
+                                                        : step / steps_per_epoch / cfg.val_every_epochs;
+      bool better = false;
+      if (sample_val && (val_index % cfg.val_sample_every == 0 || step == total_steps)) {
+        const PhysicalStats ps = sample_plausibility();
+        const double imp = implausibility(ps);
+        row["val_collision_rooms"] = ps.collision_scene_rate();
+        row["val_outside_objects"] = ps.outside_object_rate();
+        row["val_orientation"] = ps.orientation_rate();
+        row["val_implausibility"] = imp;
+        better = imp < best_implausible || (imp == best_implausible && last_val < best_val);
+        if (better) best_implausible = imp;
+      } else if (!sample_val) {
+        better = last_val < best_val;
       }
+      append_line(log_path, row.dump());
+      if (last_val < best_val) best_val = last_val;
+      if (better) save(best_path, step, false);
     }
     if (step % cfg.checkpoint_every == 0 || step == total_steps) save(last_path, step, true);
     if (!opts.quiet) {

@@ -180,6 +180,27 @@ TEST(Physical, CollisionAndOutOfBoundaryRatesOnConstructedLayouts) {
   EXPECT_DOUBLE_EQ(physical_stats({}).collision_scene_rate(), 0.0);
 }
 
+TEST(Physical, OrientationOfWallObjects) {
+  const FloorPlan floor = FloorPlan::from_points({{-2, -2}, {2, -2}, {2, 2}, {-2, 2}});
+  Layout l;
+  l.floor = floor;
+  l.objects = {
+      box("wardrobe", 0, 1, -1.7f, 1, 1, 0.3f),    // back to z = -2, front +z (yaw 0)
+      box("wardrobe", 0, 1, 1.7f, 1, 1, 0.3f),     // the same yaw at z = +2: facing the wall
+      box("nightstand", 1, 0.3f, 1, 0.2f, 0.3f, 0.2f),  // not a wall object
+  };
+  l.objects[1].yaw = 0.0f;
+  const PhysicalStats s = physical_stats({l});
+  EXPECT_EQ(s.wall_objects, 2);
+  EXPECT_EQ(s.wall_objects_facing, 1);
+  EXPECT_DOUBLE_EQ(s.orientation_rate(), 0.5);
+  EXPECT_NEAR(implausibility(s), (0.0 + 0.0 + 0.5) / 3.0, 1e-12);
+  // The synthetic generator's rooms: every wall object faces away from its nearest wall.
+  const PhysicalStats gt = physical_stats(synth_rooms(room_type("bedroom"), 5, 50));
+  EXPECT_GT(gt.wall_objects, 50);
+  EXPECT_GE(gt.orientation_rate(), 0.97);
+}
+
 TEST(Rules, SynthRoomsPassAndBrokenRoomsDoNot) {
   const auto rooms = synth_rooms(room_type("bedroom"), 3, 4);
   const RuleStats s = rule_stats(rooms);

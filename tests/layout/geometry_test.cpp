@@ -136,5 +136,31 @@ TEST(FloorPlanTest, FromTrianglesKeepsHolesAndOverlapsFallBackToUnion) {
   EXPECT_NEAR(u.area(), 3.0, 1e-9);
 }
 
+TEST(Geometry, RayDistanceToBoundary) {
+  const FloorPlan f = FloorPlan::from_points({{-2, -1}, {2, -1}, {2, 1}, {-2, 1}});
+  EXPECT_NEAR(ray_distance_to_boundary(f, {0, 0}, {1, 0}), 2.0, 1e-9);
+  EXPECT_NEAR(ray_distance_to_boundary(f, {0.5, 0}, {-1, 0}), 2.5, 1e-9);
+  EXPECT_NEAR(ray_distance_to_boundary(f, {0, 0.25}, {0, 1}), 0.75, 1e-9);
+  const double d = std::sqrt(0.5);
+  EXPECT_NEAR(ray_distance_to_boundary(f, {0, 0}, {d, d}), std::sqrt(2.0), 1e-9);
+  EXPECT_TRUE(std::isinf(ray_distance_to_boundary(f, {5, 0}, {1, 0})));  // outside, pointing away
+}
+
+TEST(Geometry, BackFacesNearestWall) {
+  // A 4 x 3 room; a wardrobe (2 m wide, 0.6 m deep) against the wall z = -1.5.
+  const FloorPlan f = FloorPlan::from_points({{-2, -1.5}, {2, -1.5}, {2, 1.5}, {-2, 1.5}});
+  EXPECT_TRUE(back_faces_nearest_wall(box(0, -1.2, 1.0, 0.3, 0.0, "wardrobe"), f));       // faces +z, into the room
+  EXPECT_FALSE(back_faces_nearest_wall(box(0, -1.2, 1.0, 0.3, kPi, "wardrobe"), f));      // faces the wall
+  EXPECT_FALSE(back_faces_nearest_wall(box(0, -1.2, 0.3, 1.0, kPi / 2, "wardrobe"), f));  // side to the wall
+  // A bed in a corner: head against x = -2 (front +x), a side against z = -1.5 too.
+  EXPECT_TRUE(back_faces_nearest_wall(box(-1.0, -0.7, 0.8, 1.0, kPi / 2, "double_bed"), f));
+  EXPECT_FALSE(back_faces_nearest_wall(box(-1.0, -0.7, 0.8, 1.0, -kPi / 2, "double_bed"), f));
+  // Centre outside the floor: not facing anything.
+  EXPECT_FALSE(back_faces_nearest_wall(box(3, 0, 0.5, 0.3, 0.0), f));
+  EXPECT_TRUE(is_wall_standing("wardrobe"));
+  EXPECT_TRUE(is_wall_standing("double_bed"));
+  EXPECT_FALSE(is_wall_standing("nightstand"));
+}
+
 }  // namespace
 }  // namespace cofs

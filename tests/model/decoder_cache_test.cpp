@@ -2,7 +2,8 @@
 // decoder on tiny random-weight models: decoder states, class logits and mixture
 // parameters agree within 1e-5 at every position, whether positions are fed one at a
 // time or several at once, when the memory changes between steps (the refresh modes),
-// after rows are dropped and after a truncation with changed tokens; post- and pre-norm.
+// after rows are dropped and after a truncation with changed tokens; post- and pre-norm;
+// batch 1 (matrix-vector products) and 3.
 // Also: the split encoder (boundary feature passed in) is bit-identical to encode().
 #include <gtest/gtest.h>
 #include <torch/torch.h>
@@ -46,26 +47,29 @@ ModelInput random_input(const ModelConfig& c, int64_t b, int64_t k, uint64_t see
 
 double max_diff(const torch::Tensor& a, const torch::Tensor& b) { return (a - b).abs().max().item<double>(); }
 
-// Decoder state, class logits and the three mixture heads at position t: cached vs decode().
+// Decoder state, class logits and the three mixture heads at position t: cached (with the
+// sampler's step heads) vs decode() (with the teacher-forcing heads).
 void expect_same_at(CofsModel& m, const torch::Tensor& cached_h, const torch::Tensor& memory,
                     const torch::Tensor& memory_mask, const ModelInput& in, int64_t t, const std::string& what) {
   auto ref = m->decode(memory, memory_mask, in.seq_cls, in.seq_val, t + 1).select(1, t);  // (B, D)
   EXPECT_LT(max_diff(cached_h, ref), 1e-5) << what << " position " << t;
-  EXPECT_LT(max_diff(m->class_logits(cached_h), m->class_logits(ref)), 1e-5) << what << " logits at " << t;
+  EXPECT_LT(max_diff(m->class_logits_step(cached_h), m->class_logits(ref)), 1e-5) << what << " logits at " << t;
   for (int attr : {0, 3, 6}) {
-    EXPECT_LT(max_diff(m->mixture_params(cached_h, attr), m->mixture_params(ref, attr)), 1e-5)
+    EXPECT_LT(max_diff(m->mixture_params_step(cached_h, attr), m->mixture_params(ref, attr)), 1e-5)
         << what << " mixture " << attr << " at " << t;
   }
 }
 
-void run_all_modes(bool norm_first, int layers) {
+// b = 1 exercises the matrix-vector path (one row per step), b = 3 the GEMM path.
+void run_all_modes(bool norm_first, int layers, int64_t b) {
   torch::NoGradGuard no_grad;
   const ModelConfig c = cache_config(norm_first, layers);
   torch::manual_seed(3);
   CofsModel m(c);
   m->eval();
-  const int64_t b = 3, k = 4, s = k * kTokensPerObject + 1;
-  const std::string what = std::string(norm_first ? "pre-norm" : "post-norm") + ", " + std::to_string(layers) + " layers";
+  const int64_t k = 4, s = k * kTokensPerObject + 1;
+  const std::string what = std::string(norm_first ? "pre-norm" : "post-norm") + ", " + std::to_string(layers) +
+                           " layers, batch " + std::to_string(b);
   const ModelInput in = random_input(c, b, k, 11);
   auto [memory, memory_mask] = m->encode(in);
 
@@ -102,7 +106,7 @@ void run_all_modes(bool norm_first, int layers) {
     }
   }
   // Rows dropped half-way, then a truncation after the tokens of object 2 change (a retry).
-  {
+  if (b == 3) {
     DecoderCache cache;
     m->set_memory(cache, memory, memory_mask);
     for (int64_t t = 0; t < 12; ++t) m->decode_step(cache, in.seq_cls, in.seq_val, t);
@@ -125,13 +129,17 @@ void run_all_modes(bool norm_first, int layers) {
 }
 
 TEST(DecoderCache, MatchesUncachedDecoderPostNorm) {
-  run_all_modes(false, 3);
-  run_all_modes(false, 1);
+  for (int64_t b : {3, 1}) {
+    run_all_modes(false, 3, b);
+    run_all_modes(false, 1, b);
+  }
 }
 
 TEST(DecoderCache, MatchesUncachedDecoderPreNorm) {
-  run_all_modes(true, 3);
-  run_all_modes(true, 1);
+  for (int64_t b : {3, 1}) {
+    run_all_modes(true, 3, b);
+    run_all_modes(true, 1, b);
+  }
 }
 
 TEST(DecoderCache, SplitEncoderIsBitIdentical) {

@@ -88,6 +88,32 @@ TEST(CofsModel, DecoderIsCausalAndPrefixConsistent) {
   EXPECT_TRUE(torch::allclose(full.narrow(1, 0, 10), prefix, 1e-4, 1e-5));
 }
 
+// Information flow: with C all MASK, the yaw head of object 0 must see the object's
+// position (tokens tx, tz earlier in the sequence) through the decoder's self-attention.
+TEST(CofsModel, YawHeadReceivesThePositionTokens) {
+  torch::manual_seed(3);
+  const ModelConfig c = tiny_config();
+  CofsModel m(c);
+  m->eval();
+  ModelInput in = random_input(c, 2, 3);
+  in.cond_masked.fill_(true);
+  in.cond_cls.fill_(c.mask_token());
+  in.n_objects.fill_(3);
+  in.seq_val.requires_grad_(true);
+  in.cond_val = in.seq_val.detach();
+  ModelOutput out = m->forward(in);
+  auto yaw = out.mix_params.select(1, 0).select(1, 6);  // (B, 3M)
+  auto g = torch::autograd::grad({yaw.sum()}, {in.seq_val})[0];  // (B, K, 7)
+  const double g_tx = g.select(1, 0).select(1, 0).abs().sum().item<double>();
+  const double g_tz = g.select(1, 0).select(1, 2).abs().sum().item<double>();
+  const double g_sz = g.select(1, 0).select(1, 5).abs().sum().item<double>();
+  const double g_later = g.select(1, 1).abs().sum().item<double>();
+  std::printf("d yaw / d tx %.4g, tz %.4g, sz %.4g, next object %.4g\n", g_tx, g_tz, g_sz, g_later);
+  EXPECT_GT(g_tx, 1e-3 * g_sz);
+  EXPECT_GT(g_tz, 1e-3 * g_sz);
+  EXPECT_EQ(g_later, 0.0);  // causal
+}
+
 TEST(CofsModel, PaddingObjectsDoNotChangeValidOutputs) {
   torch::manual_seed(2);
   const ModelConfig c = tiny_config();

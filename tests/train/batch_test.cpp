@@ -2,6 +2,9 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <cmath>
+#include <random>
+
 #include "train/batch.h"
 
 namespace cofs {
@@ -55,6 +58,29 @@ TEST(Batch, MaskingRatioIsDrawnPerSequence) {
   auto fm = f.cond_masked.to(torch::kFloat).view({400, -1}).mean(1);
   EXPECT_NEAR(fm.mean().item<double>(), 0.15, 0.01);
   EXPECT_LT(fm.std().item<double>(), 0.05);
+}
+
+TEST(Batch, DequantizeMovesValuesByAtMostTheGivenBins) {
+  RoomTokens t = room(4, 8);
+  t.val[0] = 1.0f;
+  t.val[1] = -1.0f;
+  const RoomTokens before = t;
+  std::mt19937_64 rng(3);
+  dequantize(t, 1.0, 1.0, rng);
+  const double w = 2.0 / 255.0;
+  double max_move = 0;
+  for (size_t i = 0; i < t.val.size(); ++i) {
+    const double d = std::abs(t.val[i] - before.val[i]);
+    EXPECT_LE(d, w + 1e-6);
+    EXPECT_GE(t.val[i], -1.0f);
+    EXPECT_LE(t.val[i], 1.0f);
+    max_move = std::max(max_move, d);
+  }
+  EXPECT_GT(max_move, 0.3 * w);  // it does move them
+  EXPECT_EQ(t.cls, before.cls);
+  RoomTokens u = before;
+  dequantize(u, 0.0, 0.0, rng);  // 0: the paper, untouched
+  EXPECT_EQ(u.val, before.val);
 }
 
 }  // namespace

@@ -1,0 +1,129 @@
+#include "eval/behaviour.h"
+
+#include <torch/torch.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <random>
+
+#include "core/error.h"
+#include "layout/room_type.h"
+#include "model/mixture.h"
+#include "model/tokenizer.h"
+#include "train/batch.h"
+
+namespace cofs {
+
+double CopyStats::class_rate() const {
+  return objects > 0 ? static_cast<double>(class_correct) / static_cast<double>(objects) : 0.0;
+}
+
+double CopyStats::value_rate(int attr) const {
+  return objects > 0 ? static_cast<double>(within[static_cast<size_t>(attr)]) / static_cast<double>(objects) : 0.0;
+}
+
+double CopyStats::min_value_rate() const {
+  double m = 1.0;
+  for (int a = 0; a < 7; ++a) m = std::min(m, value_rate(a));
+  return m;
+}
+
+namespace {
+
+Tokenizer tokenizer_of(const LoadedModel& lm) {
+  return Tokenizer{lm.meta.object_types, lm.meta.bounds, lm.meta.room_side, lm.meta.config.mask_size};
+}
+
+}  // namespace
+
+CopyStats copy_test(LoadedModel& lm, const std::vector<Layout>& rooms, double tolerance_bins,
+                    const torch::Device& device) {
+  torch::NoGradGuard ng;
+  lm.model->eval();
+  const Tokenizer tok = tokenizer_of(lm);
+  const double tol = tolerance_bins * 2.0 / (kMixtureBins - 1);
+  CopyStats s;
+  std::mt19937_64 rng(1);
+  for (size_t start = 0; start < rooms.size(); start += 32) {
+    std::vector<RoomTokens> tokens;
+    for (size_t i = start; i < std::min(rooms.size(), start + 32); ++i) {
+      if (rooms[i].objects.empty()) continue;
+      tokens.push_back(tok.encode(rooms[i], 0.0, {}));
+    }
+    if (tokens.empty()) continue;
+    std::vector<const RoomTokens*> ptrs;
+    for (const auto& t : tokens) ptrs.push_back(&t);
+    ModelInput in = make_batch(ptrs, lm.meta.config, {0.0, 0.0}, rng, device);  // nothing masked
+    ModelOutput out = lm.model->forward(in);
+    const int64_t k = in.seq_cls.size(1);
+    auto pred_cls = out.cls_logits.narrow(1, 0, k).argmax(-1).cpu();  // (B, K)
+    auto mode = mixture_mode(out.mix_params).cpu();                     // (B, K, 7)
+    auto truth_cls = in.seq_cls.cpu();
+    auto truth_val = in.seq_val.cpu();
+    auto n = in.n_objects.cpu();
+    for (int64_t b = 0; b < in.seq_cls.size(0); ++b) {
+      for (int64_t j = 0; j < n[b].item<int64_t>(); ++j) {
+        s.objects += 1;
+        if (pred_cls[b][j].item<int64_t>() == truth_cls[b][j].item<int64_t>()) s.class_correct += 1;
+        for (int a = 0; a < 7; ++a) {
+          const double err = std::abs(mode[b][j][a].item<double>() - truth_val[b][j][a].item<double>());
+          if (err <= tol) s.within[static_cast<size_t>(a)] += 1;
+        }
+      }
+    }
+  }
+  return s;
+}
+
+std::vector<double> yaw_distribution(LoadedModel& lm, const Layout& room, int object, const torch::Device& device) {
+  if (object < 0 || object >= static_cast<int>(room.objects.size())) {
+    throw InputError("yaw_distribution: object " + std::to_string(object) + " outside the room's " +
+                     std::to_string(room.objects.size()) + " objects");
+  }
+  torch::NoGradGuard ng;
+  lm.model->eval();
+  const Tokenizer tok = tokenizer_of(lm);
+  std::vector<int> order(room.objects.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::swap(order[0], order[static_cast<size_t>(object)]);
+  const RoomTokens t = tok.encode(room, 0.0, order);
+  std::mt19937_64 rng(1);
+  ModelInput in = make_batch({&t}, lm.meta.config, {1.0, 1.0}, rng, device);  // C all MASK
+  ModelOutput out = lm.model->forward(in);
+  auto p = mixture_bin_probs(out.mix_params.select(1, 0).select(1, kTokensPerObject - 2)).cpu();  // (1, 256)
+  std::vector<double> v(static_cast<size_t>(p.size(-1)));
+  for (size_t i = 0; i < v.size(); ++i) v[i] = p[0][static_cast<int64_t>(i)].item<double>();
+  return v;
+}
+
+double yaw_dependence(LoadedModel& lm, const std::vector<Layout>& rooms, const torch::Device& device, int64_t* n) {
+  double sum = 0;
+  int64_t count = 0;
+  for (const auto& room : rooms) {
+    for (size_t i = 0; i < room.objects.size(); ++i) {
+      if (!is_wall_standing(room.objects[i].label)) continue;
+      Layout moved = room;
+      Object& o = moved.objects[i];
+      o.position.x = -o.position.x;
+      o.position.z = -o.position.z;
+      o.yaw = wrap_angle(static_cast<float>(o.yaw + M_PI));
+      if (!lm.meta.bounds.contains(kTx, o.position.x) || !lm.meta.bounds.contains(kTz, o.position.z)) break;
+      sum += total_variation(yaw_distribution(lm, room, static_cast<int>(i), device),
+                             yaw_distribution(lm, moved, static_cast<int>(i), device));
+      ++count;
+      break;
+    }
+  }
+  if (n) *n = count;
+  return count > 0 ? sum / static_cast<double>(count) : 0.0;
+}
+
+double total_variation(const std::vector<double>& p, const std::vector<double>& q) {
+  if (p.size() != q.size()) throw InputError("total_variation: sizes differ");
+  double s = 0;
+  for (size_t i = 0; i < p.size(); ++i) s += std::abs(p[i] - q[i]);
+  return 0.5 * s;
+}
+
+}  // namespace cofs

@@ -1,0 +1,49 @@
+// Behaviour tests of a trained model, beyond its loss (issue 8): does it copy a layout it
+// is shown, and does its output change when its input does.
+//
+//   copy_test          every token of each room visible in the condition C; the
+//                      teacher-forced network must give the true class as its argmax and
+//                      put each continuous token's most probable component within a few
+//                      bins of the truth. A model whose yaw head ignores its input fails
+//                      it (the collapse of issue 8: four equal spikes, yaw copied 25-50%).
+//   yaw_distribution   the 256-bin yaw distribution of one object placed first in the
+//                      sequence, C all MASK, its class, position and size given: compare
+//                      two inputs by total variation (0 = the input did not matter).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "layout/layout.h"
+#include "model/checkpoint.h"
+
+namespace cofs {
+
+struct CopyStats {
+  int64_t objects = 0;
+  int64_t class_correct = 0;
+  std::array<int64_t, 7> within{};  // per attribute (tx .. yaw): mode within tolerance
+  double class_rate() const;
+  double value_rate(int attr) const;  // attr in 0..6
+  double min_value_rate() const;      // the worst attribute
+};
+
+// Rooms in stored order, unrotated; `tolerance_bins` in bins of the 256-bin grid.
+CopyStats copy_test(LoadedModel& lm, const std::vector<Layout>& rooms, double tolerance_bins,
+                    const torch::Device& device);
+
+// (256) probabilities over the yaw bins of room.objects[object] (see above).
+std::vector<double> yaw_distribution(LoadedModel& lm, const Layout& room, int object, const torch::Device& device);
+
+// Mean total variation between the yaw distribution of each room's first wall-standing
+// object (is_wall_standing) and that of the same object moved to the point-reflected
+// position (-x, -z), i.e. to the opposite side of the room: 0 when the yaw ignores where
+// the object stands. `n` (optional) gets the number of rooms that had such an object.
+double yaw_dependence(LoadedModel& lm, const std::vector<Layout>& rooms, const torch::Device& device,
+                      int64_t* n = nullptr);
+
+// 0.5 * sum |p - q|.
+double total_variation(const std::vector<double>& p, const std::vector<double>& q);
+
+}  // namespace cofs
