@@ -96,6 +96,36 @@ TEST(Trainer, InterruptedAndResumedRunEqualsUninterrupted) {
   fs::remove_all(data.parent_path());
 }
 
+// Issue 13: a checkpoint written before the first validation (best_val_nll null) resumes,
+// and sampled plausibility is logged and kept in the checkpoint state.
+TEST(Trainer, ResumesFromACheckpointWrittenBeforeTheFirstValidation) {
+  runtime_init({1, 1, false});
+  const fs::path data = make_dataset("resume_early", 4);
+  TrainConfig cfg = tiny_config(data);
+  cfg.max_steps = 6;
+  cfg.batch_size = 2;
+  cfg.val_every_steps = 4;
+  cfg.val_sample_rooms = 2;
+  TrainOptions o;
+  o.out_dir = data.parent_path() / "run";
+  o.quiet = true;
+  o.stop_after_steps = 2;  // before the validation at step 4
+  EXPECT_TRUE(train_model(cfg, o).interrupted);
+  o.resume = true;
+  o.stop_after_steps = 0;
+  const TrainResult r = train_model(cfg, o);
+  EXPECT_EQ(r.steps, 6);
+  std::ifstream log(o.out_dir / "train_log.jsonl");
+  std::string line, all;
+  while (std::getline(log, line)) all += line;
+  EXPECT_NE(all.find("val_orientation"), std::string::npos);
+  EXPECT_NE(all.find("val_angle"), std::string::npos);
+  EXPECT_NE(all.find("train_translation"), std::string::npos);
+  const ModelMeta meta = read_checkpoint_meta(o.out_dir / "last.pt");
+  EXPECT_NE(meta.train_state.find("best_implausibility"), std::string::npos);
+  fs::remove_all(data.parent_path());
+}
+
 TEST(Trainer, InitFromCopiesMatchingTensorsAndReinitialisesClassDependentOnes) {
   runtime_init({2, 1, false});
   const fs::path bed = make_dataset("transfer_bed", 4, "bedroom");
