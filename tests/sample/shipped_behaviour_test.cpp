@@ -1,0 +1,37 @@
+// Behaviour of the shipped bedroom model (issue 8), on 40 held-out synthetic bedrooms
+// (seed 12345; it was trained on seed 1): it copies a layout shown in full in the
+// condition, and the yaw it gives a wall object changes when the object moves to the
+// other side of the room. The collapsed models before session 2 scored yaw copy 0.455
+// and dependence 0.012; models/bedroom.pt of session 2 (step 5250) 1.000 and 0.867 on the
+// test split.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "eval/behaviour.h"
+#include "layout/room_type.h"
+#include "sample_test_util.h"
+#include "synth/synth.h"
+
+namespace cofs {
+namespace {
+
+TEST(ShippedBehaviour, BedroomModelCopiesLayoutsAndItsYawDependsOnPosition) {
+  const std::filesystem::path path = test::shipped_bedroom_model();
+  ASSERT_TRUE(std::filesystem::exists(path)) << "the shipped model is missing: " << path;
+  LoadedModel m = load_checkpoint(path, torch::kCPU);
+  const auto rooms = synth_rooms(room_type("bedroom"), 12345, 40);
+  const CopyStats c = copy_test(m, rooms, 3.0, torch::kCPU);
+  int64_t n = 0;
+  const double tv = yaw_dependence(m, rooms, torch::kCPU, &n);
+  std::printf("copy: class %.3f tx %.3f yaw %.3f; yaw dependence %.3f over %lld rooms\n", c.class_rate(),
+              c.value_rate(0), c.value_rate(6), tv, static_cast<long long>(n));
+  EXPECT_GE(c.class_rate(), 0.95);
+  EXPECT_GE(c.value_rate(6), 0.9);
+  EXPECT_GE(c.min_value_rate(), 0.8);
+  EXPECT_GE(n, 30);
+  EXPECT_GE(tv, 0.5) << "the yaw does not depend on where the object stands";
+}
+
+}  // namespace
+}  // namespace cofs
