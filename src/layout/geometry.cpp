@@ -126,47 +126,47 @@ double outside_area(const Object& o, const FloorPlan& floor) {
   return std::max(0.0, total - boost::geometry::area(inter));
 }
 
-double distance_to_boundary(const FloorPlan& floor, Vec2 p) {
-  double best = std::numeric_limits<double>::infinity();
-  auto ring_dist = [&](const std::vector<Vec2>& r) {
-    const size_t n = r.size();
-    for (size_t i = 0; i < n; ++i) {
-      const Vec2 a = r[i], b = r[(i + 1) % n];
-      const double dx = b.x - a.x, dz = b.z - a.z;
-      const double len2 = dx * dx + dz * dz;
-      double t = len2 > 0 ? ((p.x - a.x) * dx + (p.z - a.z) * dz) / len2 : 0.0;
-      t = std::clamp(t, 0.0, 1.0);
-      const double ex = a.x + t * dx - p.x, ez = a.z + t * dz - p.z;
-      best = std::min(best, std::sqrt(ex * ex + ez * ez));
-    }
+namespace {
+
+// Calls f(a, b) for every edge of every ring (outer rings and holes) of the floor.
+template <typename F>
+void for_each_boundary_edge(const FloorPlan& floor, F&& f) {
+  auto ring = [&](const std::vector<Vec2>& r) {
+    for (size_t i = 0; i < r.size(); ++i) f(r[i], r[(i + 1) % r.size()]);
   };
   for (const auto& poly : floor.polygons) {
-    ring_dist(poly.outer);
-    for (const auto& h : poly.holes) ring_dist(h);
+    ring(poly.outer);
+    for (const auto& h : poly.holes) ring(h);
   }
+}
+
+}  // namespace
+
+double distance_to_boundary(const FloorPlan& floor, Vec2 p) {
+  double best = std::numeric_limits<double>::infinity();
+  for_each_boundary_edge(floor, [&](Vec2 a, Vec2 b) {
+    const double dx = b.x - a.x, dz = b.z - a.z;
+    const double len2 = dx * dx + dz * dz;
+    double t = len2 > 0 ? ((p.x - a.x) * dx + (p.z - a.z) * dz) / len2 : 0.0;
+    t = std::clamp(t, 0.0, 1.0);
+    const double ex = a.x + t * dx - p.x, ez = a.z + t * dz - p.z;
+    best = std::min(best, std::sqrt(ex * ex + ez * ez));
+  });
   return best;
 }
 
 double ray_distance_to_boundary(const FloorPlan& floor, Vec2 p, Vec2 dir) {
   double best = std::numeric_limits<double>::infinity();
-  auto ring_hit = [&](const std::vector<Vec2>& r) {
-    const size_t n = r.size();
-    for (size_t i = 0; i < n; ++i) {
-      const Vec2 a = r[i], b = r[(i + 1) % n];
-      // p + t dir = a + u (b - a), t >= 0, u in [0, 1].
-      const double ex = b.x - a.x, ez = b.z - a.z;
-      const double den = dir.x * ez - dir.z * ex;
-      if (std::abs(den) < 1e-12) continue;  // parallel
-      const double wx = a.x - p.x, wz = a.z - p.z;
-      const double t = (wx * ez - wz * ex) / den;
-      const double u = (wx * dir.z - wz * dir.x) / den;
-      if (t >= 0 && u >= -1e-9 && u <= 1 + 1e-9) best = std::min(best, t);
-    }
-  };
-  for (const auto& poly : floor.polygons) {
-    ring_hit(poly.outer);
-    for (const auto& h : poly.holes) ring_hit(h);
-  }
+  for_each_boundary_edge(floor, [&](Vec2 a, Vec2 b) {
+    // p + t dir = a + u (b - a), t >= 0, u in [0, 1].
+    const double ex = b.x - a.x, ez = b.z - a.z;
+    const double den = dir.x * ez - dir.z * ex;
+    if (std::abs(den) < 1e-12) return;  // parallel
+    const double wx = a.x - p.x, wz = a.z - p.z;
+    const double t = (wx * ez - wz * ex) / den;
+    const double u = (wx * dir.z - wz * dir.x) / den;
+    if (t >= 0 && u >= -1e-9 && u <= 1 + 1e-9) best = std::min(best, t);
+  });
   return best;
 }
 
