@@ -29,20 +29,12 @@ double CopyStats::min_value_rate() const {
   return m;
 }
 
-namespace {
-
-Tokenizer tokenizer_of(const LoadedModel& lm) {
-  return Tokenizer{lm.meta.object_types, lm.meta.bounds, lm.meta.room_side, lm.meta.config.mask_size};
-}
-
-}  // namespace
-
 CopyStats copy_test(LoadedModel& lm, const std::vector<Layout>& rooms, double tolerance_bins,
                     const torch::Device& device) {
   torch::NoGradGuard ng;
   lm.model->eval();
-  const Tokenizer tok = tokenizer_of(lm);
-  const double tol = tolerance_bins * 2.0 / (kMixtureBins - 1);
+  const Tokenizer tok = lm.meta.tokenizer();
+  const double tol = tolerance_bins * kMixtureBinWidth;
   CopyStats s;
   std::mt19937_64 rng(1);
   for (size_t start = 0; start < rooms.size(); start += 32) {
@@ -83,7 +75,7 @@ std::vector<double> yaw_distribution(LoadedModel& lm, const Layout& room, int ob
   }
   torch::NoGradGuard ng;
   lm.model->eval();
-  const Tokenizer tok = tokenizer_of(lm);
+  const Tokenizer tok = lm.meta.tokenizer();
   std::vector<int> order(room.objects.size());
   std::iota(order.begin(), order.end(), 0);
   std::swap(order[0], order[static_cast<size_t>(object)]);

@@ -93,7 +93,7 @@ Json test_nll(LoadedModel& lm, const std::vector<Layout>& rooms, const torch::De
   const double mask_min = get("training", "mask_min", 0.0), mask_max = get("training", "mask_max", 1.0);
   const uint64_t seed = static_cast<uint64_t>(get("training", "seed", 1));
   const size_t vb = static_cast<size_t>(std::max(1.0, get("validation", "batch_size", 128)));
-  Tokenizer tok{lm.meta.object_types, lm.meta.bounds, lm.meta.room_side, lm.meta.config.mask_size};
+  const Tokenizer tok = lm.meta.tokenizer();
   // Random object order per room (as training sees them), unrotated.
   const std::vector<RoomTokens> tokens = encode_for_scoring(tok, rooms, "none", seed);
   const NllBreakdown nll = teacher_forced_nll(lm.model, tokens, {mask_min, mask_max}, seed, vb, device);

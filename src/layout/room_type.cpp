@@ -1,6 +1,7 @@
 #include "layout/room_type.h"
 
 #include <algorithm>
+#include <initializer_list>
 
 #include "core/error.h"
 
@@ -83,14 +84,24 @@ bool is_ceiling_object(std::string_view label) {
   return label == "ceiling_lamp" || label == "pendant_lamp";
 }
 
-bool is_wall_standing(std::string_view label) {
-  static const char* const kLabels[] = {"double_bed", "single_bed", "kids_bed", "wardrobe", "bookshelf",
-                                        "shelf", "cabinet", "children_cabinet", "tv_stand", "wine_cabinet",
-                                        "dressing_table", "console_table"};
-  for (const char* l : kLabels) {
+namespace {
+
+bool is_one_of(std::string_view label, std::initializer_list<const char*> labels) {
+  for (const char* l : labels) {
     if (label == l) return true;
   }
   return false;
 }
+
+}  // namespace
+
+bool is_bed(std::string_view label) { return is_one_of(label, {"double_bed", "single_bed", "kids_bed"}); }
+
+bool is_wall_furniture(std::string_view label) {
+  return is_one_of(label, {"wardrobe", "bookshelf", "shelf", "cabinet", "children_cabinet", "tv_stand",
+                           "wine_cabinet", "dressing_table", "console_table"});
+}
+
+bool is_wall_standing(std::string_view label) { return is_bed(label) || is_wall_furniture(label); }
 
 }  // namespace cofs

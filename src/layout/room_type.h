@@ -39,9 +39,12 @@ const RoomType& room_type(std::string_view name);
 // Objects hanging from the ceiling: their footprints may overlap floor furniture.
 bool is_ceiling_object(std::string_view label);
 
-// Objects that stand with their back against a wall in the synthetic rules and in
-// 3D-FRONT alike: beds and the wall furniture (wardrobes, shelves, bookshelves, cabinets,
-// TV stands, wine cabinets, dressing and console tables). The orientation metric.
+// Beds: double, single and kids beds.
+bool is_bed(std::string_view label);
+// Furniture that stands with its back against a wall: wardrobes, shelves, bookshelves,
+// cabinets, TV stands, wine cabinets, dressing and console tables (the synthetic rules).
+bool is_wall_furniture(std::string_view label);
+// is_bed or is_wall_furniture: the objects of the orientation metric.
 bool is_wall_standing(std::string_view label);
 
 }  // namespace cofs

@@ -16,6 +16,7 @@
 
 #include "data/dataset_stats.h"
 #include "model/cofs_model.h"
+#include "model/tokenizer.h"
 
 namespace cofs {
 
@@ -31,6 +32,9 @@ struct ModelMeta {
   std::string train_state;                 // JSON: step, epoch, best validation NLL, ...
   std::string train_config;                // JSON of the training config that made it
   std::string command;                     // command line that trained it
+
+  // The tokenizer of this model (its classes, bounds, floor window and mask size).
+  Tokenizer tokenizer() const { return Tokenizer{object_types, bounds, room_side, config.mask_size}; }
 
   std::string to_json() const;
   static ModelMeta from_json(const std::string& text, const std::string& where);

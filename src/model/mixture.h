@@ -10,6 +10,7 @@
 namespace cofs {
 
 constexpr int kMixtureBins = 256;
+constexpr double kMixtureBinWidth = 2.0 / (kMixtureBins - 1);  // of [-1, 1]
 constexpr double kMinLogScale = -7.0;
 
 // params (..., 3M), x (...) in [-1, 1] -> negative log-likelihood (...) in nats.

@@ -63,7 +63,7 @@ void SamplingConfig::validate() const {
 Sampler::Sampler(LoadedModel& model, torch::Device device)
     : model_(model),
       device_(device),
-      tok_{model.meta.object_types, model.meta.bounds, model.meta.room_side, model.meta.config.mask_size} {
+      tok_{model.meta.tokenizer()} {
   model_.model->eval();
 }
 

@@ -54,13 +54,8 @@ bool in(const std::string& s, std::initializer_list<const char*> list) {
   return false;
 }
 
-bool is_bed(const std::string& l) { return in(l, {"double_bed", "single_bed", "kids_bed"}); }
 bool is_sofa(const std::string& l) {
   return in(l, {"multi_seat_sofa", "loveseat_sofa", "l_shaped_sofa", "chaise_longue_sofa", "lazy_sofa", "sofa"});
-}
-bool is_wall_object(const std::string& l) {
-  return in(l, {"wardrobe", "bookshelf", "shelf", "cabinet", "children_cabinet", "tv_stand", "wine_cabinet",
-                "dressing_table", "console_table"});
 }
 bool is_chair(const std::string& l) { return in(l, {"dining_chair", "chair", "chinese_chair", "dressing_chair"}); }
 bool is_table(const std::string& l) {
@@ -181,7 +176,7 @@ RuleReport Checker::run() {
             name(l_, i) + ": not a class of room type " + rt->name);
     }
   }
-  auto any = [&](bool (*pred)(const std::string&)) {
+  auto any = [&](auto pred) {
     for (int i = 0; i < n; ++i) {
       if (good(i) && pred(obj(i).label)) return true;
     }
@@ -240,7 +235,7 @@ RuleReport Checker::run() {
       check(at_wall, "bed_against_wall", {i},
             name(l_, i) + ": headboard not against a wall (back edge up to " + fmt(worst) + " m from it)");
     }
-    if (floor_ok && is_wall_object(o.label)) {
+    if (floor_ok && is_wall_furniture(o.label)) {
       double worst = 0;
       const bool at_wall = against_wall(o, l_.floor, &worst);
       check(at_wall, "wall_objects_against_wall", {i},

@@ -94,10 +94,9 @@ std::vector<RoomTokens> encode_for_scoring(const Tokenizer& tok, const std::vect
 
 void dequantize(RoomTokens& room, double bins, double angle_bins, std::mt19937_64& rng) {
   if (bins <= 0 && angle_bins <= 0) return;
-  const double bin = 2.0 / (kMixtureBins - 1);
   std::uniform_real_distribution<double> unit(-1.0, 1.0);
   for (size_t i = 0; i < room.val.size(); ++i) {
-    const double w = (i % 7 == 6 ? angle_bins : bins) * bin;
+    const double w = (i % kNumAttrs == kYaw ? angle_bins : bins) * kMixtureBinWidth;
     if (w <= 0) continue;
     room.val[i] = static_cast<float>(std::clamp(room.val[i] + w * unit(rng), -1.0, 1.0));
   }

@@ -189,7 +189,7 @@ TrainResult train_model(const TrainConfig& cfg_in, const TrainOptions& opts) {
   meta.train_config = cfg.to_json();
   meta.command = opts.command;
 
-  Tokenizer tok{meta.object_types, meta.bounds, meta.room_side, meta.config.mask_size};
+  const Tokenizer tok = meta.tokenizer();
   // Validation scores the sequences the way training draws them (object order, rotation,
   // masking), fixed by the seed so that every validation sees the same ones.
   const std::vector<RoomTokens> val_tokens = encode_for_scoring(tok, val_rooms, cfg.augment_rotation, cfg.seed);
