@@ -57,6 +57,9 @@ COFS_COMMAND("evaluate", "Evaluate checkpoints on a test split (KL, FID/KID, CAS
   app.add_option("--batch-size", o.batch_size, "generation requests per sampler call")->capture_default_str();
   app.add_option("--seed", o.seed, "sampling seed")->capture_default_str();
   app.add_option("--temperature", o.temperature, "sampling temperature")->capture_default_str();
+  app.add_option("--max-retries", o.max_retries,
+                 "plausibility guard as in generate (0 = the paper's raw sampler, the default here)")
+      ->capture_default_str();
   app.add_option("--device", o.device, "torch device (cpu, cuda, cuda:N)")->capture_default_str();
   app.add_option("--refresh", a->refresh, "refresh mode token|object|once (repeatable; default token)");
   app.add_option("--refresh-modes", a->refresh_modes, "comma-separated refresh modes, e.g. token,once");

@@ -175,6 +175,9 @@ void EvalOptions::validate() const {
   if (max_rooms < 0) throw InputError("--max-rooms must be >= 0, got " + std::to_string(max_rooms));
   if (batch_size < 1 || batch_size > 4096) throw InputError("--batch-size must be in [1, 4096], got " + std::to_string(batch_size));
   if (!(temperature > 0)) throw InputError("--temperature must be > 0");
+  if (max_retries < 0 || max_retries > 100) {
+    throw InputError("--max-retries must be in [0, 100], got " + std::to_string(max_retries));
+  }
   if (fid_repeats < 1) throw InputError("--fid-repeats must be >= 1, got " + std::to_string(fid_repeats));
   if (kid_subsets < 1 || kid_subset_size < 2) throw InputError("--kid-subsets must be >= 1 and the subset size >= 2");
   if (feature_batch < 1) throw InputError("feature batch size must be >= 1");
@@ -360,6 +363,7 @@ EvalSummary run_evaluation(const EvalOptions& opts) {
     SamplingConfig cfg;
     cfg.refresh = s.refresh;
     cfg.temperature = opts.temperature;
+    cfg.max_retries = opts.max_retries;
     Json sj;
     sj["name"] = s.name;
     sj["model"] = opts.models[s.model_index].string();
@@ -375,6 +379,7 @@ EvalSummary run_evaluation(const EvalOptions& opts) {
     // Generation, batched; one seed per batch so that results do not depend on timing.
     t0 = Clock::now();
     {
+      SampleStats guard_stats;
       std::unique_ptr<Progress> p;
       if (!opts.quiet) p = std::make_unique<Progress>("generate " + std::string(refresh_name(s.refresh)),
                                                       static_cast<int64_t>(gt.size()));
@@ -387,7 +392,11 @@ EvalSummary run_evaluation(const EvalOptions& opts) {
           reqs.push_back(std::move(r));
         }
         cfg.seed = seed_mix(opts.seed, 0xe7a1, bi);
-        auto out = sampler.sample(reqs, cfg);
+        SampleStats st;
+        auto out = sampler.sample(reqs, cfg, &st);
+        guard_stats.objects += st.objects;
+        guard_stats.retries += st.retries;
+        guard_stats.unresolved += st.unresolved;
         for (size_t k = 0; k < out.size(); ++k) {
           out[k].scene_id = gt[start + k].scene_id;
           out[k].floor.centroid = gt[start + k].floor.centroid;
@@ -401,6 +410,10 @@ EvalSummary run_evaluation(const EvalOptions& opts) {
       sj["time"] = {{"batch_size", opts.batch_size},
                     {"generation_seconds", gen_s},
                     {"batched_ms_per_layout", 1000.0 * gen_s / static_cast<double>(gt.size())}};
+      sj["guard"] = {{"max_retries", opts.max_retries},
+                     {"objects", guard_stats.objects},
+                     {"resampled", guard_stats.retries},
+                     {"unresolved", guard_stats.unresolved}};
     }
     // Batch-1 synthesis time: the first timing_rooms floor plans one at a time.
     if (opts.timing_rooms > 0) {
@@ -485,7 +498,10 @@ EvalSummary run_evaluation(const EvalOptions& opts) {
   protocol["generation"] = "one layout per " + opts.split + " floor plan with its ground-truth object count; " +
                            std::to_string(opts.batch_size) + " requests per Sampler::sample call; seed " +
                            std::to_string(opts.seed) + ", temperature " + std::to_string(opts.temperature).substr(0, 5) +
-                           ", no max-retries";
+                           (opts.max_retries == 0 ? std::string(", raw sampler (no max-retries)")
+                                                  : ", plausibility guard --max-retries " +
+                                                        std::to_string(opts.max_retries) +
+                                                        " (collisions, floor, orientation)");
   protocol["renders"] = "top-down 256x256 renders of ground truth and generated rooms with the same renderer "
                         "(fid_render_options: black background, white floor, class-coloured boxes, ATISS window of "
                         "+-room_side around the floor centroid)";

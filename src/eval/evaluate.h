@@ -33,6 +33,9 @@ struct EvalOptions {
   int batch_size = 32;                        // requests per Sampler::sample call
   uint64_t seed = 1;
   double temperature = 1.0;
+  // The plausibility guard of `generate` (SamplingConfig::max_retries, with the
+  // orientation rule): 0 = the paper's raw sampler, the default of an evaluation.
+  int max_retries = 0;
   std::string device = "cpu";
   // FID / KID
   std::filesystem::path inception;            // clean-fid's inception-2015-12-05.pt

@@ -168,7 +168,8 @@ bool object_is_bad(const std::vector<Object>& objs, size_t j, const FloorPlan& f
       if (overlap_area(o, objs[i]) > cfg.collision_area && vertical_overlap(o, objs[i]) > 0.05) return true;
     }
   }
-  return outside_distance(o, floor) > cfg.outside_margin;
+  if (outside_distance(o, floor) > cfg.outside_margin) return true;
+  return cfg.guard_orientation && is_wall_standing(o.label) && !back_faces_nearest_wall(o, floor);
 }
 
 }  // namespace

@@ -37,6 +37,9 @@ struct SamplingConfig {
   int max_retries = 0;       // resample an object that collides or leaves the floor
   double collision_area = 0.05;  // m^2 of footprint overlap that counts as a collision
   double outside_margin = 0.1;   // m a footprint may leave the floor plan
+  // With max_retries > 0, also resample a wall-standing object (bed, wardrobe, shelf, ...:
+  // is_wall_standing) whose back does not face its nearest wall (back_faces_nearest_wall).
+  bool guard_orientation = true;
   // Incremental decoding (decoder K/V cache, finished layouts dropped, encoder at the
   // live layouts' real length). Same layouts as without it up to float rounding.
   bool use_cache = true;

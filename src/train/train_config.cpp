@@ -1,5 +1,6 @@
 #include "train/train_config.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include <nlohmann/json.hpp>
@@ -81,10 +82,14 @@ const std::map<std::string, Key>& keys() {
       {"data.max_objects", num(&TrainConfig::max_objects)},
       {"data.dequantize_bins", num(&TrainConfig::dequantize_bins)},
       {"data.dequantize_angle_bins", num(&TrainConfig::dequantize_angle_bins)},
+      {"data.dequantize_angle_bins_final", num(&TrainConfig::dequantize_angle_bins_final)},
+      {"data.dequantize_anneal_steps", num(&TrainConfig::dequantize_anneal_steps)},
       {"training.batch_size", num(&TrainConfig::batch_size)},
       {"training.lr", num(&TrainConfig::lr)},
       {"training.weight_decay", num(&TrainConfig::weight_decay)},
       {"training.warmup_steps", num(&TrainConfig::warmup_steps)},
+      {"training.lr_schedule", str(&TrainConfig::lr_schedule)},
+      {"training.lr_final_ratio", num(&TrainConfig::lr_final_ratio)},
       {"training.grad_clip", num(&TrainConfig::grad_clip)},
       {"training.epochs", num(&TrainConfig::epochs)},
       {"training.max_steps", num(&TrainConfig::max_steps)},
@@ -129,10 +134,19 @@ void TrainConfig::validate() const {
           "data.dequantize_bins must be in [0, 16], got " + std::to_string(dequantize_bins));
   require(std::isfinite(dequantize_angle_bins) && dequantize_angle_bins >= 0 && dequantize_angle_bins <= 32,
           "data.dequantize_angle_bins must be in [0, 32], got " + std::to_string(dequantize_angle_bins));
+  require(std::isfinite(dequantize_angle_bins_final) && dequantize_angle_bins_final >= 0 &&
+              dequantize_angle_bins_final <= 32,
+          "data.dequantize_angle_bins_final must be in [0, 32], got " + std::to_string(dequantize_angle_bins_final));
+  require(dequantize_anneal_steps >= 0,
+          "data.dequantize_anneal_steps must be >= 0, got " + std::to_string(dequantize_anneal_steps));
   require(batch_size >= 1, "training.batch_size must be >= 1, got " + std::to_string(batch_size));
   require(lr > 0 && lr < 1, "training.lr must be in (0, 1)");
   require(weight_decay >= 0, "training.weight_decay must be >= 0");
   require(warmup_steps >= 0, "training.warmup_steps must be >= 0");
+  require(lr_schedule == "constant" || lr_schedule == "cosine",
+          "training.lr_schedule must be constant or cosine, got '" + lr_schedule + "'");
+  require(std::isfinite(lr_final_ratio) && lr_final_ratio >= 0 && lr_final_ratio <= 1,
+          "training.lr_final_ratio must be in [0, 1], got " + std::to_string(lr_final_ratio));
   require(grad_clip > 0, "training.grad_clip must be > 0");
   require(epochs >= 1, "training.epochs must be >= 1");
   require(max_steps >= 0, "training.max_steps must be >= 0");
@@ -144,6 +158,21 @@ void TrainConfig::validate() const {
   require(val_sample_rooms >= 0 && val_sample_every >= 1, "validation.sample_rooms/sample_every out of range");
   require(val_sample_refresh == "token" || val_sample_refresh == "object" || val_sample_refresh == "once",
           "validation.sample_refresh must be token, object or once, got '" + val_sample_refresh + "'");
+}
+
+double TrainConfig::lr_at(int64_t step, int64_t total_steps) const {
+  if (warmup_steps > 0 && step < warmup_steps) return lr * (step + 1.0) / warmup_steps;
+  if (lr_schedule != "cosine" || total_steps <= warmup_steps) return lr;
+  const double t = std::clamp(static_cast<double>(step - warmup_steps) / static_cast<double>(total_steps - warmup_steps),
+                              0.0, 1.0);
+  const double pi = 3.14159265358979323846;
+  return lr * (lr_final_ratio + (1.0 - lr_final_ratio) * 0.5 * (1.0 + std::cos(pi * t)));
+}
+
+double TrainConfig::dequantize_angle_bins_at(int64_t step) const {
+  if (dequantize_anneal_steps <= 0) return dequantize_angle_bins;
+  const double t = std::clamp(static_cast<double>(step) / static_cast<double>(dequantize_anneal_steps), 0.0, 1.0);
+  return dequantize_angle_bins + t * (dequantize_angle_bins_final - dequantize_angle_bins);
 }
 
 void TrainConfig::set(const std::string& key, const std::string& value) {

@@ -2,9 +2,10 @@
 // validation), overridable per key with `--set section.key=value`. Torch-free.
 //
 //   data:       dataset, train_splits, val_splits, augment_rotation (any|quarter|none),
-//               dequantize_bins, dequantize_angle_bins, max_objects (0 = the room type's limit)
+//               dequantize_bins, dequantize_angle_bins, dequantize_angle_bins_final,
+//               dequantize_anneal_steps, max_objects (0 = the room type's limit)
 //   network:    every ModelConfig field (n_classes / max_objects come from the data)
-//   training:   batch_size, lr, weight_decay, warmup_steps, grad_clip, epochs, max_steps,
+//   training:   batch_size, lr, weight_decay, warmup_steps, lr_schedule, lr_final_ratio, grad_clip, epochs, max_steps,
 //               seed, mask_min, mask_max, log_every, checkpoint_every, init_from
 //   validation: every_epochs, every_steps, batch_size, max_rooms, sample_rooms,
 //               sample_every, sample_refresh
@@ -35,6 +36,14 @@ struct TrainConfig {
   // The same for the yaw, wider: quarter-turn yaws with 1 bin still collapsed (a tiny
   // model copied a yaw shown in C 18% of the time; with 8 bins 92%, docs/quality.md).
   double dequantize_angle_bins = 8.0;
+  // Curriculum on the yaw noise: from dequantize_angle_bins at step 0 linearly down to
+  // dequantize_angle_bins_final at step dequantize_anneal_steps, then held (anneal_steps
+  // 0 = no schedule). The wide noise breaks the collapse early; once the yaw depends on
+  // the position, less noise sharpens it (8 bins = +-11 degrees of learned tilt).
+  double dequantize_angle_bins_final = 8.0;
+  int64_t dequantize_anneal_steps = 0;
+  // The yaw noise in bins at a training step (counted from this run's step 0).
+  double dequantize_angle_bins_at(int64_t step) const;
   // network
   ModelConfig network;
   // training (the paper's values)
@@ -42,6 +51,13 @@ struct TrainConfig {
   double lr = 1e-4;
   double weight_decay = 1e-3;
   int warmup_steps = 2000;
+  // After the warm-up: "constant" (the paper) or "cosine" down to lr * lr_final_ratio at
+  // the last step (max_steps, or epochs * steps per epoch). Positions need precision late
+  // in training, which a constant rate does not give (docs/quality.md).
+  std::string lr_schedule = "constant";
+  double lr_final_ratio = 0.05;
+  // The learning rate at a step of a run of total_steps.
+  double lr_at(int64_t step, int64_t total_steps) const;
   double grad_clip = 30.0;
   int epochs = 1000;
   int64_t max_steps = 0;       // 0 = epochs * steps per epoch

@@ -345,6 +345,7 @@ TrainResult train_model(const TrainConfig& cfg_in, const TrainOptions& opts) {
     const int64_t lo = batch_ranges[static_cast<size_t>(pos)].first;
     const int64_t hi = batch_ranges[static_cast<size_t>(pos)].second;
     batch_tokens.clear();
+    const double angle_bins = cfg.dequantize_angle_bins_at(step);
     for (int64_t i = lo; i < hi; ++i) {
       std::mt19937_64 rng(seed_mix(cfg.seed, static_cast<uint64_t>(step), static_cast<uint64_t>(i - lo)));
       const Layout& room = train_rooms[static_cast<size_t>(perm[static_cast<size_t>(i)])];
@@ -353,7 +354,7 @@ TrainResult train_model(const TrainConfig& cfg_in, const TrainOptions& opts) {
       std::iota(order.begin(), order.end(), 0);
       std::shuffle(order.begin(), order.end(), rng);
       batch_tokens.push_back(tok.encode(room, angle, order));
-      dequantize(batch_tokens.back(), cfg.dequantize_bins, cfg.dequantize_angle_bins, rng);
+      dequantize(batch_tokens.back(), cfg.dequantize_bins, angle_bins, rng);
     }
     std::vector<const RoomTokens*> ptrs;
     for (const auto& t : batch_tokens) ptrs.push_back(&t);
@@ -361,7 +362,7 @@ TrainResult train_model(const TrainConfig& cfg_in, const TrainOptions& opts) {
     ModelInput in = make_batch(ptrs, meta.config, {cfg.mask_min, cfg.mask_max}, mrng, device);
     torch::manual_seed(seed_mix(cfg.seed, static_cast<uint64_t>(step), 0xd20));
 
-    const double lr = cfg.lr * (cfg.warmup_steps > 0 ? std::min(1.0, (step + 1.0) / cfg.warmup_steps) : 1.0);
+    const double lr = cfg.lr_at(step, total_steps);
     for (auto& group : optimizer.param_groups()) {
       static_cast<torch::optim::AdamWOptions&>(group.options()).lr(lr);
     }

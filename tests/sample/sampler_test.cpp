@@ -13,6 +13,7 @@
 #include "core/error.h"
 #include "layout/condition.h"
 #include "layout/geometry.h"
+#include "layout/room_type.h"
 #include "layout/scene_json.h"
 #include "sample/sampler.h"
 #include "sample_test_util.h"
@@ -433,6 +434,47 @@ TEST(SamplerTrained, MaxRetriesReducesCollisionsOnAverage) {
             << st1.unresolved << " unresolved)\n";
   EXPECT_GT(st1.retries, 0);
   EXPECT_LT(p1, p0);
+}
+
+// Share of wall-standing objects (beds, wardrobes, ...) whose back faces the nearest wall.
+double orientation_share(const std::vector<Layout>& layouts) {
+  int n = 0, ok = 0;
+  for (const auto& l : layouts) {
+    for (const auto& o : l.objects) {
+      if (!is_wall_standing(o.label)) continue;
+      ++n;
+      ok += back_faces_nearest_wall(o, l.floor);
+    }
+  }
+  return n > 0 ? static_cast<double>(ok) / n : 1.0;
+}
+
+TEST(SamplerTrained, GuardTurnsWallFurnitureToFaceTheRoom) {
+  const fs::path path = test::shipped_bedroom_model();
+  if (!fs::exists(path)) GTEST_SKIP() << "needs the shipped model " << path << " (see OutlierTest for the failure)";
+  LoadedModel m = load_checkpoint(path, torch::kCPU);
+  Sampler s(m, torch::kCPU);
+  std::vector<SampleRequest> reqs(16);
+  for (auto& r : reqs) {
+    r.floor = test::test_floor();
+    r.n_objects = 6;
+  }
+  SamplingConfig cfg;
+  cfg.seed = 5;
+  cfg.refresh = Refresh::kOnce;
+  const double raw = orientation_share(s.sample(reqs, cfg));
+  cfg.max_retries = 8;
+  cfg.guard_orientation = false;
+  SampleStats st_off, st_on;
+  const double off = orientation_share(s.sample(reqs, cfg, &st_off));
+  cfg.guard_orientation = true;
+  const double on = orientation_share(s.sample(reqs, cfg, &st_on));
+  std::cout << "wall objects with their back to the nearest wall: raw " << raw << ", guard without orientation "
+            << off << " (" << st_off.retries << " resampled), guard " << on << " (" << st_on.retries
+            << " resampled, " << st_on.unresolved << " unresolved)\n";
+  EXPECT_GT(st_on.retries, st_off.retries);
+  EXPECT_GE(on, 0.9);
+  EXPECT_GT(on, off);
 }
 
 }  // namespace

@@ -46,6 +46,44 @@ TEST(TrainConfigTest, YamlSectionsAndOverrides) {
   EXPECT_EQ(back.to_json(), c.to_json());
 }
 
+TEST(TrainConfigTest, LearningRateWarmsUpThenStaysOrFollowsACosine) {
+  TrainConfig c;
+  c.lr = 1e-3;
+  c.warmup_steps = 10;
+  EXPECT_DOUBLE_EQ(c.lr_at(0, 110), 1e-4);  // warm-up: (step + 1) / warmup
+  EXPECT_DOUBLE_EQ(c.lr_at(9, 110), 1e-3);
+  EXPECT_DOUBLE_EQ(c.lr_at(100, 110), 1e-3);  // constant: the paper
+  c.apply_override("training.lr_schedule=cosine");
+  c.apply_override("training.lr_final_ratio=0.1");
+  EXPECT_NO_THROW(c.validate());
+  EXPECT_DOUBLE_EQ(c.lr_at(9, 110), 1e-3);
+  EXPECT_DOUBLE_EQ(c.lr_at(10, 110), 1e-3);
+  EXPECT_NEAR(c.lr_at(60, 110), 1e-3 * 0.55, 1e-12);  // half way: (1 + 0.1) / 2
+  EXPECT_NEAR(c.lr_at(110, 110), 1e-4, 1e-12);
+  EXPECT_NEAR(c.lr_at(500, 110), 1e-4, 1e-12);  // held past the end
+  c.lr_schedule = "step";
+  EXPECT_THROW(c.validate(), InputError);
+}
+
+TEST(TrainConfigTest, YawNoiseScheduleAnnealsLinearlyThenHolds) {
+  TrainConfig c;
+  c.dequantize_angle_bins = 8.0;
+  EXPECT_DOUBLE_EQ(c.dequantize_angle_bins_at(0), 8.0);  // no schedule: constant
+  EXPECT_DOUBLE_EQ(c.dequantize_angle_bins_at(100000), 8.0);
+  c.apply_override("data.dequantize_angle_bins_final=1");
+  c.apply_override("data.dequantize_anneal_steps=700");
+  EXPECT_NO_THROW(c.validate());
+  EXPECT_DOUBLE_EQ(c.dequantize_angle_bins_at(0), 8.0);
+  EXPECT_DOUBLE_EQ(c.dequantize_angle_bins_at(350), 4.5);
+  EXPECT_DOUBLE_EQ(c.dequantize_angle_bins_at(700), 1.0);
+  EXPECT_DOUBLE_EQ(c.dequantize_angle_bins_at(5000), 1.0);
+  c.dequantize_anneal_steps = -1;
+  EXPECT_THROW(c.validate(), InputError);
+  c.dequantize_anneal_steps = 0;
+  c.dequantize_angle_bins_final = 40;
+  EXPECT_THROW(c.validate(), InputError);
+}
+
 TEST(TrainConfigTest, ShippedConfigsParseAndValidate) {
   int n = 0;
   for (const auto& e : fs::directory_iterator(fs::path(COFS_SOURCE_DIR) / "configs")) {
