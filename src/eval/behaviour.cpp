@@ -68,11 +68,13 @@ CopyStats copy_test(LoadedModel& lm, const std::vector<Layout>& rooms, double to
   return s;
 }
 
-std::vector<double> yaw_distribution(LoadedModel& lm, const Layout& room, int object, const torch::Device& device) {
+std::vector<double> value_distribution(LoadedModel& lm, const Layout& room, int object, int attr,
+                                       const torch::Device& device) {
   if (object < 0 || object >= static_cast<int>(room.objects.size())) {
-    throw InputError("yaw_distribution: object " + std::to_string(object) + " outside the room's " +
+    throw InputError("value_distribution: object " + std::to_string(object) + " outside the room's " +
                      std::to_string(room.objects.size()) + " objects");
   }
+  if (attr < 0 || attr >= kNumAttrs) throw InputError("value_distribution: attribute " + std::to_string(attr));
   torch::NoGradGuard ng;
   lm.model->eval();
   const Tokenizer tok = lm.meta.tokenizer();
@@ -83,10 +85,14 @@ std::vector<double> yaw_distribution(LoadedModel& lm, const Layout& room, int ob
   std::mt19937_64 rng(1);
   ModelInput in = make_batch({&t}, lm.meta.config, {1.0, 1.0}, rng, device);  // C all MASK
   ModelOutput out = lm.model->forward(in);
-  auto p = mixture_bin_probs(out.mix_params.select(1, 0).select(1, kTokensPerObject - 2)).cpu();  // (1, 256)
+  auto p = mixture_bin_probs(out.mix_params.select(1, 0).select(1, attr)).cpu();  // (1, 256)
   std::vector<double> v(static_cast<size_t>(p.size(-1)));
   for (size_t i = 0; i < v.size(); ++i) v[i] = p[0][static_cast<int64_t>(i)].item<double>();
   return v;
+}
+
+std::vector<double> yaw_distribution(LoadedModel& lm, const Layout& room, int object, const torch::Device& device) {
+  return value_distribution(lm, room, object, kYaw, device);
 }
 
 double yaw_dependence(LoadedModel& lm, const std::vector<Layout>& rooms, const torch::Device& device, int64_t* n) {
@@ -106,6 +112,27 @@ double yaw_dependence(LoadedModel& lm, const std::vector<Layout>& rooms, const t
       ++count;
       break;
     }
+  }
+  if (n) *n = count;
+  return count > 0 ? sum / static_cast<double>(count) : 0.0;
+}
+
+double floor_dependence(LoadedModel& lm, const std::vector<Layout>& rooms, const torch::Device& device, int64_t* n) {
+  double sum = 0;
+  int64_t count = 0;
+  for (size_t i = 0; rooms.size() >= 2 && i < rooms.size(); ++i) {
+    const Layout& room = rooms[i];
+    const Layout& other = rooms[(i + 1) % rooms.size()];
+    if (room.objects.empty() || is_ceiling_object(room.objects[0].label)) continue;
+    Layout swapped = room;
+    swapped.floor = other.floor;
+    double tv = 0;
+    for (int attr : {kTx, kTz}) {
+      tv += total_variation(value_distribution(lm, room, 0, attr, device),
+                            value_distribution(lm, swapped, 0, attr, device));
+    }
+    sum += tv / 2;
+    ++count;
   }
   if (n) *n = count;
   return count > 0 ? sum / static_cast<double>(count) : 0.0;

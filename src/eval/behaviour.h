@@ -9,6 +9,7 @@
 //   yaw_distribution   the 256-bin yaw distribution of one object placed first in the
 //                      sequence, C all MASK, its class, position and size given: compare
 //                      two inputs by total variation (0 = the input did not matter).
+//   floor_dependence   the same for the first object's position under two floor plans.
 #pragma once
 
 #include <array>
@@ -33,7 +34,12 @@ struct CopyStats {
 CopyStats copy_test(LoadedModel& lm, const std::vector<Layout>& rooms, double tolerance_bins,
                     const torch::Device& device);
 
-// (256) probabilities over the yaw bins of room.objects[object] (see above).
+// (256) probabilities over the bins of attribute `attr` (0..6: tx, ty, tz, sx, sy, sz,
+// yaw) of room.objects[object], placed first in the sequence with C all MASK, its
+// earlier tokens given (teacher forcing).
+std::vector<double> value_distribution(LoadedModel& lm, const Layout& room, int object, int attr,
+                                       const torch::Device& device);
+// value_distribution of the yaw (see above).
 std::vector<double> yaw_distribution(LoadedModel& lm, const Layout& room, int object, const torch::Device& device);
 
 // Mean total variation between the yaw distribution of each room's first wall-standing
@@ -42,6 +48,13 @@ std::vector<double> yaw_distribution(LoadedModel& lm, const Layout& room, int ob
 // the object stands. `n` (optional) gets the number of rooms that had such an object.
 double yaw_dependence(LoadedModel& lm, const std::vector<Layout>& rooms, const torch::Device& device,
                       int64_t* n = nullptr);
+
+// Mean total variation between the distributions of the first object's tx and tz (its
+// class given, C all MASK: the floor plan is the only other input) on its own floor and
+// on the next room's floor: 0 when the positions ignore the floor plan. Rooms whose
+// first object hangs from the ceiling are skipped; `n` gets the number of pairs.
+double floor_dependence(LoadedModel& lm, const std::vector<Layout>& rooms, const torch::Device& device,
+                        int64_t* n = nullptr);
 
 // 0.5 * sum |p - q|.
 double total_variation(const std::vector<double>& p, const std::vector<double>& q);

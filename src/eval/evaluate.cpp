@@ -58,16 +58,22 @@ Json physical_json(const PhysicalStats& s, const PhysicalOptions& o) {
               {"orientation_rate", s.orientation_rate()}};
 }
 
-// Copy test and yaw dependence (behaviour.h) on the evaluated rooms (the first 100).
+// Copy test, yaw and floor dependence (behaviour.h) on the evaluated rooms (the first 100).
 Json behaviour_json(LoadedModel& lm, const std::vector<Layout>& rooms, const torch::Device& device) {
   const std::vector<Layout> some(rooms.begin(), rooms.begin() + static_cast<std::ptrdiff_t>(std::min<size_t>(rooms.size(), 100)));
   const CopyStats c = copy_test(lm, some, 3.0, device);
   int64_t n = 0;
   const double dep = yaw_dependence(lm, some, device, &n);
+  int64_t n_floor = 0;
+  const double floor_dep = floor_dependence(lm, some, device, &n_floor);
   Json copy = {{"objects", c.objects}, {"tolerance_bins", 3.0}, {"class", c.class_rate()}};
   const char* names[7] = {"tx", "ty", "tz", "sx", "sy", "sz", "yaw"};
   for (int a = 0; a < 7; ++a) copy[names[a]] = c.value_rate(a);
-  return Json{{"copy", copy}, {"yaw_dependence_tv", dep}, {"yaw_dependence_rooms", n}};
+  return Json{{"copy", copy},
+              {"yaw_dependence_tv", dep},
+              {"yaw_dependence_rooms", n},
+              {"floor_dependence_tv", floor_dep},
+              {"floor_dependence_rooms", n_floor}};
 }
 
 Json rules_json(const RuleStats& r) {

@@ -426,6 +426,8 @@ std::string format_report_markdown(const Json& r) {
   });
   row("yaw dependence on position (total variation, 0 = none)", "-",
       [&](const Json& s) { return behaviour(s, "yaw_dependence_tv", nullptr); });
+  row("position dependence on the floor plan (total variation, 0 = none)", "-",
+      [&](const Json& s) { return behaviour(s, "floor_dependence_tv", nullptr); });
   row("synthesis ms / layout, batched", "-", [](const Json& s) { return num(s["time"], "batched_ms_per_layout", 1); });
   row("synthesis ms / layout, batch 1", "-", [](const Json& s) { return num(s["time"], "batch1_ms_per_layout", 1); });
   row("parameters (M)", "-", [](const Json& s) { return num(s, "parameters", 2, 1e-6); });

@@ -3,7 +3,8 @@
 // condition, and the yaw it gives a wall object changes when the object moves to the
 // other side of the room. The collapsed models before session 2 scored yaw copy 0.455
 // and dependence 0.012; models/bedroom.pt of session 2 (step 5250) 1.000 and 0.867 on the
-// test split.
+// test split. The first object's position distribution changes with the floor plan:
+// total variation 0.479 over 24 rooms for that model.
 #include <gtest/gtest.h>
 
 #include <filesystem>
@@ -31,6 +32,21 @@ TEST(ShippedBehaviour, BedroomModelCopiesLayoutsAndItsYawDependsOnPosition) {
   EXPECT_GE(c.min_value_rate(), 0.8);
   EXPECT_GE(n, 30);
   EXPECT_GE(tv, 0.5) << "the yaw does not depend on where the object stands";
+}
+
+TEST(ShippedBehaviour, BedroomPositionsDependOnTheFloorPlan) {
+  const std::filesystem::path path = test::shipped_bedroom_model();
+  ASSERT_TRUE(std::filesystem::exists(path)) << "the shipped model is missing: " << path;
+  LoadedModel m = load_checkpoint(path, torch::kCPU);
+  auto rooms = synth_rooms(room_type("bedroom"), 12345, 30);
+  int64_t n = 0;
+  const double tv = floor_dependence(m, rooms, torch::kCPU, &n);
+  for (auto& r : rooms) r.floor = rooms[0].floor;  // every pair on the same floor: no change
+  const double same = floor_dependence(m, rooms, torch::kCPU);
+  std::printf("floor dependence %.3f over %lld rooms (same floor: %.3g)\n", tv, static_cast<long long>(n), same);
+  EXPECT_GE(n, 20);
+  EXPECT_NEAR(same, 0.0, 1e-6);
+  EXPECT_GE(tv, 0.25) << "the first object's position ignores the floor plan";
 }
 
 }  // namespace
