@@ -71,19 +71,24 @@ COFS_COMMAND("generate", "Generate layouts for a floor plan (optionally with a -
   cli::add_output_options(app, a->out, true);
   app.add_option("--floorplan", a->floorplan, "floor plan: scene JSON, ATISS room folder or boxes.npz "
                                               "(default: a procedural floor of the room type)");
-  app.add_option("--objects", a->objects, "number of objects (default: drawn from the training data)");
+  CLI::Option* objects = app.add_option(
+      "--objects", a->objects, "number of objects, >= 1 (left out: drawn from the training data's histogram)");
   app.add_option("--num", a->num, "number of layouts per floor plan, generated in one batch")->capture_default_str();
   app.add_option("--floors", a->floors,
                  "number of procedural floor plans (seeds --seed, --seed + 1, ...; not with --floorplan)")
       ->capture_default_str();
   app.add_option("--grid", a->grid, "also write a PNG contact sheet of all layouts (one column per floor plan)");
   app.add_option("--condition", a->condition, "condition JSON: fixed classes/positions/sizes/yaws (docs/condition-json.md)");
-  return [a]() {
+  return [a, objects]() {
     if (a->num < 1 || a->num > 4096) throw InputError("--num must be in [1, 4096], got " + std::to_string(a->num));
-    if (a->objects < 0) throw InputError("--objects must be >= 0");
+    if (objects->count() > 0 && a->objects < 1) {
+      throw InputError("--objects must be >= 1, got " + std::to_string(a->objects) +
+                       " (leave it out to draw the count from the training data)");
+    }
     if (a->floors < 1 || a->floors > 256) throw InputError("--floors must be in [1, 256], got " + std::to_string(a->floors));
     if (a->floors > 1 && !a->floorplan.empty()) throw InputError("--floors > 1 needs procedural floors: drop --floorplan");
     if (static_cast<int64_t>(a->floors) * a->num > 4096) throw InputError("--floors x --num must be at most 4096");
+    const auto batch = cli::open_output(a->out);  // before any model work
     LayoutCondition cond;
     if (!a->condition.empty()) {
       cond = read_condition_json(a->condition);
@@ -104,8 +109,10 @@ COFS_COMMAND("generate", "Generate layouts for a floor plan (optionally with a -
     }
     SampleStats st;
     const auto layouts = session->sampler->sample(reqs, cfg, &st);
-    report(layouts, cli::write_layouts(layouts, a->out, "layout"), st);
+    const auto paths = cli::write_layouts(layouts, a->out, "layout", *batch);
     if (!a->grid.empty()) write_grid(layouts, a->num, a->grid);
+    batch->commit();
+    report(layouts, paths, st);
     return 0;
   };
 });
@@ -129,6 +136,7 @@ COFS_COMMAND("complete", "Add objects to a scene, keeping the given ones exactly
   return [a]() {
     if (a->add < 1) throw InputError("--add must be >= 1, got " + std::to_string(a->add));
     if (a->num < 1 || a->num > 4096) throw InputError("--num must be in [1, 4096]");
+    const auto batch = cli::open_output(a->out);  // before any model work
     const Layout scene = read_scene_json(a->scene);
     if (a->model.room_type.empty() && a->model.model.empty()) a->model.room_type = scene.room_type;
     auto session = cli::open_model(a->model);
@@ -143,7 +151,9 @@ COFS_COMMAND("complete", "Add objects to a scene, keeping the given ones exactly
       l.scene_id = scene.scene_id;
       l.floor.centroid = scene.floor.centroid;
     }
-    report(layouts, cli::write_layouts(layouts, a->out, "completed"), st);
+    const auto paths = cli::write_layouts(layouts, a->out, "completed", *batch);
+    batch->commit();
+    report(layouts, paths, st);
     return 0;
   };
 });

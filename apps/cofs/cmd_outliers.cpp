@@ -121,6 +121,15 @@ COFS_COMMAND("outliers", "Rank a scene's objects by likelihood (lowest first); -
     }
     const std::array<bool, 8> free = parse_fix_attributes(a->fix_attributes);
     if (!a->fix && !a->out.empty()) throw InputError("--out is where --fix writes the fixed scene: add --fix");
+    check_render_size(a->png_size, "--png-size");
+    std::unique_ptr<FileBatch> batch;  // opened before any model work: --out must be writable
+    if (!a->out.empty()) {
+      try {
+        batch = std::make_unique<FileBatch>(a->out);
+      } catch (const InputError& e) {
+        rethrow_with_context("--out", e);
+      }
+    }
     const Layout scene = read_scene_json(a->scene);
     if (scene.floor.empty()) throw InputError(a->scene + ": the scene has no floor plan");
     if (scene.objects.empty()) throw InputError(a->scene + ": the scene has no objects");
@@ -193,15 +202,15 @@ COFS_COMMAND("outliers", "Rank a scene's objects by likelihood (lowest first); -
       }
     }
     std::string json_path;
-    if (!a->out.empty()) {
-      fs::create_directories(a->out);
+    if (batch) {
       json_path = (fs::path(a->out) / "fixed.json").string();
-      write_scene_json(json_path, fixed);
+      write_scene_json(batch->stage("fixed.json"), fixed);
       RenderOptions ro;
       ro.size = a->png_size;
       ro.labels = true;
       ro.legend = true;
-      render_png(fixed, (fs::path(a->out) / "fixed.png").string(), ro);
+      render_png(fixed, batch->stage("fixed.png"), ro);
+      batch->commit();
     }
     const Object& o0 = scene.objects[static_cast<size_t>(w)];
     j["fix"] = {{"index", w},

@@ -204,7 +204,7 @@ int run_point_query(const QueryArgs& a, const Layout& scene, cli::ModelSession& 
   const size_t n_best = std::min<size_t>(static_cast<size_t>(std::max(0, a.write)), order.size());
   std::vector<std::string> written;
   if (!a.out.empty() && n_best > 0) {
-    fs::create_directories(a.out);
+    FileBatch batch(a.out);  // all the completions or none
     RenderOptions ro;
     ro.size = a.png_size;
     ro.labels = true;
@@ -213,11 +213,12 @@ int run_point_query(const QueryArgs& a, const Layout& scene, cli::ModelSession& 
       Layout l = layouts[order[r]];
       l.scene_id = scene.scene_id;
       l.floor.centroid = scene.floor.centroid;
-      const fs::path base = fs::path(a.out) / ("query_best_" + std::to_string(r));
-      write_scene_json(base.string() + ".json", l);
-      render_png(l, base.string() + ".png", ro);
-      written.push_back(base.string() + ".json");
+      const std::string base = "query_best_" + std::to_string(r);
+      write_scene_json(batch.stage(base + ".json"), l);
+      render_png(l, batch.stage(base + ".png"), ro);
+      written.push_back((fs::path(a.out) / (base + ".json")).string());
     }
+    batch.commit();
   }
 
   if (a.json) {
@@ -640,7 +641,14 @@ COFS_COMMAND("query", "Object queries: what the model predicts for a partial obj
       throw InputError("--samples must be in [1, 4096], got " + std::to_string(a->samples));
     }
     if (a->write < 0 || a->write > a->samples) throw InputError("--write must be in [0, --samples]");
-    if (a->png_size < 16 || a->png_size > 8192) throw InputError("--png-size must be in [16, 8192]");
+    check_render_size(a->png_size, "--png-size");
+    if (a->heatmap.empty() && !a->out.empty()) {  // --out must be writable before any model work
+      try {
+        FileBatch probe(a->out);
+      } catch (const InputError& e) {
+        rethrow_with_context("--out", e);
+      }
+    }
     const Layout scene = read_scene_json(a->scene);
     if (scene.floor.empty()) throw InputError(a->scene + ": the scene has no floor plan");
     if (a->model.room_type.empty() && a->model.model.empty()) a->model.room_type = scene.room_type;

@@ -20,6 +20,15 @@ namespace cofs::cli {
 
 namespace fs = std::filesystem;
 
+const CLI::Validator& non_negative() {
+  static const CLI::Validator v(
+      [](std::string& s) {
+        return s.find('-') == std::string::npos ? std::string() : "must be >= 0, got " + s;
+      },
+      "UINT");
+  return v;
+}
+
 void add_model_options(CLI::App& app, ModelArgs& a) {
   app.add_option("--model", a.model, "checkpoint (default: the shipped models/<room-type>.pt)");
   app.add_option("--room-type", a.room_type, "bedroom, livingroom, diningroom, library (picks the shipped model)");
@@ -27,15 +36,20 @@ void add_model_options(CLI::App& app, ModelArgs& a) {
 }
 
 void add_sampling_options(CLI::App& app, SamplingArgs& a) {
-  app.add_option("--seed", a.seed, "random seed (same seed, same output)")->capture_default_str();
+  app.add_option("--seed", a.seed, "random seed (same seed, same output)")
+      ->check(non_negative())
+      ->capture_default_str();
   app.add_option("--temperature", a.temperature, "sampling temperature")->capture_default_str();
   app.add_option("--refresh", a.refresh,
                  "encoder re-run: token (the paper's sampler), object, once (standard conditional sampler)")
       ->capture_default_str();
   app.add_option("--max-retries", a.max_retries,
-                 "plausibility guard: resample an object that collides or leaves the floor up to R times "
-                 "(beyond the paper; 0 = the paper's raw sampler)")
+                 "plausibility guard: resample an object that collides, leaves the floor or (wall furniture) "
+                 "turns its back away from its nearest wall, up to R times (beyond the paper; 0 = the paper's "
+                 "raw sampler)")
       ->capture_default_str();
+  app.add_flag("--no-orientation-guard", a.no_orientation_guard,
+               "the guard checks collisions and the floor only, not which way wall furniture faces");
 }
 
 void add_output_options(CLI::App& app, OutputArgs& a, bool required) {
@@ -87,6 +101,7 @@ SamplingConfig sampling_config(const SamplingArgs& a) {
   c.temperature = a.temperature;
   c.refresh = parse_refresh(a.refresh);
   c.max_retries = a.max_retries;
+  c.guard_orientation = !a.no_orientation_guard;
   c.validate();
   return c;
 }
@@ -100,8 +115,18 @@ FloorPlan floor_for(const std::string& path, const std::string& rt, uint64_t see
   return synth_room(room_type(rt), seed, 0).floor;
 }
 
+std::unique_ptr<FileBatch> open_output(const OutputArgs& a) {
+  if (!a.no_png) check_render_size(a.png_size, "--png-size");
+  if (a.out.empty()) throw InputError("--out: give an output folder");
+  try {
+    return std::make_unique<FileBatch>(a.out);
+  } catch (const InputError& e) {
+    rethrow_with_context("--out", e);
+  }
+}
+
 std::vector<std::string> write_layouts(const std::vector<Layout>& layouts, const OutputArgs& a,
-                                       const std::string& stem) {
+                                       const std::string& stem, FileBatch& batch) {
   std::vector<std::string> paths;
   RenderOptions ro;
   ro.size = a.png_size;
@@ -109,11 +134,10 @@ std::vector<std::string> write_layouts(const std::vector<Layout>& layouts, const
   ro.legend = true;
   for (size_t i = 0; i < layouts.size(); ++i) {
     const std::string base = layouts.size() == 1 ? stem : stem + "_" + std::to_string(i);
-    const fs::path p = fs::path(a.out) / base;
-    write_scene_json(p.string() + ".json", layouts[i]);
-    if (!a.no_png) render_png(layouts[i], p.string() + ".png", ro);
-    if (a.glb) write_glb(layouts[i], p.string() + ".glb");
-    paths.push_back(p.string() + ".json");
+    write_scene_json(batch.stage(base + ".json"), layouts[i]);
+    if (!a.no_png) render_png(layouts[i], batch.stage(base + ".png"), ro);
+    if (a.glb) write_glb(layouts[i], batch.stage(base + ".glb"));
+    paths.push_back((fs::path(a.out) / (base + ".json")).string());
   }
   return paths;
 }

@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "core/file_io.h"
 #include "layout/layout.h"
 #include "model/checkpoint.h"
 #include "sample/sampler.h"
@@ -27,6 +28,7 @@ struct SamplingArgs {
   double temperature = 1.0;
   std::string refresh = "token";
   int max_retries = 8;  // the plausibility guard, on by default; 0 = the paper's raw sampler
+  bool no_orientation_guard = false;  // the guard checks collisions and the floor only
 };
 
 struct OutputArgs {
@@ -57,8 +59,18 @@ SamplingConfig sampling_config(const SamplingArgs& a);
 // boxes.npz), else a procedural floor of the room type (seeded).
 FloorPlan floor_for(const std::string& floorplan_path, const std::string& room_type, uint64_t seed);
 
-// Writes <out>/<stem>.json, .png (and .glb); returns the JSON paths.
+// Checks the output options before any model work (--png-size in range, --out a folder
+// that can be written: InputError naming the option) and opens the batch the layouts
+// are staged in.
+std::unique_ptr<FileBatch> open_output(const OutputArgs& a);
+
+// Writes <stem>.json, .png (and .glb) of every layout into `batch`; batch.commit() then
+// moves them into --out (all the files or, on any failure, none). Returns the JSON
+// paths they will have.
 std::vector<std::string> write_layouts(const std::vector<Layout>& layouts, const OutputArgs& a,
-                                       const std::string& stem);
+                                       const std::string& stem, FileBatch& batch);
+
+// CLI11 reads "-1" into an unsigned option as 2^64 - 1; this check refuses a sign.
+const CLI::Validator& non_negative();
 
 }  // namespace cofs::cli

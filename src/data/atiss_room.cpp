@@ -21,6 +21,7 @@ namespace cofs {
 namespace {
 
 constexpr int kMaskSize = 256;
+constexpr int64_t kMaxLayoutSide = 4096;  // room_layout: ATISS writes 256 x 256
 
 
 class RoomReader {
@@ -81,6 +82,35 @@ class RoomReader {
   std::string where_;
 };
 
+// The shapes of a boxes.npz (from its headers): every key the model needs, and the
+// object count L agreeing between them. room_layout is not read, only bounded.
+void check_room_shapes(const RoomReader& r, int64_t C) {
+  const NpyArray& cl = r.need("class_labels");
+  if (cl.shape.size() != 2 || cl.shape[1] != C) {
+    r.fail("class_labels", "shape " + shape_str(cl.shape) + ", expected (L, " + std::to_string(C) +
+                               ") for the " + std::to_string(C) + " class labels of the dataset");
+  }
+  const int64_t L = cl.shape[0];
+  const std::string Ls = std::to_string(L);
+  const NpyArray& an = r.need("angles");
+  r.shape("translations", r.need("translations"), {L, 3}, "(" + Ls + ", 3)");
+  r.shape("sizes", r.need("sizes"), {L, 3}, "(" + Ls + ", 3)");
+  if (an.shape.size() == 1) r.shape("angles", an, {L}, "(" + Ls + ", 1)");
+  else r.shape("angles", an, {L, 1}, "(" + Ls + ", 1)");
+  r.shape("floor_plan_vertices", r.need("floor_plan_vertices"), {-1, 3}, "(V, 3)");
+  r.shape("floor_plan_faces", r.need("floor_plan_faces"), {-1, 3}, "(F, 3)");
+  r.shape("floor_plan_centroid", r.need("floor_plan_centroid"), {3}, "(3,)");
+  if (const NpyArray* m = r.maybe("room_layout")) {
+    const auto& d = m->shape;
+    const bool ok = (d.size() == 2 || (d.size() == 3 && d[2] == 1)) && d[0] <= kMaxLayoutSide &&
+                    d[1] <= kMaxLayoutSide;
+    if (!ok) {
+      r.fail("room_layout", "shape " + shape_str(d) + ", expected (H, W, 1) with H, W <= " +
+                                std::to_string(kMaxLayoutSide));
+    }
+  }
+}
+
 std::string encode_gray_png(const std::vector<uint8_t>& pixels, int width, int height) {
   png_image img{};
   img.version = PNG_IMAGE_VERSION;
@@ -107,28 +137,22 @@ Layout read_atiss_room(const std::filesystem::path& path, const std::vector<std:
   const std::filesystem::path npz_path =
       std::filesystem::is_directory(path, ec) ? path / "boxes.npz" : path;
   const std::string where = npz_path.string();
-  const Npz z = read_npz(npz_path);
-  const RoomReader r(z, where);
-
   // Object types are the class labels without the trailing "start" / "end" tokens.
   size_t n_types = class_labels.size();
   while (n_types > 0 && (class_labels[n_types - 1] == "start" || class_labels[n_types - 1] == "end")) --n_types;
   const int64_t C = static_cast<int64_t>(class_labels.size());
 
+  // Keys, shapes and the object count L are checked from the .npy headers,
+  // before any array is inflated.
+  NpzLimits limits;
+  limits.check = [&](const Npz& headers) { check_room_shapes(RoomReader(headers, where), C); };
+  const Npz z = read_npz(npz_path, limits);
+  const RoomReader r(z, where);
   const NpyArray& cl = r.need("class_labels");
-  if (cl.shape.size() != 2 || cl.shape[1] != C) {
-    r.fail("class_labels", "shape " + shape_str(cl.shape) + ", expected (L, " + std::to_string(C) +
-                               ") for the " + std::to_string(C) + " class labels of the dataset");
-  }
   const int64_t L = cl.shape[0];
-  const std::string Ls = std::to_string(L);
   const NpyArray& tr = r.need("translations");
   const NpyArray& sz = r.need("sizes");
   const NpyArray& an = r.need("angles");
-  r.shape("translations", tr, {L, 3}, "(" + Ls + ", 3)");
-  r.shape("sizes", sz, {L, 3}, "(" + Ls + ", 3)");
-  if (an.shape.size() == 1) r.shape("angles", an, {L}, "(" + Ls + ", 1)");
-  else r.shape("angles", an, {L, 1}, "(" + Ls + ", 1)");
 
   const std::vector<float> onehot = cl.to_float(r.ctx("class_labels"));
   const std::vector<float> t = tr.to_float(r.ctx("translations"));
@@ -176,9 +200,6 @@ Layout read_atiss_room(const std::filesystem::path& path, const std::vector<std:
   const NpyArray& fv = r.need("floor_plan_vertices");
   const NpyArray& ff = r.need("floor_plan_faces");
   const NpyArray& fc = r.need("floor_plan_centroid");
-  r.shape("floor_plan_vertices", fv, {-1, 3}, "(V, 3)");
-  r.shape("floor_plan_faces", ff, {-1, 3}, "(F, 3)");
-  r.shape("floor_plan_centroid", fc, {3}, "(3,)");
   const std::vector<double> vv = fv.to_double(r.ctx("floor_plan_vertices"));
   const std::vector<int64_t> fi = ff.to_int(r.ctx("floor_plan_faces"));
   const std::vector<double> cc = fc.to_double(r.ctx("floor_plan_centroid"));

@@ -1,12 +1,13 @@
 // NumPy .npy / .npz reading and writing (see npz.h).
 //
 // Reading trusts nothing: every offset and size read from the file is checked against
-// the bytes actually present before it is used, sizes of inflated entries are capped by
-// what deflate can possibly produce from the compressed bytes, and every entry's CRC-32
-// is verified. The zip central directory is authoritative (local headers are only used
-// to find where an entry's data starts). Writing produces deterministic archives (fixed
-// 1980-01-01 timestamps) that numpy's np.load reads; ZIP64 records are written only when
-// a size or offset needs them (or when forced, for tests).
+// the bytes actually present before it is used (the zip directory: core/zip.h), sizes of
+// inflated entries are capped by what deflate can possibly produce from the compressed
+// bytes and, per file, by NpzLimits, every array's header is read (and checked by the
+// caller) before any array is inflated, and every entry's CRC-32 is verified. Writing
+// produces deterministic archives (fixed 1980-01-01 timestamps) that numpy's np.load
+// reads; ZIP64 records are written only when a size or offset needs them (or when
+// forced, for tests).
 #include "data/npz.h"
 
 #include <zlib.h>
@@ -18,6 +19,7 @@
 
 #include "core/error.h"
 #include "core/file_io.h"
+#include "core/zip.h"
 
 namespace cofs {
 
@@ -34,6 +36,9 @@ constexpr uint64_t kMaxEntryBytes = uint64_t{1} << 34;  // 16 GiB
 // Arrays of zero-size elements (<U0) have no bytes to bound their element count.
 constexpr int64_t kMaxZeroSizeElements = int64_t{1} << 20;
 constexpr int kMaxHeaderDepth = 16;
+// An npy header must lie in an entry's first this many bytes (numpy writes < 200; it
+// refuses to read headers over 10000 bytes by default).
+constexpr uint64_t kHeaderPrefix = 65536 + 12;
 
 const char kMagic[] = "\x93NUMPY";
 
@@ -253,7 +258,6 @@ uint32_t get32(const uint8_t* p) {
   return static_cast<uint32_t>(p[0]) | (static_cast<uint32_t>(p[1]) << 8) |
          (static_cast<uint32_t>(p[2]) << 16) | (static_cast<uint32_t>(p[3]) << 24);
 }
-uint64_t get64(const uint8_t* p) { return get32(p) | (static_cast<uint64_t>(get32(p + 4)) << 32); }
 
 void put16(std::string& s, uint32_t v) {
   s += static_cast<char>(v & 0xff);
@@ -278,7 +282,9 @@ struct NpyHeader {
   uint64_t data_bytes = 0;
 };
 
-NpyHeader parse_npy_header(const uint8_t* b, size_t n, const std::string& where) {
+// `b` holds the first `n` bytes of a .npy of `total` bytes (n == total unless only a
+// prefix has been inflated yet); the data size the header implies must match `total`.
+NpyHeader parse_npy_header(const uint8_t* b, size_t n, uint64_t total, const std::string& where) {
   if (n < 10 || std::memcmp(b, kMagic, 6) != 0) throw_input_error(where, "not a .npy file (bad magic)");
   const int major = b[6], minor = b[7];
   size_t header_len = 0, pre = 0;
@@ -294,6 +300,10 @@ NpyHeader parse_npy_header(const uint8_t* b, size_t n, const std::string& where)
                                  std::to_string(minor));
   }
   if (header_len > n - pre) {
+    if (n < total) {
+      throw_input_error(where, "npy header of " + std::to_string(header_len) +
+                                   " bytes is larger than the " + std::to_string(n - pre) + " supported");
+    }
     throw_input_error(where, "truncated .npy header (needs " + std::to_string(header_len) +
                                  " bytes, " + std::to_string(n - pre) + " present)");
   }
@@ -345,7 +355,7 @@ NpyHeader parse_npy_header(const uint8_t* b, size_t n, const std::string& where)
   }
   h.data_offset = pre + header_len;
   h.data_bytes = static_cast<uint64_t>(numel) * static_cast<uint64_t>(isz);
-  const uint64_t have = n - h.data_offset;
+  const uint64_t have = total - h.data_offset;
   if (have != h.data_bytes) {
     throw_input_error(where, std::string(have < h.data_bytes ? "truncated" : "trailing bytes in") +
                                  " array data: shape " + shape_str(h.shape) + " of " + descr->str +
@@ -358,7 +368,7 @@ NpyHeader parse_npy_header(const uint8_t* b, size_t n, const std::string& where)
 // Parses an owned .npy buffer, moving its data part into the array (no second copy of
 // the payload beyond a memmove over the header).
 NpyArray parse_npy_owned(std::vector<uint8_t>&& buf, const std::string& where) {
-  const NpyHeader h = parse_npy_header(buf.data(), buf.size(), where);
+  const NpyHeader h = parse_npy_header(buf.data(), buf.size(), buf.size(), where);
   NpyArray a;
   a.dtype = h.dtype;
   a.str_len = h.str_len;
@@ -475,6 +485,30 @@ std::vector<uint8_t> inflate_raw(const uint8_t* src, uint64_t src_len, uint64_t 
   return out;
 }
 
+// The first min(want, stream length) bytes of a raw deflate stream (for reading an npy
+// header before deciding to inflate the whole entry). Errors as inflate_raw.
+std::vector<uint8_t> inflate_prefix(const uint8_t* src, uint64_t src_len, uint64_t want,
+                                    const std::string& where) {
+  std::vector<uint8_t> out(static_cast<size_t>(want));
+  z_stream zs{};
+  if (inflateInit2(&zs, -MAX_WBITS) != Z_OK) throw std::runtime_error(where + ": inflateInit2 failed");
+  zs.next_in = const_cast<Bytef*>(src);
+  zs.avail_in = static_cast<uInt>(std::min<uint64_t>(src_len, uint64_t{1} << 30));
+  zs.next_out = out.data();
+  zs.avail_out = static_cast<uInt>(want);
+  int rc = Z_OK;
+  while (zs.avail_out > 0 && (rc = inflate(&zs, Z_NO_FLUSH)) == Z_OK) {
+  }
+  const std::string msg = zs.msg ? zs.msg : "zlib error";
+  out.resize(static_cast<size_t>(zs.total_out));
+  inflateEnd(&zs);
+  if (rc != Z_OK && rc != Z_STREAM_END && !(rc == Z_BUF_ERROR && zs.avail_out == 0)) {
+    throw_input_error(where, rc == Z_BUF_ERROR ? "deflate stream is truncated"
+                                               : "deflate stream is corrupt (" + msg + ")");
+  }
+  return out;
+}
+
 std::string deflate_raw(std::string_view src) {
   z_stream zs{};
   if (deflateInit2(&zs, Z_DEFAULT_COMPRESSION, Z_DEFLATED, -MAX_WBITS, 8, Z_DEFAULT_STRATEGY) != Z_OK) {
@@ -507,23 +541,15 @@ std::string deflate_raw(std::string_view src) {
   return out;
 }
 
-uint32_t crc_of(const void* p, size_t n) {
-  return static_cast<uint32_t>(crc32_z(0L, static_cast<const Bytef*>(p), n));
-}
+uint32_t crc_of(const void* p, size_t n) { return crc32_of(p, n); }
 
-// ---------------------------------------------------------------- zip reading
+// ---------------------------------------------------------------- zip signatures (writing)
 
 constexpr uint32_t kSigLocal = 0x04034b50;
 constexpr uint32_t kSigCentral = 0x02014b50;
 constexpr uint32_t kSigEnd = 0x06054b50;
 constexpr uint32_t kSigEnd64 = 0x06064b50;
 constexpr uint32_t kSigEnd64Locator = 0x07064b50;
-
-struct Bytes {
-  const uint8_t* p;
-  uint64_t n;
-  bool has(uint64_t off, uint64_t len) const { return off <= n && len <= n - off; }
-};
 
 }  // namespace
 
@@ -707,7 +733,7 @@ NpyArray NpyArray::from_string(const std::string& s) { return from_strings({s}, 
 
 NpyArray parse_npy(std::string_view bytes, const std::string& where) {
   const auto* b = reinterpret_cast<const uint8_t*>(bytes.data());
-  const NpyHeader h = parse_npy_header(b, bytes.size(), where);
+  const NpyHeader h = parse_npy_header(b, bytes.size(), bytes.size(), where);
   std::vector<uint8_t> buf(b + h.data_offset, b + bytes.size());
   NpyArray a;
   a.dtype = h.dtype;
@@ -744,126 +770,86 @@ std::string serialize_npy(const NpyArray& a) {
 
 // ---------------------------------------------------------------- .npz
 
-Npz parse_npz(std::string_view bytes, const std::string& where) {
-  const Bytes f{reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size()};
-  if (f.n < 22) throw_input_error(where, "not a zip archive (" + std::to_string(f.n) + " bytes)");
-  // End of central directory: the last signature whose comment fits in the file.
-  uint64_t eocd = f.n;
-  const uint64_t lowest = f.n >= 22 + 0xffff ? f.n - 22 - 0xffff : 0;
-  for (uint64_t i = f.n - 22 + 1; i-- > lowest;) {
-    if (get32(f.p + i) == kSigEnd && i + 22 + get16(f.p + i + 20) <= f.n) {
-      eocd = i;
-      break;
-    }
-  }
-  if (eocd == f.n) {
-    throw_input_error(where, "not a zip archive or truncated (no end of central directory)");
-  }
-  const uint8_t* e = f.p + eocd;
-  if (get16(e + 4) != 0 && get16(e + 4) != 0xffff) throw_input_error(where, "multi-disk zip archives are not supported");
-  uint64_t n_entries = get16(e + 10);
-  uint64_t cd_size = get32(e + 12);
-  uint64_t cd_off = get32(e + 16);
-  uint64_t cd_limit = eocd;  // the central directory must end before this
-  if (eocd >= 20 && get32(f.p + eocd - 20) == kSigEnd64Locator) {
-    const uint64_t z64 = get64(f.p + eocd - 20 + 8);
-    if (!f.has(z64, 56) || z64 + 56 > eocd - 20 || get32(f.p + z64) != kSigEnd64) {
-      throw_input_error(where, "corrupt ZIP64 end of central directory");
-    }
-    n_entries = get64(f.p + z64 + 32);
-    cd_size = get64(f.p + z64 + 40);
-    cd_off = get64(f.p + z64 + 48);
-    cd_limit = z64;
-  }
-  if (cd_off > cd_limit || cd_size > cd_limit - cd_off) {
-    throw_input_error(where, "corrupt zip archive (central directory at " + std::to_string(cd_off) +
-                                 "+" + std::to_string(cd_size) + " lies outside the file)");
-  }
-  if (n_entries > cd_size / 46) {
-    throw_input_error(where, "corrupt zip archive (" + std::to_string(n_entries) +
-                                 " entries cannot fit a central directory of " + std::to_string(cd_size) + " bytes)");
-  }
-  Npz out;
-  uint64_t pos = cd_off;
-  const uint64_t cd_end = cd_off + cd_size;
-  for (uint64_t k = 0; k < n_entries; ++k) {
-    const std::string entry_no = "zip entry " + std::to_string(k);
-    if (pos > cd_end || cd_end - pos < 46 || get32(f.p + pos) != kSigCentral) {
-      throw_input_error(where, entry_no + ": corrupt central directory record");
-    }
-    const uint8_t* c = f.p + pos;
-    const uint16_t flags = get16(c + 8);
-    const uint16_t method = get16(c + 10);
-    const uint32_t crc = get32(c + 16);
-    uint64_t csize = get32(c + 20);
-    uint64_t usize = get32(c + 24);
-    const uint16_t name_len = get16(c + 28), extra_len = get16(c + 30), comment_len = get16(c + 32);
-    uint64_t local = get32(c + 42);
-    if (cd_end - pos - 46 < uint64_t{name_len} + extra_len + comment_len) {
-      throw_input_error(where, entry_no + ": central directory record is truncated");
-    }
-    const std::string name(reinterpret_cast<const char*>(c + 46), name_len);
+Npz parse_npz(std::string_view bytes, const std::string& where, const NpzLimits& limits) {
+  const auto* base = reinterpret_cast<const uint8_t*>(bytes.data());
+  const ZipDirectory dir = read_zip_directory(bytes, where);
+  // Entries are read in two passes: headers first (checked against `limits`), then data.
+  struct Pending {
+    std::string key, where;
+    const uint8_t* data;
+    uint64_t csize, usize;
+    uint16_t method;
+    uint32_t crc;
+    std::vector<uint8_t> raw;  // the first bytes (or all) of the .npy
+    NpyArray header;           // dtype and shape, no data
+  };
+  std::vector<Pending> pending;
+  Npz headers;
+  uint64_t total = 0;
+  for (const ZipEntry& entry : dir.entries) {
+    const std::string& name = entry.name;
     const std::string ewhere = where + ": " + name;
-    // ZIP64 extended information: the 64-bit values of the fields saturated at 0xFFFFFFFF.
-    const uint8_t* x = c + 46 + name_len;
-    for (uint32_t xo = 0; xo + 4 <= extra_len;) {
-      const uint16_t tag = get16(x + xo), len = get16(x + xo + 2);
-      if (xo + 4 + len > extra_len) throw_input_error(ewhere, "corrupt extra field");
-      if (tag == 0x0001) {
-        const uint8_t* z = x + xo + 4;
-        uint32_t zo = 0;
-        auto take = [&](uint64_t& field) {
-          if (field != 0xffffffffu) return;
-          if (zo + 8 > len) throw_input_error(ewhere, "ZIP64 extra field is too short");
-          field = get64(z + zo);
-          zo += 8;
-        };
-        take(usize);
-        take(csize);
-        take(local);
-      }
-      xo += 4 + uint32_t{len};
-    }
-    pos += 46 + uint64_t{name_len} + extra_len + comment_len;
-
+    const uint16_t flags = entry.flags, method = entry.method;
+    const uint32_t crc = entry.crc;
+    const uint64_t csize = entry.compressed_size, usize = entry.size;
     if (name.size() < 4 || name.compare(name.size() - 4, 4, ".npy") != 0) continue;  // not an array
     const std::string key = name.substr(0, name.size() - 4);
     if (flags & 1) throw_input_error(ewhere, "encrypted entries are not supported");
     if (method != 0 && method != 8) {
       throw_input_error(ewhere, "unsupported compression method " + std::to_string(method));
     }
-    if (out.count(key)) throw_input_error(ewhere, "duplicate entry");
-    if (!f.has(local, 30) || get32(f.p + local) != kSigLocal) {
-      throw_input_error(ewhere, "corrupt local header (offset " + std::to_string(local) + ")");
-    }
-    const uint64_t data = local + 30 + get16(f.p + local + 26) + get16(f.p + local + 28);
-    if (!f.has(data, csize) || data + csize > cd_off) {
-      throw_input_error(ewhere, "truncated entry data (" + std::to_string(csize) + " bytes at offset " +
-                                    std::to_string(data) + ", file has " + std::to_string(f.n) + ")");
-    }
+    if (headers.count(key)) throw_input_error(ewhere, "duplicate entry");
+    const uint64_t data = zip_entry_data_offset(bytes, dir, entry, ewhere);
     if (usize > kMaxEntryBytes) throw_input_error(ewhere, "entry too large (" + std::to_string(usize) + " bytes)");
-    std::vector<uint8_t> raw;
+    if (method == 0 && csize != usize) {
+      throw_input_error(ewhere, "stored entry sizes differ (" + std::to_string(csize) + " vs " +
+                                    std::to_string(usize) + ")");
+    }
+    // Deflate expands at most ~1032:1; a larger declared size is corrupt.
+    if (method != 0 && usize > csize * 1032 + 1024) {
+      throw_input_error(ewhere, "declared size " + std::to_string(usize) + " is impossible for " +
+                                    std::to_string(csize) + " compressed bytes");
+    }
+    // The declared sizes bound what inflating can produce (inflate_raw stops there), so
+    // the cap holds before a byte is inflated.
+    total += usize;
+    if (total > limits.max_total_bytes) {
+      throw_input_error(ewhere, "the arrays inflate to more than the " +
+                                    std::to_string(limits.max_total_bytes) +
+                                    " bytes allowed per file (this entry alone declares " +
+                                    std::to_string(usize) + ")");
+    }
+    // The npy header (dtype, shape) from the first bytes; small entries are read whole.
+    Pending p{key, ewhere, base + data, csize, usize, method, crc, {}, {}};
+    const uint64_t head = usize <= kHeaderPrefix ? usize : kHeaderPrefix;
     if (method == 0) {
-      if (csize != usize) {
-        throw_input_error(ewhere, "stored entry sizes differ (" + std::to_string(csize) + " vs " +
-                                      std::to_string(usize) + ")");
-      }
-      raw.assign(f.p + data, f.p + data + csize);
+      p.raw.assign(p.data, p.data + head);
     } else {
-      // Deflate expands at most ~1032:1; a larger declared size is corrupt.
-      if (usize > csize * 1032 + 1024) {
-        throw_input_error(ewhere, "declared size " + std::to_string(usize) + " is impossible for " +
-                                      std::to_string(csize) + " compressed bytes");
-      }
-      raw = inflate_raw(f.p + data, csize, usize, ewhere);
+      p.raw = head == usize ? inflate_raw(p.data, csize, usize, ewhere)
+                            : inflate_prefix(p.data, csize, head, ewhere);
     }
-    const uint32_t actual = crc_of(raw.data(), raw.size());
-    if (actual != crc) {
+    const NpyHeader h = parse_npy_header(p.raw.data(), p.raw.size(), usize, ewhere);
+    p.header.dtype = h.dtype;
+    p.header.str_len = h.str_len;
+    p.header.shape = h.shape;
+    headers.emplace(key, p.header);
+    pending.push_back(std::move(p));
+  }
+  if (limits.check) limits.check(headers);
+
+  Npz out;
+  for (Pending& p : pending) {
+    if (p.raw.size() != p.usize) {
+      if (p.method == 0) p.raw.assign(p.data, p.data + p.usize);
+      else p.raw = inflate_raw(p.data, p.csize, p.usize, p.where);
+    }
+    const uint32_t actual = crc_of(p.raw.data(), p.raw.size());
+    if (actual != p.crc) {
       char buf[64];
-      std::snprintf(buf, sizeof buf, "CRC-32 mismatch (stored %08x, computed %08x)", crc, actual);
-      throw_input_error(ewhere, buf);
+      std::snprintf(buf, sizeof buf, "CRC-32 mismatch (stored %08x, computed %08x)", p.crc, actual);
+      throw_input_error(p.where, buf);
     }
-    out.emplace(key, parse_npy_owned(std::move(raw), ewhere));
+    out.emplace(p.key, parse_npy_owned(std::move(p.raw), p.where));
   }
   return out;
 }
@@ -986,9 +972,9 @@ std::string serialize_npz(const Npz& arrays, bool compressed, bool force_zip64) 
   return serialize_npz_impl(arrays, compressed, force_zip64);
 }
 
-Npz read_npz(const std::filesystem::path& path) {
+Npz read_npz(const std::filesystem::path& path, const NpzLimits& limits) {
   const std::string bytes = read_file(path);
-  return parse_npz(bytes, path.string());
+  return parse_npz(bytes, path.string(), limits);
 }
 
 void write_npz(const std::filesystem::path& path, const Npz& arrays, bool compressed) {

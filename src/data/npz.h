@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <string>
 #include <string_view>
@@ -47,13 +48,24 @@ std::string serialize_npy(const NpyArray& a);
 
 using Npz = std::map<std::string, NpyArray>;  // key without the ".npy" suffix
 
-Npz parse_npz(std::string_view bytes, const std::string& where);
+// What a reader accepts of an .npz, checked before any array is inflated (a 1.5 MB zip
+// bomb can declare gigabytes): the sizes declared in the zip directory against a cap,
+// then every array's dtype and shape (read from its .npy header) by `check`.
+struct NpzLimits {
+  static constexpr uint64_t kDefaultMaxTotalBytes = uint64_t{256} << 20;  // 256 MiB
+  uint64_t max_total_bytes = kDefaultMaxTotalBytes;  // all arrays of the file, inflated
+  // Called with every array of the file as a header: dtype, shape and str_len set, no
+  // data. Throws InputError to reject the file. Empty: any shape.
+  std::function<void(const Npz& headers)> check;
+};
+
+Npz parse_npz(std::string_view bytes, const std::string& where, const NpzLimits& limits = {});
 // compressed = true writes deflate entries like np.savez_compressed.
 std::string serialize_npz(const Npz& arrays, bool compressed = true);
 // As above; force_zip64 writes ZIP64 records for every entry (as numpy does), otherwise
 // they are written only where a size or offset needs them.
 std::string serialize_npz(const Npz& arrays, bool compressed, bool force_zip64);
-Npz read_npz(const std::filesystem::path& path);
+Npz read_npz(const std::filesystem::path& path, const NpzLimits& limits = {});
 void write_npz(const std::filesystem::path& path, const Npz& arrays, bool compressed = true);  // atomic
 
 }  // namespace cofs

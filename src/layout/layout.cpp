@@ -17,6 +17,26 @@ constexpr double kPi = 3.14159265358979323846;
 
 bool finite2(Vec2 p) { return std::isfinite(p.x) && std::isfinite(p.z); }
 
+// True if every point lies on the line through the first point and the point farthest
+// from it (within 1e-9 of that distance).
+bool is_collinear(const std::vector<Vec2>& r) {
+  size_t far = 0;
+  double far_d = 0.0;
+  for (size_t i = 1; i < r.size(); ++i) {
+    const double d = std::hypot(r[i].x - r[0].x, r[i].z - r[0].z);
+    if (d > far_d) {
+      far = i;
+      far_d = d;
+    }
+  }
+  if (far_d == 0.0) return true;
+  for (const auto& p : r) {
+    const double cr = (r[far].x - r[0].x) * (p.z - r[0].z) - (r[far].z - r[0].z) * (p.x - r[0].x);
+    if (std::abs(cr) / far_d > 1e-9) return false;
+  }
+  return true;
+}
+
 // Drops repeated and collinear points of an open ring.
 std::vector<Vec2> clean_ring(const std::vector<Vec2>& in) {
   std::vector<Vec2> r;
@@ -171,10 +191,11 @@ FloorPlan FloorPlan::from_points(const std::vector<Vec2>& points, Vec3 centroid)
     }
   }
   std::vector<Vec2> ring = clean_ring(points);
-  if (ring.size() < 3 || std::abs(signed_area(ring)) < 1e-6) {
-    throw InputError("floor plan: polygon has zero area");
-  }
+  // Collinear points have zero area; a bowtie can too (its lobes cancel), but it is
+  // reported as what it is: self-intersecting.
+  if (ring.size() < 3 || is_collinear(ring)) throw InputError("floor plan: polygon has zero area");
   if (!is_simple_ring(ring)) throw InputError("floor plan: polygon is self-intersecting");
+  if (std::abs(signed_area(ring)) < 1e-6) throw InputError("floor plan: polygon has zero area");
   if (signed_area(ring) < 0) std::reverse(ring.begin(), ring.end());
   FloorPlan f;
   f.polygons.push_back({std::move(ring), {}});

@@ -7,6 +7,7 @@
 
 #include "core/error.h"
 #include "core/file_io.h"
+#include "core/zip.h"
 
 namespace cofs {
 
@@ -14,8 +15,16 @@ namespace {
 
 using Json = nlohmann::json;
 
+// LibTorch's zip reader skips the CRC-32 of every record, so a flipped bit or an
+// overwritten block in the weights loads silently; the CRCs it wrote are checked here
+// first (every cofs checkpoint, old ones included, has them).
 torch::serialize::InputArchive open_archive(const std::filesystem::path& path, std::string& bytes) {
   bytes = read_file(path);
+  try {
+    verify_zip_crcs(bytes, "not a readable cofs checkpoint");
+  } catch (const InputError& e) {
+    rethrow_with_context(path.string(), e);
+  }
   torch::serialize::InputArchive ar;
   try {
     ar.load_from(bytes.data(), bytes.size());
@@ -33,6 +42,33 @@ ModelMeta read_meta(torch::serialize::InputArchive& ar, const std::string& where
     throw InputError(where + ": not a cofs checkpoint (no 'meta' record)");
   }
   return ModelMeta::from_json(v.toStringRef(), where);
+}
+
+// A stored tensor fits its model slot: same shape as the config gives, a floating dtype
+// for a floating parameter, and (floating) every value finite: NaN weights would only
+// show later as a torch error deep in sampling.
+void check_tensor(const torch::Tensor& t, const torch::Tensor& dst, const std::string& name,
+                  const std::string& where) {
+  if (t.sizes() != dst.sizes()) {
+    std::ostringstream s;
+    s << where << ": tensor '" << name << "' has shape " << t.sizes() << ", the model config expects "
+      << dst.sizes();
+    throw InputError(s.str());
+  }
+  if (t.is_floating_point() != dst.is_floating_point()) {
+    std::ostringstream s;
+    s << where << ": tensor '" << name << "' has dtype " << t.dtype() << ", expected " << dst.dtype();
+    throw InputError(s.str());
+  }
+  if (!t.is_floating_point()) return;
+  const torch::Tensor values = t.to(torch::kFloat);
+  const int64_t n_nan = values.isnan().sum().item<int64_t>();
+  const int64_t n_inf = values.isinf().sum().item<int64_t>();
+  if (n_nan + n_inf > 0) {
+    throw InputError(where + ": tensor '" + name + "' holds " + std::to_string(n_nan) + " NaN and " +
+                     std::to_string(n_inf) + " infinite values (of " + std::to_string(t.numel()) +
+                     "): a corrupt checkpoint or a diverged training run");
+  }
 }
 
 }  // namespace
@@ -129,12 +165,7 @@ LoadedModel load_checkpoint(const std::filesystem::path& path, const torch::Devi
     } catch (const std::exception&) {
       throw InputError(path.string() + ": checkpoint has no tensor '" + name + "'");
     }
-    if (t.sizes() != dst.sizes()) {
-      std::ostringstream s;
-      s << path.string() << ": tensor '" << name << "' has shape " << t.sizes()
-        << ", the model config expects " << dst.sizes();
-      throw InputError(s.str());
-    }
+    check_tensor(t, dst, name, path.string());
     dst.copy_(t.to(dst.dtype()));
   };
   for (auto& p : out.model->named_parameters()) restore(p.key(), p.value(), false);

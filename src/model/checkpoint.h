@@ -5,7 +5,7 @@
 //
 // File: a torch::serialize archive with "meta" (JSON string), "model/<name>" tensors
 // (parameters and buffers; optionally stored as fp16) and "optimizer". Written
-// atomically (temp file + rename).
+// atomically (temp file + rename). Read back only after the zip's CRC-32s check out.
 #pragma once
 
 #include <torch/optim/optimizer.h>
@@ -49,7 +49,9 @@ struct LoadedModel {
 };
 
 // Loads onto `device` in eval mode. A missing, corrupt, truncated or incompatible file is
-// an InputError naming the path and the problem.
+// an InputError naming the path and the problem: the zip CRC-32 of every record is
+// verified (LibTorch's reader does not), and every tensor must have the shape the
+// model config gives it and (floating) finite values.
 LoadedModel load_checkpoint(const std::filesystem::path& path, const torch::Device& device);
 ModelMeta read_checkpoint_meta(const std::filesystem::path& path);
 // Restores the optimizer state saved with the checkpoint (false if it has none).

@@ -540,7 +540,7 @@ void draw_scene(cairo_t* cr, const Layout& layout, const RenderOptions& opts, co
 
 Frame make_frame(const Layout& layout, const RenderOptions& opts) {
   validate_layout(layout);
-  if (opts.size < 16 || opts.size > 8192) {
+  if (opts.size < kMinRenderSize || opts.size > kMaxRenderSize) {
     throw InputError("render: size must be in [16, 8192] pixels, got " + std::to_string(opts.size));
   }
   Frame fr;
@@ -587,6 +587,13 @@ RenderOptions fid_render_options() {
   o.labels = false;
   o.legend = false;
   return o;
+}
+
+void check_render_size(int size, const std::string& option) {
+  if (size < kMinRenderSize || size > kMaxRenderSize) {
+    throw InputError(option + " must be in [" + std::to_string(kMinRenderSize) + ", " +
+                     std::to_string(kMaxRenderSize) + "], got " + std::to_string(size));
+  }
 }
 
 Image render_image(const Layout& layout, const RenderOptions& opts) {

@@ -34,6 +34,13 @@ struct RenderOptions {
 // The options of the evaluation renders (FID/KID/CAS): 256x256 in the ATISS window.
 RenderOptions fid_render_options();
 
+// Image sizes a render accepts (pixels per side; render_* reject others). 8192^2 RGBA
+// is 256 MiB.
+constexpr int kMinRenderSize = 16, kMaxRenderSize = 8192;
+// Throws InputError("<option> must be in [16, 8192], got N") for other sizes: for a
+// command to reject a size option before any work, rather than at its first render.
+void check_render_size(int size, const std::string& option);
+
 // RGB bytes (size, size[+legend], 3) row-major.
 struct Image {
   int width = 0, height = 0;

@@ -5,7 +5,9 @@
 #include <gtest/gtest.h>
 #include <png.h>
 
+#include <chrono>
 #include <cmath>
+#include <fstream>
 #include <limits>
 
 #include "core/file_io.h"
@@ -300,6 +302,23 @@ TEST(AtissRoom, WriteRejectsUnknownClassWithoutOutput) {
   l = sample_layout();
   l.floor = {};
   EXPECT_INPUT_ERROR(write_atiss_room(tmp / "r", l, labels(), 3.1f, {}), "no floor plan");
+}
+
+// Issue 13: a boxes.npz whose room_layout is a zip bomb is rejected before inflating.
+TEST_F(BadRoom, ZipBombIsRejectedQuickly) {
+  z_.erase("room_layout");
+  const auto t0 = std::chrono::steady_clock::now();
+  std::ofstream(tmp_ / "boxes.npz", std::ios::binary)
+      << testing::zero_bomb_npz(z_, "room_layout", {40000, 40000, 1});
+  EXPECT_INPUT_ERROR(read_atiss_room(tmp_.path(), labels()),
+                     (tmp_ / "boxes.npz").string() + ": room_layout.npy: the arrays inflate to more than");
+  // Under the cap but larger than any floor mask: rejected from its header.
+  std::ofstream(tmp_ / "boxes.npz", std::ios::binary)
+      << testing::zero_bomb_npz(z_, "room_layout", {8000, 8000, 1});
+  EXPECT_INPUT_ERROR(read_atiss_room(tmp_.path(), labels()),
+                     (tmp_ / "boxes.npz").string() +
+                         ": room_layout: shape (8000, 8000, 1), expected (H, W, 1) with H, W <= 4096");
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 2.0);
 }
 
 }  // namespace

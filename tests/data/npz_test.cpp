@@ -4,8 +4,10 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
 #include <cstring>
+#include <map>
 
 #include "core/file_io.h"
 #include "data_test_util.h"
@@ -298,6 +300,59 @@ TEST(Npz, RejectsCorruptDeflateAndSizes) {
   const size_t eocd = b.rfind("PK\x05\x06");
   b[eocd + 19] = 0x7f;
   EXPECT_INPUT_ERROR(parse_npz(b, "f.npz"), "lies outside the file");
+}
+
+// Issue 13: a 1.5 MB boxes.npz inflating to a 40000 x 40000 array took 10 s and 1.75 GB.
+// The declared sizes are capped (256 MiB per file) before anything is inflated.
+TEST(Npz, RejectsAZipBombBeforeInflating) {
+  const std::string bomb = testing::zero_bomb_npz({}, "room_layout", {40000, 40000, 1});
+  EXPECT_LT(bomb.size(), 2u << 20);
+  const auto t0 = std::chrono::steady_clock::now();
+  EXPECT_INPUT_ERROR(parse_npz(bomb, "boxes.npz"),
+                     "boxes.npz: room_layout.npy: the arrays inflate to more than the 268435456 "
+                     "bytes allowed per file (this entry alone declares 1600000128)");
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 1.0);
+}
+
+TEST(Npz, CapCountsEveryEntryOfTheFile) {
+  Npz others;
+  others["a"] = NpyArray::from_uint8(std::vector<uint8_t>(600000, 1), {600000});
+  const std::string b = testing::zero_bomb_npz(others, "z", {500000});
+  NpzLimits limits;
+  limits.max_total_bytes = 1000000;  // each entry fits, both do not
+  EXPECT_INPUT_ERROR(parse_npz(b, "f.npz", limits), "f.npz: z.npy: the arrays inflate to more than the 1000000");
+  limits.max_total_bytes = 1200000;
+  EXPECT_EQ(parse_npz(b, "f.npz", limits).at("z").data, std::vector<uint8_t>(500000, 0));
+}
+
+// The reader's check sees every array's dtype and shape before any array is inflated.
+TEST(Npz, ChecksHeadersBeforeInflating) {
+  Npz others;
+  others["translations"] = NpyArray::from_float({1, 2, 3}, {1, 3});
+  const std::string b = testing::zero_bomb_npz(others, "room_layout", {4096, 4096, 1});
+  NpzLimits limits;
+  std::map<std::string, std::vector<int64_t>> seen;
+  limits.check = [&](const Npz& headers) {
+    for (const auto& [k, a] : headers) {
+      EXPECT_TRUE(a.data.empty()) << k;
+      seen[k] = a.shape;
+    }
+    if (headers.at("room_layout").shape[0] > 1024) throw InputError("room_layout: too large");
+  };
+  const auto t0 = std::chrono::steady_clock::now();
+  EXPECT_INPUT_ERROR(parse_npz(b, "boxes.npz", limits), "room_layout: too large");
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 0.5);
+  EXPECT_EQ(seen["room_layout"], (std::vector<int64_t>{4096, 4096, 1}));
+  EXPECT_EQ(seen["translations"], (std::vector<int64_t>{1, 3}));
+  // Without the check the same archive is valid: 16 MiB of zeros.
+  const Npz z = parse_npz(b, "boxes.npz");
+  EXPECT_EQ(z.at("room_layout").data.size(), 4096u * 4096u);
+  // A header declaring more data than the entry holds is caught from the header.
+  Npz small;
+  small["x"] = NpyArray::from_uint8(std::vector<uint8_t>(4, 0), {4});
+  std::string s = serialize_npz(small, false);
+  s.replace(s.find("(4,)"), 4, "(5,)");
+  EXPECT_INPUT_ERROR(parse_npz(s, "f.npz"), "f.npz: x.npy: truncated array data: shape (5,)");
 }
 
 TEST(Npz, SkipsNonArrayEntries) {

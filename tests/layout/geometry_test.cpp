@@ -106,6 +106,24 @@ TEST(LayoutTest, WrapAngle) {
 namespace cofs {
 namespace {
 
+// Issue 13: a symmetric bowtie has zero signed area (its lobes cancel) and was reported
+// as "zero area"; it is self-intersecting. Collinear points still have zero area.
+TEST(FloorPlanTest, BowtieIsSelfIntersectingNotZeroArea) {
+  auto message = [](const std::vector<Vec2>& pts) {
+    try {
+      FloorPlan::from_points(pts);
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_EQ(message({{0, 0}, {2, 2}, {2, 0}, {0, 2}}), "floor plan: polygon is self-intersecting");
+  EXPECT_EQ(message({{0, 0}, {1, 1}, {1, 0}, {0, 1}}), "floor plan: polygon is self-intersecting");
+  EXPECT_EQ(message({{0, 0}, {1, 1}, {2, 2}}), "floor plan: polygon has zero area");
+  EXPECT_EQ(message({{0, 0}, {2, 0}, {1, 0}}), "floor plan: polygon has zero area");
+  EXPECT_EQ(message({{0, 0}, {1, 0}, {1, 1e-8}, {0, 1e-8}}), "floor plan: polygon has zero area");
+}
+
 TEST(FloorPlanTest, FromTrianglesOfConcatenatedMeshesWithDuplicateVertices) {
   // Two floor pieces (a 2x1 and a 1x1 square) with their own copies of shared vertices,
   // one triangle clockwise: one L-shaped polygon of area 3.

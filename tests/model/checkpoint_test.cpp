@@ -6,6 +6,8 @@
 
 #include <filesystem>
 #include <fstream>
+#include <limits>
+#include <random>
 
 #include "core/error.h"
 #include "core/file_io.h"
@@ -95,6 +97,71 @@ TEST(Checkpoint, BadFilesAreClearErrors) {
   }
   EXPECT_THROW(load_checkpoint(p, torch::kCPU), InputError);
   EXPECT_THROW(load_checkpoint(tmp("missing"), torch::kCPU), InputError);
+  fs::remove(p);
+}
+
+// The message of the InputError that loading `p` raises ("" when it loads).
+std::string load_error(const fs::path& p) {
+  try {
+    load_checkpoint(p, torch::kCPU);
+  } catch (const InputError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+fs::path shipped(const std::string& room) { return fs::path(COFS_SOURCE_DIR) / "models" / (room + ".pt"); }
+
+// Issue 13: LibTorch's zip reader skips CRCs, so 4 KB overwritten in the middle of
+// models/bedroom.pt, or one flipped bit, loaded silently and changed the layouts.
+TEST(Checkpoint, OverwrittenBlockOrFlippedBitIsAnError) {
+  const std::string bytes = read_file(shipped("bedroom"));
+  const fs::path p = tmp("corrupt");
+  std::string b = bytes;
+  std::mt19937 rng(13);
+  for (size_t i = b.size() / 2; i < b.size() / 2 + 4096; ++i) b[i] = static_cast<char>(rng());
+  write_file_atomic(p, b);
+  std::string what = load_error(p);
+  EXPECT_NE(what.find(p.string() + ": not a readable cofs checkpoint: archive/data/"), std::string::npos) << what;
+  EXPECT_NE(what.find("CRC-32 mismatch"), std::string::npos) << what;
+  for (const size_t at : {bytes.size() / 2, bytes.size() / 3, size_t{300}}) {
+    b = bytes;
+    b[at] = static_cast<char>(b[at] ^ 0x10);
+    write_file_atomic(p, b);
+    what = load_error(p);
+    EXPECT_NE(what.find(p.string() + ": not a readable cofs checkpoint"), std::string::npos) << at << ": " << what;
+  }
+  fs::remove(p);
+}
+
+// Checkpoints written before the check (the shipped ones) load unchanged.
+TEST(Checkpoint, ShippedModelsStillLoad) {
+  for (const char* room : {"bedroom", "livingroom", "diningroom", "library"}) {
+    EXPECT_EQ(load_error(shipped(room)), "") << room;
+  }
+}
+
+// NaN weights gave a 44-line torch stack trace at sampling; now one line at loading.
+TEST(Checkpoint, NonFiniteWeightsAreAOneLineError) {
+  const ModelMeta meta = tiny_meta();
+  CofsModel model(meta.config);
+  std::string name;
+  {
+    torch::NoGradGuard no_grad;
+    auto params = model->named_parameters();
+    name = params.begin()->key();
+    params.begin()->value().view(-1)[0] = std::numeric_limits<float>::quiet_NaN();
+    params.begin()->value().view(-1)[1] = std::numeric_limits<float>::infinity();
+  }
+  const fs::path p = tmp("nan");
+  for (const bool half : {false, true}) {
+    save_checkpoint(p, model, meta, nullptr, half);
+    const std::string what = load_error(p);
+    EXPECT_EQ(what, p.string() + ": tensor '" + name + "' holds 1 NaN and 1 infinite values (of " +
+                        std::to_string(model->named_parameters().begin()->value().numel()) +
+                        "): a corrupt checkpoint or a diverged training run");
+    EXPECT_EQ(what.find('\n'), std::string::npos);
+  }
   fs::remove(p);
 }
 

@@ -1,0 +1,99 @@
+// The `cofs` executable end to end (whisper.cpp's habit: run the real CLI): exit codes
+// and messages for bad options, checked before any model work, and the output folder a
+// generate run leaves (all its files, no staging leftovers).
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <string>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct CliRun {
+  int rc = -1;
+  std::string output;  // stdout and stderr
+};
+
+// Runs build/cofs with the shipped models and one torch thread.
+CliRun cofs(const std::string& args) {
+  const std::string cmd = "COFS_MODELS=" COFS_SOURCE_DIR
+                          "/models OMP_NUM_THREADS=1 " COFS_BINARY_DIR "/cofs --threads 1 " +
+                          args + " 2>&1";
+  CliRun r;
+  FILE* p = popen(cmd.c_str(), "r");
+  char buf[4096];
+  size_t n;
+  while ((n = std::fread(buf, 1, sizeof buf, p)) > 0) r.output.append(buf, n);
+  const int status = pclose(p);
+  r.rc = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+class Cli : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    std::random_device rd;
+    dir_ = fs::temp_directory_path() /
+           ("cofs-cli-test-" + std::to_string(rd()) + std::to_string(rd()));
+    fs::create_directories(dir_);
+  }
+  void TearDown() override {
+    std::error_code ec;
+    fs::remove_all(dir_, ec);
+  }
+  std::string path(const std::string& rel) const { return (dir_ / rel).string(); }
+  size_t entries() const {
+    return static_cast<size_t>(
+        std::distance(fs::directory_iterator(dir_), fs::directory_iterator()));
+  }
+  fs::path dir_;
+};
+
+// Issue 13: these failed only after sampling (exit 1), some leaving partial output.
+TEST_F(Cli, BadOptionsAreExit2BeforeAnyWork) {
+  std::ofstream(path("file")) << "x";
+  const struct {
+    std::string args, message;
+  } cases[] = {
+      {"--png-size 100000 --out " + path("o"), "--png-size must be in [16, 8192], got 100000"},
+      {"--out " + path("file/o"),
+       "--out: " + path("file/o") + ": " + path("file") + " is not a folder"},
+      {"--out " + path("file"), "--out: " + path("file") + ": exists and is not a folder"},
+      {"--seed -1 --out " + path("o"), "--seed: must be >= 0, got -1"},
+      {"--objects 0 --out " + path("o"), "--objects must be >= 1, got 0"},
+  };
+  for (const auto& c : cases) {
+    const CliRun r = cofs("generate --room-type bedroom " + c.args);
+    EXPECT_EQ(r.rc, 2) << c.args << "\n" << r.output;
+    EXPECT_NE(r.output.find(c.message), std::string::npos) << c.args << "\n" << r.output;
+    EXPECT_EQ(r.output.find("model "), std::string::npos) << "loaded the model first: " << r.output;
+    EXPECT_EQ(entries(), 1u) << c.args;  // only "file": no output, no staging folder
+  }
+  const CliRun complete =
+      cofs("complete --scene " COFS_SOURCE_DIR "/examples/bedroom_scene.json --png-size 5 --out " +
+           path("o"));
+  EXPECT_EQ(complete.rc, 2) << complete.output;
+  EXPECT_NE(complete.output.find("--png-size must be in [16, 8192], got 5"), std::string::npos)
+      << complete.output;
+}
+
+TEST_F(Cli, GenerateWritesTheWholeBatchAndNoLeftovers) {
+  std::ofstream(path("file")) << "x";
+  fs::create_directories(path("out"));
+  std::ofstream(path("out/keep.txt")) << "x";
+  const CliRun r =
+      cofs("generate --room-type bedroom --num 2 --objects 3 --seed 4 --out " + path("out"));
+  ASSERT_EQ(r.rc, 0) << r.output;
+  for (const char* f :
+       {"keep.txt", "layout_0.json", "layout_0.png", "layout_1.json", "layout_1.png"}) {
+    EXPECT_TRUE(fs::exists(dir_ / "out" / f)) << f;
+  }
+  EXPECT_EQ(entries(), 2u);  // "file" and "out": the staging folder is gone
+}
+
+}  // namespace
