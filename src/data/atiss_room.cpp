@@ -264,9 +264,12 @@ void write_atiss_room(const std::filesystem::path& room_dir, const Layout& layou
     s[3 * i + 2] = o.half_size.z;
     a[i] = o.yaw;
   }
-  std::vector<std::array<double, 3>> verts;
-  std::vector<std::array<int64_t, 3>> faces;
-  layout.floor.to_triangles(verts, faces);
+  std::vector<std::array<double, 3>> verts = info.floor_vertices;
+  std::vector<std::array<int64_t, 3>> faces = info.floor_faces;
+  if (faces.empty()) {
+    verts.clear();
+    layout.floor.to_triangles(verts, faces);
+  }
   std::vector<double> vv;
   vv.reserve(verts.size() * 3);
   for (const auto& v : verts) vv.insert(vv.end(), v.begin(), v.end());
@@ -298,8 +301,9 @@ void write_atiss_room(const std::filesystem::path& room_dir, const Layout& layou
   z["room_layout"] = NpyArray::from_uint8(mask, {kMaskSize, kMaskSize, 1});
   z["floor_plan_vertices"] = NpyArray::from_double(vv, {static_cast<int64_t>(verts.size()), 3});
   z["floor_plan_faces"] = NpyArray::from_int64(fi, {static_cast<int64_t>(faces.size()), 3});
-  z["floor_plan_centroid"] = NpyArray::from_double(
-      {layout.floor.centroid.x, layout.floor.centroid.y, layout.floor.centroid.z}, {3});
+  const std::array<double, 3> centroid = info.floor_centroid.value_or(std::array<double, 3>{
+      layout.floor.centroid.x, layout.floor.centroid.y, layout.floor.centroid.z});
+  z["floor_plan_centroid"] = NpyArray::from_double({centroid[0], centroid[1], centroid[2]}, {3});
   z["class_labels"] = NpyArray::from_float(onehot, {Li, static_cast<int64_t>(C)});
   z["translations"] = NpyArray::from_float(t, {Li, 3});
   z["sizes"] = NpyArray::from_float(s, {Li, 3});

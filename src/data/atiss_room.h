@@ -6,7 +6,10 @@
 // room_layout rendered by our floor-mask rasteriser, and room_mask.png beside it.
 #pragma once
 
+#include <array>
+#include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -20,6 +23,13 @@ struct AtissRoomInfo {
   std::string json_path;   // house JSON basename
   std::string scene_type;  // lower-cased room type
   std::vector<std::string> uids, jids;  // per object ("" when unknown)
+  // write only, optional: the floor mesh to store as floor_plan_vertices / faces (world
+  // coordinates) and floor_plan_centroid, as ATISS stores the raw Floor meshes of a
+  // room. Empty / unset: the triangulated layout.floor and its centroid. room_layout
+  // is rendered from layout.floor either way.
+  std::vector<std::array<double, 3>> floor_vertices;
+  std::vector<std::array<int64_t, 3>> floor_faces;
+  std::optional<std::array<double, 3>> floor_centroid;
 };
 
 // `path` is the room folder or its boxes.npz. `class_labels` as in dataset_stats.
