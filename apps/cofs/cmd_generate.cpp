@@ -9,10 +9,12 @@
 #include "command.h"
 #include "core/error.h"
 #include "core/file_io.h"
+#include "core/progress.h"
 #include "eval/report.h"
 #include "layout/condition.h"
 #include "layout/scene_json.h"
 #include "render/render.h"
+#include "sample/chunked.h"
 #include "sampling_cli.h"
 
 namespace {
@@ -32,6 +34,19 @@ void report(const std::vector<Layout>& layouts, const std::vector<std::string>& 
                st.encoder_runs, st.decoder_runs);
   spdlog::info("plausibility guard: {} objects resampled, {} still colliding or outside the floor", st.retries,
                st.unresolved);
+}
+
+// The layouts of `reqs`, kDefaultSampleChunk requests per batched pass (time linear in
+// their number, memory bounded), with a progress bar on stderr when that is more than one pass.
+ChunkedSample sample_with_progress(Sampler& sampler, const std::vector<SampleRequest>& reqs,
+                                   const SamplingConfig& cfg) {
+  if (reqs.size() <= static_cast<size_t>(kDefaultSampleChunk))
+    return sample_in_chunks(sampler, reqs, cfg);
+  Progress bar("sampling", static_cast<int64_t>(reqs.size()));
+  ChunkedSample s = sample_in_chunks(sampler, reqs, cfg, kDefaultSampleChunk,
+                                     [&](int64_t done, int64_t) { bar.set(done); });
+  bar.finish();
+  return s;
 }
 
 struct GenerateArgs {
@@ -73,7 +88,7 @@ COFS_COMMAND("generate", "Generate layouts for a floor plan (optionally with a -
                                               "(default: a procedural floor of the room type)");
   CLI::Option* objects = app.add_option(
       "--objects", a->objects, "number of objects, >= 1 (left out: drawn from the training data's histogram)");
-  app.add_option("--num", a->num, "number of layouts per floor plan, generated in one batch")->capture_default_str();
+  app.add_option("--num", a->num, "number of layouts per floor plan (batches of 32 requests)")->capture_default_str();
   app.add_option("--floors", a->floors,
                  "number of procedural floor plans (seeds --seed, --seed + 1, ...; not with --floorplan)")
       ->capture_default_str();
@@ -107,12 +122,11 @@ COFS_COMMAND("generate", "Generate layouts for a floor plan (optionally with a -
         reqs.push_back(std::move(r));
       }
     }
-    SampleStats st;
-    const auto layouts = session->sampler->sample(reqs, cfg, &st);
-    const auto paths = cli::write_layouts(layouts, a->out, "layout", *batch);
-    if (!a->grid.empty()) write_grid(layouts, a->num, a->grid);
+    const ChunkedSample s = sample_with_progress(*session->sampler, reqs, cfg);
+    const auto paths = cli::write_layouts(s.layouts, a->out, "layout", *batch);
+    if (!a->grid.empty()) write_grid(s.layouts, a->num, a->grid);
     batch->commit();
-    report(layouts, paths, st);
+    report(s.layouts, paths, s.stats);
     return 0;
   };
 });
@@ -144,16 +158,16 @@ COFS_COMMAND("complete", "Add objects to a scene, keeping the given ones exactly
     r.floor = scene.floor;
     for (const auto& o : scene.objects) r.condition.objects.push_back(ObjectCondition::from_object(o));
     r.n_objects = static_cast<int>(scene.objects.size()) + a->add;
-    std::vector<SampleRequest> reqs(static_cast<size_t>(a->num), r);
-    SampleStats st;
-    auto layouts = session->sampler->sample(reqs, cli::sampling_config(a->sampling), &st);
-    for (auto& l : layouts) {
+    const std::vector<SampleRequest> reqs(static_cast<size_t>(a->num), r);
+    ChunkedSample s =
+        sample_with_progress(*session->sampler, reqs, cli::sampling_config(a->sampling));
+    for (auto& l : s.layouts) {
       l.scene_id = scene.scene_id;
       l.floor.centroid = scene.floor.centroid;
     }
-    const auto paths = cli::write_layouts(layouts, a->out, "completed", *batch);
+    const auto paths = cli::write_layouts(s.layouts, a->out, "completed", *batch);
     batch->commit();
-    report(layouts, paths, st);
+    report(s.layouts, paths, s.stats);
     return 0;
   };
 });

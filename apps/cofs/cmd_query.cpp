@@ -1,18 +1,18 @@
 // `cofs query`: object queries on a scene (paper, "Arbitrary Conditioning"). A partial
 // object (e.g. only a position, or a class and a size) is appended to the scene's
 // complete objects, and the model's predictive distribution of what is left open is
-// reported: the class distribution (Sampler::class_probabilities) and statistics of N
+// reported: the class distribution (sample/query.h query_classes) and statistics of N
 // sampled completions of that object (everything else fixed), with the most likely
 // completions written as scene JSON + PNG.
 //
 // Heatmap mode (`--heatmap CLASS|argmax`): p(class | x, z) over a grid of floor points,
-// one batched class_probabilities call per chunk of points, rendered over the scene as
-// a translucent colour ramp with a colour bar (or the most likely class per cell in the
-// class colours, with a legend).
-#include <cairo.h>
+// one batched class_probabilities call per --chunk of points (sample/query.h
+// class_heatmap), rendered over the scene as a translucent colour ramp with a colour bar
+// (or the most likely class per cell in the class colours, with a legend:
+// render/heatmap.h).
 #include <fmt/format.h>
-#include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
+#include <nlohmann/json.hpp>
 
 #include <algorithm>
 #include <chrono>
@@ -23,13 +23,14 @@
 #include <memory>
 #include <optional>
 
-#include "render/cairo_util.h"
 #include "command.h"
 #include "core/error.h"
 #include "layout/condition.h"
 #include "layout/room_type.h"
 #include "layout/scene_json.h"
+#include "render/heatmap.h"
 #include "render/render.h"
+#include "sample/query.h"
 #include "sampling_cli.h"
 
 namespace {
@@ -43,17 +44,20 @@ struct QueryArgs {
   cli::SamplingArgs sampling;
   std::string scene, position, label, size, heatmap, out;
   std::optional<double> yaw, yaw_deg;
-  int top = 5, samples = 32, write = 3, grid = 48, png_size = 768, chunk = 512;
+  int top = 5, samples = 32, write = 3, grid = HeatmapOptions{}.grid, png_size = 768,
+      chunk = HeatmapOptions{}.chunk;
   bool json = false;
 };
 
 // "1.2,0.5" or "1.2,_,0.5": comma-separated numbers, "_" or nothing for a free component.
-std::vector<std::optional<float>> parse_components(const std::string& text, const std::string& option) {
+std::vector<std::optional<float>> parse_components(const std::string& text,
+                                                   const std::string& option) {
   std::vector<std::optional<float>> out;
   size_t start = 0;
   while (true) {
     const size_t comma = text.find(',', start);
-    std::string part = text.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+    std::string part =
+        text.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
     part.erase(0, part.find_first_not_of(" \t"));
     part.erase(part.find_last_not_of(" \t") + 1);
     if (part.empty() || part == "_") {
@@ -92,16 +96,19 @@ ObjectCondition query_object(const QueryArgs& a, const Tokenizer& tok) {
     }
   }
   if (!a.label.empty()) {
-    if (std::find(tok.object_types.begin(), tok.object_types.end(), a.label) == tok.object_types.end()) {
+    if (std::find(tok.object_types.begin(), tok.object_types.end(), a.label) ==
+        tok.object_types.end()) {
       std::string known;
       for (const auto& t : tok.object_types) known += (known.empty() ? "" : ", ") + t;
-      throw InputError("--class: unknown class '" + a.label + "' for this model (known: " + known + ")");
+      throw InputError("--class: unknown class '" + a.label + "' for this model (known: " + known +
+                       ")");
     }
     q.label = a.label;
   }
   if (!a.size.empty()) {
     const auto s = parse_components(a.size, "--size");
-    if (s.size() != 3) throw InputError("--size: expected sx,sy,sz (full extents, _ = free), got '" + a.size + "'");
+    if (s.size() != 3)
+      throw InputError("--size: expected sx,sy,sz (full extents, _ = free), got '" + a.size + "'");
     for (size_t i = 0; i < 3; ++i) {
       if (!s[i]) continue;
       if (!(*s[i] > 0.0f)) throw InputError("--size: extents must be > 0, got '" + a.size + "'");
@@ -112,15 +119,6 @@ ObjectCondition query_object(const QueryArgs& a, const Tokenizer& tok) {
   if (a.yaw) q.values[kYaw] = wrap_angle(static_cast<float>(*a.yaw));
   if (a.yaw_deg) q.values[kYaw] = wrap_angle(static_cast<float>(*a.yaw_deg * M_PI / 180.0));
   return q;
-}
-
-SampleRequest base_request(const Layout& scene, const ObjectCondition& q) {
-  SampleRequest r;
-  r.floor = scene.floor;
-  for (const auto& o : scene.objects) r.condition.objects.push_back(ObjectCondition::from_object(o));
-  r.condition.objects.push_back(q);
-  r.n_objects = static_cast<int>(r.condition.objects.size());
-  return r;
 }
 
 double quantile(std::vector<double> v, double q) {
@@ -141,15 +139,15 @@ double mean_of(const std::vector<double>& v) {
 // ---------------------------------------------------------------------------------
 // Point query.
 
-int run_point_query(const QueryArgs& a, const Layout& scene, cli::ModelSession& session) {
+int run_point_query(const QueryArgs& a, const Layout& scene, ModelSession& session) {
   Sampler& sampler = *session.sampler;
   const ObjectCondition q = query_object(a, sampler.tokenizer());
-  const SampleRequest req = base_request(scene, q);
+  const SampleRequest req = query_request(scene, q);
   const size_t qi = scene.objects.size();
   const auto t0 = std::chrono::steady_clock::now();
 
   std::vector<ClassProbability> probs;
-  if (!q.label) probs = sampler.class_probabilities({req}).front();
+  if (!q.label) probs = query_classes(sampler, scene, q);
 
   std::vector<SampleRequest> reqs(static_cast<size_t>(a.samples), req);
   SampleStats st;
@@ -160,14 +158,17 @@ int run_point_query(const QueryArgs& a, const Layout& scene, cli::ModelSession& 
     objs.push_back(l.objects[qi]);
     scores.push_back(sampler.object_scores(l, {static_cast<int>(qi)}).front().log_likelihood);
   }
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
   // Sampled class frequencies.
   std::map<std::string, int> class_counts;
   for (const auto& o : objs) class_counts[o.label] += 1;
-  std::vector<std::pair<std::string, int>> sampled_classes(class_counts.begin(), class_counts.end());
-  std::sort(sampled_classes.begin(), sampled_classes.end(),
-            [](const auto& x, const auto& y) { return x.second != y.second ? x.second > y.second : x.first < y.first; });
+  std::vector<std::pair<std::string, int>> sampled_classes(class_counts.begin(),
+                                                           class_counts.end());
+  std::sort(sampled_classes.begin(), sampled_classes.end(), [](const auto& x, const auto& y) {
+    return x.second != y.second ? x.second > y.second : x.first < y.first;
+  });
 
   // Continuous attributes: position (m), full size (m), yaw (degrees, circular).
   static const char* const kNames[7] = {"position.x", "position.y", "position.z", "size.x",
@@ -192,15 +193,18 @@ int run_point_query(const QueryArgs& a, const Layout& scene, cli::ModelSession& 
     yaw_bins[static_cast<size_t>(bin)] += 1;
   }
   const double yaw_circ_mean = std::atan2(sx, sz) * 180.0 / M_PI;
-  const size_t yaw_mode_bin = static_cast<size_t>(std::max_element(yaw_bins.begin(), yaw_bins.end()) - yaw_bins.begin());
+  const size_t yaw_mode_bin =
+      static_cast<size_t>(std::max_element(yaw_bins.begin(), yaw_bins.end()) - yaw_bins.begin());
   double yaw_mode = static_cast<double>(yaw_mode_bin) * 22.5;
   if (yaw_mode > 180.0) yaw_mode -= 360.0;
-  const double yaw_mode_share = objs.empty() ? 0.0 : yaw_bins[yaw_mode_bin] / static_cast<double>(objs.size());
+  const double yaw_mode_share =
+      objs.empty() ? 0.0 : yaw_bins[yaw_mode_bin] / static_cast<double>(objs.size());
 
   // The most likely completions (by the query object's pseudo-log-likelihood).
   std::vector<size_t> order(layouts.size());
   for (size_t i = 0; i < order.size(); ++i) order[i] = i;
-  std::stable_sort(order.begin(), order.end(), [&](size_t x, size_t y) { return scores[x] > scores[y]; });
+  std::stable_sort(order.begin(), order.end(),
+                   [&](size_t x, size_t y) { return scores[x] > scores[y]; });
   const size_t n_best = std::min<size_t>(static_cast<size_t>(std::max(0, a.write)), order.size());
   std::vector<std::string> written;
   if (!a.out.empty() && n_best > 0) {
@@ -239,8 +243,11 @@ int run_point_query(const QueryArgs& a, const Layout& scene, cli::ModelSession& 
     j["sampled_classes"] = jc;
     Json ja = Json::object();
     for (size_t i = 0; i < 7; ++i) {
-      Json s = {{"fixed", q.values[i].has_value()}, {"mean", mean_of(vals[i])}, {"median", quantile(vals[i], 0.5)},
-                {"p10", quantile(vals[i], 0.1)}, {"p90", quantile(vals[i], 0.9)}};
+      Json s = {{"fixed", q.values[i].has_value()},
+                {"mean", mean_of(vals[i])},
+                {"median", quantile(vals[i], 0.5)},
+                {"p10", quantile(vals[i], 0.1)},
+                {"p90", quantile(vals[i], 0.9)}};
       if (i == kYaw) {
         s["circular_mean"] = yaw_circ_mean;
         s["mode"] = yaw_mode;
@@ -250,7 +257,8 @@ int run_point_query(const QueryArgs& a, const Layout& scene, cli::ModelSession& 
     }
     j["attributes"] = ja;
     Json jb = Json::array();
-    for (size_t r = 0; r < std::min<size_t>(order.size(), static_cast<size_t>(std::max(a.write, a.top))); ++r) {
+    for (size_t r = 0;
+         r < std::min<size_t>(order.size(), static_cast<size_t>(std::max(a.write, a.top))); ++r) {
       const Object& o = objs[order[r]];
       Json e = {{"class", o.label},
                 {"position", {o.position.x, o.position.y, o.position.z}},
@@ -269,9 +277,11 @@ int run_point_query(const QueryArgs& a, const Layout& scene, cli::ModelSession& 
   std::cout << fmt::format("query: object {} of {} added to {} ({})\n", qi, qi + 1, a.scene,
                            q.label ? "class " + *q.label + " fixed" : std::string("class open"));
   if (!q.label) {
-    std::cout << "\nclass probabilities (top " << std::min<size_t>(static_cast<size_t>(a.top), probs.size()) << ")\n";
+    std::cout << "\nclass probabilities (top "
+              << std::min<size_t>(static_cast<size_t>(a.top), probs.size()) << ")\n";
     for (size_t i = 0; i < probs.size() && static_cast<int>(i) < a.top; ++i) {
-      std::cout << fmt::format("  {:<20} {:6.2f} %\n", probs[i].label, 100.0 * probs[i].probability);
+      std::cout << fmt::format("  {:<20} {:6.2f} %\n", probs[i].label,
+                               100.0 * probs[i].probability);
     }
   }
   std::cout << fmt::format("\n{} sampled completions ({} refresh, seed {}):\n", objs.size(),
@@ -283,7 +293,8 @@ int run_point_query(const QueryArgs& a, const Layout& scene, cli::ModelSession& 
     }
     std::cout << "\n";
   }
-  std::cout << fmt::format("  {:<12} {:>9} {:>9} {:>9} {:>9}\n", "attribute", "mean", "median", "p10", "p90");
+  std::cout << fmt::format("  {:<12} {:>9} {:>9} {:>9} {:>9}\n", "attribute", "mean", "median",
+                           "p10", "p90");
   for (size_t i = 0; i < 7; ++i) {
     if (q.values[i]) {
       double v = *q.values[i];
@@ -297,253 +308,68 @@ int run_point_query(const QueryArgs& a, const Layout& scene, cli::ModelSession& 
                              quantile(vals[i], 0.1), quantile(vals[i], 0.9));
   }
   if (!q.values[kYaw]) {
-    std::cout << fmt::format("  yaw mode {:.1f} deg ({:.0f} % of samples within 11.25 deg; mean is circular)\n",
-                             yaw_mode, 100.0 * yaw_mode_share);
+    std::cout << fmt::format(
+        "  yaw mode {:.1f} deg ({:.0f} % of samples within 11.25 deg; mean is circular)\n",
+        yaw_mode, 100.0 * yaw_mode_share);
   }
   std::cout << "\nmost likely completions (pseudo-log-likelihood of the object, nats):\n";
-  std::cout << fmt::format("  {:>4} {:<16} {:>17} {:>20} {:>7} {:>8}\n", "rank", "class", "position x,z",
-                           "size x,y,z", "yaw", "loglik");
-  for (size_t r = 0; r < order.size() && static_cast<int>(r) < std::max(a.top, static_cast<int>(n_best)); ++r) {
+  std::cout << fmt::format("  {:>4} {:<16} {:>17} {:>20} {:>7} {:>8}\n", "rank", "class",
+                           "position x,z", "size x,y,z", "yaw", "loglik");
+  for (size_t r = 0;
+       r < order.size() && static_cast<int>(r) < std::max(a.top, static_cast<int>(n_best)); ++r) {
     const Object& o = objs[order[r]];
-    std::cout << fmt::format("  {:>4} {:<16} {:>8.2f},{:>8.2f} {:>6.2f},{:>6.2f},{:>6.2f} {:>7.1f} {:>8.2f}{}\n", r,
-                             o.label, o.position.x, o.position.z, 2 * o.half_size.x, 2 * o.half_size.y,
-                             2 * o.half_size.z, o.yaw * 180.0 / M_PI, scores[order[r]],
-                             r < written.size() ? "  " + written[r] : "");
+    std::cout << fmt::format(
+        "  {:>4} {:<16} {:>8.2f},{:>8.2f} {:>6.2f},{:>6.2f},{:>6.2f} {:>7.1f} {:>8.2f}{}\n", r,
+        o.label, o.position.x, o.position.z, 2 * o.half_size.x, 2 * o.half_size.y,
+        2 * o.half_size.z, o.yaw * 180.0 / M_PI, scores[order[r]],
+        r < written.size() ? "  " + written[r] : "");
   }
-  spdlog::info("{} samples in {:.2f} s ({} encoder, {} decoder passes)", objs.size(), seconds, st.encoder_runs,
-               st.decoder_runs);
+  spdlog::info("{} samples in {:.2f} s ({} encoder, {} decoder passes)", objs.size(), seconds,
+               st.encoder_runs, st.decoder_runs);
   return 0;
 }
 
 // ---------------------------------------------------------------------------------
-// Heatmap.
+// Heatmap (computed by sample/query.h class_heatmap, drawn by render/heatmap.h).
 
-struct Rgb {
-  double r, g, b;
-};
-
-// A viridis-like ramp (t in [0, 1]).
-Rgb ramp(double t) {
-  static const Rgb stops[] = {{0.267, 0.005, 0.329}, {0.230, 0.322, 0.546}, {0.128, 0.567, 0.551},
-                              {0.369, 0.789, 0.383}, {0.993, 0.906, 0.144}};
-  t = std::clamp(t, 0.0, 1.0) * 4.0;
-  const int i = std::min(3, static_cast<int>(t));
-  const double f = t - i;
-  const Rgb& a = stops[i];
-  const Rgb& b = stops[i + 1];
-  return {a.r + (b.r - a.r) * f, a.g + (b.g - a.g) * f, a.b + (b.b - a.b) * f};
+// The options of --heatmap, checked before any model work.
+void check_heatmap_options(const QueryArgs& a) {
+  if (!a.position.empty())
+    throw InputError("--heatmap: the position is what the heatmap varies; drop --position");
+  if (!a.label.empty())
+    throw InputError("--heatmap: the class is what the heatmap shows; drop --class");
+  if (a.out.empty()) throw InputError("--heatmap needs --out FILE.png");
+  if (a.grid < 4 || a.grid > 256)
+    throw InputError("--grid must be in [4, 256], got " + std::to_string(a.grid));
+  if (a.chunk < 1 || a.chunk > 65536) throw InputError("--chunk must be in [1, 65536]");
 }
 
-struct HeatCell {
-  double x = 0, z = 0;
-  std::vector<double> p;  // by class id
-  size_t argmax = 0;
-};
-
-using SurfacePtr = std::unique_ptr<cairo_surface_t, decltype(&cairo_surface_destroy)>;
-using ContextPtr = std::unique_ptr<cairo_t, decltype(&cairo_destroy)>;
-
-
-// The scene render with the cells drawn over the floor, and a colour bar (class mode) or
-// a class legend (argmax mode) on the right.
-// The class ramp spans [pmin, pmax] of the grid (labelled on the bar).
-Image render_heatmap(const Layout& scene, const std::vector<HeatCell>& cells, double cell, int class_id,
-                     const std::vector<std::string>& classes, double pmin, double pmax, int size, float side) {
-  RenderOptions ro;
-  ro.size = size;
-  ro.room_side = side;
-  ro.labels = false;
-  ro.legend = false;
-  const Image base = render_image(scene, ro);
-  const bool argmax = class_id < 0;
-  const double k = size / 768.0;
-  const int bar = static_cast<int>(std::lround((argmax ? 230.0 : 150.0) * k));
-  const int width = base.width + bar, height = base.height;
-  SurfacePtr surf(cairo_image_surface_create(CAIRO_FORMAT_RGB24, width, height), cairo_surface_destroy);
-  if (cairo_surface_status(surf.get()) != CAIRO_STATUS_SUCCESS) throw std::runtime_error("heatmap: cairo surface");
-  {
-    cairo_surface_flush(surf.get());
-    unsigned char* data = cairo_image_surface_get_data(surf.get());
-    const int stride = cairo_image_surface_get_stride(surf.get());
-    for (int y = 0; y < height; ++y) {
-      auto* row = reinterpret_cast<uint32_t*>(data + static_cast<ptrdiff_t>(y) * stride);
-      for (int x = 0; x < width; ++x) {
-        uint32_t c = 0xf7f7f5;
-        if (x < base.width) {
-          const uint8_t* p = &base.rgb[(static_cast<size_t>(y) * base.width + x) * 3];
-          c = (uint32_t{p[0]} << 16) | (uint32_t{p[1]} << 8) | p[2];
-        }
-        row[x] = c;
-      }
-    }
-    cairo_surface_mark_dirty(surf.get());
-  }
-  ContextPtr cr(cairo_create(surf.get()), cairo_destroy);
-  cairo_t* c = cr.get();
-  // Cells, clipped to the floor, in metres.
-  cairo_save(c);
-  cairo_scale(c, size / (2.0 * side), size / (2.0 * side));
-  cairo_translate(c, side, side);
-  cairo_floor_path(c, scene.floor);
-  cairo_set_fill_rule(c, CAIRO_FILL_RULE_EVEN_ODD);
-  cairo_clip(c);
-  for (const auto& hc : cells) {
-    if (argmax) {
-      const auto col = class_color(classes[hc.argmax]);
-      cairo_set_source_rgba(c, col[0] / 255.0, col[1] / 255.0, col[2] / 255.0, 0.7);
-    } else {
-      const Rgb col = ramp(pmax > pmin ? (hc.p[static_cast<size_t>(class_id)] - pmin) / (pmax - pmin) : 1.0);
-      cairo_set_source_rgba(c, col.r, col.g, col.b, 0.6);
-    }
-    // A hair larger than the cell so that neighbours leave no seams.
-    cairo_rectangle(c, hc.x - cell / 2 - 1e-3, hc.z - cell / 2 - 1e-3, cell + 2e-3, cell + 2e-3);
-    cairo_fill(c);
-  }
-  cairo_restore(c);
-
-  // Colour bar or legend.
-  cairo_select_font_face(c, "sans-serif", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_NORMAL);
-  const double fs = 15.0 * k;
-  cairo_set_font_size(c, fs);
-  cairo_set_source_rgb(c, 0.13, 0.13, 0.13);
-  const double x0 = base.width + 14.0 * k;
-  if (!argmax) {
-    const std::string title = "p(" + classes[static_cast<size_t>(class_id)] + ")";
-    cairo_move_to(c, x0, 28.0 * k);
-    cairo_show_text(c, title.c_str());
-    const double top = 48.0 * k, bottom = height - 48.0 * k, w = 28.0 * k;
-    const int steps = 128;
-    for (int i = 0; i < steps; ++i) {
-      const Rgb col = ramp(1.0 - (i + 0.5) / steps);
-      cairo_set_source_rgb(c, col.r, col.g, col.b);
-      const double y = top + (bottom - top) * i / steps;
-      cairo_rectangle(c, x0, y, w, (bottom - top) / steps + 0.5);
-      cairo_fill(c);
-    }
-    cairo_set_source_rgb(c, 0.13, 0.13, 0.13);
-    cairo_set_line_width(c, 1.0);
-    cairo_rectangle(c, x0, top, w, bottom - top);
-    cairo_stroke(c);
-    for (int t = 0; t <= 4; ++t) {
-      const double v = pmin + (pmax - pmin) * t / 4.0;
-      const double y = bottom - (bottom - top) * t / 4.0;
-      cairo_move_to(c, x0 + w, y);
-      cairo_line_to(c, x0 + w + 5 * k, y);
-      cairo_stroke(c);
-      cairo_move_to(c, x0 + w + 8 * k, y + fs * 0.35);
-      cairo_show_text(c, fmt::format("{:.3f}", v).c_str());
-    }
-  } else {
-    cairo_move_to(c, x0, 28.0 * k);
-    cairo_show_text(c, "most likely class");
-    std::map<size_t, int> counts;
-    for (const auto& hc : cells) counts[hc.argmax] += 1;
-    std::vector<std::pair<size_t, int>> entries(counts.begin(), counts.end());
-    std::sort(entries.begin(), entries.end(), [](const auto& a, const auto& b) { return a.second > b.second; });
-    double y = 52.0 * k;
-    for (const auto& [cls, n] : entries) {
-      const auto col = class_color(classes[cls]);
-      cairo_set_source_rgb(c, col[0] / 255.0, col[1] / 255.0, col[2] / 255.0);
-      cairo_rectangle(c, x0, y - fs * 0.8, fs, fs);
-      cairo_fill(c);
-      cairo_set_source_rgb(c, 0.13, 0.13, 0.13);
-      cairo_move_to(c, x0 + fs * 1.4, y);
-      const std::string text =
-          fmt::format("{} ({:.0f} %)", classes[cls], 100.0 * n / std::max<size_t>(1, cells.size()));
-      cairo_show_text(c, text.c_str());
-      y += fs * 1.5;
-      if (y > height - fs) break;
-    }
-  }
-  cr.reset();
-  cairo_surface_flush(surf.get());
-  Image out;
-  out.width = width;
-  out.height = height;
-  out.rgb.resize(static_cast<size_t>(width) * height * 3);
-  const unsigned char* data = cairo_image_surface_get_data(surf.get());
-  const int stride = cairo_image_surface_get_stride(surf.get());
-  for (int y = 0; y < height; ++y) {
-    const auto* row = reinterpret_cast<const uint32_t*>(data + static_cast<ptrdiff_t>(y) * stride);
-    for (int x = 0; x < width; ++x) {
-      uint8_t* p = &out.rgb[(static_cast<size_t>(y) * width + x) * 3];
-      p[0] = static_cast<uint8_t>((row[x] >> 16) & 0xff);
-      p[1] = static_cast<uint8_t>((row[x] >> 8) & 0xff);
-      p[2] = static_cast<uint8_t>(row[x] & 0xff);
-    }
-  }
-  return out;
-}
-
-int run_heatmap(const QueryArgs& a, const Layout& scene, cli::ModelSession& session) {
+int run_heatmap(const QueryArgs& a, const Layout& scene, ModelSession& session) {
   Sampler& sampler = *session.sampler;
   const Tokenizer& tok = sampler.tokenizer();
-  if (!a.position.empty()) throw InputError("--heatmap: the position is what the heatmap varies; drop --position");
-  if (!a.label.empty()) throw InputError("--heatmap: the class is what the heatmap shows; drop --class");
-  if (a.out.empty()) throw InputError("--heatmap needs --out FILE.png");
-  if (a.grid < 4 || a.grid > 256) throw InputError("--grid must be in [4, 256], got " + std::to_string(a.grid));
-  if (a.chunk < 1 || a.chunk > 65536) throw InputError("--chunk must be in [1, 65536]");
   int class_id = -1;
   if (a.heatmap != "argmax") {
     const auto it = std::find(tok.object_types.begin(), tok.object_types.end(), a.heatmap);
     if (it == tok.object_types.end()) {
       std::string known;
       for (const auto& t : tok.object_types) known += (known.empty() ? "" : ", ") + t;
-      throw InputError("--heatmap: unknown class '" + a.heatmap + "' (use argmax or one of: " + known + ")");
+      throw InputError("--heatmap: unknown class '" + a.heatmap +
+                       "' (use argmax or one of: " + known + ")");
     }
     class_id = static_cast<int>(it - tok.object_types.begin());
   }
-  if (scene.floor.empty()) throw InputError(a.scene + ": the scene has no floor plan");
   const ObjectCondition extra = query_object(a, tok);  // --size / --yaw may narrow the query
 
-  // Grid of square cells over the floor's bounding box; cells whose centre is outside the
-  // floor (or outside the model's position range) are skipped.
-  const Bounds2 b = scene.floor.bounds();
-  const double cell = std::max(b.width(), b.depth()) / a.grid;
-  const int nx = std::max(1, static_cast<int>(std::ceil(b.width() / cell - 1e-9)));
-  const int nz = std::max(1, static_cast<int>(std::ceil(b.depth() / cell - 1e-9)));
-  const double gx0 = (b.min_x + b.max_x) / 2 - nx * cell / 2, gz0 = (b.min_z + b.max_z) / 2 - nz * cell / 2;
-  std::vector<HeatCell> cells;
-  int out_of_range = 0;
-  for (int iz = 0; iz < nz; ++iz) {
-    for (int ix = 0; ix < nx; ++ix) {
-      HeatCell hc;
-      hc.x = gx0 + (ix + 0.5) * cell;
-      hc.z = gz0 + (iz + 0.5) * cell;
-      if (!scene.floor.contains({hc.x, hc.z})) continue;
-      if (!tok.bounds.contains(kTx, static_cast<float>(hc.x)) || !tok.bounds.contains(kTz, static_cast<float>(hc.z))) {
-        ++out_of_range;
-        continue;
-      }
-      cells.push_back(std::move(hc));
-    }
-  }
-  if (cells.empty()) throw InputError(a.scene + ": no grid point lies on the floor inside the model's range");
-  if (out_of_range > 0) spdlog::warn("{} floor points outside the model's position range skipped", out_of_range);
-
   const auto t0 = std::chrono::steady_clock::now();
-  const SampleRequest base = base_request(scene, extra);
-  const size_t n_cls = tok.object_types.size();
-  for (size_t start = 0; start < cells.size(); start += static_cast<size_t>(a.chunk)) {
-    const size_t end = std::min(cells.size(), start + static_cast<size_t>(a.chunk));
-    std::vector<SampleRequest> reqs(end - start, base);
-    for (size_t i = start; i < end; ++i) {
-      ObjectCondition& q = reqs[i - start].condition.objects.back();
-      q.values[kTx] = static_cast<float>(cells[i].x);
-      q.values[kTz] = static_cast<float>(cells[i].z);
-    }
-    const auto probs = sampler.class_probabilities(reqs);
-    for (size_t i = start; i < end; ++i) {
-      HeatCell& hc = cells[i];
-      hc.p.assign(n_cls, 0.0);
-      for (const auto& cp : probs[i - start]) {
-        const auto it = std::find(tok.object_types.begin(), tok.object_types.end(), cp.label);
-        hc.p[static_cast<size_t>(it - tok.object_types.begin())] = cp.probability;
-      }
-      hc.argmax = static_cast<size_t>(std::max_element(hc.p.begin(), hc.p.end()) - hc.p.begin());
-    }
-  }
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  HeatmapOptions opts;
+  opts.grid = a.grid;
+  opts.chunk = a.chunk;
+  const HeatmapGrid g = class_heatmap(sampler, scene, extra, opts);
+  if (g.out_of_range > 0)
+    spdlog::warn("{} floor points outside the model's position range skipped", g.out_of_range);
+  const std::vector<HeatCell>& cells = g.cells;
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   double pmax = 0, psum = 0, pmin = 1;
   size_t best = 0;
   for (size_t i = 0; i < cells.size(); ++i) {
@@ -556,13 +382,15 @@ int run_heatmap(const QueryArgs& a, const Layout& scene, cli::ModelSession& sess
       best = i;
     }
   }
-  const float side = session.model.meta.room_side > 0 ? session.model.meta.room_side
-                                                       : room_type(session.model.meta.room_type).room_side;
-  const Image img = render_heatmap(scene, cells, cell, class_id, tok.object_types, pmin, pmax, a.png_size, side);
+  const float side = session.model.meta.room_side > 0
+                         ? session.model.meta.room_side
+                         : room_type(session.model.meta.room_type).room_side;
+  const Image img = render_heatmap(scene, g, class_id, a.png_size, side);
   if (fs::path(a.out).has_parent_path()) fs::create_directories(fs::path(a.out).parent_path());
   write_png(img, a.out);
-  spdlog::info("{} grid points ({}x{}, cell {:.3f} m) in {:.2f} s ({:.2f} ms per point)", cells.size(), nx, nz,
-               cell, seconds, 1000.0 * seconds / static_cast<double>(cells.size()));
+  spdlog::info("{} grid points ({}x{}, cell {:.3f} m) in {:.2f} s ({:.2f} ms per point)",
+               cells.size(), g.nx, g.nz, g.cell, seconds,
+               1000.0 * seconds / static_cast<double>(cells.size()));
 
   std::map<size_t, int> argmax_counts;
   for (const auto& hc : cells) argmax_counts[hc.argmax] += 1;
@@ -571,7 +399,7 @@ int run_heatmap(const QueryArgs& a, const Layout& scene, cli::ModelSession& sess
     j["mode"] = class_id < 0 ? "argmax" : "class";
     if (class_id >= 0) j["class"] = a.heatmap;
     j["grid"] = a.grid;
-    j["cell"] = cell;
+    j["cell"] = g.cell;
     j["png"] = a.out;
     Json pts = Json::array();
     for (const auto& hc : cells) {
@@ -589,11 +417,13 @@ int run_heatmap(const QueryArgs& a, const Layout& scene, cli::ModelSession& sess
     std::cout << j.dump(2) << "\n";
     return 0;
   }
-  std::cout << a.out << ": " << cells.size() << " floor points, cell " << fmt::format("{:.3f}", cell) << " m\n";
+  std::cout << a.out << ": " << cells.size() << " floor points, cell "
+            << fmt::format("{:.3f}", g.cell) << " m\n";
   if (class_id >= 0) {
-    std::cout << fmt::format("p({} | x, z): max {:.4f} at ({:.2f}, {:.2f}), min {:.4f}, mean over the floor {:.4f}\n",
-                             a.heatmap, pmax, cells[best].x, cells[best].z, pmin,
-                             psum / static_cast<double>(cells.size()));
+    std::cout << fmt::format(
+        "p({} | x, z): max {:.4f} at ({:.2f}, {:.2f}), min {:.4f}, mean over the floor {:.4f}\n",
+        a.heatmap, pmax, cells[best].x, cells[best].z, pmin,
+        psum / static_cast<double>(cells.size()));
     std::vector<size_t> order(cells.size());
     for (size_t i = 0; i < order.size(); ++i) order[i] = i;
     std::stable_sort(order.begin(), order.end(), [&](size_t x, size_t y) {
@@ -602,11 +432,13 @@ int run_heatmap(const QueryArgs& a, const Layout& scene, cli::ModelSession& sess
     std::cout << fmt::format("  {:>8} {:>8} {:>8}\n", "x", "z", "p");
     for (size_t r = 0; r < order.size() && static_cast<int>(r) < a.top; ++r) {
       const HeatCell& hc = cells[order[r]];
-      std::cout << fmt::format("  {:>8.2f} {:>8.2f} {:>8.4f}\n", hc.x, hc.z, hc.p[static_cast<size_t>(class_id)]);
+      std::cout << fmt::format("  {:>8.2f} {:>8.2f} {:>8.4f}\n", hc.x, hc.z,
+                               hc.p[static_cast<size_t>(class_id)]);
     }
   } else {
     std::vector<std::pair<size_t, int>> entries(argmax_counts.begin(), argmax_counts.end());
-    std::sort(entries.begin(), entries.end(), [](const auto& x, const auto& y) { return x.second > y.second; });
+    std::sort(entries.begin(), entries.end(),
+              [](const auto& x, const auto& y) { return x.second > y.second; });
     std::cout << "most likely class per cell:\n";
     for (const auto& [cls, n] : entries) {
       std::cout << fmt::format("  {:<20} {:5d} cells ({:.1f} %)\n", tok.object_types[cls], n,
@@ -616,50 +448,71 @@ int run_heatmap(const QueryArgs& a, const Layout& scene, cli::ModelSession& sess
   return 0;
 }
 
-COFS_COMMAND("query", "Object queries: what the model predicts for a partial object added to a scene", [](CLI::App& app) {
-  auto a = std::make_shared<QueryArgs>();
-  cli::add_model_options(app, a->model);
-  cli::add_sampling_options(app, a->sampling);
-  app.add_option("--scene", a->scene, "scene JSON (its objects are kept; the query object is added last)")->required();
-  app.add_option("--position", a->position, "query position x,z or x,y,z in metres (_ = free), relative to the floor centroid");
-  app.add_option("--class", a->label, "query class (fixed)");
-  app.add_option("--size", a->size, "query size sx,sy,sz: full extents in metres (_ = free)");
-  app.add_option("--yaw", a->yaw, "query yaw, radians");
-  app.add_option("--yaw-deg", a->yaw_deg, "query yaw, degrees");
-  app.add_option("--top", a->top, "rows of the class / completion tables")->capture_default_str();
-  app.add_option("--samples", a->samples, "completions to sample for the size/yaw/position statistics")->capture_default_str();
-  app.add_option("--write", a->write, "most likely completions to write to --out")->capture_default_str();
-  app.add_option("--heatmap", a->heatmap, "CLASS or argmax: p(class | x, z) over a grid of floor points");
-  app.add_option("--grid", a->grid, "heatmap cells along the longer floor side")->capture_default_str();
-  app.add_option("--chunk", a->chunk, "heatmap points per batched model call")->capture_default_str();
-  app.add_option("--out", a->out, "point query: folder for the best completions (JSON + PNG); heatmap: the PNG");
-  app.add_option("--png-size", a->png_size, "PNG size in pixels")->capture_default_str();
-  app.add_flag("--json", a->json, "machine-readable output on stdout");
-  return [a]() {
-    if (a->top < 1 || a->top > 1000) throw InputError("--top must be in [1, 1000], got " + std::to_string(a->top));
-    if (a->samples < 1 || a->samples > 4096) {
-      throw InputError("--samples must be in [1, 4096], got " + std::to_string(a->samples));
-    }
-    if (a->write < 0 || a->write > a->samples) throw InputError("--write must be in [0, --samples]");
-    check_render_size(a->png_size, "--png-size");
-    if (a->heatmap.empty() && !a->out.empty()) {  // --out must be writable before any model work
-      try {
-        FileBatch probe(a->out);
-      } catch (const InputError& e) {
-        rethrow_with_context("--out", e);
-      }
-    }
-    const Layout scene = read_scene_json(a->scene);
-    if (scene.floor.empty()) throw InputError(a->scene + ": the scene has no floor plan");
-    if (a->model.room_type.empty() && a->model.model.empty()) a->model.room_type = scene.room_type;
-    auto session = cli::open_model(a->model);
-    if (static_cast<int>(scene.objects.size()) + 1 > session->model.meta.config.max_objects) {
-      throw InputError(a->scene + ": the scene has " + std::to_string(scene.objects.size()) +
-                       " objects; with the query object that is more than the model's maximum of " +
-                       std::to_string(session->model.meta.config.max_objects));
-    }
-    return a->heatmap.empty() ? run_point_query(*a, scene, *session) : run_heatmap(*a, scene, *session);
-  };
-});
+COFS_COMMAND(
+    "query", "Object queries: what the model predicts for a partial object added to a scene",
+    [](CLI::App& app) {
+      auto a = std::make_shared<QueryArgs>();
+      cli::add_model_options(app, a->model);
+      cli::add_sampling_options(app, a->sampling);
+      app.add_option("--scene", a->scene,
+                     "scene JSON (its objects are kept; the query object is added last)")
+          ->required();
+      app.add_option(
+          "--position", a->position,
+          "query position x,z or x,y,z in metres (_ = free), relative to the floor centroid");
+      app.add_option("--class", a->label, "query class (fixed)");
+      app.add_option("--size", a->size, "query size sx,sy,sz: full extents in metres (_ = free)");
+      app.add_option("--yaw", a->yaw, "query yaw, radians");
+      app.add_option("--yaw-deg", a->yaw_deg, "query yaw, degrees");
+      app.add_option("--top", a->top, "rows of the class / completion tables")
+          ->capture_default_str();
+      app.add_option("--samples", a->samples,
+                     "completions to sample for the size/yaw/position statistics")
+          ->capture_default_str();
+      app.add_option("--write", a->write, "most likely completions to write to --out")
+          ->capture_default_str();
+      app.add_option("--heatmap", a->heatmap,
+                     "CLASS or argmax: p(class | x, z) over a grid of floor points");
+      app.add_option("--grid", a->grid, "heatmap cells along the longer floor side")
+          ->capture_default_str();
+      app.add_option("--chunk", a->chunk, "heatmap points per batched model call")
+          ->capture_default_str();
+      app.add_option("--out", a->out,
+                     "point query: folder for the best completions (JSON + PNG); heatmap: the PNG");
+      app.add_option("--png-size", a->png_size, "PNG size in pixels")->capture_default_str();
+      app.add_flag("--json", a->json, "machine-readable output on stdout");
+      return [a]() {
+        if (a->top < 1 || a->top > 1000)
+          throw InputError("--top must be in [1, 1000], got " + std::to_string(a->top));
+        if (a->samples < 1 || a->samples > 4096) {
+          throw InputError("--samples must be in [1, 4096], got " + std::to_string(a->samples));
+        }
+        if (a->write < 0 || a->write > a->samples)
+          throw InputError("--write must be in [0, --samples]");
+        check_render_size(a->png_size, "--png-size");
+        if (!a->heatmap.empty()) check_heatmap_options(*a);
+        if (a->heatmap.empty() &&
+            !a->out.empty()) {  // --out must be writable before any model work
+          try {
+            FileBatch probe(a->out);
+          } catch (const InputError& e) {
+            rethrow_with_context("--out", e);
+          }
+        }
+        const Layout scene = read_scene_json(a->scene);
+        if (scene.floor.empty()) throw InputError(a->scene + ": the scene has no floor plan");
+        if (a->model.room_type.empty() && a->model.model.empty())
+          a->model.room_type = scene.room_type;
+        auto session = cli::open_model(a->model);
+        if (static_cast<int>(scene.objects.size()) + 1 > session->model.meta.config.max_objects) {
+          throw InputError(
+              a->scene + ": the scene has " + std::to_string(scene.objects.size()) +
+              " objects; with the query object that is more than the model's maximum of " +
+              std::to_string(session->model.meta.config.max_objects));
+        }
+        return a->heatmap.empty() ? run_point_query(*a, scene, *session)
+                                  : run_heatmap(*a, scene, *session);
+      };
+    });
 
 }  // namespace

@@ -1,10 +1,4 @@
-#include "runtime/device.h"
 #include "sampling_cli.h"
-
-#include <spdlog/spdlog.h>
-#include <unistd.h>
-
-#include <torch/cuda.h>
 
 #include <filesystem>
 
@@ -14,6 +8,7 @@
 #include "layout/scene_json.h"
 #include "layout_input.h"
 #include "render/render.h"
+#include "runtime/device.h"
 #include "synth/synth.h"
 
 namespace cofs::cli {
@@ -31,7 +26,8 @@ const CLI::Validator& non_negative() {
 
 void add_model_options(CLI::App& app, ModelArgs& a) {
   app.add_option("--model", a.model, "checkpoint (default: the shipped models/<room-type>.pt)");
-  app.add_option("--room-type", a.room_type, "bedroom, livingroom, diningroom, library (picks the shipped model)");
+  app.add_option("--room-type", a.room_type,
+                 "bedroom, livingroom, diningroom, library (picks the shipped model)");
   app.add_option("--device", a.device, "cpu, cuda, cuda:N")->capture_default_str();
 }
 
@@ -40,16 +36,20 @@ void add_sampling_options(CLI::App& app, SamplingArgs& a) {
       ->check(non_negative())
       ->capture_default_str();
   app.add_option("--temperature", a.temperature, "sampling temperature")->capture_default_str();
-  app.add_option("--refresh", a.refresh,
-                 "encoder re-run: token (the paper's sampler), object, once (standard conditional sampler)")
+  app.add_option(
+         "--refresh", a.refresh,
+         "encoder re-run: token (the paper's sampler), object, once (standard conditional sampler)")
       ->capture_default_str();
   app.add_option("--max-retries", a.max_retries,
-                 "plausibility guard: resample an object that collides, leaves the floor or (wall furniture) "
-                 "turns its back away from its nearest wall, up to R times (beyond the paper; 0 = the paper's "
+                 "plausibility guard: resample an object that collides, leaves the floor or (wall "
+                 "furniture) "
+                 "turns its back away from its nearest wall, up to R times (beyond the paper; 0 = "
+                 "the paper's "
                  "raw sampler)")
       ->capture_default_str();
-  app.add_flag("--no-orientation-guard", a.no_orientation_guard,
-               "the guard checks collisions and the floor only, not which way wall furniture faces");
+  app.add_flag(
+      "--no-orientation-guard", a.no_orientation_guard,
+      "the guard checks collisions and the floor only, not which way wall furniture faces");
 }
 
 void add_output_options(CLI::App& app, OutputArgs& a, bool required) {
@@ -60,39 +60,20 @@ void add_output_options(CLI::App& app, OutputArgs& a, bool required) {
   app.add_option("--png-size", a.png_size, "PNG size in pixels")->capture_default_str();
 }
 
-std::string shipped_model_path(const std::string& room_type_name) {
-  const std::string name = room_type(room_type_name).name + ".pt";
-  std::vector<fs::path> dirs;
-  if (const char* env = std::getenv("COFS_MODELS")) dirs.emplace_back(env);
-  std::error_code ec;
-  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  if (!ec) dirs.push_back(exe.parent_path().parent_path() / "models");
-  dirs.emplace_back("models");
-  for (const auto& d : dirs) {
-    if (fs::exists(d / name)) return (d / name).string();
-  }
-  throw InputError("no shipped model for " + room_type_name + " (looked for " + name +
-                   " in $COFS_MODELS, <exe>/../models and ./models); pass --model");
-}
-
 std::unique_ptr<ModelSession> open_model(const ModelArgs& a) {
-  auto s = std::make_unique<ModelSession>();
-  if (!a.model.empty()) {
-    s->path = a.model;
-  } else if (!a.room_type.empty()) {
-    s->path = shipped_model_path(a.room_type);
-  } else {
+  std::string path = a.model;
+  if (path.empty() && a.room_type.empty()) {
     throw InputError("give --model CKPT or --room-type ROOM (for the shipped model)");
   }
-  const torch::Device device = parse_device(a.device);
-  s->model = load_checkpoint(s->path, device);
-  if (!a.room_type.empty() && room_type(a.room_type).name != s->model.meta.room_type) {
-    throw InputError(s->path + " is a " + s->model.meta.room_type + " model, not " + a.room_type);
+  if (path.empty()) {
+    room_type(a.room_type);  // an unknown room type is its own error
+    try {
+      path = shipped_model_path(a.room_type);
+    } catch (const InputError& e) {
+      throw InputError(std::string(e.what()) + "; pass --model");
+    }
   }
-  s->sampler = std::make_unique<Sampler>(s->model, device);
-  spdlog::info("model {} ({}, {} classes, up to {} objects)", s->path, s->model.meta.room_type,
-               s->model.meta.config.n_classes, s->model.meta.config.max_objects);
-  return s;
+  return open_model_session(path, parse_device(a.device), a.room_type);
 }
 
 SamplingConfig sampling_config(const SamplingArgs& a) {

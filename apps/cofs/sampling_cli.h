@@ -12,8 +12,8 @@
 
 #include "core/file_io.h"
 #include "layout/layout.h"
-#include "model/checkpoint.h"
 #include "sample/sampler.h"
+#include "sample/session.h"
 
 namespace cofs::cli {
 
@@ -42,15 +42,9 @@ void add_model_options(CLI::App& app, ModelArgs& a);
 void add_sampling_options(CLI::App& app, SamplingArgs& a);
 void add_output_options(CLI::App& app, OutputArgs& a, bool required);
 
-// The shipped model of a room type: $COFS_MODELS/<room>.pt, else <exe>/../models, else ./models.
-std::string shipped_model_path(const std::string& room_type);
-
-struct ModelSession {
-  LoadedModel model;
-  std::unique_ptr<Sampler> sampler;
-  std::string path;
-};
-// Loads the checkpoint named by the args (InputError naming the path when missing).
+// Loads the checkpoint named by the args: --model, else the shipped model of --room-type
+// (sample/session.h: shipped_model_path, open_model_session). InputError naming the path
+// when missing or of another room type.
 std::unique_ptr<ModelSession> open_model(const ModelArgs& a);
 
 SamplingConfig sampling_config(const SamplingArgs& a);

@@ -19,6 +19,7 @@
 #include "layout/scene_json.h"
 #include "render/cairo_util.h"
 #include "render/render.h"
+#include "sample/chunked.h"
 #include "sample/outliers.h"
 #include "sample/query.h"
 #include "sample/session.h"
@@ -164,6 +165,15 @@ Json object_json(const Object& o) {
           {"position", {o.position.x, o.position.y, o.position.z}},
           {"half_size", {o.half_size.x, o.half_size.y, o.half_size.z}},
           {"yaw", o.yaw}};
+}
+
+// A scene to score must fit the model: InputError naming scene.objects otherwise.
+void check_scene_size(const Layout& scene, const ModelSession& s) {
+  const int max_objects = s.model.meta.config.max_objects;
+  if (static_cast<int>(scene.objects.size()) > max_objects) {
+    throw InputError("scene.objects: " + std::to_string(scene.objects.size()) +
+                     " objects, more than the model's " + std::to_string(max_objects));
+  }
 }
 
 Json stats_json(const SampleStats& s) {
@@ -394,8 +404,10 @@ Json Api::generate(const Json& req) {
                        " is fewer than the condition's " + std::to_string(cond.objects.size()) +
                        " objects");
     }
-    const std::vector<Layout> out =
-        s.sampler->sample(std::vector<SampleRequest>(static_cast<size_t>(n), r), cfg, &st);
+    const ChunkedSample cs =
+        sample_in_chunks(*s.sampler, std::vector<SampleRequest>(static_cast<size_t>(n), r), cfg);
+    st = cs.stats;
+    const std::vector<Layout>& out = cs.layouts;
     for (size_t i = 0; i < out.size(); ++i) {
       Layout l = out[i];
       l.room_type = rt;
@@ -527,11 +539,7 @@ Json Api::outliers(const Json& req) {
   const auto t0 = std::chrono::steady_clock::now();
   Json out;
   models_.with_model(rt, [&](ModelSession& s) {
-    if (static_cast<int>(scene.objects.size()) > s.model.meta.config.max_objects) {
-      throw InputError("scene.objects: " + std::to_string(scene.objects.size()) +
-                       " objects, more than the model's " +
-                       std::to_string(s.model.meta.config.max_objects));
-    }
+    check_scene_size(scene, s);
     const std::vector<ObjectScore> ranked = rank_scores(s.sampler->object_scores(scene));
     Json js = Json::array();
     for (const auto& sc : ranked) js.push_back(score_json(sc, scene));
@@ -569,11 +577,7 @@ Json Api::score(const Json& req) {
   const auto t0 = std::chrono::steady_clock::now();
   Json out;
   models_.with_model(rt, [&](ModelSession& s) {
-    if (static_cast<int>(scene.objects.size()) > s.model.meta.config.max_objects) {
-      throw InputError("scene.objects: " + std::to_string(scene.objects.size()) +
-                       " objects, more than the model's " +
-                       std::to_string(s.model.meta.config.max_objects));
-    }
+    check_scene_size(scene, s);
     const auto [nll, tokens] = s.sampler->layout_nll(scene);
     out = {{"nll", nll},
            {"tokens", tokens},

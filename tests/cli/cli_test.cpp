@@ -1,6 +1,7 @@
 // The `cofs` executable end to end (whisper.cpp's habit: run the real CLI): exit codes
-// and messages for bad options, checked before any model work, and the output folder a
-// generate run leaves (all its files, no staging leftovers).
+// and messages for bad options, checked before any model work, the output folder a
+// generate run leaves (all its files, no staging leftovers), and a large --num sampled
+// in chunks with progress.
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
@@ -94,6 +95,42 @@ TEST_F(Cli, GenerateWritesTheWholeBatchAndNoLeftovers) {
     EXPECT_TRUE(fs::exists(dir_ / "out" / f)) << f;
   }
   EXPECT_EQ(entries(), 2u);  // "file" and "out": the staging folder is gone
+}
+
+// query and outliers check their options before loading the model, like generate.
+TEST_F(Cli, QueryAndOutlierOptionsAreExit2BeforeAnyWork) {
+  const std::string scene = "--scene " COFS_SOURCE_DIR "/examples/bedroom_scene.json ";
+  const struct {
+    std::string args, message;
+  } cases[] = {
+      {"query " + scene + "--heatmap argmax --grid 2 --out " + path("h.png"),
+       "--grid must be in [4, 256], got 2"},
+      {"query " + scene + "--heatmap argmax --position 1,1 --out " + path("h.png"),
+       "--heatmap: the position is what the heatmap varies; drop --position"},
+      {"query " + scene + "--heatmap argmax", "--heatmap needs --out FILE.png"},
+      {"outliers " + scene + "--fix-attributes colour",
+       "--fix-attributes: unknown attribute 'colour' (use class, position, size, yaw, all)"},
+  };
+  for (const auto& c : cases) {
+    const CliRun r = cofs(c.args);
+    EXPECT_EQ(r.rc, 2) << c.args << "\n" << r.output;
+    EXPECT_NE(r.output.find(c.message), std::string::npos) << c.args << "\n" << r.output;
+    EXPECT_EQ(r.output.find("model "), std::string::npos) << "loaded the model first: " << r.output;
+    EXPECT_EQ(entries(), 0u) << c.args;
+  }
+}
+
+// Issue 13: a large --num is sampled in chunks (sample/chunked.h), with progress on stderr.
+TEST_F(Cli, GenerateManyLayoutsInChunks) {
+  const CliRun r =
+      cofs("generate --room-type bedroom --refresh once --num 40 --objects 2 --no-png --out " +
+           path("out"));
+  ASSERT_EQ(r.rc, 0) << r.output;
+  EXPECT_NE(r.output.find("sampling: 40/40"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("40 layouts, 80 objects"), std::string::npos) << r.output;
+  for (int i = 0; i < 40; ++i) {
+    EXPECT_TRUE(fs::exists(dir_ / "out" / ("layout_" + std::to_string(i) + ".json"))) << i;
+  }
 }
 
 }  // namespace

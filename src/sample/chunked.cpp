@@ -1,0 +1,76 @@
+// Sampling in chunks of bounded size (see chunked.h).
+#include "sample/chunked.h"
+
+#include <algorithm>
+#include <random>
+#include <string>
+
+#include "core/error.h"
+
+namespace cofs {
+
+namespace {
+
+// SplitMix64's finaliser: a bijection that spreads nearby inputs over all 64 bits.
+uint64_t splitmix64(uint64_t x) {
+  x += 0x9e3779b97f4a7c15ULL;
+  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
+  return x ^ (x >> 31);
+}
+
+}  // namespace
+
+uint64_t chunk_seed(uint64_t seed, uint64_t index) {
+  // Not seed + index: that would give chunk 1 of --seed s the layouts of --seed s + 1.
+  return index == 0 ? seed : splitmix64(seed ^ splitmix64(index));
+}
+
+void accumulate_stats(SampleStats& sum, const SampleStats& add) {
+  sum.layouts += add.layouts;
+  sum.objects += add.objects;
+  sum.retries += add.retries;
+  sum.unresolved += add.unresolved;
+  sum.encoder_runs += add.encoder_runs;
+  sum.decoder_runs += add.decoder_runs;
+  sum.seconds += add.seconds;
+}
+
+ChunkedSample sample_in_chunks(Sampler& sampler, const std::vector<SampleRequest>& requests,
+                               const SamplingConfig& cfg, int chunk,
+                               const SampleProgress& progress) {
+  if (chunk < 1) throw InputError("chunk must be >= 1, got " + std::to_string(chunk));
+  cfg.validate();
+  // Every request's object count, floor and room type before any work, so that a bad
+  // request at the end of a long run fails at once (and is named by its index). The
+  // counts drawn here are thrown away; each chunk draws its own.
+  std::mt19937_64 unused(0);
+  for (size_t i = 0; i < requests.size(); ++i) {
+    sampler.resolve_count(requests[i], unused, "request " + std::to_string(i));
+  }
+  ChunkedSample out;
+  out.layouts.reserve(requests.size());
+  const size_t step = static_cast<size_t>(chunk);
+  const int64_t total = static_cast<int64_t>(requests.size());
+  for (size_t start = 0, c = 0; start < requests.size(); start += step, ++c) {
+    const size_t end = std::min(requests.size(), start + step);
+    const std::vector<SampleRequest> part(requests.begin() + static_cast<std::ptrdiff_t>(start),
+                                          requests.begin() + static_cast<std::ptrdiff_t>(end));
+    SamplingConfig cc = cfg;
+    cc.seed = chunk_seed(cfg.seed, c);
+    SampleStats st;
+    std::vector<Layout> layouts;
+    try {
+      layouts = sampler.sample(part, cc, &st);
+    } catch (const InputError& e) {
+      if (start == 0 && end == requests.size()) throw;  // one chunk: the indices are right
+      rethrow_with_context("requests " + std::to_string(start) + "-" + std::to_string(end - 1), e);
+    }
+    for (auto& l : layouts) out.layouts.push_back(std::move(l));
+    accumulate_stats(out.stats, st);
+    if (progress) progress(static_cast<int64_t>(end), total);
+  }
+  return out;
+}
+
+}  // namespace cofs

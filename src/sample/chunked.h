@@ -1,0 +1,51 @@
+// Large sampling requests in chunks of bounded size (issue 13: `generate --num 512` in one
+// Sampler::sample call grew faster than N in time and memory, with no progress output).
+// sample_in_chunks() hands the requests to Sampler::sample `chunk` at a time, so time is
+// linear in N and memory bounded by one chunk's batch, and reports progress after each
+// chunk. It is not a scheduler: the chunks run one after the other on the caller's thread.
+//
+// Determinism. Chunk c (requests [c * chunk, (c + 1) * chunk)) is sampled with the seed
+// chunk_seed(cfg.seed, c), and nothing else carries over between chunks, so:
+// - the same requests, cfg and chunk size give the same layouts, byte for byte;
+// - chunk c's layouts are exactly Sampler::sample(its requests, cfg with seed
+//   chunk_seed(cfg.seed, c)): the same whether that chunk is sampled alone or with the
+//   others;
+// - chunk_seed(seed, 0) == seed, so N <= chunk gives what one Sampler::sample call gives;
+// - within a chunk a layout still depends on the other requests of its batch (they
+//   share the random stream), and a different chunk size regroups the requests, so it
+//   gives different (equally valid) layouts beyond the first chunk.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+#include "layout/layout.h"
+#include "sample/sampler.h"
+
+namespace cofs {
+
+inline constexpr int kDefaultSampleChunk = 32;  // requests per Sampler::sample call
+
+// Called after each chunk with the layouts done so far and the total.
+using SampleProgress = std::function<void(int64_t done, int64_t total)>;
+
+struct ChunkedSample {
+  std::vector<Layout> layouts;  // one per request, in request order
+  SampleStats stats;            // summed over the chunks (seconds: the chunks' sum)
+};
+
+// The seed of chunk `index`: `seed` itself for chunk 0, a SplitMix64 mix of both after.
+uint64_t chunk_seed(uint64_t seed, uint64_t index);
+
+// Adds every count of `add` (and its seconds) to `sum`.
+void accumulate_stats(SampleStats& sum, const SampleStats& add);
+
+// One layout per request, sampled `chunk` requests at a time (see the top of the file).
+// InputError for chunk < 1, and the errors of Sampler::sample (a bad request is named by
+// its index among all the requests); every request is validated before any sampling.
+ChunkedSample sample_in_chunks(Sampler& sampler, const std::vector<SampleRequest>& requests,
+                               const SamplingConfig& cfg, int chunk = kDefaultSampleChunk,
+                               const SampleProgress& progress = {});
+
+}  // namespace cofs
