@@ -43,6 +43,9 @@ find_package(fmt REQUIRED)
 find_package(yaml-cpp REQUIRED)
 find_package(Boost REQUIRED)
 find_package(TinyGLTF REQUIRED)
+# Debian ships tinyobjloader "2rc10", which fails any version check: ask for none. It has a
+# float and a double library (the latter defines TINYOBJLOADER_USE_DOUBLE): link only one.
+find_package(tinyobjloader REQUIRED)
 pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
 
 file(GLOB_RECURSE COFS_CORE_SOURCES CONFIGURE_DEPENDS
@@ -57,7 +60,7 @@ target_include_directories(cofs_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_compile_options(cofs_core PRIVATE ${COFS_WARNINGS})
 target_link_libraries(cofs_core PUBLIC
   ZLIB::ZLIB PNG::PNG nlohmann_json::nlohmann_json spdlog::spdlog fmt::fmt yaml-cpp
-  Boost::headers TinyGLTF::TinyGLTF PkgConfig::CAIRO ${CMAKE_DL_LIBS})
+  Boost::headers TinyGLTF::TinyGLTF tinyobjloader::tinyobjloader PkgConfig::CAIRO ${CMAKE_DL_LIBS})
 
 if(COFS_WITH_TORCH)
   find_package(Torch REQUIRED)

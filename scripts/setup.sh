@@ -11,7 +11,7 @@ PKGS=(
   libtorch-dev libopenblas0-pthread libgloo-dev
   nlohmann-json3-dev libcli11-dev libspdlog-dev libfmt-dev
   libcpp-httplib-dev libcairo2-dev libyaml-cpp-dev
-  zlib1g-dev libpng-dev libboost-dev libtinygltf-dev
+  zlib1g-dev libpng-dev libboost-dev libtinygltf-dev libtinyobjloader-dev
   googletest libgtest-dev libgmock-dev libbenchmark-dev
   python3-numpy fonts-dejavu-core
 )

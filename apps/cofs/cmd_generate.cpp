@@ -84,6 +84,7 @@ COFS_COMMAND("generate", "Generate layouts for a floor plan (optionally with a -
   cli::add_model_options(app, a->model);
   cli::add_sampling_options(app, a->sampling);
   cli::add_output_options(app, a->out, true);
+  cli::add_furniture_options(app, a->out.furniture);
   app.add_option("--floorplan", a->floorplan, "floor plan: scene JSON, ATISS room folder or boxes.npz "
                                               "(default: a procedural floor of the room type)");
   CLI::Option* objects = app.add_option(
@@ -103,7 +104,8 @@ COFS_COMMAND("generate", "Generate layouts for a floor plan (optionally with a -
     if (a->floors < 1 || a->floors > 256) throw InputError("--floors must be in [1, 256], got " + std::to_string(a->floors));
     if (a->floors > 1 && !a->floorplan.empty()) throw InputError("--floors > 1 needs procedural floors: drop --floorplan");
     if (static_cast<int64_t>(a->floors) * a->num > 4096) throw InputError("--floors x --num must be at most 4096");
-    const auto batch = cli::open_output(a->out);  // before any model work
+    const auto furniture = cli::open_furniture(a->out.furniture);  // before any model work
+    const auto batch = cli::open_output(a->out);
     LayoutCondition cond;
     if (!a->condition.empty()) {
       cond = read_condition_json(a->condition);
@@ -123,7 +125,7 @@ COFS_COMMAND("generate", "Generate layouts for a floor plan (optionally with a -
       }
     }
     const ChunkedSample s = sample_with_progress(*session->sampler, reqs, cfg);
-    const auto paths = cli::write_layouts(s.layouts, a->out, "layout", *batch);
+    const auto paths = cli::write_layouts(s.layouts, a->out, "layout", *batch, furniture.get());
     if (!a->grid.empty()) write_grid(s.layouts, a->num, a->grid);
     batch->commit();
     report(s.layouts, paths, s.stats);
@@ -144,13 +146,15 @@ COFS_COMMAND("complete", "Add objects to a scene, keeping the given ones exactly
   cli::add_model_options(app, a->model);
   cli::add_sampling_options(app, a->sampling);
   cli::add_output_options(app, a->out, true);
+  cli::add_furniture_options(app, a->out.furniture);
   app.add_option("--scene", a->scene, "scene JSON with the objects to keep")->required();
   app.add_option("--add", a->add, "number of objects to add")->capture_default_str();
   app.add_option("--num", a->num, "number of completions")->capture_default_str();
   return [a]() {
     if (a->add < 1) throw InputError("--add must be >= 1, got " + std::to_string(a->add));
     if (a->num < 1 || a->num > 4096) throw InputError("--num must be in [1, 4096]");
-    const auto batch = cli::open_output(a->out);  // before any model work
+    const auto furniture = cli::open_furniture(a->out.furniture);  // before any model work
+    const auto batch = cli::open_output(a->out);
     const Layout scene = read_scene_json(a->scene);
     if (a->model.room_type.empty() && a->model.model.empty()) a->model.room_type = scene.room_type;
     auto session = cli::open_model(a->model);
@@ -165,7 +169,7 @@ COFS_COMMAND("complete", "Add objects to a scene, keeping the given ones exactly
       l.scene_id = scene.scene_id;
       l.floor.centroid = scene.floor.centroid;
     }
-    const auto paths = cli::write_layouts(s.layouts, a->out, "completed", *batch);
+    const auto paths = cli::write_layouts(s.layouts, a->out, "completed", *batch, furniture.get());
     batch->commit();
     report(s.layouts, paths, s.stats);
     return 0;

@@ -107,7 +107,11 @@ std::unique_ptr<FileBatch> open_output(const OutputArgs& a) {
 }
 
 std::vector<std::string> write_layouts(const std::vector<Layout>& layouts, const OutputArgs& a,
-                                       const std::string& stem, FileBatch& batch) {
+                                       const std::string& stem, FileBatch& batch,
+                                       FurnitureCatalog* furniture) {
+  const bool glb = a.glb || furniture != nullptr;
+  const GlbOptions glb_opts = glb_options(a.furniture, furniture);
+  GlbSummary summary;
   std::vector<std::string> paths;
   RenderOptions ro;
   ro.size = a.png_size;
@@ -117,9 +121,10 @@ std::vector<std::string> write_layouts(const std::vector<Layout>& layouts, const
     const std::string base = layouts.size() == 1 ? stem : stem + "_" + std::to_string(i);
     write_scene_json(batch.stage(base + ".json"), layouts[i]);
     if (!a.no_png) render_png(layouts[i], batch.stage(base + ".png"), ro);
-    if (a.glb) write_glb(layouts[i], batch.stage(base + ".glb"));
+    if (glb) write_glb(layouts[i], batch.stage(base + ".glb"), glb_opts, &summary);
     paths.push_back((fs::path(a.out) / (base + ".json")).string());
   }
+  if (furniture != nullptr) log_furniture_summary(summary);
   return paths;
 }
 

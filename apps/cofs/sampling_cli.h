@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "core/file_io.h"
+#include "furniture_cli.h"
 #include "layout/layout.h"
 #include "sample/sampler.h"
 #include "sample/session.h"
@@ -33,7 +34,8 @@ struct SamplingArgs {
 
 struct OutputArgs {
   std::string out;  // folder
-  bool glb = false;
+  bool glb = false;  // also implied by furniture.future
+  FurnitureArgs furniture;  // --future options, where the command adds them
   bool no_png = false;
   int png_size = 768;
 };
@@ -60,9 +62,11 @@ std::unique_ptr<FileBatch> open_output(const OutputArgs& a);
 
 // Writes <stem>.json, .png (and .glb) of every layout into `batch`; batch.commit() then
 // moves them into --out (all the files or, on any failure, none). Returns the JSON
-// paths they will have.
+// paths they will have. With `furniture` (open_furniture(a.furniture)), the GLBs draw
+// 3D-FUTURE models and one line logs how many.
 std::vector<std::string> write_layouts(const std::vector<Layout>& layouts, const OutputArgs& a,
-                                       const std::string& stem, FileBatch& batch);
+                                       const std::string& stem, FileBatch& batch,
+                                       FurnitureCatalog* furniture = nullptr);
 
 // CLI11 reads "-1" into an unsigned option as 2^64 - 1; this check refuses a sign.
 const CLI::Validator& non_negative();

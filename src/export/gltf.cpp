@@ -1,21 +1,27 @@
 // glTF binary export with tinygltf (Debian's compiled library: TINYGLTF_IMPLEMENTATION is
 // not defined here). One buffer; per mesh a POSITION, a NORMAL and an index accessor.
 // Boxes have 24 vertices (4 per face, so that each face has its own normal) and 12
-// triangles, counter-clockwise seen from outside as glTF requires.
+// triangles, counter-clockwise seen from outside as glTF requires. Furniture meshes add
+// TEXCOORD_0 and an embedded image; every buffer block is padded to 4 bytes.
 #include "export/gltf.h"
 
+#include <spdlog/spdlog.h>
 #include <tiny_gltf.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstring>
 #include <limits>
 #include <map>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <vector>
 
+#include "core/error.h"
 #include "core/file_io.h"
+#include "export/obj_mesh.h"
 #include "layout/geometry.h"
 #include "layout/room_type.h"
 #include "render/render.h"
@@ -28,6 +34,7 @@ struct MeshData {
   std::vector<float> positions;  // (V, 3)
   std::vector<float> normals;    // (V, 3)
   std::vector<uint32_t> indices; // (F * 3)
+  std::vector<float> uvs;        // (V, 2) or empty
 };
 
 double srgb_to_linear(uint8_t c) {
@@ -49,6 +56,7 @@ class Builder {
     tinygltf::Primitive prim;
     prim.attributes["POSITION"] = add_vec3(m.positions, /*with_bounds=*/true);
     prim.attributes["NORMAL"] = add_vec3(m.normals, /*with_bounds=*/false);
+    if (!m.uvs.empty()) prim.attributes["TEXCOORD_0"] = add_vec2(m.uvs);
     prim.indices = add_indices(m.indices);
     prim.material = material;
     prim.mode = TINYGLTF_MODE_TRIANGLES;
@@ -72,11 +80,38 @@ class Builder {
     return static_cast<int>(model.materials.size()) - 1;
   }
 
+  // A material whose base colour is an image embedded in the buffer (PNG or JPEG bytes).
+  int add_textured_material(const std::string& name, const std::string& image_bytes,
+                            const std::string& mime) {
+    tinygltf::Image image;
+    image.name = name;
+    image.mimeType = mime;
+    image.bufferView = add_view(image_bytes.data(), image_bytes.size(), 0);
+    model.images.push_back(std::move(image));
+    if (model.samplers.empty()) {
+      tinygltf::Sampler sampler;  // repeat wrapping, linear filtering
+      sampler.magFilter = TINYGLTF_TEXTURE_FILTER_LINEAR;
+      sampler.minFilter = TINYGLTF_TEXTURE_FILTER_LINEAR_MIPMAP_LINEAR;
+      model.samplers.push_back(sampler);
+    }
+    tinygltf::Texture texture;
+    texture.source = static_cast<int>(model.images.size()) - 1;
+    texture.sampler = 0;
+    model.textures.push_back(texture);
+    tinygltf::Material mat;
+    mat.name = name;
+    mat.pbrMetallicRoughness.baseColorTexture.index = static_cast<int>(model.textures.size()) - 1;
+    mat.pbrMetallicRoughness.metallicFactor = 0.0;
+    mat.pbrMetallicRoughness.roughnessFactor = 0.85;
+    model.materials.push_back(std::move(mat));
+    return static_cast<int>(model.materials.size()) - 1;
+  }
+
  private:
   int add_view(const void* data, size_t bytes, int target) {
     auto& buf = model.buffers[0].data;
-    const size_t offset = buf.size();  // every block is a multiple of 4 bytes: aligned
-    buf.resize(offset + bytes);
+    const size_t offset = buf.size();  // every block is padded to 4 bytes: aligned
+    buf.resize(offset + (bytes + 3) / 4 * 4, 0);
     std::memcpy(buf.data() + offset, data, bytes);
     tinygltf::BufferView view;
     view.buffer = 0;
@@ -101,6 +136,16 @@ class Builder {
         acc.maxValues[i % 3] = std::max(acc.maxValues[i % 3], static_cast<double>(v[i]));
       }
     }
+    model.accessors.push_back(std::move(acc));
+    return static_cast<int>(model.accessors.size()) - 1;
+  }
+
+  int add_vec2(const std::vector<float>& v) {
+    tinygltf::Accessor acc;
+    acc.bufferView = add_view(v.data(), v.size() * sizeof(float), TINYGLTF_TARGET_ARRAY_BUFFER);
+    acc.componentType = TINYGLTF_COMPONENT_TYPE_FLOAT;
+    acc.type = TINYGLTF_TYPE_VEC2;
+    acc.count = v.size() / 2;
     model.accessors.push_back(std::move(acc));
     return static_cast<int>(model.accessors.size()) - 1;
   }
@@ -173,7 +218,56 @@ MeshData box_mesh(const Object& o) {
   return m;
 }
 
-tinygltf::Model build_model(const Layout& layout) {
+// A retrieved model as a glTF mesh, centred on its vertex bounds.
+struct FurnitureMesh {
+  int mesh = -1;
+  std::array<double, 3> half{};  // half extents of the mesh's bounds
+  bool textured = false;
+};
+
+std::string image_mime(const std::filesystem::path& p) {
+  std::string ext = p.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return std::tolower(c); });
+  return ext == ".png" ? "image/png" : "image/jpeg";
+}
+
+// Loads the model's OBJ into the builder; nullopt (and a warning) when it cannot be read.
+std::optional<FurnitureMesh> add_furniture_mesh(Builder& b, const FurnitureModel& model,
+                                                int class_material) {
+  ObjMesh obj;
+  try {
+    obj = load_obj_mesh(model.obj);
+  } catch (const InputError& e) {
+    spdlog::warn("glTF: model {} stays a box: {}", model.model_id, e.what());
+    return std::nullopt;
+  }
+  FurnitureMesh fm;
+  MeshData m;
+  m.positions.resize(obj.positions.size());
+  for (size_t i = 0; i < obj.positions.size(); ++i) {
+    const size_t k = i % 3;
+    m.positions[i] = obj.positions[i] - 0.5f * (obj.min[k] + obj.max[k]);
+  }
+  for (int k = 0; k < 3; ++k) fm.half[k] = 0.5 * (static_cast<double>(obj.max[k]) - obj.min[k]);
+  m.normals = std::move(obj.normals);
+  m.indices = std::move(obj.indices);
+  int material = class_material;
+  if (!obj.texture.empty() && !obj.uvs.empty()) {
+    try {
+      material = b.add_textured_material(model.model_id, read_file(obj.texture),
+                                         image_mime(obj.texture));
+      m.uvs = std::move(obj.uvs);
+      fm.textured = true;
+    } catch (const InputError& e) {
+      spdlog::warn("glTF: model {} without its texture: {}", model.model_id, e.what());
+    }
+  }
+  fm.mesh = b.add_mesh(model.model_id, m, material);
+  return fm;
+}
+
+tinygltf::Model build_model(const Layout& layout, const GlbOptions& opts, GlbSummary& summary) {
   validate_layout(layout);
   Builder b;
   tinygltf::Node root;
@@ -190,6 +284,8 @@ tinygltf::Model build_model(const Layout& layout) {
     children.push_back(static_cast<int>(b.model.nodes.size()) - 1);
   }
   std::map<std::string, int> materials;  // class -> material index
+  // model id -> its mesh (nullopt: the model failed to load)
+  std::map<std::string, std::optional<FurnitureMesh>> furniture;
   for (size_t i = 0; i < layout.objects.size(); ++i) {
     const Object& o = layout.objects[i];
     auto it = materials.find(o.label);
@@ -197,12 +293,41 @@ tinygltf::Model build_model(const Layout& layout) {
       const bool ceiling = is_ceiling_object(o.label);
       it = materials.emplace(o.label, b.add_material(o.label, class_color(o.label), ceiling ? 0.55 : 1.0, false)).first;
     }
+    const FurnitureModel* model =
+        opts.furniture ? opts.furniture->closest(layout.room_type, o.label, o.half_size) : nullptr;
+    const FurnitureMesh* fm = nullptr;
+    if (model != nullptr) {
+      auto f = furniture.find(model->model_id);
+      if (f == furniture.end()) {
+        f = furniture.emplace(model->model_id, add_furniture_mesh(b, *model, it->second)).first;
+        if (f->second) {
+          ++summary.models;
+          if (f->second->textured) ++summary.textured;
+        }
+      }
+      if (f->second) fm = &*f->second;
+    }
     tinygltf::Node node;
     node.name = std::to_string(i) + "_" + o.label;
-    node.mesh = b.add_mesh(node.name, box_mesh(o), it->second);
     tinygltf::Value::Object extras;
     extras["class"] = tinygltf::Value(o.label);
     extras["index"] = tinygltf::Value(static_cast<int>(i));
+    if (fm != nullptr) {
+      node.mesh = fm->mesh;
+      node.translation = {o.position.x, o.position.y, o.position.z};
+      node.rotation = {0.0, std::sin(0.5 * o.yaw), 0.0, std::cos(0.5 * o.yaw)};  // x, y, z, w
+      if (opts.fit == FurnitureFit::box) {
+        const double h[3] = {o.half_size.x, o.half_size.y, o.half_size.z};
+        node.scale.resize(3);
+        for (int k = 0; k < 3; ++k) node.scale[k] = fm->half[k] > 1e-9 ? h[k] / fm->half[k] : 1.0;
+      }
+      extras["model_id"] = tinygltf::Value(model->model_id);
+      ++summary.furnished;
+    } else {
+      node.mesh = b.add_mesh(node.name, box_mesh(o), it->second);
+      ++summary.boxes;
+      if (opts.furniture != nullptr) ++summary.boxes_by_class[o.label];
+    }
     node.extras = tinygltf::Value(std::move(extras));
     b.model.nodes.push_back(std::move(node));
     children.push_back(static_cast<int>(b.model.nodes.size()) - 1);
@@ -229,8 +354,9 @@ tinygltf::Model build_model(const Layout& layout) {
 
 }  // namespace
 
-std::string glb_bytes(const Layout& layout) {
-  const tinygltf::Model model = build_model(layout);
+std::string glb_bytes(const Layout& layout, const GlbOptions& options, GlbSummary* summary) {
+  GlbSummary local;
+  const tinygltf::Model model = build_model(layout, options, summary ? *summary : local);
   tinygltf::TinyGLTF gltf;
   std::ostringstream out(std::ios::binary);
   if (!gltf.WriteGltfSceneToStream(&model, out, /*prettyPrint=*/false, /*writeBinary=*/true)) {
@@ -239,8 +365,9 @@ std::string glb_bytes(const Layout& layout) {
   return std::move(out).str();
 }
 
-void write_glb(const Layout& layout, const std::filesystem::path& path) {
-  write_file_atomic(path, glb_bytes(layout));
+void write_glb(const Layout& layout, const std::filesystem::path& path, const GlbOptions& options,
+               GlbSummary* summary) {
+  write_file_atomic(path, glb_bytes(layout, options, summary));
 }
 
 }  // namespace cofs

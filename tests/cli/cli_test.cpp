@@ -1,7 +1,8 @@
 // The `cofs` executable end to end (whisper.cpp's habit: run the real CLI): exit codes
 // and messages for bad options, checked before any model work, the output folder a
 // generate run leaves (all its files, no staging leftovers), and a large --num sampled
-// in chunks with progress.
+// in chunks with progress, and --future (3D-FUTURE models in the GLB) on export and
+// generate, with its bad paths refused before any work.
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
@@ -131,6 +132,52 @@ TEST_F(Cli, GenerateManyLayoutsInChunks) {
   for (int i = 0; i < 40; ++i) {
     EXPECT_TRUE(fs::exists(dir_ / "out" / ("layout_" + std::to_string(i) + ".json"))) << i;
   }
+}
+
+// Issue 11: export --future swaps boxes for the fixture's 3D-FUTURE models; generate
+// --future implies --glb; bad paths are exit 2 naming them, before any work.
+TEST_F(Cli, FutureFurnitureInGlb) {
+  const std::string future = COFS_FIXTURES "/3dfront/future";
+  const std::string scene = COFS_SOURCE_DIR "/examples/bedroom_scene.json";
+  const std::string cache = " --future-cache " + path("cache/bounds.tsv");
+  const CliRun ex = cofs("export " + scene + " -o " + path("s.glb") + " --future " + future + cache);
+  ASSERT_EQ(ex.rc, 0) << ex.output;
+  // double_bed, two nightstands and the wardrobe have models; tv_stand, dressing_table,
+  // dressing_chair and ceiling_lamp have none in the fixture.
+  EXPECT_NE(ex.output.find("furniture: 4 of 8 objects as 3D-FUTURE models (3 models, 0 textured); 4 boxes"),
+            std::string::npos)
+      << ex.output;
+  EXPECT_TRUE(fs::is_regular_file(path("s.glb")));
+  EXPECT_TRUE(fs::is_regular_file(path("cache/bounds.tsv")));
+
+  const struct {
+    std::string args, message;
+  } cases[] = {
+      {"export " + scene + " -o " + path("x.glb") + " --future " + path("nope"),
+       path("nope") + ": not a folder"},
+      {"export " + scene + " -o " + path("x.glb") + " --future " + future + " --model-info " +
+           path("mi.json"),
+       path("mi.json")},
+      {"export " + scene + " -o " + path("x.json") + " --future " + future,
+       "--future: 3D-FUTURE models go into a .glb output"},
+      {"export " + scene + " -o " + path("x.glb") + " --future " + future + " --future-fit stretch",
+       "--future-fit: unknown furniture fit 'stretch'"},
+      {"generate --room-type bedroom --out " + path("o") + " --future " + path("nope"),
+       path("nope") + ": not a folder"},
+  };
+  for (const auto& c : cases) {
+    const CliRun r = cofs(c.args);
+    EXPECT_EQ(r.rc, 2) << c.args << "\n" << r.output;
+    EXPECT_NE(r.output.find(c.message), std::string::npos) << c.args << "\n" << r.output;
+    EXPECT_EQ(r.output.find("model "), std::string::npos) << "loaded the model first: " << r.output;
+    EXPECT_FALSE(fs::exists(path("x.glb")) || fs::exists(path("x.json")) || fs::exists(path("o")));
+  }
+
+  const CliRun gen = cofs("generate --room-type bedroom --objects 3 --seed 2 --no-png --out " +
+                          path("gen") + " --future " + future + cache);
+  ASSERT_EQ(gen.rc, 0) << gen.output;
+  EXPECT_TRUE(fs::is_regular_file(dir_ / "gen" / "layout.glb"));  // --future implies --glb
+  EXPECT_NE(gen.output.find("furniture: "), std::string::npos) << gen.output;
 }
 
 }  // namespace
