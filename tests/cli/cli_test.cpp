@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <random>
 #include <string>
 
@@ -178,6 +179,34 @@ TEST_F(Cli, FutureFurnitureInGlb) {
   ASSERT_EQ(gen.rc, 0) << gen.output;
   EXPECT_TRUE(fs::is_regular_file(dir_ / "gen" / "layout.glb"));  // --future implies --glb
   EXPECT_NE(gen.output.find("furniture: "), std::string::npos) << gen.output;
+}
+
+}  // namespace
+
+namespace {
+
+// `cofs strip`: a weights-only copy that loads and samples like the original, and it
+// refuses to overwrite its own input.
+TEST_F(Cli, StripWritesAWeightsOnlyCopyThatSamplesTheSame) {
+  const std::string model = COFS_SOURCE_DIR "/models/bedroom.pt";
+  const CliRun s = cofs("strip " + model + " -o " + path("copy.pt"));
+  ASSERT_EQ(s.rc, 0) << s.output;
+  ASSERT_TRUE(fs::exists(path("copy.pt")));
+  const CliRun self = cofs("strip " + path("copy.pt") + " -o " + path("copy.pt"));
+  EXPECT_EQ(self.rc, 2) << self.output;
+  EXPECT_NE(self.output.find("is the input checkpoint itself"), std::string::npos) << self.output;
+  const std::string gen = " --objects 5 --max-retries 0 --seed 3 --no-png --out ";
+  ASSERT_EQ(cofs("generate --model " + model + gen + path("a")).rc, 0);
+  ASSERT_EQ(cofs("generate --model " + path("copy.pt") + gen + path("b")).rc, 0);
+  auto read = [](const std::string& p) {
+    std::ifstream in(p);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  const std::string a = read(path("a/layout.json")), b = read(path("b/layout.json"));
+  EXPECT_FALSE(a.empty());
+  EXPECT_EQ(a.substr(a.find("\"objects\"")), b.substr(b.find("\"objects\"")));
+  const CliRun missing = cofs("strip " + path("nope.pt") + " -o " + path("x.pt"));
+  EXPECT_EQ(missing.rc, 2) << missing.output;
 }
 
 }  // namespace
