@@ -274,6 +274,7 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, 
   };
 
   std::vector<uint8_t> redo(static_cast<size_t>(b));
+  const int keep_class_attempts = cfg.max_retries / 2;
   for (int64_t j = 0; j < k; ++j) {
     for (int64_t bi = 0; bi < b; ++bi) {
       bool any_free = false;
@@ -286,7 +287,11 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, 
         std::vector<uint8_t> act(static_cast<size_t>(b));
         bool any = false;
         for (int64_t bi = 0; bi < b; ++bi) {
-          act[static_cast<size_t>(bi)] = redo[static_cast<size_t>(bi)] && !p.is_fixed(bi, j, r);
+          // The guard's first max_retries / 2 retries keep the sampled class and redraw
+          // only where the object goes (resampling the class as well skews the class
+          // histogram towards what fits anywhere); the later ones redraw the class too.
+          const bool keep_class = r == 0 && attempt > 0 && attempt <= keep_class_attempts;
+          act[static_cast<size_t>(bi)] = redo[static_cast<size_t>(bi)] && !p.is_fixed(bi, j, r) && !keep_class;
           any |= act[static_cast<size_t>(bi)] != 0;
         }
         if (!any) continue;
@@ -340,7 +345,7 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, 
       for (int64_t bi = 0; bi < b; ++bi) {
         if (!redo[static_cast<size_t>(bi)]) continue;
         ++st.retries;
-        if (!p.is_fixed(bi, j, 0)) in.cond_cls.index_put_({bi, j}, mc.mask_token());
+        if (!p.is_fixed(bi, j, 0) && attempt + 1 > keep_class_attempts) in.cond_cls.index_put_({bi, j}, mc.mask_token());
         for (int64_t r = 1; r < kT; ++r) {
           if (!p.is_fixed(bi, j, r)) in.cond_masked.index_put_({bi, j, r - 1}, true);
         }
