@@ -32,8 +32,9 @@ void report(const std::vector<Layout>& layouts, const std::vector<std::string>& 
   spdlog::info("{} layouts, {} objects in {:.2f} s ({:.1f} ms per layout; {} encoder and {} decoder passes)",
                st.layouts, st.objects, st.seconds, 1000.0 * st.seconds / std::max<int64_t>(1, st.layouts),
                st.encoder_runs, st.decoder_runs);
-  spdlog::info("plausibility guard: {} objects resampled, {} still colliding or outside the floor", st.retries,
-               st.unresolved);
+  spdlog::info("plausibility guard: {} objects resampled, {} still colliding, outside the floor or facing away "
+               "from their wall",
+               st.retries, st.unresolved);
 }
 
 // The layouts of `reqs`, kDefaultSampleChunk requests per batched pass (time linear in

@@ -59,7 +59,7 @@ struct SampleStats {
   int64_t layouts = 0;
   int64_t objects = 0;
   int64_t retries = 0;           // objects resampled because of --max-retries
-  int64_t unresolved = 0;        // objects still colliding / outside after the retries
+  int64_t unresolved = 0;        // objects still implausible (colliding, outside, facing away) after the retries
   int64_t encoder_runs = 0;
   int64_t decoder_runs = 0;
   double seconds = 0;
