@@ -161,7 +161,8 @@ void TrainConfig::validate() const {
 }
 
 double TrainConfig::lr_at(int64_t step, int64_t total_steps) const {
-  if (warmup_steps > 0 && step < warmup_steps) return lr * (step + 1.0) / warmup_steps;
+  // Written as before the schedules existed, so that constant-rate runs are bit-identical.
+  if (warmup_steps > 0 && step < warmup_steps) return lr * std::min(1.0, (step + 1.0) / warmup_steps);
   if (lr_schedule != "cosine" || total_steps <= warmup_steps) return lr;
   const double t = std::clamp(static_cast<double>(step - warmup_steps) / static_cast<double>(total_steps - warmup_steps),
                               0.0, 1.0);
