@@ -65,9 +65,9 @@ Layout wardrobe_room(bool west) {
 // Measured when written (600-room dataset of seed 3, CLI equivalent in docs/quality.md):
 // yaw copied 0.18 with 1 bin of yaw dequantisation (the collapse), 0.92 with 8. This
 // test (400 rooms, yaw 8 bins, the rest 1) at 2000 steps: class 0.963, tx 0.805, tz 0.744,
-// yaw 0.795 on session 2's machine, but class 0.940 and yaw 0.609 on session 3's (same code
-// and data, bit for bit: OpenBLAS picks its kernels per CPU, and a tiny model's trajectory
-// amplifies the rounding). At 3000 steps (session 3): class 0.953, tx 0.893, tz 0.926,
+// yaw 0.795 on session 2's machine, but class 0.940 and yaw 0.609 on session 3's (the
+// data files were identical; a likely cause is OpenBLAS picking its kernels per CPU, whose
+// rounding a tiny model's trajectory amplifies; not bisected). At 3000 steps (session 3): class 0.953, tx 0.893, tz 0.926,
 // yaw 0.986. The class bound is 0.9: the test is about the yaw head's collapse (0.18).
 TEST(Behaviour, TrainedModelCopiesShownLayouts) {
   LoadedModel m = train_tiny("behaviour_copy", 400, 3000, 8.0);
