@@ -71,7 +71,9 @@ COFS_COMMAND("bench", "Sampling and training speed, peak memory and GEMM rate in
   app.add_option("--train-batch", a->opts.train_batch, "training batch (0 = no training runs)")->capture_default_str();
   app.add_option("--train-k", a->opts.train_k, "objects per training room")->capture_default_str();
   app.add_option("--train-steps", a->opts.train_steps, "timed optimizer steps")->capture_default_str();
-  app.add_option("--seed", a->opts.seed, "seed of the weights and the sampler")->capture_default_str();
+  app.add_option("--seed", a->opts.seed, "seed of the weights and the sampler")
+      ->check(cofs::cli::non_negative())
+      ->capture_default_str();
   app.add_flag("--quick", a->quick, "short version: bedroom k = 8, batch 8, one repeat, one training step");
   app.add_flag("--no-cache", a->no_cache, "sample without the decoder cache");
   app.add_flag("--compare", a->opts.compare_uncached, "run every sampling configuration with and without the cache");

@@ -55,7 +55,7 @@ COFS_COMMAND("evaluate", "Evaluate checkpoints on a test split (KL, FID/KID, CAS
   app.add_flag("--overwrite", o.overwrite, "replace an existing report folder");
   app.add_option("--max-rooms", o.max_rooms, "evaluate only the first N rooms of the split (0 = all)")->capture_default_str();
   app.add_option("--batch-size", o.batch_size, "generation requests per sampler call")->capture_default_str();
-  app.add_option("--seed", o.seed, "sampling seed")->capture_default_str();
+  app.add_option("--seed", o.seed, "sampling seed")->check(cofs::cli::non_negative())->capture_default_str();
   app.add_option("--temperature", o.temperature, "sampling temperature")->capture_default_str();
   app.add_option("--max-retries", o.max_retries,
                  "plausibility guard as in generate (0 = the paper's raw sampler, the default here)")

@@ -26,7 +26,9 @@ cofs::cli::Runner setup_synth(CLI::App& app) {
   auto a = std::make_shared<SynthArgs>();
   app.add_option("--room-type", a->room_type, "bedroom, livingroom, diningroom or library")->required();
   app.add_option("--rooms", a->rooms, "number of rooms")->capture_default_str();
-  app.add_option("--seed", a->seed, "random seed (rooms and split)")->capture_default_str();
+  app.add_option("--seed", a->seed, "random seed (rooms and split)")
+      ->check(cofs::cli::non_negative())
+      ->capture_default_str();
   app.add_option("--out", a->out, "output dataset folder")->required();
   app.add_flag("--overwrite", a->overwrite, "replace an existing output folder");
   app.add_option("--train", a->train, "share of rooms in the train split")->capture_default_str();

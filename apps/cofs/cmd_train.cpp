@@ -38,7 +38,7 @@ COFS_COMMAND("train", "Train a COFS model on an ATISS-format dataset", [](CLI::A
   app.add_flag("--resume", a->resume, "continue from OUT/last.pt");
   app.add_option("--init-from", a->init_from, "transfer learning: initialise from this checkpoint");
   app.add_option("--device", a->device, "cpu, cuda, cuda:N")->capture_default_str();
-  app.add_option("--seed", a->seed, "overrides training.seed");
+  app.add_option("--seed", a->seed, "overrides training.seed")->check(cofs::cli::non_negative());
   app.add_option("--max-steps", a->max_steps, "overrides training.max_steps");
   return [a]() {
     cofs::TrainConfig cfg;

@@ -36,6 +36,10 @@ struct GlobalOptions {
 };
 GlobalOptions& global_options();
 
+// CLI11 reads "-1" into an unsigned option as 2^64 - 1; this check refuses a sign (every
+// --seed uses it).
+const CLI::Validator& non_negative();
+
 }  // namespace cofs::cli
 
 #define COFS_CONCAT_INNER(a, b) a##b

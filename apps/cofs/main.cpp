@@ -19,6 +19,15 @@ std::vector<Command>& commands() {
   return list;
 }
 
+const CLI::Validator& non_negative() {
+  static const CLI::Validator v(
+      [](std::string& s) {
+        return s.find('-') == std::string::npos ? std::string() : "must be >= 0, got " + s;
+      },
+      "UINT");
+  return v;
+}
+
 GlobalOptions& global_options() {
   static GlobalOptions g;
   return g;

@@ -1,5 +1,7 @@
 #include "sampling_cli.h"
 
+#include "command.h"
+
 #include <filesystem>
 
 #include "core/error.h"
@@ -14,15 +16,6 @@
 namespace cofs::cli {
 
 namespace fs = std::filesystem;
-
-const CLI::Validator& non_negative() {
-  static const CLI::Validator v(
-      [](std::string& s) {
-        return s.find('-') == std::string::npos ? std::string() : "must be >= 0, got " + s;
-      },
-      "UINT");
-  return v;
-}
 
 void add_model_options(CLI::App& app, ModelArgs& a) {
   app.add_option("--model", a.model, "checkpoint (default: the shipped models/<room-type>.pt)");

@@ -68,7 +68,4 @@ std::vector<std::string> write_layouts(const std::vector<Layout>& layouts, const
                                        const std::string& stem, FileBatch& batch,
                                        FurnitureCatalog* furniture = nullptr);
 
-// CLI11 reads "-1" into an unsigned option as 2^64 - 1; this check refuses a sign.
-const CLI::Validator& non_negative();
-
 }  // namespace cofs::cli
