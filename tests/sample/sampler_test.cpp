@@ -408,16 +408,22 @@ int count_problems(const Layout& l, const SamplingConfig& cfg) {
   return n;
 }
 
+// n requests for k objects each on the test floor.
+std::vector<SampleRequest> test_floor_requests(size_t n, int k) {
+  std::vector<SampleRequest> reqs(n);
+  for (auto& r : reqs) {
+    r.floor = test::test_floor();
+    r.n_objects = k;
+  }
+  return reqs;
+}
+
 TEST(SamplerTrained, MaxRetriesReducesCollisionsOnAverage) {
   const fs::path path = test::shipped_bedroom_model();
   if (!fs::exists(path)) GTEST_SKIP() << "needs the shipped model " << path << " (see OutlierTest for the failure)";
   LoadedModel m = load_checkpoint(path, torch::kCPU);
   Sampler s(m, torch::kCPU);
-  std::vector<SampleRequest> reqs(16);
-  for (auto& r : reqs) {
-    r.floor = test::test_floor();
-    r.n_objects = 7;
-  }
+  const std::vector<SampleRequest> reqs = test_floor_requests(16, 7);
   SamplingConfig cfg;
   cfg.seed = 21;
   SampleStats st0, st1;
@@ -454,11 +460,7 @@ TEST(SamplerTrained, GuardTurnsWallFurnitureToFaceTheRoom) {
   if (!fs::exists(path)) GTEST_SKIP() << "needs the shipped model " << path << " (see OutlierTest for the failure)";
   LoadedModel m = load_checkpoint(path, torch::kCPU);
   Sampler s(m, torch::kCPU);
-  std::vector<SampleRequest> reqs(16);
-  for (auto& r : reqs) {
-    r.floor = test::test_floor();
-    r.n_objects = 6;
-  }
+  const std::vector<SampleRequest> reqs = test_floor_requests(16, 6);
   SamplingConfig cfg;
   cfg.seed = 5;
   cfg.refresh = Refresh::kOnce;
