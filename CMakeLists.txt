@@ -66,8 +66,19 @@ if(COFS_WITH_TORCH)
   find_package(Torch REQUIRED)
   pkg_check_modules(HTTPLIB IMPORTED_TARGET cpp-httplib)
   file(GLOB_RECURSE COFS_TORCH_SOURCES CONFIGURE_DEPENDS
-    src/runtime/*.cpp src/model/*.cpp src/train/*.cpp src/sample/*.cpp src/eval/*.cpp src/serve/*.cpp)
+    src/runtime/*.cpp src/model/*.cpp src/train/*.cpp src/sample/*.cpp src/eval/*.cpp src/serve/*.cpp
+    src/dist/*.cpp)
   add_library(cofs STATIC ${COFS_TORCH_SOURCES})
+  # Distributed training on c10d Gloo, when this LibTorch ships its headers (Debian's and
+  # the official builds do); without them cofs trains in one process only.
+  find_file(COFS_GLOO_HEADER torch/csrc/distributed/c10d/ProcessGroupGloo.hpp PATHS ${TORCH_INCLUDE_DIRS} NO_DEFAULT_PATH)
+  find_file(COFS_GLOO_LIB_HEADER gloo/algorithm.h PATHS ${TORCH_INCLUDE_DIRS} /usr/include NO_DEFAULT_PATH)
+  if(COFS_GLOO_HEADER AND COFS_GLOO_LIB_HEADER)
+    set_source_files_properties(src/dist/communicator.cpp PROPERTIES COMPILE_DEFINITIONS "COFS_WITH_GLOO;USE_C10D_GLOO")
+    message(STATUS "cofs: distributed training on c10d Gloo")
+  else()
+    message(STATUS "cofs: no c10d Gloo headers in this LibTorch: single-process training only")
+  endif()
   target_compile_options(cofs PRIVATE ${COFS_WARNINGS})
   target_link_libraries(cofs PUBLIC cofs_core torch)
   if(HTTPLIB_FOUND)

@@ -13,7 +13,7 @@ PKGS=(
   libcpp-httplib-dev libcairo2-dev libyaml-cpp-dev
   zlib1g-dev libpng-dev libboost-dev libtinygltf-dev libtinyobjloader-dev
   googletest libgtest-dev libgmock-dev libbenchmark-dev
-  python3-numpy fonts-dejavu-core
+  python3-numpy python3-torch fonts-dejavu-core
 )
 
 missing=()

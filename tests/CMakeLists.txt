@@ -4,7 +4,7 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 set(COFS_CORE_AREAS core layout data synth render export)
-set(COFS_TORCH_AREAS model train sample eval serve cli)  # cli: runs the built `cofs`
+set(COFS_TORCH_AREAS model train sample eval serve cli dist)  # cli, dist: run the built `cofs`
 set(COFS_INPUT_AREAS core layout data render export)
 set(COFS_FIXTURES ${CMAKE_CURRENT_SOURCE_DIR}/fixtures)
 
@@ -49,7 +49,9 @@ if(COFS_WITH_TORCH)
   foreach(area ${COFS_TORCH_AREAS})
     cofs_area_tests(${area} cofs)
   endforeach()
-  if(TARGET test_cli)
-    add_dependencies(test_cli cofs_cli)
-  endif()
+  foreach(t test_cli test_dist test_dist_slow)
+    if(TARGET ${t})
+      add_dependencies(${t} cofs_cli)
+    endif()
+  endforeach()
 endif()

@@ -26,6 +26,8 @@ struct EvaluateArgs {
   bool no_cas = false, no_nll = false, no_cas_sanity = false;
   std::string cas_preset = "atiss", cas_net = "alexnet";
   CasOptions cas;  // explicit --cas-* values; they override the preset's
+  std::string shard;
+  std::vector<std::string> merge;
   EvalOptions opts;
 };
 
@@ -103,8 +105,16 @@ COFS_COMMAND("evaluate", "Evaluate checkpoints on a test split (KL, FID/KID, CAS
   app.add_option("--timing-rooms", o.timing_rooms, "layouts generated one at a time for the batch-1 time")
       ->capture_default_str();
   app.add_option("--grid-rooms", o.grid_rooms, "floor plans shown in renders_grid.png")->capture_default_str();
+  app.add_option("--shard", a->shard,
+                 "I/N: generate only generation batches b with b mod N == I (and that share of the NLL) and write "
+                 "a shard folder to --out instead of a report; combine the N folders with --merge");
+  app.add_option("--merge", a->merge,
+                 "shard folders of one sharded run (every I of N once): the report of the whole run from their "
+                 "layouts, with the same --model/--data/options as the shards");
   return [a, &app]() {
     EvalOptions& opts = a->opts;
+    if (!a->shard.empty()) opts.shard = parse_shard(a->shard);
+    for (const auto& m : a->merge) opts.merge.emplace_back(m);
     opts.models.push_back(a->model);
     for (const auto& m : a->compare) opts.models.push_back(m);
     std::vector<std::string> modes = a->refresh;
@@ -139,6 +149,10 @@ COFS_COMMAND("evaluate", "Evaluate checkpoints on a test split (KL, FID/KID, CAS
     opts.nll = !a->no_nll;
     opts.command = command_line(app);
     const EvalSummary s = run_evaluation(opts);
+    if (!opts.shard.whole()) {
+      std::cout << (s.report_dir / "shard.json").string() << "\n";
+      return 0;
+    }
     spdlog::info("report written to {} in {:.1f} s", s.report_dir.string(), s.seconds);
     std::cout << (s.report_dir / "report.md").string() << "\n";
     return 0;

@@ -40,12 +40,16 @@ void report(const std::vector<Layout>& layouts, const std::vector<std::string>& 
 // The layouts of `reqs`, kDefaultSampleChunk requests per batched pass (time linear in
 // their number, memory bounded), with a progress bar on stderr when that is more than one pass.
 ChunkedSample sample_with_progress(Sampler& sampler, const std::vector<SampleRequest>& reqs,
-                                   const SamplingConfig& cfg) {
+                                   const SamplingConfig& cfg, const Shard& shard = {}) {
   if (reqs.size() <= static_cast<size_t>(kDefaultSampleChunk))
-    return sample_in_chunks(sampler, reqs, cfg);
-  Progress bar("sampling", static_cast<int64_t>(reqs.size()));
+    return sample_in_chunks(sampler, reqs, cfg, kDefaultSampleChunk, {}, shard);
+  int64_t owned = 0;  // requests in this shard's chunks
+  for (size_t start = 0, c = 0; start < reqs.size(); start += kDefaultSampleChunk, ++c) {
+    if (shard.owns_chunk(c)) owned += static_cast<int64_t>(std::min(reqs.size(), start + kDefaultSampleChunk) - start);
+  }
+  Progress bar("sampling", owned);
   ChunkedSample s = sample_in_chunks(sampler, reqs, cfg, kDefaultSampleChunk,
-                                     [&](int64_t done, int64_t) { bar.set(done); });
+                                     [&](int64_t done, int64_t) { bar.set(done); }, shard);
   bar.finish();
   return s;
 }
@@ -54,7 +58,7 @@ struct GenerateArgs {
   cli::ModelArgs model;
   cli::SamplingArgs sampling;
   cli::OutputArgs out;
-  std::string floorplan, condition, grid;
+  std::string floorplan, condition, grid, shard;
   int objects = 0, num = 1, floors = 1;
 };
 
@@ -96,7 +100,12 @@ COFS_COMMAND("generate", "Generate layouts for a floor plan (optionally with a -
       ->capture_default_str();
   app.add_option("--grid", a->grid, "also write a PNG contact sheet of all layouts (one column per floor plan)");
   app.add_option("--condition", a->condition, "condition JSON: fixed classes/positions/sizes/yaws (docs/condition-json.md)");
+  app.add_option("--shard", a->shard,
+                 "I/N: only shard I of N (chunks of 32 layouts c with c mod N == I), named by their index in "
+                 "the whole run: N shards write disjoint files that together are the unsharded run");
   return [a, objects]() {
+    const Shard shard = a->shard.empty() ? Shard{} : parse_shard(a->shard);
+    if (!shard.whole() && !a->grid.empty()) throw InputError("--grid needs the whole run: drop --shard");
     if (a->num < 1 || a->num > 4096) throw InputError("--num must be in [1, 4096], got " + std::to_string(a->num));
     if (objects->count() > 0 && a->objects < 1) {
       throw InputError("--objects must be >= 1, got " + std::to_string(a->objects) +
@@ -125,8 +134,9 @@ COFS_COMMAND("generate", "Generate layouts for a floor plan (optionally with a -
         reqs.push_back(std::move(r));
       }
     }
-    const ChunkedSample s = sample_with_progress(*session->sampler, reqs, cfg);
-    const auto paths = cli::write_layouts(s.layouts, a->out, "layout", *batch, furniture.get());
+    const ChunkedSample s = sample_with_progress(*session->sampler, reqs, cfg, shard);
+    const auto paths = cli::write_layouts(s.layouts, a->out, "layout", *batch, furniture.get(),
+                                          shard.whole() ? nullptr : &s.indices);
     if (!a->grid.empty()) write_grid(s.layouts, a->num, a->grid);
     batch->commit();
     report(s.layouts, paths, s.stats);

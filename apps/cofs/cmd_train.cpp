@@ -3,6 +3,8 @@
 
 #include "command.h"
 #include "core/error.h"
+#include "dist/communicator.h"
+#include "dist/launch_env.h"
 #include "train/plot.h"
 #include "train/trainer.h"
 
@@ -14,6 +16,7 @@ struct TrainArgs {
   bool resume = false;
   int64_t max_steps = -1;
   int64_t seed = -1;
+  cofs::DistOptions dist;
 };
 
 std::string command_line(const TrainArgs& a) {
@@ -40,7 +43,15 @@ COFS_COMMAND("train", "Train a COFS model on an ATISS-format dataset", [](CLI::A
   app.add_option("--device", a->device, "cpu, cuda, cuda:N")->capture_default_str();
   app.add_option("--seed", a->seed, "overrides training.seed")->check(cofs::cli::non_negative());
   app.add_option("--max-steps", a->max_steps, "overrides training.max_steps");
+  app.add_option("--dist-store", a->dist.store,
+                 "distributed runs (RANK/WORLD_SIZE or Slurm variables set): rendezvous through tcp "
+                 "(MASTER_ADDR:MASTER_PORT) or file:PATH on a shared disk")
+      ->capture_default_str();
+  app.add_option("--dist-timeout", a->dist.timeout_s, "seconds a rendezvous or collective may wait for the others")
+      ->capture_default_str();
   return [a]() {
+    a->dist.validate();
+    const cofs::LaunchEnv env = cofs::launch_env();
     cofs::TrainConfig cfg;
     if (!a->config.empty()) cfg = cofs::TrainConfig::from_yaml_file(a->config);
     for (const auto& s : a->sets) cfg.apply_override(s);
@@ -53,7 +64,12 @@ COFS_COMMAND("train", "Train a COFS model on an ATISS-format dataset", [](CLI::A
     opts.resume = a->resume;
     opts.device = a->device;
     opts.command = command_line(*a);
-    const cofs::TrainResult r = cofs::train_model(cfg, opts);
+    std::unique_ptr<cofs::Communicator> comm;
+    if (env.distributed()) {
+      comm = std::make_unique<cofs::Communicator>(env, a->dist);
+      if (!comm->is_main()) spdlog::set_level(spdlog::level::warn);  // rank 0 speaks for the run
+    }
+    const cofs::TrainResult r = cofs::train_model(cfg, opts, comm.get());
     spdlog::info("done: step {}, train loss {:.4f}, best val NLL {:.4f}, {:.1f} samples/s", r.steps,
                  r.last_train_loss, r.best_val_nll, r.samples_per_s);
     return r.interrupted ? 130 : 0;

@@ -101,7 +101,11 @@ std::unique_ptr<FileBatch> open_output(const OutputArgs& a) {
 
 std::vector<std::string> write_layouts(const std::vector<Layout>& layouts, const OutputArgs& a,
                                        const std::string& stem, FileBatch& batch,
-                                       FurnitureCatalog* furniture) {
+                                       FurnitureCatalog* furniture, const std::vector<int64_t>* indices) {
+  if (indices != nullptr && indices->size() != layouts.size()) {
+    throw std::logic_error("write_layouts: " + std::to_string(indices->size()) + " indices for " +
+                           std::to_string(layouts.size()) + " layouts");
+  }
   const bool glb = a.glb || furniture != nullptr;
   const GlbOptions glb_opts = glb_options(a.furniture, furniture);
   GlbSummary summary;
@@ -111,7 +115,9 @@ std::vector<std::string> write_layouts(const std::vector<Layout>& layouts, const
   ro.labels = true;
   ro.legend = true;
   for (size_t i = 0; i < layouts.size(); ++i) {
-    const std::string base = layouts.size() == 1 ? stem : stem + "_" + std::to_string(i);
+    const std::string base = indices != nullptr    ? stem + "_" + std::to_string((*indices)[i])
+                             : layouts.size() == 1 ? stem
+                                                   : stem + "_" + std::to_string(i);
     write_scene_json(batch.stage(base + ".json"), layouts[i]);
     if (!a.no_png) render_png(layouts[i], batch.stage(base + ".png"), ro);
     if (glb) write_glb(layouts[i], batch.stage(base + ".glb"), glb_opts, &summary);

@@ -63,9 +63,12 @@ std::unique_ptr<FileBatch> open_output(const OutputArgs& a);
 // Writes <stem>.json, .png (and .glb) of every layout into `batch`; batch.commit() then
 // moves them into --out (all the files or, on any failure, none). Returns the JSON
 // paths they will have. With `furniture` (open_furniture(a.furniture)), the GLBs draw
-// 3D-FUTURE models and one line logs how many.
+// 3D-FUTURE models and one line logs how many. `indices` (optional, one per layout): the
+// numbers in the file names (<stem>_<index>), e.g. a shard's request indices; without
+// them the layouts are numbered from 0, and a single layout is just <stem>.
 std::vector<std::string> write_layouts(const std::vector<Layout>& layouts, const OutputArgs& a,
                                        const std::string& stem, FileBatch& batch,
-                                       FurnitureCatalog* furniture = nullptr);
+                                       FurnitureCatalog* furniture = nullptr,
+                                       const std::vector<int64_t>* indices = nullptr);
 
 }  // namespace cofs::cli

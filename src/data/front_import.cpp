@@ -154,6 +154,13 @@ class BoundsCache {
     }
     const ObjBounds b = read_obj_bounds(obj);
     const std::lock_guard<std::mutex> lock(m_);
+    // Another job may have read the same model meanwhile: the first to store it counts
+    // the read, so the counts do not depend on the number of jobs or their timing.
+    const auto it = entries_.find(jid);
+    if (it != entries_.end() && it->second.size == size && it->second.mtime == mtime) {
+      ++counts.models_cached;
+      return it->second.b;
+    }
     entries_[jid] = Entry{size, mtime, b};
     ++counts.models_read;
     if (++dirty_ >= 2000) save_locked();

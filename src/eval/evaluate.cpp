@@ -9,6 +9,7 @@
 #include <map>
 #include <memory>
 #include <optional>
+#include <algorithm>
 
 #include "core/error.h"
 #include "core/file_io.h"
@@ -19,6 +20,7 @@
 #include "eval/report.h"
 #include "model/checkpoint.h"
 #include "model/tokenizer.h"
+#include "layout/scene_json.h"
 #include "render/render.h"
 #include "train/batch.h"
 
@@ -85,7 +87,13 @@ Json rules_json(const RuleStats& r) {
 
 // The trainer's validation pass (trainer.cpp validate()) on `rooms`: teacher forcing
 // with the training config's masking ratio range, batch size and per-batch seeds.
-Json test_nll(LoadedModel& lm, const std::vector<Layout>& rooms, const torch::Device& device) {
+struct NllSettings {
+  double mask_min = 0, mask_max = 1;
+  uint64_t seed = 1;
+  size_t batch_size = 128;
+};
+
+NllSettings nll_settings(const LoadedModel& lm) {
   Json tc = Json::object();
   try {
     if (!lm.meta.train_config.empty()) tc = Json::parse(lm.meta.train_config);
@@ -96,13 +104,27 @@ Json test_nll(LoadedModel& lm, const std::vector<Layout>& rooms, const torch::De
     if (tc.contains(sec) && tc[sec].contains(key) && tc[sec][key].is_number()) return tc[sec][key].get<double>();
     return def;
   };
-  const double mask_min = get("training", "mask_min", 0.0), mask_max = get("training", "mask_max", 1.0);
-  const uint64_t seed = static_cast<uint64_t>(get("training", "seed", 1));
-  const size_t vb = static_cast<size_t>(std::max(1.0, get("validation", "batch_size", 128)));
-  const Tokenizer tok = lm.meta.tokenizer();
+  NllSettings n;
+  n.mask_min = get("training", "mask_min", 0.0);
+  n.mask_max = get("training", "mask_max", 1.0);
+  n.seed = static_cast<uint64_t>(get("training", "seed", 1));
+  n.batch_size = static_cast<size_t>(std::max(1.0, get("validation", "batch_size", 128)));
+  return n;
+}
+
+// The NLL sums of the validation batches `shard` owns (all of them unsharded).
+NllBreakdown test_nll_sums(LoadedModel& lm, const std::vector<Layout>& rooms, const torch::Device& device,
+                           const Shard& shard = {}) {
+  const NllSettings n = nll_settings(lm);
   // Random object order per room (as training sees them), unrotated.
-  const std::vector<RoomTokens> tokens = encode_for_scoring(tok, rooms, "none", seed);
-  const NllBreakdown nll = teacher_forced_nll(lm.model, tokens, {mask_min, mask_max}, seed, vb, device);
+  const std::vector<RoomTokens> tokens = encode_for_scoring(lm.meta.tokenizer(), rooms, "none", n.seed);
+  return teacher_forced_nll(lm.model, tokens, {n.mask_min, n.mask_max}, n.seed, n.batch_size, device, shard.index,
+                            shard.count);
+}
+
+Json test_nll_json(const NllBreakdown& nll, LoadedModel& lm, const std::vector<Layout>& rooms,
+                   const torch::Device& device) {
+  const NllSettings n = nll_settings(lm);
   Json by_attribute;
   for (int g = 0; g < 4; ++g) by_attribute[NllBreakdown::group_name(g)] = nll.mean(g);
   return Json{{"per_token", nll.per_token()},
@@ -111,9 +133,13 @@ Json test_nll(LoadedModel& lm, const std::vector<Layout>& rooms, const torch::De
               {"tokens", nll.total_count()},
               {"behaviour", behaviour_json(lm, rooms, device)},
               {"rooms", rooms.size()},
-              {"masking", {mask_min, mask_max}},
-              {"batch_size", vb},
-              {"seed", seed}};
+              {"masking", {n.mask_min, n.mask_max}},
+              {"batch_size", n.batch_size},
+              {"seed", n.seed}};
+}
+
+Json nll_sums_json(const NllBreakdown& b) {
+  return Json{{"sum", std::vector<double>(b.sum, b.sum + 4)}, {"count", std::vector<double>(b.count, b.count + 4)}};
 }
 
 std::vector<Image> render_all(const std::vector<Layout>& layouts, const std::string& label, bool quiet) {
@@ -150,6 +176,211 @@ std::string model_label(const std::vector<std::filesystem::path>& models, size_t
 }
 
 // Histogram panels of the 7 attributes and the object count.
+// One system's layouts, generated in batches of opts.batch_size; batch b is seeded by b
+// alone (seed_mix(seed, 0xe7a1, b)), so results depend neither on timing nor on
+// sharding. Only the batches `opts.shard` owns; returns (room index, layout) in order.
+std::vector<std::pair<size_t, Layout>> generate_system(Sampler& sampler, SamplingConfig cfg,
+                                                       const std::vector<Layout>& gt, const EvalOptions& opts,
+                                                       SampleStats* guard, const std::string& label) {
+  std::vector<std::pair<size_t, Layout>> out;
+  const size_t bs = static_cast<size_t>(opts.batch_size);
+  int64_t owned = 0;
+  for (size_t start = 0, bi = 0; start < gt.size(); start += bs, ++bi) {
+    if (opts.shard.owns_chunk(bi)) owned += static_cast<int64_t>(std::min(gt.size(), start + bs) - start);
+  }
+  std::unique_ptr<Progress> p;
+  if (!opts.quiet) p = std::make_unique<Progress>("generate " + label, owned);
+  for (size_t start = 0, bi = 0; start < gt.size(); start += bs, ++bi) {
+    if (!opts.shard.owns_chunk(bi)) continue;
+    std::vector<SampleRequest> reqs;
+    for (size_t i = start; i < std::min(gt.size(), start + bs); ++i) {
+      SampleRequest r;
+      r.floor = gt[i].floor;
+      r.n_objects = static_cast<int>(gt[i].objects.size());
+      reqs.push_back(std::move(r));
+    }
+    cfg.seed = seed_mix(opts.seed, 0xe7a1, bi);
+    SampleStats st;
+    auto layouts = sampler.sample(reqs, cfg, &st);
+    guard->objects += st.objects;
+    guard->retries += st.retries;
+    guard->unresolved += st.unresolved;
+    for (size_t k = 0; k < layouts.size(); ++k) {
+      layouts[k].scene_id = gt[start + k].scene_id;
+      layouts[k].floor.centroid = gt[start + k].floor.centroid;
+      out.emplace_back(start + k, std::move(layouts[k]));
+    }
+    if (p) p->update(static_cast<int64_t>(reqs.size()));
+  }
+  if (p) p->finish();
+  return out;
+}
+
+// What must agree between the shards of one run and its merge.
+Json shard_key(const EvalOptions& opts, const std::vector<System>& systems, const Json& dataset) {
+  Json names = Json::array();
+  for (const auto& s : systems) names.push_back(s.name);
+  Json models = Json::array();
+  for (const auto& m : opts.models) models.push_back(m.filename().string());
+  return Json{{"systems", names},
+              {"models", models},
+              {"split", opts.split},
+              {"rooms_evaluated", dataset["rooms_evaluated"]},
+              {"max_rooms", opts.max_rooms},
+              {"room_type", dataset["room_type"]},
+              {"batch_size", opts.batch_size},
+              {"seed", opts.seed},
+              {"temperature", opts.temperature},
+              {"max_retries", opts.max_retries},
+              {"nll", opts.nll}};
+}
+
+const char* kShardManifest = "shard.json";
+
+std::filesystem::path shard_layout_path(const std::filesystem::path& dir, size_t system, size_t room) {
+  return dir / "layouts" / ("s" + std::to_string(system)) / (std::to_string(room) + ".json");
+}
+
+// A sharded run's output: its layouts and sums, no report (see evaluate.h).
+EvalSummary write_shard(const EvalOptions& opts, std::vector<LoadedModel>& models, const std::vector<System>& systems,
+                        const std::vector<Layout>& gt, const Json& dataset, const torch::Device& device,
+                        Clock::time_point t_start) {
+  AtomicDir dir(opts.out, opts.overwrite);
+  Json manifest;
+  manifest["cofs_evaluate_shard"] = 1;
+  manifest["shard"] = {{"index", opts.shard.index}, {"count", opts.shard.count}};
+  manifest["key"] = shard_key(opts, systems, dataset);
+  manifest["command"] = opts.command;
+  Json sys = Json::array();
+  for (size_t k = 0; k < systems.size(); ++k) {
+    const System& s = systems[k];
+    Sampler sampler(models[s.model_index], device);
+    SamplingConfig cfg;
+    cfg.refresh = s.refresh;
+    cfg.temperature = opts.temperature;
+    cfg.max_retries = opts.max_retries;
+    SampleStats guard;
+    const auto t0 = Clock::now();
+    const auto layouts = generate_system(sampler, cfg, gt, opts, &guard, refresh_name(s.refresh));
+    const double gen_s = seconds_since(t0);
+    std::filesystem::create_directories(shard_layout_path(dir.path(), k, 0).parent_path());
+    Json rooms = Json::array();
+    for (const auto& [i, l] : layouts) {
+      write_scene_json(shard_layout_path(dir.path(), k, i), l);
+      rooms.push_back(i);
+    }
+    sys.push_back({{"name", s.name},
+                   {"rooms", rooms},
+                   {"generation_seconds", gen_s},
+                   {"guard", {{"objects", guard.objects}, {"resampled", guard.retries}, {"unresolved", guard.unresolved}}}});
+  }
+  manifest["systems"] = sys;
+  Json nll = Json::array();
+  for (auto& lm : models) nll.push_back(opts.nll ? nll_sums_json(test_nll_sums(lm, gt, device, opts.shard)) : Json());
+  manifest["nll"] = nll;
+  const std::string text = manifest.dump(2) + "\n";
+  write_file_atomic(dir.path() / kShardManifest, text);
+  dir.commit();
+  spdlog::info("shard {} of {} written to {}: merge the shard folders with evaluate --merge", opts.shard.index,
+               opts.shard.count, opts.out.string());
+  EvalSummary sum;
+  sum.report_dir = opts.out;
+  sum.report_json = text;
+  sum.seconds = seconds_since(t_start);
+  return sum;
+}
+
+// The shard folders of one run, read back for the merge: per system the layouts of every
+// test room, the guard counts and generation time; per model the NLL sums.
+struct MergedShards {
+  std::vector<std::vector<Layout>> layouts;  // [system][room]
+  std::vector<SampleStats> guard;            // [system]
+  std::vector<double> generation_seconds;    // [system]
+  std::vector<NllBreakdown> nll;             // [model]
+};
+
+MergedShards read_shards(const EvalOptions& opts, const std::vector<System>& systems, const std::vector<Layout>& gt,
+                         const Json& dataset, size_t n_models) {
+  const Json key = shard_key(opts, systems, dataset);
+  MergedShards m;
+  m.layouts.assign(systems.size(), std::vector<Layout>(gt.size()));
+  m.guard.assign(systems.size(), SampleStats{});
+  m.generation_seconds.assign(systems.size(), 0.0);
+  m.nll.assign(n_models, NllBreakdown{});
+  std::vector<std::vector<int>> seen(systems.size(), std::vector<int>(gt.size(), 0));
+  int count = -1;
+  std::vector<int> indices;
+  for (const auto& dir : opts.merge) {
+    const std::filesystem::path mp = dir / kShardManifest;
+    if (!std::filesystem::exists(mp)) throw InputError(dir.string() + ": not a shard folder (no " + kShardManifest + ")");
+    Json j;
+    try {
+      j = Json::parse(read_file(mp));
+    } catch (const Json::exception& e) {
+      throw InputError(mp.string() + ": " + e.what());
+    }
+    try {
+      const int c = j.at("shard").at("count").get<int>(), idx = j.at("shard").at("index").get<int>();
+      if (count >= 0 && c != count) {
+        throw InputError(mp.string() + ": shard of " + std::to_string(c) + ", the others of " + std::to_string(count));
+      }
+      count = c;
+      indices.push_back(idx);
+      if (j.at("key") != key) {
+        throw InputError(mp.string() + ": made with other options, models or test rooms than this merge:\n  shard: " +
+                         j.at("key").dump() + "\n  merge: " + key.dump());
+      }
+      const Json& sys = j.at("systems");
+      for (size_t k = 0; k < systems.size(); ++k) {
+        const Json& sj = sys.at(k);
+        for (const auto& r : sj.at("rooms")) {
+          const size_t i = r.get<size_t>();
+          if (i >= gt.size()) throw InputError(mp.string() + ": room index " + std::to_string(i) + " out of range");
+          Layout l = read_scene_json(shard_layout_path(dir, k, i));
+          if (l.scene_id != gt[i].scene_id) {
+            throw InputError(shard_layout_path(dir, k, i).string() + ": layout of '" + l.scene_id + "', expected '" +
+                             gt[i].scene_id + "'");
+          }
+          m.layouts[k][i] = std::move(l);
+          ++seen[k][i];
+        }
+        m.guard[k].objects += sj.at("guard").at("objects").get<int64_t>();
+        m.guard[k].retries += sj.at("guard").at("resampled").get<int64_t>();
+        m.guard[k].unresolved += sj.at("guard").at("unresolved").get<int64_t>();
+        m.generation_seconds[k] += sj.at("generation_seconds").get<double>();
+      }
+      const Json& nll = j.at("nll");
+      for (size_t mi = 0; mi < n_models && opts.nll; ++mi) {
+        for (int g = 0; g < 4; ++g) {
+          m.nll[mi].sum[g] += nll.at(mi).at("sum").at(g).get<double>();
+          m.nll[mi].count[g] += nll.at(mi).at("count").at(g).get<double>();
+        }
+      }
+    } catch (const Json::exception& e) {
+      throw InputError(mp.string() + ": malformed shard manifest: " + e.what());
+    }
+  }
+  std::sort(indices.begin(), indices.end());
+  for (int i = 0; i < count; ++i) {
+    if (i >= static_cast<int>(indices.size()) || indices[static_cast<size_t>(i)] != i ||
+        static_cast<int>(indices.size()) != count) {
+      std::string got;
+      for (int x : indices) got += (got.empty() ? "" : ", ") + std::to_string(x);
+      throw InputError("--merge: need shards 0.." + std::to_string(count - 1) + " of " + std::to_string(count) +
+                       " once each, got " + got);
+    }
+  }
+  for (size_t k = 0; k < systems.size(); ++k) {
+    for (size_t i = 0; i < gt.size(); ++i) {
+      if (seen[k][i] != 1) {
+        throw InputError("--merge: room " + std::to_string(i) + " of system '" + systems[k].name + "' is in " +
+                         std::to_string(seen[k][i]) + " shard folders, not 1");
+      }
+    }
+  }
+  return m;
+}
+
 std::vector<HistogramPanel> attribute_panels(const std::vector<std::pair<std::string, const std::vector<Layout>*>>& sets) {
   std::vector<HistogramPanel> panels(kNumAttrs + 1);
   const char* titles[kNumAttrs] = {"position x (m)", "position y (m)", "position z (m)", "half size x (m)",
@@ -194,6 +425,7 @@ void EvalOptions::validate() const {
   }
   if (!inception.empty() && !feature_net.empty()) throw InputError("give --inception or --feature-net, not both");
   if (cas) cas_options.validate();
+  if (!shard.whole() && !merge.empty()) throw InputError("--shard and --merge exclude each other");
   if (!(cas_sanity_threshold >= 0 && cas_sanity_threshold <= 1)) {
     throw InputError("--cas-sanity-threshold must be in [0, 1], got " + std::to_string(cas_sanity_threshold));
   }
@@ -278,6 +510,22 @@ EvalSummary run_evaluation(const EvalOptions& opts) {
                        {"skipped_empty", skipped_empty},
                        {"max_objects", max_objects}};
 
+  // Systems: each model x each refresh mode.
+  std::vector<System> systems;
+  for (size_t m = 0; m < models.size(); ++m) {
+    for (Refresh r : opts.refresh_modes) {
+      System s;
+      s.model_index = m;
+      s.refresh = r;
+      s.name = model_label(opts.models, m) + " / " + refresh_name(r);
+      systems.push_back(std::move(s));
+    }
+  }
+  if (!opts.shard.whole()) return write_shard(opts, models, systems, gt, report["dataset"], device, t_start);
+  std::optional<MergedShards> merged;
+  if (!opts.merge.empty()) merged = read_shards(opts, systems, gt, report["dataset"], models.size());
+  report["merged_shards"] = opts.merge.empty() ? Json(nullptr) : Json(static_cast<int64_t>(opts.merge.size()));
+
   // Ground truth.
   double render_s = 0, feature_s = 0, cas_s = 0, generate_s = 0;
   auto t0 = Clock::now();
@@ -300,17 +548,6 @@ EvalSummary run_evaluation(const EvalOptions& opts) {
     feature_s += seconds_since(t0);
   }
 
-  // Systems: each model x each refresh mode.
-  std::vector<System> systems;
-  for (size_t m = 0; m < models.size(); ++m) {
-    for (Refresh r : opts.refresh_modes) {
-      System s;
-      s.model_index = m;
-      s.refresh = r;
-      s.name = model_label(opts.models, m) + " / " + refresh_name(r);
-      systems.push_back(std::move(s));
-    }
-  }
   std::vector<Json> nll_by_model(models.size());
   std::vector<Image> real_train;  // CAS: first N train+val renders, shared by the systems
   Json cas_sanity = nullptr;      // CAS sanity check: ground truth vs its shuffled positions
@@ -363,7 +600,8 @@ EvalSummary run_evaluation(const EvalOptions& opts) {
   }
   report["cas_sanity"] = cas_sanity;
   Json sys_json = Json::array();
-  for (auto& s : systems) {
+  for (size_t k = 0; k < systems.size(); ++k) {
+    System& s = systems[k];
     LoadedModel& lm = models[s.model_index];
     Sampler sampler(lm, device);
     SamplingConfig cfg;
@@ -380,38 +618,23 @@ EvalSummary run_evaluation(const EvalOptions& opts) {
     } catch (const std::exception&) {
       sj["train_state"] = Json::object();
     }
-    spdlog::info("{}: generating {} layouts", s.name, gt.size());
+    if (!merged) spdlog::info("{}: generating {} layouts", s.name, gt.size());
 
-    // Generation, batched; one seed per batch so that results do not depend on timing.
+    // Generation (or the merged shards' layouts).
     t0 = Clock::now();
     {
       SampleStats guard_stats;
-      std::unique_ptr<Progress> p;
-      if (!opts.quiet) p = std::make_unique<Progress>("generate " + std::string(refresh_name(s.refresh)),
-                                                      static_cast<int64_t>(gt.size()));
-      for (size_t start = 0, bi = 0; start < gt.size(); start += static_cast<size_t>(opts.batch_size), ++bi) {
-        std::vector<SampleRequest> reqs;
-        for (size_t i = start; i < std::min(gt.size(), start + static_cast<size_t>(opts.batch_size)); ++i) {
-          SampleRequest r;
-          r.floor = gt[i].floor;
-          r.n_objects = static_cast<int>(gt[i].objects.size());
-          reqs.push_back(std::move(r));
+      double gen_s = 0;
+      if (merged) {
+        s.layouts = merged->layouts[k];
+        guard_stats = merged->guard[k];
+        gen_s = merged->generation_seconds[k];
+      } else {
+        for (auto& [i, l] : generate_system(sampler, cfg, gt, opts, &guard_stats, refresh_name(s.refresh))) {
+          s.layouts.push_back(std::move(l));
         }
-        cfg.seed = seed_mix(opts.seed, 0xe7a1, bi);
-        SampleStats st;
-        auto out = sampler.sample(reqs, cfg, &st);
-        guard_stats.objects += st.objects;
-        guard_stats.retries += st.retries;
-        guard_stats.unresolved += st.unresolved;
-        for (size_t k = 0; k < out.size(); ++k) {
-          out[k].scene_id = gt[start + k].scene_id;
-          out[k].floor.centroid = gt[start + k].floor.centroid;
-          s.layouts.push_back(std::move(out[k]));
-        }
-        if (p) p->update(static_cast<int64_t>(reqs.size()));
+        gen_s = seconds_since(t0);
       }
-      if (p) p->finish();
-      const double gen_s = seconds_since(t0);
       generate_s += gen_s;
       sj["time"] = {{"batch_size", opts.batch_size},
                     {"generation_seconds", gen_s},
@@ -491,7 +714,10 @@ EvalSummary run_evaluation(const EvalOptions& opts) {
 
     // Test NLL (teacher forced; once per model, refresh modes share it).
     if (opts.nll) {
-      if (nll_by_model[s.model_index].is_null()) nll_by_model[s.model_index] = test_nll(lm, gt, device);
+      if (nll_by_model[s.model_index].is_null()) {
+        nll_by_model[s.model_index] = test_nll_json(
+            merged ? merged->nll[s.model_index] : test_nll_sums(lm, gt, device), lm, gt, device);
+      }
       sj["nll"] = nll_by_model[s.model_index];
     } else {
       sj["nll"] = nullptr;

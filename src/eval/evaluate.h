@@ -9,6 +9,16 @@
 //
 // Output folder (written atomically, AtomicDir): report.md, report.json,
 // class_histograms.png, renders_grid.png, attribute_histograms.png.
+//
+// Sharded (a Slurm array, a Kubernetes indexed job): with `shard` I/N the run generates
+// only the generation batches b with b mod N == I (batch b is seeded by b alone, so a
+// shard's layouts are those of the whole run) and the test NLL of the validation batches
+// v with v mod N == I, and writes a shard folder instead of a report: shard.json (the
+// options, the guard counts, the NLL sums) and layouts/s<system>/<room index>.json.
+// `merge` (the shard folders of one sharded run, every I of N once) then loads those
+// layouts and sums in place of generating, checks they belong to these options and test
+// rooms, and computes every metric on the whole set: the report of the unsharded run
+// (timings aside: the batch-1 time is measured by the merge).
 #pragma once
 
 #include <cstdint>
@@ -18,6 +28,7 @@
 
 #include "eval/cas.h"
 #include "eval/metrics.h"
+#include "sample/chunked.h"
 #include "sample/sampler.h"
 
 namespace cofs {
@@ -59,6 +70,9 @@ struct EvalOptions {
   bool nll = true;                            // teacher-forced test NLL
   bool quiet = false;                         // no progress bars (tests)
   std::string command;                        // recorded in the report
+  // Sharding (see the top of the file): this process's share, or the shard folders to merge.
+  Shard shard;
+  std::vector<std::filesystem::path> merge;
   void validate() const;                      // InputError naming the option
 };
 

@@ -128,31 +128,16 @@ torch::Tensor CofsModelImpl::decoder_inputs(const torch::Tensor& seq_cls, const 
 }
 
 void DecoderCache::keep_rows(const torch::Tensor& rows) {
-  auto sel = [&](torch::Tensor& t) {
-    if (t.defined()) t = t.index_select(0, rows);
-  };
-  for (auto& kv : self_kv) {
-    sel(kv.k);
-    sel(kv.v);
-  }
-  for (auto& kv : memory_kv) {
-    sel(kv.k);
-    sel(kv.v);
-  }
-  sel(memory_mask);
-  sel(layer0);
+  for (auto& kv : self_kv) kv.keep_rows(rows);
+  for (auto& kv : memory_kv) kv.keep_rows(rows);
+  if (memory_mask.defined()) memory_mask = memory_mask.index_select(0, rows);
+  if (layer0.defined()) layer0 = layer0.index_select(0, rows);
 }
 
 void DecoderCache::truncate(int64_t positions) {
-  auto cut = [&](AttentionKV& kv, int64_t n) {
-    if (kv.length() > n) {
-      kv.k = n == 0 ? torch::Tensor() : kv.k.narrow(2, 0, n);
-      kv.v = n == 0 ? torch::Tensor() : kv.v.narrow(2, 0, n);
-    }
-  };
   length = std::min(length, positions);
   deep_length = std::min(deep_length, positions);
-  for (size_t l = 0; l < self_kv.size(); ++l) cut(self_kv[l], l == 0 ? length : deep_length);
+  for (size_t l = 0; l < self_kv.size(); ++l) self_kv[l].truncate(l == 0 ? length : deep_length);
   if (layer0.defined() && layer0.size(1) > length) layer0 = length == 0 ? torch::Tensor() : layer0.narrow(1, 0, length);
 }
 
@@ -163,9 +148,12 @@ void CofsModelImpl::set_memory(DecoderCache& cache, const torch::Tensor& memory,
   for (size_t l = 0; l < n_layers; ++l) {
     cache.memory_kv[l] = decoder_layers[l]->as<DecoderLayer>()->cross_attn->project_kv(memory);  // (B', H, T', dh)
   }
-  cache.memory_mask = memory_mask;
+  // A mask without padding adds zeros (at batch 1 the encoder runs at the real length):
+  // leaving it out gives the same scores.
+  const bool masks = memory_mask.defined() && memory_mask.ne(0).any().item<bool>();
+  cache.memory_mask = masks ? memory_mask : torch::Tensor();
   cache.deep_length = 0;
-  for (size_t l = 1; l < n_layers; ++l) cache.self_kv[l] = AttentionKV{};
+  for (size_t l = 1; l < n_layers; ++l) cache.self_kv[l].truncate(0);  // stale: keep the store
 }
 
 torch::Tensor CofsModelImpl::decode_step(DecoderCache& cache, const torch::Tensor& seq_cls,
@@ -244,8 +232,10 @@ ModelOutput CofsModelImpl::heads(const torch::Tensor& h, int64_t k) {
   return out;
 }
 
-ModelOutput CofsModelImpl::forward(const ModelInput& in) {
-  auto [memory, memory_mask] = encode(in);
+ModelOutput CofsModelImpl::forward(const ModelInput& in) { return forward(in, boundary_feature(in.floor)); }
+
+ModelOutput CofsModelImpl::forward(const ModelInput& in, const torch::Tensor& boundary) {
+  auto [memory, memory_mask] = encode(in, boundary);
   const int64_t k = in.seq_cls.size(1);
   auto h = decode(memory, memory_mask, in.seq_cls, in.seq_val, k * kTokensPerObject + 1);
   return heads(h, k);

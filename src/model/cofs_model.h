@@ -62,7 +62,7 @@ struct TokenNll {
 struct DecoderCache {
   std::vector<AttentionKV> self_kv;    // per layer (B', H, L_l, dh): L_0 = length, later layers deep_length
   std::vector<AttentionKV> memory_kv;  // per layer (B', H, T', dh)
-  torch::Tensor memory_mask;           // (B', 1, 1, T')
+  torch::Tensor memory_mask;           // (B', 1, 1, T'), undefined when it masks nothing
   torch::Tensor layer0;                // (B', length, D): layer 0 after its self-attention block
   int64_t length = 0;       // positions fed through layer 0's self-attention block
   int64_t deep_length = 0;  // positions whose later-layer keys/values match the current memory
@@ -79,6 +79,10 @@ class CofsModelImpl : public torch::nn::Module {
 
   // Teacher-forced pass over whole sequences.
   ModelOutput forward(const ModelInput& in);
+  // The same with the boundary feature (B, D) given (in.floor is not read): distributed
+  // training computes it on the whole global batch, so that BatchNorm sees the batch one
+  // process would.
+  ModelOutput forward(const ModelInput& in, const torch::Tensor& boundary);
 
   // Encoder: memory (B, T + 1, D) and its additive padding mask (B, 1, 1, T + 1).
   std::pair<torch::Tensor, torch::Tensor> encode(const ModelInput& in);

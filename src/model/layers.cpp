@@ -78,17 +78,57 @@ torch::Tensor linear_rows(const torch::Tensor& x, const torch::Tensor& w, const 
   return torch::addmm(b, x.reshape({rows, in}), w.t()).view(sizes);
 }
 
+void AttentionKV::append(const torch::Tensor& kv) {
+  const int64_t n = length(), tn = kv.size(3), need = n + tn;
+  if (!store.defined() || store.size(3) < need || store.size(1) != kv.size(1)) {
+    // Room for twice the positions needed: a decoding pass grows by one position a step.
+    auto grown = torch::empty({2, kv.size(1), kv.size(2), std::max<int64_t>(2 * need, 16), kv.size(4)},
+                              kv.options());  // (2, B, H, capacity, dh)
+    if (n > 0) {
+      grown.select(0, 0).narrow(2, 0, n).copy_(k);
+      grown.select(0, 1).narrow(2, 0, n).copy_(v);
+    }
+    store = grown;
+  }
+  store.narrow(3, n, tn).copy_(kv);
+  k = store.select(0, 0).narrow(2, 0, need);  // (B, H, n + Tn, dh)
+  v = store.select(0, 1).narrow(2, 0, need);
+}
+
+void AttentionKV::truncate(int64_t n) {
+  if (length() <= n) return;
+  k = n == 0 ? torch::Tensor() : k.narrow(2, 0, n);
+  v = n == 0 ? torch::Tensor() : v.narrow(2, 0, n);
+}
+
+void AttentionKV::keep_rows(const torch::Tensor& rows) {
+  const int64_t n = length();
+  if (store.defined()) {
+    store = store.index_select(1, rows);
+    if (n > 0) {
+      k = store.select(0, 0).narrow(2, 0, n);
+      v = store.select(0, 1).narrow(2, 0, n);
+    }
+  } else if (n > 0) {
+    k = k.index_select(0, rows);
+    v = v.index_select(0, rows);
+  }
+}
+
 namespace {
 
 // softmax(q k^T / sqrt(dh) + mask) v for q (B, H, Tq, dh), k, v (B, H, Tk, dh), heads
-// merged: (B, Tq, D) before the output projection. forward()'s arithmetic.
+// merged: (B, Tq, D) before the output projection. forward()'s arithmetic, written as
+// batched matrix products over the B H heads (torch::matmul on 4-d operands dispatches
+// several more ops to get there, which counts at batch 1); no dropout (eval mode).
 torch::Tensor attention_core(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
-                             const torch::Tensor& mask, torch::nn::Dropout& dropout, int64_t d_model) {
-  const int64_t b = q.size(0), tq = q.size(2), dh = q.size(3);
-  auto scores = torch::matmul(q, k.transpose(-2, -1)) / std::sqrt(static_cast<double>(dh));  // (B, H, Tq, Tk)
-  if (mask.defined()) scores = scores + mask;
-  auto attn = dropout(torch::softmax(scores, -1));
-  return torch::matmul(attn, v).transpose(1, 2).reshape({b, tq, d_model});  // (B, Tq, D)
+                             const torch::Tensor& mask, int64_t d_model) {
+  const int64_t b = q.size(0), h = q.size(1), tq = q.size(2), tk = k.size(2), dh = q.size(3);
+  auto scores = torch::bmm(q.reshape({b * h, tq, dh}), k.reshape({b * h, tk, dh}).transpose(1, 2));  // (B H, Tq, Tk)
+  scores.div_(std::sqrt(static_cast<double>(dh)));
+  if (mask.defined()) scores.view({b, h, tq, tk}).add_(mask);
+  auto attn = torch::softmax(scores, -1);
+  return torch::bmm(attn, v.reshape({b * h, tk, dh})).view({b, h, tq, dh}).transpose(1, 2).reshape({b, tq, d_model});
 }
 
 }  // namespace
@@ -97,8 +137,11 @@ AttentionKV MultiheadAttentionImpl::project_kv(const torch::Tensor& key_value) {
   const int64_t b = key_value.size(0), tk = key_value.size(1), dh = d_model / n_heads;
   auto wkv = in_proj_weight.narrow(0, d_model, 2 * d_model);
   auto bkv = in_proj_bias.narrow(0, d_model, 2 * d_model);
-  auto kv = linear_rows(key_value, wkv, bkv).view({b, tk, 2, n_heads, dh}).permute({2, 0, 3, 1, 4});  // (2, B, H, Tk, dh)
-  return {kv[0], kv[1]};
+  auto kv = linear_rows(key_value, wkv, bkv)
+                .view({b, tk, 2, n_heads, dh})
+                .permute({2, 0, 3, 1, 4})
+                .contiguous();  // (2, B, H, Tk, dh)
+  return {kv[0], kv[1], torch::Tensor()};
 }
 
 torch::Tensor MultiheadAttentionImpl::attend(const torch::Tensor& query, const AttentionKV& kv,
@@ -107,34 +150,32 @@ torch::Tensor MultiheadAttentionImpl::attend(const torch::Tensor& query, const A
   auto wq = in_proj_weight.narrow(0, 0, d_model);
   auto bq = in_proj_bias.narrow(0, 0, d_model);
   auto q = linear_rows(query, wq, bq).view({b, tq, n_heads, dh}).transpose(1, 2);  // (B, H, Tq, dh)
-  return linear_rows(attention_core(q, kv.k, kv.v, mask, attn_dropout, d_model), out_proj->weight, out_proj->bias);
+  return linear_rows(attention_core(q, kv.k, kv.v, mask, d_model), out_proj->weight, out_proj->bias);
 }
 
 torch::Tensor MultiheadAttentionImpl::self_attend_cached(const torch::Tensor& x_new, AttentionKV& cache,
                                                          const torch::Tensor& mask, int64_t n_query) {
   const int64_t b = x_new.size(0), tn = x_new.size(1), dh = d_model / n_heads;
   TORCH_CHECK(n_query >= 1 && n_query <= tn, "self_attend_cached: n_query ", n_query, " outside [1, ", tn, "]");
-  torch::Tensor q;
-  AttentionKV added;
+  torch::Tensor q, added;  // (B, H, n_query, dh), (2, B, H, Tn, dh)
   if (n_query == tn) {  // every new position queries: one fused projection, as forward()
-    auto qkv = linear_rows(x_new, in_proj_weight, in_proj_bias);                    // (B, Tn, 3D)
-    auto parts = qkv.view({b, tn, 3, n_heads, dh}).permute({2, 0, 3, 1, 4});  // (3, B, H, Tn, dh)
+    auto parts = linear_rows(x_new, in_proj_weight, in_proj_bias)
+                     .view({b, tn, 3, n_heads, dh})
+                     .permute({2, 0, 3, 1, 4});  // (3, B, H, Tn, dh)
     q = parts[0];
-    added = {parts[1], parts[2]};
+    added = parts.narrow(0, 1, 2);
   } else {
     auto xq = x_new.narrow(1, tn - n_query, n_query);  // (B, n_query, D)
     q = linear_rows(xq, in_proj_weight.narrow(0, 0, d_model), in_proj_bias.narrow(0, 0, d_model))
             .view({b, n_query, n_heads, dh})
-            .transpose(1, 2);  // (B, H, n_query, dh)
-    added = project_kv(x_new);
+            .transpose(1, 2);
+    added = linear_rows(x_new, in_proj_weight.narrow(0, d_model, 2 * d_model),
+                        in_proj_bias.narrow(0, d_model, 2 * d_model))
+                .view({b, tn, 2, n_heads, dh})
+                .permute({2, 0, 3, 1, 4});
   }
-  if (cache.length() == 0) {
-    cache = added;
-  } else {
-    cache.k = torch::cat({cache.k, added.k}, 2);  // (B, H, Tc + Tn, dh)
-    cache.v = torch::cat({cache.v, added.v}, 2);
-  }
-  return linear_rows(attention_core(q, cache.k, cache.v, mask, attn_dropout, d_model), out_proj->weight,
+  cache.append(added);  // (B, H, Tc + Tn, dh)
+  return linear_rows(attention_core(q, cache.k, cache.v, mask, d_model), out_proj->weight,
                      out_proj->bias);  // (B, n_query, D)
 }
 
@@ -190,25 +231,22 @@ torch::Tensor DecoderLayerImpl::self_block(const torch::Tensor& x_new, Attention
                                            const torch::Tensor& mask, int64_t n_query) {
   const int64_t tn = x_new.size(1);
   auto x_q = x_new.narrow(1, tn - n_query, n_query);  // (B, n_query, D)
-  if (norm_first) {
-    auto h = norm1(x_new);  // (B, Tn, D)
-    return x_q + dropout(self_attn->self_attend_cached(h, cache, mask, n_query));
-  }
-  return norm1(x_q + dropout(self_attn->self_attend_cached(x_new, cache, mask, n_query)));
+  if (norm_first) return self_attn->self_attend_cached(norm1(x_new), cache, mask, n_query).add_(x_q);
+  return norm1(self_attn->self_attend_cached(x_new, cache, mask, n_query).add_(x_q));
 }
 
 torch::Tensor DecoderLayerImpl::cross_block(const torch::Tensor& y, const AttentionKV& memory_kv,
                                             const torch::Tensor& memory_mask) {
   auto ff = [&](const torch::Tensor& z) {
-    auto hidden = dropout(F::gelu(linear_rows(z, linear1->weight, linear1->bias)));  // (B, Tq, d_ff)
+    auto hidden = F::gelu(linear_rows(z, linear1->weight, linear1->bias));  // (B, Tq, d_ff)
     return linear_rows(hidden, linear2->weight, linear2->bias);
   };
   if (norm_first) {
-    auto z = y + dropout(cross_attn->attend(norm2(y), memory_kv, memory_mask));
-    return z + dropout(ff(norm3(z)));
+    auto z = cross_attn->attend(norm2(y), memory_kv, memory_mask).add_(y);
+    return ff(norm3(z)).add_(z);
   }
-  auto z = norm2(y + dropout(cross_attn->attend(y, memory_kv, memory_mask)));
-  return norm3(z + dropout(ff(z)));
+  auto z = norm2(cross_attn->attend(y, memory_kv, memory_mask).add_(y));
+  return norm3(ff(z).add_(z));
 }
 
 torch::Tensor causal_mask(int64_t s, const torch::TensorOptions& opts) {

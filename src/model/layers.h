@@ -38,9 +38,20 @@ torch::Tensor value_encoding(const torch::Tensor& x, int64_t dims, double min_fr
 torch::Tensor linear_rows(const torch::Tensor& x, const torch::Tensor& w, const torch::Tensor& b);
 
 // Keys and values of one attention layer, (B, H, T, dh) each; undefined = no positions.
+// A self-attention cache grows by append(): k and v are then views of `store`, which has
+// room for more positions, so that a decoding step writes one position instead of
+// copying the whole cache (torch::cat) to extend it.
 struct AttentionKV {
   torch::Tensor k, v;
+  torch::Tensor store;  // (2, B, H, capacity, dh) or undefined: k = store[0][:, :, :T], v = store[1][...]
+
   int64_t length() const { return k.defined() ? k.size(2) : 0; }
+  // Appends the keys and values kv (2, B, H, Tn, dh) after the first length() positions.
+  void append(const torch::Tensor& kv);
+  // Keeps the first n positions (the store stays allocated).
+  void truncate(int64_t n);
+  // Keeps the rows `rows` (B'') long, in that order.
+  void keep_rows(const torch::Tensor& rows);
 };
 
 class MultiheadAttentionImpl : public torch::nn::Module {
@@ -52,10 +63,12 @@ class MultiheadAttentionImpl : public torch::nn::Module {
   torch::Tensor forward(const torch::Tensor& query, const torch::Tensor& key_value,
                         const torch::Tensor& mask);
 
-  // Keys and values (B, H, T, dh) of key_value (B, T, D), as forward() projects them.
+  // Keys and values (B, H, T, dh) of key_value (B, T, D), as forward() projects them,
+  // each contiguous (attend() then reads them as (B H, T, dh) without a copy).
   AttentionKV project_kv(const torch::Tensor& key_value);
   // Attention of query (B, Tq, D) over precomputed keys/values (B, H, Tk, dh); mask as in
-  // forward(). Returns (B, Tq, D).
+  // forward(). Returns (B, Tq, D). This and self_attend_cached() are eval-mode paths (no
+  // attention dropout).
   torch::Tensor attend(const torch::Tensor& query, const AttentionKV& kv, const torch::Tensor& mask);
   // Self-attention of the last n_query positions of x_new (B, Tn, D) over the cached
   // positions and all of x_new; appends x_new's keys/values to `cache` (B, H, Tc, dh) ->
@@ -94,10 +107,11 @@ class DecoderLayerImpl : public torch::nn::Module {
   torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& memory,
                         const torch::Tensor& self_mask, const torch::Tensor& memory_mask);
 
-  // forward() in two halves, for incremental decoding. self_block: the residual stream
-  // after the self-attention block, for the last n_query positions of x_new (B, Tn, D),
-  // appending x_new's self-attention keys/values to `cache`; mask (n_query, Tc + Tn) or
-  // undefined. Returns (B, n_query, D).
+  // forward() in two halves, for incremental decoding (eval mode: no dropout; the
+  // residual sums are done in place on fresh tensors, the same sums). self_block: the
+  // residual stream after the self-attention block, for the last n_query positions of
+  // x_new (B, Tn, D), appending x_new's self-attention keys/values to `cache`; mask
+  // (n_query, Tc + Tn) or undefined. Returns (B, n_query, D).
   torch::Tensor self_block(const torch::Tensor& x_new, AttentionKV& cache, const torch::Tensor& mask,
                            int64_t n_query);
   // The cross-attention block (over the memory's keys/values from

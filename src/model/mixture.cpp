@@ -2,6 +2,10 @@
 
 #include <torch/torch.h>
 
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
 namespace cofs {
 
 namespace F = torch::nn::functional;
@@ -65,10 +69,56 @@ torch::Tensor mixture_bin_probs(const torch::Tensor& params, int64_t bins) {
   return ((cdf_hi - cdf_lo) * w).sum(-1);              // (..., bins)
 }
 
+namespace {
+
+// mixture_sample for a CPU float tensor without autograd, on the host: the same random
+// draws (u then v, of the same shapes, from the same generator), the same float formulas
+// evaluated in the same order, without the ~25 small tensor ops (the sampler's cost per
+// token at batch 1 is mostly per-op overhead).
+torch::Tensor mixture_sample_host(const torch::Tensor& params, float t, c10::optional<at::Generator> generator) {
+  const int64_t m = params.size(-1) / 3, rows = params.numel() / (3 * m);
+  std::vector<int64_t> shape(params.sizes().begin(), params.sizes().end() - 1);
+  auto pc = params.contiguous();
+  shape.push_back(m);
+  auto u = torch::empty(shape, pc.options()).uniform_(1e-5, 1.0 - 1e-5, generator);  // (..., M)
+  shape.pop_back();
+  auto v = torch::empty(shape, pc.options()).uniform_(1e-5, 1.0 - 1e-5, generator);  // (...)
+  auto x = torch::empty(shape, pc.options());
+  const float* pp = pc.data_ptr<float>();
+  const float* up = u.data_ptr<float>();
+  const float* vp = v.data_ptr<float>();
+  float* xp = x.data_ptr<float>();
+  for (int64_t r = 0; r < rows; ++r) {
+    const float* logits = pp + r * 3 * m;
+    int64_t best = 0;
+    float best_score = 0;
+    for (int64_t i = 0; i < m; ++i) {
+      const float gumbel = -std::log(-std::log(up[r * m + i]));
+      const float score = logits[i] / t + gumbel;
+      if (i == 0 || score > best_score) {  // argmax: the first maximum
+        best = i;
+        best_score = score;
+      }
+    }
+    const float mu = logits[m + best];
+    const float ls = std::max(logits[2 * m + best], static_cast<float>(kMinLogScale));
+    const float vv = vp[r];
+    const float xr = mu + std::exp(ls) * t * (std::log(vv) - std::log1p(-vv));
+    xp[r] = std::min(std::max(xr, -1.0f), 1.0f);
+  }
+  return x;
+}
+
+}  // namespace
+
 torch::Tensor mixture_sample(const torch::Tensor& params, double temperature,
                              c10::optional<at::Generator> generator) {
-  const Parts p = split(params);
   const double t = std::max(temperature, 1e-4);
+  if (params.device().is_cpu() && params.scalar_type() == torch::kFloat && !params.requires_grad() &&
+      params.size(-1) % 3 == 0 && params.numel() > 0) {
+    return mixture_sample_host(params, static_cast<float>(t), generator);
+  }
+  const Parts p = split(params);
   auto u = torch::empty_like(p.logits).uniform_(1e-5, 1.0 - 1e-5, generator);
   auto gumbel = -torch::log(-torch::log(u));
   auto k = (p.logits / t + gumbel).argmax(-1, /*keepdim=*/true);  // (..., 1)

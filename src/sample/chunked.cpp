@@ -26,6 +26,21 @@ uint64_t chunk_seed(uint64_t seed, uint64_t index) {
   return index == 0 ? seed : splitmix64(seed ^ splitmix64(index));
 }
 
+Shard parse_shard(const std::string& text) {
+  Shard s;
+  const size_t slash = text.find('/');
+  auto number = [&](const std::string& part, int* out) {
+    if (part.empty() || part.size() > 6 || part.find_first_not_of("0123456789") != std::string::npos) return false;
+    *out = std::stoi(part);
+    return true;
+  };
+  if (slash == std::string::npos || !number(text.substr(0, slash), &s.index) ||
+      !number(text.substr(slash + 1), &s.count) || s.count < 1 || s.count > 65536 || s.index >= s.count) {
+    throw InputError("--shard must be I/N with 0 <= I < N <= 65536, got '" + text + "'");
+  }
+  return s;
+}
+
 void accumulate_stats(SampleStats& sum, const SampleStats& add) {
   sum.layouts += add.layouts;
   sum.objects += add.objects;
@@ -38,7 +53,7 @@ void accumulate_stats(SampleStats& sum, const SampleStats& add) {
 
 ChunkedSample sample_in_chunks(Sampler& sampler, const std::vector<SampleRequest>& requests,
                                const SamplingConfig& cfg, int chunk,
-                               const SampleProgress& progress) {
+                               const SampleProgress& progress, const Shard& shard) {
   if (chunk < 1) throw InputError("chunk must be >= 1, got " + std::to_string(chunk));
   cfg.validate();
   // Every request's object count, floor and room type before any work, so that a bad
@@ -51,8 +66,13 @@ ChunkedSample sample_in_chunks(Sampler& sampler, const std::vector<SampleRequest
   ChunkedSample out;
   out.layouts.reserve(requests.size());
   const size_t step = static_cast<size_t>(chunk);
-  const int64_t total = static_cast<int64_t>(requests.size());
+  int64_t total = 0;
   for (size_t start = 0, c = 0; start < requests.size(); start += step, ++c) {
+    if (shard.owns_chunk(c)) total += static_cast<int64_t>(std::min(requests.size(), start + step) - start);
+  }
+  int64_t done = 0;
+  for (size_t start = 0, c = 0; start < requests.size(); start += step, ++c) {
+    if (!shard.owns_chunk(c)) continue;
     const size_t end = std::min(requests.size(), start + step);
     const std::vector<SampleRequest> part(requests.begin() + static_cast<std::ptrdiff_t>(start),
                                           requests.begin() + static_cast<std::ptrdiff_t>(end));
@@ -66,9 +86,13 @@ ChunkedSample sample_in_chunks(Sampler& sampler, const std::vector<SampleRequest
       if (start == 0 && end == requests.size()) throw;  // one chunk: the indices are right
       rethrow_with_context("requests " + std::to_string(start) + "-" + std::to_string(end - 1), e);
     }
-    for (auto& l : layouts) out.layouts.push_back(std::move(l));
+    for (size_t i = 0; i < layouts.size(); ++i) {
+      out.layouts.push_back(std::move(layouts[i]));
+      out.indices.push_back(static_cast<int64_t>(start + i));
+    }
     accumulate_stats(out.stats, st);
-    if (progress) progress(static_cast<int64_t>(end), total);
+    done += static_cast<int64_t>(end - start);
+    if (progress) progress(done, total);
   }
   return out;
 }

@@ -18,6 +18,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <string>
 #include <vector>
 
 #include "layout/layout.h"
@@ -31,9 +32,21 @@ inline constexpr int kDefaultSampleChunk = 32;  // requests per Sampler::sample 
 using SampleProgress = std::function<void(int64_t done, int64_t total)>;
 
 struct ChunkedSample {
-  std::vector<Layout> layouts;  // one per request, in request order
-  SampleStats stats;            // summed over the chunks (seconds: the chunks' sum)
+  std::vector<Layout> layouts;   // one per request sampled, in request order
+  std::vector<int64_t> indices;  // the request index of each layout (all of them unsharded)
+  SampleStats stats;             // summed over the chunks (seconds: the chunks' sum)
 };
+
+// Shard `index` of `count` (see the top of the file).
+struct Shard {
+  int index = 0;
+  int count = 1;
+  bool whole() const { return count == 1; }
+  bool owns_chunk(uint64_t chunk) const { return static_cast<int>(chunk % static_cast<uint64_t>(count)) == index; }
+  std::string str() const { return std::to_string(index) + "/" + std::to_string(count); }
+};
+// "I/N" with 0 <= I < N <= 65536; InputError naming the text otherwise.
+Shard parse_shard(const std::string& text);
 
 // The seed of chunk `index`: `seed` itself for chunk 0, a SplitMix64 mix of both after.
 uint64_t chunk_seed(uint64_t seed, uint64_t index);
@@ -46,6 +59,6 @@ void accumulate_stats(SampleStats& sum, const SampleStats& add);
 // its index among all the requests); every request is validated before any sampling.
 ChunkedSample sample_in_chunks(Sampler& sampler, const std::vector<SampleRequest>& requests,
                                const SamplingConfig& cfg, int chunk = kDefaultSampleChunk,
-                               const SampleProgress& progress = {});
+                               const SampleProgress& progress = {}, const Shard& shard = {});
 
 }  // namespace cofs

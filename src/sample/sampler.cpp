@@ -179,7 +179,7 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, 
   cfg.validate();
   if (requests.empty()) return {};
   const auto t0 = std::chrono::steady_clock::now();
-  torch::NoGradGuard no_grad;
+  c10::InferenceMode inference;  // no autograd, no version counters: cheaper ops at batch 1
   std::mt19937_64 count_rng(cfg.seed ^ 0x5eed5eedULL);
   std::vector<int> counts;
   for (size_t i = 0; i < requests.size(); ++i) {
@@ -440,7 +440,7 @@ std::vector<ObjectScore> Sampler::object_scores(const Layout& layout) {
 }
 
 std::vector<ObjectScore> Sampler::object_scores(const Layout& layout, const std::vector<int>& objects) {
-  torch::NoGradGuard no_grad;
+  c10::InferenceMode inference;  // no autograd, no version counters: cheaper ops at batch 1
   check_room_type(layout, model_.meta);
   const int64_t k = static_cast<int64_t>(layout.objects.size());
   if (objects.empty()) return {};
@@ -474,7 +474,7 @@ std::vector<ObjectScore> Sampler::object_scores(const Layout& layout, const std:
 }
 
 std::pair<double, int64_t> Sampler::layout_nll(const Layout& layout) {
-  torch::NoGradGuard no_grad;
+  c10::InferenceMode inference;  // no autograd, no version counters: cheaper ops at batch 1
   check_room_type(layout, model_.meta);
   const int64_t k = static_cast<int64_t>(layout.objects.size());
   std::vector<std::vector<uint8_t>> masks;
@@ -490,7 +490,7 @@ std::pair<double, int64_t> Sampler::layout_nll(const Layout& layout) {
 }
 
 std::vector<std::vector<ClassProbability>> Sampler::class_probabilities(const std::vector<SampleRequest>& requests) {
-  torch::NoGradGuard no_grad;
+  c10::InferenceMode inference;  // no autograd, no version counters: cheaper ops at batch 1
   if (requests.empty()) return {};
   std::mt19937_64 rng(1);
   std::vector<int> counts;

@@ -130,13 +130,15 @@ void NllBreakdown::add(const TokenNll& nll) {
 
 NllBreakdown teacher_forced_nll(CofsModel& model, const std::vector<RoomTokens>& rooms,
                                 const MaskingOptions& masking, uint64_t seed, size_t batch_size,
-                                const torch::Device& device) {
+                                const torch::Device& device, int shard, int shards) {
   TORCH_CHECK(batch_size > 0, "teacher_forced_nll: batch size 0");
+  TORCH_CHECK(shards >= 1 && shard >= 0 && shard < shards, "teacher_forced_nll: shard ", shard, " of ", shards);
   torch::NoGradGuard no_grad;
   const bool was_training = model->is_training();
   model->eval();
   NllBreakdown out;
   for (size_t start = 0, bi = 0; start < rooms.size(); start += batch_size, ++bi) {
+    if (static_cast<int>(bi % static_cast<size_t>(shards)) != shard) continue;
     std::vector<const RoomTokens*> batch;
     for (size_t i = start; i < std::min(rooms.size(), start + batch_size); ++i) batch.push_back(&rooms[i]);
     std::mt19937_64 rng(seed_mix(seed, 0xfa1, bi));

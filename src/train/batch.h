@@ -51,10 +51,12 @@ struct NllBreakdown {
 
 // Teacher-forced NLL of `rooms` (the trainer's validation pass, also the test NLL of
 // `cofs evaluate`): batches of `batch_size`, masking drawn from seed_mix(seed, 0xfa1,
-// batch index), eval mode, no gradients.
+// batch index), eval mode, no gradients. With shards > 1 only the batches whose index is
+// shard modulo shards (one process's share of a distributed validation; the shares' sums
+// add up to the whole).
 NllBreakdown teacher_forced_nll(CofsModel& model, const std::vector<RoomTokens>& rooms,
                                 const MaskingOptions& masking, uint64_t seed, size_t batch_size,
-                                const torch::Device& device);
+                                const torch::Device& device, int shard = 0, int shards = 1);
 
 // 64-bit mix of several integers (splitmix64), for per-step / per-sample seeds.
 uint64_t seed_mix(uint64_t a, uint64_t b, uint64_t c = 0);

@@ -83,6 +83,7 @@ const std::map<std::string, Key>& keys() {
       {"data.dequantize_bins", num(&TrainConfig::dequantize_bins)},
       {"data.dequantize_angle_bins", num(&TrainConfig::dequantize_angle_bins)},
       {"data.dequantize_angle_bins_final", num(&TrainConfig::dequantize_angle_bins_final)},
+      {"data.dequantize_anneal_start", num(&TrainConfig::dequantize_anneal_start)},
       {"data.dequantize_anneal_steps", num(&TrainConfig::dequantize_anneal_steps)},
       {"training.batch_size", num(&TrainConfig::batch_size)},
       {"training.lr", num(&TrainConfig::lr)},
@@ -137,6 +138,8 @@ void TrainConfig::validate() const {
   require(std::isfinite(dequantize_angle_bins_final) && dequantize_angle_bins_final >= 0 &&
               dequantize_angle_bins_final <= 32,
           "data.dequantize_angle_bins_final must be in [0, 32], got " + std::to_string(dequantize_angle_bins_final));
+  require(dequantize_anneal_start >= 0,
+          "data.dequantize_anneal_start must be >= 0, got " + std::to_string(dequantize_anneal_start));
   require(dequantize_anneal_steps >= 0,
           "data.dequantize_anneal_steps must be >= 0, got " + std::to_string(dequantize_anneal_steps));
   require(batch_size >= 1, "training.batch_size must be >= 1, got " + std::to_string(batch_size));
@@ -172,7 +175,9 @@ double TrainConfig::lr_at(int64_t step, int64_t total_steps) const {
 
 double TrainConfig::dequantize_angle_bins_at(int64_t step) const {
   if (dequantize_anneal_steps <= 0) return dequantize_angle_bins;
-  const double t = std::clamp(static_cast<double>(step) / static_cast<double>(dequantize_anneal_steps), 0.0, 1.0);
+  const double t = std::clamp(static_cast<double>(step - dequantize_anneal_start) /
+                                  static_cast<double>(dequantize_anneal_steps),
+                              0.0, 1.0);
   return dequantize_angle_bins + t * (dequantize_angle_bins_final - dequantize_angle_bins);
 }
 

@@ -3,7 +3,7 @@
 //
 //   data:       dataset, train_splits, val_splits, augment_rotation (any|quarter|none),
 //               dequantize_bins, dequantize_angle_bins, dequantize_angle_bins_final,
-//               dequantize_anneal_steps, max_objects (0 = the room type's limit)
+//               dequantize_anneal_start, dequantize_anneal_steps, max_objects (0 = the room type's limit)
 //   network:    every ModelConfig field (n_classes / max_objects come from the data)
 //   training:   batch_size, lr, weight_decay, warmup_steps, lr_schedule, lr_final_ratio, grad_clip, epochs, max_steps,
 //               seed, mask_min, mask_max, log_every, checkpoint_every, init_from
@@ -36,11 +36,12 @@ struct TrainConfig {
   // The same for the yaw, wider: quarter-turn yaws with 1 bin still collapsed (a tiny
   // model copied a yaw shown in C 18% of the time; with 8 bins 92%, docs/quality.md).
   double dequantize_angle_bins = 8.0;
-  // Curriculum on the yaw noise: from dequantize_angle_bins at step 0 linearly down to
-  // dequantize_angle_bins_final at step dequantize_anneal_steps, then held (anneal_steps
-  // 0 = no schedule). The wide noise breaks the collapse early; once the yaw depends on
+  // Curriculum on the yaw noise: dequantize_angle_bins until step dequantize_anneal_start,
+  // then linearly down to dequantize_angle_bins_final over dequantize_anneal_steps steps,
+  // then held (anneal_steps 0 = no schedule). The wide noise breaks the collapse early; once the yaw depends on
   // the position, less noise sharpens it (8 bins = +-11 degrees of learned tilt).
   double dequantize_angle_bins_final = 8.0;
+  int64_t dequantize_anneal_start = 0;
   int64_t dequantize_anneal_steps = 0;
   // The yaw noise in bins at a training step (counted from this run's step 0).
   double dequantize_angle_bins_at(int64_t step) const;

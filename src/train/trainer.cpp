@@ -23,7 +23,9 @@
 #include "eval/metrics.h"
 #include "sample/sampler.h"
 #include "train/batch.h"
+#include "train/data_order.h"
 #include "train/plot.h"
+#include "dist/communicator.h"
 
 namespace cofs {
 
@@ -126,21 +128,119 @@ void truncate_log(const fs::path& path, int64_t step) {
   write_file_atomic(path, kept);
 }
 
-}  // namespace
 
-void request_stop() { g_stop.store(true); }
+// Plain sums of a PhysicalStats, for reducing it across ranks.
+constexpr int kPhysicalFields = 10;
+void physical_to(const PhysicalStats& s, double* v) {
+  const int64_t f[kPhysicalFields] = {s.scenes, s.floor_objects, s.objects, s.colliding_scenes, s.colliding_objects,
+                                      s.colliding_pairs, s.outside_scenes, s.outside_objects, s.wall_objects,
+                                      s.wall_objects_facing};
+  for (int i = 0; i < kPhysicalFields; ++i) v[i] = static_cast<double>(f[i]);
+}
+PhysicalStats physical_from(const double* v) {
+  auto n = [&](int i) { return static_cast<int64_t>(std::llround(v[i])); };
+  PhysicalStats s;
+  s.scenes = n(0), s.floor_objects = n(1), s.objects = n(2), s.colliding_scenes = n(3), s.colliding_objects = n(4);
+  s.colliding_pairs = n(5), s.outside_scenes = n(6), s.outside_objects = n(7), s.wall_objects = n(8);
+  s.wall_objects_facing = n(9);
+  return s;
+}
 
-TrainResult train_model(const TrainConfig& cfg_in, const TrainOptions& opts) {
-  TrainConfig cfg = cfg_in;
-  cfg.validate();
-  if (cfg.dataset.empty()) throw InputError("no dataset: set data.dataset or pass --data DIR");
-  if (opts.out_dir.empty()) throw InputError("no output folder (--out)");
-  const torch::Device device = parse_device(opts.device);
+void reduce(Communicator& comm, NllBreakdown& b) {
+  double v[8];
+  for (int g = 0; g < 4; ++g) v[g] = b.sum[g], v[4 + g] = b.count[g];
+  comm.all_reduce_sum(v, 8);
+  for (int g = 0; g < 4; ++g) b.sum[g] = v[g], b.count[g] = v[4 + g];
+}
 
-  // Data.
+// Rows [a, b) of a batch, cut to the longest room among them (the rows' results do not
+// depend on the padding). The floor stays whole (the trainer encodes it for all rows).
+ModelInput rows_of(const ModelInput& in, int64_t a, int64_t b) {
+  ModelInput r;
+  const int64_t n = b - a;
+  r.n_objects = in.n_objects.narrow(0, a, n);
+  const int64_t k = std::max<int64_t>(1, r.n_objects.max().item<int64_t>());
+  auto cut = [&](const torch::Tensor& t) { return t.narrow(0, a, n).narrow(1, 0, k); };
+  r.floor = in.floor;
+  r.cond_cls = cut(in.cond_cls);
+  r.cond_val = cut(in.cond_val);
+  r.cond_masked = cut(in.cond_masked);
+  r.seq_cls = cut(in.seq_cls);
+  r.seq_val = cut(in.seq_val);
+  return r;
+}
+
+// One training run, part by part; see trainer.h.
+class Trainer {
+ public:
+  Trainer(const TrainConfig& cfg, const TrainOptions& opts, Communicator& comm)
+      : cfg_(cfg), opts_(opts), comm_(comm), device_(parse_device(opts.device)) {
+    cfg_.validate();
+    if (cfg_.dataset.empty()) throw InputError("no dataset: set data.dataset or pass --data DIR");
+    if (opts_.out_dir.empty()) throw InputError("no output folder (--out)");
+    if (cfg_.batch_size < comm_.world_size()) {
+      throw InputError("training.batch_size " + std::to_string(cfg_.batch_size) + " is smaller than the " +
+                       std::to_string(comm_.world_size()) + " processes: each needs at least one room a step");
+    }
+    last_path_ = opts_.out_dir / "last.pt";
+    best_path_ = opts_.out_dir / "best.pt";
+    log_path_ = opts_.out_dir / "train_log.jsonl";
+    load_data();
+    build_model();
+    resume_or_initialise();
+  }
+
+  TrainResult run();
+
+ private:
+  // Set-up.
+  void load_data();
+  void build_model();
+  void resume_or_initialise();
+  // The step.
+  // The step's global batch and this rank's rows [a, b) of it.
+  struct StepBatch {
+    ModelInput global, local;
+    int64_t a = 0, b = 0;
+  };
+  StepBatch batch_for_step(int64_t step);
+  double train_step(const StepBatch& batch, double lr, double* grad_norm);
+  void sync_gradients();
+  // Validation.
+  NllBreakdown validation_nll();
+  PhysicalStats sample_plausibility();
+  void validate(int64_t step);
+  // Output (rank 0).
+  std::string state_json(int64_t step) const;
+  void save(const fs::path& path, int64_t step, bool with_optimizer);
+  void log_row(const Json& row) const {
+    if (comm_.is_main()) append_line(log_path_, row.dump());
+  }
+  bool show_progress() const { return !opts_.quiet && comm_.is_main(); }
+
+  TrainConfig cfg_;
+  TrainOptions opts_;
+  Communicator& comm_;
+  torch::Device device_;
+  fs::path last_path_, best_path_, log_path_;
+
+  std::vector<Layout> train_rooms_, val_rooms_;
+  ModelMeta meta_;
+  std::vector<RoomTokens> val_tokens_;
+  std::unique_ptr<EpochOrder> order_;
+  CofsModel model_{nullptr};
+  std::unique_ptr<torch::optim::AdamW> optimizer_;
+
+  int64_t step_ = 0, total_steps_ = 0;
+  double best_val_ = INFINITY, last_val_ = 0;
+  double best_implausible_ = INFINITY;  // implausibility() of best.pt, when sampling is on
+  NllBreakdown window_parts_;           // per-group NLL since the last log row
+};
+
+void Trainer::load_data() {
   DatasetOptions dopt;
-  dopt.splits = cfg.train_splits;
-  const Dataset train_ds = Dataset::open(cfg.dataset, dopt);
+  dopt.splits = cfg_.train_splits;
+  const Dataset train_ds = Dataset::open(cfg_.dataset, dopt);
   const DatasetStats& stats = train_ds.stats();
   std::string rt_name = stats.room_type;
   if (rt_name.empty() && train_ds.size() > 0) rt_name = train_ds.load(0).room_type;
@@ -150,315 +250,367 @@ TrainResult train_model(const TrainConfig& cfg_in, const TrainOptions& opts) {
   } catch (const InputError&) {
     spdlog::warn("room type '{}' is not built in: using a 3.1 m window and the data's max count", rt_name);
   }
-  int max_objects = cfg.max_objects > 0 ? cfg.max_objects : (rt ? rt->max_objects : 0);
+  int max_objects = cfg_.max_objects > 0 ? cfg_.max_objects : (rt ? rt->max_objects : 0);
   if (max_objects == 0) {
     for (size_t i = 0; i < stats.object_counts.size(); ++i) {
       if (stats.object_counts[i] > 0) max_objects = static_cast<int>(i);
     }
   }
-  if (max_objects <= 0) throw InputError(cfg.dataset + ": cannot tell the maximum object count; set data.max_objects");
-  std::vector<Layout> train_rooms = load_rooms(train_ds, max_objects, "train", opts.quiet);
-  if (train_rooms.empty()) throw InputError(cfg.dataset + ": no training rooms");
-  std::vector<Layout> val_rooms;
-  if (!cfg.val_splits.empty()) {
+  if (max_objects <= 0) throw InputError(cfg_.dataset + ": cannot tell the maximum object count; set data.max_objects");
+  const bool quiet = !show_progress();
+  train_rooms_ = load_rooms(train_ds, max_objects, "train", quiet);
+  if (train_rooms_.empty()) throw InputError(cfg_.dataset + ": no training rooms");
+  if (!cfg_.val_splits.empty()) {
     DatasetOptions vopt;
-    vopt.splits = cfg.val_splits;
+    vopt.splits = cfg_.val_splits;
     try {
-      val_rooms = load_rooms(Dataset::open(cfg.dataset, vopt), max_objects, "val", opts.quiet);
+      val_rooms_ = load_rooms(Dataset::open(cfg_.dataset, vopt), max_objects, "val", quiet);
     } catch (const InputError& e) {
       spdlog::warn("no validation: {}", e.what());
     }
-    if (cfg.val_max_rooms > 0 && static_cast<int>(val_rooms.size()) > cfg.val_max_rooms) {
-      val_rooms.resize(static_cast<size_t>(cfg.val_max_rooms));
+    if (cfg_.val_max_rooms > 0 && static_cast<int>(val_rooms_.size()) > cfg_.val_max_rooms) {
+      val_rooms_.resize(static_cast<size_t>(cfg_.val_max_rooms));
     }
   }
 
-  ModelMeta meta;
-  meta.config = cfg.network;
-  meta.config.n_classes = stats.n_object_types();
-  meta.config.max_objects = max_objects;
-  meta.config.validate();
-  meta.room_type = rt ? rt->name : rt_name;
-  meta.object_types = stats.object_types;
-  meta.bounds = cfg.augment_rotation == "none"
-                    ? stats.bounds()
-                    : rotation_safe_bounds(stats.bounds(), cfg.augment_rotation == "quarter");
-  meta.room_side = rt ? rt->room_side : 3.1f;
-  meta.object_counts.assign(static_cast<size_t>(max_objects) + 1, 0);
-  for (const auto& r : train_rooms) meta.object_counts[r.objects.size()] += 1;
-  meta.train_config = cfg.to_json();
-  meta.command = opts.command;
+  meta_.config = cfg_.network;
+  meta_.config.n_classes = stats.n_object_types();
+  meta_.config.max_objects = max_objects;
+  meta_.config.validate();
+  meta_.room_type = rt ? rt->name : rt_name;
+  meta_.object_types = stats.object_types;
+  meta_.bounds = cfg_.augment_rotation == "none"
+                     ? stats.bounds()
+                     : rotation_safe_bounds(stats.bounds(), cfg_.augment_rotation == "quarter");
+  meta_.room_side = rt ? rt->room_side : 3.1f;
+  meta_.object_counts.assign(static_cast<size_t>(max_objects) + 1, 0);
+  for (const auto& r : train_rooms_) meta_.object_counts[r.objects.size()] += 1;
+  meta_.train_config = cfg_.to_json();
+  meta_.command = opts_.command;
 
-  const Tokenizer tok = meta.tokenizer();
   // Validation scores the sequences the way training draws them (object order, rotation,
   // masking), fixed by the seed so that every validation sees the same ones.
-  const std::vector<RoomTokens> val_tokens = encode_for_scoring(tok, val_rooms, cfg.augment_rotation, cfg.seed);
+  val_tokens_ = encode_for_scoring(meta_.tokenizer(), val_rooms_, cfg_.augment_rotation, cfg_.seed);
 
-  // Model and optimizer.
-  torch::manual_seed(seed_mix(cfg.seed, 0x1417));
-  CofsModel model(meta.config);
-  model->to(device);
-  torch::optim::AdamW optimizer(model->parameters(),
-                                torch::optim::AdamWOptions(cfg.lr).weight_decay(cfg.weight_decay));
-  fs::create_directories(opts.out_dir);
-  const fs::path last_path = opts.out_dir / "last.pt";
-  const fs::path best_path = opts.out_dir / "best.pt";
-  const fs::path log_path = opts.out_dir / "train_log.jsonl";
-  int64_t step = 0;
-  double best_val = INFINITY, last_val = 0;
-  double best_implausible = INFINITY;  // implausibility() of best.pt, when sampling is on
-  if (opts.resume && fs::exists(last_path)) {
-    LoadedModel prev = load_checkpoint(last_path, device);
-    if (prev.meta.config.to_json() != meta.config.to_json() || prev.meta.object_types != meta.object_types) {
-      throw InputError(last_path.string() + ": its model config or classes differ from this run's; "
+  std::vector<int> counts;
+  counts.reserve(train_rooms_.size());
+  for (const auto& r : train_rooms_) counts.push_back(static_cast<int>(r.objects.size()));
+  order_ = std::make_unique<EpochOrder>(std::move(counts), cfg_.batch_size, cfg_.seed);
+  total_steps_ = cfg_.max_steps > 0 ? cfg_.max_steps : cfg_.epochs * order_->steps_per_epoch();
+}
+
+void Trainer::build_model() {
+  torch::manual_seed(seed_mix(cfg_.seed, 0x1417));
+  model_ = CofsModel(meta_.config);
+  model_->to(device_);
+  optimizer_ = std::make_unique<torch::optim::AdamW>(
+      model_->parameters(), torch::optim::AdamWOptions(cfg_.lr).weight_decay(cfg_.weight_decay));
+}
+
+void Trainer::resume_or_initialise() {
+  if (comm_.is_main()) fs::create_directories(opts_.out_dir);
+  if (opts_.resume && fs::exists(last_path_)) {
+    // Every rank reads last.pt (the run folder is on a disk they share).
+    LoadedModel prev = load_checkpoint(last_path_, device_);
+    if (prev.meta.config.to_json() != meta_.config.to_json() || prev.meta.object_types != meta_.object_types) {
+      throw InputError(last_path_.string() + ": its model config or classes differ from this run's; "
                        "resume with the same config and data");
     }
     {
       torch::NoGradGuard ng;
       auto src = prev.model->named_parameters();
-      for (auto& p : model->named_parameters()) p.value().copy_(*src.find(p.key()));
+      for (auto& p : model_->named_parameters()) p.value().copy_(*src.find(p.key()));
       auto srcb = prev.model->named_buffers();
-      for (auto& b : model->named_buffers()) b.value().copy_(*srcb.find(b.key()));
+      for (auto& b : model_->named_buffers()) b.value().copy_(*srcb.find(b.key()));
     }
-    load_optimizer_state(last_path, optimizer);
+    load_optimizer_state(last_path_, *optimizer_);
     const Json st = Json::parse(prev.meta.train_state);
-    step = st.value("step", int64_t{0});
+    step_ = st.value("step", int64_t{0});
     // null before the first validation; read as double (a float default would round it).
-    best_val = st.contains("best_val_nll") && st["best_val_nll"].is_number() ? st["best_val_nll"].get<double>()
-                                                                               : INFINITY;
-    last_val = st.contains("val_nll") && st["val_nll"].is_number() ? st["val_nll"].get<double>() : 0.0;
+    best_val_ = st.contains("best_val_nll") && st["best_val_nll"].is_number() ? st["best_val_nll"].get<double>()
+                                                                                : INFINITY;
+    last_val_ = st.contains("val_nll") && st["val_nll"].is_number() ? st["val_nll"].get<double>() : 0.0;
     if (st.contains("best_implausibility") && st["best_implausibility"].is_number()) {
-      best_implausible = st["best_implausibility"].get<double>();
+      best_implausible_ = st["best_implausibility"].get<double>();
     }
-    truncate_log(log_path, step);
-    spdlog::info("resumed from {} at step {}", last_path.string(), step);
+    if (comm_.is_main()) truncate_log(log_path_, step_);
+    spdlog::info("resumed from {} at step {}", last_path_.string(), step_);
   } else {
-    if (opts.resume) spdlog::warn("--resume: no {} yet, starting from scratch", last_path.string());
-    if (!cfg.init_from.empty()) transfer_from(model, cfg.init_from, meta.object_types);
+    if (opts_.resume) spdlog::warn("--resume: no {} yet, starting from scratch", last_path_.string());
+    if (!cfg_.init_from.empty()) transfer_from(model_, cfg_.init_from, meta_.object_types);
     std::error_code ec;
-    fs::remove(log_path, ec);
+    if (comm_.is_main()) fs::remove(log_path_, ec);
   }
-  write_file_atomic(opts.out_dir / "config.yaml", cfg.to_yaml());
-  if (!opts.command.empty()) write_file_atomic(opts.out_dir / "command.txt", opts.command + "\n");
+  // Every rank starts from rank 0's parameters.
+  std::vector<torch::Tensor> tensors;
+  for (auto& p : model_->parameters()) tensors.push_back(p);
+  for (auto& b : model_->buffers()) tensors.push_back(b);
+  comm_.broadcast(tensors, 0);
+  if (comm_.is_main()) {
+    write_file_atomic(opts_.out_dir / "config.yaml", cfg_.to_yaml());
+    if (!opts_.command.empty()) write_file_atomic(opts_.out_dir / "command.txt", opts_.command + "\n");
+  }
+}
 
-  const int64_t n_train = static_cast<int64_t>(train_rooms.size());
-  const int64_t bsz = std::min<int64_t>(cfg.batch_size, n_train);
-  const int64_t steps_per_epoch = (n_train + bsz - 1) / bsz;
-  const int64_t total_steps = cfg.max_steps > 0 ? cfg.max_steps : cfg.epochs * steps_per_epoch;
-  spdlog::info("train: {} rooms, {} val rooms, {} parameters, batch {}, {} steps/epoch, {} steps",
-               n_train, val_rooms.size(), count_parameters(*model), bsz, steps_per_epoch, total_steps);
+Trainer::StepBatch Trainer::batch_for_step(int64_t step) {
+  const std::vector<int64_t> rooms = order_->batch(step);
+  const double angle_bins = cfg_.dequantize_angle_bins_at(step);
+  const Tokenizer tok = meta_.tokenizer();
+  std::vector<RoomTokens> tokens;
+  tokens.reserve(rooms.size());
+  for (size_t i = 0; i < rooms.size(); ++i) {
+    std::mt19937_64 rng(seed_mix(cfg_.seed, static_cast<uint64_t>(step), static_cast<uint64_t>(i)));
+    const Layout& room = train_rooms_[static_cast<size_t>(rooms[i])];
+    const double angle = draw_rotation(cfg_.augment_rotation, rng);
+    std::vector<int> order(room.objects.size());
+    std::iota(order.begin(), order.end(), 0);
+    std::shuffle(order.begin(), order.end(), rng);
+    tokens.push_back(tok.encode(room, angle, order));
+    dequantize(tokens.back(), cfg_.dequantize_bins, angle_bins, rng);
+  }
+  std::vector<const RoomTokens*> ptrs;
+  for (const auto& t : tokens) ptrs.push_back(&t);
+  std::mt19937_64 mrng(seed_mix(cfg_.seed, static_cast<uint64_t>(step), 0x3a5c));
+  StepBatch sb;
+  sb.global = make_batch(ptrs, meta_.config, {cfg_.mask_min, cfg_.mask_max}, mrng, device_);
+  std::tie(sb.a, sb.b) = shard_range(static_cast<int64_t>(rooms.size()), comm_.rank(), comm_.world_size());
+  if (comm_.distributed()) sb.local = rows_of(sb.global, sb.a, sb.b);
+  return sb;
+}
 
-  auto state_json = [&](int64_t s) {
-    Json st;
-    st["step"] = s;
-    st["epoch"] = s / steps_per_epoch;
-    st["best_val_nll"] = std::isfinite(best_val) ? Json(best_val) : Json(nullptr);
-    st["val_nll"] = last_val;
-    st["best_implausibility"] = std::isfinite(best_implausible) ? Json(best_implausible) : Json(nullptr);
-    return st.dump();
-  };
-  auto save = [&](const fs::path& p, int64_t s, bool with_optimizer) {
-    meta.train_state = state_json(s);
-    save_checkpoint(p, model, meta, with_optimizer ? &optimizer : nullptr);
-  };
-  auto validate = [&]() -> NllBreakdown {
-    return teacher_forced_nll(model, val_tokens, {cfg.mask_min, cfg.mask_max}, cfg.seed,
-                              static_cast<size_t>(cfg.val_batch_size), device);
-  };
+void Trainer::sync_gradients() {
+  if (!comm_.distributed()) return;
+  std::vector<torch::Tensor> grads;
+  for (auto& p : model_->parameters()) {
+    if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);  // the same buckets on every rank
+    grads.push_back(p.grad());
+  }
+  comm_.all_reduce_sum(grads);
+}
 
-  // Layouts sampled on the first validation floors (their object counts, no guard):
-  // how plausible the model's rooms are, which the NLL alone does not tell.
-  const bool sample_val = cfg.val_sample_rooms > 0 && !val_rooms.empty();
-  auto sample_plausibility = [&]() -> PhysicalStats {
+double Trainer::train_step(const StepBatch& batch, double lr, double* grad_norm) {
+  for (auto& group : optimizer_->param_groups()) {
+    static_cast<torch::optim::AdamWOptions&>(group.options()).lr(lr);
+  }
+  optimizer_->zero_grad();
+  const bool dist = comm_.distributed();
+  const ModelInput& in = dist ? batch.local : batch.global;
+  // Distributed: every rank runs g_psi over the whole global batch (BatchNorm statistics
+  // and running averages as in one process; the ResNet is a small part of the step) and
+  // keeps its rows; the ranks' gradients through it then sum to the one-process gradient.
+  ModelOutput out = dist ? model_->forward(in, model_->boundary_feature(batch.global.floor).narrow(0, batch.a,
+                                                                                               batch.b - batch.a))
+                         : model_->forward(in);
+  TokenNll nll = model_->token_nll(out, in);
+  torch::Tensor loss;
+  double loss_v = 0;
+  if (!comm_.distributed()) {
+    loss = nll.sum() / nll.count();
+    loss_v = loss.item<double>();
+  } else {
+    // This rank's sum over the global token count: the ranks' gradients add up to the
+    // gradient of the global mean.
+    auto sum = nll.sum();
+    double v[2] = {sum.item<double>(), nll.count().item<double>()};
+    comm_.all_reduce_sum(v, 2);
+    loss = sum / v[1];
+    loss_v = v[0] / v[1];
+  }
+  {
     torch::NoGradGuard ng;
-    LoadedModel lm{meta, model};
-    Sampler sampler(lm, device);
-    SamplingConfig sc;
-    sc.refresh = parse_refresh(cfg.val_sample_refresh);
-    sc.max_retries = 0;
-    std::vector<Layout> generated;
-    const size_t n = std::min(val_rooms.size(), static_cast<size_t>(cfg.val_sample_rooms));
-    for (size_t start = 0; start < n; start += 32) {
-      std::vector<SampleRequest> requests;
-      for (size_t i = start; i < std::min(n, start + 32); ++i) {
-        SampleRequest r;
-        r.floor = val_rooms[i].floor;
-        r.n_objects = std::max<int>(1, static_cast<int>(val_rooms[i].objects.size()));
-        requests.push_back(std::move(r));
-      }
-      sc.seed = seed_mix(cfg.seed, 0x5a3e, start);
-      for (auto& l : sampler.sample(requests, sc)) generated.push_back(std::move(l));
-    }
-    model->train();
-    return physical_stats(generated);
-  };
+    window_parts_.add(nll);
+  }
+  loss.backward();
+  sync_gradients();
+  *grad_norm = torch::nn::utils::clip_grad_norm_(model_->parameters(), cfg_.grad_clip);
+  optimizer_->step();
+  return loss_v;
+}
 
+NllBreakdown Trainer::validation_nll() {
+  NllBreakdown v = teacher_forced_nll(model_, val_tokens_, {cfg_.mask_min, cfg_.mask_max}, cfg_.seed,
+                                      static_cast<size_t>(cfg_.val_batch_size), device_, comm_.rank(),
+                                      comm_.world_size());
+  reduce(comm_, v);
+  return v;
+}
+
+// Layouts sampled on the first validation floors (their object counts, no guard): how
+// plausible the model's rooms are, which the NLL alone does not tell. Chunks of 32 rooms,
+// chunk c on rank c modulo the world size.
+PhysicalStats Trainer::sample_plausibility() {
+  torch::NoGradGuard ng;
+  LoadedModel lm{meta_, model_};
+  Sampler sampler(lm, device_);
+  SamplingConfig sc;
+  sc.refresh = parse_refresh(cfg_.val_sample_refresh);
+  sc.max_retries = 0;
+  std::vector<Layout> generated;
+  const size_t n = std::min(val_rooms_.size(), static_cast<size_t>(cfg_.val_sample_rooms));
+  for (size_t start = 0, chunk = 0; start < n; start += 32, ++chunk) {
+    if (static_cast<int>(chunk % static_cast<size_t>(comm_.world_size())) != comm_.rank()) continue;
+    std::vector<SampleRequest> requests;
+    for (size_t i = start; i < std::min(n, start + 32); ++i) {
+      SampleRequest r;
+      r.floor = val_rooms_[i].floor;
+      r.n_objects = std::max<int>(1, static_cast<int>(val_rooms_[i].objects.size()));
+      requests.push_back(std::move(r));
+    }
+    sc.seed = seed_mix(cfg_.seed, 0x5a3e, start);
+    for (auto& l : sampler.sample(requests, sc)) generated.push_back(std::move(l));
+  }
+  model_->train();
+  double v[kPhysicalFields];
+  physical_to(physical_stats(generated), v);
+  comm_.all_reduce_sum(v, kPhysicalFields);
+  return physical_from(v);
+}
+
+void Trainer::validate(int64_t step) {
+  const int64_t steps_per_epoch = order_->steps_per_epoch();
+  const NllBreakdown v = validation_nll();
+  last_val_ = v.per_token();
+  Json row;
+  row["step"] = step;
+  row["epoch"] = static_cast<double>(step) / steps_per_epoch;
+  row["val_nll"] = last_val_;
+  for (int g = 0; g < 4; ++g) row[std::string("val_") + NllBreakdown::group_name(g)] = v.mean(g);
+  const int64_t val_index = cfg_.val_every_steps > 0 ? step / cfg_.val_every_steps
+                                                     : step / steps_per_epoch / cfg_.val_every_epochs;
+  const bool sample_val = cfg_.val_sample_rooms > 0 && !val_rooms_.empty();
+  bool better = false;
+  if (sample_val && (val_index % cfg_.val_sample_every == 0 || step == total_steps_)) {
+    const PhysicalStats ps = sample_plausibility();
+    const double imp = implausibility(ps);
+    row["val_collision_rooms"] = ps.collision_scene_rate();
+    row["val_outside_objects"] = ps.outside_object_rate();
+    row["val_orientation"] = ps.orientation_rate();
+    row["val_implausibility"] = imp;
+    better = imp < best_implausible_ || (imp == best_implausible_ && last_val_ < best_val_);
+    if (better) best_implausible_ = imp;
+  } else if (!sample_val) {
+    better = last_val_ < best_val_;
+  }
+  log_row(row);
+  if (last_val_ < best_val_) best_val_ = last_val_;
+  if (better) save(best_path_, step, false);
+}
+
+std::string Trainer::state_json(int64_t s) const {
+  Json st;
+  st["step"] = s;
+  st["epoch"] = s / order_->steps_per_epoch();
+  st["best_val_nll"] = std::isfinite(best_val_) ? Json(best_val_) : Json(nullptr);
+  st["val_nll"] = last_val_;
+  st["best_implausibility"] = std::isfinite(best_implausible_) ? Json(best_implausible_) : Json(nullptr);
+  st["world_size"] = comm_.world_size();
+  return st.dump();
+}
+
+void Trainer::save(const fs::path& path, int64_t s, bool with_optimizer) {
+  if (!comm_.is_main()) return;
+  meta_.train_state = state_json(s);
+  save_checkpoint(path, model_, meta_, with_optimizer ? optimizer_.get() : nullptr);
+}
+
+TrainResult Trainer::run() {
+  const int64_t steps_per_epoch = order_->steps_per_epoch();
+  const int64_t bsz = order_->batch_size();
+  spdlog::info("train: {} rooms, {} val rooms, {} parameters, batch {}, {} steps/epoch, {} steps{}",
+               train_rooms_.size(), val_rooms_.size(), count_parameters(*model_), bsz, steps_per_epoch,
+               total_steps_, comm_.distributed() ? ", " + std::to_string(comm_.world_size()) + " processes" : "");
   SignalScope signals;
-  Progress progress("train", total_steps);
+  Progress progress("train", total_steps_);
   TrainResult result;
-  model->train();
+  model_->train();
   double window_loss = 0;
-  NllBreakdown window_parts;
-  int64_t window_steps = 0, samples_done = 0;
+  int64_t window_steps = 0, samples_done = 0, steps_this_run = 0;
   const auto t0 = std::chrono::steady_clock::now();
   auto window_t0 = t0;
-  int64_t steps_this_run = 0;
-  std::vector<int64_t> perm;
-  std::vector<std::pair<int64_t, int64_t>> batch_ranges;  // [lo, hi) into perm per batch
-  int64_t perm_epoch = -1;
-  std::vector<RoomTokens> batch_tokens;
-  while (step < total_steps) {
-    if (g_stop.load() || (opts.stop_after_steps > 0 && steps_this_run >= opts.stop_after_steps)) {
+  while (step_ < total_steps_) {
+    // Every rank stops at the same step when any was asked to.
+    const bool stop_here = g_stop.load() || (opts_.stop_after_steps > 0 && steps_this_run >= opts_.stop_after_steps);
+    if (comm_.any(stop_here)) {
       result.interrupted = true;
       break;
     }
-    const int64_t epoch = step / steps_per_epoch;
-    if (epoch != perm_epoch) {
-      perm.resize(static_cast<size_t>(n_train));
-      std::iota(perm.begin(), perm.end(), 0);
-      std::mt19937_64 prng(seed_mix(cfg.seed, 0xe90c, static_cast<uint64_t>(epoch)));
-      std::shuffle(perm.begin(), perm.end(), prng);
-      // Length bucketing: within chunks of 16 batches, rooms of similar object counts
-      // share a batch (less padding), then the batches of the epoch are shuffled.
-      const int64_t chunk = 16 * bsz;
-      for (int64_t c0 = 0; c0 < n_train; c0 += chunk) {
-        auto first = perm.begin() + c0, last = perm.begin() + std::min(n_train, c0 + chunk);
-        std::stable_sort(first, last, [&](int64_t a, int64_t b) {
-          return train_rooms[static_cast<size_t>(a)].objects.size() < train_rooms[static_cast<size_t>(b)].objects.size();
-        });
-      }
-      std::vector<int64_t> order(static_cast<size_t>(steps_per_epoch));
-      std::iota(order.begin(), order.end(), 0);
-      std::shuffle(order.begin(), order.end(), prng);
-      std::vector<int64_t> bucketed;
-      bucketed.reserve(perm.size());
-      batch_ranges.clear();
-      for (int64_t bi : order) {
-        const int64_t start = static_cast<int64_t>(bucketed.size());
-        for (int64_t i = bi * bsz; i < std::min(n_train, (bi + 1) * bsz); ++i) bucketed.push_back(perm[static_cast<size_t>(i)]);
-        batch_ranges.emplace_back(start, static_cast<int64_t>(bucketed.size()));
-      }
-      perm.swap(bucketed);
-      perm_epoch = epoch;
-    }
-    const int64_t pos = step % steps_per_epoch;
-    const int64_t lo = batch_ranges[static_cast<size_t>(pos)].first;
-    const int64_t hi = batch_ranges[static_cast<size_t>(pos)].second;
-    batch_tokens.clear();
-    const double angle_bins = cfg.dequantize_angle_bins_at(step);
-    for (int64_t i = lo; i < hi; ++i) {
-      std::mt19937_64 rng(seed_mix(cfg.seed, static_cast<uint64_t>(step), static_cast<uint64_t>(i - lo)));
-      const Layout& room = train_rooms[static_cast<size_t>(perm[static_cast<size_t>(i)])];
-      const double angle = draw_rotation(cfg.augment_rotation, rng);
-      std::vector<int> order(room.objects.size());
-      std::iota(order.begin(), order.end(), 0);
-      std::shuffle(order.begin(), order.end(), rng);
-      batch_tokens.push_back(tok.encode(room, angle, order));
-      dequantize(batch_tokens.back(), cfg.dequantize_bins, angle_bins, rng);
-    }
-    std::vector<const RoomTokens*> ptrs;
-    for (const auto& t : batch_tokens) ptrs.push_back(&t);
-    std::mt19937_64 mrng(seed_mix(cfg.seed, static_cast<uint64_t>(step), 0x3a5c));
-    ModelInput in = make_batch(ptrs, meta.config, {cfg.mask_min, cfg.mask_max}, mrng, device);
-    torch::manual_seed(seed_mix(cfg.seed, static_cast<uint64_t>(step), 0xd20));
-
-    const double lr = cfg.lr_at(step, total_steps);
-    for (auto& group : optimizer.param_groups()) {
-      static_cast<torch::optim::AdamWOptions&>(group.options()).lr(lr);
-    }
-    optimizer.zero_grad();
-    TokenNll nll = model->token_nll(model->forward(in), in);
-    auto loss = nll.sum() / nll.count();
-    {
-      torch::NoGradGuard ng;
-      window_parts.add(nll);
-    }
-    loss.backward();
-    const double grad_norm = torch::nn::utils::clip_grad_norm_(model->parameters(), cfg.grad_clip);
-    optimizer.step();
-    const double loss_v = loss.item<double>();
+    const StepBatch batch = batch_for_step(step_);
+    const int64_t rows = batch.global.n_objects.size(0);
+    torch::manual_seed(seed_mix(cfg_.seed, static_cast<uint64_t>(step_), 0xd20));
+    const double lr = cfg_.lr_at(step_, total_steps_);
+    double grad_norm = 0;
+    const double loss_v = train_step(batch, lr, &grad_norm);
     if (!std::isfinite(loss_v)) {
       throw std::runtime_error("training diverged: loss is " + std::to_string(loss_v) + " at step " +
-                               std::to_string(step) + " (last good checkpoint: " + last_path.string() + ")");
+                               std::to_string(step_) + " (last good checkpoint: " + last_path_.string() + ")");
     }
-    ++step;
+    ++step_;
     ++steps_this_run;
     window_loss += loss_v;
     ++window_steps;
-    samples_done += hi - lo;
+    samples_done += rows;
 
-    const bool end_of_epoch = step % steps_per_epoch == 0;
-    const bool do_val = cfg.val_every_steps > 0
-                            ? step % cfg.val_every_steps == 0
-                            : end_of_epoch && (step / steps_per_epoch) % cfg.val_every_epochs == 0;
-    if (step % cfg.log_every == 0 || step == total_steps) {
+    const bool end_of_epoch = step_ % steps_per_epoch == 0;
+    const bool do_val = cfg_.val_every_steps > 0
+                            ? step_ % cfg_.val_every_steps == 0
+                            : end_of_epoch && (step_ / steps_per_epoch) % cfg_.val_every_epochs == 0;
+    if (step_ % cfg_.log_every == 0 || step_ == total_steps_) {
+      reduce(comm_, window_parts_);
       const auto now = std::chrono::steady_clock::now();
       const double dt = std::chrono::duration<double>(now - window_t0).count();
       Json row;
-      row["step"] = step;
-      row["epoch"] = static_cast<double>(step) / steps_per_epoch;
+      row["step"] = step_;
+      row["epoch"] = static_cast<double>(step_) / steps_per_epoch;
       row["train_loss"] = window_loss / window_steps;
       row["lr"] = lr;
       row["grad_norm"] = grad_norm;
       row["samples_per_s"] = dt > 0 ? window_steps * bsz / dt : 0.0;
-      for (int g = 0; g < 4; ++g) row[std::string("train_") + NllBreakdown::group_name(g)] = window_parts.mean(g);
-      append_line(log_path, row.dump());
+      for (int g = 0; g < 4; ++g) row[std::string("train_") + NllBreakdown::group_name(g)] = window_parts_.mean(g);
+      log_row(row);
       result.last_train_loss = window_loss / window_steps;
       window_loss = 0;
-      window_parts = NllBreakdown();
+      window_parts_ = NllBreakdown();
       window_steps = 0;
       window_t0 = now;
     }
-    if ((do_val || step == total_steps) && !val_tokens.empty()) {
-      const NllBreakdown v = validate();
-      last_val = v.per_token();
-      Json row;
-      row["step"] = step;
-      row["epoch"] = static_cast<double>(step) / steps_per_epoch;
-      row["val_nll"] = last_val;
-      for (int g = 0; g < 4; ++g) row[std::string("val_") + NllBreakdown::group_name(g)] = v.mean(g);
-      const int64_t val_index = cfg.val_every_steps > 0 ? step / cfg.val_every_steps
-                                                        : step / steps_per_epoch / cfg.val_every_epochs;
-      bool better = false;
-      if (sample_val && (val_index % cfg.val_sample_every == 0 || step == total_steps)) {
-        const PhysicalStats ps = sample_plausibility();
-        const double imp = implausibility(ps);
-        row["val_collision_rooms"] = ps.collision_scene_rate();
-        row["val_outside_objects"] = ps.outside_object_rate();
-        row["val_orientation"] = ps.orientation_rate();
-        row["val_implausibility"] = imp;
-        better = imp < best_implausible || (imp == best_implausible && last_val < best_val);
-        if (better) best_implausible = imp;
-      } else if (!sample_val) {
-        better = last_val < best_val;
-      }
-      append_line(log_path, row.dump());
-      if (last_val < best_val) best_val = last_val;
-      if (better) save(best_path, step, false);
-    }
-    if (step % cfg.checkpoint_every == 0 || step == total_steps) save(last_path, step, true);
-    if (!opts.quiet) {
+    if ((do_val || step_ == total_steps_) && !val_tokens_.empty()) validate(step_);
+    if (step_ % cfg_.checkpoint_every == 0 || step_ == total_steps_) save(last_path_, step_, true);
+    if (show_progress()) {
       char info[96];
-      std::snprintf(info, sizeof info, "loss %.3f val %.3f", loss_v, last_val);
-      progress.set(step, info);
+      std::snprintf(info, sizeof info, "loss %.3f val %.3f", loss_v, last_val_);
+      progress.set(step_, info);
     }
   }
-  if (!opts.quiet) progress.finish();
-  save(last_path, step, true);
-  if (!fs::exists(best_path)) save(best_path, step, false);  // no validation split
-  try {
-    plot_training_log(log_path, opts.out_dir / "train_curves.png");
-  } catch (const std::exception& e) {
-    spdlog::warn("could not plot the training curves: {}", e.what());
+  if (show_progress()) progress.finish();
+  save(last_path_, step_, true);
+  if (comm_.is_main()) {
+    if (!fs::exists(best_path_)) save(best_path_, step_, false);  // no validation split
+    try {
+      plot_training_log(log_path_, opts_.out_dir / "train_curves.png");
+    } catch (const std::exception& e) {
+      spdlog::warn("could not plot the training curves: {}", e.what());
+    }
   }
   const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  result.steps = step;
-  result.epochs = static_cast<int>(step / steps_per_epoch);
-  result.best_val_nll = std::isfinite(best_val) ? best_val : 0.0;
-  result.last_val_nll = last_val;
+  result.steps = step_;
+  result.epochs = static_cast<int>(step_ / steps_per_epoch);
+  result.best_val_nll = std::isfinite(best_val_) ? best_val_ : 0.0;
+  result.last_val_nll = last_val_;
   result.samples_per_s = elapsed > 0 ? samples_done / elapsed : 0.0;
-  if (result.interrupted) spdlog::warn("stopped at step {}: {} written; continue with --resume", step, last_path.string());
+  if (result.interrupted && comm_.is_main()) {
+    spdlog::warn("stopped at step {}: {} written; continue with --resume", step_, last_path_.string());
+  }
   return result;
+}
+
+}  // namespace
+
+void request_stop() { g_stop.store(true); }
+
+TrainResult train_model(const TrainConfig& cfg, const TrainOptions& opts, Communicator* comm) {
+  Communicator single;
+  Trainer trainer(cfg, opts, comm != nullptr ? *comm : single);
+  return trainer.run();
 }
 
 }  // namespace cofs

@@ -2,11 +2,22 @@
 // teacher forcing over whole sequences, rotation augmentation, random object order and
 // random masking per sample, periodic validation (best checkpoint by validation NLL),
 // atomic checkpoints (last.pt every N steps, on SIGINT/SIGTERM and at the end), a JSONL
-// log and a PNG plot of the curves.
+// log and a PNG plot of the curves. trainer.cpp's Trainer has one method per part: data
+// order (EpochOrder), the step's batch, the step, gradient sync, validation, checkpoint,
+// log.
 //
 // Every random draw is derived from (seed, step, sample), and torch's generator is
 // re-seeded from (seed, step) before each step, so `resume` continues exactly: an
 // interrupted-and-resumed run ends with the same parameters as an uninterrupted one.
+//
+// Data-parallel training (a Communicator of N processes, docs/distributed.md): every rank
+// builds the step's global batch (training.batch_size rooms, the same as one process
+// would) and runs its share of the rows; the gradients of each share's sum of token NLLs
+// over the global token count are summed across the ranks, which is the one-process
+// gradient. Parameters are broadcast from rank 0 at the start; validation is split over
+// the ranks and reduced; only rank 0 writes logs and checkpoints. With dropout 0 a run of
+// N processes ends with the parameters of one process up to float rounding, and resumes
+// with any number of processes.
 //
 // Output folder: last.pt, best.pt, train_log.jsonl, train_curves.png, config.yaml,
 // command.txt.
@@ -39,7 +50,10 @@ struct TrainResult {
   bool interrupted = false;
 };
 
-TrainResult train_model(const TrainConfig& cfg, const TrainOptions& opts);
+class Communicator;
+
+// comm: the processes of a distributed run (nullptr: this process alone).
+TrainResult train_model(const TrainConfig& cfg, const TrainOptions& opts, Communicator* comm = nullptr);
 
 // Sets the flag the loop polls; installed for SIGINT and SIGTERM by train_model.
 void request_stop();

@@ -133,6 +133,27 @@ TEST_F(Cli, GenerateManyLayoutsInChunks) {
   for (int i = 0; i < 40; ++i) {
     EXPECT_TRUE(fs::exists(dir_ / "out" / ("layout_" + std::to_string(i) + ".json"))) << i;
   }
+  // Issue 12: --shard 1/2 writes chunk 1 (layouts 32-39) alone, byte for byte the whole
+  // run's; shard 0/2 the rest.
+  for (const char* shard : {"0/2", "1/2"}) {
+    const std::string out = std::string("shard") + shard[0];
+    const CliRun s = cofs("generate --room-type bedroom --refresh once --num 40 --objects 2 --no-png --shard " +
+                          std::string(shard) + " --out " + path(out));
+    ASSERT_EQ(s.rc, 0) << s.output;
+    const int lo = shard[0] == '0' ? 0 : 32, hi = shard[0] == '0' ? 32 : 40;
+    for (int i = 0; i < 40; ++i) {
+      const fs::path f = dir_ / out / ("layout_" + std::to_string(i) + ".json");
+      ASSERT_EQ(fs::exists(f), i >= lo && i < hi) << shard << " " << i;
+      if (i >= lo && i < hi) {
+        std::ifstream a(f), b(dir_ / "out" / f.filename());
+        const std::string ta((std::istreambuf_iterator<char>(a)), {}), tb((std::istreambuf_iterator<char>(b)), {});
+        EXPECT_EQ(ta, tb) << f;
+      }
+    }
+  }
+  const CliRun bad = cofs("generate --room-type bedroom --shard 2/2 --out " + path("bad"));
+  EXPECT_EQ(bad.rc, 2);
+  EXPECT_NE(bad.output.find("--shard must be I/N with 0 <= I < N"), std::string::npos) << bad.output;
 }
 
 // Issue 11: export --future swaps boxes for the fixture's 3D-FUTURE models; generate

@@ -122,6 +122,66 @@ TEST(Pipeline, EndToEndWithCustomFeaturesAndTwoRefreshModes) {
   EXPECT_THROW(run_evaluation(o), InputError);
 }
 
+// Two shards and their merge give the unsharded report: the same layouts (generation
+// batch b is seeded by b alone), metrics and NLL; a merge refuses missing, repeated or
+// foreign shards.
+TEST(Pipeline, ShardsMergeIntoTheUnshardedReport) {
+  Fixture fx;
+  auto opts = [&](const std::string& out) {
+    EvalOptions o = fx.options(out);
+    o.feature_net = fx.feat;
+    o.cas = false;
+    o.refresh_modes = {Refresh::kOnce};
+    return o;
+  };
+  const EvalOptions whole = opts("whole");
+  run_evaluation(whole);
+  for (int i = 0; i < 2; ++i) {
+    EvalOptions o = opts("shard" + std::to_string(i));
+    o.shard = parse_shard(std::to_string(i) + "/2");
+    run_evaluation(o);
+    EXPECT_TRUE(fs::exists(o.out / "shard.json"));
+    EXPECT_FALSE(fs::exists(o.out / "report.json"));
+  }
+  EvalOptions m = opts("merged");
+  m.merge = {fx.dir.path() / "shard1", fx.dir.path() / "shard0"};
+  run_evaluation(m);
+  const auto a = nlohmann::json::parse(read_file(whole.out / "report.json"));
+  const auto b = nlohmann::json::parse(read_file(m.out / "report.json"));
+  const auto& sa = a["systems"][0];
+  const auto& sb = b["systems"][0];
+  for (const char* k : {"class_histogram", "kl", "physical", "rules", "fid", "kid", "objects", "guard"}) {
+    EXPECT_EQ(sa[k], sb[k]) << k;
+  }
+  EXPECT_NEAR(sa["nll"]["per_token"].get<double>(), sb["nll"]["per_token"].get<double>(), 1e-9);
+  EXPECT_EQ(sa["nll"]["tokens"], sb["nll"]["tokens"]);
+  EXPECT_EQ(b["merged_shards"], 2);
+
+  auto merge_error = [&](std::vector<fs::path> dirs, EvalOptions o) {
+    o.out = fx.dir.path() / "bad-merge";
+    o.merge = std::move(dirs);
+    try {
+      run_evaluation(o);
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(merge_error({fx.dir.path() / "shard0"}, opts("x")).find("need shards 0..1 of 2 once each, got 0"),
+            std::string::npos);
+  EXPECT_NE(merge_error({fx.dir.path() / "shard0", fx.dir.path() / "shard0"}, opts("x")).find("once each"),
+            std::string::npos);
+  EvalOptions other_seed = opts("x");
+  other_seed.seed = 7;
+  EXPECT_NE(merge_error({fx.dir.path() / "shard0", fx.dir.path() / "shard1"}, other_seed).find("other options"),
+            std::string::npos);
+  EXPECT_NE(merge_error({fx.dir.path() / "whole"}, opts("x")).find("not a shard folder"), std::string::npos);
+  EvalOptions both = opts("x");
+  both.shard = parse_shard("0/2");
+  both.merge = {fx.dir.path() / "shard0"};
+  EXPECT_THROW(run_evaluation(both), InputError);
+}
+
 TEST(Pipeline, WithoutInceptionFidIsSkippedNotFaked) {
   Fixture fx;
   EvalOptions o = fx.options("plain");

@@ -77,6 +77,13 @@ TEST(TrainConfigTest, YawNoiseScheduleAnnealsLinearlyThenHolds) {
   EXPECT_DOUBLE_EQ(c.dequantize_angle_bins_at(350), 4.5);
   EXPECT_DOUBLE_EQ(c.dequantize_angle_bins_at(700), 1.0);
   EXPECT_DOUBLE_EQ(c.dequantize_angle_bins_at(5000), 1.0);
+  c.apply_override("data.dequantize_anneal_start=1000");  // held at 8 bins first
+  EXPECT_DOUBLE_EQ(c.dequantize_angle_bins_at(999), 8.0);
+  EXPECT_DOUBLE_EQ(c.dequantize_angle_bins_at(1350), 4.5);
+  EXPECT_DOUBLE_EQ(c.dequantize_angle_bins_at(1700), 1.0);
+  c.dequantize_anneal_start = -1;
+  EXPECT_THROW(c.validate(), InputError);
+  c.dequantize_anneal_start = 0;
   c.dequantize_anneal_steps = -1;
   EXPECT_THROW(c.validate(), InputError);
   c.dequantize_anneal_steps = 0;
