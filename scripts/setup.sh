@@ -14,6 +14,7 @@ PKGS=(
   zlib1g-dev libpng-dev libboost-dev libtinygltf-dev libtinyobjloader-dev
   googletest libgtest-dev libgmock-dev libbenchmark-dev
   python3-numpy python3-torch fonts-dejavu-core
+  chromium nodejs npm
 )
 
 missing=()
@@ -32,6 +33,13 @@ for lib in libblas.so.3 liblapack.so.3; do
   alt=$(update-alternatives --list "${lib}-x86_64-linux-gnu" 2>/dev/null | grep -m1 openblas-pthread || true)
   [ -n "$alt" ] && update-alternatives --set "${lib}-x86_64-linux-gnu" "$alt" >/dev/null 2>&1 || true
 done
+
+# The editor's browser test drives Debian's chromium with playwright-core from npm (the
+# locked version in tests/serve/e2e/package-lock.json; never `playwright install`).
+if [ ! -d tests/serve/e2e/node_modules/playwright-core ]; then
+  echo "setup: npm ci in tests/serve/e2e (playwright-core)" >&2
+  (cd tests/serve/e2e && npm ci --no-audit --no-fund --loglevel=error)
+fi
 
 build=1
 for a in "$@"; do

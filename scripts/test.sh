@@ -2,7 +2,8 @@
 # The test command of the README, and what CI runs (.ci/run). On a fresh Debian bookworm
 # machine it does all the set-up itself:
 #   1. scripts/setup.sh: Debian packages (idempotent) and the Release build in build/
-#   2. the whole test suite (ctest; slow tests included, label "slow")
+#   2. the whole test suite (ctest; slow tests included, label "slow"), then the editor's
+#      end-to-end test in a real browser (tests/serve/e2e: chromium + playwright-core)
 #   3. the tests of every part that reads outside input (label "input") built with
 #      clang ASan + UBSan in build-asan/ (torch-free library: npz/npy, dataset_stats,
 #      split CSV, scene JSON, condition JSON, floor plans, renders, glTF)
@@ -21,6 +22,8 @@ if [ "$quick" -eq 1 ]; then
   exit 0
 fi
 (cd build && ctest --output-on-failure -j "$jobs")
+echo "=== editor end to end (chromium, tests/serve/e2e)" >&2
+timeout 600 node tests/serve/e2e/e2e.mjs
 
 echo "=== sanitized tests (build-asan/: clang-14 ASan + UBSan, label input)" >&2
 cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCOFS_SANITIZE=ON \
