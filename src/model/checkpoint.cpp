@@ -186,6 +186,22 @@ bool load_optimizer_state(const std::filesystem::path& path, torch::optim::Optim
     std::string what = e.what();
     throw InputError(path.string() + ": optimizer state does not fit: " + what.substr(0, what.find('\n')));
   }
+  // A NaN moment would turn every weight it touches into NaN at the first step.
+  int64_t bad = 0;
+  for (const auto& entry : optimizer.state()) {
+    const auto* adamw = dynamic_cast<const torch::optim::AdamWParamState*>(entry.second.get());
+    const auto* adam = dynamic_cast<const torch::optim::AdamParamState*>(entry.second.get());
+    std::vector<torch::Tensor> moments;
+    if (adamw != nullptr) moments = {adamw->exp_avg(), adamw->exp_avg_sq(), adamw->max_exp_avg_sq()};
+    if (adam != nullptr) moments = {adam->exp_avg(), adam->exp_avg_sq(), adam->max_exp_avg_sq()};
+    for (const auto& t : moments) {
+      if (t.defined() && t.is_floating_point()) bad += t.numel() - torch::isfinite(t).sum().item<int64_t>();
+    }
+  }
+  if (bad > 0) {
+    throw InputError(path.string() + ": optimizer state holds " + std::to_string(bad) +
+                     " NaN or infinite values: a corrupt checkpoint or a diverged training run");
+  }
   return true;
 }
 

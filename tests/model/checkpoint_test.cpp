@@ -165,6 +165,33 @@ TEST(Checkpoint, NonFiniteWeightsAreAOneLineError) {
   fs::remove(p);
 }
 
+TEST(Checkpoint, NonFiniteOptimizerStateIsAnErrorOnResume) {
+  const ModelMeta meta = tiny_meta();
+  CofsModel model(meta.config);
+  torch::optim::AdamW opt(model->parameters(), torch::optim::AdamWOptions(1e-3));
+  for (auto& p : model->parameters()) p.mutable_grad() = torch::ones_like(p);
+  opt.step();  // creates the moments
+  const fs::path p = tmp("nan_opt");
+  save_checkpoint(p, model, meta, &opt);
+  torch::optim::AdamW fresh(model->parameters(), torch::optim::AdamWOptions(1e-3));
+  EXPECT_TRUE(load_optimizer_state(p, fresh));  // finite: loads
+  {
+    torch::NoGradGuard ng;
+    auto& st = static_cast<torch::optim::AdamWParamState&>(*opt.state().begin()->second);
+    st.exp_avg_sq().view(-1)[0] = std::numeric_limits<float>::quiet_NaN();
+  }
+  save_checkpoint(p, model, meta, &opt);
+  torch::optim::AdamW again(model->parameters(), torch::optim::AdamWOptions(1e-3));
+  try {
+    load_optimizer_state(p, again);
+    ADD_FAILURE() << "no InputError";
+  } catch (const InputError& e) {
+    EXPECT_EQ(std::string(e.what()), p.string() + ": optimizer state holds 1 NaN or infinite values: a corrupt "
+                                                  "checkpoint or a diverged training run");
+  }
+  fs::remove(p);
+}
+
 TEST(Checkpoint, IncompatibleMetaIsAClearError) {
   ModelMeta meta = tiny_meta();
   std::string j = meta.to_json();
