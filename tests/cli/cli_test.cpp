@@ -12,6 +12,7 @@
 #include <iterator>
 #include <random>
 #include <string>
+#include <vector>
 
 namespace {
 
@@ -83,6 +84,16 @@ TEST_F(Cli, BadOptionsAreExit2BeforeAnyWork) {
   EXPECT_EQ(complete.rc, 2) << complete.output;
   EXPECT_NE(complete.output.find("--png-size must be in [16, 8192], got 5"), std::string::npos)
       << complete.output;
+  // Every command's --seed refuses a negative value (CLI11 would wrap -1 to 2^64 - 1).
+  for (const std::string cmd : std::vector<std::string>{
+           "evaluate --model m.pt --data d --out " + path("e"), "bench",
+           "synth --room-type bedroom --out " + path("s"), "train --data d --out " + path("t")}) {
+    const CliRun r = cofs(cmd + " --seed -1");
+    EXPECT_EQ(r.rc, 2) << cmd << "\n" << r.output;
+    EXPECT_NE(r.output.find("--seed: must be >= 0, got -1"), std::string::npos) << cmd << "\n"
+                                                                                << r.output;
+  }
+  EXPECT_EQ(entries(), 1u);  // nothing written
 }
 
 TEST_F(Cli, GenerateWritesTheWholeBatchAndNoLeftovers) {
@@ -137,8 +148,9 @@ TEST_F(Cli, GenerateManyLayoutsInChunks) {
   // run's; shard 0/2 the rest.
   for (const char* shard : {"0/2", "1/2"}) {
     const std::string out = std::string("shard") + shard[0];
-    const CliRun s = cofs("generate --room-type bedroom --refresh once --num 40 --objects 2 --no-png --shard " +
-                          std::string(shard) + " --out " + path(out));
+    const CliRun s =
+        cofs("generate --room-type bedroom --refresh once --num 40 --objects 2 --no-png --shard " +
+             std::string(shard) + " --out " + path(out));
     ASSERT_EQ(s.rc, 0) << s.output;
     const int lo = shard[0] == '0' ? 0 : 32, hi = shard[0] == '0' ? 32 : 40;
     for (int i = 0; i < 40; ++i) {
@@ -146,14 +158,16 @@ TEST_F(Cli, GenerateManyLayoutsInChunks) {
       ASSERT_EQ(fs::exists(f), i >= lo && i < hi) << shard << " " << i;
       if (i >= lo && i < hi) {
         std::ifstream a(f), b(dir_ / "out" / f.filename());
-        const std::string ta((std::istreambuf_iterator<char>(a)), {}), tb((std::istreambuf_iterator<char>(b)), {});
+        const std::string ta((std::istreambuf_iterator<char>(a)), {}),
+            tb((std::istreambuf_iterator<char>(b)), {});
         EXPECT_EQ(ta, tb) << f;
       }
     }
   }
   const CliRun bad = cofs("generate --room-type bedroom --shard 2/2 --out " + path("bad"));
   EXPECT_EQ(bad.rc, 2);
-  EXPECT_NE(bad.output.find("--shard must be I/N with 0 <= I < N"), std::string::npos) << bad.output;
+  EXPECT_NE(bad.output.find("--shard must be I/N with 0 <= I < N"), std::string::npos)
+      << bad.output;
 }
 
 // Issue 11: export --future swaps boxes for the fixture's 3D-FUTURE models; generate
@@ -162,11 +176,13 @@ TEST_F(Cli, FutureFurnitureInGlb) {
   const std::string future = COFS_FIXTURES "/3dfront/future";
   const std::string scene = COFS_SOURCE_DIR "/examples/bedroom_scene.json";
   const std::string cache = " --future-cache " + path("cache/bounds.tsv");
-  const CliRun ex = cofs("export " + scene + " -o " + path("s.glb") + " --future " + future + cache);
+  const CliRun ex =
+      cofs("export " + scene + " -o " + path("s.glb") + " --future " + future + cache);
   ASSERT_EQ(ex.rc, 0) << ex.output;
   // double_bed, two nightstands and the wardrobe have models; tv_stand, dressing_table,
   // dressing_chair and ceiling_lamp have none in the fixture.
-  EXPECT_NE(ex.output.find("furniture: 4 of 8 objects as 3D-FUTURE models (3 models, 0 textured); 4 boxes"),
+  EXPECT_NE(ex.output.find(
+                "furniture: 4 of 8 objects as 3D-FUTURE models (3 models, 0 textured); 4 boxes"),
             std::string::npos)
       << ex.output;
   EXPECT_TRUE(fs::is_regular_file(path("s.glb")));

@@ -79,6 +79,9 @@ TEST(Behaviour, TrainedModelCopiesShownLayouts) {
   EXPECT_GE(c.class_rate(), 0.9);
   EXPECT_GE(c.value_rate(6), 0.6) << "yaw not copied: the yaw head collapsed";
   EXPECT_GE(c.min_value_rate(), 0.6);
+  const double tv = total_variation(yaw_distribution(m, wardrobe_room(true), 0, torch::kCPU),
+                                    yaw_distribution(m, wardrobe_room(false), 0, torch::kCPU));
+  std::printf("yaw distribution, wardrobe at the west vs the east wall: total variation %.3f\n", tv);
 }
 
 // The open half of issue 8: the yaw a wardrobe gets must depend on where it stands. No
