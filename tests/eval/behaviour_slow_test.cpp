@@ -79,14 +79,12 @@ TEST(Behaviour, TrainedModelCopiesShownLayouts) {
   EXPECT_GE(c.class_rate(), 0.9);
   EXPECT_GE(c.value_rate(6), 0.6) << "yaw not copied: the yaw head collapsed";
   EXPECT_GE(c.min_value_rate(), 0.6);
-  const double tv = total_variation(yaw_distribution(m, wardrobe_room(true), 0, torch::kCPU),
-                                    yaw_distribution(m, wardrobe_room(false), 0, torch::kCPU));
-  std::printf("yaw distribution, wardrobe at the west vs the east wall: total variation %.3f\n", tv);
 }
 
-// The open half of issue 8: the yaw a wardrobe gets must depend on where it stands. No
-// model trained so far passes this (total variation 0.006-0.03, tiny and embedded models
-// alike, docs/quality.md); enable it when one does.
+// The open half of issue 8: the yaw a wardrobe gets must depend on where it stands. The
+// shipped bedroom model passes it (sample.ShippedBehaviour.*, total variation 0.97); the
+// tiny model of this file does not (0.019 after the copy test's 3000 steps, session 4,
+// although it copies yaws 98.6% of the time); enable it when a tiny model does.
 TEST(Behaviour, DISABLED_YawDependsOnPosition) {
   LoadedModel m = train_tiny("behaviour_dependence", 400, 2000, 8.0);
   const auto west = yaw_distribution(m, wardrobe_room(true), 0, torch::kCPU);
