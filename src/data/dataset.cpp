@@ -6,6 +6,7 @@
 #include <cmath>
 #include <set>
 
+#include "core/seed.h"
 #include "core/error.h"
 #include "core/file_io.h"
 #include "core/progress.h"
@@ -36,14 +37,6 @@ std::string instance_id_of(const std::string& dirname) {
   return dirname.substr(a + 1, b == std::string::npos ? std::string::npos : b - a - 1);
 }
 
-// A counter-based generator (splitmix64): the split assignment must not depend on the
-// standard library's std::shuffle or distributions, which differ between platforms.
-uint64_t splitmix64(uint64_t& state) {
-  uint64_t z = (state += 0x9E3779B97F4A7C15ULL);
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
-  return z ^ (z >> 31);
-}
 
 bool valid_name_part(const std::string& s) {
   if (s.empty() || s == "." || s == "..") return false;
@@ -198,7 +191,7 @@ void write_dataset(const std::filesystem::path& out, const std::vector<Layout>& 
   std::vector<size_t> perm(n);
   for (size_t i = 0; i < n; ++i) perm[i] = i;
   uint64_t state = seed;
-  for (size_t i = n; i > 1; --i) std::swap(perm[i - 1], perm[splitmix64(state) % i]);
+  for (size_t i = n; i > 1; --i) std::swap(perm[i - 1], perm[splitmix64_next(state) % i]);
   size_t n_train = static_cast<size_t>(std::floor(fractions.train * static_cast<double>(n) + 0.5));
   n_train = std::min(n_train, n);
   size_t n_val = static_cast<size_t>(std::floor(fractions.val * static_cast<double>(n) + 0.5));

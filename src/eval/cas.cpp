@@ -14,6 +14,7 @@
 #include <random>
 #include <sstream>
 
+#include "core/seed.h"
 #include "core/error.h"
 #include "core/file_io.h"
 #include "core/progress.h"
@@ -189,10 +190,7 @@ torch::Tensor to_batch_tensor(const std::vector<const Image*>& images, int size)
 }
 
 uint64_t mix(uint64_t a, uint64_t b) {
-  uint64_t z = a * 0x9e3779b97f4a7c15ULL + b + 0x632be59bd9b4e019ULL;
-  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-  return z ^ (z >> 31);
+  return splitmix64_finalise(a * kSplitMixGamma + b + 0x632be59bd9b4e019ULL);
 }
 
 }  // namespace

@@ -5,21 +5,10 @@
 #include <random>
 #include <string>
 
+#include "core/seed.h"
 #include "core/error.h"
 
 namespace cofs {
-
-namespace {
-
-// SplitMix64's finaliser: a bijection that spreads nearby inputs over all 64 bits.
-uint64_t splitmix64(uint64_t x) {
-  x += 0x9e3779b97f4a7c15ULL;
-  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
-  return x ^ (x >> 31);
-}
-
-}  // namespace
 
 uint64_t chunk_seed(uint64_t seed, uint64_t index) {
   // Not seed + index: that would give chunk 1 of --seed s the layouts of --seed s + 1.

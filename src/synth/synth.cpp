@@ -25,6 +25,7 @@
 #include <cmath>
 #include <thread>
 
+#include "core/seed.h"
 #include "core/error.h"
 #include "synth/furnisher.h"
 #include "synth/room_shape.h"
@@ -47,13 +48,6 @@ using synth::u01;
 using synth::uniform;
 using synth::Wall;
 using synth::wall_frame;
-
-uint64_t splitmix64(uint64_t x) {
-  x += 0x9e3779b97f4a7c15ULL;
-  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
-  return x ^ (x >> 31);
-}
 
 uint64_t fnv1a(const std::string& s) {
   uint64_t h = 0xcbf29ce484222325ULL;

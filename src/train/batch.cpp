@@ -10,16 +10,6 @@
 
 namespace cofs {
 
-uint64_t seed_mix(uint64_t a, uint64_t b, uint64_t c) {
-  auto mix = [](uint64_t z) {
-    z += 0x9e3779b97f4a7c15ULL;
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-    return z ^ (z >> 31);
-  };
-  return mix(mix(mix(a) ^ b) ^ c);
-}
-
 ModelInput make_batch(const std::vector<const RoomTokens*>& rooms, const ModelConfig& cfg,
                       const MaskingOptions& masking, std::mt19937_64& rng,
                       const torch::Device& device) {

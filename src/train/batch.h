@@ -4,6 +4,8 @@
 // model unable to sample, see the supplement's ablation).
 #pragma once
 
+#include "core/seed.h"  // seed_mix
+
 #include <random>
 #include <vector>
 
@@ -58,7 +60,5 @@ NllBreakdown teacher_forced_nll(CofsModel& model, const std::vector<RoomTokens>&
                                 const MaskingOptions& masking, uint64_t seed, size_t batch_size,
                                 const torch::Device& device, int shard = 0, int shards = 1);
 
-// 64-bit mix of several integers (splitmix64), for per-step / per-sample seeds.
-uint64_t seed_mix(uint64_t a, uint64_t b, uint64_t c = 0);
 
 }  // namespace cofs
