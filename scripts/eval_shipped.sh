@@ -16,9 +16,9 @@ for room in "${rooms[@]}"; do
   build/cofs --threads 1 evaluate --model "models/$room.pt" --data "$data" --split test \
     --out "runs/eval-$room-raw" --max-rooms "$n" --refresh-modes token --max-retries 0 \
     --cas-preset cpu --timing-rooms 2 --overwrite
-  # The default of `generate`: the plausibility guard with 8 retries.
+  # The default of `generate`: the plausibility guard with 32 retries (kDefaultGuardRetries).
   build/cofs --threads 1 evaluate --model "models/$room.pt" --data "$data" --split test \
-    --out "runs/eval-$room-guard" --max-rooms "$n" --refresh-modes token --max-retries 8 \
+    --out "runs/eval-$room-guard" --max-rooms "$n" --refresh-modes token --max-retries 32 \
     --no-cas --no-nll --timing-rooms 2 --overwrite
   mkdir -p "docs/eval/$room" "docs/eval/$room/guard"
   cp runs/eval-$room-raw/{report.md,report.json,renders_grid.png,class_histograms.png,attribute_histograms.png} "docs/eval/$room/"

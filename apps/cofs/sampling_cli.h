@@ -28,7 +28,7 @@ struct SamplingArgs {
   uint64_t seed = 1;
   double temperature = 1.0;
   std::string refresh = "token";
-  int max_retries = 8;  // the plausibility guard, on by default; 0 = the paper's raw sampler
+  int max_retries = kDefaultGuardRetries;  // the plausibility guard, on by default; 0 = the paper's raw sampler
   bool no_orientation_guard = false;  // the guard checks collisions and the floor only
 };
 

@@ -159,13 +159,17 @@ torch::Tensor fixed_tensor(const Prepared& p, const torch::Device& device) {
   return f.to(torch::kBool).to(device);
 }
 
-// Does object j of layout b collide with an earlier object or leave the floor?
+// Does object j of layout b collide with an earlier object or leave the floor? The rules
+// of the evaluation's physical_stats (eval/metrics.h): footprints of floor objects that
+// overlap by more than collision_area collide whatever their heights (a check in 3D let
+// objects sampled at a wrong height through: dining rooms kept 12% colliding rooms with
+// nothing reported unresolved).
 bool object_is_bad(const std::vector<Object>& objs, size_t j, const FloorPlan& floor, const SamplingConfig& cfg) {
   const Object& o = objs[j];
   if (!is_ceiling_object(o.label)) {
     for (size_t i = 0; i < j; ++i) {
       if (is_ceiling_object(objs[i].label)) continue;
-      if (overlap_area(o, objs[i]) > cfg.collision_area && vertical_overlap(o, objs[i]) > 0.05) return true;
+      if (overlap_area(o, objs[i]) > cfg.collision_area) return true;
     }
   }
   if (outside_distance(o, floor) > cfg.outside_margin) return true;

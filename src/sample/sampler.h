@@ -30,6 +30,12 @@ enum class Refresh { kToken, kObject, kOnce };
 Refresh parse_refresh(const std::string& s);  // "token", "object", "once"
 const char* refresh_name(Refresh r);
 
+// The plausibility guard's retries that `generate`, `complete`, the editor and the other
+// applications use by default (SamplingConfig itself defaults to the paper's raw
+// sampler). 32: on 100 synthetic test bedrooms the shipped model's rooms with a
+// collision went 8% -> 4% -> 1% for 8 / 16 / 32 retries (session 4, docs/quality.md).
+inline constexpr int kDefaultGuardRetries = 32;
+
 struct SamplingConfig {
   Refresh refresh = Refresh::kToken;
   double temperature = 1.0;  // class logits / T; mixture weights / T, scales * T

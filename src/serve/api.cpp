@@ -214,7 +214,7 @@ SamplingConfig sampling_config(const Fields& f) {
   } catch (const InputError&) {
     throw InputError(f.name("refresh") + "must be token, object or once, got '" + refresh + "'");
   }
-  c.max_retries = static_cast<int>(f.integer("max_retries", 8, 0, 100));
+  c.max_retries = static_cast<int>(f.integer("max_retries", kDefaultGuardRetries, 0, 100));
   c.guard_orientation = f.boolean("guard_orientation", true);
   c.validate();
   return c;

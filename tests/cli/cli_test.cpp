@@ -85,7 +85,7 @@ TEST_F(Cli, BadOptionsAreExit2BeforeAnyWork) {
   EXPECT_NE(complete.output.find("--png-size must be in [16, 8192], got 5"), std::string::npos)
       << complete.output;
   // Every command's --seed refuses a negative value (CLI11 would wrap -1 to 2^64 - 1).
-  for (const std::string cmd : std::vector<std::string>{
+  for (const std::string& cmd : std::vector<std::string>{
            "evaluate --model m.pt --data d --out " + path("e"), "bench",
            "synth --room-type bedroom --out " + path("s"), "train --data d --out " + path("t")}) {
     const CliRun r = cofs(cmd + " --seed -1");
