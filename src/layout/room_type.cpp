@@ -97,6 +97,17 @@ bool is_one_of(std::string_view label, std::initializer_list<const char*> labels
 
 bool is_bed(std::string_view label) { return is_one_of(label, {"double_bed", "single_bed", "kids_bed"}); }
 
+bool is_sofa(std::string_view label) {
+  return is_one_of(label, {"multi_seat_sofa", "loveseat_sofa", "l_shaped_sofa", "chaise_longue_sofa", "lazy_sofa", "sofa"});
+}
+
+bool is_key_piece(std::string_view room_type, std::string_view label) {
+  if (room_type == "bedroom") return is_bed(label);
+  if (room_type == "livingroom") return is_sofa(label);
+  if (room_type == "diningroom") return label == "dining_table";
+  return false;
+}
+
 bool is_wall_furniture(std::string_view label) {
   return is_one_of(label, {"wardrobe", "bookshelf", "shelf", "cabinet", "children_cabinet", "tv_stand",
                            "wine_cabinet", "dressing_table", "console_table"});

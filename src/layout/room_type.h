@@ -46,5 +46,11 @@ bool is_bed(std::string_view label);
 bool is_wall_furniture(std::string_view label);
 // is_bed or is_wall_furniture: the objects of the orientation metric.
 bool is_wall_standing(std::string_view label);
+// Sofas: multi-seat, loveseat, L-shaped, chaise longue, lazy sofas.
+bool is_sofa(std::string_view label);
+// The piece a room of the type must have (the synthetic rules bed_present, sofa_present,
+// dining_table_present): a bed in a bedroom, a sofa in a living room, the dining table in
+// a dining room; none for other types.
+bool is_key_piece(std::string_view room_type, std::string_view label);
 
 }  // namespace cofs

@@ -278,8 +278,10 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, 
   };
 
   std::vector<uint8_t> redo(static_cast<size_t>(b));
+  std::vector<uint8_t> keep_key(static_cast<size_t>(b));  // object j is the room's lone key piece
   const int keep_class_attempts = cfg.max_retries / 2;
   for (int64_t j = 0; j < k; ++j) {
+    std::fill(keep_key.begin(), keep_key.end(), 0);
     for (int64_t bi = 0; bi < b; ++bi) {
       bool any_free = false;
       for (int64_t r = 0; r < kT; ++r) any_free |= !p.is_fixed(bi, j, r);
@@ -294,7 +296,8 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, 
           // The guard's first max_retries / 2 retries keep the sampled class and redraw
           // only where the object goes (resampling the class as well skews the class
           // histogram towards what fits anywhere); the later ones redraw the class too.
-          const bool keep_class = r == 0 && attempt > 0 && attempt <= keep_class_attempts;
+          const bool keep_class =
+              r == 0 && attempt > 0 && (attempt <= keep_class_attempts || keep_key[static_cast<size_t>(bi)] != 0);
           act[static_cast<size_t>(bi)] = redo[static_cast<size_t>(bi)] && !p.is_fixed(bi, j, r) && !keep_class;
           any |= act[static_cast<size_t>(bi)] != 0;
         }
@@ -345,11 +348,29 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, 
         any_bad |= bad;
       }
       if (!any_bad || attempt >= cfg.max_retries) break;
+      // The room's key piece (a bed in a bedroom, a sofa, the dining table) keeps its
+      // class through every retry while no earlier object is one: redrawing it traded
+      // beds that did not fit for nightstands (bedrooms without a bed 3% raw, 9% guarded).
+      auto lone_key_piece = [&](int64_t bi) {
+        auto key = [&](int64_t i) {
+          const int64_t c = cls_cpu[bi][i].item<int64_t>();
+          return c >= 0 && c < n_cls &&
+                 is_key_piece(model_.meta.room_type, model_.meta.object_types[static_cast<size_t>(c)]);
+        };
+        if (!key(j)) return false;
+        for (int64_t i = 0; i < j; ++i) {
+          if (key(i)) return false;
+        }
+        return true;
+      };
       // Reset the free tokens of the bad objects to MASK in C.
       for (int64_t bi = 0; bi < b; ++bi) {
         if (!redo[static_cast<size_t>(bi)]) continue;
         ++st.retries;
-        if (!p.is_fixed(bi, j, 0) && attempt + 1 > keep_class_attempts) in.cond_cls.index_put_({bi, j}, mc.mask_token());
+        keep_key[static_cast<size_t>(bi)] = lone_key_piece(bi);
+        if (!p.is_fixed(bi, j, 0) && attempt + 1 > keep_class_attempts && keep_key[static_cast<size_t>(bi)] == 0) {
+          in.cond_cls.index_put_({bi, j}, mc.mask_token());
+        }
         for (int64_t r = 1; r < kT; ++r) {
           if (!p.is_fixed(bi, j, r)) in.cond_masked.index_put_({bi, j, r - 1}, true);
         }

@@ -54,9 +54,6 @@ bool in(const std::string& s, std::initializer_list<const char*> list) {
   return false;
 }
 
-bool is_sofa(const std::string& l) {
-  return in(l, {"multi_seat_sofa", "loveseat_sofa", "l_shaped_sofa", "chaise_longue_sofa", "lazy_sofa", "sofa"});
-}
 bool is_chair(const std::string& l) { return in(l, {"dining_chair", "chair", "chinese_chair", "dressing_chair"}); }
 bool is_table(const std::string& l) {
   return in(l, {"dining_table", "table", "desk", "dressing_table", "coffee_table"});
