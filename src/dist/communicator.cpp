@@ -110,6 +110,29 @@ void wait_for(const c10::intrusive_ptr<c10d::Work>& work, const char* what, int 
   }
 }
 
+// `tensors` (one dtype) flattened into one CPU tensor, `collective` started on it and
+// waited for (DistError on failure, naming `what`), the result copied back into place.
+template <typename Collective>
+void on_flat(const std::vector<at::Tensor>& tensors, const char* what, int rank, int world, double timeout_s,
+             Collective collective) {
+  std::vector<at::Tensor> parts;
+  for (const auto& t : tensors) parts.push_back(t.detach().to(torch::kCPU).reshape({-1}));
+  std::vector<at::Tensor> flat{torch::cat(parts)};
+  try {
+    wait_for(collective(flat), what, rank, world, timeout_s);
+  } catch (const DistError&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw DistError(std::string(what) + " failed on rank " + std::to_string(rank) + ": " + first_line(e.what()));
+  }
+  int64_t off = 0;
+  for (const auto& t : tensors) {
+    const int64_t n = t.numel();
+    t.detach().copy_(flat[0].narrow(0, off, n).view(t.sizes()));
+    off += n;
+  }
+}
+
 }  // namespace
 #endif
 
@@ -121,26 +144,10 @@ void Communicator::broadcast(const std::vector<at::Tensor>& tensors, int root) {
   std::map<c10::ScalarType, std::vector<at::Tensor>> by_type;
   for (const auto& t : tensors) by_type[t.scalar_type()].push_back(t);
   for (auto& [type, group] : by_type) {
-    std::vector<at::Tensor> flat{torch::cat([&] {
-                                   std::vector<at::Tensor> v;
-                                   for (const auto& t : group) v.push_back(t.detach().to(torch::kCPU).reshape({-1}));
-                                   return v;
-                                 }())};
     c10d::BroadcastOptions o;
     o.rootRank = root;
-    try {
-      wait_for(impl_->group->broadcast(flat, o), "broadcast", rank_, world_size_, timeout_s_);
-    } catch (const DistError&) {
-      throw;
-    } catch (const std::exception& e) {
-      throw DistError("broadcast failed on rank " + std::to_string(rank_) + ": " + first_line(e.what()));
-    }
-    int64_t off = 0;
-    for (const auto& t : group) {
-      const int64_t n = t.numel();
-      t.detach().copy_(flat[0].narrow(0, off, n).view(t.sizes()));
-      off += n;
-    }
+    on_flat(group, "broadcast", rank_, world_size_, timeout_s_,
+            [&](std::vector<at::Tensor>& flat) { return impl_->group->broadcast(flat, o); });
   }
 #endif
 }
@@ -160,24 +167,10 @@ void Communicator::all_reduce_sum(const std::vector<at::Tensor>& tensors, int64_
       bytes += static_cast<int64_t>(tensors[i].nbytes());
       bucket.push_back(tensors[i++]);
     }
-    std::vector<at::Tensor> parts;
-    for (const auto& t : bucket) parts.push_back(t.detach().to(torch::kCPU).reshape({-1}));
-    std::vector<at::Tensor> flat{torch::cat(parts)};
     c10d::AllreduceOptions o;
     o.reduceOp = c10d::ReduceOp::SUM;
-    try {
-      wait_for(impl_->group->allreduce(flat, o), "all-reduce", rank_, world_size_, timeout_s_);
-    } catch (const DistError&) {
-      throw;
-    } catch (const std::exception& e) {
-      throw DistError("all-reduce failed on rank " + std::to_string(rank_) + ": " + first_line(e.what()));
-    }
-    int64_t off = 0;
-    for (const auto& t : bucket) {
-      const int64_t n = t.numel();
-      t.detach().copy_(flat[0].narrow(0, off, n).view(t.sizes()));
-      off += n;
-    }
+    on_flat(bucket, "all-reduce", rank_, world_size_, timeout_s_,
+            [&](std::vector<at::Tensor>& flat) { return impl_->group->allreduce(flat, o); });
   }
 #endif
 }
