@@ -2,7 +2,7 @@
 // TCPStore + Gloo): two processes end with the parameters of one process with the same
 // global batch; a run resumes with another number of processes; a killed rank makes the
 // other stop with an error instead of hanging; SIGINT on one rank stops both at the same
-// step with a checkpoint.
+// step with a checkpoint; the FileStore rendezvous works like the TCPStore one.
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <spawn.h>
@@ -166,6 +166,13 @@ TEST_F(DistTrain, TwoProcessesEndWithTheParametersOfOne) {
   const std::string one_log = read_all(root_ / "one" / "train_log.jsonl");
   EXPECT_EQ(std::count(log.begin(), log.end(), '\n'), std::count(one_log.begin(), one_log.end(), '\n'));
   EXPECT_NE(read_all(root_ / "two.rank0.log").find("2 processes"), std::string::npos);
+}
+
+TEST_F(DistTrain, FileStoreRendezvousOnASharedDisk) {
+  run("one", 1, 10);
+  run("file", 2, 10, "--dist-store file:" + (root_ / "store").string());
+  EXPECT_LT(relative_gap("one", "file"), kTolerance);
+  EXPECT_LT(relative_gap("one", "file", false), kTransformerTolerance);
 }
 
 TEST_F(DistTrain, ResumesWithAnotherNumberOfProcesses) {
