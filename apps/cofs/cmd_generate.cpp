@@ -43,11 +43,7 @@ ChunkedSample sample_with_progress(Sampler& sampler, const std::vector<SampleReq
                                    const SamplingConfig& cfg, const Shard& shard = {}) {
   if (reqs.size() <= static_cast<size_t>(kDefaultSampleChunk))
     return sample_in_chunks(sampler, reqs, cfg, kDefaultSampleChunk, {}, shard);
-  int64_t owned = 0;  // requests in this shard's chunks
-  for (size_t start = 0, c = 0; start < reqs.size(); start += kDefaultSampleChunk, ++c) {
-    if (shard.owns_chunk(c)) owned += static_cast<int64_t>(std::min(reqs.size(), start + kDefaultSampleChunk) - start);
-  }
-  Progress bar("sampling", owned);
+  Progress bar("sampling", shard.owned_items(reqs.size(), kDefaultSampleChunk));
   ChunkedSample s = sample_in_chunks(sampler, reqs, cfg, kDefaultSampleChunk,
                                      [&](int64_t done, int64_t) { bar.set(done); }, shard);
   bar.finish();

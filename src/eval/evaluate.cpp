@@ -184,12 +184,8 @@ std::vector<std::pair<size_t, Layout>> generate_system(Sampler& sampler, Samplin
                                                        SampleStats* guard, const std::string& label) {
   std::vector<std::pair<size_t, Layout>> out;
   const size_t bs = static_cast<size_t>(opts.batch_size);
-  int64_t owned = 0;
-  for (size_t start = 0, bi = 0; start < gt.size(); start += bs, ++bi) {
-    if (opts.shard.owns_chunk(bi)) owned += static_cast<int64_t>(std::min(gt.size(), start + bs) - start);
-  }
   std::unique_ptr<Progress> p;
-  if (!opts.quiet) p = std::make_unique<Progress>("generate " + label, owned);
+  if (!opts.quiet) p = std::make_unique<Progress>("generate " + label, opts.shard.owned_items(gt.size(), bs));
   for (size_t start = 0, bi = 0; start < gt.size(); start += bs, ++bi) {
     if (!opts.shard.owns_chunk(bi)) continue;
     std::vector<SampleRequest> reqs;

@@ -55,10 +55,7 @@ ChunkedSample sample_in_chunks(Sampler& sampler, const std::vector<SampleRequest
   ChunkedSample out;
   out.layouts.reserve(requests.size());
   const size_t step = static_cast<size_t>(chunk);
-  int64_t total = 0;
-  for (size_t start = 0, c = 0; start < requests.size(); start += step, ++c) {
-    if (shard.owns_chunk(c)) total += static_cast<int64_t>(std::min(requests.size(), start + step) - start);
-  }
+  const int64_t total = shard.owned_items(requests.size(), step);
   int64_t done = 0;
   for (size_t start = 0, c = 0; start < requests.size(); start += step, ++c) {
     if (!shard.owns_chunk(c)) continue;

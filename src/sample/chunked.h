@@ -16,6 +16,7 @@
 //   gives different (equally valid) layouts beyond the first chunk.
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <functional>
 #include <string>
@@ -43,6 +44,14 @@ struct Shard {
   int count = 1;
   bool whole() const { return count == 1; }
   bool owns_chunk(uint64_t chunk) const { return static_cast<int>(chunk % static_cast<uint64_t>(count)) == index; }
+  // How many of n items, in chunks of `chunk`, fall in the chunks this shard owns.
+  int64_t owned_items(size_t n, size_t chunk) const {
+    int64_t owned = 0;
+    for (size_t start = 0, c = 0; start < n; start += chunk, ++c) {
+      if (owns_chunk(c)) owned += static_cast<int64_t>(std::min(n, start + chunk) - start);
+    }
+    return owned;
+  }
   std::string str() const { return std::to_string(index) + "/" + std::to_string(count); }
 };
 // "I/N" with 0 <= I < N <= 65536; InputError naming the text otherwise.

@@ -226,6 +226,7 @@ class Trainer {
 
   std::vector<Layout> train_rooms_, val_rooms_;
   ModelMeta meta_;
+  std::unique_ptr<Tokenizer> tok_;  // meta_'s, built once
   std::vector<RoomTokens> val_tokens_;
   std::unique_ptr<EpochOrder> order_;
   CofsModel model_{nullptr};
@@ -290,7 +291,8 @@ void Trainer::load_data() {
 
   // Validation scores the sequences the way training draws them (object order, rotation,
   // masking), fixed by the seed so that every validation sees the same ones.
-  val_tokens_ = encode_for_scoring(meta_.tokenizer(), val_rooms_, cfg_.augment_rotation, cfg_.seed);
+  tok_ = std::make_unique<Tokenizer>(meta_.tokenizer());
+  val_tokens_ = encode_for_scoring(*tok_, val_rooms_, cfg_.augment_rotation, cfg_.seed);
 
   std::vector<int> counts;
   counts.reserve(train_rooms_.size());
@@ -355,7 +357,7 @@ void Trainer::resume_or_initialise() {
 Trainer::StepBatch Trainer::batch_for_step(int64_t step) {
   const std::vector<int64_t> rooms = order_->batch(step);
   const double angle_bins = cfg_.dequantize_angle_bins_at(step);
-  const Tokenizer tok = meta_.tokenizer();
+  const Tokenizer& tok = *tok_;
   std::vector<RoomTokens> tokens;
   tokens.reserve(rooms.size());
   for (size_t i = 0; i < rooms.size(); ++i) {
