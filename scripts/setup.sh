@@ -14,13 +14,19 @@ PKGS=(
   zlib1g-dev libpng-dev libboost-dev libtinygltf-dev libtinyobjloader-dev
   googletest libgtest-dev libgmock-dev libbenchmark-dev
   python3-numpy python3-torch fonts-dejavu-core
-  chromium nodejs npm
+  chromium
 )
 
 missing=()
 for p in "${PKGS[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
 done
+# Node.js and npm: machines often carry NodeSource's nodejs, which bundles npm and
+# conflicts with Debian's npm package; install Debian's pair only when no npm runs.
+if ! command -v npm >/dev/null 2>&1; then
+  command -v node >/dev/null 2>&1 || missing+=(nodejs)
+  missing+=(npm)
+fi
 if [ "${#missing[@]}" -gt 0 ]; then
   echo "setup: installing ${missing[*]}" >&2
   SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO=sudo
