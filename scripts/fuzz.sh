@@ -6,14 +6,22 @@
 # <build>/fuzz-artifacts/<name>-crash-* (rerun: <build>/fuzz/fuzz_<name> <file>).
 #
 # Usage: scripts/fuzz.sh [seconds-per-fuzzer]     (default 30)
-# Env:   COFS_FUZZ_BUILD (default build-fuzz), COFS_FUZZ_JOBS (build -j, default 2)
+# Env:   COFS_FUZZ_BUILD (default build-fuzz), COFS_FUZZ_JOBS (build -j, default 2),
+#        COFS_FUZZ_RUNS (stop each target after this many executions, within the time
+#        bound; e.g. COFS_FUZZ_RUNS=1000000 scripts/fuzz.sh 3600 for a deep run),
+#        COFS_FUZZ_RSS_MB (RSS and single-allocation limit per target, default 2048: above the
+#        parsers' 256 MiB caps and their float conversions, so a memory bomb is a crash)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 secs="${1:-30}"
 build="${COFS_FUZZ_BUILD:-build-fuzz}"
 jobs="${COFS_FUZZ_JOBS:-2}"
+runs="${COFS_FUZZ_RUNS:--1}"
+rss="${COFS_FUZZ_RSS_MB:-2048}"
 case "$secs" in ''|*[!0-9]*) echo "fuzz.sh: seconds must be a whole number, got '$secs'" >&2; exit 2;; esac
+case "$runs" in -1) ;; ''|*[!0-9]*) echo "fuzz.sh: COFS_FUZZ_RUNS must be a whole number, got '$runs'" >&2; exit 2;; esac
+case "$rss" in ''|*[!0-9]*) echo "fuzz.sh: COFS_FUZZ_RSS_MB must be a whole number, got '$rss'" >&2; exit 2;; esac
 
 cmake -S . -B "$build" -G Ninja -DCOFS_FUZZ=ON -DCOFS_WITH_TORCH=OFF -DCOFS_TESTS=OFF \
   -DCOFS_BENCH=OFF -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 >/dev/null
@@ -43,7 +51,7 @@ for exe in "$build"/fuzz/fuzz_*; do
   seeds=()
   [ -d "fuzz/corpus/$name" ] && seeds+=("fuzz/corpus/$name")
   echo "=== fuzz_$name: ${secs}s (seeds: ${seeds[*]:-none})" >&2
-  if ! "$exe" -max_total_time="$secs" -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 \
+  if ! "$exe" -max_total_time="$secs" -runs="$runs" -timeout=10 -rss_limit_mb="$rss" -malloc_limit_mb="$rss" -print_final_stats=1 \
        -artifact_prefix="$build/fuzz-artifacts/$name-" "$work" "${seeds[@]}" \
        >"$build/fuzz-artifacts/$name.log" 2>&1; then
     echo "fuzz_$name: FAILED (log: $build/fuzz-artifacts/$name.log)" >&2

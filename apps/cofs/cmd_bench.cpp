@@ -11,6 +11,7 @@
 
 #include "command.h"
 #include "core/error.h"
+#include "core/parse.h"
 #include "core/file_io.h"
 #include "sample/bench.h"
 
@@ -32,13 +33,9 @@ std::vector<BenchRoom> parse_rooms(const std::string& s) {
     std::stringstream ks(item.substr(colon + 1));
     std::string k;
     while (std::getline(ks, k, ',')) {
-      try {
-        size_t used = 0;
-        r.counts.push_back(std::stoi(k, &used));
-        if (used != k.size()) throw std::invalid_argument(k);
-      } catch (const std::exception&) {
-        throw InputError("--rooms: '" + k + "' is not an object count");
-      }
+      const auto n = parse_integer_in(k, 1, 1000);
+      if (!n) throw InputError("--rooms: '" + k + "' is not an object count in [1, 1000]");
+      r.counts.push_back(static_cast<int>(*n));
     }
     rooms.push_back(std::move(r));
   }

@@ -25,6 +25,7 @@
 
 #include "command.h"
 #include "core/error.h"
+#include "core/parse.h"
 #include "layout/condition.h"
 #include "layout/room_type.h"
 #include "layout/scene_json.h"
@@ -63,17 +64,9 @@ std::vector<std::optional<float>> parse_components(const std::string& text,
     if (part.empty() || part == "_") {
       out.emplace_back();
     } else {
-      size_t used = 0;
-      double v = 0;
-      try {
-        v = std::stod(part, &used);
-      } catch (const std::exception&) {
-        used = 0;
-      }
-      if (used != part.size() || !std::isfinite(v) || std::abs(v) > 1e4) {
-        throw InputError(option + ": '" + part + "' is not a number (in '" + text + "')");
-      }
-      out.emplace_back(static_cast<float>(v));
+      const auto v = parse_finite_in(part, -1e4, 1e4);
+      if (!v) throw InputError(option + ": '" + part + "' is not a number in [-10000, 10000] (in '" + text + "')");
+      out.emplace_back(static_cast<float>(*v));
     }
     if (comma == std::string::npos) break;
     start = comma + 1;
@@ -171,12 +164,12 @@ int run_point_query(const QueryArgs& a, const Layout& scene, ModelSession& sessi
   });
 
   // Continuous attributes: position (m), full size (m), yaw (degrees, circular).
-  static const char* const kNames[7] = {"position.x", "position.y", "position.z", "size.x",
+  static const char* const kNames[kNumAttrs] = {"position.x", "position.y", "position.z", "size.x",
                                         "size.y",     "size.z",     "yaw (deg)"};
-  std::array<std::vector<double>, 7> vals;
+  std::array<std::vector<double>, kNumAttrs> vals;
   for (const auto& o : objs) {
-    const auto v = AttrBounds::values_of(o);
-    for (size_t i = 0; i < 7; ++i) {
+    const auto v = attr_values(o);
+    for (size_t i = 0; i < kNumAttrs; ++i) {
       double x = v[i];
       if (i >= kSx && i <= kSz) x *= 2.0;
       if (i == kYaw) x *= 180.0 / M_PI;
@@ -242,7 +235,7 @@ int run_point_query(const QueryArgs& a, const Layout& scene, ModelSession& sessi
     for (const auto& [c, n] : sampled_classes) jc.push_back({{"class", c}, {"count", n}});
     j["sampled_classes"] = jc;
     Json ja = Json::object();
-    for (size_t i = 0; i < 7; ++i) {
+    for (size_t i = 0; i < kNumAttrs; ++i) {
       Json s = {{"fixed", q.values[i].has_value()},
                 {"mean", mean_of(vals[i])},
                 {"median", quantile(vals[i], 0.5)},
@@ -295,7 +288,7 @@ int run_point_query(const QueryArgs& a, const Layout& scene, ModelSession& sessi
   }
   std::cout << fmt::format("  {:<12} {:>9} {:>9} {:>9} {:>9}\n", "attribute", "mean", "median",
                            "p10", "p90");
-  for (size_t i = 0; i < 7; ++i) {
+  for (size_t i = 0; i < kNumAttrs; ++i) {
     if (q.values[i]) {
       double v = *q.values[i];
       if (i >= kSx && i <= kSz) v *= 2.0;

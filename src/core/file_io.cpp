@@ -185,21 +185,60 @@ std::vector<fs::path> FileBatch::commit() {
   std::error_code ec;
   fs::create_directories(folder_, ec);
   if (ec) throw_input_error(folder_.string(), "cannot create the folder (" + ec.message() + ")");
-  std::vector<fs::path> moved;
+  std::vector<std::string> written;
   for (const auto& name : names_) {
     if (!fs::exists(staging_ / name, ec)) continue;  // staged but not written: nothing to move
-    fs::rename(staging_ / name, folder_ / name, ec);
+    const fs::path dest = folder_ / name;
+    if (fs::exists(fs::symlink_status(dest, ec)) && !fs::is_regular_file(fs::symlink_status(dest, ec))) {
+      throw_input_error(dest.string(), "is in the way (not a regular file); nothing was written");
+    }
+    written.push_back(name);
+  }
+  // Files the batch replaces are first moved aside into `backup`, so that a failed move
+  // puts the folder back exactly as it was. Its name is not a temporary's: were the
+  // process killed between the two renames, the old file stays there, never cleaned away.
+  const fs::path backup = parent_of(folder_) / ("." + name_of(folder_) + ".replaced-" + unique_suffix());
+  struct Move {
+    fs::path dest;
+    bool replaced = false;
+  };
+  std::vector<Move> moved;
+  auto undo = [&] {
+    std::error_code ig;
+    for (auto it = moved.rbegin(); it != moved.rend(); ++it) {
+      fs::remove(it->dest, ig);
+      if (it->replaced) fs::rename(backup / it->dest.filename(), it->dest, ig);
+    }
+    fs::remove_all(backup, ig);
+  };
+  for (const auto& name : written) {
+    Move m{folder_ / name, false};
+    if (fs::exists(m.dest, ec)) {
+      fs::create_directories(backup, ec);
+      if (!ec) fs::rename(m.dest, backup / name, ec);
+      if (ec) {
+        const std::string why = ec.message();
+        undo();
+        throw std::runtime_error(m.dest.string() + ": cannot move the old file aside: " + why);
+      }
+      m.replaced = true;
+    }
+    fs::rename(staging_ / name, m.dest, ec);
     if (ec) {
       const std::string why = ec.message();
-      for (const auto& p : moved) fs::remove(p, ec);  // all or nothing
-      throw std::runtime_error((folder_ / name).string() + ": cannot move into place: " + why);
+      moved.push_back(m);  // so that undo() restores its old file
+      undo();
+      throw std::runtime_error(m.dest.string() + ": cannot move into place: " + why);
     }
-    moved.push_back(folder_ / name);
+    moved.push_back(m);
   }
   committed_ = true;
+  fs::remove_all(backup, ec);
   fs::remove_all(staging_, ec);
   remove_stale_temporaries(folder_);
-  return moved;
+  std::vector<fs::path> paths;
+  for (const auto& m : moved) paths.push_back(m.dest);
+  return paths;
 }
 
 }  // namespace cofs

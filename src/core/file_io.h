@@ -54,7 +54,9 @@ class AtomicDir {
 // Files written into one folder all or nothing (a batch of generated layouts): each file
 // is written into a hidden staging folder beside `folder`, ".<name>.partial-<pid>-<n>";
 // commit() moves them into `folder` (created if needed, other files in it are left alone)
-// and, if a move fails, removes the ones it moved, so a failure leaves no partial batch.
+// and, if a move fails, removes the ones it moved and puts back the files they replaced,
+// so a failure leaves the folder as it was. A destination that is not a regular file (a
+// folder in the way) is an InputError before anything moves.
 // Destroyed without commit(), the staging folder is removed. The constructor creates the
 // staging folder, so an unwritable `folder` is an InputError before any work is done.
 class FileBatch {

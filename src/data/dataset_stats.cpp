@@ -21,11 +21,6 @@
 
 namespace cofs {
 
-const char* attr_name(int attr) {
-  static const char* names[kNumAttrs] = {"tx", "ty", "tz", "sx", "sy", "sz", "yaw"};
-  return attr >= 0 && attr < kNumAttrs ? names[attr] : "?";
-}
-
 // ---------------------------------------------------------------- AttrBounds
 
 float AttrBounds::normalize(int attr, float value) const {
@@ -43,16 +38,6 @@ float AttrBounds::denormalize(int attr, float unit) const {
 
 bool AttrBounds::contains(int attr, float value, float tol) const {
   return value >= lo[static_cast<size_t>(attr)] - tol && value <= hi[static_cast<size_t>(attr)] + tol;
-}
-
-std::array<float, kNumAttrs> AttrBounds::values_of(const Object& o) {
-  return {o.position.x, o.position.y, o.position.z, o.half_size.x, o.half_size.y, o.half_size.z, o.yaw};
-}
-
-void AttrBounds::assign(Object& o, const std::array<float, kNumAttrs>& v) {
-  o.position = {v[kTx], v[kTy], v[kTz]};
-  o.half_size = {v[kSx], v[kSy], v[kSz]};
-  o.yaw = v[kYaw];
 }
 
 // ---------------------------------------------------------------- DatasetStats
@@ -106,7 +91,7 @@ DatasetStats DatasetStats::compute(const std::vector<Layout>& rooms,
       }
       ++it->second;
       ++total;
-      const auto v = AttrBounds::values_of(o);
+      const auto v = attr_values(o);
       for (int k = 0; k < kNumAttrs; ++k) {
         if (!std::isfinite(v[static_cast<size_t>(k)])) {
           throw InputError("room " + std::to_string(r) + ": object " + std::to_string(i) + ": " +

@@ -13,10 +13,6 @@
 
 namespace cofs {
 
-// The continuous attributes of an object, in token order after the class token.
-enum Attr : int { kTx = 0, kTy, kTz, kSx, kSy, kSz, kYaw, kNumAttrs };
-const char* attr_name(int attr);  // "tx", ..., "yaw"
-
 // Per-attribute [lo, hi] bounds; normalisation clips to the bounds and maps to [-1, 1].
 struct AttrBounds {
   std::array<float, kNumAttrs> lo{};
@@ -24,9 +20,6 @@ struct AttrBounds {
   float normalize(int attr, float value) const;    // clipped to [-1, 1]
   float denormalize(int attr, float unit) const;   // unit clipped to [-1, 1]
   bool contains(int attr, float value, float tol = 1e-4f) const;
-  // The 7 attribute values of an object in token order (translation, half size, yaw).
-  static std::array<float, kNumAttrs> values_of(const Object& o);
-  static void assign(Object& o, const std::array<float, kNumAttrs>& values);
 };
 
 struct DatasetStats {

@@ -3,25 +3,19 @@
 #include <cstdlib>
 
 #include "core/error.h"
+#include "core/parse.h"
 
 namespace cofs {
 
 namespace {
 
 int parse_int(const char* name, const char* value, int lo, int hi) {
-  const std::string s = value;
-  size_t used = 0;
-  long v = 0;
-  try {
-    v = std::stol(s, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (s.empty() || used != s.size() || v < lo || v > hi) {
-    throw InputError(std::string("environment variable ") + name + "='" + s + "' is not an integer in [" +
+  const auto v = parse_integer_in(value, lo, hi);
+  if (!v) {
+    throw InputError(std::string("environment variable ") + name + "='" + value + "' is not an integer in [" +
                      std::to_string(lo) + ", " + std::to_string(hi) + "]");
   }
-  return static_cast<int>(v);
+  return static_cast<int>(*v);
 }
 
 }  // namespace

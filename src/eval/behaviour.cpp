@@ -25,7 +25,7 @@ double CopyStats::value_rate(int attr) const {
 
 double CopyStats::min_value_rate() const {
   double m = 1.0;
-  for (int a = 0; a < 7; ++a) m = std::min(m, value_rate(a));
+  for (int a = 0; a < kNumAttrs; ++a) m = std::min(m, value_rate(a));
   return m;
 }
 
@@ -58,7 +58,7 @@ CopyStats copy_test(LoadedModel& lm, const std::vector<Layout>& rooms, double to
       for (int64_t j = 0; j < n[b].item<int64_t>(); ++j) {
         s.objects += 1;
         if (pred_cls[b][j].item<int64_t>() == truth_cls[b][j].item<int64_t>()) s.class_correct += 1;
-        for (int a = 0; a < 7; ++a) {
+        for (int a = 0; a < kNumAttrs; ++a) {
           const double err = std::abs(mode[b][j][a].item<double>() - truth_val[b][j][a].item<double>());
           if (err <= tol) s.within[static_cast<size_t>(a)] += 1;
         }

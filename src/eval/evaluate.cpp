@@ -69,8 +69,7 @@ Json behaviour_json(LoadedModel& lm, const std::vector<Layout>& rooms, const tor
   int64_t n_floor = 0;
   const double floor_dep = floor_dependence(lm, some, device, &n_floor);
   Json copy = {{"objects", c.objects}, {"tolerance_bins", 3.0}, {"class", c.class_rate()}};
-  const char* names[7] = {"tx", "ty", "tz", "sx", "sy", "sz", "yaw"};
-  for (int a = 0; a < 7; ++a) copy[names[a]] = c.value_rate(a);
+  for (int a = 0; a < kNumAttrs; ++a) copy[attr_name(a)] = c.value_rate(a);
   return Json{{"copy", copy},
               {"yaw_dependence_tv", dep},
               {"yaw_dependence_rooms", n},
@@ -387,7 +386,7 @@ std::vector<HistogramPanel> attribute_panels(const std::vector<std::pair<std::st
     for (auto& p : panels) p.series.push_back({name, {}});
     for (const auto& l : *layouts) {
       for (const auto& o : l.objects) {
-        const auto v = AttrBounds::values_of(o);
+        const auto v = attr_values(o);
         for (int a = 0; a < kNumAttrs; ++a) {
           panels[static_cast<size_t>(a)].series.back().values.push_back(a == kYaw ? v[a] * 180.0 / M_PI : v[a]);
         }
@@ -398,117 +397,84 @@ std::vector<HistogramPanel> attribute_panels(const std::vector<std::pair<std::st
   return panels;
 }
 
-}  // namespace
+// Seconds spent per phase, for the report's "timings".
+struct PhaseSeconds {
+  double render = 0, feature = 0, cas = 0, generate = 0;
+};
 
-void EvalOptions::validate() const {
-  if (models.empty()) throw InputError("no model to evaluate (--model)");
-  if (refresh_modes.empty()) throw InputError("no refresh mode (--refresh)");
-  if (data.empty()) throw InputError("no dataset (--data)");
-  if (out.empty()) throw InputError("no report folder (--out)");
-  if (max_rooms < 0) throw InputError("--max-rooms must be >= 0, got " + std::to_string(max_rooms));
-  if (batch_size < 1 || batch_size > 4096) throw InputError("--batch-size must be in [1, 4096], got " + std::to_string(batch_size));
-  if (!(temperature > 0)) throw InputError("--temperature must be > 0");
-  if (max_retries < 0 || max_retries > 100) {
-    throw InputError("--max-retries must be in [0, 100], got " + std::to_string(max_retries));
-  }
-  if (fid_repeats < 1) throw InputError("--fid-repeats must be >= 1, got " + std::to_string(fid_repeats));
-  if (kid_subsets < 1 || kid_subset_size < 2) throw InputError("--kid-subsets must be >= 1 and the subset size >= 2");
-  if (feature_batch < 1) throw InputError("feature batch size must be >= 1");
-  if (timing_rooms < 0) throw InputError("--timing-rooms must be >= 0");
-  if (grid_rooms < 0) throw InputError("--grid-rooms must be >= 0");
-  if (!(physical.collision_area >= 0) || !(physical.outside_margin >= 0)) {
-    throw InputError("--collision-area and --outside-margin must be >= 0");
-  }
-  if (!inception.empty() && !feature_net.empty()) throw InputError("give --inception or --feature-net, not both");
-  if (cas) cas_options.validate();
-  if (!shard.whole() && !merge.empty()) throw InputError("--shard and --merge exclude each other");
-  if (!(cas_sanity_threshold >= 0 && cas_sanity_threshold <= 1)) {
-    throw InputError("--cas-sanity-threshold must be in [0, 1], got " + std::to_string(cas_sanity_threshold));
-  }
+// The feature network for FID/KID, or none (then *skipped says why). Opened first: a bad
+// file should fail before minutes of generation.
+std::optional<FeatureExtractor> open_feature_net(const EvalOptions& opts, std::string* skipped) {
+  if (!opts.inception.empty()) return FeatureExtractor::inception(opts.inception);
+  if (!opts.feature_net.empty()) return FeatureExtractor::custom(opts.feature_net);
+  *skipped = "FID/KID skipped: no --inception file. " + inception_download_hint() + ".";
+  spdlog::warn("{}", *skipped);
+  return std::nullopt;
 }
 
-EvalSummary run_evaluation(const EvalOptions& opts) {
-  opts.validate();
-  const auto t_start = Clock::now();
-  const torch::Device device = parse_device(opts.device);
-  // Fail early on a report folder we may not replace.
-  if (std::filesystem::exists(opts.out) && !opts.overwrite) {
-    throw InputError(opts.out.string() + ": already exists (pass --overwrite to replace it)");
-  }
-
-  // Feature network first: a bad file should fail before minutes of generation.
-  std::optional<FeatureExtractor> fx;
-  std::string fid_skipped;
-  if (!opts.inception.empty()) {
-    fx.emplace(FeatureExtractor::inception(opts.inception));
-  } else if (!opts.feature_net.empty()) {
-    fx.emplace(FeatureExtractor::custom(opts.feature_net));
-  } else {
-    fid_skipped = "FID/KID skipped: no --inception file. " + inception_download_hint() + ".";
-    spdlog::warn("{}", fid_skipped);
-  }
-
-  // Models.
+// The models to compare; they must share one room type.
+std::vector<LoadedModel> load_models(const EvalOptions& opts, const torch::Device& device) {
   std::vector<LoadedModel> models;
   for (const auto& p : opts.models) models.push_back(load_checkpoint(p, device));
-  const std::string room_type = models[0].meta.room_type;
+  const std::string& room_type = models[0].meta.room_type;
   for (size_t i = 1; i < models.size(); ++i) {
     if (models[i].meta.room_type != room_type) {
       throw InputError(opts.models[i].string() + ": room type '" + models[i].meta.room_type + "', but " +
                        opts.models[0].string() + " is '" + room_type + "'");
     }
   }
+  return models;
+}
 
-  // Test rooms.
+// The test split's usable rooms (at most opts.max_rooms): rooms with more objects than
+// some model holds, and rooms without objects or floor, are counted and skipped.
+struct TestRooms {
+  std::vector<Layout> rooms;
+  std::vector<std::string> classes;
+  size_t in_split = 0;
+  int max_objects = 0;
+  int64_t skipped_many = 0, skipped_empty = 0;
+};
+
+TestRooms load_test_rooms(const EvalOptions& opts, const std::vector<LoadedModel>& models) {
   DatasetOptions dopt;
   dopt.splits = {opts.split};
-  const Dataset test_ds = Dataset::open(opts.data, dopt);
-  const std::vector<std::string>& classes = test_ds.stats().object_types;
-  int max_objects = models[0].meta.config.max_objects;
-  for (const auto& m : models) max_objects = std::min(max_objects, m.meta.config.max_objects);
-  std::vector<Layout> gt;
-  int64_t skipped_many = 0, skipped_empty = 0;
-  {
-    const size_t n = opts.max_rooms > 0 ? std::min(test_ds.size(), static_cast<size_t>(opts.max_rooms)) : test_ds.size();
-    std::unique_ptr<Progress> p;
-    if (!opts.quiet) p = std::make_unique<Progress>("load " + opts.split, static_cast<int64_t>(n));
-    for (size_t i = 0; i < n; ++i) {
-      Layout l = test_ds.load(i);
-      if (static_cast<int>(l.objects.size()) > max_objects) {
-        ++skipped_many;
-      } else if (l.objects.empty() || l.floor.empty()) {
-        ++skipped_empty;
-      } else {
-        gt.push_back(std::move(l));
-      }
-      if (p) p->update();
+  const Dataset ds = Dataset::open(opts.data, dopt);
+  TestRooms t;
+  t.classes = ds.stats().object_types;
+  t.in_split = ds.size();
+  t.max_objects = models[0].meta.config.max_objects;
+  for (const auto& m : models) t.max_objects = std::min(t.max_objects, m.meta.config.max_objects);
+  const size_t n = opts.max_rooms > 0 ? std::min(ds.size(), static_cast<size_t>(opts.max_rooms)) : ds.size();
+  std::unique_ptr<Progress> p;
+  if (!opts.quiet) p = std::make_unique<Progress>("load " + opts.split, static_cast<int64_t>(n));
+  for (size_t i = 0; i < n; ++i) {
+    Layout l = ds.load(i);
+    if (static_cast<int>(l.objects.size()) > t.max_objects) {
+      ++t.skipped_many;
+    } else if (l.objects.empty() || l.floor.empty()) {
+      ++t.skipped_empty;
+    } else {
+      t.rooms.push_back(std::move(l));
     }
-    if (p) p->finish();
+    if (p) p->update();
   }
-  if (gt.size() < 2) {
-    throw InputError(opts.data.string() + ": " + std::to_string(gt.size()) + " usable room(s) in split '" + opts.split +
-                     "' (need >= 2)");
+  if (p) p->finish();
+  if (t.rooms.size() < 2) {
+    throw InputError(opts.data.string() + ": " + std::to_string(t.rooms.size()) + " usable room(s) in split '" +
+                     opts.split + "' (need >= 2)");
   }
-  if (skipped_many > 0) spdlog::warn("skipped {} test room(s) with more than {} objects", skipped_many, max_objects);
-  if (skipped_empty > 0) spdlog::warn("skipped {} test room(s) without objects or floor", skipped_empty);
+  if (t.skipped_many > 0) {
+    spdlog::warn("skipped {} test room(s) with more than {} objects", t.skipped_many, t.max_objects);
+  }
+  if (t.skipped_empty > 0) spdlog::warn("skipped {} test room(s) without objects or floor", t.skipped_empty);
+  return t;
+}
 
-  Json report;
-  report["cofs_evaluate_version"] = 1;
-  report["command"] = opts.command;
-  report["classes"] = classes;
-  report["dataset"] = {{"path", opts.data.string()},
-                       {"split", opts.split},
-                       {"room_type", room_type},
-                       {"rooms_in_split", test_ds.size()},
-                       {"max_rooms", opts.max_rooms},
-                       {"rooms_evaluated", gt.size()},
-                       {"skipped_too_many_objects", skipped_many},
-                       {"skipped_empty", skipped_empty},
-                       {"max_objects", max_objects}};
-
-  // Systems: each model x each refresh mode.
+// Systems: each model x each refresh mode.
+std::vector<System> make_systems(const EvalOptions& opts) {
   std::vector<System> systems;
-  for (size_t m = 0; m < models.size(); ++m) {
+  for (size_t m = 0; m < opts.models.size(); ++m) {
     for (Refresh r : opts.refresh_modes) {
       System s;
       s.model_index = m;
@@ -517,211 +483,211 @@ EvalSummary run_evaluation(const EvalOptions& opts) {
       systems.push_back(std::move(s));
     }
   }
-  if (!opts.shard.whole()) return write_shard(opts, models, systems, gt, report["dataset"], device, t_start);
-  std::optional<MergedShards> merged;
-  if (!opts.merge.empty()) merged = read_shards(opts, systems, gt, report["dataset"], models.size());
-  report["merged_shards"] = opts.merge.empty() ? Json(nullptr) : Json(static_cast<int64_t>(opts.merge.size()));
+  return systems;
+}
 
-  // Ground truth.
-  double render_s = 0, feature_s = 0, cas_s = 0, generate_s = 0;
+// What CAS shares across systems: the real training renders (the first N train+val
+// rooms) and the classifier's sanity check (ground truth vs its shuffled positions).
+struct CasShared {
+  std::vector<Image> real_train;
+  Json sanity = nullptr;
+  bool meaningful = true;
+};
+
+CasShared prepare_cas(const EvalOptions& opts, const std::vector<Layout>& gt, const std::vector<Image>& gt_renders,
+                      PhaseSeconds& t) {
+  CasShared c;
+  if (!opts.cas) return c;
   auto t0 = Clock::now();
-  const std::vector<Image> gt_renders = render_all(gt, "render " + opts.split, opts.quiet);
-  render_s += seconds_since(t0);
-  const auto gt_hist = class_histogram(gt, classes);
+  DatasetOptions topt;
+  topt.splits = {"train", "val"};
+  const Dataset train_ds = Dataset::open(opts.data, topt);
+  // Every system generates one layout per ground-truth room.
+  const int64_t need = cas_real_train_needed(static_cast<int64_t>(train_ds.size()), static_cast<int64_t>(gt.size()));
+  std::vector<Layout> rooms;
+  for (int64_t i = 0; i < need; ++i) rooms.push_back(train_ds.load(static_cast<size_t>(i)));
+  c.real_train = render_all(rooms, "render train+val", opts.quiet);
+  t.render += seconds_since(t0);
+  if (opts.cas_sanity) {
+    // The classifier must tell ground truth from the same rooms with shuffled positions
+    // before its CAS means anything (cas.h).
+    t0 = Clock::now();
+    const std::vector<Image> shuffled =
+        render_all(cas_shuffle_positions(gt, seed_mix(opts.seed, 0x5a)), "render shuffled " + opts.split, opts.quiet);
+    t.render += seconds_since(t0);
+    t0 = Clock::now();
+    CasOptions co = opts.cas_options;
+    co.quiet = opts.quiet;
+    spdlog::info("CAS sanity check: ground truth vs shuffled positions ({})", co.describe());
+    const CasResult cr = classification_accuracy(c.real_train, gt_renders, shuffled, co);
+    t.cas += seconds_since(t0);
+    c.meaningful = cr.accuracy.mean >= opts.cas_sanity_threshold;
+    c.sanity = mean_std_json(cr.accuracies);
+    c.sanity["threshold"] = opts.cas_sanity_threshold;
+    c.sanity["passed"] = c.meaningful;
+    c.sanity["last_epoch_loss"] = cr.last_epoch_loss;
+    c.sanity["train_per_class"] = cr.train_per_class;
+    c.sanity["test_per_class"] = cr.test_per_class;
+    c.sanity["steps_per_repeat"] = cr.steps_per_repeat;
+    c.sanity["seconds"] = cr.seconds;
+    c.sanity["negatives"] = "the " + opts.split + " ground-truth rooms with each room's object positions (x, z) "
+                              "permuted by a random cyclic permutation (cas_shuffle_positions), in place of the "
+                              "generated renders; same classifier, options and split sizes as CAS";
+    if (c.meaningful) {
+      spdlog::info("CAS sanity check passed: accuracy {:.3f} >= {:.2f} (last-epoch BCE {:.3f})", cr.accuracy.mean,
+                   opts.cas_sanity_threshold, cr.last_epoch_loss);
+    } else {
+      spdlog::warn("CAS sanity check FAILED: accuracy {:.3f} < {:.2f} on ground truth vs shuffled positions "
+                   "(last-epoch BCE {:.3f}): CAS below is not meaningful; try --cas-preset cpu, more rooms or epochs",
+                   cr.accuracy.mean, opts.cas_sanity_threshold, cr.last_epoch_loss);
+    }
+  }
+  return c;
+}
+
+// What every system's evaluation reads.
+struct EvalContext {
+  const EvalOptions& opts;
+  const torch::Device& device;
+  const std::vector<Layout>& gt;
+  const std::vector<std::string>& classes;
+  const std::vector<Image>& gt_renders;
+  const std::vector<double>& gt_hist;
+  FeatureExtractor* fx;                // null: no FID/KID
+  const FeatureMatrix* gt_features;    // with fx
+  const CasShared& cas;
+  const MergedShards* merged;          // null: generate here
+};
+
+// One system's report entry: its layouts (generated, or read from the merged shards),
+// batch-1 timing, layout metrics, FID/KID, CAS and test NLL (once per model: the refresh
+// modes of one model share it, in nll_by_model). Fills s.layouts and s.renders.
+Json evaluate_system(const EvalContext& c, size_t k, System& s, LoadedModel& lm, std::vector<Json>& nll_by_model,
+                     PhaseSeconds& t) {
+  Sampler sampler(lm, c.device);
+  SamplingConfig cfg;
+  cfg.refresh = s.refresh;
+  cfg.temperature = c.opts.temperature;
+  cfg.max_retries = c.opts.max_retries;
+  Json sj;
+  sj["name"] = s.name;
+  sj["model"] = c.opts.models[s.model_index].string();
+  sj["refresh"] = refresh_name(s.refresh);
+  sj["parameters"] = count_parameters(*lm.model);
+  try {
+    sj["train_state"] = Json::parse(lm.meta.train_state.empty() ? "{}" : lm.meta.train_state);
+  } catch (const std::exception&) {
+    sj["train_state"] = Json::object();
+  }
+  if (c.merged == nullptr) spdlog::info("{}: generating {} layouts", s.name, c.gt.size());
+
+  // Generation (or the merged shards' layouts).
+  auto t0 = Clock::now();
   {
-    int64_t n_obj = 0;
-    for (const auto& l : gt) n_obj += static_cast<int64_t>(l.objects.size());
-    report["ground_truth"] = {{"objects", n_obj},
-                              {"objects_per_room", static_cast<double>(n_obj) / static_cast<double>(gt.size())},
-                              {"class_histogram", gt_hist},
-                              {"physical", physical_json(physical_stats(gt, opts.physical), opts.physical)},
-                              {"rules", rules_json(rule_stats(gt))}};
-  }
-  FeatureMatrix gt_features;
-  if (fx) {
-    t0 = Clock::now();
-    gt_features = fx->extract(gt_renders, opts.feature_batch, opts.quiet ? "" : "features " + opts.split);
-    feature_s += seconds_since(t0);
-  }
-
-  std::vector<Json> nll_by_model(models.size());
-  std::vector<Image> real_train;  // CAS: first N train+val renders, shared by the systems
-  Json cas_sanity = nullptr;      // CAS sanity check: ground truth vs its shuffled positions
-  bool cas_meaningful = true;
-  if (opts.cas) {
-    t0 = Clock::now();
-    DatasetOptions topt;
-    topt.splits = {"train", "val"};
-    const Dataset train_ds = Dataset::open(opts.data, topt);
-    // Every system generates one layout per ground-truth room.
-    const int64_t need = cas_real_train_needed(static_cast<int64_t>(train_ds.size()), static_cast<int64_t>(gt.size()));
-    std::vector<Layout> rooms;
-    for (int64_t i = 0; i < need; ++i) rooms.push_back(train_ds.load(static_cast<size_t>(i)));
-    real_train = render_all(rooms, "render train+val", opts.quiet);
-    render_s += seconds_since(t0);
-    if (opts.cas_sanity) {
-      // The classifier must tell ground truth from the same rooms with shuffled positions
-      // before its CAS means anything (cas.h).
-      t0 = Clock::now();
-      const std::vector<Image> shuffled =
-          render_all(cas_shuffle_positions(gt, seed_mix(opts.seed, 0x5a)), "render shuffled " + opts.split, opts.quiet);
-      render_s += seconds_since(t0);
-      t0 = Clock::now();
-      CasOptions co = opts.cas_options;
-      co.quiet = opts.quiet;
-      spdlog::info("CAS sanity check: ground truth vs shuffled positions ({})", co.describe());
-      const CasResult cr = classification_accuracy(real_train, gt_renders, shuffled, co);
-      cas_s += seconds_since(t0);
-      cas_meaningful = cr.accuracy.mean >= opts.cas_sanity_threshold;
-      cas_sanity = mean_std_json(cr.accuracies);
-      cas_sanity["threshold"] = opts.cas_sanity_threshold;
-      cas_sanity["passed"] = cas_meaningful;
-      cas_sanity["last_epoch_loss"] = cr.last_epoch_loss;
-      cas_sanity["train_per_class"] = cr.train_per_class;
-      cas_sanity["test_per_class"] = cr.test_per_class;
-      cas_sanity["steps_per_repeat"] = cr.steps_per_repeat;
-      cas_sanity["seconds"] = cr.seconds;
-      cas_sanity["negatives"] = "the " + opts.split + " ground-truth rooms with each room's object positions (x, z) "
-                                "permuted by a random cyclic permutation (cas_shuffle_positions), in place of the "
-                                "generated renders; same classifier, options and split sizes as CAS";
-      if (cas_meaningful) {
-        spdlog::info("CAS sanity check passed: accuracy {:.3f} >= {:.2f} (last-epoch BCE {:.3f})", cr.accuracy.mean,
-                     opts.cas_sanity_threshold, cr.last_epoch_loss);
-      } else {
-        spdlog::warn("CAS sanity check FAILED: accuracy {:.3f} < {:.2f} on ground truth vs shuffled positions "
-                     "(last-epoch BCE {:.3f}): CAS below is not meaningful; try --cas-preset cpu, more rooms or epochs",
-                     cr.accuracy.mean, opts.cas_sanity_threshold, cr.last_epoch_loss);
-      }
-    }
-  }
-  report["cas_sanity"] = cas_sanity;
-  Json sys_json = Json::array();
-  for (size_t k = 0; k < systems.size(); ++k) {
-    System& s = systems[k];
-    LoadedModel& lm = models[s.model_index];
-    Sampler sampler(lm, device);
-    SamplingConfig cfg;
-    cfg.refresh = s.refresh;
-    cfg.temperature = opts.temperature;
-    cfg.max_retries = opts.max_retries;
-    Json sj;
-    sj["name"] = s.name;
-    sj["model"] = opts.models[s.model_index].string();
-    sj["refresh"] = refresh_name(s.refresh);
-    sj["parameters"] = count_parameters(*lm.model);
-    try {
-      sj["train_state"] = Json::parse(lm.meta.train_state.empty() ? "{}" : lm.meta.train_state);
-    } catch (const std::exception&) {
-      sj["train_state"] = Json::object();
-    }
-    if (!merged) spdlog::info("{}: generating {} layouts", s.name, gt.size());
-
-    // Generation (or the merged shards' layouts).
-    t0 = Clock::now();
-    {
-      SampleStats guard_stats;
-      double gen_s = 0;
-      if (merged) {
-        s.layouts = merged->layouts[k];
-        guard_stats = merged->guard[k];
-        gen_s = merged->generation_seconds[k];
-      } else {
-        for (auto& [i, l] : generate_system(sampler, cfg, gt, opts, &guard_stats, refresh_name(s.refresh))) {
-          s.layouts.push_back(std::move(l));
-        }
-        gen_s = seconds_since(t0);
-      }
-      generate_s += gen_s;
-      sj["time"] = {{"batch_size", opts.batch_size},
-                    {"generation_seconds", gen_s},
-                    {"batched_ms_per_layout", 1000.0 * gen_s / static_cast<double>(gt.size())}};
-      sj["guard"] = {{"max_retries", opts.max_retries},
-                     {"objects", guard_stats.objects},
-                     {"resampled", guard_stats.retries},
-                     {"unresolved", guard_stats.unresolved}};
-    }
-    // Batch-1 synthesis time: the first timing_rooms floor plans one at a time.
-    if (opts.timing_rooms > 0) {
-      const size_t n = std::min(gt.size(), static_cast<size_t>(opts.timing_rooms));
-      t0 = Clock::now();
-      for (size_t i = 0; i < n; ++i) {
-        SampleRequest r;
-        r.floor = gt[i].floor;
-        r.n_objects = static_cast<int>(gt[i].objects.size());
-        cfg.seed = seed_mix(opts.seed, 0x71e, i);
-        sampler.sample({r}, cfg);
-      }
-      sj["time"]["batch1_layouts"] = n;
-      sj["time"]["batch1_ms_per_layout"] = 1000.0 * seconds_since(t0) / static_cast<double>(n);
-    }
-
-    // Layout metrics.
-    int64_t unknown = 0;
-    const auto hist = class_histogram(s.layouts, classes, &unknown);
-    int64_t n_obj = 0;
-    for (const auto& l : s.layouts) n_obj += static_cast<int64_t>(l.objects.size());
-    sj["objects"] = n_obj;
-    sj["class_histogram"] = hist;
-    sj["unknown_labels"] = unknown;
-    sj["kl"] = category_kl(gt_hist, hist);
-    sj["kl_x1e3"] = 1e3 * sj["kl"].get<double>();
-    sj["physical"] = physical_json(physical_stats(s.layouts, opts.physical), opts.physical);
-    sj["rules"] = rules_json(rule_stats(s.layouts));
-
-    // Renders, FID / KID.
-    t0 = Clock::now();
-    s.renders = render_all(s.layouts, "render " + s.name, opts.quiet);
-    render_s += seconds_since(t0);
-    if (fx) {
-      t0 = Clock::now();
-      const FeatureMatrix gen_f = fx->extract(s.renders, opts.feature_batch, opts.quiet ? "" : "features " + s.name);
-      const ResampledScores sc = resampled_fid_kid(gt_features, gen_f, opts.fid_repeats, seed_mix(opts.seed, 0xf1d),
-                                                   opts.kid_subsets, opts.kid_subset_size);
-      feature_s += seconds_since(t0);
-      sj["fid"] = mean_std_json(sc.fid);
-      sj["kid"] = mean_std_json(sc.kid);
-      sj["kid_x1e3"] = mean_std_json(sc.kid, 1e3);
+    SampleStats guard_stats;
+    double gen_s = 0;
+    if (c.merged != nullptr) {
+      s.layouts = c.merged->layouts[k];
+      guard_stats = c.merged->guard[k];
+      gen_s = c.merged->generation_seconds[k];
     } else {
-      sj["fid"] = nullptr;
-      sj["kid"] = nullptr;
-      sj["kid_x1e3"] = nullptr;
-    }
-
-    // CAS.
-    if (opts.cas) {
-      t0 = Clock::now();
-      CasOptions co = opts.cas_options;
-      co.quiet = opts.quiet;
-      const CasResult cr = classification_accuracy(real_train, gt_renders, s.renders, co);
-      cas_s += seconds_since(t0);
-      sj["cas"] = mean_std_json(cr.accuracies);
-      sj["cas"]["pretrained"] = cr.pretrained;
-      sj["cas"]["weights"] = cr.weights;
-      sj["cas"]["train_per_class"] = cr.train_per_class;
-      sj["cas"]["test_per_class"] = cr.test_per_class;
-      sj["cas"]["steps_per_repeat"] = cr.steps_per_repeat;
-      sj["cas"]["last_epoch_loss"] = cr.last_epoch_loss;
-      sj["cas"]["seconds"] = cr.seconds;
-      // false: the classifier failed the sanity check, this CAS says nothing; null: not checked.
-      sj["cas"]["meaningful"] = opts.cas_sanity ? Json(cas_meaningful) : Json(nullptr);
-    } else {
-      sj["cas"] = nullptr;
-    }
-
-    // Test NLL (teacher forced; once per model, refresh modes share it).
-    if (opts.nll) {
-      if (nll_by_model[s.model_index].is_null()) {
-        nll_by_model[s.model_index] = test_nll_json(
-            merged ? merged->nll[s.model_index] : test_nll_sums(lm, gt, device), lm, gt, device);
+      for (auto& [i, l] : generate_system(sampler, cfg, c.gt, c.opts, &guard_stats, refresh_name(s.refresh))) {
+        s.layouts.push_back(std::move(l));
       }
-      sj["nll"] = nll_by_model[s.model_index];
-    } else {
-      sj["nll"] = nullptr;
+      gen_s = seconds_since(t0);
     }
-    sys_json.push_back(sj);
+    t.generate += gen_s;
+    sj["time"] = {{"batch_size", c.opts.batch_size},
+                  {"generation_seconds", gen_s},
+                  {"batched_ms_per_layout", 1000.0 * gen_s / static_cast<double>(c.gt.size())}};
+    sj["guard"] = {{"max_retries", c.opts.max_retries},
+                   {"objects", guard_stats.objects},
+                   {"resampled", guard_stats.retries},
+                   {"unresolved", guard_stats.unresolved}};
   }
-  report["systems"] = sys_json;
+  // Batch-1 synthesis time: the first timing_rooms floor plans one at a time.
+  if (c.opts.timing_rooms > 0) {
+    const size_t n = std::min(c.gt.size(), static_cast<size_t>(c.opts.timing_rooms));
+    t0 = Clock::now();
+    for (size_t i = 0; i < n; ++i) {
+      SampleRequest r;
+      r.floor = c.gt[i].floor;
+      r.n_objects = static_cast<int>(c.gt[i].objects.size());
+      cfg.seed = seed_mix(c.opts.seed, 0x71e, i);
+      sampler.sample({r}, cfg);
+    }
+    sj["time"]["batch1_layouts"] = n;
+    sj["time"]["batch1_ms_per_layout"] = 1000.0 * seconds_since(t0) / static_cast<double>(n);
+  }
 
+  // Layout metrics.
+  int64_t unknown = 0;
+  const auto hist = class_histogram(s.layouts, c.classes, &unknown);
+  int64_t n_obj = 0;
+  for (const auto& l : s.layouts) n_obj += static_cast<int64_t>(l.objects.size());
+  sj["objects"] = n_obj;
+  sj["class_histogram"] = hist;
+  sj["unknown_labels"] = unknown;
+  sj["kl"] = category_kl(c.gt_hist, hist);
+  sj["kl_x1e3"] = 1e3 * sj["kl"].get<double>();
+  sj["physical"] = physical_json(physical_stats(s.layouts, c.opts.physical), c.opts.physical);
+  sj["rules"] = rules_json(rule_stats(s.layouts));
+
+  // Renders, FID / KID.
+  t0 = Clock::now();
+  s.renders = render_all(s.layouts, "render " + s.name, c.opts.quiet);
+  t.render += seconds_since(t0);
+  if (c.fx != nullptr) {
+    t0 = Clock::now();
+    const FeatureMatrix gen_f = c.fx->extract(s.renders, c.opts.feature_batch, c.opts.quiet ? "" : "features " + s.name);
+    const ResampledScores sc = resampled_fid_kid(*c.gt_features, gen_f, c.opts.fid_repeats, seed_mix(c.opts.seed, 0xf1d),
+                                                 c.opts.kid_subsets, c.opts.kid_subset_size);
+    t.feature += seconds_since(t0);
+    sj["fid"] = mean_std_json(sc.fid);
+    sj["kid"] = mean_std_json(sc.kid);
+    sj["kid_x1e3"] = mean_std_json(sc.kid, 1e3);
+  } else {
+    sj["fid"] = nullptr;
+    sj["kid"] = nullptr;
+    sj["kid_x1e3"] = nullptr;
+  }
+
+  // CAS.
+  if (c.opts.cas) {
+    t0 = Clock::now();
+    CasOptions co = c.opts.cas_options;
+    co.quiet = c.opts.quiet;
+    const CasResult cr = classification_accuracy(c.cas.real_train, c.gt_renders, s.renders, co);
+    t.cas += seconds_since(t0);
+    sj["cas"] = mean_std_json(cr.accuracies);
+    sj["cas"]["pretrained"] = cr.pretrained;
+    sj["cas"]["weights"] = cr.weights;
+    sj["cas"]["train_per_class"] = cr.train_per_class;
+    sj["cas"]["test_per_class"] = cr.test_per_class;
+    sj["cas"]["steps_per_repeat"] = cr.steps_per_repeat;
+    sj["cas"]["last_epoch_loss"] = cr.last_epoch_loss;
+    sj["cas"]["seconds"] = cr.seconds;
+    // false: the classifier failed the sanity check, this CAS says nothing; null: not checked.
+    sj["cas"]["meaningful"] = c.opts.cas_sanity ? Json(c.cas.meaningful) : Json(nullptr);
+  } else {
+    sj["cas"] = nullptr;
+  }
+
+  // Test NLL (teacher forced; once per model, refresh modes share it).
+  if (c.opts.nll) {
+    if (nll_by_model[s.model_index].is_null()) {
+      nll_by_model[s.model_index] = test_nll_json(
+          c.merged != nullptr ? c.merged->nll[s.model_index] : test_nll_sums(lm, c.gt, c.device), lm, c.gt, c.device);
+    }
+    sj["nll"] = nll_by_model[s.model_index];
+  } else {
+    sj["nll"] = nullptr;
+  }
+  return sj;
+}
+
+// How every number of the report was made.
+Json protocol_json(const EvalOptions& opts, const FeatureExtractor* fx, const std::string& fid_skipped) {
   Json protocol;
   protocol["generation"] = "one layout per " + opts.split + " floor plan with its ground-truth object count; " +
                            std::to_string(opts.batch_size) + " requests per Sampler::sample call; seed " +
@@ -735,7 +701,7 @@ EvalSummary run_evaluation(const EvalOptions& opts) {
                         "+-room_side around the floor centroid)";
   protocol["kl"] = "KL(gt || gen) = sum_i gt_i log((gt_i + 1e-6) / (gen_i + 1e-6)) over normalised class histograms "
                    "of all objects (COFS supplement), reported x1e3";
-  if (fx) {
+  if (fx != nullptr) {
     protocol["features"] = fx->description();
     protocol["features_are_inception"] = fx->is_inception();
   } else {
@@ -785,43 +751,147 @@ EvalSummary run_evaluation(const EvalOptions& opts) {
                     "(training config's masking range, validation batch size and per-batch seeds, no rotation)";
   protocol["time"] = "wall time on this machine (" + opts.device + ", " + std::to_string(at::get_num_threads()) +
                      " torch threads): batched = generation of all rooms / rooms; batch 1 = first rooms one at a time";
-  report["protocol"] = protocol;
+  return protocol;
+}
+
+// The report's figures: class histograms, a grid of renders, attribute histograms.
+void write_plots(const std::filesystem::path& dir, const EvalOptions& opts, const std::vector<Layout>& gt,
+                 const std::vector<Image>& gt_renders, const std::vector<double>& gt_hist,
+                 const std::vector<System>& systems, const Json& sys_json, const std::vector<std::string>& classes) {
+  std::vector<PlotSeries> hs;
+  hs.push_back({"ground truth", normalize_histogram(gt_hist)});
+  for (const auto& sj : sys_json) {
+    hs.push_back({sj["name"].get<std::string>(),
+                  normalize_histogram(sj["class_histogram"].get<std::vector<double>>())});
+  }
+  write_file_atomic(dir / "class_histograms.png", plot_class_histograms_png(classes, hs));
+
+  const size_t rows = std::min(gt.size(), static_cast<size_t>(opts.grid_rooms));
+  if (rows > 0) {
+    std::vector<std::string> cols = {"ground truth"}, row_names;
+    std::vector<std::vector<const Image*>> cells(1);
+    for (size_t r = 0; r < rows; ++r) {
+      cells[0].push_back(&gt_renders[r]);
+      row_names.push_back(gt[r].scene_id);
+    }
+    for (const auto& s : systems) {
+      cols.push_back(s.name);
+      cells.emplace_back();
+      for (size_t r = 0; r < rows; ++r) cells.back().push_back(&s.renders[r]);
+    }
+    write_file_atomic(dir / "renders_grid.png", plot_render_grid_png(cols, cells, row_names));
+  }
+  std::vector<std::pair<std::string, const std::vector<Layout>*>> sets = {{"ground truth", &gt}};
+  for (const auto& s : systems) sets.emplace_back(s.name, &s.layouts);
+  write_file_atomic(dir / "attribute_histograms.png", plot_histogram_panels_png(attribute_panels(sets)));
+}
+
+}  // namespace
+
+void EvalOptions::validate() const {
+  if (models.empty()) throw InputError("no model to evaluate (--model)");
+  if (refresh_modes.empty()) throw InputError("no refresh mode (--refresh)");
+  if (data.empty()) throw InputError("no dataset (--data)");
+  if (out.empty()) throw InputError("no report folder (--out)");
+  if (max_rooms < 0) throw InputError("--max-rooms must be >= 0, got " + std::to_string(max_rooms));
+  if (batch_size < 1 || batch_size > 4096) throw InputError("--batch-size must be in [1, 4096], got " + std::to_string(batch_size));
+  if (!(temperature > 0)) throw InputError("--temperature must be > 0");
+  if (max_retries < 0 || max_retries > 100) {
+    throw InputError("--max-retries must be in [0, 100], got " + std::to_string(max_retries));
+  }
+  if (fid_repeats < 1) throw InputError("--fid-repeats must be >= 1, got " + std::to_string(fid_repeats));
+  if (kid_subsets < 1 || kid_subset_size < 2) throw InputError("--kid-subsets must be >= 1 and the subset size >= 2");
+  if (feature_batch < 1) throw InputError("feature batch size must be >= 1");
+  if (timing_rooms < 0) throw InputError("--timing-rooms must be >= 0");
+  if (grid_rooms < 0) throw InputError("--grid-rooms must be >= 0");
+  if (!(physical.collision_area >= 0) || !(physical.outside_margin >= 0)) {
+    throw InputError("--collision-area and --outside-margin must be >= 0");
+  }
+  if (!inception.empty() && !feature_net.empty()) throw InputError("give --inception or --feature-net, not both");
+  if (cas) cas_options.validate();
+  if (!shard.whole() && !merge.empty()) throw InputError("--shard and --merge exclude each other");
+  if (!(cas_sanity_threshold >= 0 && cas_sanity_threshold <= 1)) {
+    throw InputError("--cas-sanity-threshold must be in [0, 1], got " + std::to_string(cas_sanity_threshold));
+  }
+}
+
+EvalSummary run_evaluation(const EvalOptions& opts) {
+  opts.validate();
+  const auto t_start = Clock::now();
+  const torch::Device device = parse_device(opts.device);
+  // Fail early on a report folder we may not replace.
+  if (std::filesystem::exists(opts.out) && !opts.overwrite) {
+    throw InputError(opts.out.string() + ": already exists (pass --overwrite to replace it)");
+  }
+  std::string fid_skipped;
+  std::optional<FeatureExtractor> fx = open_feature_net(opts, &fid_skipped);
+  std::vector<LoadedModel> models = load_models(opts, device);
+  const TestRooms test = load_test_rooms(opts, models);
+  const std::vector<Layout>& gt = test.rooms;
+  const std::vector<std::string>& classes = test.classes;
+
+  Json report;
+  report["cofs_evaluate_version"] = 1;
+  report["command"] = opts.command;
+  report["classes"] = classes;
+  report["dataset"] = {{"path", opts.data.string()},
+                       {"split", opts.split},
+                       {"room_type", models[0].meta.room_type},
+                       {"rooms_in_split", test.in_split},
+                       {"max_rooms", opts.max_rooms},
+                       {"rooms_evaluated", gt.size()},
+                       {"skipped_too_many_objects", test.skipped_many},
+                       {"skipped_empty", test.skipped_empty},
+                       {"max_objects", test.max_objects}};
+  std::vector<System> systems = make_systems(opts);
+  if (!opts.shard.whole()) return write_shard(opts, models, systems, gt, report["dataset"], device, t_start);
+  std::optional<MergedShards> merged;
+  if (!opts.merge.empty()) merged = read_shards(opts, systems, gt, report["dataset"], models.size());
+  report["merged_shards"] = opts.merge.empty() ? Json(nullptr) : Json(static_cast<int64_t>(opts.merge.size()));
+
+  // Ground truth.
+  PhaseSeconds t;
+  auto t0 = Clock::now();
+  const std::vector<Image> gt_renders = render_all(gt, "render " + opts.split, opts.quiet);
+  t.render += seconds_since(t0);
+  const auto gt_hist = class_histogram(gt, classes);
+  {
+    int64_t n_obj = 0;
+    for (const auto& l : gt) n_obj += static_cast<int64_t>(l.objects.size());
+    report["ground_truth"] = {{"objects", n_obj},
+                              {"objects_per_room", static_cast<double>(n_obj) / static_cast<double>(gt.size())},
+                              {"class_histogram", gt_hist},
+                              {"physical", physical_json(physical_stats(gt, opts.physical), opts.physical)},
+                              {"rules", rules_json(rule_stats(gt))}};
+  }
+  FeatureMatrix gt_features;
+  if (fx) {
+    t0 = Clock::now();
+    gt_features = fx->extract(gt_renders, opts.feature_batch, opts.quiet ? "" : "features " + opts.split);
+    t.feature += seconds_since(t0);
+  }
+  const CasShared cas = prepare_cas(opts, gt, gt_renders, t);
+  report["cas_sanity"] = cas.sanity;
+
+  // The systems.
+  const EvalContext ctx{opts,       device, gt, classes, gt_renders, gt_hist, fx ? &*fx : nullptr, &gt_features,
+                        cas,        merged ? &*merged : nullptr};
+  std::vector<Json> nll_by_model(models.size());
+  Json sys_json = Json::array();
+  for (size_t k = 0; k < systems.size(); ++k) {
+    sys_json.push_back(evaluate_system(ctx, k, systems[k], models[systems[k].model_index], nll_by_model, t));
+  }
+  report["systems"] = sys_json;
+  report["protocol"] = protocol_json(opts, fx ? &*fx : nullptr, fid_skipped);
 
   // Report folder.
   AtomicDir dir(opts.out, opts.overwrite);
-  {
-    std::vector<PlotSeries> hs;
-    hs.push_back({"ground truth", normalize_histogram(gt_hist)});
-    for (const auto& sj : sys_json) {
-      hs.push_back({sj["name"].get<std::string>(),
-                    normalize_histogram(sj["class_histogram"].get<std::vector<double>>())});
-    }
-    write_file_atomic(dir.path() / "class_histograms.png", plot_class_histograms_png(classes, hs));
-
-    const size_t rows = std::min(gt.size(), static_cast<size_t>(opts.grid_rooms));
-    if (rows > 0) {
-      std::vector<std::string> cols = {"ground truth"}, row_names;
-      std::vector<std::vector<const Image*>> cells(1);
-      for (size_t r = 0; r < rows; ++r) {
-        cells[0].push_back(&gt_renders[r]);
-        row_names.push_back(gt[r].scene_id);
-      }
-      for (const auto& s : systems) {
-        cols.push_back(s.name);
-        cells.emplace_back();
-        for (size_t r = 0; r < rows; ++r) cells.back().push_back(&s.renders[r]);
-      }
-      write_file_atomic(dir.path() / "renders_grid.png", plot_render_grid_png(cols, cells, row_names));
-    }
-    std::vector<std::pair<std::string, const std::vector<Layout>*>> sets = {{"ground truth", &gt}};
-    for (const auto& s : systems) sets.emplace_back(s.name, &s.layouts);
-    write_file_atomic(dir.path() / "attribute_histograms.png", plot_histogram_panels_png(attribute_panels(sets)));
-  }
+  write_plots(dir.path(), opts, gt, gt_renders, gt_hist, systems, sys_json, classes);
   report["timings"] = {{"total_seconds", seconds_since(t_start)},
-                       {"generation_seconds", generate_s},
-                       {"render_seconds", render_s},
-                       {"feature_seconds", feature_s},
-                       {"cas_seconds", cas_s}};
+                       {"generation_seconds", t.generate},
+                       {"render_seconds", t.render},
+                       {"feature_seconds", t.feature},
+                       {"cas_seconds", t.cas}};
   report["plots"] = opts.grid_rooms > 0
                         ? Json::array({"class_histograms.png", "renders_grid.png", "attribute_histograms.png"})
                         : Json::array({"class_histograms.png", "attribute_histograms.png"});

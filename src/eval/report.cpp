@@ -34,24 +34,22 @@ void set_color(cairo_t* cr, size_t i, double alpha = 1.0) {
 }
 
 
-// Owns a cairo image surface and context; png() encodes it.
+// A cairo image surface and its context; png() encodes it.
 struct Canvas {
+  CairoSurface surf_owner;
+  CairoContext cr_owner;
   cairo_surface_t* surf = nullptr;
   cairo_t* cr = nullptr;
   Canvas(int w, int h) {
     if (w < 1 || h < 1 || w > 32768 || h > 32768) throw InputError("plot size " + std::to_string(w) + "x" + std::to_string(h));
-    surf = cairo_image_surface_create(CAIRO_FORMAT_RGB24, w, h);
-    cr = cairo_create(surf);
+    surf_owner = make_image_surface(CAIRO_FORMAT_RGB24, w, h, "report");
+    cr_owner = make_context(surf_owner.get(), "report");
+    surf = surf_owner.get();
+    cr = cr_owner.get();
     cairo_set_source_rgb(cr, 1, 1, 1);
     cairo_paint(cr);
     cairo_select_font_face(cr, "DejaVu Sans", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_NORMAL);
   }
-  ~Canvas() {
-    cairo_destroy(cr);
-    cairo_surface_destroy(surf);
-  }
-  Canvas(const Canvas&) = delete;
-  Canvas& operator=(const Canvas&) = delete;
   std::string png() {
     cairo_surface_flush(surf);
     return cairo_png_bytes(surf, "report: PNG encoding failed");

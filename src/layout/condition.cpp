@@ -67,9 +67,8 @@ bool ObjectCondition::complete() const {
 ObjectCondition ObjectCondition::from_object(const Object& o) {
   ObjectCondition c;
   c.label = o.label;
-  const float v[7] = {o.position.x, o.position.y, o.position.z, o.half_size.x,
-                      o.half_size.y, o.half_size.z, o.yaw};
-  for (size_t i = 0; i < 7; ++i) c.values[i] = v[i];
+  const AttrValues v = attr_values(o);
+  for (size_t i = 0; i < v.size(); ++i) c.values[i] = v[i];
   return c;
 }
 

@@ -28,7 +28,7 @@ namespace cofs {
 struct ObjectCondition {
   std::optional<std::string> label;
   // tx, ty, tz, half sizes x, y, z, yaw (token order); nullopt = free.
-  std::array<std::optional<float>, 7> values;
+  std::array<std::optional<float>, kNumAttrs> values;
 
   bool empty() const;
   bool complete() const;  // class and all 7 values fixed

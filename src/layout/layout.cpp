@@ -398,21 +398,38 @@ FloorPlan FloorPlan::rotated(double angle) const {
   return out;
 }
 
+const char* attr_name(int attr) {
+  static const char* const names[kNumAttrs] = {"tx", "ty", "tz", "sx", "sy", "sz", "yaw"};
+  return attr >= 0 && attr < kNumAttrs ? names[attr] : "?";
+}
+
+const char* attr_field(int attr) {
+  static const char* const names[kNumAttrs] = {"position.x",  "position.y",  "position.z", "half_size.x",
+                                               "half_size.y", "half_size.z", "yaw"};
+  return attr >= 0 && attr < kNumAttrs ? names[attr] : "?";
+}
+
+AttrValues attr_values(const Object& o) {
+  return {o.position.x, o.position.y, o.position.z, o.half_size.x, o.half_size.y, o.half_size.z, o.yaw};
+}
+
+void set_attr_values(Object& o, const AttrValues& v) {
+  o.position = {v[kTx], v[kTy], v[kTz]};
+  o.half_size = {v[kSx], v[kSy], v[kSz]};
+  o.yaw = v[kYaw];
+}
+
 void validate_layout(const Layout& layout) {
   for (size_t i = 0; i < layout.objects.size(); ++i) {
     const Object& o = layout.objects[i];
     const std::string where = "object " + std::to_string(i) + " (" + o.label + ")";
     if (o.label.empty()) throw InputError("object " + std::to_string(i) + ": empty class label");
-    const float vals[7] = {o.position.x, o.position.y, o.position.z, o.half_size.x,
-                           o.half_size.y, o.half_size.z, o.yaw};
-    const char* names[7] = {"position.x", "position.y", "position.z", "half_size.x",
-                            "half_size.y", "half_size.z", "yaw"};
-    for (int k = 0; k < 7; ++k) {
-      if (!std::isfinite(vals[k])) {
-        throw InputError(where + ": " + names[k] + " is not finite (" + std::to_string(vals[k]) + ")");
-      }
-      if (k >= 3 && k < 6 && !(vals[k] > 0.0f)) {
-        throw InputError(where + ": " + names[k] + " must be > 0, got " + std::to_string(vals[k]));
+    const AttrValues vals = attr_values(o);
+    for (int k = 0; k < kNumAttrs; ++k) {
+      const float v = vals[static_cast<size_t>(k)];
+      if (!std::isfinite(v)) throw InputError(where + ": " + attr_field(k) + " is not finite (" + std::to_string(v) + ")");
+      if (k >= kSx && k <= kSz && !(v > 0.0f)) {
+        throw InputError(where + ": " + attr_field(k) + " must be > 0, got " + std::to_string(v));
       }
     }
   }

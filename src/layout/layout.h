@@ -32,6 +32,14 @@ struct Object {
   float yaw = 0.0f;   // rotation about +y, radians, in [-pi, pi]
 };
 
+// The 7 continuous attributes of an object, in token order after the class token.
+enum Attr : int { kTx = 0, kTy, kTz, kSx, kSy, kSz, kYaw, kNumAttrs };
+using AttrValues = std::array<float, kNumAttrs>;
+const char* attr_name(int attr);   // short name: "tx", ..., "yaw" ("?" out of range)
+const char* attr_field(int attr);  // scene-JSON field: "position.x", ..., "yaw"
+AttrValues attr_values(const Object& o);
+void set_attr_values(Object& o, const AttrValues& v);
+
 // One simple polygon of the floor: an open ring, counter-clockwise in (x, z) (positive
 // shoelace area), with optional holes (clockwise).
 struct Polygon {

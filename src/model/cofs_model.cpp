@@ -2,6 +2,7 @@
 
 #include <torch/torch.h>
 
+#include "layout/layout.h"
 #include "model/mixture.h"
 
 namespace cofs {
@@ -225,9 +226,9 @@ ModelOutput CofsModelImpl::heads(const torch::Tensor& h, int64_t k) {
   auto cls_h = torch::cat({slots.select(2, 0), h.narrow(1, k * kTokensPerObject, 1)}, 1);  // (B, K + 1, D)
   ModelOutput out;
   out.cls_logits = class_head(cls_h);
-  out.mix_params = torch::cat({translation_head->forward(slots.narrow(2, 1, 3)),
-                               size_head->forward(slots.narrow(2, 4, 3)),
-                               angle_head->forward(slots.narrow(2, 7, 1))},
+  out.mix_params = torch::cat({translation_head->forward(slots.narrow(2, 1 + kTx, 3)),
+                               size_head->forward(slots.narrow(2, 1 + kSx, 3)),
+                               angle_head->forward(slots.narrow(2, 1 + kYaw, 1))},
                               2);  // (B, K, 7, 3M)
   return out;
 }

@@ -26,7 +26,7 @@ RoomTokens Tokenizer::encode(const Layout& room, double rotation, const std::vec
   t.val.resize(k * kNumAttrs);
   for (size_t j = 0; j < k; ++j) {
     const Object& o = room.objects[order.empty() ? j : static_cast<size_t>(order[j])];
-    std::array<float, kNumAttrs> v = AttrBounds::values_of(o);
+    AttrValues v = attr_values(o);
     if (rotation != 0.0) {
       const Vec2 p = rotate_yaw({v[kTx], v[kTz]}, rotation);
       v[kTx] = static_cast<float>(p.x);
@@ -45,11 +45,11 @@ Object Tokenizer::decode_object(int64_t cls, const float* val) const {
     throw InputError("class id " + std::to_string(cls) + " outside the model's " +
                      std::to_string(object_types.size()) + " classes");
   }
-  std::array<float, kNumAttrs> v{};
+  AttrValues v{};
   for (int a = 0; a < kNumAttrs; ++a) v[static_cast<size_t>(a)] = bounds.denormalize(a, val[a]);
   Object o;
   o.label = object_types[static_cast<size_t>(cls)];
-  AttrBounds::assign(o, v);
+  set_attr_values(o, v);
   o.yaw = wrap_angle(o.yaw);
   return o;
 }

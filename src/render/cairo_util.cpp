@@ -1,5 +1,7 @@
 #include "render/cairo_util.h"
 
+#include <cairo-svg.h>
+
 #include <stdexcept>
 
 namespace cofs {
@@ -12,6 +14,30 @@ cairo_status_t append_to_string(void* closure, const unsigned char* data, unsign
 }
 
 }  // namespace
+
+void check_cairo(cairo_status_t st, const std::string& what) {
+  if (st != CAIRO_STATUS_SUCCESS) throw std::runtime_error(what + ": " + cairo_status_to_string(st));
+}
+
+CairoSurface make_image_surface(cairo_format_t format, int width, int height, const std::string& what) {
+  CairoSurface s(cairo_image_surface_create(format, width, height));
+  check_cairo(cairo_surface_status(s.get()), what + ": cannot create a " + std::to_string(width) + "x" +
+                                                 std::to_string(height) + " image surface");
+  return s;
+}
+
+CairoSurface make_svg_surface(std::string* out, double width, double height, const std::string& what) {
+  CairoSurface s(cairo_svg_surface_create_for_stream(append_to_string, out, width, height));
+  check_cairo(cairo_surface_status(s.get()), what + ": cannot create the SVG surface");
+  cairo_svg_surface_restrict_to_version(s.get(), CAIRO_SVG_VERSION_1_1);
+  return s;
+}
+
+CairoContext make_context(cairo_surface_t* surface, const std::string& what) {
+  CairoContext c(cairo_create(surface));
+  check_cairo(cairo_status(c.get()), what + ": cannot create a drawing context");
+  return c;
+}
 
 void cairo_ring_path(cairo_t* cr, const std::vector<Vec2>& ring) {
   for (size_t i = 0; i < ring.size(); ++i) {
@@ -34,9 +60,7 @@ void cairo_floor_path(cairo_t* cr, const FloorPlan& floor) {
 std::string cairo_png_bytes(cairo_surface_t* surface, const char* what) {
   std::string bytes;
   const cairo_status_t st = cairo_surface_write_to_png_stream(surface, append_to_string, &bytes);
-  if (st != CAIRO_STATUS_SUCCESS) {
-    throw std::runtime_error(std::string(what) + ": " + cairo_status_to_string(st));
-  }
+  check_cairo(st, what);
   return bytes;
 }
 

@@ -121,13 +121,10 @@ void scanline_fill(const FloorPlan& floor, double side, int n, uint8_t* out) {
 
 // Antialiased coverage with cairo on an A8 surface.
 void cairo_fill(const FloorPlan& floor, double side, int n, uint8_t* out) {
-  cairo_surface_t* surf = cairo_image_surface_create(CAIRO_FORMAT_A8, n, n);
-  std::unique_ptr<cairo_surface_t, decltype(&cairo_surface_destroy)> surf_guard(surf, cairo_surface_destroy);
-  if (cairo_surface_status(surf) != CAIRO_STATUS_SUCCESS) {
-    throw std::runtime_error("floor mask: cannot create a cairo surface");
-  }
-  cairo_t* cr = cairo_create(surf);
-  std::unique_ptr<cairo_t, decltype(&cairo_destroy)> cr_guard(cr, cairo_destroy);
+  const CairoSurface surf_owner = make_image_surface(CAIRO_FORMAT_A8, n, n, "floor mask");
+  const CairoContext cr_owner = make_context(surf_owner.get(), "floor mask");
+  cairo_surface_t* surf = surf_owner.get();
+  cairo_t* cr = cr_owner.get();
   cairo_scale(cr, n / (2.0 * side), n / (2.0 * side));
   cairo_translate(cr, side, side);
   cairo_set_antialias(cr, CAIRO_ANTIALIAS_BEST);

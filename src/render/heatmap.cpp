@@ -35,8 +35,6 @@ Rgb ramp(double t) {
   const Rgb& b = stops[i + 1];
   return {a.r + (b.r - a.r) * f, a.g + (b.g - a.g) * f, a.b + (b.b - a.b) * f};
 }
-using SurfacePtr = std::unique_ptr<cairo_surface_t, decltype(&cairo_surface_destroy)>;
-using ContextPtr = std::unique_ptr<cairo_t, decltype(&cairo_destroy)>;
 
 }  // namespace
 
@@ -65,10 +63,7 @@ Image render_heatmap(const Layout& scene, const HeatmapGrid& grid, int class_id,
   const double k = size / 768.0;
   const int bar = static_cast<int>(std::lround((argmax ? 230.0 : 150.0) * k));
   const int width = base.width + bar, height = base.height;
-  SurfacePtr surf(cairo_image_surface_create(CAIRO_FORMAT_RGB24, width, height),
-                  cairo_surface_destroy);
-  if (cairo_surface_status(surf.get()) != CAIRO_STATUS_SUCCESS)
-    throw std::runtime_error("heatmap: cairo surface");
+  const CairoSurface surf = make_image_surface(CAIRO_FORMAT_RGB24, width, height, "heatmap");
   {
     cairo_surface_flush(surf.get());
     unsigned char* data = cairo_image_surface_get_data(surf.get());
@@ -86,7 +81,7 @@ Image render_heatmap(const Layout& scene, const HeatmapGrid& grid, int class_id,
     }
     cairo_surface_mark_dirty(surf.get());
   }
-  ContextPtr cr(cairo_create(surf.get()), cairo_destroy);
+  CairoContext cr = make_context(surf.get(), "heatmap");
   cairo_t* c = cr.get();
   // Cells, clipped to the floor, in metres.
   cairo_save(c);

@@ -398,8 +398,9 @@ std::string legend_text(const LegendEntry& e) {
 int legend_width(const Layout& layout, const Frame& fr) {
   const auto entries = legend_entries(layout);
   const double fs = legend_font_px(fr, entries.size());
-  cairo_surface_t* s = cairo_image_surface_create(CAIRO_FORMAT_A8, 1, 1);
-  cairo_t* cr = cairo_create(s);
+  const CairoSurface s = make_image_surface(CAIRO_FORMAT_A8, 1, 1, "render: legend");
+  const CairoContext ctx = make_context(s.get(), "render: legend");
+  cairo_t* cr = ctx.get();
   cairo_select_font_face(cr, "DejaVu Sans", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_NORMAL);
   cairo_set_font_size(cr, fs);
   double w = 0.0;
@@ -418,8 +419,6 @@ int legend_width(const Layout& layout, const Frame& fr) {
   cairo_set_font_size(cr, fs * 0.8);
   cairo_text_extents(cr, layout.scene_id.c_str(), &te);
   w = std::max(w, te.x_advance - 1.6 * fs);
-  cairo_destroy(cr);
-  cairo_surface_destroy(s);
   return static_cast<int>(std::ceil(w + 4.2 * fs));
 }
 
@@ -552,20 +551,6 @@ Frame make_frame(const Layout& layout, const RenderOptions& opts) {
   return fr;
 }
 
-using SurfacePtr = std::unique_ptr<cairo_surface_t, decltype(&cairo_surface_destroy)>;
-using ContextPtr = std::unique_ptr<cairo_t, decltype(&cairo_destroy)>;
-
-void check_cairo(cairo_status_t st, const char* what) {
-  if (st != CAIRO_STATUS_SUCCESS) {
-    throw std::runtime_error(std::string("render: ") + what + ": " + cairo_status_to_string(st));
-  }
-}
-
-cairo_status_t append_to_string(void* closure, const unsigned char* data, unsigned int length) {
-  static_cast<std::string*>(closure)->append(reinterpret_cast<const char*>(data), length);
-  return CAIRO_STATUS_SUCCESS;
-}
-
 }  // namespace
 
 const std::vector<std::pair<std::string, std::array<uint8_t, 3>>>& class_color_table() {
@@ -599,12 +584,11 @@ void check_render_size(int size, const std::string& option) {
 Image render_image(const Layout& layout, const RenderOptions& opts) {
   const Frame fr = make_frame(layout, opts);
   const int width = fr.size + fr.legend_width, height = fr.size;
-  SurfacePtr surf(cairo_image_surface_create(CAIRO_FORMAT_ARGB32, width, height), cairo_surface_destroy);
-  check_cairo(cairo_surface_status(surf.get()), "cannot create the image surface");
+  const CairoSurface surf = make_image_surface(CAIRO_FORMAT_ARGB32, width, height, "render");
   {
-    ContextPtr cr(cairo_create(surf.get()), cairo_destroy);
+    const CairoContext cr = make_context(surf.get(), "render");
     draw_scene(cr.get(), layout, opts, fr);
-    check_cairo(cairo_status(cr.get()), "drawing failed");
+    check_cairo(cairo_status(cr.get()), "render: drawing failed");
   }
   cairo_surface_flush(surf.get());
   // CAIRO_FORMAT_ARGB32: one native-endian uint32 per pixel, 0xAARRGGBB, colours
@@ -647,8 +631,7 @@ void write_png(const Image& img, const std::filesystem::path& path) {
                                 " bytes");
   }
   // RGB24 (0x00RRGGBB words): cairo writes an 8-bit RGB PNG without alpha.
-  SurfacePtr surf(cairo_image_surface_create(CAIRO_FORMAT_RGB24, img.width, img.height), cairo_surface_destroy);
-  check_cairo(cairo_surface_status(surf.get()), "cannot create the PNG surface");
+  const CairoSurface surf = make_image_surface(CAIRO_FORMAT_RGB24, img.width, img.height, "write_png");
   cairo_surface_flush(surf.get());
   unsigned char* data = cairo_image_surface_get_data(surf.get());
   const int stride = cairo_image_surface_get_stride(surf.get());
@@ -673,18 +656,14 @@ std::string render_svg_string(const Layout& layout, const RenderOptions& opts) {
   const Frame fr = make_frame(layout, opts);
   std::string bytes;
   {
-    SurfacePtr surf(cairo_svg_surface_create_for_stream(append_to_string, &bytes, fr.size + fr.legend_width,
-                                                        fr.size),
-                    cairo_surface_destroy);
-    check_cairo(cairo_surface_status(surf.get()), "cannot create the SVG surface");
-    cairo_svg_surface_restrict_to_version(surf.get(), CAIRO_SVG_VERSION_1_1);
+    const CairoSurface surf = make_svg_surface(&bytes, fr.size + fr.legend_width, fr.size, "render");
     {
-      ContextPtr cr(cairo_create(surf.get()), cairo_destroy);
+      const CairoContext cr = make_context(surf.get(), "render");
       draw_scene(cr.get(), layout, opts, fr);
-      check_cairo(cairo_status(cr.get()), "drawing failed");
+      check_cairo(cairo_status(cr.get()), "render: drawing failed");
     }
     cairo_surface_finish(surf.get());
-    check_cairo(cairo_surface_status(surf.get()), "SVG encoding failed");
+    check_cairo(cairo_surface_status(surf.get()), "render: SVG encoding failed");
   }
   return bytes;
 }

@@ -146,7 +146,7 @@ Json time_training(CofsModel& model, int batch, int k, int steps, uint64_t seed)
   std::vector<RoomTokens> rooms(static_cast<size_t>(batch));
   for (auto& r : rooms) {
     for (int j = 0; j < k; ++j) r.cls.push_back(cls(rng));
-    for (int j = 0; j < 7 * k; ++j) r.val.push_back(val(rng));
+    for (int j = 0; j < kNumAttrs * k; ++j) r.val.push_back(val(rng));
     r.floor.resize(static_cast<size_t>(c.mask_size * c.mask_size));
     for (size_t p = 0; p < r.floor.size(); ++p) r.floor[p] = (p / static_cast<size_t>(c.mask_size)) % 40 < 30 ? 1.0f : 0.0f;
   }

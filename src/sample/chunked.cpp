@@ -7,6 +7,7 @@
 
 #include "core/seed.h"
 #include "core/error.h"
+#include "core/parse.h"
 
 namespace cofs {
 
@@ -19,9 +20,10 @@ Shard parse_shard(const std::string& text) {
   Shard s;
   const size_t slash = text.find('/');
   auto number = [&](const std::string& part, int* out) {
-    if (part.empty() || part.size() > 6 || part.find_first_not_of("0123456789") != std::string::npos) return false;
-    *out = std::stoi(part);
-    return true;
+    if (part.find_first_not_of("0123456789") != std::string::npos) return false;  // no sign
+    const auto v = parse_integer_in(part, 0, 65536);
+    if (v) *out = static_cast<int>(*v);
+    return v.has_value();
   };
   if (slash == std::string::npos || !number(text.substr(0, slash), &s.index) ||
       !number(text.substr(slash + 1), &s.count) || s.count < 1 || s.count > 65536 || s.index >= s.count) {

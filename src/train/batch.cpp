@@ -22,9 +22,9 @@ ModelInput make_batch(const std::vector<const RoomTokens*>& rooms, const ModelCo
   const int64_t m = cfg.mask_size;
   auto floor = torch::zeros({b, 1, m, m});
   auto seq_cls = torch::zeros({b, k}, torch::kLong);
-  auto seq_val = torch::zeros({b, k, 7});
+  auto seq_val = torch::zeros({b, k, kNumAttrs});
   auto cond_cls = torch::full({b, k}, cfg.mask_token(), torch::kLong);
-  auto cond_masked = torch::ones({b, k, 7}, torch::kBool);
+  auto cond_masked = torch::ones({b, k, kNumAttrs}, torch::kBool);
   auto n_objects = torch::zeros({b}, torch::kLong);
   auto* f = floor.data_ptr<float>();
   auto* sc = seq_cls.data_ptr<int64_t>();
@@ -44,9 +44,9 @@ ModelInput make_batch(const std::vector<const RoomTokens*>& rooms, const ModelCo
     for (int64_t j = 0; j < n; ++j) {
       sc[i * k + j] = r.cls[static_cast<size_t>(j)];
       cc[i * k + j] = unit(rng) < ratio ? cfg.mask_token() : r.cls[static_cast<size_t>(j)];
-      for (int64_t a = 0; a < 7; ++a) {
-        sv[(i * k + j) * 7 + a] = r.val[static_cast<size_t>(j * 7 + a)];
-        cm[(i * k + j) * 7 + a] = unit(rng) < ratio;
+      for (int64_t a = 0; a < kNumAttrs; ++a) {
+        sv[(i * k + j) * kNumAttrs + a] = r.val[static_cast<size_t>(j * kNumAttrs + a)];
+        cm[(i * k + j) * kNumAttrs + a] = unit(rng) < ratio;
       }
     }
   }

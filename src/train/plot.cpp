@@ -70,8 +70,9 @@ void plot_training_log(const std::filesystem::path& log_jsonl, const std::filesy
   auto px = [&](double x) { return ml + (x - x0) / (x1 - x0) * (w - ml - mr); };
   auto py = [&](double y) { return h - mb - (y - y0) / (y1 - y0) * (h - mt - mb); };
 
-  cairo_surface_t* surf = cairo_image_surface_create(CAIRO_FORMAT_RGB24, w, h);
-  cairo_t* cr = cairo_create(surf);
+  const CairoSurface surf = make_image_surface(CAIRO_FORMAT_RGB24, w, h, "plot");
+  const CairoContext ctx = make_context(surf.get(), "plot");
+  cairo_t* cr = ctx.get();
   cairo_set_source_rgb(cr, 1, 1, 1);
   cairo_paint(cr);
   cairo_select_font_face(cr, "DejaVu Sans", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_NORMAL);
@@ -126,10 +127,7 @@ void plot_training_log(const std::filesystem::path& log_jsonl, const std::filesy
   };
   draw(train, 0.12, 0.47, 0.71, false);
   draw(val, 1.0, 0.5, 0.05, true);
-  cairo_destroy(cr);
-  const std::string bytes = cairo_png_bytes(surf, "plot: PNG encoding failed");
-  cairo_surface_destroy(surf);
-  write_file_atomic(png, bytes);
+  write_file_atomic(png, cairo_png_bytes(surf.get(), "plot: PNG encoding failed"));
 }
 
 }  // namespace cofs

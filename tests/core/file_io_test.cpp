@@ -96,14 +96,34 @@ TEST(FileBatch, UnwritableFolderIsAnInputErrorUpFront) {
   }
 }
 
-TEST(FileBatch, FailedMoveRemovesTheMovedFiles) {
+std::string read_text(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(f), {});
+}
+
+TEST(FileBatch, AFolderInTheWayFailsBeforeAnythingMoves) {
   TempDir tmp;
   fs::create_directories(tmp / "out" / "b.json" / "blocker");  // b.json cannot be replaced
+  touch(tmp / "out" / "a.json", "old a");
   FileBatch batch(tmp / "out");
   write_file_atomic(batch.stage("a.json"), "a");
   write_file_atomic(batch.stage("b.json"), "b");
-  EXPECT_THROW(batch.commit(), std::runtime_error);
-  EXPECT_EQ(names_in(tmp / "out"), (std::set<std::string>{"b.json"}));  // a.json taken back
+  EXPECT_INPUT_ERROR(batch.commit(), "b.json: is in the way");
+  EXPECT_EQ(names_in(tmp / "out"), (std::set<std::string>{"a.json", "b.json"}));
+  EXPECT_EQ(read_text(tmp / "out" / "a.json"), "old a");  // not replaced
+  EXPECT_TRUE(fs::exists(tmp / "out" / "b.json" / "blocker"));
+}
+
+TEST(FileBatch, ReplacesOldFilesAndLeavesNoBackups) {
+  TempDir tmp;
+  fs::create_directories(tmp / "out");
+  touch(tmp / "out" / "a.json", "old a");
+  FileBatch batch(tmp / "out");
+  write_file_atomic(batch.stage("a.json"), "new a");
+  write_file_atomic(batch.stage("b.json"), "b");
+  batch.commit();
+  EXPECT_EQ(read_text(tmp / "out" / "a.json"), "new a");
+  EXPECT_EQ(names_in(tmp.path()), (std::set<std::string>{"out"}));  // no staging, no backup folder
 }
 
 }  // namespace

@@ -199,13 +199,15 @@ TEST(AttrBounds, NormalisesClipsAndInverts) {
   AttrBounds flat;
   EXPECT_FLOAT_EQ(flat.normalize(kTx, 3), 0);  // degenerate range
   Object o{"desk", {1, 2, 3}, {0.4f, 0.5f, 0.6f}, 0.7f};
-  const auto v = AttrBounds::values_of(o);
-  EXPECT_EQ(v, (std::array<float, kNumAttrs>{1, 2, 3, 0.4f, 0.5f, 0.6f, 0.7f}));
+  const auto v = attr_values(o);
+  EXPECT_EQ(v, (AttrValues{1, 2, 3, 0.4f, 0.5f, 0.6f, 0.7f}));
   Object p;
-  AttrBounds::assign(p, v);
+  set_attr_values(p, v);
   EXPECT_FLOAT_EQ(p.half_size.z, 0.6f);
   EXPECT_FLOAT_EQ(p.yaw, 0.7f);
   EXPECT_STREQ(attr_name(kYaw), "yaw");
+  EXPECT_STREQ(attr_field(kSy), "half_size.y");  // the scene-JSON path errors name
+  EXPECT_STREQ(attr_field(kNumAttrs), "?");
 }
 
 }  // namespace

@@ -252,7 +252,7 @@ void put_sampler_runs(Npz& z, CofsModel& model, const ModelConfig& c) {
       for (size_t j = 0; j < layouts[i].objects.size(); ++j) {
         const Object& o = layouts[i].objects[j];
         cls[i * static_cast<size_t>(k) + j] = tok.class_id(o.label);
-        const auto v = AttrBounds::values_of(o);
+        const auto v = attr_values(o);
         std::copy(v.begin(), v.end(),
                   val.begin() + static_cast<std::ptrdiff_t>((i * static_cast<size_t>(k) + j) * 7));
       }

@@ -65,7 +65,7 @@ TEST_F(ChunkedTest, ReturnsEveryLayoutValidSameSeedSameBytesStatsSummed) {
     for (const auto& o : l.objects) {
       EXPECT_NE(std::find(model.meta.object_types.begin(), model.meta.object_types.end(), o.label),
                 model.meta.object_types.end());
-      for (float v : AttrBounds::values_of(o)) EXPECT_TRUE(std::isfinite(v));
+      for (float v : attr_values(o)) EXPECT_TRUE(std::isfinite(v));
     }
     objects += static_cast<int64_t>(l.objects.size());
   }

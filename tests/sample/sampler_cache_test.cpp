@@ -35,7 +35,7 @@ void expect_same_layouts(const std::vector<Layout>& a, const std::vector<Layout>
       const Object& x = a[i].objects[j];
       const Object& y = b[i].objects[j];
       EXPECT_EQ(x.label, y.label) << what << " layout " << i << " object " << j;
-      const auto vx = AttrBounds::values_of(x), vy = AttrBounds::values_of(y);
+      const auto vx = attr_values(x), vy = attr_values(y);
       for (size_t v = 0; v < vx.size(); ++v) {
         EXPECT_NEAR(vx[v], vy[v], 1e-4) << what << " layout " << i << " object " << j << " value " << v;
       }

@@ -118,7 +118,7 @@ TEST_F(SamplerTest, FixedValuesOfRandomConditionFilesAppearExactly) {
         ++checked;
         violations += o.label != *oc.label;
       }
-      const auto v = AttrBounds::values_of(o);
+      const auto v = attr_values(o);
       for (size_t a = 0; a < 7; ++a) {
         if (!oc.values[a]) continue;
         ++checked;
@@ -179,7 +179,7 @@ TEST_F(SamplerTest, CompletionKeepsTheGivenObjectsExactly) {
       for (size_t j = 0; j < given.size(); ++j) {
         const Object& o = layout.objects[j];
         EXPECT_EQ(o.label, given[j].label);
-        EXPECT_EQ(AttrBounds::values_of(o), AttrBounds::values_of(given[j])) << "object " << j << " seed " << seed;
+        EXPECT_EQ(attr_values(o), attr_values(given[j])) << "object " << j << " seed " << seed;
       }
     }
   }
@@ -238,7 +238,7 @@ TEST_F(SamplerTest, ThousandBatchedSamplesAreFiniteAndInRange) {
       ++objects;
       ASSERT_NE(std::find(model.meta.object_types.begin(), model.meta.object_types.end(), o.label),
                 model.meta.object_types.end());
-      const auto v = AttrBounds::values_of(o);
+      const auto v = attr_values(o);
       for (size_t a = 0; a < 7; ++a) {
         ASSERT_TRUE(std::isfinite(v[a])) << "attribute " << a;
         ASSERT_GE(v[a], b.lo[a] - 1e-5f) << "attribute " << a;
