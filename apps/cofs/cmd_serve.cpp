@@ -18,6 +18,7 @@ namespace fs = std::filesystem;
 
 struct ServeArgs {
   ServerOptions server;
+  ApiLimits limits;
   std::string models;
 };
 
@@ -51,7 +52,12 @@ COFS_COMMAND("serve", "Interactive layout editor in the browser (HTTP server + J
                               "folder of the page (default: web/ beside the build folder)");
                app.add_option("--http-threads", a->server.threads, "HTTP worker threads")
                    ->capture_default_str();
+               app.add_option("--request-timeout", a->limits.request_timeout_s,
+                              "seconds a request's model work may take, waiting for the model "
+                              "included (503 past it)")
+                   ->capture_default_str();
                return [a]() {
+                 a->limits.validate();  // before loading anything
                  if (a->server.web_dir.empty()) a->server.web_dir = default_web_dir();
                  if (a->server.web_dir.empty())
                    spdlog::warn("no web/ folder found: serving the API only (pass --web DIR)");
@@ -59,14 +65,16 @@ COFS_COMMAND("serve", "Interactive layout editor in the browser (HTTP server + J
                    throw InputError("--models: no such folder: " + a->models);
                  ModelRegistry models(a->models.empty() ? std::vector<std::string>{}
                                                         : std::vector<std::string>{a->models});
-                 Api api(models);
+                 Api api(models, a->limits);
                  Server server(api, a->server);
                  const int port = server.bind();
                  g_server = &server;
                  std::signal(SIGINT, on_signal);
                  std::signal(SIGTERM, on_signal);
-                 spdlog::info("cofs serve: http://{}:{}/ (web: {}; Ctrl-C stops)", a->server.host,
-                              port, a->server.web_dir.empty() ? "none" : a->server.web_dir);
+                 spdlog::info(
+                     "cofs serve: http://{}:{}/ (web: {}; request timeout {} s; Ctrl-C stops)",
+                     a->server.host, port, a->server.web_dir.empty() ? "none" : a->server.web_dir,
+                     a->limits.request_timeout_s);
                  const bool ok = server.run();
                  g_server = nullptr;
                  spdlog::info("cofs serve: stopped");

@@ -82,6 +82,7 @@ HeatmapGrid class_heatmap(Sampler& sampler, const Layout& scene, const ObjectCon
   const size_t n_cls = tok.object_types.size();
   const size_t chunk = static_cast<size_t>(opts.chunk);
   for (size_t start = 0; start < g.cells.size(); start += chunk) {
+    opts.deadline.check("computing the heatmap");
     const size_t end = std::min(g.cells.size(), start + chunk);
     std::vector<SampleRequest> reqs(end - start, base);
     for (size_t i = start; i < end; ++i) {

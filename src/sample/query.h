@@ -10,6 +10,7 @@
 #include "layout/condition.h"
 #include "layout/layout.h"
 #include "render/heatmap.h"
+#include "sample/deadline.h"
 #include "sample/sampler.h"
 
 namespace cofs {
@@ -27,6 +28,7 @@ struct HeatmapOptions {
   // Grid points per batched model call, [1, 65536]. Larger batches are slower per point on
   // a CPU (1862 points, one thread: 3.9 ms at 32-64, 7.0 at 512, 10.0 at 2048).
   int chunk = 64;
+  Deadline deadline;  // checked before every batch (DeadlineExceeded); none by default
 };
 
 // p(class | x, z, the rest of `extra`) for every grid cell on the floor: `extra` may fix

@@ -16,9 +16,6 @@ namespace {
 
 constexpr int kT = kTokensPerObject;
 
-const char* const kAttrField[7] = {"position.x", "position.y", "position.z", "half_size.x",
-                                   "half_size.y", "half_size.z", "yaw"};
-
 // Requests as tensors: classes/values of S (fixed tokens set), which tokens are fixed,
 // and the floor masks. Padding objects (j >= k_b) count as fixed.
 struct Prepared {
@@ -111,7 +108,7 @@ Prepared prepare(const std::vector<SampleRequest>& reqs, const std::vector<int>&
   const int64_t m = mc.mask_size;
   auto floor = torch::zeros({p.b, 1, m, m});
   auto cls = torch::zeros({p.b, p.k}, torch::kLong);
-  auto val = torch::zeros({p.b, p.k, 7});
+  auto val = torch::zeros({p.b, p.k, kNumAttrs});
   auto* fl = floor.data_ptr<float>();
   auto* cl = cls.data_ptr<int64_t>();
   auto* va = val.data_ptr<float>();
@@ -133,17 +130,17 @@ Prepared prepare(const std::vector<SampleRequest>& reqs, const std::vector<int>&
         cl[bi * p.k + j] = it - tok.object_types.begin();
         p.fixed[static_cast<size_t>((bi * p.k + j) * kT)] = 1;
       }
-      for (int a = 0; a < 7; ++a) {
+      for (int a = 0; a < kNumAttrs; ++a) {
         const auto& v = oc.values[static_cast<size_t>(a)];
         if (!v) continue;
-        if (!std::isfinite(*v)) throw InputError(ow + "." + kAttrField[a] + " is not finite");
+        if (!std::isfinite(*v)) throw InputError(ow + "." + attr_field(a) + " is not finite");
         const float tol = a == kYaw ? 1e-3f : 1e-4f + 1e-3f * (tok.bounds.hi[static_cast<size_t>(a)] - tok.bounds.lo[static_cast<size_t>(a)]);
         if (!tok.bounds.contains(a, *v, tol)) {
-          throw InputError(ow + "." + kAttrField[a] + " = " + std::to_string(*v) + " is outside the model's range [" +
+          throw InputError(ow + "." + attr_field(a) + " = " + std::to_string(*v) + " is outside the model's range [" +
                            std::to_string(tok.bounds.lo[static_cast<size_t>(a)]) + ", " +
                            std::to_string(tok.bounds.hi[static_cast<size_t>(a)]) + "]");
         }
-        va[(bi * p.k + j) * 7 + a] = tok.bounds.normalize(a, *v);
+        va[(bi * p.k + j) * kNumAttrs + a] = tok.bounds.normalize(a, *v);
         p.fixed[static_cast<size_t>((bi * p.k + j) * kT + 1 + a)] = 1;
       }
     }
@@ -201,7 +198,7 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, 
   auto fixed = fixed_tensor(p, device_);                          // (B, K, 8)
   in.cond_cls = torch::where(fixed.select(2, 0), p.cls, torch::full_like(p.cls, mc.mask_token()));
   in.cond_val = in.seq_val;                                       // shared storage: C and S agree
-  in.cond_masked = fixed.narrow(2, 1, 7).logical_not();
+  in.cond_masked = fixed.narrow(2, 1, kNumAttrs).logical_not();
   in.n_objects = torch::tensor(std::vector<int64_t>(counts.begin(), counts.end()), torch::kLong).to(device_);
 
   // g_psi depends on the floor alone: once per layout, not at every encoder refresh.
@@ -302,6 +299,7 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, 
           any |= act[static_cast<size_t>(bi)] != 0;
         }
         if (!any) continue;
+        cfg.deadline.check("sampling");  // between steps: the server's request timeout
         if (use_cache) update_live(j);
         encode_if_needed(object_start);
         object_start = false;
@@ -340,7 +338,7 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, 
         if (!redo[static_cast<size_t>(bi)]) continue;
         std::vector<Object> objs;
         for (int64_t i = 0; i <= j; ++i) {
-          objs.push_back(tok_.decode_object(cls_cpu[bi][i].item<int64_t>(), val_cpu.data_ptr<float>() + (bi * k + i) * 7));
+          objs.push_back(tok_.decode_object(cls_cpu[bi][i].item<int64_t>(), val_cpu.data_ptr<float>() + (bi * k + i) * kNumAttrs));
         }
         const bool bad = object_is_bad(objs, static_cast<size_t>(j), requests[static_cast<size_t>(bi)].floor, cfg);
         redo[static_cast<size_t>(bi)] = bad;
@@ -391,15 +389,15 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, 
     l.room_type = model_.meta.room_type;
     l.floor = r.floor;
     for (int64_t j = 0; j < counts[static_cast<size_t>(bi)]; ++j) {
-      Object o = tok_.decode_object(cls_cpu[bi][j].item<int64_t>(), val_cpu.data_ptr<float>() + (bi * k + j) * 7);
+      Object o = tok_.decode_object(cls_cpu[bi][j].item<int64_t>(), val_cpu.data_ptr<float>() + (bi * k + j) * kNumAttrs);
       if (j < static_cast<int64_t>(r.condition.objects.size())) {
         // Fixed values exactly as given (not through the [-1, 1] round trip).
         const ObjectCondition& oc = r.condition.objects[static_cast<size_t>(j)];
-        std::array<float, kNumAttrs> v = AttrBounds::values_of(o);
-        for (size_t a = 0; a < 7; ++a) {
+        AttrValues v = attr_values(o);
+        for (size_t a = 0; a < kNumAttrs; ++a) {
           if (oc.values[a]) v[a] = *oc.values[a];
         }
-        AttrBounds::assign(o, v);
+        set_attr_values(o, v);
         if (oc.label) o.label = *oc.label;
       }
       l.objects.push_back(std::move(o));
@@ -430,17 +428,17 @@ torch::Tensor masked_token_logp(CofsModel& model, const Tokenizer& tok, const La
   }
   const RoomTokens rt = tok.encode(layout, 0.0, {});
   auto cls = torch::tensor(rt.cls, torch::kLong).view({1, k});
-  auto val = torch::tensor(rt.val).view({1, k, 7});
+  auto val = torch::tensor(rt.val).view({1, k, kNumAttrs});
   std::vector<uint8_t> flat;
   for (const auto& m : masks) flat.insert(flat.end(), m.begin(), m.end());
   auto mask = torch::from_blob(flat.data(), {b, k, kT}, torch::kUInt8).to(torch::kBool);
   ModelInput in;
   in.floor = torch::tensor(rt.floor).view({1, 1, mc.mask_size, mc.mask_size}).expand({b, 1, mc.mask_size, mc.mask_size}).to(device);
   in.seq_cls = cls.expand({b, k}).to(device);
-  in.seq_val = val.expand({b, k, 7}).to(device);
+  in.seq_val = val.expand({b, k, kNumAttrs}).to(device);
   in.cond_cls = torch::where(mask.select(2, 0), torch::full({b, k}, mc.mask_token(), torch::kLong), cls.expand({b, k})).to(device);
   in.cond_val = in.seq_val;
-  in.cond_masked = mask.narrow(2, 1, 7).to(device);
+  in.cond_masked = mask.narrow(2, 1, kNumAttrs).to(device);
   in.n_objects = torch::full({b}, k, torch::kLong).to(device);
   ModelOutput out = model->forward(in);
   auto cls_logp = torch::log_softmax(out.cls_logits.narrow(1, 0, k).narrow(2, 0, mc.n_classes), -1)
@@ -541,7 +539,7 @@ std::vector<std::vector<ClassProbability>> Sampler::class_probabilities(const st
   in.seq_val = p.val;
   in.cond_cls = torch::where(fixed.select(2, 0), p.cls, torch::full_like(p.cls, mc.mask_token()));
   in.cond_val = p.val;
-  in.cond_masked = fixed.narrow(2, 1, 7).logical_not();
+  in.cond_masked = fixed.narrow(2, 1, kNumAttrs).logical_not();
   in.n_objects = torch::tensor(std::vector<int64_t>(counts.begin(), counts.end()), torch::kLong).to(device_);
   auto [memory, memory_mask] = model_.model->encode(in);
   int64_t longest = 0;

@@ -23,6 +23,7 @@
 #include "layout/layout.h"
 #include "model/checkpoint.h"
 #include "model/tokenizer.h"
+#include "sample/deadline.h"
 
 namespace cofs {
 
@@ -50,6 +51,9 @@ struct SamplingConfig {
   // Incremental decoding (decoder K/V cache, finished layouts dropped, encoder at the
   // live layouts' real length). Same layouts as without it up to float rounding.
   bool use_cache = true;
+  // Checked before every token step: sample() throws DeadlineExceeded once it passes
+  // (the server's request timeout). None by default.
+  Deadline deadline;
   void validate() const;
 };
 

@@ -3,6 +3,7 @@
 #include "serve/api.h"
 
 #include <cairo.h>
+#include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
 #include <chrono>
@@ -13,6 +14,7 @@
 #include <set>
 
 #include "core/error.h"
+#include "core/parse.h"
 #include "export/gltf.h"
 #include "layout/condition.h"
 #include "layout/room_type.h"
@@ -29,7 +31,8 @@ namespace cofs {
 
 namespace {
 
-constexpr int kMaxDepth = 32;  // JSON nesting of a request (a scene is 5 deep)
+constexpr int kMaxDepth = 32;                 // JSON nesting of a request (a scene is 5 deep)
+constexpr double kMaxRequestTimeout = 86400;  // seconds: a day
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -204,8 +207,9 @@ std::string request_room_type(const Fields& f, const Layout* scene) {
   throw InputError(f.name("room_type") + "missing (bedroom, livingroom, diningroom, library)");
 }
 
-SamplingConfig sampling_config(const Fields& f) {
+SamplingConfig sampling_config(const Fields& f, const Deadline& deadline) {
   SamplingConfig c;
+  c.deadline = deadline;
   c.seed = f.unsigned_integer("seed", 1);
   c.temperature = f.number("temperature", 1.0, 1e-3, 10.0);
   const std::string refresh = f.string("refresh", "token");
@@ -292,15 +296,9 @@ int64_t parse_param_int(const std::map<std::string, std::string>& params, const 
   const auto it = params.find(k);
   if (it == params.end() || it->second.empty()) return def;
   const std::string& s = it->second;
-  size_t used = 0;
-  int64_t v = 0;
-  try {
-    v = std::stoll(s, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used != s.size() || s.size() > 19)
-    throw InputError(k + ": expected an integer, got '" + s.substr(0, 40) + "'");
+  const auto parsed = parse_integer(s);
+  if (!parsed) throw InputError(k + ": expected an integer, got '" + s.substr(0, 40) + "'");
+  const int64_t v = *parsed;
   if (v < lo || v > hi) {
     throw InputError(k + ": must be in [" + std::to_string(lo) + ", " + std::to_string(hi) +
                      "], got " + s);
@@ -317,7 +315,27 @@ ApiResponse error_response(int status, const std::string& message) {
   return r;
 }
 
-Api::Api(ModelRegistry& models, ApiLimits limits) : models_(models), limits_(limits) {}
+void ApiLimits::validate() const {
+  auto at_least_1 = [](const char* name, int64_t v) {
+    if (v < 1) throw InputError(std::string(name) + ": must be >= 1, got " + std::to_string(v));
+  };
+  at_least_1("max_body", static_cast<int64_t>(max_body));
+  at_least_1("max_variants", max_variants);
+  at_least_1("max_candidates", max_candidates);
+  at_least_1("max_grid", max_grid);
+  at_least_1("max_floors", max_floors);
+  at_least_1("max_render_size", max_render_size);
+  if (!(std::isfinite(request_timeout_s) && request_timeout_s > 0 &&
+        request_timeout_s <= kMaxRequestTimeout)) {
+    throw InputError(
+        fmt::format("request_timeout_s (--request-timeout): must be in (0, {}] s, got {}",
+                    kMaxRequestTimeout, request_timeout_s));
+  }
+}
+
+Api::Api(ModelRegistry& models, ApiLimits limits) : models_(models), limits_(limits) {
+  limits_.validate();
+}
 
 Json Api::health() const {
   return {{"status", "ok"}, {"service", "cofs serve"}};
@@ -371,7 +389,7 @@ Json Api::floors(const std::map<std::string, std::string>& params) {
   return {{"room_type", rt->name}, {"seed", seed}, {"floors", floors}};
 }
 
-Json Api::generate(const Json& req) {
+Json Api::generate(const Json& req, const Deadline& deadline) {
   const Fields f(req, "",
                  {"room_type", "floor", "scene", "n", "seed", "temperature", "refresh",
                   "max_retries", "guard_orientation", "n_objects", "condition"});
@@ -387,13 +405,13 @@ Json Api::generate(const Json& req) {
   if (base.floor.empty()) throw InputError("floor: the floor plan is empty");
   const std::string rt = request_room_type(f, &base);
   const int n = static_cast<int>(f.integer("n", 4, 1, limits_.max_variants));
-  const SamplingConfig cfg = sampling_config(f);
+  const SamplingConfig cfg = sampling_config(f, deadline);
   LayoutCondition cond;
   if (f.has("condition")) cond = parse_condition(f.at("condition"), "condition", rt);
   const auto t0 = std::chrono::steady_clock::now();
   Json layouts = Json::array();
   SampleStats st;
-  models_.with_model(rt, [&](ModelSession& s) {
+  models_.with_model(rt, deadline, [&](ModelSession& s) {
     const int max_objects = s.model.meta.config.max_objects;
     SampleRequest r;
     r.floor = base.floor;
@@ -420,7 +438,7 @@ Json Api::generate(const Json& req) {
   return {{"layouts", layouts}, {"stats", stats_json(st)}, {"seconds", seconds_since(t0)}};
 }
 
-Json Api::complete(const Json& req) {
+Json Api::complete(const Json& req, const Deadline& deadline) {
   const Fields f(req, "",
                  {"room_type", "scene", "resample", "condition", "add", "n", "seed", "temperature",
                   "refresh", "max_retries", "guard_orientation"});
@@ -451,18 +469,18 @@ Json Api::complete(const Json& req) {
   if (rr.edits.empty() && rr.add.empty() && rr.add_free == 0) {
     throw InputError("resample: nothing to do (give resample, condition or add)");
   }
-  const SamplingConfig cfg = sampling_config(f);
+  const SamplingConfig cfg = sampling_config(f, deadline);
   const auto t0 = std::chrono::steady_clock::now();
   Json layouts = Json::array();
   SampleStats st;
-  models_.with_model(rt, [&](ModelSession& s) {
+  models_.with_model(rt, deadline, [&](ModelSession& s) {
     for (const auto& l : resample_objects(*s.sampler, scene, rr, cfg, &st))
       layouts.push_back(scene_json(l));
   });
   return {{"layouts", layouts}, {"stats", stats_json(st)}, {"seconds", seconds_since(t0)}};
 }
 
-Json Api::query(const Json& req) {
+Json Api::query(const Json& req, const Deadline& deadline) {
   const Fields f(req, "", {"room_type", "scene", "object", "top", "heatmap"});
   if (!f.has("scene")) throw InputError("scene: missing");
   const Layout scene = parse_scene(f.at("scene"), "scene");
@@ -475,12 +493,13 @@ Json Api::query(const Json& req) {
   if (f.has("heatmap")) {
     const Fields h(f.at("heatmap"), "heatmap", {"grid", "chunk"});
     hm = HeatmapOptions{};
+    hm->deadline = deadline;
     hm->grid = static_cast<int>(h.integer("grid", 16, 4, limits_.max_grid));
     hm->chunk = static_cast<int>(h.integer("chunk", 256, 1, 4096));
   }
   const auto t0 = std::chrono::steady_clock::now();
   Json out;
-  models_.with_model(rt, [&](ModelSession& s) {
+  models_.with_model(rt, deadline, [&](ModelSession& s) {
     const auto probs = query_classes(*s.sampler, scene, q);
     Json jc = Json::array();
     for (size_t i = 0; i < probs.size() && static_cast<int>(i) < top; ++i) {
@@ -509,7 +528,7 @@ Json Api::query(const Json& req) {
   return out;
 }
 
-Json Api::outliers(const Json& req) {
+Json Api::outliers(const Json& req, const Deadline& deadline) {
   const Fields f(req, "",
                  {"room_type", "scene", "fix", "fix_attributes", "candidates", "seed",
                   "temperature", "refresh", "max_retries", "guard_orientation"});
@@ -524,7 +543,7 @@ Json Api::outliers(const Json& req) {
     throw InputError("fix_attributes: give at least one of class, position, size, yaw, all");
   }
   const int candidates = static_cast<int>(f.integer("candidates", 8, 1, limits_.max_candidates));
-  const SamplingConfig cfg = sampling_config(f);
+  const SamplingConfig cfg = sampling_config(f, deadline);
   static const char* const kTokenNames[8] = {"class", "tx", "ty", "tz", "sx", "sy", "sz", "yaw"};
   auto score_json = [&](const ObjectScore& s, const Layout& l) {
     Json t = Json::object();
@@ -538,7 +557,7 @@ Json Api::outliers(const Json& req) {
   };
   const auto t0 = std::chrono::steady_clock::now();
   Json out;
-  models_.with_model(rt, [&](ModelSession& s) {
+  models_.with_model(rt, deadline, [&](ModelSession& s) {
     check_scene_size(scene, s);
     const std::vector<ObjectScore> ranked = rank_scores(s.sampler->object_scores(scene));
     Json js = Json::array();
@@ -567,7 +586,7 @@ Json Api::outliers(const Json& req) {
   return out;
 }
 
-Json Api::score(const Json& req) {
+Json Api::score(const Json& req, const Deadline& deadline) {
   const Fields f(req, "", {"room_type", "scene"});
   if (!f.has("scene")) throw InputError("scene: missing");
   const Layout scene = parse_scene(f.at("scene"), "scene");
@@ -576,7 +595,7 @@ Json Api::score(const Json& req) {
   const std::string rt = request_room_type(f, &scene);
   const auto t0 = std::chrono::steady_clock::now();
   Json out;
-  models_.with_model(rt, [&](ModelSession& s) {
+  models_.with_model(rt, deadline, [&](ModelSession& s) {
     check_scene_size(scene, s);
     const auto [nll, tokens] = s.sampler->layout_nll(scene);
     out = {{"nll", nll},
@@ -635,7 +654,7 @@ bool Api::is_api_path(const std::string& path) {
 
 ApiResponse Api::handle(const std::string& method, const std::string& path, const std::string& body,
                         const std::map<std::string, std::string>& params) {
-  using JsonHandler = Json (Api::*)(const Json&);
+  using JsonHandler = Json (Api::*)(const Json&, const Deadline&);
   using RawHandler = ApiResponse (Api::*)(const Json&);
   static const std::map<std::string, JsonHandler> json_posts = {{"/api/generate", &Api::generate},
                                                                 {"/api/complete", &Api::complete},
@@ -680,12 +699,26 @@ ApiResponse Api::handle(const std::string& method, const std::string& path, cons
       throw InputError(std::string("body: not valid JSON: ") + e.what());
     }
     if (!doc.is_object()) throw InputError("body: expected a JSON object, got " + type_of(doc));
-    if (jp != json_posts.end()) return json_response((this->*(jp->second))(doc));
+    // From here on the request is model work: its deadline starts now (parsing is cheap).
+    if (jp != json_posts.end())
+      return json_response((this->*(jp->second))(doc, Deadline::after(limits_.request_timeout_s)));
     return (this->*(rp->second))(doc);
   } catch (const HttpError& e) {
     return error_response(e.status(), e.what());
   } catch (const InputError& e) {
     return error_response(400, e.what());
+  } catch (const DeadlineExceeded& e) {
+    spdlog::warn("{} {}: timed out: {}", method, path, e.what());
+    ApiResponse r;
+    r.status = 503;
+    r.body = json_text(
+        Json{{"error", fmt::format("request timed out: the model work {} "
+                                   "(--request-timeout); try again, or ask for less (fewer "
+                                   "variants or retries, a smaller heatmap)",
+                                   e.what())},
+             {"timeout_s", e.limit_s()},
+             {"during", e.during()}});
+    return r;
   } catch (const std::exception& e) {
     spdlog::error("{} {}: {}", method, path, e.what());
     return error_response(500, std::string("internal error: ") + e.what());

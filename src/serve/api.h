@@ -18,7 +18,15 @@
 //   POST /api/export      {scene, format: json|glb} -> the file
 // Errors: {"error": "<field>: <what>"} with 400 (bad request: malformed JSON, unknown
 // field, wrong type, out of bounds, unknown class; cofs::InputError), 404 (unknown
-// route), 405 (wrong method), 413 (body too large), 500 (anything else).
+// route), 405 (wrong method), 413 (body too large), 503 (the request's model work,
+// waiting for the model included, ran past ApiLimits::request_timeout_s: {"error",
+// "timeout_s"}), 500 (anything else).
+//
+// The timeout is cooperative (sample/deadline.h): handle() gives each request a deadline
+// of request_timeout_s from its arrival; the model lock is waited for until then at most
+// and the sampler and the heatmap check it between their steps, so a request stops
+// within one network pass of its deadline, its lock is released and the server goes on
+// serving. A single pass (score, a point query, outlier scores) is not interrupted.
 #pragma once
 
 #include <nlohmann/json.hpp>
@@ -28,6 +36,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "sample/deadline.h"
 #include "serve/models.h"
 
 namespace cofs {
@@ -58,6 +67,13 @@ struct ApiLimits {
   int max_grid = 64;          // heatmap cells along the longer side
   int max_floors = 32;        // /api/floors n
   int max_render_size = 2048;
+  // Seconds a request's model work may take, waiting for the model included (503 past
+  // it; `cofs serve --request-timeout`). 60: on the shipped bedroom model with both
+  // cores busy, 4 variants take 1-2 s, the largest requests (16 variants with the guard,
+  // a 64-cell heatmap) 8.4 s and 2.7 s.
+  double request_timeout_s = 60;
+  // InputError naming the field and value for a limit out of range.
+  void validate() const;
 };
 
 class Api {
@@ -67,18 +83,21 @@ class Api {
   Json health() const;
   Json rooms();
   Json floors(const std::map<std::string, std::string>& params);
-  Json generate(const Json& req);
-  Json complete(const Json& req);
-  Json query(const Json& req);
-  Json outliers(const Json& req);
-  Json score(const Json& req);
+  // The model routes. `deadline` bounds the model work (DeadlineExceeded past it);
+  // handle() passes one of limits().request_timeout_s, a direct call has none.
+  Json generate(const Json& req, const Deadline& deadline = {});
+  Json complete(const Json& req, const Deadline& deadline = {});
+  Json query(const Json& req, const Deadline& deadline = {});
+  Json outliers(const Json& req, const Deadline& deadline = {});
+  Json score(const Json& req, const Deadline& deadline = {});
   ApiResponse render(const Json& req);
   ApiResponse export_scene(const Json& req);
 
   // The response of an API route (is_api_path), errors included; never throws. Parses
-  // the body of POST routes (at most limits().max_body bytes, else 413), maps InputError
-  // to 400, HttpError to its status (404 unknown route, 405 wrong method) and anything
-  // else to 500.
+  // the body of POST routes (at most limits().max_body bytes, else 413), runs the model
+  // routes with a deadline of limits().request_timeout_s, maps InputError to 400,
+  // HttpError to its status (404 unknown route, 405 wrong method), DeadlineExceeded to
+  // 503 and anything else to 500.
   ApiResponse handle(const std::string& method, const std::string& path, const std::string& body,
                      const std::map<std::string, std::string>& params);
   // True for /health and /api/*: the paths handle() answers (the rest are static files).

@@ -22,14 +22,21 @@ ModelRegistry::Slot& ModelRegistry::slot(const std::string& rt) {
 
 void ModelRegistry::insert(const std::string& rt, std::unique_ptr<ModelSession> session) {
   Slot& s = slot(rt);
-  std::lock_guard<std::mutex> lock(s.mu);
+  std::lock_guard<std::timed_mutex> lock(s.mu);
   s.session = std::move(session);
 }
 
-void ModelRegistry::with_model(const std::string& rt,
+void ModelRegistry::with_model(const std::string& rt, const Deadline& deadline,
                                const std::function<void(ModelSession&)>& fn) {
   Slot& s = slot(rt);
-  std::lock_guard<std::mutex> lock(s.mu);
+  std::unique_lock<std::timed_mutex> lock(s.mu, std::defer_lock);
+  if (!deadline.is_set()) {
+    lock.lock();
+  } else if (!lock.try_lock_until(deadline.at)) {
+    throw DeadlineExceeded(
+        "waiting for the " + room_type(rt).name + " model, busy with earlier requests",
+        deadline.limit_s);
+  }
   if (!s.session)
     s.session = open_model_session(shipped_model_path(rt, dirs_), c10::Device(c10::kCPU), rt);
   fn(*s.session);
@@ -39,7 +46,7 @@ ModelInfo ModelRegistry::info(const std::string& rt) {
   Slot& s = slot(rt);
   ModelInfo i;
   {
-    std::unique_lock<std::mutex> lock(s.mu, std::try_to_lock);
+    std::unique_lock<std::timed_mutex> lock(s.mu, std::try_to_lock);
     if (!lock.owns_lock()) {  // busy, so it is loaded (or loading)
       i.available = i.loaded = true;
       return i;

@@ -2,7 +2,9 @@
 // models (<dir>/<room>.pt) on first use, or installed in memory (tests). Each session
 // has its own mutex: with_model() runs a request's model work with that room's model
 // locked, so concurrent requests for one room type are serialised (whisper.cpp's server
-// does the same) while other room types proceed.
+// does the same) while other room types proceed. A request waits for the lock until its
+// deadline at most (sample/deadline.h): one queued behind a long request times out
+// instead of waiting unbounded, and the lock is released whenever the work throws.
 #pragma once
 
 #include <functional>
@@ -11,6 +13,8 @@
 #include <mutex>
 #include <string>
 #include <vector>
+
+#include "sample/deadline.h"
 
 namespace cofs {
 
@@ -33,13 +37,15 @@ class ModelRegistry {
   // Installs a session for a room type (replacing any); lazily loaded ones come from disk.
   void insert(const std::string& room_type, std::unique_ptr<ModelSession> session);
   // Runs fn with the room type's model locked, loading it first if needed. InputError for
-  // an unknown room type or when it has no model.
-  void with_model(const std::string& room_type, const std::function<void(ModelSession&)>& fn);
+  // an unknown room type or when it has no model; DeadlineExceeded when the lock is not
+  // free by `deadline` (Deadline{}: wait as long as it takes).
+  void with_model(const std::string& room_type, const Deadline& deadline,
+                  const std::function<void(ModelSession&)>& fn);
   ModelInfo info(const std::string& room_type);
 
  private:
   struct Slot {
-    std::mutex mu;  // guards session (loading and every use)
+    std::timed_mutex mu;  // guards session (loading and every use)
     std::unique_ptr<ModelSession> session;
   };
   Slot& slot(const std::string& room_type);

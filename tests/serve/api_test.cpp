@@ -1,9 +1,14 @@
 // API tests of `cofs serve` over loopback HTTP (httplib client) against the tiny model:
 // every route answers well-formed JSON (or the file), locked attributes stay exactly,
-// and bad requests get the right status with a message naming the field.
+// bad requests get the right status with a message naming the field, and model work
+// past the request timeout gets 503 while the server and the model stay usable.
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
+#include <future>
+#include <iostream>
+#include <limits>
 
 #include "core/error.h"
 
@@ -298,6 +303,161 @@ TEST_F(ServeApi, StaticFilesCannotEscapeTheWebFolder) {
     EXPECT_EQ(r->body.find("secret"), std::string::npos) << p;
     EXPECT_EQ(r->body.find("root:"), std::string::npos) << p;
   }
+}
+
+// A floor drawn in the page is sent like a preset ("floor" of generate) and validated by
+// the scene reader: what the page draws comes back exactly, a bad polygon is a 400
+// naming the polygon and its problem.
+TEST_F(ServeApi, DrawnFloorsAreValidatedByTheServer) {
+  auto generate = [](const Json& ring) {
+    return Json{{"room_type", "bedroom"},
+                {"floor", {{"polygons", Json::array({ring})}}},
+                {"n", 1},
+                {"max_retries", 0}};
+  };
+  // An L shape as the page sends it: on the 0.25 m grid, counter-clockwise, no centroid.
+  const Json l_shape = {{-2.0, -1.5}, {2.0, -1.5}, {2.0, 0.5}, {0.0, 0.5}, {0.0, 1.5}, {-2.0, 1.5}};
+  auto [s, j] = post("/api/generate", generate(l_shape));
+  ASSERT_EQ(s, 200) << j.dump();
+  EXPECT_EQ(j["layouts"][0]["floor"]["polygons"][0], l_shape);
+  EXPECT_FALSE(j["layouts"][0]["objects"].empty());
+  const Json bowtie = {{-1.0, -1.0}, {1.0, 1.0}, {1.0, -1.0}, {-1.0, 1.0}};
+  expect_error(post("/api/generate", generate(bowtie)), 400,
+               {"floor.polygons[0]", "self-intersecting"});
+  expect_error(post("/api/generate", generate(Json{{0.0, 0.0}, {1.0, 0.0}, {2.0, 0.0}})), 400,
+               {"floor.polygons[0]", "zero area"});
+  expect_error(post("/api/generate", generate(Json{{0.0, 0.0}, {1.0, 0.0}})), 400,
+               {"floor.polygons[0]", "at least 3"});
+}
+
+// Model work past the request timeout: a 503 naming the limit, soon after the limit
+// (the sampler checks it between token steps); the model lock is free again at once and
+// the server goes on answering (health, a one-pass score, a generate).
+TEST_F(ServeApi, RequestTimeoutAnswers503AndFreesTheModel) {
+  ApiLimits limits;
+  limits.request_timeout_s = 0.001;
+  Api short_api(server_->models(), limits);
+  ApiServer short_server(short_api);
+  auto c = short_server.client();
+  const Json big = {{"room_type", "bedroom"},
+                    {"floor", test_floor_json()},
+                    {"n", 16},
+                    {"n_objects", 13},
+                    {"max_retries", 100}};
+  const auto t0 = std::chrono::steady_clock::now();
+  auto r = c->Post("/api/generate", big.dump(), "application/json");
+  const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_TRUE(r);
+  const Json j = Json::parse(r->body, nullptr, false);
+  expect_error({r->status, j}, 503,
+               {"timed out", "limit of 0.001 s", "while sampling", "--request-timeout"});
+  EXPECT_DOUBLE_EQ(j["timeout_s"].get<double>(), 0.001);
+  EXPECT_EQ(j["during"], "sampling");
+  EXPECT_LT(took, 5.0);
+  std::cout << "timed-out generate answered 503 in " << took << " s\n";
+
+  // The heatmap checks between its batches (a 64-cell grid is 13 batches of 256 points).
+  auto hm =
+      c->Post("/api/query", Json{{"scene", test_scene_json()}, {"heatmap", {{"grid", 64}}}}.dump(),
+              "application/json");
+  ASSERT_TRUE(hm);
+  expect_error({hm->status, Json::parse(hm->body, nullptr, false)}, 503,
+               {"limit of 0.001 s", "while computing the heatmap"});
+
+  auto h = c->Get("/health");
+  ASSERT_TRUE(h);
+  EXPECT_EQ(h->status, 200);
+  // The lock is free: taken at once with a deadline, a score on the short server (one
+  // pass, nothing to interrupt) and a small generate on the main one succeed.
+  EXPECT_NO_THROW(
+      server_->models().with_model("bedroom", Deadline::after(1.0), [](ModelSession&) {}));
+  auto sc = c->Post("/api/score", Json{{"scene", test_scene_json()}}.dump(), "application/json");
+  ASSERT_TRUE(sc);
+  EXPECT_EQ(sc->status, 200) << sc->body;
+  auto [s2, j2] = post(
+      "/api/generate",
+      Json{{"room_type", "bedroom"}, {"floor", test_floor_json()}, {"n", 1}, {"max_retries", 0}});
+  EXPECT_EQ(s2, 200) << j2.dump();
+  EXPECT_EQ(j2["layouts"].size(), 1u);
+}
+
+// A request queued behind a long one counts its wait against its deadline: with the
+// model held, it gets 503 after the limit (not whenever the model frees), while /health
+// answers at once; once the model is free the same request succeeds.
+TEST_F(ServeApi, RequestQueuedBehindTheModelTimesOut) {
+  ApiLimits limits;
+  limits.request_timeout_s = 0.3;
+  Api short_api(server_->models(), limits);
+  ApiServer short_server(short_api);
+  auto c = short_server.client();
+  // Holds the bedroom model, as a long request would, until released (also on failure).
+  struct Holder {
+    std::promise<void> held, release;
+    std::thread thread;
+    explicit Holder(ModelRegistry& models) {
+      std::shared_future<void> go = release.get_future().share();
+      thread = std::thread([&models, this, go] {
+        models.with_model("bedroom", Deadline{}, [&](ModelSession&) {
+          held.set_value();
+          go.wait();
+        });
+      });
+      held.get_future().wait();
+    }
+    void free() {
+      if (!thread.joinable()) return;
+      release.set_value();
+      thread.join();
+    }
+    ~Holder() { free(); }
+  } holder(server_->models());
+
+  const std::string score = Json{{"scene", test_scene_json()}}.dump();
+  const auto t0 = std::chrono::steady_clock::now();
+  auto health = c->Get("/health");
+  const double health_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_TRUE(health);
+  EXPECT_EQ(health->status, 200);
+  EXPECT_LT(health_s, 1.0);
+  const auto t1 = std::chrono::steady_clock::now();
+  auto r = c->Post("/api/score", score, "application/json");
+  const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
+  ASSERT_TRUE(r);
+  const Json j = Json::parse(r->body, nullptr, false);
+  expect_error({r->status, j}, 503,
+               {"limit of 0.3 s", "waiting for the bedroom model", "--request-timeout"});
+  EXPECT_GE(took, 0.29);
+  EXPECT_LT(took, 5.0);
+  std::cout << "queued score answered 503 after " << took << " s (health in " << health_s
+            << " s)\n";
+
+  holder.free();
+  auto ok = c->Post("/api/score", score, "application/json");
+  ASSERT_TRUE(ok);
+  EXPECT_EQ(ok->status, 200) << ok->body;
+}
+
+TEST(ServeLimits, RequestTimeoutIsValidated) {
+  ModelRegistry models;
+  for (double bad : {0.0, -1.0, 1e9, std::numeric_limits<double>::quiet_NaN()}) {
+    ApiLimits limits;
+    limits.request_timeout_s = bad;
+    try {
+      Api api(models, limits);
+      ADD_FAILURE() << "request_timeout_s = " << bad << " was accepted";
+    } catch (const InputError& e) {
+      const std::string msg = e.what();
+      EXPECT_NE(msg.find("request_timeout_s"), std::string::npos) << msg;
+      EXPECT_NE(msg.find("got "), std::string::npos) << msg;
+    }
+  }
+  EXPECT_THROW(Deadline::after(0), InputError);
+  EXPECT_FALSE(Deadline{}.expired());
+  EXPECT_NO_THROW(Deadline{}.check("anything"));
+  const Deadline soon = Deadline::after(1e-3);
+  std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  EXPECT_THROW(soon.check("a test"), DeadlineExceeded);
 }
 
 TEST_F(ServeApi, HandlersWithoutASocket) {

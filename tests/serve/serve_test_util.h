@@ -1,7 +1,8 @@
 // Helpers of the server tests: a server on a free loopback port, in a thread, over a
 // registry holding the tiny untrained bedroom model of the sampler tests, with a
 // temporary web folder (index.html and a symlink that points out of it); an httplib
-// client for it; and small request bodies.
+// client for it; a second server over any Api (other limits, the same registry); and
+// small request bodies.
 #pragma once
 
 #include <httplib.h>
@@ -79,6 +80,7 @@ class TestServer {
   }
   int port() const { return port_; }
   Api& api() { return *api_; }
+  ModelRegistry& models() { return models_; }
   std::unique_ptr<httplib::Client> client() const {
     auto c = std::make_unique<httplib::Client>("127.0.0.1", port_);
     c->set_read_timeout(120, 0);
@@ -91,6 +93,37 @@ class TestServer {
   ModelRegistry models_;
   std::unique_ptr<Api> api_;
   std::unique_ptr<Server> server_;
+  int port_ = 0;
+  std::thread thread_;
+};
+
+// A Server over `api` on a free loopback port (no static files), serving in a thread
+// until destroyed: a second server with other limits over a TestServer's registry.
+class ApiServer {
+ public:
+  explicit ApiServer(Api& api) : server_(api, options()) {
+    port_ = server_.bind();
+    thread_ = std::thread([this] { server_.run(); });
+  }
+  ~ApiServer() {
+    server_.stop();
+    thread_.join();
+  }
+  std::unique_ptr<httplib::Client> client() const {
+    auto c = std::make_unique<httplib::Client>("127.0.0.1", port_);
+    c->set_read_timeout(120, 0);
+    c->set_write_timeout(30, 0);
+    return c;
+  }
+
+ private:
+  static ServerOptions options() {
+    ServerOptions o;
+    o.port = 0;
+    o.threads = 4;
+    return o;
+  }
+  Server server_;
   int port_ = 0;
   std::thread thread_;
 };

@@ -1,7 +1,8 @@
 // The cofs editor page: wires the controls to the API (api.js), the editor state
-// (editor.js) and the SVG drawing (view.js). `window.cofsApp` exposes the state for the
-// end-to-end test.
+// (editor.js), the SVG drawing (view.js) and the floor drawing mode (draw.js).
+// `window.cofsApp` exposes the state for the end-to-end test.
 import * as api from "./api.js";
+import { FloorDrawer, signedArea } from "./draw.js";
 import { Editor } from "./editor.js";
 import { drawScene, svgPoint } from "./view.js";
 
@@ -15,8 +16,15 @@ let heatmap = null;       // last heatmap answer
 let probe = null;         // [x, z] of the last "what goes here?" click
 let pendingAdd = false;   // the next click places the new object
 
+let drawnFloors = 0;       // floors drawn so far (their scene ids)
+
 const editor = new Editor(redraw);
-window.cofsApp = { editor, api, get variants() { return variants; } };
+const drawer = new FloorDrawer(svg, {
+  onMessage: (text, error) => status(text, error),
+  onClose: finishDrawing,
+  onCancel: () => { setDrawing(false); status("draw: cancelled"); redraw(); },
+});
+window.cofsApp = { editor, api, drawer, get variants() { return variants; }, get floors() { return floors; } };
 
 function status(text, error = false) {
   $("status").textContent = text;
@@ -64,6 +72,7 @@ async function loadRooms() {
 }
 
 async function roomChanged() {
+  if (drawer.active) drawer.cancel();
   const room = rooms.find((r) => r.name === roomType());
   colors = room.colors;
   fillClasses($("sel-class"), room.classes);
@@ -86,7 +95,44 @@ function currentFloorScene() {
   return floors[Number($("floor").value)] || floors[0];
 }
 
+// --- drawing a floor plan (draw.js) --------------------------------------------------------
+function setDrawing(on) {
+  document.body.classList.toggle("drawing", on);
+  $("draw-bar").hidden = !on;
+  $("tools").hidden = on;
+}
+
+function startDrawing() {
+  const room = rooms.find((r) => r.name === roomType());
+  if (!room) return;
+  pendingAdd = false;
+  $("draw").blur();  // Enter closes the outline, not a click on this button again
+  setDrawing(true);
+  drawer.start(room.room_side);
+}
+
+// The outline passed the page's check; the server checks it as it checks every floor
+// (the scene reader, here through /api/export) and what it sends back becomes the
+// current floor, exactly like a preset. A refusal keeps the drawing open.
+async function finishDrawing(ring) {
+  const scene = { room_type: roomType(), scene_id: `drawn-${drawnFloors + 1}`, floor: { polygons: [ring] }, objects: [] };
+  const checked = await busy("draw", () => api.exportScene({ scene, format: "json" }));
+  if (!checked) return;
+  drawer.finish();
+  drawnFloors += 1;
+  const area = Math.abs(signedArea(checked.floor.polygons[0]));
+  floors.push(checked);
+  $("floor").add(new Option(`${checked.scene_id} (${area.toFixed(1)} m²)`, floors.length - 1));
+  $("floor").value = floors.length - 1;
+  setDrawing(false);
+  heatmap = null;
+  probe = null;
+  editor.load(checked);
+  status(`draw: ${checked.floor.polygons[0].length} vertices, ${area.toFixed(2)} m²`);
+}
+
 async function generate() {
+  if (drawer.active) drawer.cancel();
   const base = currentFloorScene();
   const r = await busy("generate", () => api.generate({ room_type: roomType(), floor: base.floor,
                                                       n: Number($("n").value) || 4, ...sampling() }));
@@ -114,6 +160,7 @@ function pick(i) {
 }
 
 function redraw() {
+  if (drawer.active) return drawer.draw();
   if (!editor.scene) return;
   const worst = editor.scores ? editor.scores.worst : -1;
   drawScene(svg, editor.scene, { colors, selected: editor.selected, worst, heatmap, labels: true, handles: true,
@@ -148,6 +195,7 @@ function redraw() {
 // --- dragging: move the body, rotate by the dot, resize by the corner -----------------
 let drag = null;
 svg.addEventListener("pointerdown", (e) => {
+  if (drawer.active) return drawer.click(svgPoint(svg, e));
   if (!editor.scene) return;
   const p = svgPoint(svg, e);
   const g = e.target.closest(".obj");
@@ -165,6 +213,7 @@ svg.addEventListener("pointerdown", (e) => {
   svg.setPointerCapture(e.pointerId);
 });
 svg.addEventListener("pointermove", (e) => {
+  if (drawer.active) return drawer.move(svgPoint(svg, e));
   if (!drag) return;
   const p = svgPoint(svg, e);
   const o = editor.scene.objects[drag.i];
@@ -279,6 +328,7 @@ async function download(kind) {
 }
 
 async function upload(file) {
+  if (drawer.active) drawer.cancel();
   try {
     const doc = JSON.parse(await file.text());
     if (!doc.floor) throw new Error("the file has no \"floor\" (use a scene JSON)");
@@ -296,7 +346,15 @@ async function upload(file) {
 
 // --- wiring --------------------------------------------------------------------------------
 $("room").addEventListener("change", roomChanged);
-$("floor").addEventListener("change", () => { heatmap = null; editor.load(currentFloorScene()); });
+$("floor").addEventListener("change", () => {
+  if (drawer.active) drawer.cancel();
+  heatmap = null;
+  editor.load(currentFloorScene());
+});
+$("draw").addEventListener("click", startDrawing);
+$("draw-undo").addEventListener("click", () => drawer.undo());
+$("draw-close").addEventListener("click", () => drawer.close());
+$("draw-cancel").addEventListener("click", () => drawer.cancel());
 $("upload").addEventListener("change", (e) => e.target.files[0] && upload(e.target.files[0]));
 $("generate").addEventListener("click", generate);
 $("undo").addEventListener("click", () => editor.undo());
@@ -330,6 +388,16 @@ $("export-glb").addEventListener("click", () => download("glb"));
 $("export-png").addEventListener("click", () => download("png"));
 document.addEventListener("keydown", (e) => {
   if (e.target.tagName === "INPUT" || e.target.tagName === "SELECT") return;
+  if (drawer.active) {
+    const keys = { Enter: () => drawer.close(), Escape: () => drawer.cancel(), Backspace: () => drawer.undo(),
+                   Delete: () => drawer.undo() };
+    const undo = (e.ctrlKey || e.metaKey) && e.key === "z";
+    if (keys[e.key] || undo) {
+      e.preventDefault();
+      (undo ? keys.Backspace : keys[e.key])();
+    }
+    return;
+  }
   if ((e.ctrlKey || e.metaKey) && e.key === "z") { e.preventDefault(); editor.undo(); }
   if ((e.ctrlKey || e.metaKey) && (e.key === "y" || (e.shiftKey && e.key === "Z"))) { e.preventDefault(); editor.redo(); }
   if ((e.key === "Delete" || e.key === "Backspace") && editor.selected >= 0) editor.remove(editor.selected);
