@@ -52,7 +52,7 @@ void BM_floor_mask(benchmark::State& state) {
 BENCHMARK(BM_floor_mask);
 
 ModelConfig config_for(int which) {
-  ModelConfig c;  // 0: paper
+  ModelConfig c;     // 0: paper
   if (which == 1) {  // embedded-size
     c.d_model = 128;
     c.value_encoding_dims = 128;
@@ -76,7 +76,8 @@ ModelConfig config_for(int which) {
 }
 
 void BM_train_step(benchmark::State& state) {
-  runtime_init({std::getenv("COFS_THREADS") ? std::atoi(std::getenv("COFS_THREADS")) : 0, 1, false});
+  runtime_init(
+      {std::getenv("COFS_THREADS") ? std::atoi(std::getenv("COFS_THREADS")) : 0, 1, false});
   const ModelConfig cfg = config_for(static_cast<int>(state.range(0)));
   const int64_t batch = state.range(1);
   CofsModel model(cfg);
@@ -85,7 +86,8 @@ void BM_train_step(benchmark::State& state) {
   const auto rs = rooms();
   const Tokenizer tok = tokenizer();
   std::vector<RoomTokens> toks;
-  for (int64_t i = 0; i < batch; ++i) toks.push_back(tok.encode(rs[static_cast<size_t>(i) % rs.size()], 0.0, {}));
+  for (int64_t i = 0; i < batch; ++i)
+    toks.push_back(tok.encode(rs[static_cast<size_t>(i) % rs.size()], 0.0, {}));
   std::vector<const RoomTokens*> ptrs;
   for (const auto& t : toks) ptrs.push_back(&t);
   std::mt19937_64 rng(1);
@@ -97,9 +99,16 @@ void BM_train_step(benchmark::State& state) {
     loss.backward();
     opt.step();
   }
-  state.counters["samples/s"] = benchmark::Counter(static_cast<double>(batch * state.iterations()), benchmark::Counter::kIsRate);
+  state.counters["samples/s"] = benchmark::Counter(static_cast<double>(batch * state.iterations()),
+                                                   benchmark::Counter::kIsRate);
 }
-BENCHMARK(BM_train_step)->Args({2, 8})->Args({1, 64})->Args({0, 16})->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
+BENCHMARK(BM_train_step)
+    ->Args({2, 8})
+    ->Args({1, 64})
+    ->Args({0, 16})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->MinTime(2.0);
 
 }  // namespace
 

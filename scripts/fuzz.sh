@@ -9,6 +9,8 @@
 # Env:   COFS_FUZZ_BUILD (default build-fuzz), COFS_FUZZ_JOBS (build -j, default 2),
 #        COFS_FUZZ_RUNS (stop each target after this many executions, within the time
 #        bound; e.g. COFS_FUZZ_RUNS=1000000 scripts/fuzz.sh 3600 for a deep run),
+#        COFS_FUZZ_KEEP=1 (after the runs, merge what each target's scratch corpus adds to
+#        coverage into the committed corpus fuzz/corpus/<name>/, minimised: libFuzzer -merge=1),
 #        COFS_FUZZ_RSS_MB (RSS and single-allocation limit per target, default 2048: above the
 #        parsers' 256 MiB caps and their float conversions, so a memory bomb is a crash)
 set -euo pipefail
@@ -24,7 +26,8 @@ case "$runs" in -1) ;; ''|*[!0-9]*) echo "fuzz.sh: COFS_FUZZ_RUNS must be a whol
 case "$rss" in ''|*[!0-9]*) echo "fuzz.sh: COFS_FUZZ_RSS_MB must be a whole number, got '$rss'" >&2; exit 2;; esac
 
 cmake -S . -B "$build" -G Ninja -DCOFS_FUZZ=ON -DCOFS_WITH_TORCH=OFF -DCOFS_TESTS=OFF \
-  -DCOFS_BENCH=OFF -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 >/dev/null
+  -DCOFS_BENCH=OFF -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 \
+  -DCMAKE_C_COMPILER_LAUNCHER=ccache -DCMAKE_CXX_COMPILER_LAUNCHER=ccache >/dev/null
 targets=()
 for src in fuzz/*_fuzz.cpp; do
   name="$(basename "$src" _fuzz.cpp)"
@@ -60,6 +63,12 @@ for exe in "$build"/fuzz/fuzz_*; do
   else
     grep -E "stat::number_of_executed_units|stat::new_units_added" "$build/fuzz-artifacts/$name.log" \
       | sed "s/^/fuzz_$name: /" >&2 || true
+    if [ "${COFS_FUZZ_KEEP:-0}" = "1" ]; then
+      mkdir -p "fuzz/corpus/$name"
+      before=$(find "fuzz/corpus/$name" -type f | wc -l)
+      "$exe" -merge=1 -timeout=10 -rss_limit_mb="$rss" "fuzz/corpus/$name" "$work" >"$build/fuzz-artifacts/$name.merge.log" 2>&1
+      echo "fuzz_$name: kept $(( $(find "fuzz/corpus/$name" -type f | wc -l) - before )) new input(s) in fuzz/corpus/$name" >&2
+    fi
   fi
 done
 

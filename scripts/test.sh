@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The test command of the README, and what CI runs (.ci/run). On a fresh Debian bookworm
 # machine it does all the set-up itself:
-#   1. scripts/setup.sh: Debian packages (idempotent) and the Release build in build/
+#   1. scripts/setup.sh: Debian packages (idempotent) and the Release build in build/;
+#      then every tracked C++ file must be clang-formatted (scripts/check_format.sh)
 #   2. the whole test suite (ctest; slow tests included, label "slow"), then the editor's
 #      end-to-end test in a real browser (tests/serve/e2e: chromium + playwright-core)
 #   3. the tests of every part that reads outside input (label "input") built with
@@ -16,6 +17,8 @@ quick=0
 jobs="$(nproc)"
 
 scripts/setup.sh
+echo "=== formatting (clang-format-14, .clang-format)" >&2
+scripts/check_format.sh
 echo "=== test suite (build/)" >&2
 if [ "$quick" -eq 1 ]; then
   (cd build && ctest --output-on-failure -j "$jobs" -LE slow)

@@ -11,8 +11,8 @@
 
 #include "command.h"
 #include "core/error.h"
-#include "core/parse.h"
 #include "core/file_io.h"
+#include "core/parse.h"
 #include "sample/bench.h"
 
 namespace {
@@ -27,7 +27,8 @@ std::vector<BenchRoom> parse_rooms(const std::string& s) {
   while (std::getline(ss, item, ';')) {
     if (item.empty()) continue;
     const auto colon = item.find(':');
-    if (colon == std::string::npos) throw InputError("--rooms: expected ROOM:K,K,... in '" + item + "'");
+    if (colon == std::string::npos)
+      throw InputError("--rooms: expected ROOM:K,K,... in '" + item + "'");
     BenchRoom r;
     r.room_type = item.substr(0, colon);
     std::stringstream ks(item.substr(colon + 1));
@@ -56,36 +57,51 @@ struct BenchArgs {
   bool quick = false, no_cache = false;
 };
 
-COFS_COMMAND("bench", "Sampling and training speed, peak memory and GEMM rate in one run", [](CLI::App& app) {
-  auto a = std::make_shared<BenchArgs>();
-  app.add_option("--model", a->opts.model_path, "checkpoint (default: random weights, paper configuration)");
-  app.add_option("--network-config", a->opts.network_config,
-                 "YAML whose network section replaces the paper configuration (random weights)");
-  app.add_option("--rooms", a->rooms, "room types and object counts, e.g. 'bedroom:5,8,12;livingroom:12,21' (the default)");
-  app.add_option("--refresh", a->modes, "refresh modes, comma-separated")->capture_default_str();
-  app.add_option("--repeats", a->opts.latency_repeats, "batch-1 runs per configuration (median; 0 = none)")->capture_default_str();
-  app.add_option("--batch", a->opts.throughput_batch, "throughput batch (0 = none)")->capture_default_str();
-  app.add_option("--train-batch", a->opts.train_batch, "training batch (0 = no training runs)")->capture_default_str();
-  app.add_option("--train-k", a->opts.train_k, "objects per training room")->capture_default_str();
-  app.add_option("--train-steps", a->opts.train_steps, "timed optimizer steps")->capture_default_str();
-  app.add_option("--seed", a->opts.seed, "seed of the weights and the sampler")
-      ->check(cofs::cli::non_negative())
-      ->capture_default_str();
-  app.add_flag("--quick", a->quick, "short version: bedroom k = 8, batch 8, one repeat, one training step");
-  app.add_flag("--no-cache", a->no_cache, "sample without the decoder cache");
-  app.add_flag("--compare", a->opts.compare_uncached, "run every sampling configuration with and without the cache");
-  app.add_option("--json", a->json, "write the results as JSON to this file");
-  return [a]() {
-    BenchOptions o = a->opts;
-    if (a->quick) o.make_quick();
-    if (!a->rooms.empty()) o.rooms = parse_rooms(a->rooms);
-    o.modes = parse_modes(a->modes);
-    o.use_cache = !a->no_cache;
-    const nlohmann::json r = run_bench(o, &std::cerr);
-    std::cout << bench_table(r);
-    if (!a->json.empty()) write_file_atomic(a->json, r.dump(2) + "\n");
-    return 0;
-  };
-});
+COFS_COMMAND(
+    "bench", "Sampling and training speed, peak memory and GEMM rate in one run",
+    [](CLI::App& app) {
+      auto a = std::make_shared<BenchArgs>();
+      app.add_option("--model", a->opts.model_path,
+                     "checkpoint (default: random weights, paper configuration)");
+      app.add_option(
+          "--network-config", a->opts.network_config,
+          "YAML whose network section replaces the paper configuration (random weights)");
+      app.add_option(
+          "--rooms", a->rooms,
+          "room types and object counts, e.g. 'bedroom:5,8,12;livingroom:12,21' (the default)");
+      app.add_option("--refresh", a->modes, "refresh modes, comma-separated")
+          ->capture_default_str();
+      app.add_option("--repeats", a->opts.latency_repeats,
+                     "batch-1 runs per configuration (median; 0 = none)")
+          ->capture_default_str();
+      app.add_option("--batch", a->opts.throughput_batch, "throughput batch (0 = none)")
+          ->capture_default_str();
+      app.add_option("--train-batch", a->opts.train_batch, "training batch (0 = no training runs)")
+          ->capture_default_str();
+      app.add_option("--train-k", a->opts.train_k, "objects per training room")
+          ->capture_default_str();
+      app.add_option("--train-steps", a->opts.train_steps, "timed optimizer steps")
+          ->capture_default_str();
+      app.add_option("--seed", a->opts.seed, "seed of the weights and the sampler")
+          ->check(cofs::cli::non_negative())
+          ->capture_default_str();
+      app.add_flag("--quick", a->quick,
+                   "short version: bedroom k = 8, batch 8, one repeat, one training step");
+      app.add_flag("--no-cache", a->no_cache, "sample without the decoder cache");
+      app.add_flag("--compare", a->opts.compare_uncached,
+                   "run every sampling configuration with and without the cache");
+      app.add_option("--json", a->json, "write the results as JSON to this file");
+      return [a]() {
+        BenchOptions o = a->opts;
+        if (a->quick) o.make_quick();
+        if (!a->rooms.empty()) o.rooms = parse_rooms(a->rooms);
+        o.modes = parse_modes(a->modes);
+        o.use_cache = !a->no_cache;
+        const nlohmann::json r = run_bench(o, &std::cerr);
+        std::cout << bench_table(r);
+        if (!a->json.empty()) write_file_atomic(a->json, r.dump(2) + "\n");
+        return 0;
+      };
+    });
 
 }  // namespace

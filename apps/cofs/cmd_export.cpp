@@ -29,18 +29,24 @@ struct ExportArgs {
 cofs::cli::Runner setup_export(CLI::App& app) {
   auto a = std::make_shared<ExportArgs>();
   app.add_option("input", a->input, "scene JSON, ATISS room folder, or boxes.npz")->required();
-  app.add_option("-o,--output", a->output, "output: .glb, .json (scene JSON) or <room_dir>/boxes.npz")->required();
-  app.add_option("--room-type", a->room_type, "class list for an ATISS room without dataset_stats.txt beside it");
-  app.add_option("--room-side", a->room_side, "room_layout window of a written boxes.npz (default: the room type's)");
+  app.add_option("-o,--output", a->output,
+                 "output: .glb, .json (scene JSON) or <room_dir>/boxes.npz")
+      ->required();
+  app.add_option("--room-type", a->room_type,
+                 "class list for an ATISS room without dataset_stats.txt beside it");
+  app.add_option("--room-side", a->room_side,
+                 "room_layout window of a written boxes.npz (default: the room type's)");
   cofs::cli::add_furniture_options(app, a->furniture);
   return [a]() {
     const fs::path out = a->output;
     const std::string ext = cofs::cli::lower_extension(out);
     if (ext != ".glb" && ext != ".json" && ext != ".npz") {
-      throw cofs::InputError(a->output + ": unknown output type '" + ext + "' (use .glb, .json or .npz)");
+      throw cofs::InputError(a->output + ": unknown output type '" + ext +
+                             "' (use .glb, .json or .npz)");
     }
     if (ext == ".npz" && out.filename() != "boxes.npz") {
-      throw cofs::InputError(a->output + ": an ATISS room is written as <room_dir>/boxes.npz; name the file "
+      throw cofs::InputError(a->output +
+                             ": an ATISS room is written as <room_dir>/boxes.npz; name the file "
                              "boxes.npz");
     }
     if (!a->furniture.future.empty() && ext != ".glb") {
@@ -58,7 +64,8 @@ cofs::cli::Runner setup_export(CLI::App& app) {
     } else {
       float side = a->room_side;
       if (side == 0.0f) side = cofs::room_type(in.layout.room_type).room_side;
-      if (!(side > 0.0f)) throw cofs::InputError("--room-side must be > 0, got " + std::to_string(side));
+      if (!(side > 0.0f))
+        throw cofs::InputError("--room-side must be > 0, got " + std::to_string(side));
       cofs::AtissRoomInfo info = in.info;
       if (!in.atiss) {
         info.scene_id = in.layout.scene_id;
@@ -67,11 +74,13 @@ cofs::cli::Runner setup_export(CLI::App& app) {
       const fs::path room_dir = out.has_parent_path() ? out.parent_path() : fs::path(".");
       cofs::write_atiss_room(room_dir, in.layout, in.class_labels, side, info);
     }
-    spdlog::info("wrote {} ({} objects, {})", a->output, in.layout.objects.size(), in.layout.room_type);
+    spdlog::info("wrote {} ({} objects, {})", a->output, in.layout.objects.size(),
+                 in.layout.room_type);
     return 0;
   };
 }
 
-COFS_COMMAND("export", "Convert a layout to glTF (.glb), scene JSON or an ATISS boxes.npz", setup_export);
+COFS_COMMAND("export", "Convert a layout to glTF (.glb), scene JSON or an ATISS boxes.npz",
+             setup_export);
 
 }  // namespace

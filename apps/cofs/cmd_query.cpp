@@ -65,7 +65,9 @@ std::vector<std::optional<float>> parse_components(const std::string& text,
       out.emplace_back();
     } else {
       const auto v = parse_finite_in(part, -1e4, 1e4);
-      if (!v) throw InputError(option + ": '" + part + "' is not a number in [-10000, 10000] (in '" + text + "')");
+      if (!v)
+        throw InputError(option + ": '" + part + "' is not a number in [-10000, 10000] (in '" +
+                         text + "')");
       out.emplace_back(static_cast<float>(*v));
     }
     if (comma == std::string::npos) break;
@@ -165,7 +167,7 @@ int run_point_query(const QueryArgs& a, const Layout& scene, ModelSession& sessi
 
   // Continuous attributes: position (m), full size (m), yaw (degrees, circular).
   static const char* const kNames[kNumAttrs] = {"position.x", "position.y", "position.z", "size.x",
-                                        "size.y",     "size.z",     "yaw (deg)"};
+                                                "size.y",     "size.z",     "yaw (deg)"};
   std::array<std::vector<double>, kNumAttrs> vals;
   for (const auto& o : objs) {
     const auto v = attr_values(o);

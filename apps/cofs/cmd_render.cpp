@@ -33,8 +33,10 @@ cofs::cli::Runner setup_render(CLI::App& app) {
   app.add_flag("--fid-style", a->fid_style,
                "evaluation render: 256 px, black background, white floor, filled class colours");
   app.add_flag("--no-front-marks", a->no_front_marks, "leave out the marks on the front sides");
-  app.add_option("--room-side", a->room_side, "half width of the window in metres (default: the room type's)");
-  app.add_option("--room-type", a->room_type, "class list for an ATISS room without dataset_stats.txt beside it");
+  app.add_option("--room-side", a->room_side,
+                 "half width of the window in metres (default: the room type's)");
+  app.add_option("--room-type", a->room_type,
+                 "class list for an ATISS room without dataset_stats.txt beside it");
   return [a, size]() {
     const std::string ext = cofs::cli::lower_extension(a->output);
     if (ext != ".png" && ext != ".svg") {
@@ -57,7 +59,8 @@ cofs::cli::Runner setup_render(CLI::App& app) {
     } else {
       cofs::render_svg(in.layout, a->output, o);
     }
-    spdlog::info("wrote {} ({} objects, {})", a->output, in.layout.objects.size(), in.layout.room_type);
+    spdlog::info("wrote {} ({} objects, {})", a->output, in.layout.objects.size(),
+                 in.layout.room_type);
     return 0;
   };
 }

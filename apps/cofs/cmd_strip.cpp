@@ -25,22 +25,26 @@ struct StripArgs {
 
 cofs::cli::Runner setup_strip(CLI::App& app) {
   auto a = std::make_shared<StripArgs>();
-  app.add_option("checkpoint", a->input, "checkpoint to copy (e.g. runs/bedroom/last.pt)")->required();
+  app.add_option("checkpoint", a->input, "checkpoint to copy (e.g. runs/bedroom/last.pt)")
+      ->required();
   app.add_option("-o,--output", a->output, "weights-only checkpoint to write")->required();
   app.add_flag("--half", a->half, "store the weights as fp16 (loaded back as fp32)");
   return [a]() {
     std::error_code ec;
     if (fs::exists(a->output, ec) && fs::equivalent(a->input, a->output, ec)) {
-      throw cofs::InputError(a->output + ": is the input checkpoint itself; write the copy elsewhere");
+      throw cofs::InputError(a->output +
+                             ": is the input checkpoint itself; write the copy elsewhere");
     }
     cofs::LoadedModel m = cofs::load_checkpoint(a->input, torch::kCPU);
     cofs::save_checkpoint(a->output, m.model, m.meta, nullptr, a->half);
     cofs::load_checkpoint(a->output, torch::kCPU);  // what was written loads back
-    spdlog::info("wrote {} ({} bytes, from {} bytes)", a->output, fs::file_size(a->output), fs::file_size(a->input));
+    spdlog::info("wrote {} ({} bytes, from {} bytes)", a->output, fs::file_size(a->output),
+                 fs::file_size(a->input));
     return 0;
   };
 }
 
-COFS_COMMAND("strip", "Write a weights-only copy of a checkpoint (no optimizer state)", setup_strip);
+COFS_COMMAND("strip", "Write a weights-only copy of a checkpoint (no optimizer state)",
+             setup_strip);
 
 }  // namespace

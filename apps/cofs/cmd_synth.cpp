@@ -24,7 +24,8 @@ struct SynthArgs {
 
 cofs::cli::Runner setup_synth(CLI::App& app) {
   auto a = std::make_shared<SynthArgs>();
-  app.add_option("--room-type", a->room_type, "bedroom, livingroom, diningroom or library")->required();
+  app.add_option("--room-type", a->room_type, "bedroom, livingroom, diningroom or library")
+      ->required();
   app.add_option("--rooms", a->rooms, "number of rooms")->capture_default_str();
   app.add_option("--seed", a->seed, "random seed (rooms and split)")
       ->check(cofs::cli::non_negative())
@@ -32,23 +33,27 @@ cofs::cli::Runner setup_synth(CLI::App& app) {
   app.add_option("--out", a->out, "output dataset folder")->required();
   app.add_flag("--overwrite", a->overwrite, "replace an existing output folder");
   app.add_option("--train", a->train, "share of rooms in the train split")->capture_default_str();
-  app.add_option("--val", a->val, "share of rooms in the val split (test = the rest)")->capture_default_str();
+  app.add_option("--val", a->val, "share of rooms in the val split (test = the rest)")
+      ->capture_default_str();
   return [a]() {
     const cofs::RoomType& rt = cofs::room_type(a->room_type);
-    if (a->rooms < 1) throw cofs::InputError("--rooms must be >= 1, got " + std::to_string(a->rooms));
+    if (a->rooms < 1)
+      throw cofs::InputError("--rooms must be >= 1, got " + std::to_string(a->rooms));
     if (a->seed < 0) throw cofs::InputError("--seed must be >= 0, got " + std::to_string(a->seed));
     if (!(a->train >= 0 && a->val >= 0 && a->train + a->val <= 1.0 + 1e-9)) {
       throw cofs::InputError("--train and --val must be >= 0 with train + val <= 1, got " +
                              std::to_string(a->train) + " and " + std::to_string(a->val));
     }
     const int threads = cofs::cli::global_options().threads;
-    const auto rooms = cofs::synth_rooms(rt, static_cast<uint64_t>(a->seed), static_cast<size_t>(a->rooms), threads);
+    const auto rooms = cofs::synth_rooms(rt, static_cast<uint64_t>(a->seed),
+                                         static_cast<size_t>(a->rooms), threads);
     size_t objects = 0, passing = 0;
     for (const auto& l : rooms) {
       objects += l.objects.size();
       passing += cofs::check_layout(l).ok();
     }
-    spdlog::info("synthesised {} {} rooms: {:.2f} objects per room, {:.1f}% pass every rule", rooms.size(), rt.name,
+    spdlog::info("synthesised {} {} rooms: {:.2f} objects per room, {:.1f}% pass every rule",
+                 rooms.size(), rt.name,
                  static_cast<double>(objects) / static_cast<double>(rooms.size()),
                  100.0 * static_cast<double>(passing) / static_cast<double>(rooms.size()));
     cofs::SplitFractions fr;
@@ -60,6 +65,7 @@ cofs::cli::Runner setup_synth(CLI::App& app) {
   };
 }
 
-COFS_COMMAND("synth", "Write the built-in synthetic dataset of a room type (ATISS format)", setup_synth);
+COFS_COMMAND("synth", "Write the built-in synthetic dataset of a room type (ATISS format)",
+             setup_synth);
 
 }  // namespace

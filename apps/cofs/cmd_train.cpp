@@ -43,11 +43,13 @@ COFS_COMMAND("train", "Train a COFS model on an ATISS-format dataset", [](CLI::A
   app.add_option("--device", a->device, "cpu, cuda, cuda:N")->capture_default_str();
   app.add_option("--seed", a->seed, "overrides training.seed")->check(cofs::cli::non_negative());
   app.add_option("--max-steps", a->max_steps, "overrides training.max_steps");
-  app.add_option("--dist-store", a->dist.store,
-                 "distributed runs (RANK/WORLD_SIZE or Slurm variables set): rendezvous through tcp "
-                 "(MASTER_ADDR:MASTER_PORT) or file:PATH on a shared disk")
+  app.add_option(
+         "--dist-store", a->dist.store,
+         "distributed runs (RANK/WORLD_SIZE or Slurm variables set): rendezvous through tcp "
+         "(MASTER_ADDR:MASTER_PORT) or file:PATH on a shared disk")
       ->capture_default_str();
-  app.add_option("--dist-timeout", a->dist.timeout_s, "seconds a rendezvous or collective may wait for the others")
+  app.add_option("--dist-timeout", a->dist.timeout_s,
+                 "seconds a rendezvous or collective may wait for the others")
       ->capture_default_str();
   return [a]() {
     a->dist.validate();

@@ -31,7 +31,7 @@ struct Registrar {
 
 // Options shared by every command (set by main before the runner is called).
 struct GlobalOptions {
-  int threads = 0;   // 0 = all cores
+  int threads = 0;  // 0 = all cores
   std::string log_level = "info";
 };
 GlobalOptions& global_options();

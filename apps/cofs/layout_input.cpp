@@ -19,13 +19,15 @@ namespace fs = std::filesystem;
 
 std::string lower_extension(const fs::path& p) {
   std::string e = p.extension().string();
-  std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  std::transform(e.begin(), e.end(), e.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
   return e;
 }
 
 std::string guess_room_type(const std::string& name) {
   std::string n = name;
-  std::transform(n.begin(), n.end(), n.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  std::transform(n.begin(), n.end(), n.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
   for (const auto& rt : all_room_types()) {
     if (rt.name == n) return rt.name;
   }
@@ -54,11 +56,13 @@ LayoutInput read_layout_input(const std::string& path, const std::string& room_t
   fs::path npz;
   if (fs::is_directory(p, ec)) {
     npz = p / "boxes.npz";
-    if (!fs::exists(npz, ec)) throw InputError(path + ": a folder without boxes.npz (not an ATISS room folder)");
+    if (!fs::exists(npz, ec))
+      throw InputError(path + ": a folder without boxes.npz (not an ATISS room folder)");
   } else if (ext == ".npz") {
     npz = p;
   } else {
-    throw InputError(path + ": unknown input type '" + ext + "' (expected a scene .json, an ATISS room folder or "
+    throw InputError(path + ": unknown input type '" + ext +
+                     "' (expected a scene .json, an ATISS room folder or "
                      "boxes.npz)");
   }
   const fs::path stats = fs::absolute(npz).parent_path().parent_path() / "dataset_stats.txt";
@@ -72,14 +76,17 @@ LayoutInput read_layout_input(const std::string& path, const std::string& room_t
   } else {
     const Npz z = read_npz(npz);
     const auto it = z.find("scene_type");
-    const std::string scene_type = it == z.end() ? "" : it->second.to_string(npz.string() + ": scene_type");
+    const std::string scene_type =
+        it == z.end() ? "" : it->second.to_string(npz.string() + ": scene_type");
     rt_name = guess_room_type(scene_type);
     if (rt_name.empty()) {
       throw InputError(npz.string() + ": no dataset_stats.txt in " + stats.parent_path().string() +
-                       " and the scene_type '" + scene_type + "' is no built-in room type: pass --room-type");
+                       " and the scene_type '" + scene_type +
+                       "' is no built-in room type: pass --room-type");
     }
     in.class_labels = room_type(rt_name).class_labels();
-    spdlog::info("{}: no dataset_stats.txt beside the room; using the built-in {} class list", path, rt_name);
+    spdlog::info("{}: no dataset_stats.txt beside the room; using the built-in {} class list", path,
+                 rt_name);
   }
   in.layout = read_atiss_room(npz, in.class_labels, &in.info);
   in.atiss = true;

@@ -13,9 +13,9 @@ namespace cofs::cli {
 
 struct LayoutInput {
   Layout layout;
-  bool atiss = false;                    // read from boxes.npz
-  AtissRoomInfo info;                    // ATISS metadata (atiss only)
-  std::vector<std::string> class_labels; // the class list the room was read with
+  bool atiss = false;                     // read from boxes.npz
+  AtissRoomInfo info;                     // ATISS metadata (atiss only)
+  std::vector<std::string> class_labels;  // the class list the room was read with
 };
 
 // ATISS class labels come from dataset_stats.txt in the room folder's parent if present,

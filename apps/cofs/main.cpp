@@ -40,12 +40,15 @@ int main(int argc, char** argv) {
   spdlog::set_default_logger(spdlog::stderr_color_mt("cofs"));
   spdlog::set_pattern("[%H:%M:%S] %^%l%$ %v");
 
-  CLI::App app{"cofs: controllable furniture layout synthesis (COFS) -- synthesize, train, "
-               "sample, evaluate"};
+  CLI::App app{
+      "cofs: controllable furniture layout synthesis (COFS) -- synthesize, train, "
+      "sample, evaluate"};
   app.require_subcommand(1);
   auto& g = cli::global_options();
-  app.add_option("--threads", g.threads, "CPU threads for torch (0 = all cores)")->capture_default_str();
-  app.add_option("--log-level", g.log_level, "trace, debug, info, warn, error")->capture_default_str();
+  app.add_option("--threads", g.threads, "CPU threads for torch (0 = all cores)")
+      ->capture_default_str();
+  app.add_option("--log-level", g.log_level, "trace, debug, info, warn, error")
+      ->capture_default_str();
 
   auto& cmds = cli::commands();
   std::sort(cmds.begin(), cmds.end(), [](const auto& a, const auto& b) { return a.name < b.name; });

@@ -101,7 +101,8 @@ std::unique_ptr<FileBatch> open_output(const OutputArgs& a) {
 
 std::vector<std::string> write_layouts(const std::vector<Layout>& layouts, const OutputArgs& a,
                                        const std::string& stem, FileBatch& batch,
-                                       FurnitureCatalog* furniture, const std::vector<int64_t>* indices) {
+                                       FurnitureCatalog* furniture,
+                                       const std::vector<int64_t>* indices) {
   if (indices != nullptr && indices->size() != layouts.size()) {
     throw std::logic_error("write_layouts: " + std::to_string(indices->size()) + " indices for " +
                            std::to_string(layouts.size()) + " layouts");

@@ -28,13 +28,14 @@ struct SamplingArgs {
   uint64_t seed = 1;
   double temperature = 1.0;
   std::string refresh = "token";
-  int max_retries = kDefaultGuardRetries;  // the plausibility guard, on by default; 0 = the paper's raw sampler
+  int max_retries =
+      kDefaultGuardRetries;  // the plausibility guard, on by default; 0 = the paper's raw sampler
   bool no_orientation_guard = false;  // the guard checks collisions and the floor only
 };
 
 struct OutputArgs {
-  std::string out;  // folder
-  bool glb = false;  // also implied by furniture.future
+  std::string out;          // folder
+  bool glb = false;         // also implied by furniture.future
   FurnitureArgs furniture;  // --future options, where the command adds them
   bool no_png = false;
   int png_size = 768;

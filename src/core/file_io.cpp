@@ -7,8 +7,8 @@
 #include <cctype>
 #include <cerrno>
 #include <cstring>
-#include <limits>
 #include <fstream>
+#include <limits>
 #include <random>
 #include <sstream>
 #include <stdexcept>
@@ -27,10 +27,12 @@ std::string unique_suffix() {
 }
 
 // True unless `suffix` (what follows ".tmp-" in a temporary's name) starts with the pid
-// of a live process: us, or another writer. Names without a pid are leftovers of an older naming scheme.
+// of a live process: us, or another writer. Names without a pid are leftovers of an older naming
+// scheme.
 bool writer_is_gone(const std::string& suffix) {
   size_t digits = 0;
-  while (digits < suffix.size() && digits < 10 && std::isdigit(static_cast<unsigned char>(suffix[digits]))) {
+  while (digits < suffix.size() && digits < 10 &&
+         std::isdigit(static_cast<unsigned char>(suffix[digits]))) {
     ++digits;
   }
   if (digits == 0 || (digits < suffix.size() && suffix[digits] != '-')) return true;
@@ -156,7 +158,8 @@ FileBatch::FileBatch(fs::path folder) : folder_(std::move(folder)) {
   const fs::path parent = parent_of(folder_);
   for (fs::path p = parent; !p.empty(); p = p.parent_path()) {  // a file in the way
     if (fs::exists(p, ec)) {
-      if (!fs::is_directory(p, ec)) throw_input_error(folder_.string(), p.string() + " is not a folder");
+      if (!fs::is_directory(p, ec))
+        throw_input_error(folder_.string(), p.string() + " is not a folder");
       break;
     }
     if (p == p.parent_path()) break;
@@ -189,7 +192,8 @@ std::vector<fs::path> FileBatch::commit() {
   for (const auto& name : names_) {
     if (!fs::exists(staging_ / name, ec)) continue;  // staged but not written: nothing to move
     const fs::path dest = folder_ / name;
-    if (fs::exists(fs::symlink_status(dest, ec)) && !fs::is_regular_file(fs::symlink_status(dest, ec))) {
+    if (fs::exists(fs::symlink_status(dest, ec)) &&
+        !fs::is_regular_file(fs::symlink_status(dest, ec))) {
       throw_input_error(dest.string(), "is in the way (not a regular file); nothing was written");
     }
     written.push_back(name);
@@ -197,7 +201,8 @@ std::vector<fs::path> FileBatch::commit() {
   // Files the batch replaces are first moved aside into `backup`, so that a failed move
   // puts the folder back exactly as it was. Its name is not a temporary's: were the
   // process killed between the two renames, the old file stays there, never cleaned away.
-  const fs::path backup = parent_of(folder_) / ("." + name_of(folder_) + ".replaced-" + unique_suffix());
+  const fs::path backup =
+      parent_of(folder_) / ("." + name_of(folder_) + ".replaced-" + unique_suffix());
   struct Move {
     fs::path dest;
     bool replaced = false;

@@ -35,7 +35,9 @@ Progress::~Progress() {
   if (!finished_ && tty_ && done_ > 0) std::fputc('\n', stderr);
 }
 
-bool Progress::stderr_is_tty() { return ::isatty(STDERR_FILENO) == 1; }
+bool Progress::stderr_is_tty() {
+  return ::isatty(STDERR_FILENO) == 1;
+}
 
 double Progress::elapsed_s() const {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
@@ -46,7 +48,9 @@ double Progress::rate() const {
   return e > 0 ? static_cast<double>(done_) / e : 0.0;
 }
 
-void Progress::update(int64_t n, const std::string& info) { set(done_ + n, info); }
+void Progress::update(int64_t n, const std::string& info) {
+  set(done_ + n, info);
+}
 
 void Progress::set(int64_t done, const std::string& info) {
   done_ = done;
@@ -83,8 +87,7 @@ void Progress::draw(bool force) {
   } else {
     std::fprintf(stderr, "%s: %lld/%lld (%.0f%%) %.1f/s elapsed %s ETA %s %s\n", label_.c_str(),
                  static_cast<long long>(done_), static_cast<long long>(total_), frac * 100.0, r,
-                 format_duration(elapsed_s()).c_str(), format_duration(eta).c_str(),
-                 info_.c_str());
+                 format_duration(elapsed_s()).c_str(), format_duration(eta).c_str(), info_.c_str());
   }
   std::fflush(stderr);
 }

@@ -19,7 +19,9 @@ constexpr uint64_t splitmix64_finalise(uint64_t z) {
 }
 
 // The SplitMix64 value of state x: splitmix64_finalise(x + gamma).
-constexpr uint64_t splitmix64(uint64_t x) { return splitmix64_finalise(x + kSplitMixGamma); }
+constexpr uint64_t splitmix64(uint64_t x) {
+  return splitmix64_finalise(x + kSplitMixGamma);
+}
 
 // The counter-based generator: the value of `state`, then advances it by gamma.
 inline uint64_t splitmix64_next(uint64_t& state) {

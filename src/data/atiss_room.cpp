@@ -23,7 +23,6 @@ namespace {
 constexpr int kMaskSize = 256;
 constexpr int64_t kMaxLayoutSide = 4096;  // room_layout: ATISS writes 256 x 256
 
-
 class RoomReader {
  public:
   RoomReader(const Npz& z, std::string where) : z_(z), where_(std::move(where)) {}
@@ -95,8 +94,10 @@ void check_room_shapes(const RoomReader& r, int64_t C) {
   const NpyArray& an = r.need("angles");
   r.shape("translations", r.need("translations"), {L, 3}, "(" + Ls + ", 3)");
   r.shape("sizes", r.need("sizes"), {L, 3}, "(" + Ls + ", 3)");
-  if (an.shape.size() == 1) r.shape("angles", an, {L}, "(" + Ls + ", 1)");
-  else r.shape("angles", an, {L, 1}, "(" + Ls + ", 1)");
+  if (an.shape.size() == 1)
+    r.shape("angles", an, {L}, "(" + Ls + ", 1)");
+  else
+    r.shape("angles", an, {L, 1}, "(" + Ls + ", 1)");
   r.shape("floor_plan_vertices", r.need("floor_plan_vertices"), {-1, 3}, "(V, 3)");
   r.shape("floor_plan_faces", r.need("floor_plan_faces"), {-1, 3}, "(F, 3)");
   r.shape("floor_plan_centroid", r.need("floor_plan_centroid"), {3}, "(3,)");
@@ -131,15 +132,17 @@ std::string encode_gray_png(const std::vector<uint8_t>& pixels, int width, int h
 
 }  // namespace
 
-Layout read_atiss_room(const std::filesystem::path& path, const std::vector<std::string>& class_labels,
-                       AtissRoomInfo* info) {
+Layout read_atiss_room(const std::filesystem::path& path,
+                       const std::vector<std::string>& class_labels, AtissRoomInfo* info) {
   std::error_code ec;
   const std::filesystem::path npz_path =
       std::filesystem::is_directory(path, ec) ? path / "boxes.npz" : path;
   const std::string where = npz_path.string();
   // Object types are the class labels without the trailing "start" / "end" tokens.
   size_t n_types = class_labels.size();
-  while (n_types > 0 && (class_labels[n_types - 1] == "start" || class_labels[n_types - 1] == "end")) --n_types;
+  while (n_types > 0 &&
+         (class_labels[n_types - 1] == "start" || class_labels[n_types - 1] == "end"))
+    --n_types;
   const int64_t C = static_cast<int64_t>(class_labels.size());
 
   // Keys, shapes and the object count L are checked from the .npy headers,
@@ -180,18 +183,20 @@ Layout read_atiss_room(const std::filesystem::path& path, const std::vector<std:
       }
     }
     if (best >= static_cast<int64_t>(n_types)) {
-      r.fail("class_labels", rs + " is the '" + class_labels[static_cast<size_t>(best)] +
-                                 "' token, not an object");
+      r.fail("class_labels",
+             rs + " is the '" + class_labels[static_cast<size_t>(best)] + "' token, not an object");
     }
     Object& o = out.objects[static_cast<size_t>(i)];
     o.label = class_labels[static_cast<size_t>(best)];
-    o.position = {t[static_cast<size_t>(3 * i)], t[static_cast<size_t>(3 * i + 1)], t[static_cast<size_t>(3 * i + 2)]};
-    o.half_size = {s[static_cast<size_t>(3 * i)], s[static_cast<size_t>(3 * i + 1)], s[static_cast<size_t>(3 * i + 2)]};
+    o.position = {t[static_cast<size_t>(3 * i)], t[static_cast<size_t>(3 * i + 1)],
+                  t[static_cast<size_t>(3 * i + 2)]};
+    o.half_size = {s[static_cast<size_t>(3 * i)], s[static_cast<size_t>(3 * i + 1)],
+                   s[static_cast<size_t>(3 * i + 2)]};
     o.yaw = a[static_cast<size_t>(i)];
     for (int k = 0; k < 3; ++k) {
       if (!(s[static_cast<size_t>(3 * i + k)] > 0.0f)) {
-        r.fail("sizes", rs + " has the half size " + std::to_string(s[static_cast<size_t>(3 * i + k)]) +
-                            " (must be > 0)");
+        r.fail("sizes", rs + " has the half size " +
+                            std::to_string(s[static_cast<size_t>(3 * i + k)]) + " (must be > 0)");
       }
     }
   }
@@ -210,7 +215,8 @@ Layout read_atiss_room(const std::filesystem::path& path, const std::vector<std:
   for (size_t i = 0; i < verts.size(); ++i) verts[i] = {vv[3 * i], vv[3 * i + 1], vv[3 * i + 2]};
   std::vector<std::array<int64_t, 3>> faces(fi.size() / 3);
   for (size_t i = 0; i < faces.size(); ++i) faces[i] = {fi[3 * i], fi[3 * i + 1], fi[3 * i + 2]};
-  const Vec3 centroid{static_cast<float>(cc[0]), static_cast<float>(cc[1]), static_cast<float>(cc[2])};
+  const Vec3 centroid{static_cast<float>(cc[0]), static_cast<float>(cc[1]),
+                      static_cast<float>(cc[2])};
   try {
     out.floor = FloorPlan::from_triangles(verts, faces, centroid);
   } catch (const InputError& e) {
@@ -241,7 +247,9 @@ void write_atiss_room(const std::filesystem::path& room_dir, const Layout& layou
   }
   if (layout.floor.empty()) throw_input_error(where, "the layout has no floor plan");
   size_t n_types = class_labels.size();
-  while (n_types > 0 && (class_labels[n_types - 1] == "start" || class_labels[n_types - 1] == "end")) --n_types;
+  while (n_types > 0 &&
+         (class_labels[n_types - 1] == "start" || class_labels[n_types - 1] == "end"))
+    --n_types;
   std::map<std::string, size_t> index;
   for (size_t k = 0; k < n_types; ++k) index.emplace(class_labels[k], k);
 
@@ -281,8 +289,9 @@ void write_atiss_room(const std::filesystem::path& room_dir, const Layout& layou
   auto strings_or_empty = [&](const std::vector<std::string>& v, const char* key) {
     if (v.empty()) return NpyArray::from_strings(std::vector<std::string>(L), {Li});
     if (v.size() != L) {
-      throw std::invalid_argument(where + ": AtissRoomInfo::" + key + " has " + std::to_string(v.size()) +
-                                  " entries for " + std::to_string(L) + " objects");
+      throw std::invalid_argument(where + ": AtissRoomInfo::" + key + " has " +
+                                  std::to_string(v.size()) + " entries for " + std::to_string(L) +
+                                  " objects");
     }
     return NpyArray::from_strings(v, {Li});
   };

@@ -18,10 +18,10 @@
 namespace cofs {
 
 struct AtissRoomInfo {
-  std::string scene_id;    // e.g. "MasterBedroom-28057"
-  std::string scene_uid;   // json_path + "_" + scene_id
-  std::string json_path;   // house JSON basename
-  std::string scene_type;  // lower-cased room type
+  std::string scene_id;                 // e.g. "MasterBedroom-28057"
+  std::string scene_uid;                // json_path + "_" + scene_id
+  std::string json_path;                // house JSON basename
+  std::string scene_type;               // lower-cased room type
   std::vector<std::string> uids, jids;  // per object ("" when unknown)
   // write only, optional: the floor mesh to store as floor_plan_vertices / faces (world
   // coordinates) and floor_plan_centroid, as ATISS stores the raw Floor meshes of a
@@ -34,8 +34,7 @@ struct AtissRoomInfo {
 
 // `path` is the room folder or its boxes.npz. `class_labels` as in dataset_stats.
 Layout read_atiss_room(const std::filesystem::path& path,
-                       const std::vector<std::string>& class_labels,
-                       AtissRoomInfo* info = nullptr);
+                       const std::vector<std::string>& class_labels, AtissRoomInfo* info = nullptr);
 
 // Writes <room_dir>/boxes.npz and <room_dir>/room_mask.png. `room_side` sets the
 // room_layout window (the room type's). Objects whose label is not in class_labels

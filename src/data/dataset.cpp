@@ -6,10 +6,10 @@
 #include <cmath>
 #include <set>
 
-#include "core/seed.h"
 #include "core/error.h"
 #include "core/file_io.h"
 #include "core/progress.h"
+#include "core/seed.h"
 #include "data/atiss_room.h"
 #include "layout/room_type.h"
 
@@ -19,7 +19,8 @@ namespace {
 
 std::string_view trim(std::string_view s) {
   while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
-  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r')) s.remove_suffix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r'))
+    s.remove_suffix(1);
   return s;
 }
 
@@ -37,7 +38,6 @@ std::string instance_id_of(const std::string& dirname) {
   return dirname.substr(a + 1, b == std::string::npos ? std::string::npos : b - a - 1);
 }
 
-
 bool valid_name_part(const std::string& s) {
   if (s.empty() || s == "." || s == "..") return false;
   return std::none_of(s.begin(), s.end(), [](char c) {
@@ -47,7 +47,8 @@ bool valid_name_part(const std::string& s) {
 
 }  // namespace
 
-std::map<std::string, std::string> parse_split_csv(std::string_view text, const std::string& where) {
+std::map<std::string, std::string> parse_split_csv(std::string_view text,
+                                                   const std::string& where) {
   std::map<std::string, std::string> out;
   size_t line_no = 0, pos = 0;
   while (pos < text.size()) {
@@ -60,16 +61,19 @@ std::map<std::string, std::string> parse_split_csv(std::string_view text, const 
     const std::string at = "line " + std::to_string(line_no);
     const size_t comma = line.find(',');
     if (comma == std::string_view::npos || line.find(',', comma + 1) != std::string_view::npos) {
-      throw_input_error(where, at + ": expected \"instanceid,split\", got \"" + std::string(line.substr(0, 80)) + "\"");
+      throw_input_error(where, at + ": expected \"instanceid,split\", got \"" +
+                                   std::string(line.substr(0, 80)) + "\"");
     }
     const std::string id(trim(line.substr(0, comma)));
     const std::string split(trim(line.substr(comma + 1)));
     if (id.empty() || split.empty()) {
-      throw_input_error(where, at + ": empty " + std::string(id.empty() ? "instance id" : "split name"));
+      throw_input_error(where,
+                        at + ": empty " + std::string(id.empty() ? "instance id" : "split name"));
     }
     const auto [it, inserted] = out.emplace(id, split);
     if (!inserted && it->second != split) {
-      throw_input_error(where, at + ": instance id '" + id + "' is in both '" + it->second + "' and '" + split + "'");
+      throw_input_error(where, at + ": instance id '" + id + "' is in both '" + it->second +
+                                   "' and '" + split + "'");
     }
   }
   return out;
@@ -98,12 +102,15 @@ Dataset Dataset::open(const std::filesystem::path& dir, const DatasetOptions& op
     } else {
       std::vector<std::string> found;
       for (const auto& e : fs::directory_iterator(dir, ec)) {
-        if (e.is_regular_file(ec) && e.path().extension() == ".csv") found.push_back(e.path().filename().string());
+        if (e.is_regular_file(ec) && e.path().extension() == ".csv")
+          found.push_back(e.path().filename().string());
       }
       std::sort(found.begin(), found.end());
-      if (found.empty()) throw_input_error(where, "missing split CSV (no splits.csv or other *.csv file)");
+      if (found.empty())
+        throw_input_error(where, "missing split CSV (no splits.csv or other *.csv file)");
       if (found.size() > 1) {
-        throw_input_error(where, "several split CSVs (" + join(found) + "): name one with the split_csv option");
+        throw_input_error(
+            where, "several split CSVs (" + join(found) + "): name one with the split_csv option");
       }
       csv = dir / found[0];
     }
@@ -141,8 +148,9 @@ Dataset Dataset::open(const std::filesystem::path& dir, const DatasetOptions& op
   }
   if (rooms.empty()) {
     throw_input_error(where, "no room folders in the splits " + join(opts.splits) + " (" +
-                                 std::to_string(n_folders) + " folders, " + std::to_string(split_of.size()) +
-                                 " ids in " + csv.filename().string() + ")");
+                                 std::to_string(n_folders) + " folders, " +
+                                 std::to_string(split_of.size()) + " ids in " +
+                                 csv.filename().string() + ")");
   }
   std::sort(rooms.begin(), rooms.end());
   d.rooms_.reserve(rooms.size());
@@ -156,7 +164,8 @@ Dataset Dataset::open(const std::filesystem::path& dir, const DatasetOptions& op
 
 Layout Dataset::load(size_t i) const {
   if (i >= rooms_.size()) {
-    throw std::out_of_range("Dataset::load: index " + std::to_string(i) + " >= " + std::to_string(rooms_.size()));
+    throw std::out_of_range("Dataset::load: index " + std::to_string(i) +
+                            " >= " + std::to_string(rooms_.size()));
   }
   Layout l = read_atiss_room(room_path(i) / "boxes.npz", stats_.class_labels);
   if (!stats_.room_type.empty()) l.room_type = stats_.room_type;
@@ -169,9 +178,11 @@ void write_dataset(const std::filesystem::path& out, const std::vector<Layout>& 
   const std::string where = out.string();
   const RoomType& rt = room_type(room_type_name);
   if (rooms.empty()) throw_input_error(where, "no rooms to write");
-  if (!(fractions.train >= 0 && fractions.val >= 0 && fractions.train + fractions.val <= 1.0 + 1e-9)) {
-    throw_input_error(where, "bad split fractions train " + std::to_string(fractions.train) + ", val " +
-                                 std::to_string(fractions.val) + " (need >= 0 with a sum <= 1)");
+  if (!(fractions.train >= 0 && fractions.val >= 0 &&
+        fractions.train + fractions.val <= 1.0 + 1e-9)) {
+    throw_input_error(where, "bad split fractions train " + std::to_string(fractions.train) +
+                                 ", val " + std::to_string(fractions.val) +
+                                 " (need >= 0 with a sum <= 1)");
   }
   if (!valid_name_part(basename)) {
     throw_input_error(where, "bad basename '" + basename + "' (non-empty, no '_', '/', ',')");
@@ -183,7 +194,8 @@ void write_dataset(const std::filesystem::path& out, const std::vector<Layout>& 
       throw_input_error(where, "room " + std::to_string(i) + ": bad scene_id '" + id +
                                    "' (non-empty, no '_', '/', ',')");
     }
-    if (!ids.insert(id).second) throw_input_error(where, "room " + std::to_string(i) + ": duplicate scene_id '" + id + "'");
+    if (!ids.insert(id).second)
+      throw_input_error(where, "room " + std::to_string(i) + ": duplicate scene_id '" + id + "'");
   }
 
   // Deterministic split: a seeded Fisher-Yates permutation, then train, val, test.
@@ -203,7 +215,8 @@ void write_dataset(const std::filesystem::path& out, const std::vector<Layout>& 
   for (size_t i = 0; i < n; ++i) {
     if (split[i] != "test") train_val.push_back(rooms[i]);
   }
-  if (train_val.empty()) throw_input_error(where, "no room falls in train or val: the statistics need some");
+  if (train_val.empty())
+    throw_input_error(where, "no room falls in train or val: the statistics need some");
   DatasetStats stats;
   try {
     stats = DatasetStats::compute(train_val, rt.object_types, rt.name);

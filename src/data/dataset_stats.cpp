@@ -37,7 +37,8 @@ float AttrBounds::denormalize(int attr, float unit) const {
 }
 
 bool AttrBounds::contains(int attr, float value, float tol) const {
-  return value >= lo[static_cast<size_t>(attr)] - tol && value <= hi[static_cast<size_t>(attr)] + tol;
+  return value >= lo[static_cast<size_t>(attr)] - tol &&
+         value <= hi[static_cast<size_t>(attr)] + tol;
 }
 
 // ---------------------------------------------------------------- DatasetStats
@@ -86,8 +87,9 @@ DatasetStats DatasetStats::compute(const std::vector<Layout>& rooms,
       const Object& o = room.objects[i];
       const auto it = s.count_furniture.find(o.label);
       if (it == s.count_furniture.end()) {
-        throw InputError("room " + std::to_string(r) + (room.scene_id.empty() ? "" : " (" + room.scene_id + ")") +
-                         ": object " + std::to_string(i) + " has the unknown class '" + o.label + "'");
+        throw InputError("room " + std::to_string(r) +
+                         (room.scene_id.empty() ? "" : " (" + room.scene_id + ")") + ": object " +
+                         std::to_string(i) + " has the unknown class '" + o.label + "'");
       }
       ++it->second;
       ++total;
@@ -97,12 +99,16 @@ DatasetStats DatasetStats::compute(const std::vector<Layout>& rooms,
           throw InputError("room " + std::to_string(r) + ": object " + std::to_string(i) + ": " +
                            attr_name(k) + " is not finite");
         }
-        b.lo[static_cast<size_t>(k)] = std::min(b.lo[static_cast<size_t>(k)], v[static_cast<size_t>(k)]);
-        b.hi[static_cast<size_t>(k)] = std::max(b.hi[static_cast<size_t>(k)], v[static_cast<size_t>(k)]);
+        b.lo[static_cast<size_t>(k)] =
+            std::min(b.lo[static_cast<size_t>(k)], v[static_cast<size_t>(k)]);
+        b.hi[static_cast<size_t>(k)] =
+            std::max(b.hi[static_cast<size_t>(k)], v[static_cast<size_t>(k)]);
       }
     }
   }
-  if (total == 0) throw InputError("dataset statistics: no objects in " + std::to_string(rooms.size()) + " rooms");
+  if (total == 0)
+    throw InputError("dataset statistics: no objects in " + std::to_string(rooms.size()) +
+                     " rooms");
   for (int k = 0; k < 3; ++k) {
     s.bounds_translations[static_cast<size_t>(k)] = b.lo[static_cast<size_t>(kTx + k)];
     s.bounds_translations[static_cast<size_t>(k + 3)] = b.hi[static_cast<size_t>(kTx + k)];
@@ -112,12 +118,14 @@ DatasetStats DatasetStats::compute(const std::vector<Layout>& rooms,
   s.bounds_angles = {b.lo[kYaw], b.hi[kYaw]};
 
   // Rank by descending count, ties by name (ATISS: Counter order sorted by -count).
-  std::vector<std::pair<std::string, int>> ranked(s.count_furniture.begin(), s.count_furniture.end());
+  std::vector<std::pair<std::string, int>> ranked(s.count_furniture.begin(),
+                                                  s.count_furniture.end());
   std::stable_sort(ranked.begin(), ranked.end(),
                    [](const auto& a, const auto& c) { return a.second > c.second; });
   for (size_t i = 0; i < ranked.size(); ++i) {
     s.class_order[ranked[i].first] = static_cast<int>(i);
-    s.class_frequencies[ranked[i].first] = static_cast<double>(ranked[i].second) / static_cast<double>(total);
+    s.class_frequencies[ranked[i].first] =
+        static_cast<double>(ranked[i].second) / static_cast<double>(total);
   }
   return s;
 }
@@ -157,7 +165,8 @@ class Reader {
     constexpr double kRoundsToMax = 3.4028235677973366e38;
     if (!(std::abs(d) < kRoundsToMax)) fail(key, "value " + v.dump() + " is not a finite float");
     constexpr float kMax = std::numeric_limits<float>::max();
-    return std::abs(d) > kMax ? std::copysign(kMax, static_cast<float>(d > 0 ? 1 : -1)) : static_cast<float>(d);
+    return std::abs(d) > kMax ? std::copysign(kMax, static_cast<float>(d > 0 ? 1 : -1))
+                              : static_cast<float>(d);
   }
 
   int integer(const json& v, const std::string& key) const {
@@ -173,11 +182,13 @@ class Reader {
   std::array<float, N> floats(const char* key) const {
     const json& v = need(key);
     if (!v.is_array() || v.size() != N) {
-      fail(key, "expected a list of " + std::to_string(N) + " numbers, got " +
-                    (v.is_array() ? std::to_string(v.size()) + " items" : std::string(v.type_name())));
+      fail(key,
+           "expected a list of " + std::to_string(N) + " numbers, got " +
+               (v.is_array() ? std::to_string(v.size()) + " items" : std::string(v.type_name())));
     }
     std::array<float, N> out{};
-    for (size_t i = 0; i < N; ++i) out[i] = number(v[i], std::string(key) + "[" + std::to_string(i) + "]");
+    for (size_t i = 0; i < N; ++i)
+      out[i] = number(v[i], std::string(key) + "[" + std::to_string(i) + "]");
     for (size_t i = 0; i < N / 2; ++i) {
       if (out[i] > out[i + N / 2]) {
         fail(key, "min " + std::to_string(out[i]) + " > max " + std::to_string(out[i + N / 2]) +
@@ -229,7 +240,8 @@ DatasetStats DatasetStats::parse(std::string_view json_text, const std::string& 
   } catch (const json::exception& e) {
     throw_input_error(where, std::string("invalid JSON: ") + e.what());
   }
-  if (!j.is_object()) throw_input_error(where, std::string("expected a JSON object, got ") + j.type_name());
+  if (!j.is_object())
+    throw_input_error(where, std::string("expected a JSON object, got ") + j.type_name());
   const Reader r(j, where);
   DatasetStats s;
   s.bounds_translations = r.floats<6>("bounds_translations");
@@ -245,23 +257,28 @@ DatasetStats DatasetStats::parse(std::string_view json_text, const std::string& 
   if (s.object_types != types) {
     r.fail("object_types", "differs from class_labels without \"start\", \"end\"");
   }
-  r.label_map("class_frequencies", types, [&](const std::string& k, const json& v, const std::string& key) {
-    const float f = r.number(v, key);
-    if (f < 0 || f > 1) r.fail(key, "frequency " + v.dump() + " is outside [0, 1]");
-    s.class_frequencies[k] = v.get<double>();
-  });
-  r.label_map("class_order", types, [&](const std::string& k, const json& v, const std::string& key) {
-    s.class_order[k] = r.integer(v, key);
-  });
-  r.label_map("count_furniture", types, [&](const std::string& k, const json& v, const std::string& key) {
-    s.count_furniture[k] = r.integer(v, key);
-  });
+  r.label_map("class_frequencies", types,
+              [&](const std::string& k, const json& v, const std::string& key) {
+                const float f = r.number(v, key);
+                if (f < 0 || f > 1) r.fail(key, "frequency " + v.dump() + " is outside [0, 1]");
+                s.class_frequencies[k] = v.get<double>();
+              });
+  r.label_map("class_order", types,
+              [&](const std::string& k, const json& v, const std::string& key) {
+                s.class_order[k] = r.integer(v, key);
+              });
+  r.label_map("count_furniture", types,
+              [&](const std::string& k, const json& v, const std::string& key) {
+                s.count_furniture[k] = r.integer(v, key);
+              });
   if (const auto it = j.find("room_type"); it != j.end() && !it->is_null()) {
-    if (!it->is_string()) r.fail("room_type", std::string("expected a string, got ") + it->type_name());
+    if (!it->is_string())
+      r.fail("room_type", std::string("expected a string, got ") + it->type_name());
     s.room_type = it->get<std::string>();
   }
   if (const auto it = j.find("object_counts"); it != j.end() && !it->is_null()) {
-    if (!it->is_array()) r.fail("object_counts", std::string("expected a list, got ") + it->type_name());
+    if (!it->is_array())
+      r.fail("object_counts", std::string("expected a list, got ") + it->type_name());
     for (size_t i = 0; i < it->size(); ++i) {
       s.object_counts.push_back(r.integer((*it)[i], "object_counts[" + std::to_string(i) + "]"));
     }
@@ -293,7 +310,8 @@ std::string DatasetStats::to_json() const {
   });
   ojson freq = ojson::object(), order = ojson::object(), count = ojson::object();
   for (const auto& k : ranked) {
-    if (const auto it = class_frequencies.find(k); it != class_frequencies.end()) freq[k] = it->second;
+    if (const auto it = class_frequencies.find(k); it != class_frequencies.end())
+      freq[k] = it->second;
     if (const auto it = class_order.find(k); it != class_order.end()) order[k] = it->second;
     if (const auto it = count_furniture.find(k); it != count_furniture.end()) count[k] = it->second;
   }
@@ -311,6 +329,8 @@ std::string DatasetStats::to_json() const {
   return j.dump() + "\n";
 }
 
-void DatasetStats::write(const std::filesystem::path& path) const { write_file_atomic(path, to_json()); }
+void DatasetStats::write(const std::filesystem::path& path) const {
+  write_file_atomic(path, to_json());
+}
 
 }  // namespace cofs

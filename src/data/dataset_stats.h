@@ -17,8 +17,8 @@ namespace cofs {
 struct AttrBounds {
   std::array<float, kNumAttrs> lo{};
   std::array<float, kNumAttrs> hi{};
-  float normalize(int attr, float value) const;    // clipped to [-1, 1]
-  float denormalize(int attr, float unit) const;   // unit clipped to [-1, 1]
+  float normalize(int attr, float value) const;   // clipped to [-1, 1]
+  float denormalize(int attr, float unit) const;  // unit clipped to [-1, 1]
   bool contains(int attr, float value, float tol = 1e-4f) const;
 };
 

@@ -46,46 +46,64 @@ const char kMagic[] = "\x93NUMPY";
 
 int64_t item_size(DType t, int64_t str_len) {
   switch (t) {
-    case DType::kF4: case DType::kI4: return 4;
-    case DType::kF8: case DType::kI8: return 8;
-    case DType::kU1: case DType::kB1: return 1;
-    case DType::kU: return 4 * str_len;
+    case DType::kF4:
+    case DType::kI4:
+      return 4;
+    case DType::kF8:
+    case DType::kI8:
+      return 8;
+    case DType::kU1:
+    case DType::kB1:
+      return 1;
+    case DType::kU:
+      return 4 * str_len;
   }
   return 0;
 }
 
 std::string descr_of(const NpyArray& a) {
   switch (a.dtype) {
-    case DType::kF4: return "<f4";
-    case DType::kF8: return "<f8";
-    case DType::kI4: return "<i4";
-    case DType::kI8: return "<i8";
-    case DType::kU1: return "|u1";
-    case DType::kB1: return "|b1";
-    case DType::kU: return "<U" + std::to_string(a.str_len);
+    case DType::kF4:
+      return "<f4";
+    case DType::kF8:
+      return "<f8";
+    case DType::kI4:
+      return "<i4";
+    case DType::kI8:
+      return "<i8";
+    case DType::kU1:
+      return "|u1";
+    case DType::kB1:
+      return "|b1";
+    case DType::kU:
+      return "<U" + std::to_string(a.str_len);
   }
   return "?";
 }
 
 const char* dtype_name(DType t) {
   switch (t) {
-    case DType::kF4: return "float32";
-    case DType::kF8: return "float64";
-    case DType::kI4: return "int32";
-    case DType::kI8: return "int64";
-    case DType::kU1: return "uint8";
-    case DType::kB1: return "bool";
-    case DType::kU: return "unicode string";
+    case DType::kF4:
+      return "float32";
+    case DType::kF8:
+      return "float64";
+    case DType::kI4:
+      return "int32";
+    case DType::kI8:
+      return "int64";
+    case DType::kU1:
+      return "uint8";
+    case DType::kB1:
+      return "bool";
+    case DType::kU:
+      return "unicode string";
   }
   return "?";
 }
 
-
 // Parses a numpy dtype string of the supported kinds; throws a message on failure.
 void parse_descr(const std::string& d, DType& t, int64_t& str_len, const std::string& where) {
-  auto fail = [&](const std::string& why) {
-    throw_input_error(where, "dtype '" + d + "' " + why);
-  };
+  auto fail = [&](const std::string& why) { throw_input_error(where, "dtype '" + d + "' " + why); };
   if (d.size() < 2) fail("is not supported (supported: <f4 <f8 <i4 <i8 |u1 |b1 <U)");
   const char order = d[0];
   const std::string code = d.substr(1);
@@ -173,7 +191,8 @@ class HeaderParser {
     ++p_;
   }
   void skip_ws() {
-    while (p_ < s_.size() && (s_[p_] == ' ' || s_[p_] == '\t' || s_[p_] == '\n' || s_[p_] == '\r')) ++p_;
+    while (p_ < s_.size() && (s_[p_] == ' ' || s_[p_] == '\t' || s_[p_] == '\n' || s_[p_] == '\r'))
+      ++p_;
   }
   bool word(std::string_view w) {
     if (s_.substr(p_, w.size()) == w) {
@@ -229,7 +248,8 @@ class HeaderParser {
       uint64_t x = 0;
       while (p_ < s_.size() && s_[p_] >= '0' && s_[p_] <= '9') {
         x = x * 10 + static_cast<uint64_t>(s_[p_++] - '0');
-        if (x > static_cast<uint64_t>(std::numeric_limits<int64_t>::max())) fail("number too large");
+        if (x > static_cast<uint64_t>(std::numeric_limits<int64_t>::max()))
+          fail("number too large");
       }
       if (at('L')) ++p_;  // Python 2 long literal
       v.i = neg ? -static_cast<int64_t>(x) : static_cast<int64_t>(x);
@@ -253,7 +273,9 @@ class HeaderParser {
 
 // ---------------------------------------------------------------- little-endian helpers
 
-uint16_t get16(const uint8_t* p) { return static_cast<uint16_t>(p[0] | (p[1] << 8)); }
+uint16_t get16(const uint8_t* p) {
+  return static_cast<uint16_t>(p[0] | (p[1] << 8));
+}
 uint32_t get32(const uint8_t* p) {
   return static_cast<uint32_t>(p[0]) | (static_cast<uint32_t>(p[1]) << 8) |
          (static_cast<uint32_t>(p[2]) << 16) | (static_cast<uint32_t>(p[3]) << 24);
@@ -285,7 +307,8 @@ struct NpyHeader {
 // `b` holds the first `n` bytes of a .npy of `total` bytes (n == total unless only a
 // prefix has been inflated yet); the data size the header implies must match `total`.
 NpyHeader parse_npy_header(const uint8_t* b, size_t n, uint64_t total, const std::string& where) {
-  if (n < 10 || std::memcmp(b, kMagic, 6) != 0) throw_input_error(where, "not a .npy file (bad magic)");
+  if (n < 10 || std::memcmp(b, kMagic, 6) != 0)
+    throw_input_error(where, "not a .npy file (bad magic)");
   const int major = b[6], minor = b[7];
   size_t header_len = 0, pre = 0;
   if (major == 1) {
@@ -302,13 +325,15 @@ NpyHeader parse_npy_header(const uint8_t* b, size_t n, uint64_t total, const std
   if (header_len > n - pre) {
     if (n < total) {
       throw_input_error(where, "npy header of " + std::to_string(header_len) +
-                                   " bytes is larger than the " + std::to_string(n - pre) + " supported");
+                                   " bytes is larger than the " + std::to_string(n - pre) +
+                                   " supported");
     }
     throw_input_error(where, "truncated .npy header (needs " + std::to_string(header_len) +
                                  " bytes, " + std::to_string(n - pre) + " present)");
   }
   const std::string_view text(reinterpret_cast<const char*>(b + pre), header_len);
-  if (major < 3 && std::any_of(text.begin(), text.end(), [](char c) { return static_cast<unsigned char>(c) >= 0x80; })) {
+  if (major < 3 && std::any_of(text.begin(), text.end(),
+                               [](char c) { return static_cast<unsigned char>(c) >= 0x80; })) {
     throw_input_error(where, "npy header has non-ASCII bytes (only allowed in version 3)");
   }
   HeaderParser parser(text, where);
@@ -317,25 +342,33 @@ NpyHeader parse_npy_header(const uint8_t* b, size_t n, uint64_t total, const std
   const PyValue* fortran = nullptr;
   const PyValue* shape = nullptr;
   for (const auto& [k, v] : dict) {
-    const PyValue** slot = k == "descr" ? &descr : k == "fortran_order" ? &fortran : k == "shape" ? &shape : nullptr;
+    const PyValue** slot = k == "descr"           ? &descr
+                           : k == "fortran_order" ? &fortran
+                           : k == "shape"         ? &shape
+                                                  : nullptr;
     if (!slot) throw_input_error(where, "npy header has an unexpected key '" + k + "'");
     if (*slot) throw_input_error(where, "npy header repeats the key '" + k + "'");
     *slot = &v;
   }
   if (!descr || !fortran || !shape) {
     throw_input_error(where, std::string("npy header lacks the key '") +
-                                 (!descr ? "descr" : !fortran ? "fortran_order" : "shape") + "'");
+                                 (!descr     ? "descr"
+                                  : !fortran ? "fortran_order"
+                                             : "shape") +
+                                 "'");
   }
   NpyHeader h;
   if (descr->kind == PyValue::kSeq) throw_input_error(where, "structured dtypes are not supported");
   if (descr->kind != PyValue::kStr) throw_input_error(where, "npy header: descr is not a string");
   parse_descr(descr->str, h.dtype, h.str_len, where);
-  if (fortran->kind != PyValue::kBool) throw_input_error(where, "npy header: fortran_order is not True/False");
+  if (fortran->kind != PyValue::kBool)
+    throw_input_error(where, "npy header: fortran_order is not True/False");
   if (shape->kind != PyValue::kSeq) throw_input_error(where, "npy header: shape is not a tuple");
   int64_t numel = 1;
   int dims_above_one = 0;
   for (const auto& d : shape->items) {
-    if (d.kind != PyValue::kInt || d.i < 0) throw_input_error(where, "npy header: shape has a bad dimension");
+    if (d.kind != PyValue::kInt || d.i < 0)
+      throw_input_error(where, "npy header: shape has a bad dimension");
     h.shape.push_back(d.i);
     if (d.i > 1) ++dims_above_one;
     if (d.i != 0 && numel > std::numeric_limits<int64_t>::max() / d.i) {
@@ -344,7 +377,8 @@ NpyHeader parse_npy_header(const uint8_t* b, size_t n, uint64_t total, const std
     numel *= d.i;
   }
   if (fortran->b && dims_above_one > 1) {
-    throw_input_error(where, "Fortran-order arrays are not supported (shape " + shape_str(h.shape) + ")");
+    throw_input_error(where,
+                      "Fortran-order arrays are not supported (shape " + shape_str(h.shape) + ")");
   }
   const int64_t isz = item_size(h.dtype, h.str_len);
   if (isz == 0 && numel > kMaxZeroSizeElements) {
@@ -412,17 +446,30 @@ std::vector<uint32_t> decode_utf8(const std::string& s) {
     const auto c = static_cast<unsigned char>(s[i]);
     int n = 0;
     uint32_t cp = 0, min = 0;
-    if (c < 0x80) { cp = c; n = 0; }
-    else if ((c & 0xE0) == 0xC0) { cp = c & 0x1F; n = 1; min = 0x80; }
-    else if ((c & 0xF0) == 0xE0) { cp = c & 0x0F; n = 2; min = 0x800; }
-    else if ((c & 0xF8) == 0xF0) { cp = c & 0x07; n = 3; min = 0x10000; }
-    else throw std::invalid_argument("invalid UTF-8 byte at offset " + std::to_string(i));
+    if (c < 0x80) {
+      cp = c;
+      n = 0;
+    } else if ((c & 0xE0) == 0xC0) {
+      cp = c & 0x1F;
+      n = 1;
+      min = 0x80;
+    } else if ((c & 0xF0) == 0xE0) {
+      cp = c & 0x0F;
+      n = 2;
+      min = 0x800;
+    } else if ((c & 0xF8) == 0xF0) {
+      cp = c & 0x07;
+      n = 3;
+      min = 0x10000;
+    } else
+      throw std::invalid_argument("invalid UTF-8 byte at offset " + std::to_string(i));
     if (n > 0 && i + static_cast<size_t>(n) >= s.size()) {
       throw std::invalid_argument("truncated UTF-8 sequence at offset " + std::to_string(i));
     }
     for (int k = 1; k <= n; ++k) {
       const auto cc = static_cast<unsigned char>(s[i + static_cast<size_t>(k)]);
-      if ((cc & 0xC0) != 0x80) throw std::invalid_argument("invalid UTF-8 sequence at offset " + std::to_string(i));
+      if ((cc & 0xC0) != 0x80)
+        throw std::invalid_argument("invalid UTF-8 sequence at offset " + std::to_string(i));
       cp = (cp << 6) | (cc & 0x3F);
     }
     if (cp < min || cp > 0x10FFFF || (cp >= 0xD800 && cp <= 0xDFFF)) {
@@ -442,7 +489,8 @@ std::vector<uint8_t> inflate_raw(const uint8_t* src, uint64_t src_len, uint64_t 
   const uint64_t cap = out_len + 1;
   std::vector<uint8_t> out(static_cast<size_t>(cap));
   z_stream zs{};
-  if (inflateInit2(&zs, -MAX_WBITS) != Z_OK) throw std::runtime_error(where + ": inflateInit2 failed");
+  if (inflateInit2(&zs, -MAX_WBITS) != Z_OK)
+    throw std::runtime_error(where + ": inflateInit2 failed");
   constexpr uint64_t kChunk = uint64_t{1} << 30;  // z_stream counts are 32-bit
   uint64_t in_done = 0, out_done = 0;
   int rc = Z_OK;
@@ -491,7 +539,8 @@ std::vector<uint8_t> inflate_prefix(const uint8_t* src, uint64_t src_len, uint64
                                     const std::string& where) {
   std::vector<uint8_t> out(static_cast<size_t>(want));
   z_stream zs{};
-  if (inflateInit2(&zs, -MAX_WBITS) != Z_OK) throw std::runtime_error(where + ": inflateInit2 failed");
+  if (inflateInit2(&zs, -MAX_WBITS) != Z_OK)
+    throw std::runtime_error(where + ": inflateInit2 failed");
   zs.next_in = const_cast<Bytef*>(src);
   zs.avail_in = static_cast<uInt>(std::min<uint64_t>(src_len, uint64_t{1} << 30));
   zs.next_out = out.data();
@@ -511,7 +560,8 @@ std::vector<uint8_t> inflate_prefix(const uint8_t* src, uint64_t src_len, uint64
 
 std::string deflate_raw(std::string_view src) {
   z_stream zs{};
-  if (deflateInit2(&zs, Z_DEFAULT_COMPRESSION, Z_DEFLATED, -MAX_WBITS, 8, Z_DEFAULT_STRATEGY) != Z_OK) {
+  if (deflateInit2(&zs, Z_DEFAULT_COMPRESSION, Z_DEFLATED, -MAX_WBITS, 8, Z_DEFAULT_STRATEGY) !=
+      Z_OK) {
     throw std::runtime_error("deflateInit2 failed");
   }
   std::string out;
@@ -541,7 +591,9 @@ std::string deflate_raw(std::string_view src) {
   return out;
 }
 
-uint32_t crc_of(const void* p, size_t n) { return crc32_of(p, n); }
+uint32_t crc_of(const void* p, size_t n) {
+  return crc32_of(p, n);
+}
 
 // ---------------------------------------------------------------- zip signatures (writing)
 
@@ -601,14 +653,23 @@ std::vector<Out> convert_numeric(const NpyArray& a, const std::string& what, boo
     case DType::kF4:
     case DType::kF8:
       if (!allow_float) {
-        throw_input_error(what, std::string("expected an integer array, got ") + dtype_name(a.dtype));
+        throw_input_error(what,
+                          std::string("expected an integer array, got ") + dtype_name(a.dtype));
       }
-      if (a.dtype == DType::kF4) copy_as(float{});
-      else copy_as(double{});
+      if (a.dtype == DType::kF4)
+        copy_as(float{});
+      else
+        copy_as(double{});
       break;
-    case DType::kI4: copy_as(int32_t{}); break;
-    case DType::kI8: copy_as(int64_t{}); break;
-    case DType::kU1: copy_as(uint8_t{}); break;
+    case DType::kI4:
+      copy_as(int32_t{});
+      break;
+    case DType::kI8:
+      copy_as(int64_t{});
+      break;
+    case DType::kU1:
+      copy_as(uint8_t{});
+      break;
     case DType::kB1:
       for (size_t i = 0; i < n; ++i) out[i] = static_cast<Out>(d[i] != 0);
       break;
@@ -633,7 +694,8 @@ std::vector<int64_t> NpyArray::to_int(const std::string& what) const {
 
 std::vector<std::string> NpyArray::to_strings(const std::string& what) const {
   if (dtype != DType::kU) {
-    throw_input_error(what, std::string("expected a unicode string array, got ") + dtype_name(dtype));
+    throw_input_error(what,
+                      std::string("expected a unicode string array, got ") + dtype_name(dtype));
   }
   check_consistent(*this, what);
   const size_t n = static_cast<size_t>(numel());
@@ -727,7 +789,9 @@ NpyArray NpyArray::from_strings(const std::vector<std::string>& v, std::vector<i
   return a;
 }
 
-NpyArray NpyArray::from_string(const std::string& s) { return from_strings({s}, {}); }
+NpyArray NpyArray::from_string(const std::string& s) {
+  return from_strings({s}, {});
+}
 
 // ---------------------------------------------------------------- .npy
 
@@ -750,8 +814,8 @@ NpyArray parse_npy(std::string_view bytes, const std::string& where) {
 
 std::string serialize_npy(const NpyArray& a) {
   check_consistent(a, "serialize_npy");
-  std::string dict = "{'descr': '" + descr_of(a) + "', 'fortran_order': False, 'shape': " +
-                     shape_str(a.shape) + ", }";
+  std::string dict = "{'descr': '" + descr_of(a) +
+                     "', 'fortran_order': False, 'shape': " + shape_str(a.shape) + ", }";
   // Pad with spaces and a final newline so the data starts 64-byte aligned (as numpy).
   const bool v2 = dict.size() + 1 + 10 > 0xffff;
   const size_t pre = v2 ? 12 : 10;
@@ -761,8 +825,10 @@ std::string serialize_npy(const NpyArray& a) {
   std::string out(kMagic, 6);
   out += static_cast<char>(v2 ? 2 : 1);
   out += '\0';
-  if (v2) put32(out, static_cast<uint32_t>(dict.size()));
-  else put16(out, static_cast<uint32_t>(dict.size()));
+  if (v2)
+    put32(out, static_cast<uint32_t>(dict.size()));
+  else
+    put16(out, static_cast<uint32_t>(dict.size()));
   out += dict;
   out.append(reinterpret_cast<const char*>(a.data.data()), a.data.size());
   return out;
@@ -800,7 +866,8 @@ Npz parse_npz(std::string_view bytes, const std::string& where, const NpzLimits&
     }
     if (headers.count(key)) throw_input_error(ewhere, "duplicate entry");
     const uint64_t data = zip_entry_data_offset(bytes, dir, entry, ewhere);
-    if (usize > kMaxEntryBytes) throw_input_error(ewhere, "entry too large (" + std::to_string(usize) + " bytes)");
+    if (usize > kMaxEntryBytes)
+      throw_input_error(ewhere, "entry too large (" + std::to_string(usize) + " bytes)");
     if (method == 0 && csize != usize) {
       throw_input_error(ewhere, "stored entry sizes differ (" + std::to_string(csize) + " vs " +
                                     std::to_string(usize) + ")");
@@ -840,8 +907,10 @@ Npz parse_npz(std::string_view bytes, const std::string& where, const NpzLimits&
   Npz out;
   for (Pending& p : pending) {
     if (p.raw.size() != p.usize) {
-      if (p.method == 0) p.raw.assign(p.data, p.data + p.usize);
-      else p.raw = inflate_raw(p.data, p.csize, p.usize, p.where);
+      if (p.method == 0)
+        p.raw.assign(p.data, p.data + p.usize);
+      else
+        p.raw = inflate_raw(p.data, p.csize, p.usize, p.where);
     }
     const uint32_t actual = crc_of(p.raw.data(), p.raw.size());
     if (actual != p.crc) {
@@ -868,15 +937,16 @@ std::string serialize_npz_impl(const Npz& arrays, bool compressed, bool force_zi
   const uint16_t kDate = (0 << 9) | (1 << 5) | 1;  // 1980-01-01, deterministic output
   for (const auto& [key, arr] : arrays) {
     const std::string npy = serialize_npy(arr);
-    Entry en{key + ".npy", crc_of(npy.data(), npy.size()), 0, npy.size(), out.size(),
-             static_cast<uint16_t>(compressed ? 8 : 0)};
+    Entry en{key + ".npy", crc_of(npy.data(), npy.size()),           0, npy.size(),
+             out.size(),   static_cast<uint16_t>(compressed ? 8 : 0)};
     if (en.name.size() > 0xffff) throw std::invalid_argument("npz: key too long: " + key);
     std::string deflated;
     if (compressed) deflated = deflate_raw(npy);
     const std::string& payload = compressed ? deflated : npy;
     en.csize = payload.size();
     const bool z64 = force_zip64 || en.usize >= 0xffffffffu || en.csize >= 0xffffffffu;
-    const bool utf8 = std::any_of(en.name.begin(), en.name.end(), [](char ch) { return static_cast<unsigned char>(ch) >= 0x80; });
+    const bool utf8 = std::any_of(en.name.begin(), en.name.end(),
+                                  [](char ch) { return static_cast<unsigned char>(ch) >= 0x80; });
     put32(out, kSigLocal);
     put16(out, z64 ? 45 : 20);
     put16(out, utf8 ? 0x0800 : 0);
@@ -904,7 +974,8 @@ std::string serialize_npz_impl(const Npz& arrays, bool compressed, bool force_zi
     const bool z64 = force_zip64 || en.usize >= 0xffffffffu || en.csize >= 0xffffffffu ||
                      en.offset >= 0xffffffffu;
     any64 = any64 || z64;
-    const bool utf8 = std::any_of(en.name.begin(), en.name.end(), [](char ch) { return static_cast<unsigned char>(ch) >= 0x80; });
+    const bool utf8 = std::any_of(en.name.begin(), en.name.end(),
+                                  [](char ch) { return static_cast<unsigned char>(ch) >= 0x80; });
     put32(out, kSigCentral);
     put16(out, 45);  // made by: MS-DOS attributes, spec 4.5
     put16(out, z64 ? 45 : 20);

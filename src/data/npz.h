@@ -19,17 +19,17 @@ enum class DType { kF4, kF8, kI4, kI8, kU1, kB1, kU };  // kU: fixed-width UTF-3
 
 struct NpyArray {
   DType dtype = DType::kF4;
-  std::vector<int64_t> shape;    // {} for a 0-d array
-  int64_t str_len = 0;           // characters per element for kU
-  std::vector<uint8_t> data;     // little-endian raw bytes (numeric) / UTF-32LE (kU)
+  std::vector<int64_t> shape;  // {} for a 0-d array
+  int64_t str_len = 0;         // characters per element for kU
+  std::vector<uint8_t> data;   // little-endian raw bytes (numeric) / UTF-32LE (kU)
 
-  int64_t numel() const;         // product of shape (1 for 0-d)
+  int64_t numel() const;  // product of shape (1 for 0-d)
   // Typed views; throw InputError naming `what` if the dtype does not fit.
-  std::vector<float> to_float(const std::string& what) const;     // from f4/f8/i4/i8/u1/b1
+  std::vector<float> to_float(const std::string& what) const;  // from f4/f8/i4/i8/u1/b1
   std::vector<double> to_double(const std::string& what) const;
-  std::vector<int64_t> to_int(const std::string& what) const;     // from i4/i8/u1/b1
+  std::vector<int64_t> to_int(const std::string& what) const;          // from i4/i8/u1/b1
   std::vector<std::string> to_strings(const std::string& what) const;  // from U (UTF-8 out)
-  std::string to_string(const std::string& what) const;           // 0-d or 1-element U
+  std::string to_string(const std::string& what) const;                // 0-d or 1-element U
 
   static NpyArray from_float(const std::vector<float>& v, std::vector<int64_t> shape);
   static NpyArray from_double(const std::vector<double>& v, std::vector<int64_t> shape);
@@ -66,6 +66,7 @@ std::string serialize_npz(const Npz& arrays, bool compressed = true);
 // they are written only where a size or offset needs them.
 std::string serialize_npz(const Npz& arrays, bool compressed, bool force_zip64);
 Npz read_npz(const std::filesystem::path& path, const NpzLimits& limits = {});
-void write_npz(const std::filesystem::path& path, const Npz& arrays, bool compressed = true);  // atomic
+void write_npz(const std::filesystem::path& path, const Npz& arrays,
+               bool compressed = true);  // atomic
 
 }  // namespace cofs

@@ -60,8 +60,10 @@ Communicator::Communicator(const LaunchEnv& env, const DistOptions& opts)
   opts.validate();
   if (!env.distributed()) return;
 #ifndef COFS_WITH_GLOO
-  throw InputError("this cofs was built without c10d Gloo (LibTorch's distributed headers were not found): "
-                   "it cannot join a run of " + std::to_string(env.world_size) + " processes");
+  throw InputError(
+      "this cofs was built without c10d Gloo (LibTorch's distributed headers were not found): "
+      "it cannot join a run of " +
+      std::to_string(env.world_size) + " processes");
 #else
   const auto timeout = std::chrono::milliseconds(static_cast<int64_t>(opts.timeout_s * 1000));
   impl_ = std::make_unique<Impl>();
@@ -87,11 +89,14 @@ Communicator::Communicator(const LaunchEnv& env, const DistOptions& opts)
       go->devices.push_back(c10d::ProcessGroupGloo::createDefaultDevice());
     }
     go->threads = 2;
-    impl_->group = c10::make_intrusive<c10d::ProcessGroupGloo>(impl_->store, env.rank, env.world_size, go);
+    impl_->group =
+        c10::make_intrusive<c10d::ProcessGroupGloo>(impl_->store, env.rank, env.world_size, go);
   } catch (const std::exception& e) {
-    throw DistError(env.describe() + ": rendezvous failed within " + std::to_string(opts.timeout_s) +
-                    " s (are all " + std::to_string(env.world_size) + " processes started, is " + env.master_addr +
-                    ":" + std::to_string(env.master_port) + " reachable?): " + first_line(e.what()));
+    throw DistError(env.describe() + ": rendezvous failed within " +
+                    std::to_string(opts.timeout_s) + " s (are all " +
+                    std::to_string(env.world_size) + " processes started, is " + env.master_addr +
+                    ":" + std::to_string(env.master_port) +
+                    " reachable?): " + first_line(e.what()));
   }
   spdlog::info("distributed: {} joined", env.describe());
 #endif
@@ -100,21 +105,22 @@ Communicator::Communicator(const LaunchEnv& env, const DistOptions& opts)
 #ifdef COFS_WITH_GLOO
 namespace {
 
-void wait_for(const c10::intrusive_ptr<c10d::Work>& work, const char* what, int rank, int world, double timeout_s) {
+void wait_for(const c10::intrusive_ptr<c10d::Work>& work, const char* what, int rank, int world,
+              double timeout_s) {
   try {
     work->wait(std::chrono::milliseconds(static_cast<int64_t>(timeout_s * 1000)));
   } catch (const std::exception& e) {
-    throw DistError(std::string(what) + " failed on rank " + std::to_string(rank) + " of " + std::to_string(world) +
-                    " (a process stopped, or did not answer within " + std::to_string(timeout_s) +
-                    " s): " + first_line(e.what()));
+    throw DistError(std::string(what) + " failed on rank " + std::to_string(rank) + " of " +
+                    std::to_string(world) + " (a process stopped, or did not answer within " +
+                    std::to_string(timeout_s) + " s): " + first_line(e.what()));
   }
 }
 
 // `tensors` (one dtype) flattened into one CPU tensor, `collective` started on it and
 // waited for (DistError on failure, naming `what`), the result copied back into place.
 template <typename Collective>
-void on_flat(const std::vector<at::Tensor>& tensors, const char* what, int rank, int world, double timeout_s,
-             Collective collective) {
+void on_flat(const std::vector<at::Tensor>& tensors, const char* what, int rank, int world,
+             double timeout_s, Collective collective) {
   std::vector<at::Tensor> parts;
   for (const auto& t : tensors) parts.push_back(t.detach().to(torch::kCPU).reshape({-1}));
   std::vector<at::Tensor> flat{torch::cat(parts)};
@@ -123,7 +129,8 @@ void on_flat(const std::vector<at::Tensor>& tensors, const char* what, int rank,
   } catch (const DistError&) {
     throw;
   } catch (const std::exception& e) {
-    throw DistError(std::string(what) + " failed on rank " + std::to_string(rank) + ": " + first_line(e.what()));
+    throw DistError(std::string(what) + " failed on rank " + std::to_string(rank) + ": " +
+                    first_line(e.what()));
   }
   int64_t off = 0;
   for (const auto& t : tensors) {
@@ -197,7 +204,8 @@ void Communicator::barrier() {
   } catch (const DistError&) {
     throw;
   } catch (const std::exception& e) {
-    throw DistError("barrier failed on rank " + std::to_string(rank_) + ": " + first_line(e.what()));
+    throw DistError("barrier failed on rank " + std::to_string(rank_) + ": " +
+                    first_line(e.what()));
   }
 #endif
 }

@@ -12,8 +12,9 @@ namespace {
 int parse_int(const char* name, const char* value, int lo, int hi) {
   const auto v = parse_integer_in(value, lo, hi);
   if (!v) {
-    throw InputError(std::string("environment variable ") + name + "='" + value + "' is not an integer in [" +
-                     std::to_string(lo) + ", " + std::to_string(hi) + "]");
+    throw InputError(std::string("environment variable ") + name + "='" + value +
+                     "' is not an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) +
+                     "]");
   }
   return static_cast<int>(*v);
 }
@@ -22,8 +23,8 @@ int parse_int(const char* name, const char* value, int lo, int hi) {
 
 std::string LaunchEnv::describe() const {
   if (!distributed()) return "a single process";
-  return "rank " + std::to_string(rank) + " of " + std::to_string(world_size) + " (" + source + ", master " +
-         master_addr + ":" + std::to_string(master_port) + ")";
+  return "rank " + std::to_string(rank) + " of " + std::to_string(world_size) + " (" + source +
+         ", master " + master_addr + ":" + std::to_string(master_port) + ")";
 }
 
 std::string first_slurm_host(const std::string& nodelist) {
@@ -69,13 +70,16 @@ LaunchEnv launch_env_from(const std::function<const char*(const char*)>& get) {
       throw InputError("WORLD_SIZE=" + std::to_string(e.world_size) + " is set but RANK is not");
     }
     e.rank = get("RANK") ? parse_int("RANK", get("RANK"), 0, e.world_size - 1) : 0;
-    e.local_rank = get("LOCAL_RANK") ? parse_int("LOCAL_RANK", get("LOCAL_RANK"), 0, kMaxWorld) : e.rank;
+    e.local_rank =
+        get("LOCAL_RANK") ? parse_int("LOCAL_RANK", get("LOCAL_RANK"), 0, kMaxWorld) : e.rank;
   } else if (get("SLURM_NTASKS") != nullptr && get("SLURM_PROCID") != nullptr) {
     e.source = "slurm";
     e.world_size = parse_int("SLURM_NTASKS", get("SLURM_NTASKS"), 1, kMaxWorld);
     e.rank = parse_int("SLURM_PROCID", get("SLURM_PROCID"), 0, e.world_size - 1);
-    e.local_rank = get("SLURM_LOCALID") ? parse_int("SLURM_LOCALID", get("SLURM_LOCALID"), 0, kMaxWorld) : 0;
-    const char* nodes = get("SLURM_JOB_NODELIST") ? get("SLURM_JOB_NODELIST") : get("SLURM_NODELIST");
+    e.local_rank =
+        get("SLURM_LOCALID") ? parse_int("SLURM_LOCALID", get("SLURM_LOCALID"), 0, kMaxWorld) : 0;
+    const char* nodes =
+        get("SLURM_JOB_NODELIST") ? get("SLURM_JOB_NODELIST") : get("SLURM_NODELIST");
     if (nodes != nullptr && get("MASTER_ADDR") == nullptr) e.master_addr = first_slurm_host(nodes);
   } else {
     return e;
@@ -84,7 +88,8 @@ LaunchEnv launch_env_from(const std::function<const char*(const char*)>& get) {
     e.master_addr = get("MASTER_ADDR");
     if (e.master_addr.empty()) throw InputError("environment variable MASTER_ADDR is empty");
   }
-  if (get("MASTER_PORT") != nullptr) e.master_port = parse_int("MASTER_PORT", get("MASTER_PORT"), 1, 65535);
+  if (get("MASTER_PORT") != nullptr)
+    e.master_port = parse_int("MASTER_PORT", get("MASTER_PORT"), 1, 65535);
   return e;
 }
 

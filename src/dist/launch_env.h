@@ -35,7 +35,8 @@ LaunchEnv launch_env_from(const std::function<const char*(const char*)>& get);
 LaunchEnv launch_env();
 
 // The first host of a Slurm node list: "node[03-05,9],gpu1" -> "node03",
-// "a1,b2" -> "a1", "gpu-[12,14]" -> "gpu-12", "r[1-2]-n[3-4]" -> "r1-n3". InputError on an empty or malformed list.
+// "a1,b2" -> "a1", "gpu-[12,14]" -> "gpu-12", "r[1-2]-n[3-4]" -> "r1-n3". InputError on an empty or
+// malformed list.
 std::string first_slurm_host(const std::string& nodelist);
 
 }  // namespace cofs

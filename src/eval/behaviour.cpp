@@ -20,7 +20,9 @@ double CopyStats::class_rate() const {
 }
 
 double CopyStats::value_rate(int attr) const {
-  return objects > 0 ? static_cast<double>(within[static_cast<size_t>(attr)]) / static_cast<double>(objects) : 0.0;
+  return objects > 0
+             ? static_cast<double>(within[static_cast<size_t>(attr)]) / static_cast<double>(objects)
+             : 0.0;
 }
 
 double CopyStats::min_value_rate() const {
@@ -50,7 +52,7 @@ CopyStats copy_test(LoadedModel& lm, const std::vector<Layout>& rooms, double to
     ModelOutput out = lm.model->forward(in);
     const int64_t k = in.seq_cls.size(1);
     auto pred_cls = out.cls_logits.narrow(1, 0, k).argmax(-1).cpu();  // (B, K)
-    auto mode = mixture_mode(out.mix_params).cpu();                     // (B, K, 7)
+    auto mode = mixture_mode(out.mix_params).cpu();                   // (B, K, 7)
     auto truth_cls = in.seq_cls.cpu();
     auto truth_val = in.seq_val.cpu();
     auto n = in.n_objects.cpu();
@@ -59,7 +61,8 @@ CopyStats copy_test(LoadedModel& lm, const std::vector<Layout>& rooms, double to
         s.objects += 1;
         if (pred_cls[b][j].item<int64_t>() == truth_cls[b][j].item<int64_t>()) s.class_correct += 1;
         for (int a = 0; a < kNumAttrs; ++a) {
-          const double err = std::abs(mode[b][j][a].item<double>() - truth_val[b][j][a].item<double>());
+          const double err =
+              std::abs(mode[b][j][a].item<double>() - truth_val[b][j][a].item<double>());
           if (err <= tol) s.within[static_cast<size_t>(a)] += 1;
         }
       }
@@ -71,10 +74,11 @@ CopyStats copy_test(LoadedModel& lm, const std::vector<Layout>& rooms, double to
 std::vector<double> value_distribution(LoadedModel& lm, const Layout& room, int object, int attr,
                                        const torch::Device& device) {
   if (object < 0 || object >= static_cast<int>(room.objects.size())) {
-    throw InputError("value_distribution: object " + std::to_string(object) + " outside the room's " +
-                     std::to_string(room.objects.size()) + " objects");
+    throw InputError("value_distribution: object " + std::to_string(object) +
+                     " outside the room's " + std::to_string(room.objects.size()) + " objects");
   }
-  if (attr < 0 || attr >= kNumAttrs) throw InputError("value_distribution: attribute " + std::to_string(attr));
+  if (attr < 0 || attr >= kNumAttrs)
+    throw InputError("value_distribution: attribute " + std::to_string(attr));
   torch::NoGradGuard ng;
   lm.model->eval();
   const Tokenizer tok = lm.meta.tokenizer();
@@ -91,11 +95,13 @@ std::vector<double> value_distribution(LoadedModel& lm, const Layout& room, int 
   return v;
 }
 
-std::vector<double> yaw_distribution(LoadedModel& lm, const Layout& room, int object, const torch::Device& device) {
+std::vector<double> yaw_distribution(LoadedModel& lm, const Layout& room, int object,
+                                     const torch::Device& device) {
   return value_distribution(lm, room, object, kYaw, device);
 }
 
-double yaw_dependence(LoadedModel& lm, const std::vector<Layout>& rooms, const torch::Device& device, int64_t* n) {
+double yaw_dependence(LoadedModel& lm, const std::vector<Layout>& rooms,
+                      const torch::Device& device, int64_t* n) {
   double sum = 0;
   int64_t count = 0;
   for (const auto& room : rooms) {
@@ -106,7 +112,9 @@ double yaw_dependence(LoadedModel& lm, const std::vector<Layout>& rooms, const t
       o.position.x = -o.position.x;
       o.position.z = -o.position.z;
       o.yaw = wrap_angle(static_cast<float>(o.yaw + M_PI));
-      if (!lm.meta.bounds.contains(kTx, o.position.x) || !lm.meta.bounds.contains(kTz, o.position.z)) break;
+      if (!lm.meta.bounds.contains(kTx, o.position.x) ||
+          !lm.meta.bounds.contains(kTz, o.position.z))
+        break;
       sum += total_variation(yaw_distribution(lm, room, static_cast<int>(i), device),
                              yaw_distribution(lm, moved, static_cast<int>(i), device));
       ++count;
@@ -117,7 +125,8 @@ double yaw_dependence(LoadedModel& lm, const std::vector<Layout>& rooms, const t
   return count > 0 ? sum / static_cast<double>(count) : 0.0;
 }
 
-double floor_dependence(LoadedModel& lm, const std::vector<Layout>& rooms, const torch::Device& device, int64_t* n) {
+double floor_dependence(LoadedModel& lm, const std::vector<Layout>& rooms,
+                        const torch::Device& device, int64_t* n) {
   double sum = 0;
   int64_t count = 0;
   for (size_t i = 0; rooms.size() >= 2 && i < rooms.size(); ++i) {

@@ -40,21 +40,22 @@ CopyStats copy_test(LoadedModel& lm, const std::vector<Layout>& rooms, double to
 std::vector<double> value_distribution(LoadedModel& lm, const Layout& room, int object, int attr,
                                        const torch::Device& device);
 // value_distribution of the yaw (see above).
-std::vector<double> yaw_distribution(LoadedModel& lm, const Layout& room, int object, const torch::Device& device);
+std::vector<double> yaw_distribution(LoadedModel& lm, const Layout& room, int object,
+                                     const torch::Device& device);
 
 // Mean total variation between the yaw distribution of each room's first wall-standing
 // object (is_wall_standing) and that of the same object moved to the point-reflected
 // position (-x, -z), i.e. to the opposite side of the room: 0 when the yaw ignores where
 // the object stands. `n` (optional) gets the number of rooms that had such an object.
-double yaw_dependence(LoadedModel& lm, const std::vector<Layout>& rooms, const torch::Device& device,
-                      int64_t* n = nullptr);
+double yaw_dependence(LoadedModel& lm, const std::vector<Layout>& rooms,
+                      const torch::Device& device, int64_t* n = nullptr);
 
 // Mean total variation between the distributions of the first object's tx and tz (its
 // class given, C all MASK: the floor plan is the only other input) on its own floor and
 // on the next room's floor: 0 when the positions ignore the floor plan. Rooms whose
 // first object hangs from the ceiling are skipped; `n` gets the number of pairs.
-double floor_dependence(LoadedModel& lm, const std::vector<Layout>& rooms, const torch::Device& device,
-                        int64_t* n = nullptr);
+double floor_dependence(LoadedModel& lm, const std::vector<Layout>& rooms,
+                        const torch::Device& device, int64_t* n = nullptr);
 
 // 0.5 * sum |p - q|.
 double total_variation(const std::vector<double>& p, const std::vector<double>& q);

@@ -14,10 +14,10 @@
 #include <random>
 #include <sstream>
 
-#include "core/seed.h"
 #include "core/error.h"
 #include "core/file_io.h"
 #include "core/progress.h"
+#include "core/seed.h"
 #include "eval/features.h"
 
 namespace cofs {
@@ -32,20 +32,23 @@ struct CasNetImpl : nn::Module {
   CasNetImpl() {
     features = register_module(
         "features",
-        nn::Sequential(nn::Conv2d(nn::Conv2dOptions(3, 64, 11).stride(4).padding(2)),     // features.0 (64, 3, 11, 11)
-                       nn::ReLU(nn::ReLUOptions(true)),                                     // 1
-                       nn::MaxPool2d(nn::MaxPool2dOptions(3).stride(2)),                    // 2
-                       nn::Conv2d(nn::Conv2dOptions(64, 192, 5).padding(2)),                // features.3 (192, 64, 5, 5)
-                       nn::ReLU(nn::ReLUOptions(true)),                                     // 4
-                       nn::MaxPool2d(nn::MaxPool2dOptions(3).stride(2)),                    // 5
-                       nn::Conv2d(nn::Conv2dOptions(192, 384, 3).padding(1)),               // features.6 (384, 192, 3, 3)
-                       nn::ReLU(nn::ReLUOptions(true)),                                     // 7
-                       nn::Conv2d(nn::Conv2dOptions(384, 256, 3).padding(1)),               // features.8 (256, 384, 3, 3)
-                       nn::ReLU(nn::ReLUOptions(true)),                                     // 9
-                       nn::Conv2d(nn::Conv2dOptions(256, 256, 3).padding(1)),               // features.10 (256, 256, 3, 3)
-                       nn::ReLU(nn::ReLUOptions(true)),                                     // 11
-                       nn::MaxPool2d(nn::MaxPool2dOptions(3).stride(2))));                  // 12
-    avgpool = register_module("avgpool", nn::AdaptiveAvgPool2d(nn::AdaptiveAvgPool2dOptions({6, 6})));
+        nn::Sequential(
+            nn::Conv2d(
+                nn::Conv2dOptions(3, 64, 11).stride(4).padding(2)),  // features.0 (64, 3, 11, 11)
+            nn::ReLU(nn::ReLUOptions(true)),                         // 1
+            nn::MaxPool2d(nn::MaxPool2dOptions(3).stride(2)),        // 2
+            nn::Conv2d(nn::Conv2dOptions(64, 192, 5).padding(2)),    // features.3 (192, 64, 5, 5)
+            nn::ReLU(nn::ReLUOptions(true)),                         // 4
+            nn::MaxPool2d(nn::MaxPool2dOptions(3).stride(2)),        // 5
+            nn::Conv2d(nn::Conv2dOptions(192, 384, 3).padding(1)),   // features.6 (384, 192, 3, 3)
+            nn::ReLU(nn::ReLUOptions(true)),                         // 7
+            nn::Conv2d(nn::Conv2dOptions(384, 256, 3).padding(1)),   // features.8 (256, 384, 3, 3)
+            nn::ReLU(nn::ReLUOptions(true)),                         // 9
+            nn::Conv2d(nn::Conv2dOptions(256, 256, 3).padding(1)),   // features.10 (256, 256, 3, 3)
+            nn::ReLU(nn::ReLUOptions(true)),                         // 11
+            nn::MaxPool2d(nn::MaxPool2dOptions(3).stride(2))));      // 12
+    avgpool =
+        register_module("avgpool", nn::AdaptiveAvgPool2d(nn::AdaptiveAvgPool2dOptions({6, 6})));
     fc = register_module("fc", nn::Linear(9216, 1));  // "fc" (1, 9216)
   }
   torch::Tensor forward(const torch::Tensor& x) {
@@ -95,7 +98,9 @@ struct Classifier {
     }
   }
   torch::nn::Module& module() { return alex ? static_cast<torch::nn::Module&>(*alex) : *small; }
-  torch::Tensor forward(const torch::Tensor& x) { return alex ? alex->forward(x) : small->forward(x); }
+  torch::Tensor forward(const torch::Tensor& x) {
+    return alex ? alex->forward(x) : small->forward(x);
+  }
 };
 
 // Each image of x (B, 3, S, S) under a random one of the 8 symmetries of the square
@@ -134,32 +139,37 @@ std::map<std::string, torch::Tensor> read_alexnet_weights(const std::filesystem:
   } catch (const c10::Error& e) {
     std::string msg = e.what_without_backtrace();
     throw InputError(path.string() + ": neither TorchScript nor a readable state dict (" +
-                     msg.substr(0, msg.find('\n')) + "); save it with torch.jit.script(alexnet).save(...) "
+                     msg.substr(0, msg.find('\n')) +
+                     "); save it with torch.jit.script(alexnet).save(...) "
                      "or torch.save(dict(alexnet.state_dict()), ...)");
   }
   if (!v.isGenericDict()) {
-    throw InputError(path.string() + ": the pickle holds a " + v.tagKind() +
-                     ", not a dict of tensors (an OrderedDict reads as None here: save dict(state_dict))");
+    throw InputError(
+        path.string() + ": the pickle holds a " + v.tagKind() +
+        ", not a dict of tensors (an OrderedDict reads as None here: save dict(state_dict))");
   }
   for (const auto& kv : v.toGenericDict()) {
-    if (kv.key().isString() && kv.value().isTensor()) out[kv.key().toStringRef()] = kv.value().toTensor();
+    if (kv.key().isString() && kv.value().isTensor())
+      out[kv.key().toStringRef()] = kv.value().toTensor();
   }
   return out;
 }
 
 // Copies features.* from `weights` (prefix "features." or "model.features."); returns
 // the number of tensors copied. Throws when a tensor is missing or has the wrong shape.
-int load_features(CasNet& net, const std::map<std::string, torch::Tensor>& weights, const std::string& where) {
+int load_features(CasNet& net, const std::map<std::string, torch::Tensor>& weights,
+                  const std::string& where) {
   torch::NoGradGuard ng;
   int copied = 0;
   for (auto& p : net->features->named_parameters()) {
     const std::string key = "features." + p.key();
     auto it = weights.find(key);
     if (it == weights.end()) it = weights.find("model." + key);
-    if (it == weights.end()) throw InputError(where + ": no tensor '" + key + "': not torchvision's alexnet");
+    if (it == weights.end())
+      throw InputError(where + ": no tensor '" + key + "': not torchvision's alexnet");
     if (!it->second.sizes().equals(p.value().sizes())) {
-      throw InputError(where + ": '" + key + "' has shape " + c10::str(it->second.sizes()) + ", AlexNet needs " +
-                       c10::str(p.value().sizes()));
+      throw InputError(where + ": '" + key + "' has shape " + c10::str(it->second.sizes()) +
+                       ", AlexNet needs " + c10::str(p.value().sizes()));
     }
     p.value().copy_(it->second.to(torch::kFloat32));
     ++copied;
@@ -198,20 +208,26 @@ uint64_t mix(uint64_t a, uint64_t b) {
 void CasOptions::validate() const {
   if (epochs < 1) throw InputError("--cas-epochs must be >= 1, got " + std::to_string(epochs));
   if (repeats < 1) throw InputError("--cas-repeats must be >= 1, got " + std::to_string(repeats));
-  if (batch_size < 1) throw InputError("--cas-batch must be >= 1, got " + std::to_string(batch_size));
+  if (batch_size < 1)
+    throw InputError("--cas-batch must be >= 1, got " + std::to_string(batch_size));
   if (!(lr > 0)) throw InputError("CAS learning rate must be > 0");
   if (net == CasNetKind::kSmall && !alexnet_weights.empty()) {
-    throw InputError("--alexnet weights need --cas-net alexnet (the small net has no ImageNet weights)");
+    throw InputError(
+        "--alexnet weights need --cas-net alexnet (the small net has no ImageNet weights)");
   }
   if (net == CasNetKind::kSmall && (image_size < 16 || image_size > 1024)) {
-    throw InputError("--cas-size must be in [16, 1024] for the small net, got " + std::to_string(image_size));
+    throw InputError("--cas-size must be in [16, 1024] for the small net, got " +
+                     std::to_string(image_size));
   }
   if (net == CasNetKind::kAlexNet && (image_size < 63 || image_size > 1024)) {
-    throw InputError("--cas-size must be in [63, 1024] (AlexNet needs >= 63 px), got " + std::to_string(image_size));
+    throw InputError("--cas-size must be in [63, 1024] (AlexNet needs >= 63 px), got " +
+                     std::to_string(image_size));
   }
 }
 
-const char* cas_net_name(CasNetKind k) { return k == CasNetKind::kAlexNet ? "alexnet" : "small"; }
+const char* cas_net_name(CasNetKind k) {
+  return k == CasNetKind::kAlexNet ? "alexnet" : "small";
+}
 
 CasNetKind parse_cas_net(const std::string& s) {
   if (s == "alexnet") return CasNetKind::kAlexNet;
@@ -221,19 +237,24 @@ CasNetKind parse_cas_net(const std::string& s) {
 
 std::string CasOptions::describe() const {
   std::ostringstream o;
-  o << cas_net_name(net) << (net == CasNetKind::kAlexNet && !alexnet_weights.empty() ? " (ImageNet weights)" : "")
-    << ", " << image_size << " px, " << epochs << " epochs, " << repeats << " repeats, batch " << batch_size
-    << ", Adam lr " << lr << (augment ? ", flip/rotation augmentation" : ", no augmentation");
+  o << cas_net_name(net)
+    << (net == CasNetKind::kAlexNet && !alexnet_weights.empty() ? " (ImageNet weights)" : "")
+    << ", " << image_size << " px, " << epochs << " epochs, " << repeats << " repeats, batch "
+    << batch_size << ", Adam lr " << lr
+    << (augment ? ", flip/rotation augmentation" : ", no augmentation");
   return o.str();
 }
 
 bool CasOptions::is_atiss() const {
   const CasOptions a = cas_atiss_options();
   return epochs == a.epochs && repeats == a.repeats && batch_size == a.batch_size && lr == a.lr &&
-         image_size == a.image_size && net == a.net && augment == a.augment && !alexnet_weights.empty();
+         image_size == a.image_size && net == a.net && augment == a.augment &&
+         !alexnet_weights.empty();
 }
 
-CasOptions cas_atiss_options() { return CasOptions{}; }
+CasOptions cas_atiss_options() {
+  return CasOptions{};
+}
 
 CasOptions cas_cpu_options() {
   CasOptions o;
@@ -285,7 +306,8 @@ int64_t cas_real_train_needed(int64_t n_real_train, int64_t n_generated) {
   return std::max<int64_t>(0, std::min(n_real_train, n_generated / 2));
 }
 
-CasResult classification_accuracy(const std::vector<Image>& real_train, const std::vector<Image>& real_test,
+CasResult classification_accuracy(const std::vector<Image>& real_train,
+                                  const std::vector<Image>& real_test,
                                   const std::vector<Image>& generated, const CasOptions& opts) {
   opts.validate();
   const auto t0 = std::chrono::steady_clock::now();
@@ -295,16 +317,21 @@ CasResult classification_accuracy(const std::vector<Image>& real_train, const st
   r.test_per_class = std::min<int64_t>(static_cast<int64_t>(real_test.size()), half);
   if (r.train_per_class < 1 || r.test_per_class < 1) {
     throw InputError("CAS needs >= 2 generated renders and >= 1 real render per split (got " +
-                     std::to_string(generated.size()) + " generated, " + std::to_string(real_train.size()) +
-                     " real train, " + std::to_string(real_test.size()) + " real test)");
+                     std::to_string(generated.size()) + " generated, " +
+                     std::to_string(real_train.size()) + " real train, " +
+                     std::to_string(real_test.size()) + " real test)");
   }
   // Generated renders: the first half trains, the second tests (ATISS: sorted file
   // names; here the order of the test rooms).
   std::vector<const Image*> train_imgs, test_imgs;
-  for (int64_t i = 0; i < r.train_per_class; ++i) train_imgs.push_back(&real_train[static_cast<size_t>(i)]);
-  for (int64_t i = 0; i < r.train_per_class; ++i) train_imgs.push_back(&generated[static_cast<size_t>(i)]);
-  for (int64_t i = 0; i < r.test_per_class; ++i) test_imgs.push_back(&real_test[static_cast<size_t>(i)]);
-  for (int64_t i = 0; i < r.test_per_class; ++i) test_imgs.push_back(&generated[static_cast<size_t>(half + i)]);
+  for (int64_t i = 0; i < r.train_per_class; ++i)
+    train_imgs.push_back(&real_train[static_cast<size_t>(i)]);
+  for (int64_t i = 0; i < r.train_per_class; ++i)
+    train_imgs.push_back(&generated[static_cast<size_t>(i)]);
+  for (int64_t i = 0; i < r.test_per_class; ++i)
+    test_imgs.push_back(&real_test[static_cast<size_t>(i)]);
+  for (int64_t i = 0; i < r.test_per_class; ++i)
+    test_imgs.push_back(&generated[static_cast<size_t>(half + i)]);
   const torch::Tensor x_train = to_batch_tensor(train_imgs, opts.image_size);
   const torch::Tensor x_test = to_batch_tensor(test_imgs, opts.image_size);
   auto labels = [](int64_t n) {  // real = 1, generated = 0
@@ -318,14 +345,17 @@ CasResult classification_accuracy(const std::vector<Image>& real_train, const st
     r.pretrained = true;
     r.weights = opts.alexnet_weights.string();
   } else {
-    r.weights = opts.net == CasNetKind::kAlexNet ? "none: AlexNet trained from scratch (no --alexnet)"
-                                                 : "none: small net trained from scratch";
+    r.weights = opts.net == CasNetKind::kAlexNet
+                    ? "none: AlexNet trained from scratch (no --alexnet)"
+                    : "none: small net trained from scratch";
   }
 
   const int64_t n_train = x_train.size(0);
   const int64_t steps_per_epoch = (n_train + opts.batch_size - 1) / opts.batch_size;
   std::unique_ptr<Progress> progress;
-  if (!opts.quiet) progress = std::make_unique<Progress>("CAS", int64_t{opts.repeats} * opts.epochs * steps_per_epoch);
+  if (!opts.quiet)
+    progress =
+        std::make_unique<Progress>("CAS", int64_t{opts.repeats} * opts.epochs * steps_per_epoch);
   for (int rep = 0; rep < opts.repeats; ++rep) {
     torch::manual_seed(mix(opts.seed, static_cast<uint64_t>(rep)));
     Classifier net(opts.net);
@@ -341,17 +371,20 @@ CasResult classification_accuracy(const std::vector<Image>& real_train, const st
       std::shuffle(perm.begin(), perm.end(), rng);
       for (int64_t s = 0; s < steps_per_epoch; ++s) {
         const int64_t lo = s * opts.batch_size, hi = std::min(n_train, lo + opts.batch_size);
-        const auto idx = torch::tensor(std::vector<int64_t>(perm.begin() + lo, perm.begin() + hi), torch::kLong);
+        const auto idx =
+            torch::tensor(std::vector<int64_t>(perm.begin() + lo, perm.begin() + hi), torch::kLong);
         adam.zero_grad();
         torch::Tensor xb = x_train.index_select(0, idx);
         if (opts.augment) xb = random_dihedral(xb, rng);
-        auto loss = torch::binary_cross_entropy_with_logits(net.forward(xb), y_train.index_select(0, idx));
+        auto loss =
+            torch::binary_cross_entropy_with_logits(net.forward(xb), y_train.index_select(0, idx));
         loss.backward();
         adam.step();
         last_loss = loss.item<double>();
         epoch_loss += last_loss * static_cast<double>(hi - lo) / static_cast<double>(n_train);
         if (progress) {
-          progress->update(1, "repeat " + std::to_string(rep + 1) + " epoch " + std::to_string(e + 1) + " loss " +
+          progress->update(1, "repeat " + std::to_string(rep + 1) + " epoch " +
+                                  std::to_string(e + 1) + " loss " +
                                   std::to_string(last_loss).substr(0, 6));
         }
       }
@@ -366,7 +399,8 @@ CasResult classification_accuracy(const std::vector<Image>& real_train, const st
     }
     r.accuracies.push_back(static_cast<double>(correct) / static_cast<double>(x_test.size(0)));
     r.last_epoch_loss += epoch_loss / opts.repeats;
-    spdlog::debug("CAS repeat {}: accuracy {:.4f} (last train loss {:.4f})", rep + 1, r.accuracies.back(), last_loss);
+    spdlog::debug("CAS repeat {}: accuracy {:.4f} (last train loss {:.4f})", rep + 1,
+                  r.accuracies.back(), last_loss);
   }
   if (progress) progress->finish();
   r.steps_per_repeat = int64_t{opts.epochs} * steps_per_epoch;

@@ -66,15 +66,15 @@ enum class CasNetKind {
   kSmall,    // not ATISS, for CPU runs: 4 conv3x3 + BatchNorm + ReLU blocks (16-32-64-64
              // channels, max-pool 2 after the first three), global max-pool, Linear(64, 1)
 };
-const char* cas_net_name(CasNetKind k);     // "alexnet", "small"
+const char* cas_net_name(CasNetKind k);          // "alexnet", "small"
 CasNetKind parse_cas_net(const std::string& s);  // InputError for anything else
 
 struct CasOptions {
-  int epochs = 10;          // ATISS: 10
-  int repeats = 10;         // ATISS: 10
-  int batch_size = 256;     // ATISS: 256
-  double lr = 1e-4;         // ATISS: Adam 1e-4
-  int image_size = 256;     // input side, pixels; ATISS: 256 (the render size)
+  int epochs = 10;                        // ATISS: 10
+  int repeats = 10;                       // ATISS: 10
+  int batch_size = 256;                   // ATISS: 256
+  double lr = 1e-4;                       // ATISS: Adam 1e-4
+  int image_size = 256;                   // input side, pixels; ATISS: 256 (the render size)
   CasNetKind net = CasNetKind::kAlexNet;  // ATISS: AlexNet
   // Not ATISS: each training image is flipped / rotated by a random one of the 8
   // symmetries of the square every time it is drawn (top-down renders: a mirrored room
@@ -82,7 +82,7 @@ struct CasOptions {
   bool augment = false;
   std::filesystem::path alexnet_weights;  // TorchScript or state dict of torchvision's alexnet
   uint64_t seed = 1;
-  bool quiet = false;       // no progress bar
+  bool quiet = false;  // no progress bar
   void validate() const;
   // A one-line summary ("alexnet 256 px, 10 epochs, ...").
   std::string describe() const;
@@ -102,11 +102,11 @@ CasOptions cas_preset(const std::string& name);
 struct CasResult {
   std::vector<double> accuracies;  // test accuracy per repeat, in [0, 1]
   MeanStd accuracy;
-  bool pretrained = false;         // ImageNet weights loaded
-  std::string weights;             // what was loaded, or "none: trained from scratch"
-  int64_t train_per_class = 0;     // N of the training split (real = generated = N)
+  bool pretrained = false;      // ImageNet weights loaded
+  std::string weights;          // what was loaded, or "none: trained from scratch"
+  int64_t train_per_class = 0;  // N of the training split (real = generated = N)
   int64_t test_per_class = 0;
-  int64_t steps_per_repeat = 0;    // optimiser steps of one repeat (epochs x batches)
+  int64_t steps_per_repeat = 0;  // optimiser steps of one repeat (epochs x batches)
   // Mean training BCE of the last epoch, averaged over repeats: near ln 2 = 0.693 the
   // classifier learned nothing and a CAS near 50% says nothing about the layouts.
   double last_epoch_loss = 0;
@@ -116,7 +116,8 @@ struct CasResult {
 // Trains and tests the classifier `opts.repeats` times. Needs at least 2 generated and
 // 1 real image of each split; throws InputError otherwise, and for weights that cannot
 // be read or do not fit AlexNet.
-CasResult classification_accuracy(const std::vector<Image>& real_train, const std::vector<Image>& real_test,
+CasResult classification_accuracy(const std::vector<Image>& real_train,
+                                  const std::vector<Image>& real_test,
                                   const std::vector<Image>& generated, const CasOptions& opts);
 
 // The sanity check run before CAS is reported (not ATISS): the same classifier, options

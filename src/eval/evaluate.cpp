@@ -1,26 +1,26 @@
 // The evaluation pipeline (see evaluate.h).
-#include "runtime/device.h"
 #include "eval/evaluate.h"
+#include "runtime/device.h"
 
 #include <spdlog/spdlog.h>
 #include <torch/torch.h>
 
+#include <algorithm>
 #include <chrono>
 #include <map>
 #include <memory>
 #include <optional>
-#include <algorithm>
 
 #include "core/error.h"
 #include "core/file_io.h"
-#include "eval/behaviour.h"
 #include "core/progress.h"
 #include "data/dataset.h"
+#include "eval/behaviour.h"
 #include "eval/features.h"
 #include "eval/report.h"
+#include "layout/scene_json.h"
 #include "model/checkpoint.h"
 #include "model/tokenizer.h"
-#include "layout/scene_json.h"
 #include "render/render.h"
 #include "train/batch.h"
 
@@ -31,7 +31,9 @@ namespace {
 using Json = nlohmann::json;
 using Clock = std::chrono::steady_clock;
 
-double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+double seconds_since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
 
 Json mean_std_json(const std::vector<double>& v, double scale = 1.0) {
   std::vector<double> s;
@@ -61,8 +63,11 @@ Json physical_json(const PhysicalStats& s, const PhysicalOptions& o) {
 }
 
 // Copy test, yaw and floor dependence (behaviour.h) on the evaluated rooms (the first 100).
-Json behaviour_json(LoadedModel& lm, const std::vector<Layout>& rooms, const torch::Device& device) {
-  const std::vector<Layout> some(rooms.begin(), rooms.begin() + static_cast<std::ptrdiff_t>(std::min<size_t>(rooms.size(), 100)));
+Json behaviour_json(LoadedModel& lm, const std::vector<Layout>& rooms,
+                    const torch::Device& device) {
+  const std::vector<Layout> some(
+      rooms.begin(),
+      rooms.begin() + static_cast<std::ptrdiff_t>(std::min<size_t>(rooms.size(), 100)));
   const CopyStats c = copy_test(lm, some, 3.0, device);
   int64_t n = 0;
   const double dep = yaw_dependence(lm, some, device, &n);
@@ -80,7 +85,9 @@ Json behaviour_json(LoadedModel& lm, const std::vector<Layout>& rooms, const tor
 Json rules_json(const RuleStats& r) {
   Json by = Json::object();
   for (const auto& [rule, n] : r.violations_by_rule) by[rule] = n;
-  return Json{{"layouts", r.layouts}, {"mean_score", r.mean_score}, {"pass_rate", r.pass_rate},
+  return Json{{"layouts", r.layouts},
+              {"mean_score", r.mean_score},
+              {"pass_rate", r.pass_rate},
               {"layouts_breaking_rule", by}};
 }
 
@@ -100,7 +107,8 @@ NllSettings nll_settings(const LoadedModel& lm) {
     tc = Json::object();
   }
   auto get = [&](const char* sec, const char* key, double def) {
-    if (tc.contains(sec) && tc[sec].contains(key) && tc[sec][key].is_number()) return tc[sec][key].get<double>();
+    if (tc.contains(sec) && tc[sec].contains(key) && tc[sec][key].is_number())
+      return tc[sec][key].get<double>();
     return def;
   };
   NllSettings n;
@@ -112,13 +120,14 @@ NllSettings nll_settings(const LoadedModel& lm) {
 }
 
 // The NLL sums of the validation batches `shard` owns (all of them unsharded).
-NllBreakdown test_nll_sums(LoadedModel& lm, const std::vector<Layout>& rooms, const torch::Device& device,
-                           const Shard& shard = {}) {
+NllBreakdown test_nll_sums(LoadedModel& lm, const std::vector<Layout>& rooms,
+                           const torch::Device& device, const Shard& shard = {}) {
   const NllSettings n = nll_settings(lm);
   // Random object order per room (as training sees them), unrotated.
-  const std::vector<RoomTokens> tokens = encode_for_scoring(lm.meta.tokenizer(), rooms, "none", n.seed);
-  return teacher_forced_nll(lm.model, tokens, {n.mask_min, n.mask_max}, n.seed, n.batch_size, device, shard.index,
-                            shard.count);
+  const std::vector<RoomTokens> tokens =
+      encode_for_scoring(lm.meta.tokenizer(), rooms, "none", n.seed);
+  return teacher_forced_nll(lm.model, tokens, {n.mask_min, n.mask_max}, n.seed, n.batch_size,
+                            device, shard.index, shard.count);
 }
 
 Json test_nll_json(const NllBreakdown& nll, LoadedModel& lm, const std::vector<Layout>& rooms,
@@ -126,22 +135,25 @@ Json test_nll_json(const NllBreakdown& nll, LoadedModel& lm, const std::vector<L
   const NllSettings n = nll_settings(lm);
   Json by_attribute;
   for (int g = 0; g < 4; ++g) by_attribute[NllBreakdown::group_name(g)] = nll.mean(g);
-  return Json{{"per_token", nll.per_token()},
-              {"per_room", rooms.empty() ? 0.0 : nll.total_sum() / static_cast<double>(rooms.size())},
-              {"by_attribute", by_attribute},
-              {"tokens", nll.total_count()},
-              {"behaviour", behaviour_json(lm, rooms, device)},
-              {"rooms", rooms.size()},
-              {"masking", {n.mask_min, n.mask_max}},
-              {"batch_size", n.batch_size},
-              {"seed", n.seed}};
+  return Json{
+      {"per_token", nll.per_token()},
+      {"per_room", rooms.empty() ? 0.0 : nll.total_sum() / static_cast<double>(rooms.size())},
+      {"by_attribute", by_attribute},
+      {"tokens", nll.total_count()},
+      {"behaviour", behaviour_json(lm, rooms, device)},
+      {"rooms", rooms.size()},
+      {"masking", {n.mask_min, n.mask_max}},
+      {"batch_size", n.batch_size},
+      {"seed", n.seed}};
 }
 
 Json nll_sums_json(const NllBreakdown& b) {
-  return Json{{"sum", std::vector<double>(b.sum, b.sum + 4)}, {"count", std::vector<double>(b.count, b.count + 4)}};
+  return Json{{"sum", std::vector<double>(b.sum, b.sum + 4)},
+              {"count", std::vector<double>(b.count, b.count + 4)}};
 }
 
-std::vector<Image> render_all(const std::vector<Layout>& layouts, const std::string& label, bool quiet) {
+std::vector<Image> render_all(const std::vector<Layout>& layouts, const std::string& label,
+                              bool quiet) {
   const RenderOptions ro = fid_render_options();
   std::vector<Image> out;
   out.reserve(layouts.size());
@@ -179,12 +191,14 @@ std::string model_label(const std::vector<std::filesystem::path>& models, size_t
 // alone (seed_mix(seed, 0xe7a1, b)), so results depend neither on timing nor on
 // sharding. Only the batches `opts.shard` owns; returns (room index, layout) in order.
 std::vector<std::pair<size_t, Layout>> generate_system(Sampler& sampler, SamplingConfig cfg,
-                                                       const std::vector<Layout>& gt, const EvalOptions& opts,
-                                                       SampleStats* guard, const std::string& label) {
+                                                       const std::vector<Layout>& gt,
+                                                       const EvalOptions& opts, SampleStats* guard,
+                                                       const std::string& label) {
   std::vector<std::pair<size_t, Layout>> out;
   const size_t bs = static_cast<size_t>(opts.batch_size);
   std::unique_ptr<Progress> p;
-  if (!opts.quiet) p = std::make_unique<Progress>("generate " + label, opts.shard.owned_items(gt.size(), bs));
+  if (!opts.quiet)
+    p = std::make_unique<Progress>("generate " + label, opts.shard.owned_items(gt.size(), bs));
   for (size_t start = 0, bi = 0; start < gt.size(); start += bs, ++bi) {
     if (!opts.shard.owns_chunk(bi)) continue;
     std::vector<SampleRequest> reqs;
@@ -232,13 +246,15 @@ Json shard_key(const EvalOptions& opts, const std::vector<System>& systems, cons
 
 const char* kShardManifest = "shard.json";
 
-std::filesystem::path shard_layout_path(const std::filesystem::path& dir, size_t system, size_t room) {
+std::filesystem::path shard_layout_path(const std::filesystem::path& dir, size_t system,
+                                        size_t room) {
   return dir / "layouts" / ("s" + std::to_string(system)) / (std::to_string(room) + ".json");
 }
 
 // A sharded run's output: its layouts and sums, no report (see evaluate.h).
-EvalSummary write_shard(const EvalOptions& opts, std::vector<LoadedModel>& models, const std::vector<System>& systems,
-                        const std::vector<Layout>& gt, const Json& dataset, const torch::Device& device,
+EvalSummary write_shard(const EvalOptions& opts, std::vector<LoadedModel>& models,
+                        const std::vector<System>& systems, const std::vector<Layout>& gt,
+                        const Json& dataset, const torch::Device& device,
                         Clock::time_point t_start) {
   AtomicDir dir(opts.out, opts.overwrite);
   Json manifest;
@@ -267,17 +283,21 @@ EvalSummary write_shard(const EvalOptions& opts, std::vector<LoadedModel>& model
     sys.push_back({{"name", s.name},
                    {"rooms", rooms},
                    {"generation_seconds", gen_s},
-                   {"guard", {{"objects", guard.objects}, {"resampled", guard.retries}, {"unresolved", guard.unresolved}}}});
+                   {"guard",
+                    {{"objects", guard.objects},
+                     {"resampled", guard.retries},
+                     {"unresolved", guard.unresolved}}}});
   }
   manifest["systems"] = sys;
   Json nll = Json::array();
-  for (auto& lm : models) nll.push_back(opts.nll ? nll_sums_json(test_nll_sums(lm, gt, device, opts.shard)) : Json());
+  for (auto& lm : models)
+    nll.push_back(opts.nll ? nll_sums_json(test_nll_sums(lm, gt, device, opts.shard)) : Json());
   manifest["nll"] = nll;
   const std::string text = manifest.dump(2) + "\n";
   write_file_atomic(dir.path() / kShardManifest, text);
   dir.commit();
-  spdlog::info("shard {} of {} written to {}: merge the shard folders with evaluate --merge", opts.shard.index,
-               opts.shard.count, opts.out.string());
+  spdlog::info("shard {} of {} written to {}: merge the shard folders with evaluate --merge",
+               opts.shard.index, opts.shard.count, opts.out.string());
   EvalSummary sum;
   sum.report_dir = opts.out;
   sum.report_json = text;
@@ -294,8 +314,8 @@ struct MergedShards {
   std::vector<NllBreakdown> nll;             // [model]
 };
 
-MergedShards read_shards(const EvalOptions& opts, const std::vector<System>& systems, const std::vector<Layout>& gt,
-                         const Json& dataset, size_t n_models) {
+MergedShards read_shards(const EvalOptions& opts, const std::vector<System>& systems,
+                         const std::vector<Layout>& gt, const Json& dataset, size_t n_models) {
   const Json key = shard_key(opts, systems, dataset);
   MergedShards m;
   m.layouts.assign(systems.size(), std::vector<Layout>(gt.size()));
@@ -307,7 +327,8 @@ MergedShards read_shards(const EvalOptions& opts, const std::vector<System>& sys
   std::vector<int> indices;
   for (const auto& dir : opts.merge) {
     const std::filesystem::path mp = dir / kShardManifest;
-    if (!std::filesystem::exists(mp)) throw InputError(dir.string() + ": not a shard folder (no " + kShardManifest + ")");
+    if (!std::filesystem::exists(mp))
+      throw InputError(dir.string() + ": not a shard folder (no " + kShardManifest + ")");
     Json j;
     try {
       j = Json::parse(read_file(mp));
@@ -315,26 +336,31 @@ MergedShards read_shards(const EvalOptions& opts, const std::vector<System>& sys
       throw InputError(mp.string() + ": " + e.what());
     }
     try {
-      const int c = j.at("shard").at("count").get<int>(), idx = j.at("shard").at("index").get<int>();
+      const int c = j.at("shard").at("count").get<int>(),
+                idx = j.at("shard").at("index").get<int>();
       if (count >= 0 && c != count) {
-        throw InputError(mp.string() + ": shard of " + std::to_string(c) + ", the others of " + std::to_string(count));
+        throw InputError(mp.string() + ": shard of " + std::to_string(c) + ", the others of " +
+                         std::to_string(count));
       }
       count = c;
       indices.push_back(idx);
       if (j.at("key") != key) {
-        throw InputError(mp.string() + ": made with other options, models or test rooms than this merge:\n  shard: " +
-                         j.at("key").dump() + "\n  merge: " + key.dump());
+        throw InputError(
+            mp.string() +
+            ": made with other options, models or test rooms than this merge:\n  shard: " +
+            j.at("key").dump() + "\n  merge: " + key.dump());
       }
       const Json& sys = j.at("systems");
       for (size_t k = 0; k < systems.size(); ++k) {
         const Json& sj = sys.at(k);
         for (const auto& r : sj.at("rooms")) {
           const size_t i = r.get<size_t>();
-          if (i >= gt.size()) throw InputError(mp.string() + ": room index " + std::to_string(i) + " out of range");
+          if (i >= gt.size())
+            throw InputError(mp.string() + ": room index " + std::to_string(i) + " out of range");
           Layout l = read_scene_json(shard_layout_path(dir, k, i));
           if (l.scene_id != gt[i].scene_id) {
-            throw InputError(shard_layout_path(dir, k, i).string() + ": layout of '" + l.scene_id + "', expected '" +
-                             gt[i].scene_id + "'");
+            throw InputError(shard_layout_path(dir, k, i).string() + ": layout of '" + l.scene_id +
+                             "', expected '" + gt[i].scene_id + "'");
           }
           m.layouts[k][i] = std::move(l);
           ++seen[k][i];
@@ -361,25 +387,27 @@ MergedShards read_shards(const EvalOptions& opts, const std::vector<System>& sys
         static_cast<int>(indices.size()) != count) {
       std::string got;
       for (int x : indices) got += (got.empty() ? "" : ", ") + std::to_string(x);
-      throw InputError("--merge: need shards 0.." + std::to_string(count - 1) + " of " + std::to_string(count) +
-                       " once each, got " + got);
+      throw InputError("--merge: need shards 0.." + std::to_string(count - 1) + " of " +
+                       std::to_string(count) + " once each, got " + got);
     }
   }
   for (size_t k = 0; k < systems.size(); ++k) {
     for (size_t i = 0; i < gt.size(); ++i) {
       if (seen[k][i] != 1) {
-        throw InputError("--merge: room " + std::to_string(i) + " of system '" + systems[k].name + "' is in " +
-                         std::to_string(seen[k][i]) + " shard folders, not 1");
+        throw InputError("--merge: room " + std::to_string(i) + " of system '" + systems[k].name +
+                         "' is in " + std::to_string(seen[k][i]) + " shard folders, not 1");
       }
     }
   }
   return m;
 }
 
-std::vector<HistogramPanel> attribute_panels(const std::vector<std::pair<std::string, const std::vector<Layout>*>>& sets) {
+std::vector<HistogramPanel> attribute_panels(
+    const std::vector<std::pair<std::string, const std::vector<Layout>*>>& sets) {
   std::vector<HistogramPanel> panels(kNumAttrs + 1);
-  const char* titles[kNumAttrs] = {"position x (m)", "position y (m)", "position z (m)", "half size x (m)",
-                                   "half size y (m)", "half size z (m)", "yaw (deg)"};
+  const char* titles[kNumAttrs] = {"position x (m)",  "position y (m)",  "position z (m)",
+                                   "half size x (m)", "half size y (m)", "half size z (m)",
+                                   "yaw (deg)"};
   for (int a = 0; a < kNumAttrs; ++a) panels[static_cast<size_t>(a)].title = titles[a];
   panels[kNumAttrs].title = "objects per room";
   for (const auto& [name, layouts] : sets) {
@@ -388,7 +416,8 @@ std::vector<HistogramPanel> attribute_panels(const std::vector<std::pair<std::st
       for (const auto& o : l.objects) {
         const auto v = attr_values(o);
         for (int a = 0; a < kNumAttrs; ++a) {
-          panels[static_cast<size_t>(a)].series.back().values.push_back(a == kYaw ? v[a] * 180.0 / M_PI : v[a]);
+          panels[static_cast<size_t>(a)].series.back().values.push_back(
+              a == kYaw ? v[a] * 180.0 / M_PI : v[a]);
         }
       }
       panels[kNumAttrs].series.back().values.push_back(static_cast<double>(l.objects.size()));
@@ -419,8 +448,8 @@ std::vector<LoadedModel> load_models(const EvalOptions& opts, const torch::Devic
   const std::string& room_type = models[0].meta.room_type;
   for (size_t i = 1; i < models.size(); ++i) {
     if (models[i].meta.room_type != room_type) {
-      throw InputError(opts.models[i].string() + ": room type '" + models[i].meta.room_type + "', but " +
-                       opts.models[0].string() + " is '" + room_type + "'");
+      throw InputError(opts.models[i].string() + ": room type '" + models[i].meta.room_type +
+                       "', but " + opts.models[0].string() + " is '" + room_type + "'");
     }
   }
   return models;
@@ -445,7 +474,8 @@ TestRooms load_test_rooms(const EvalOptions& opts, const std::vector<LoadedModel
   t.in_split = ds.size();
   t.max_objects = models[0].meta.config.max_objects;
   for (const auto& m : models) t.max_objects = std::min(t.max_objects, m.meta.config.max_objects);
-  const size_t n = opts.max_rooms > 0 ? std::min(ds.size(), static_cast<size_t>(opts.max_rooms)) : ds.size();
+  const size_t n =
+      opts.max_rooms > 0 ? std::min(ds.size(), static_cast<size_t>(opts.max_rooms)) : ds.size();
   std::unique_ptr<Progress> p;
   if (!opts.quiet) p = std::make_unique<Progress>("load " + opts.split, static_cast<int64_t>(n));
   for (size_t i = 0; i < n; ++i) {
@@ -461,13 +491,15 @@ TestRooms load_test_rooms(const EvalOptions& opts, const std::vector<LoadedModel
   }
   if (p) p->finish();
   if (t.rooms.size() < 2) {
-    throw InputError(opts.data.string() + ": " + std::to_string(t.rooms.size()) + " usable room(s) in split '" +
-                     opts.split + "' (need >= 2)");
+    throw InputError(opts.data.string() + ": " + std::to_string(t.rooms.size()) +
+                     " usable room(s) in split '" + opts.split + "' (need >= 2)");
   }
   if (t.skipped_many > 0) {
-    spdlog::warn("skipped {} test room(s) with more than {} objects", t.skipped_many, t.max_objects);
+    spdlog::warn("skipped {} test room(s) with more than {} objects", t.skipped_many,
+                 t.max_objects);
   }
-  if (t.skipped_empty > 0) spdlog::warn("skipped {} test room(s) without objects or floor", t.skipped_empty);
+  if (t.skipped_empty > 0)
+    spdlog::warn("skipped {} test room(s) without objects or floor", t.skipped_empty);
   return t;
 }
 
@@ -494,8 +526,8 @@ struct CasShared {
   bool meaningful = true;
 };
 
-CasShared prepare_cas(const EvalOptions& opts, const std::vector<Layout>& gt, const std::vector<Image>& gt_renders,
-                      PhaseSeconds& t) {
+CasShared prepare_cas(const EvalOptions& opts, const std::vector<Layout>& gt,
+                      const std::vector<Image>& gt_renders, PhaseSeconds& t) {
   CasShared c;
   if (!opts.cas) return c;
   auto t0 = Clock::now();
@@ -503,7 +535,8 @@ CasShared prepare_cas(const EvalOptions& opts, const std::vector<Layout>& gt, co
   topt.splits = {"train", "val"};
   const Dataset train_ds = Dataset::open(opts.data, topt);
   // Every system generates one layout per ground-truth room.
-  const int64_t need = cas_real_train_needed(static_cast<int64_t>(train_ds.size()), static_cast<int64_t>(gt.size()));
+  const int64_t need =
+      cas_real_train_needed(static_cast<int64_t>(train_ds.size()), static_cast<int64_t>(gt.size()));
   std::vector<Layout> rooms;
   for (int64_t i = 0; i < need; ++i) rooms.push_back(train_ds.load(static_cast<size_t>(i)));
   c.real_train = render_all(rooms, "render train+val", opts.quiet);
@@ -513,7 +546,8 @@ CasShared prepare_cas(const EvalOptions& opts, const std::vector<Layout>& gt, co
     // before its CAS means anything (cas.h).
     t0 = Clock::now();
     const std::vector<Image> shuffled =
-        render_all(cas_shuffle_positions(gt, seed_mix(opts.seed, 0x5a)), "render shuffled " + opts.split, opts.quiet);
+        render_all(cas_shuffle_positions(gt, seed_mix(opts.seed, 0x5a)),
+                   "render shuffled " + opts.split, opts.quiet);
     t.render += seconds_since(t0);
     t0 = Clock::now();
     CasOptions co = opts.cas_options;
@@ -530,16 +564,20 @@ CasShared prepare_cas(const EvalOptions& opts, const std::vector<Layout>& gt, co
     c.sanity["test_per_class"] = cr.test_per_class;
     c.sanity["steps_per_repeat"] = cr.steps_per_repeat;
     c.sanity["seconds"] = cr.seconds;
-    c.sanity["negatives"] = "the " + opts.split + " ground-truth rooms with each room's object positions (x, z) "
-                              "permuted by a random cyclic permutation (cas_shuffle_positions), in place of the "
-                              "generated renders; same classifier, options and split sizes as CAS";
+    c.sanity["negatives"] =
+        "the " + opts.split +
+        " ground-truth rooms with each room's object positions (x, z) "
+        "permuted by a random cyclic permutation (cas_shuffle_positions), in place of the "
+        "generated renders; same classifier, options and split sizes as CAS";
     if (c.meaningful) {
-      spdlog::info("CAS sanity check passed: accuracy {:.3f} >= {:.2f} (last-epoch BCE {:.3f})", cr.accuracy.mean,
-                   opts.cas_sanity_threshold, cr.last_epoch_loss);
-    } else {
-      spdlog::warn("CAS sanity check FAILED: accuracy {:.3f} < {:.2f} on ground truth vs shuffled positions "
-                   "(last-epoch BCE {:.3f}): CAS below is not meaningful; try --cas-preset cpu, more rooms or epochs",
+      spdlog::info("CAS sanity check passed: accuracy {:.3f} >= {:.2f} (last-epoch BCE {:.3f})",
                    cr.accuracy.mean, opts.cas_sanity_threshold, cr.last_epoch_loss);
+    } else {
+      spdlog::warn(
+          "CAS sanity check FAILED: accuracy {:.3f} < {:.2f} on ground truth vs shuffled positions "
+          "(last-epoch BCE {:.3f}): CAS below is not meaningful; try --cas-preset cpu, more rooms "
+          "or epochs",
+          cr.accuracy.mean, opts.cas_sanity_threshold, cr.last_epoch_loss);
     }
   }
   return c;
@@ -553,17 +591,17 @@ struct EvalContext {
   const std::vector<std::string>& classes;
   const std::vector<Image>& gt_renders;
   const std::vector<double>& gt_hist;
-  FeatureExtractor* fx;                // null: no FID/KID
-  const FeatureMatrix* gt_features;    // with fx
+  FeatureExtractor* fx;              // null: no FID/KID
+  const FeatureMatrix* gt_features;  // with fx
   const CasShared& cas;
-  const MergedShards* merged;          // null: generate here
+  const MergedShards* merged;  // null: generate here
 };
 
 // One system's report entry: its layouts (generated, or read from the merged shards),
 // batch-1 timing, layout metrics, FID/KID, CAS and test NLL (once per model: the refresh
 // modes of one model share it, in nll_by_model). Fills s.layouts and s.renders.
-Json evaluate_system(const EvalContext& c, size_t k, System& s, LoadedModel& lm, std::vector<Json>& nll_by_model,
-                     PhaseSeconds& t) {
+Json evaluate_system(const EvalContext& c, size_t k, System& s, LoadedModel& lm,
+                     std::vector<Json>& nll_by_model, PhaseSeconds& t) {
   Sampler sampler(lm, c.device);
   SamplingConfig cfg;
   cfg.refresh = s.refresh;
@@ -591,7 +629,8 @@ Json evaluate_system(const EvalContext& c, size_t k, System& s, LoadedModel& lm,
       guard_stats = c.merged->guard[k];
       gen_s = c.merged->generation_seconds[k];
     } else {
-      for (auto& [i, l] : generate_system(sampler, cfg, c.gt, c.opts, &guard_stats, refresh_name(s.refresh))) {
+      for (auto& [i, l] :
+           generate_system(sampler, cfg, c.gt, c.opts, &guard_stats, refresh_name(s.refresh))) {
         s.layouts.push_back(std::move(l));
       }
       gen_s = seconds_since(t0);
@@ -639,9 +678,11 @@ Json evaluate_system(const EvalContext& c, size_t k, System& s, LoadedModel& lm,
   t.render += seconds_since(t0);
   if (c.fx != nullptr) {
     t0 = Clock::now();
-    const FeatureMatrix gen_f = c.fx->extract(s.renders, c.opts.feature_batch, c.opts.quiet ? "" : "features " + s.name);
-    const ResampledScores sc = resampled_fid_kid(*c.gt_features, gen_f, c.opts.fid_repeats, seed_mix(c.opts.seed, 0xf1d),
-                                                 c.opts.kid_subsets, c.opts.kid_subset_size);
+    const FeatureMatrix gen_f =
+        c.fx->extract(s.renders, c.opts.feature_batch, c.opts.quiet ? "" : "features " + s.name);
+    const ResampledScores sc =
+        resampled_fid_kid(*c.gt_features, gen_f, c.opts.fid_repeats, seed_mix(c.opts.seed, 0xf1d),
+                          c.opts.kid_subsets, c.opts.kid_subset_size);
     t.feature += seconds_since(t0);
     sj["fid"] = mean_std_json(sc.fid);
     sj["kid"] = mean_std_json(sc.kid);
@@ -677,7 +718,8 @@ Json evaluate_system(const EvalContext& c, size_t k, System& s, LoadedModel& lm,
   if (c.opts.nll) {
     if (nll_by_model[s.model_index].is_null()) {
       nll_by_model[s.model_index] = test_nll_json(
-          c.merged != nullptr ? c.merged->nll[s.model_index] : test_nll_sums(lm, c.gt, c.device), lm, c.gt, c.device);
+          c.merged != nullptr ? c.merged->nll[s.model_index] : test_nll_sums(lm, c.gt, c.device),
+          lm, c.gt, c.device);
     }
     sj["nll"] = nll_by_model[s.model_index];
   } else {
@@ -687,20 +729,25 @@ Json evaluate_system(const EvalContext& c, size_t k, System& s, LoadedModel& lm,
 }
 
 // How every number of the report was made.
-Json protocol_json(const EvalOptions& opts, const FeatureExtractor* fx, const std::string& fid_skipped) {
+Json protocol_json(const EvalOptions& opts, const FeatureExtractor* fx,
+                   const std::string& fid_skipped) {
   Json protocol;
-  protocol["generation"] = "one layout per " + opts.split + " floor plan with its ground-truth object count; " +
-                           std::to_string(opts.batch_size) + " requests per Sampler::sample call; seed " +
-                           std::to_string(opts.seed) + ", temperature " + std::to_string(opts.temperature).substr(0, 5) +
-                           (opts.max_retries == 0 ? std::string(", raw sampler (no max-retries)")
-                                                  : ", plausibility guard --max-retries " +
-                                                        std::to_string(opts.max_retries) +
-                                                        " (collisions, floor, orientation)");
-  protocol["renders"] = "top-down 256x256 renders of ground truth and generated rooms with the same renderer "
-                        "(fid_render_options: black background, white floor, class-coloured boxes, ATISS window of "
-                        "+-room_side around the floor centroid)";
-  protocol["kl"] = "KL(gt || gen) = sum_i gt_i log((gt_i + 1e-6) / (gen_i + 1e-6)) over normalised class histograms "
-                   "of all objects (COFS supplement), reported x1e3";
+  protocol["generation"] =
+      "one layout per " + opts.split + " floor plan with its ground-truth object count; " +
+      std::to_string(opts.batch_size) + " requests per Sampler::sample call; seed " +
+      std::to_string(opts.seed) + ", temperature " + std::to_string(opts.temperature).substr(0, 5) +
+      (opts.max_retries == 0
+           ? std::string(", raw sampler (no max-retries)")
+           : ", plausibility guard --max-retries " + std::to_string(opts.max_retries) +
+                 " (collisions, floor, orientation)");
+  protocol["renders"] =
+      "top-down 256x256 renders of ground truth and generated rooms with the same renderer "
+      "(fid_render_options: black background, white floor, class-coloured boxes, ATISS window of "
+      "+-room_side around the floor centroid)";
+  protocol["kl"] =
+      "KL(gt || gen) = sum_i gt_i log((gt_i + 1e-6) / (gen_i + 1e-6)) over normalised class "
+      "histograms "
+      "of all objects (COFS supplement), reported x1e3";
   if (fx != nullptr) {
     protocol["features"] = fx->description();
     protocol["features_are_inception"] = fx->is_inception();
@@ -709,55 +756,71 @@ Json protocol_json(const EvalOptions& opts, const FeatureExtractor* fx, const st
     protocol["features_are_inception"] = false;
   }
   protocol["fid_skipped"] = fid_skipped.empty() ? Json(nullptr) : Json(fid_skipped);
-  protocol["fid"] = "Frechet distance of feature means/covariances (ddof 1), matrix square root by symmetric "
-                    "eigendecomposition in double precision; generated set resampled with replacement to the size of "
-                    "the real set, " + std::to_string(opts.fid_repeats) + " repeats, mean +- std (ATISS)";
+  protocol["fid"] =
+      "Frechet distance of feature means/covariances (ddof 1), matrix square root by symmetric "
+      "eigendecomposition in double precision; generated set resampled with replacement to the "
+      "size of "
+      "the real set, " +
+      std::to_string(opts.fid_repeats) + " repeats, mean +- std (ATISS)";
   protocol["kid"] = "clean-fid kernel_distance: cubic polynomial kernel, unbiased MMD^2, " +
-                    std::to_string(opts.kid_subsets) + " subsets of min(n, " + std::to_string(opts.kid_subset_size) +
+                    std::to_string(opts.kid_subsets) + " subsets of min(n, " +
+                    std::to_string(opts.kid_subset_size) +
                     ") rows, on the same resampled sets; reported x1e3";
   if (opts.cas) {
     const CasOptions& c = opts.cas_options;
-    protocol["cas"] = {{"epochs", c.epochs},
-                       {"repeats", c.repeats},
-                       {"batch_size", c.batch_size},
-                       {"lr", c.lr},
-                       {"image_size", c.image_size},
-                       {"net", cas_net_name(c.net)},
-                       {"augment", c.augment},
-                       {"pretrained", !c.alexnet_weights.empty()},
-                       {"atiss_defaults", c.is_atiss()},
-                       {"settings", c.describe()},
-                       {"sanity_check", opts.cas_sanity},
-                       {"sanity_threshold", opts.cas_sanity_threshold},
-                       {"description",
-                        std::string(c.net == CasNetKind::kAlexNet
-                                        ? "AlexNet features + 6x6 avgpool + Linear(9216, 1)"
-                                        : "small CNN (4 conv3x3+BN+ReLU blocks, global max-pool, Linear(64, 1); not "
-                                          "ATISS)") +
-                            ", BCE, Adam; real train = first N train+val renders, real test = test renders, generated "
-                            "renders split in half (train/test), balanced; test accuracy after the last epoch; each "
-                            "repeat a fresh network; 50% is ideal"}};
+    protocol["cas"] = {
+        {"epochs", c.epochs},
+        {"repeats", c.repeats},
+        {"batch_size", c.batch_size},
+        {"lr", c.lr},
+        {"image_size", c.image_size},
+        {"net", cas_net_name(c.net)},
+        {"augment", c.augment},
+        {"pretrained", !c.alexnet_weights.empty()},
+        {"atiss_defaults", c.is_atiss()},
+        {"settings", c.describe()},
+        {"sanity_check", opts.cas_sanity},
+        {"sanity_threshold", opts.cas_sanity_threshold},
+        {"description",
+         std::string(
+             c.net == CasNetKind::kAlexNet
+                 ? "AlexNet features + 6x6 avgpool + Linear(9216, 1)"
+                 : "small CNN (4 conv3x3+BN+ReLU blocks, global max-pool, Linear(64, 1); not "
+                   "ATISS)") +
+             ", BCE, Adam; real train = first N train+val renders, real test = test renders, "
+             "generated "
+             "renders split in half (train/test), balanced; test accuracy after the last epoch; "
+             "each "
+             "repeat a fresh network; 50% is ideal"}};
   } else {
     protocol["cas"] = nullptr;
   }
-  protocol["physical"] = "collision: a pair of floor objects (ceiling_lamp / pendant_lamp excluded) whose footprints "
-                         "overlap by more than " + std::to_string(opts.physical.collision_area).substr(0, 5) +
-                         " m^2; out of boundary: a footprint corner more than " +
-                         std::to_string(opts.physical.outside_margin).substr(0, 5) +
-                         " m outside the floor plan (all objects)";
-  protocol["rules"] = "the synthetic generator's rule checker (check_layout): mean score() = share of passed checks; "
-                      "pass rate = share of rooms breaking no rule";
-  protocol["nll"] = "teacher-forced NLL per token on the evaluated rooms, exactly the trainer's validation pass "
-                    "(training config's masking range, validation batch size and per-batch seeds, no rotation)";
-  protocol["time"] = "wall time on this machine (" + opts.device + ", " + std::to_string(at::get_num_threads()) +
-                     " torch threads): batched = generation of all rooms / rooms; batch 1 = first rooms one at a time";
+  protocol["physical"] =
+      "collision: a pair of floor objects (ceiling_lamp / pendant_lamp excluded) whose footprints "
+      "overlap by more than " +
+      std::to_string(opts.physical.collision_area).substr(0, 5) +
+      " m^2; out of boundary: a footprint corner more than " +
+      std::to_string(opts.physical.outside_margin).substr(0, 5) +
+      " m outside the floor plan (all objects)";
+  protocol["rules"] =
+      "the synthetic generator's rule checker (check_layout): mean score() = share of passed "
+      "checks; "
+      "pass rate = share of rooms breaking no rule";
+  protocol["nll"] =
+      "teacher-forced NLL per token on the evaluated rooms, exactly the trainer's validation pass "
+      "(training config's masking range, validation batch size and per-batch seeds, no rotation)";
+  protocol["time"] = "wall time on this machine (" + opts.device + ", " +
+                     std::to_string(at::get_num_threads()) +
+                     " torch threads): batched = generation of all rooms / rooms; batch 1 = first "
+                     "rooms one at a time";
   return protocol;
 }
 
 // The report's figures: class histograms, a grid of renders, attribute histograms.
-void write_plots(const std::filesystem::path& dir, const EvalOptions& opts, const std::vector<Layout>& gt,
-                 const std::vector<Image>& gt_renders, const std::vector<double>& gt_hist,
-                 const std::vector<System>& systems, const Json& sys_json, const std::vector<std::string>& classes) {
+void write_plots(const std::filesystem::path& dir, const EvalOptions& opts,
+                 const std::vector<Layout>& gt, const std::vector<Image>& gt_renders,
+                 const std::vector<double>& gt_hist, const std::vector<System>& systems,
+                 const Json& sys_json, const std::vector<std::string>& classes) {
   std::vector<PlotSeries> hs;
   hs.push_back({"ground truth", normalize_histogram(gt_hist)});
   for (const auto& sj : sys_json) {
@@ -783,7 +846,8 @@ void write_plots(const std::filesystem::path& dir, const EvalOptions& opts, cons
   }
   std::vector<std::pair<std::string, const std::vector<Layout>*>> sets = {{"ground truth", &gt}};
   for (const auto& s : systems) sets.emplace_back(s.name, &s.layouts);
-  write_file_atomic(dir / "attribute_histograms.png", plot_histogram_panels_png(attribute_panels(sets)));
+  write_file_atomic(dir / "attribute_histograms.png",
+                    plot_histogram_panels_png(attribute_panels(sets)));
 }
 
 }  // namespace
@@ -794,24 +858,29 @@ void EvalOptions::validate() const {
   if (data.empty()) throw InputError("no dataset (--data)");
   if (out.empty()) throw InputError("no report folder (--out)");
   if (max_rooms < 0) throw InputError("--max-rooms must be >= 0, got " + std::to_string(max_rooms));
-  if (batch_size < 1 || batch_size > 4096) throw InputError("--batch-size must be in [1, 4096], got " + std::to_string(batch_size));
+  if (batch_size < 1 || batch_size > 4096)
+    throw InputError("--batch-size must be in [1, 4096], got " + std::to_string(batch_size));
   if (!(temperature > 0)) throw InputError("--temperature must be > 0");
   if (max_retries < 0 || max_retries > 100) {
     throw InputError("--max-retries must be in [0, 100], got " + std::to_string(max_retries));
   }
-  if (fid_repeats < 1) throw InputError("--fid-repeats must be >= 1, got " + std::to_string(fid_repeats));
-  if (kid_subsets < 1 || kid_subset_size < 2) throw InputError("--kid-subsets must be >= 1 and the subset size >= 2");
+  if (fid_repeats < 1)
+    throw InputError("--fid-repeats must be >= 1, got " + std::to_string(fid_repeats));
+  if (kid_subsets < 1 || kid_subset_size < 2)
+    throw InputError("--kid-subsets must be >= 1 and the subset size >= 2");
   if (feature_batch < 1) throw InputError("feature batch size must be >= 1");
   if (timing_rooms < 0) throw InputError("--timing-rooms must be >= 0");
   if (grid_rooms < 0) throw InputError("--grid-rooms must be >= 0");
   if (!(physical.collision_area >= 0) || !(physical.outside_margin >= 0)) {
     throw InputError("--collision-area and --outside-margin must be >= 0");
   }
-  if (!inception.empty() && !feature_net.empty()) throw InputError("give --inception or --feature-net, not both");
+  if (!inception.empty() && !feature_net.empty())
+    throw InputError("give --inception or --feature-net, not both");
   if (cas) cas_options.validate();
   if (!shard.whole() && !merge.empty()) throw InputError("--shard and --merge exclude each other");
   if (!(cas_sanity_threshold >= 0 && cas_sanity_threshold <= 1)) {
-    throw InputError("--cas-sanity-threshold must be in [0, 1], got " + std::to_string(cas_sanity_threshold));
+    throw InputError("--cas-sanity-threshold must be in [0, 1], got " +
+                     std::to_string(cas_sanity_threshold));
   }
 }
 
@@ -844,10 +913,13 @@ EvalSummary run_evaluation(const EvalOptions& opts) {
                        {"skipped_empty", test.skipped_empty},
                        {"max_objects", test.max_objects}};
   std::vector<System> systems = make_systems(opts);
-  if (!opts.shard.whole()) return write_shard(opts, models, systems, gt, report["dataset"], device, t_start);
+  if (!opts.shard.whole())
+    return write_shard(opts, models, systems, gt, report["dataset"], device, t_start);
   std::optional<MergedShards> merged;
-  if (!opts.merge.empty()) merged = read_shards(opts, systems, gt, report["dataset"], models.size());
-  report["merged_shards"] = opts.merge.empty() ? Json(nullptr) : Json(static_cast<int64_t>(opts.merge.size()));
+  if (!opts.merge.empty())
+    merged = read_shards(opts, systems, gt, report["dataset"], models.size());
+  report["merged_shards"] =
+      opts.merge.empty() ? Json(nullptr) : Json(static_cast<int64_t>(opts.merge.size()));
 
   // Ground truth.
   PhaseSeconds t;
@@ -858,28 +930,39 @@ EvalSummary run_evaluation(const EvalOptions& opts) {
   {
     int64_t n_obj = 0;
     for (const auto& l : gt) n_obj += static_cast<int64_t>(l.objects.size());
-    report["ground_truth"] = {{"objects", n_obj},
-                              {"objects_per_room", static_cast<double>(n_obj) / static_cast<double>(gt.size())},
-                              {"class_histogram", gt_hist},
-                              {"physical", physical_json(physical_stats(gt, opts.physical), opts.physical)},
-                              {"rules", rules_json(rule_stats(gt))}};
+    report["ground_truth"] = {
+        {"objects", n_obj},
+        {"objects_per_room", static_cast<double>(n_obj) / static_cast<double>(gt.size())},
+        {"class_histogram", gt_hist},
+        {"physical", physical_json(physical_stats(gt, opts.physical), opts.physical)},
+        {"rules", rules_json(rule_stats(gt))}};
   }
   FeatureMatrix gt_features;
   if (fx) {
     t0 = Clock::now();
-    gt_features = fx->extract(gt_renders, opts.feature_batch, opts.quiet ? "" : "features " + opts.split);
+    gt_features =
+        fx->extract(gt_renders, opts.feature_batch, opts.quiet ? "" : "features " + opts.split);
     t.feature += seconds_since(t0);
   }
   const CasShared cas = prepare_cas(opts, gt, gt_renders, t);
   report["cas_sanity"] = cas.sanity;
 
   // The systems.
-  const EvalContext ctx{opts,       device, gt, classes, gt_renders, gt_hist, fx ? &*fx : nullptr, &gt_features,
-                        cas,        merged ? &*merged : nullptr};
+  const EvalContext ctx{opts,
+                        device,
+                        gt,
+                        classes,
+                        gt_renders,
+                        gt_hist,
+                        fx ? &*fx : nullptr,
+                        &gt_features,
+                        cas,
+                        merged ? &*merged : nullptr};
   std::vector<Json> nll_by_model(models.size());
   Json sys_json = Json::array();
   for (size_t k = 0; k < systems.size(); ++k) {
-    sys_json.push_back(evaluate_system(ctx, k, systems[k], models[systems[k].model_index], nll_by_model, t));
+    sys_json.push_back(
+        evaluate_system(ctx, k, systems[k], models[systems[k].model_index], nll_by_model, t));
   }
   report["systems"] = sys_json;
   report["protocol"] = protocol_json(opts, fx ? &*fx : nullptr, fid_skipped);
@@ -892,9 +975,10 @@ EvalSummary run_evaluation(const EvalOptions& opts) {
                        {"render_seconds", t.render},
                        {"feature_seconds", t.feature},
                        {"cas_seconds", t.cas}};
-  report["plots"] = opts.grid_rooms > 0
-                        ? Json::array({"class_histograms.png", "renders_grid.png", "attribute_histograms.png"})
-                        : Json::array({"class_histograms.png", "attribute_histograms.png"});
+  report["plots"] =
+      opts.grid_rooms > 0
+          ? Json::array({"class_histograms.png", "renders_grid.png", "attribute_histograms.png"})
+          : Json::array({"class_histograms.png", "attribute_histograms.png"});
   const std::string json_text = report.dump(2) + "\n";
   write_file_atomic(dir.path() / "report.json", json_text);
   write_file_atomic(dir.path() / "report.md", format_report_markdown(report));

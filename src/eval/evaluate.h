@@ -34,14 +34,14 @@
 namespace cofs {
 
 struct EvalOptions {
-  std::vector<std::filesystem::path> models;  // checkpoints (first = the main one)
+  std::vector<std::filesystem::path> models;               // checkpoints (first = the main one)
   std::vector<Refresh> refresh_modes = {Refresh::kToken};  // each model x each mode
-  std::filesystem::path data;                 // ATISS-format dataset folder
+  std::filesystem::path data;                              // ATISS-format dataset folder
   std::string split = "test";
-  std::filesystem::path out;                  // report folder
-  bool overwrite = false;                     // replace an existing report folder
-  int max_rooms = 0;                          // 0 = every room of the split
-  int batch_size = 32;                        // requests per Sampler::sample call
+  std::filesystem::path out;  // report folder
+  bool overwrite = false;     // replace an existing report folder
+  int max_rooms = 0;          // 0 = every room of the split
+  int batch_size = 32;        // requests per Sampler::sample call
   uint64_t seed = 1;
   double temperature = 1.0;
   // The plausibility guard of `generate` (SamplingConfig::max_retries, with the
@@ -49,11 +49,11 @@ struct EvalOptions {
   int max_retries = 0;
   std::string device = "cpu";
   // FID / KID
-  std::filesystem::path inception;            // clean-fid's inception-2015-12-05.pt
-  std::filesystem::path feature_net;          // any TorchScript (N,3,H,W) 0..255 -> (N,F); not Inception
-  int fid_repeats = 10;                       // ATISS: 10
-  int kid_subsets = 100;                      // clean-fid: 100
-  int kid_subset_size = 1000;                 // clean-fid: 1000
+  std::filesystem::path inception;    // clean-fid's inception-2015-12-05.pt
+  std::filesystem::path feature_net;  // any TorchScript (N,3,H,W) 0..255 -> (N,F); not Inception
+  int fid_repeats = 10;               // ATISS: 10
+  int kid_subsets = 100;              // clean-fid: 100
+  int kid_subset_size = 1000;         // clean-fid: 1000
   int feature_batch = 32;
   // CAS
   bool cas = true;
@@ -65,15 +65,15 @@ struct EvalOptions {
   // physical plausibility
   PhysicalOptions physical;
   // timing and plots
-  int timing_rooms = 10;                      // layouts generated one at a time (batch-1 time)
-  int grid_rooms = 6;                         // floor plans in renders_grid.png
-  bool nll = true;                            // teacher-forced test NLL
-  bool quiet = false;                         // no progress bars (tests)
-  std::string command;                        // recorded in the report
+  int timing_rooms = 10;  // layouts generated one at a time (batch-1 time)
+  int grid_rooms = 6;     // floor plans in renders_grid.png
+  bool nll = true;        // teacher-forced test NLL
+  bool quiet = false;     // no progress bars (tests)
+  std::string command;    // recorded in the report
   // Sharding (see the top of the file): this process's share, or the shard folders to merge.
   Shard shard;
   std::vector<std::filesystem::path> merge;
-  void validate() const;                      // InputError naming the option
+  void validate() const;  // InputError naming the option
 };
 
 struct EvalSummary {

@@ -61,13 +61,15 @@ Coeffs precompute(int in_size, int out_size) {
 
 }  // namespace
 
-std::vector<float> resize_bicubic_pil(const std::vector<float>& planar, int channels, int w, int h, int out_w,
-                                      int out_h) {
+std::vector<float> resize_bicubic_pil(const std::vector<float>& planar, int channels, int w, int h,
+                                      int out_w, int out_h) {
   if (channels < 1 || w < 1 || h < 1 || out_w < 1 || out_h < 1 ||
-      planar.size() != static_cast<size_t>(channels) * static_cast<size_t>(w) * static_cast<size_t>(h)) {
-    throw InputError("resize: bad image shape " + std::to_string(channels) + "x" + std::to_string(h) + "x" +
-                     std::to_string(w) + " (" + std::to_string(planar.size()) + " values) -> " +
-                     std::to_string(out_h) + "x" + std::to_string(out_w));
+      planar.size() !=
+          static_cast<size_t>(channels) * static_cast<size_t>(w) * static_cast<size_t>(h)) {
+    throw InputError("resize: bad image shape " + std::to_string(channels) + "x" +
+                     std::to_string(h) + "x" + std::to_string(w) + " (" +
+                     std::to_string(planar.size()) + " values) -> " + std::to_string(out_h) + "x" +
+                     std::to_string(out_w));
   }
   const Coeffs cx = precompute(w, out_w), cy = precompute(h, out_h);
   std::vector<float> tmp(static_cast<size_t>(channels) * h * out_w);
@@ -91,7 +93,8 @@ std::vector<float> resize_bicubic_pil(const std::vector<float>& planar, int chan
       const int y0 = cy.first[static_cast<size_t>(y)];
       for (int x = 0; x < out_w; ++x) {
         double s = 0;
-        for (size_t i = 0; i < k.size(); ++i) s += mid[(static_cast<size_t>(y0) + i) * out_w + x] * k[i];
+        for (size_t i = 0; i < k.size(); ++i)
+          s += mid[(static_cast<size_t>(y0) + i) * out_w + x] * k[i];
         dst[static_cast<size_t>(y) * out_w + x] = static_cast<float>(s);
       }
     }
@@ -100,9 +103,11 @@ std::vector<float> resize_bicubic_pil(const std::vector<float>& planar, int chan
 }
 
 std::vector<float> resize_bicubic_pil(const Image& img, int out_w, int out_h) {
-  if (img.width < 1 || img.height < 1 || img.rgb.size() != static_cast<size_t>(img.width) * img.height * 3) {
-    throw InputError("resize: image of " + std::to_string(img.width) + "x" + std::to_string(img.height) +
-                     " has " + std::to_string(img.rgb.size()) + " bytes");
+  if (img.width < 1 || img.height < 1 ||
+      img.rgb.size() != static_cast<size_t>(img.width) * img.height * 3) {
+    throw InputError("resize: image of " + std::to_string(img.width) + "x" +
+                     std::to_string(img.height) + " has " + std::to_string(img.rgb.size()) +
+                     " bytes");
   }
   const size_t n = static_cast<size_t>(img.width) * img.height;
   std::vector<float> planar(3 * n);
@@ -114,7 +119,8 @@ std::vector<float> resize_bicubic_pil(const Image& img, int out_w, int out_h) {
 
 std::string inception_download_hint() {
   return "FID/KID need clean-fid's Inception-v3 TorchScript file inception-2015-12-05.pt "
-         "(https://nvlabs-fi-cdn.nvidia.com/stylegan2-ada-pytorch/pretrained/metrics/inception-2015-12-05.pt, "
+         "(https://nvlabs-fi-cdn.nvidia.com/stylegan2-ada-pytorch/pretrained/metrics/"
+         "inception-2015-12-05.pt, "
          "the file clean-fid downloads); pass it with --inception FILE";
 }
 
@@ -153,7 +159,8 @@ FeatureExtractor FeatureExtractor::inception(const std::filesystem::path& path) 
   impl->path = path.string();
   impl->inception = true;
   if (!impl->module.hasattr("layers")) {
-    throw InputError(path.string() + ": no `layers` submodule: not clean-fid's inception-2015-12-05.pt");
+    throw InputError(path.string() +
+                     ": no `layers` submodule: not clean-fid's inception-2015-12-05.pt");
   }
   impl->layers = impl->module.attr("layers").toModule();
   return FeatureExtractor(std::move(impl));
@@ -166,7 +173,9 @@ FeatureExtractor FeatureExtractor::custom(const std::filesystem::path& path) {
   return FeatureExtractor(std::move(impl));
 }
 
-bool FeatureExtractor::is_inception() const { return impl_->inception; }
+bool FeatureExtractor::is_inception() const {
+  return impl_->inception;
+}
 
 std::string FeatureExtractor::description() const {
   if (impl_->inception) {
@@ -174,15 +183,18 @@ std::string FeatureExtractor::description() const {
            "; clean-fid preprocessing: PIL-bicubic float resize to 299x299, (x - 128) / 128";
   }
   return "custom TorchScript feature network " + impl_->path +
-         " on the 0..255 renders at their size: NOT Inception, values do not compare with published FID/KID";
+         " on the 0..255 renders at their size: NOT Inception, values do not compare with "
+         "published FID/KID";
 }
 
-FeatureMatrix FeatureExtractor::extract(const std::vector<Image>& images, int batch, const std::string& label) {
+FeatureMatrix FeatureExtractor::extract(const std::vector<Image>& images, int batch,
+                                        const std::string& label) {
   if (batch < 1) throw InputError("feature batch size must be >= 1");
   torch::NoGradGuard ng;
   FeatureMatrix out;
   std::unique_ptr<Progress> progress;
-  if (!label.empty()) progress = std::make_unique<Progress>(label, static_cast<int64_t>(images.size()));
+  if (!label.empty())
+    progress = std::make_unique<Progress>(label, static_cast<int64_t>(images.size()));
   for (size_t start = 0; start < images.size(); start += static_cast<size_t>(batch)) {
     const size_t end = std::min(images.size(), start + static_cast<size_t>(batch));
     std::vector<torch::Tensor> xs;
@@ -195,7 +207,8 @@ FeatureMatrix FeatureExtractor::extract(const std::vector<Image>& images, int ba
         if (img.rgb.size() != static_cast<size_t>(img.width) * img.height * 3 || img.width < 1) {
           throw InputError("features: image " + std::to_string(i) + " has a bad size");
         }
-        auto t = torch::from_blob(const_cast<uint8_t*>(img.rgb.data()), {img.height, img.width, 3}, torch::kUInt8);
+        auto t = torch::from_blob(const_cast<uint8_t*>(img.rgb.data()), {img.height, img.width, 3},
+                                  torch::kUInt8);
         xs.push_back(t.permute({2, 0, 1}).to(torch::kFloat32).contiguous());
       }
     }
@@ -219,7 +232,8 @@ FeatureMatrix FeatureExtractor::extract(const std::vector<Image>& images, int ba
     }
     f = f.reshape({n, -1}).to(torch::kFloat32).contiguous();
     if (out.cols == 0) out.cols = f.size(1);
-    if (f.size(1) != out.cols) throw InputError(impl_->path + ": feature width changed between batches");
+    if (f.size(1) != out.cols)
+      throw InputError(impl_->path + ": feature width changed between batches");
     out.data.insert(out.data.end(), f.data_ptr<float>(), f.data_ptr<float>() + f.numel());
     out.rows += n;
     if (progress) progress->update(n);

@@ -25,8 +25,8 @@ namespace cofs {
 // normalised per output pixel. Returns planar (3, out_h, out_w) floats in 0..255.
 std::vector<float> resize_bicubic_pil(const Image& img, int out_w, int out_h);
 // Same on planar (channels, h, w) floats.
-std::vector<float> resize_bicubic_pil(const std::vector<float>& planar, int channels, int w, int h, int out_w,
-                                      int out_h);
+std::vector<float> resize_bicubic_pil(const std::vector<float>& planar, int channels, int w, int h,
+                                      int out_w, int out_h);
 
 class FeatureExtractor {
  public:
@@ -42,7 +42,8 @@ class FeatureExtractor {
   std::string description() const;  // for the report: which network, which preprocessing
   // Features of the images, `batch` at a time. Throws InputError when the network's
   // output is not (N, F).
-  FeatureMatrix extract(const std::vector<Image>& images, int batch = 32, const std::string& progress_label = "");
+  FeatureMatrix extract(const std::vector<Image>& images, int batch = 32,
+                        const std::string& progress_label = "");
 
  private:
   struct Impl;

@@ -39,7 +39,8 @@ torch::Tensor sqrt_psd(const torch::Tensor& m) {
 }
 
 void check_finite(const torch::Tensor& t, const char* what) {
-  if (!torch::isfinite(t).all().item<bool>()) throw InputError(std::string(what) + " contain NaN or infinity");
+  if (!torch::isfinite(t).all().item<bool>())
+    throw InputError(std::string(what) + " contain NaN or infinity");
 }
 
 }  // namespace
@@ -51,9 +52,11 @@ FeatureMatrix FeatureMatrix::select(const std::vector<int64_t>& index) const {
   out.data.resize(static_cast<size_t>(out.rows * cols));
   for (size_t i = 0; i < index.size(); ++i) {
     if (index[i] < 0 || index[i] >= rows) {
-      throw InputError("feature row " + std::to_string(index[i]) + " out of range [0, " + std::to_string(rows) + ")");
+      throw InputError("feature row " + std::to_string(index[i]) + " out of range [0, " +
+                       std::to_string(rows) + ")");
     }
-    std::copy(row(index[i]), row(index[i]) + cols, out.data.begin() + static_cast<int64_t>(i) * cols);
+    std::copy(row(index[i]), row(index[i]) + cols,
+              out.data.begin() + static_cast<int64_t>(i) * cols);
   }
   return out;
 }
@@ -69,8 +72,8 @@ MeanStd mean_std(const std::vector<double>& values) {
   return r;
 }
 
-std::vector<double> class_histogram(const std::vector<Layout>& layouts, const std::vector<std::string>& classes,
-                                    int64_t* unknown) {
+std::vector<double> class_histogram(const std::vector<Layout>& layouts,
+                                    const std::vector<std::string>& classes, int64_t* unknown) {
   std::map<std::string, size_t> index;
   for (size_t i = 0; i < classes.size(); ++i) index.emplace(classes[i], i);
   std::vector<double> counts(classes.size(), 0.0);
@@ -98,14 +101,16 @@ std::vector<double> normalize_histogram(const std::vector<double>& counts) {
   return p;
 }
 
-double category_kl(const std::vector<double>& gt_counts, const std::vector<double>& gen_counts, double eps) {
+double category_kl(const std::vector<double>& gt_counts, const std::vector<double>& gen_counts,
+                   double eps) {
   if (gt_counts.size() != gen_counts.size()) {
     throw InputError("category KL: histograms of " + std::to_string(gt_counts.size()) + " and " +
                      std::to_string(gen_counts.size()) + " classes");
   }
   for (const auto* h : {&gt_counts, &gen_counts}) {
     for (double v : *h) {
-      if (!std::isfinite(v) || v < 0) throw InputError("category KL: histogram value " + std::to_string(v));
+      if (!std::isfinite(v) || v < 0)
+        throw InputError("category KL: histogram value " + std::to_string(v));
     }
   }
   const auto gt = normalize_histogram(gt_counts);
@@ -120,18 +125,21 @@ double category_kl(const std::vector<double>& gt_counts, const std::vector<doubl
 namespace {
 
 // The Frechet distance with sqrt(S1) given (reused when S1 is fixed across repeats).
-double frechet_from_tensors(const torch::Tensor& m1, const torch::Tensor& s1, const torch::Tensor& r1,
-                            const torch::Tensor& m2, const torch::Tensor& s2) {
+double frechet_from_tensors(const torch::Tensor& m1, const torch::Tensor& s1,
+                            const torch::Tensor& r1, const torch::Tensor& m2,
+                            const torch::Tensor& s2) {
   auto inner = torch::matmul(torch::matmul(r1, s2), r1);
   auto evals = torch::linalg_eigvalsh(0.5 * (inner + inner.t()));
   const double tr_covmean = evals.clamp_min(0).sqrt().sum().item<double>();
   const auto diff = m1 - m2;
-  return diff.dot(diff).item<double>() + s1.trace().item<double>() + s2.trace().item<double>() - 2 * tr_covmean;
+  return diff.dot(diff).item<double>() + s1.trace().item<double>() + s2.trace().item<double>() -
+         2 * tr_covmean;
 }
 
 // Mean (d) and covariance (d, d), ddof 1, of the rows, in double precision.
 std::pair<torch::Tensor, torch::Tensor> statistics_tensors(const FeatureMatrix& f) {
-  if (f.rows < 2) throw InputError("feature statistics need at least 2 rows, got " + std::to_string(f.rows));
+  if (f.rows < 2)
+    throw InputError("feature statistics need at least 2 rows, got " + std::to_string(f.rows));
   const auto x = to_double_tensor(f);
   check_finite(x, "features");
   const auto m = x.mean(0);
@@ -147,8 +155,8 @@ double frechet_distance(const std::vector<double>& mu1, const std::vector<double
   if (mu2.size() != mu1.size() || sigma1.size() != static_cast<size_t>(d * d) ||
       sigma2.size() != static_cast<size_t>(d * d) || d == 0) {
     throw InputError("Frechet distance: means of " + std::to_string(mu1.size()) + " and " +
-                     std::to_string(mu2.size()) + " values, covariances of " + std::to_string(sigma1.size()) +
-                     " and " + std::to_string(sigma2.size()));
+                     std::to_string(mu2.size()) + " values, covariances of " +
+                     std::to_string(sigma1.size()) + " and " + std::to_string(sigma2.size()));
   }
   torch::NoGradGuard ng;
   const auto opt = torch::TensorOptions().dtype(torch::kFloat64);
@@ -161,7 +169,8 @@ double frechet_distance(const std::vector<double>& mu1, const std::vector<double
   return frechet_from_tensors(m1, s1, sqrt_psd(s1), m2, s2);
 }
 
-void feature_statistics(const FeatureMatrix& f, std::vector<double>& mu, std::vector<double>& sigma) {
+void feature_statistics(const FeatureMatrix& f, std::vector<double>& mu,
+                        std::vector<double>& sigma) {
   torch::NoGradGuard ng;
   const auto [m, cov] = statistics_tensors(f);
   mu.assign(m.data_ptr<double>(), m.data_ptr<double>() + f.cols);
@@ -171,7 +180,8 @@ void feature_statistics(const FeatureMatrix& f, std::vector<double>& mu, std::ve
 
 double fid_from_features(const FeatureMatrix& a, const FeatureMatrix& b) {
   if (a.cols != b.cols) {
-    throw InputError("FID: features of width " + std::to_string(a.cols) + " and " + std::to_string(b.cols));
+    throw InputError("FID: features of width " + std::to_string(a.cols) + " and " +
+                     std::to_string(b.cols));
   }
   torch::NoGradGuard ng;
   const auto [m1, s1] = statistics_tensors(a);
@@ -207,12 +217,15 @@ torch::Tensor poly_kernel(const torch::Tensor& a, const torch::Tensor& b) {
 // KID over subsets of two sets given as row maps into precomputed kernels: set A's row i
 // is kernel row map_a[i] (kaa, and kab's rows), set B's row j is map_b[j] (kbb, kab's
 // columns). As clean-fid: x drawn from B, y from A, m rows each without replacement.
-double kid_from_kernels(const torch::Tensor& kaa, const torch::Tensor& kbb, const torch::Tensor& kab,
-                        const std::vector<int64_t>& map_a, const std::vector<int64_t>& map_b, int num_subsets,
-                        int max_subset_size, uint64_t seed) {
+double kid_from_kernels(const torch::Tensor& kaa, const torch::Tensor& kbb,
+                        const torch::Tensor& kab, const std::vector<int64_t>& map_a,
+                        const std::vector<int64_t>& map_b, int num_subsets, int max_subset_size,
+                        uint64_t seed) {
   const int64_t na = static_cast<int64_t>(map_a.size()), nb = static_cast<int64_t>(map_b.size());
   const int64_t m = std::min<int64_t>({na, nb, max_subset_size});
-  if (m < 2) throw InputError("KID needs at least 2 rows in each set, got " + std::to_string(std::min(na, nb)));
+  if (m < 2)
+    throw InputError("KID needs at least 2 rows in each set, got " +
+                     std::to_string(std::min(na, nb)));
   const double* A = kaa.data_ptr<double>();
   const double* B = kbb.data_ptr<double>();
   const double* AB = kab.data_ptr<double>();
@@ -251,35 +264,42 @@ std::vector<int64_t> identity_map(int64_t n) {
 
 }  // namespace
 
-double kid_from_features(const FeatureMatrix& a, const FeatureMatrix& b, int num_subsets, int max_subset_size,
-                         uint64_t seed) {
+double kid_from_features(const FeatureMatrix& a, const FeatureMatrix& b, int num_subsets,
+                         int max_subset_size, uint64_t seed) {
   if (a.cols != b.cols || a.cols == 0) {
-    throw InputError("KID: features of width " + std::to_string(a.cols) + " and " + std::to_string(b.cols));
+    throw InputError("KID: features of width " + std::to_string(a.cols) + " and " +
+                     std::to_string(b.cols));
   }
-  if (num_subsets < 1 || max_subset_size < 2) throw InputError("KID: need >= 1 subset of >= 2 rows");
+  if (num_subsets < 1 || max_subset_size < 2)
+    throw InputError("KID: need >= 1 subset of >= 2 rows");
   if (std::min(a.rows, b.rows) < 2) {
-    throw InputError("KID needs at least 2 rows in each set, got " + std::to_string(std::min(a.rows, b.rows)));
+    throw InputError("KID needs at least 2 rows in each set, got " +
+                     std::to_string(std::min(a.rows, b.rows)));
   }
   torch::NoGradGuard ng;
   const auto fa = to_double_tensor(a), fb = to_double_tensor(b);
   check_finite(fa, "features");
   check_finite(fb, "features");
-  return kid_from_kernels(poly_kernel(fa, fa), poly_kernel(fb, fb), poly_kernel(fa, fb), identity_map(a.rows),
-                          identity_map(b.rows), num_subsets, max_subset_size, seed);
+  return kid_from_kernels(poly_kernel(fa, fa), poly_kernel(fb, fb), poly_kernel(fa, fb),
+                          identity_map(a.rows), identity_map(b.rows), num_subsets, max_subset_size,
+                          seed);
 }
 
-ResampledScores resampled_fid_kid(const FeatureMatrix& real, const FeatureMatrix& generated, int repeats,
-                                  uint64_t seed, int kid_subsets, int kid_subset_size) {
+ResampledScores resampled_fid_kid(const FeatureMatrix& real, const FeatureMatrix& generated,
+                                  int repeats, uint64_t seed, int kid_subsets,
+                                  int kid_subset_size) {
   if (generated.rows < 1) throw InputError("FID: no generated features");
   if (real.cols != generated.cols) {
-    throw InputError("FID: features of width " + std::to_string(real.cols) + " and " + std::to_string(generated.cols));
+    throw InputError("FID: features of width " + std::to_string(real.cols) + " and " +
+                     std::to_string(generated.cols));
   }
   torch::NoGradGuard ng;
   ResampledScores r;
   // The real set is fixed: its statistics and sqrt(S1) are computed once.
   const auto [m1, s1] = statistics_tensors(real);
   const auto r1 = sqrt_psd(s1);
-  if (kid_subsets < 1 || kid_subset_size < 2) throw InputError("KID: need >= 1 subset of >= 2 rows");
+  if (kid_subsets < 1 || kid_subset_size < 2)
+    throw InputError("KID: need >= 1 subset of >= 2 rows");
   const auto fa = to_double_tensor(real), fb = to_double_tensor(generated);
   check_finite(fb, "features");
   const auto kaa = poly_kernel(fa, fa), kbb = poly_kernel(fb, fb), kab = poly_kernel(fa, fb);
@@ -292,7 +312,8 @@ ResampledScores resampled_fid_kid(const FeatureMatrix& real, const FeatureMatrix
     const FeatureMatrix g = generated.select(pick);
     const auto [m2, s2] = statistics_tensors(g);
     r.fid.push_back(frechet_from_tensors(m1, s1, r1, m2, s2));
-    r.kid.push_back(kid_from_kernels(kaa, kbb, kab, real_map, pick, kid_subsets, kid_subset_size, rng()));
+    r.kid.push_back(
+        kid_from_kernels(kaa, kbb, kab, real_map, pick, kid_subsets, kid_subset_size, rng()));
   }
   return r;
 }
@@ -301,7 +322,9 @@ double PhysicalStats::collision_scene_rate() const {
   return scenes > 0 ? static_cast<double>(colliding_scenes) / static_cast<double>(scenes) : 0.0;
 }
 double PhysicalStats::collision_object_rate() const {
-  return floor_objects > 0 ? static_cast<double>(colliding_objects) / static_cast<double>(floor_objects) : 0.0;
+  return floor_objects > 0
+             ? static_cast<double>(colliding_objects) / static_cast<double>(floor_objects)
+             : 0.0;
 }
 double PhysicalStats::outside_scene_rate() const {
   return scenes > 0 ? static_cast<double>(outside_scenes) / static_cast<double>(scenes) : 0.0;
@@ -311,7 +334,9 @@ double PhysicalStats::outside_object_rate() const {
 }
 
 double PhysicalStats::orientation_rate() const {
-  return wall_objects > 0 ? static_cast<double>(wall_objects_facing) / static_cast<double>(wall_objects) : 1.0;
+  return wall_objects > 0
+             ? static_cast<double>(wall_objects_facing) / static_cast<double>(wall_objects)
+             : 1.0;
 }
 
 PhysicalStats physical_stats(const std::vector<Layout>& layouts, const PhysicalOptions& opts) {

@@ -39,7 +39,8 @@ MeanStd mean_std(const std::vector<double>& values);
 
 // Counts of each class of `classes` over all objects of the layouts; labels not in
 // `classes` are counted in `unknown` (if given).
-std::vector<double> class_histogram(const std::vector<Layout>& layouts, const std::vector<std::string>& classes,
+std::vector<double> class_histogram(const std::vector<Layout>& layouts,
+                                    const std::vector<std::string>& classes,
                                     int64_t* unknown = nullptr);
 // Divides by the sum (all zeros stay zeros).
 std::vector<double> normalize_histogram(const std::vector<double>& counts);
@@ -56,7 +57,8 @@ double category_kl(const std::vector<double>& gt_counts, const std::vector<doubl
 double frechet_distance(const std::vector<double>& mu1, const std::vector<double>& sigma1,
                         const std::vector<double>& mu2, const std::vector<double>& sigma2);
 // Mean and covariance (ddof 1, np.cov(rowvar=False)) of the rows.
-void feature_statistics(const FeatureMatrix& f, std::vector<double>& mu, std::vector<double>& sigma);
+void feature_statistics(const FeatureMatrix& f, std::vector<double>& mu,
+                        std::vector<double>& sigma);
 // FID between two feature sets (at least 2 rows each, same width).
 double fid_from_features(const FeatureMatrix& a, const FeatureMatrix& b);
 
@@ -72,8 +74,9 @@ struct ResampledScores {
   std::vector<double> fid;
   std::vector<double> kid;
 };
-ResampledScores resampled_fid_kid(const FeatureMatrix& real, const FeatureMatrix& generated, int repeats,
-                                  uint64_t seed, int kid_subsets = 100, int kid_subset_size = 1000);
+ResampledScores resampled_fid_kid(const FeatureMatrix& real, const FeatureMatrix& generated,
+                                  int repeats, uint64_t seed, int kid_subsets = 100,
+                                  int kid_subset_size = 1000);
 
 // Physical plausibility.
 struct PhysicalOptions {
@@ -87,9 +90,9 @@ struct PhysicalStats {
   int64_t colliding_scenes = 0;   // scenes with a colliding pair of floor objects
   int64_t colliding_objects = 0;  // floor objects in at least one colliding pair
   int64_t colliding_pairs = 0;
-  int64_t outside_scenes = 0;     // scenes with an object outside the floor plan
-  int64_t outside_objects = 0;    // objects (ceiling objects too) outside the floor plan
-  int64_t wall_objects = 0;       // is_wall_standing() objects
+  int64_t outside_scenes = 0;       // scenes with an object outside the floor plan
+  int64_t outside_objects = 0;      // objects (ceiling objects too) outside the floor plan
+  int64_t wall_objects = 0;         // is_wall_standing() objects
   int64_t wall_objects_facing = 0;  // ... of them with their back to the nearest wall
   double collision_scene_rate() const;
   double collision_object_rate() const;

@@ -1,6 +1,6 @@
 // Evaluation report: markdown and cairo plots (see report.h).
-#include "render/cairo_util.h"
 #include "eval/report.h"
+#include "render/cairo_util.h"
 
 #include <cairo.h>
 
@@ -20,19 +20,18 @@ using Json = nlohmann::json;
 
 // Series colours: ground truth first (dark grey), then distinct hues.
 constexpr std::array<std::array<double, 3>, 8> kSeriesColors = {{{0.2, 0.2, 0.2},
-                                                                  {0.84, 0.15, 0.16},
-                                                                  {0.12, 0.47, 0.71},
-                                                                  {0.17, 0.63, 0.17},
-                                                                  {1.0, 0.5, 0.05},
-                                                                  {0.58, 0.4, 0.74},
-                                                                  {0.55, 0.34, 0.29},
-                                                                  {0.89, 0.47, 0.76}}};
+                                                                 {0.84, 0.15, 0.16},
+                                                                 {0.12, 0.47, 0.71},
+                                                                 {0.17, 0.63, 0.17},
+                                                                 {1.0, 0.5, 0.05},
+                                                                 {0.58, 0.4, 0.74},
+                                                                 {0.55, 0.34, 0.29},
+                                                                 {0.89, 0.47, 0.76}}};
 
 void set_color(cairo_t* cr, size_t i, double alpha = 1.0) {
   const auto& c = kSeriesColors[i % kSeriesColors.size()];
   cairo_set_source_rgba(cr, c[0], c[1], c[2], alpha);
 }
-
 
 // A cairo image surface and its context; png() encodes it.
 struct Canvas {
@@ -41,7 +40,8 @@ struct Canvas {
   cairo_surface_t* surf = nullptr;
   cairo_t* cr = nullptr;
   Canvas(int w, int h) {
-    if (w < 1 || h < 1 || w > 32768 || h > 32768) throw InputError("plot size " + std::to_string(w) + "x" + std::to_string(h));
+    if (w < 1 || h < 1 || w > 32768 || h > 32768)
+      throw InputError("plot size " + std::to_string(w) + "x" + std::to_string(h));
     surf_owner = make_image_surface(CAIRO_FORMAT_RGB24, w, h, "report");
     cr_owner = make_context(surf_owner.get(), "report");
     surf = surf_owner.get();
@@ -86,11 +86,14 @@ std::string fmt(double v, int prec) {
   return buf;
 }
 
-std::string pct(double v) { return fmt(100.0 * v, 1) + "%"; }
+std::string pct(double v) {
+  return fmt(100.0 * v, 1) + "%";
+}
 
 }  // namespace
 
-std::string plot_class_histograms_png(const std::vector<std::string>& classes, const std::vector<PlotSeries>& series) {
+std::string plot_class_histograms_png(const std::vector<std::string>& classes,
+                                      const std::vector<PlotSeries>& series) {
   const int n = std::max<int>(1, static_cast<int>(classes.size()));
   const int ns = std::max<int>(1, static_cast<int>(series.size()));
   const int group_w = std::max(24, 8 * ns + 8);
@@ -124,8 +127,10 @@ std::string plot_class_histograms_png(const std::vector<std::string>& classes, c
     const double gx = ml + i * group_w + 3;
     for (int s = 0; s < static_cast<int>(series.size()); ++s) {
       const auto& vals = series[static_cast<size_t>(s)].values;
-      const double v = static_cast<size_t>(i) < vals.size() && std::isfinite(vals[static_cast<size_t>(i)])
-                           ? vals[static_cast<size_t>(i)] : 0.0;
+      const double v =
+          static_cast<size_t>(i) < vals.size() && std::isfinite(vals[static_cast<size_t>(i)])
+              ? vals[static_cast<size_t>(i)]
+              : 0.0;
       set_color(cr, static_cast<size_t>(s));
       cairo_rectangle(cr, gx + s * bw, py(v), std::max(1.0, bw - 1), mt + ph - py(v));
       cairo_fill(cr);
@@ -168,7 +173,8 @@ std::string plot_render_grid_png(const std::vector<std::string>& column_names,
     cairo_save(cr);
     cairo_rectangle(cr, x0, 0, cell, top);
     cairo_clip(cr);
-    text(cr, x0 + cell / 2.0, 19, ci < static_cast<int>(column_names.size()) ? column_names[static_cast<size_t>(ci)] : "",
+    text(cr, x0 + cell / 2.0, 19,
+         ci < static_cast<int>(column_names.size()) ? column_names[static_cast<size_t>(ci)] : "",
          14, 0.5);
     cairo_restore(cr);
     for (size_t r = 0; r < columns[static_cast<size_t>(ci)].size(); ++r) {
@@ -196,7 +202,8 @@ std::string plot_render_grid_png(const std::vector<std::string>& column_names,
       cairo_surface_mark_dirty(s);
       cairo_save(cr);
       cairo_translate(cr, x0, y0 + label_h);
-      cairo_scale(cr, static_cast<double>(cell) / img->width, static_cast<double>(cell) / img->height);
+      cairo_scale(cr, static_cast<double>(cell) / img->width,
+                  static_cast<double>(cell) / img->height);
       cairo_set_source_surface(cr, s, 0, 0);
       cairo_paint(cr);
       cairo_restore(cr);
@@ -206,7 +213,8 @@ std::string plot_render_grid_png(const std::vector<std::string>& column_names,
   return c.png();
 }
 
-std::string plot_histogram_panels_png(const std::vector<HistogramPanel>& panels, int bins, int cols) {
+std::string plot_histogram_panels_png(const std::vector<HistogramPanel>& panels, int bins,
+                                      int cols) {
   bins = std::clamp(bins, 1, 1000);
   cols = std::max(1, cols);
   const int pw = 300, ph = 220, top = 40;
@@ -289,7 +297,8 @@ namespace {
 // A cell "mean +- std" of a {mean, std} object, scaled; "-" for null.
 std::string ms(const Json& j, int prec, double scale = 1.0) {
   if (!j.is_object() || !j.contains("mean")) return "-";
-  return fmt(scale * j["mean"].get<double>(), prec) + " ± " + fmt(scale * j["std"].get<double>(), prec);
+  return fmt(scale * j["mean"].get<double>(), prec) + " ± " +
+         fmt(scale * j["std"].get<double>(), prec);
 }
 
 std::string num(const Json& j, const char* key, int prec, double scale = 1.0) {
@@ -317,11 +326,12 @@ std::string format_report_markdown(const Json& r) {
   const Json& gt = r.at("ground_truth");
   const Json& pr = r.at("protocol");
   md << "# cofs evaluate: " << str(ds, "room_type") << ", split " << str(ds, "split") << "\n\n";
-  md << "Dataset `" << str(ds, "path") << "`: " << str(ds, "rooms_evaluated") << " of " << str(ds, "rooms_in_split")
-     << " rooms evaluated";
+  md << "Dataset `" << str(ds, "path") << "`: " << str(ds, "rooms_evaluated") << " of "
+     << str(ds, "rooms_in_split") << " rooms evaluated";
   if (ds.value("max_rooms", 0) > 0) md << " (--max-rooms " << ds["max_rooms"].get<int>() << ")";
-  md << "; skipped " << str(ds, "skipped_too_many_objects") << " with more than " << str(ds, "max_objects")
-     << " objects and " << str(ds, "skipped_empty") << " without objects.\n\n";
+  md << "; skipped " << str(ds, "skipped_too_many_objects") << " with more than "
+     << str(ds, "max_objects") << " objects and " << str(ds, "skipped_empty")
+     << " without objects.\n\n";
   if (r.contains("command") && !r["command"].get<std::string>().empty()) {
     md << "Command: `" << r["command"].get<std::string>() << "`\n\n";
   }
@@ -329,7 +339,8 @@ std::string format_report_markdown(const Json& r) {
   if (!pr["fid_skipped"].is_null()) {
     md << "> **FID/KID not computed.** " << pr["fid_skipped"].get<std::string>() << "\n\n";
   } else if (!inception) {
-    md << "> **FID/KID below use a custom feature network, NOT Inception-v3**: they do not compare with published "
+    md << "> **FID/KID below use a custom feature network, NOT Inception-v3**: they do not compare "
+          "with published "
           "FID/KID values.\n\n";
   }
   bool cas_scratch = false;
@@ -337,15 +348,19 @@ std::string format_report_markdown(const Json& r) {
     if (s["cas"].is_object() && !s["cas"].value("pretrained", false)) cas_scratch = true;
   }
   if (cas_scratch) {
-    md << "> **CAS classifier trained from scratch** (no ImageNet AlexNet weights given with --alexnet): the "
+    md << "> **CAS classifier trained from scratch** (no ImageNet AlexNet weights given with "
+          "--alexnet): the "
           "numbers do not compare with the paper's.\n\n";
   }
 
   for (const auto& s : sys) {
     if (s["cas"].is_object() && s["cas"].value("last_epoch_loss", 0.0) > 0.65) {
-      md << "> **The CAS classifier of " << s["name"].get<std::string>() << " barely trained** (last-epoch train "
-            "BCE " << fmt(s["cas"]["last_epoch_loss"].get<double>(), 3) << ", ln 2 = 0.693 after "
-         << s["cas"].value("steps_per_repeat", 0) << " steps): its CAS near 50% says little; use more rooms, "
+      md << "> **The CAS classifier of " << s["name"].get<std::string>()
+         << " barely trained** (last-epoch train "
+            "BCE "
+         << fmt(s["cas"]["last_epoch_loss"].get<double>(), 3) << ", ln 2 = 0.693 after "
+         << s["cas"].value("steps_per_repeat", 0)
+         << " steps): its CAS near 50% says little; use more rooms, "
             "--cas-epochs or a smaller --cas-batch.\n\n";
     }
   }
@@ -356,13 +371,18 @@ std::string format_report_markdown(const Json& r) {
     const std::string thr = fmt(100.0 * cas_sanity.value("threshold", 0.75), 0);
     const std::string bce = fmt(cas_sanity.value("last_epoch_loss", 0.0), 3);
     if (cas_sanity.value("passed", false)) {
-      md << "> CAS sanity check passed: the classifier tells ground truth from the same rooms with shuffled object "
-            "positions with " << acc << "% accuracy (>= " << thr << "%; last-epoch train BCE " << bce
+      md << "> CAS sanity check passed: the classifier tells ground truth from the same rooms with "
+            "shuffled object "
+            "positions with "
+         << acc << "% accuracy (>= " << thr << "%; last-epoch train BCE " << bce
          << "), so it can see misplaced furniture.\n\n";
     } else {
-      md << "> **CAS is not meaningful here**: the classifier tells ground truth from the same rooms with shuffled "
-            "object positions with only " << acc << "% accuracy (< " << thr << "%; last-epoch train BCE " << bce
-         << ", ln 2 = 0.693 is chance). A CAS near 50% below says nothing about the layouts; use --cas-preset cpu, "
+      md << "> **CAS is not meaningful here**: the classifier tells ground truth from the same "
+            "rooms with shuffled "
+            "object positions with only "
+         << acc << "% accuracy (< " << thr << "%; last-epoch train BCE " << bce
+         << ", ln 2 = 0.693 is chance). A CAS near 50% below says nothing about the layouts; use "
+            "--cas-preset cpu, "
             "more rooms or more epochs.\n\n";
     }
   }
@@ -377,13 +397,15 @@ std::string format_report_markdown(const Json& r) {
     md << "\n";
   };
   const std::string feat = inception || pr["features"].is_null() ? "" : " (not Inception)";
-  row("KL divergence x1e3 (lower is better)", "0", [](const Json& s) { return num(s, "kl_x1e3", 2); });
+  row("KL divergence x1e3 (lower is better)", "0",
+      [](const Json& s) { return num(s, "kl_x1e3", 2); });
   row("FID" + feat + " (mean ± std)", "-", [](const Json& s) { return ms(s["fid"], 2); });
   row("KID x1e3" + feat + " (mean ± std)", "-", [](const Json& s) { return ms(s["kid_x1e3"], 2); });
   row("CAS % (50 is ideal)", "-", [](const Json& s) {
     const std::string c = ms(s["cas"], 1, 100.0);
-    return s["cas"].is_object() && s["cas"].value("meaningful", Json(nullptr)) == Json(false) ? c + " (not meaningful)"
-                                                                                             : c;
+    return s["cas"].is_object() && s["cas"].value("meaningful", Json(nullptr)) == Json(false)
+               ? c + " (not meaningful)"
+               : c;
   });
   row(std::string("CAS classifier: last-epoch train BCE (ln 2 = 0.693: learned nothing") +
           (cas_sanity.is_object() ? "; ground-truth column: the sanity check's)" : ")"),
@@ -405,12 +427,16 @@ std::string format_report_markdown(const Json& r) {
       [](const Json& s) { return rate(s["physical"], "outside_object_rate"); });
   row("wall objects with their back to the nearest wall", rate(gp, "orientation_rate"),
       [](const Json& s) { return rate(s["physical"], "orientation_rate"); });
-  row("rule score (mean)", num(gt["rules"], "mean_score", 3), [](const Json& s) { return num(s["rules"], "mean_score", 3); });
-  row("rooms passing every rule", rate(gt["rules"], "pass_rate"), [](const Json& s) { return rate(s["rules"], "pass_rate"); });
-  row("test NLL per token (teacher forced)", "-", [](const Json& s) { return num(s["nll"], "per_token", 4); });
+  row("rule score (mean)", num(gt["rules"], "mean_score", 3),
+      [](const Json& s) { return num(s["rules"], "mean_score", 3); });
+  row("rooms passing every rule", rate(gt["rules"], "pass_rate"),
+      [](const Json& s) { return rate(s["rules"], "pass_rate"); });
+  row("test NLL per token (teacher forced)", "-",
+      [](const Json& s) { return num(s["nll"], "per_token", 4); });
   for (const char* g : {"class", "translation", "size", "angle"}) {
     row(std::string("... ") + g + " tokens", "-", [g](const Json& s) {
-      return s["nll"].contains("by_attribute") ? num(s["nll"]["by_attribute"], g, 4) : std::string("-");
+      return s["nll"].contains("by_attribute") ? num(s["nll"]["by_attribute"], g, 4)
+                                               : std::string("-");
     });
   }
   auto behaviour = [](const Json& s, const char* key, const char* sub) -> std::string {
@@ -418,7 +444,8 @@ std::string format_report_markdown(const Json& r) {
     const Json& b = s["nll"]["behaviour"];
     return sub ? num(b[key], sub, 3) : num(b, key, 3);
   };
-  row("copy test (C shows the layout): class copied", "-", [&](const Json& s) { return behaviour(s, "copy", "class"); });
+  row("copy test (C shows the layout): class copied", "-",
+      [&](const Json& s) { return behaviour(s, "copy", "class"); });
   row("copy test: position x / yaw within 3 bins", "-", [&](const Json& s) {
     return behaviour(s, "copy", "tx") + " / " + behaviour(s, "copy", "yaw");
   });
@@ -426,14 +453,18 @@ std::string format_report_markdown(const Json& r) {
       [&](const Json& s) { return behaviour(s, "yaw_dependence_tv", nullptr); });
   row("position dependence on the floor plan (total variation, 0 = none)", "-",
       [&](const Json& s) { return behaviour(s, "floor_dependence_tv", nullptr); });
-  row("synthesis ms / layout, batched", "-", [](const Json& s) { return num(s["time"], "batched_ms_per_layout", 1); });
-  row("synthesis ms / layout, batch 1", "-", [](const Json& s) { return num(s["time"], "batch1_ms_per_layout", 1); });
+  row("synthesis ms / layout, batched", "-",
+      [](const Json& s) { return num(s["time"], "batched_ms_per_layout", 1); });
+  row("synthesis ms / layout, batch 1", "-",
+      [](const Json& s) { return num(s["time"], "batch1_ms_per_layout", 1); });
   row("parameters (M)", "-", [](const Json& s) { return num(s, "parameters", 2, 1e-6); });
   row("objects", str(gt, "objects"), [](const Json& s) { return str(s, "objects"); });
   md << "\n";
 
-  md << "Plots: `class_histograms.png` (class frequencies), `renders_grid.png` (ground truth and generated rooms "
-        "for the same floor plans), `attribute_histograms.png` (positions, sizes, yaw, objects per room).\n\n";
+  md << "Plots: `class_histograms.png` (class frequencies), `renders_grid.png` (ground truth and "
+        "generated rooms "
+        "for the same floor plans), `attribute_histograms.png` (positions, sizes, yaw, objects per "
+        "room).\n\n";
   md << "![class histograms](class_histograms.png)\n\n![renders](renders_grid.png)\n\n"
         "![attributes](attribute_histograms.png)\n\n";
 
@@ -441,32 +472,37 @@ std::string format_report_markdown(const Json& r) {
   md << "- Generation: " << str(pr, "generation") << ".\n";
   md << "- Renders: " << str(pr, "renders") << ".\n";
   md << "- KL: " << str(pr, "kl") << ".\n";
-  md << "- Features: " << (pr["features"].is_null() ? std::string("none (FID/KID skipped)") : str(pr, "features")) << ".\n";
+  md << "- Features: "
+     << (pr["features"].is_null() ? std::string("none (FID/KID skipped)") : str(pr, "features"))
+     << ".\n";
   md << "- FID: " << str(pr, "fid") << ".\n";
   md << "- KID: " << str(pr, "kid") << ".\n";
   if (pr["cas"].is_object()) {
     const Json& c = pr["cas"];
-    md << "- CAS: " << str(c, "description") << ". Used: " << c["epochs"] << " epochs, " << c["repeats"]
-       << " repeats, batch " << c["batch_size"] << ", Adam lr " << c["lr"] << ", input " << c["image_size"] << "x"
-       << c["image_size"] << ", net " << str(c, "net") << ", "
-       << (c.value("augment", false) ? "flip/rotation augmentation" : "no augmentation") << ", "
-       << (c.value("pretrained", false) ? "ImageNet weights" : "trained from scratch")
-       << " (ATISS: AlexNet, 10 epochs, 10 repeats, batch 256, lr 1e-4, 256x256, no augmentation, ImageNet weights"
+    md << "- CAS: " << str(c, "description") << ". Used: " << c["epochs"] << " epochs, "
+       << c["repeats"] << " repeats, batch " << c["batch_size"] << ", Adam lr " << c["lr"]
+       << ", input " << c["image_size"] << "x" << c["image_size"] << ", net " << str(c, "net")
+       << ", " << (c.value("augment", false) ? "flip/rotation augmentation" : "no augmentation")
+       << ", " << (c.value("pretrained", false) ? "ImageNet weights" : "trained from scratch")
+       << " (ATISS: AlexNet, 10 epochs, 10 repeats, batch 256, lr 1e-4, 256x256, no augmentation, "
+          "ImageNet weights"
        << (c.value("atiss_defaults", false) ? ": all as ATISS" : "") << ").";
     for (const auto& s : sys) {
       if (s["cas"].is_object()) {
-        md << " " << s["name"].get<std::string>() << ": " << s["cas"]["train_per_class"] << " real + "
-           << s["cas"]["train_per_class"] << " generated to train, " << s["cas"]["test_per_class"] << " + "
-           << s["cas"]["test_per_class"] << " to test, " << s["cas"]["steps_per_repeat"]
-           << " optimiser steps per repeat.";
+        md << " " << s["name"].get<std::string>() << ": " << s["cas"]["train_per_class"]
+           << " real + " << s["cas"]["train_per_class"] << " generated to train, "
+           << s["cas"]["test_per_class"] << " + " << s["cas"]["test_per_class"] << " to test, "
+           << s["cas"]["steps_per_repeat"] << " optimiser steps per repeat.";
         break;
       }
     }
     if (cas_sanity.is_object()) {
       md << " Sanity check (not ATISS) before CAS: " << str(cas_sanity, "negatives") << "; "
          << cas_sanity["train_per_class"] << " + " << cas_sanity["train_per_class"] << " to train, "
-         << cas_sanity["test_per_class"] << " + " << cas_sanity["test_per_class"] << " to test; CAS counts as "
-         << "meaningful when its accuracy is >= " << fmt(100.0 * cas_sanity.value("threshold", 0.75), 0) << "%.";
+         << cas_sanity["test_per_class"] << " + " << cas_sanity["test_per_class"]
+         << " to test; CAS counts as "
+         << "meaningful when its accuracy is >= "
+         << fmt(100.0 * cas_sanity.value("threshold", 0.75), 0) << "%.";
     } else if (!c.value("sanity_check", true)) {
       md << " No sanity check (--no-cas-sanity).";
     }
@@ -505,16 +541,19 @@ std::string format_report_markdown(const Json& r) {
   }
   md << "\n## Models\n\n";
   for (const auto& s : sys) {
-    md << "- " << s["name"].get<std::string>() << ": `" << s["model"].get<std::string>() << "`, refresh "
-       << s["refresh"].get<std::string>() << ", " << s["parameters"] << " parameters";
-    if (s["train_state"].is_object() && s["train_state"].contains("step")) md << ", trained " << s["train_state"]["step"] << " steps";
+    md << "- " << s["name"].get<std::string>() << ": `" << s["model"].get<std::string>()
+       << "`, refresh " << s["refresh"].get<std::string>() << ", " << s["parameters"]
+       << " parameters";
+    if (s["train_state"].is_object() && s["train_state"].contains("step"))
+      md << ", trained " << s["train_state"]["step"] << " steps";
     md << "\n";
   }
   if (r.contains("timings")) {
     const Json& t = r["timings"];
-    md << "\nRun time: " << num(t, "total_seconds", 1) << " s (generation " << num(t, "generation_seconds", 1)
-       << " s, renders " << num(t, "render_seconds", 1) << " s, features + FID/KID " << num(t, "feature_seconds", 1)
-       << " s, CAS " << num(t, "cas_seconds", 1) << " s).\n";
+    md << "\nRun time: " << num(t, "total_seconds", 1) << " s (generation "
+       << num(t, "generation_seconds", 1) << " s, renders " << num(t, "render_seconds", 1)
+       << " s, features + FID/KID " << num(t, "feature_seconds", 1) << " s, CAS "
+       << num(t, "cas_seconds", 1) << " s).\n";
   }
   return md.str();
 }

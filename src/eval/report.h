@@ -20,7 +20,8 @@ struct PlotSeries {
 };
 
 // Grouped bars: one group per class, one bar per series (normalised frequencies).
-std::string plot_class_histograms_png(const std::vector<std::string>& classes, const std::vector<PlotSeries>& series);
+std::string plot_class_histograms_png(const std::vector<std::string>& classes,
+                                      const std::vector<PlotSeries>& series);
 
 // A grid of renders: columns[c][r] is the image of row r in column c (null = empty cell).
 std::string plot_render_grid_png(const std::vector<std::string>& column_names,
@@ -33,7 +34,8 @@ struct HistogramPanel {
   std::string title;
   std::vector<PlotSeries> series;  // raw samples
 };
-std::string plot_histogram_panels_png(const std::vector<HistogramPanel>& panels, int bins = 30, int cols = 4);
+std::string plot_histogram_panels_png(const std::vector<HistogramPanel>& panels, int bins = 30,
+                                      int cols = 4);
 
 // report.md from the report JSON (the structure evaluate.cpp writes).
 std::string format_report_markdown(const nlohmann::json& report);

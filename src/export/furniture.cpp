@@ -128,7 +128,8 @@ FurnitureCatalog::FurnitureCatalog(FurnitureCatalogOptions opts) : opts_(std::mo
   std::error_code ec;
   if (opts_.future_dir.empty()) throw InputError("--future: give the 3D-FUTURE-model folder");
   if (!fs::is_directory(opts_.future_dir, ec)) {
-    throw InputError(opts_.future_dir.string() + ": not a folder (expected the 3D-FUTURE-model/ folder)");
+    throw InputError(opts_.future_dir.string() +
+                     ": not a folder (expected the 3D-FUTURE-model/ folder)");
   }
   if (opts_.model_info.empty()) opts_.model_info = opts_.future_dir / "model_info.json";
   const std::string where = opts_.model_info.string();

@@ -31,10 +31,10 @@ namespace cofs {
 namespace {
 
 struct MeshData {
-  std::vector<float> positions;  // (V, 3)
-  std::vector<float> normals;    // (V, 3)
-  std::vector<uint32_t> indices; // (F * 3)
-  std::vector<float> uvs;        // (V, 2) or empty
+  std::vector<float> positions;   // (V, 3)
+  std::vector<float> normals;     // (V, 3)
+  std::vector<uint32_t> indices;  // (F * 3)
+  std::vector<float> uvs;         // (V, 2) or empty
 };
 
 double srgb_to_linear(uint8_t c) {
@@ -67,7 +67,8 @@ class Builder {
     return static_cast<int>(model.meshes.size()) - 1;
   }
 
-  int add_material(const std::string& name, std::array<uint8_t, 3> srgb, double alpha, bool double_sided) {
+  int add_material(const std::string& name, std::array<uint8_t, 3> srgb, double alpha,
+                   bool double_sided) {
     tinygltf::Material mat;
     mat.name = name;
     mat.pbrMetallicRoughness.baseColorFactor = {srgb_to_linear(srgb[0]), srgb_to_linear(srgb[1]),
@@ -152,7 +153,8 @@ class Builder {
 
   int add_indices(const std::vector<uint32_t>& idx) {
     tinygltf::Accessor acc;
-    acc.bufferView = add_view(idx.data(), idx.size() * sizeof(uint32_t), TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
+    acc.bufferView =
+        add_view(idx.data(), idx.size() * sizeof(uint32_t), TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
     acc.componentType = TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT;
     acc.type = TINYGLTF_TYPE_SCALAR;
     acc.count = idx.size();
@@ -191,9 +193,9 @@ MeshData box_mesh(const Object& o) {
   };
   // Per face: outward normal n and two axes u, v with u x v = n.
   const V3 faces[6][3] = {
-      {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}},  {{-1, 0, 0}, {0, 0, 1}, {0, 1, 0}},
-      {{0, 1, 0}, {0, 0, 1}, {1, 0, 0}},  {{0, -1, 0}, {1, 0, 0}, {0, 0, 1}},
-      {{0, 0, 1}, {1, 0, 0}, {0, 1, 0}},  {{0, 0, -1}, {0, 1, 0}, {1, 0, 0}},
+      {{1, 0, 0}, {0, 1, 0}, {0, 0, 1}}, {{-1, 0, 0}, {0, 0, 1}, {0, 1, 0}},
+      {{0, 1, 0}, {0, 0, 1}, {1, 0, 0}}, {{0, -1, 0}, {1, 0, 0}, {0, 0, 1}},
+      {{0, 0, 1}, {1, 0, 0}, {0, 1, 0}}, {{0, 0, -1}, {0, 1, 0}, {1, 0, 0}},
   };
   const double h[3] = {o.half_size.x, o.half_size.y, o.half_size.z};
   MeshData m;
@@ -201,7 +203,8 @@ MeshData box_mesh(const Object& o) {
     const V3 n = faces[f][0], u = faces[f][1], v = faces[f][2];
     const double su[4] = {-1, 1, 1, -1}, sv[4] = {-1, -1, 1, 1};
     for (int k = 0; k < 4; ++k) {
-      const V3 local = {(n.x + su[k] * u.x + sv[k] * v.x) * h[0], (n.y + su[k] * u.y + sv[k] * v.y) * h[1],
+      const V3 local = {(n.x + su[k] * u.x + sv[k] * v.x) * h[0],
+                        (n.y + su[k] * u.y + sv[k] * v.y) * h[1],
                         (n.z + su[k] * u.z + sv[k] * v.z) * h[2]};
       const Vec2 r = rotate_yaw({local.x, local.z}, o.yaw);
       m.positions.push_back(static_cast<float>(o.position.x + r.x));
@@ -255,8 +258,8 @@ std::optional<FurnitureMesh> add_furniture_mesh(Builder& b, const FurnitureModel
   int material = class_material;
   if (!obj.texture.empty() && !obj.uvs.empty()) {
     try {
-      material = b.add_textured_material(model.model_id, read_file(obj.texture),
-                                         image_mime(obj.texture));
+      material =
+          b.add_textured_material(model.model_id, read_file(obj.texture), image_mime(obj.texture));
       m.uvs = std::move(obj.uvs);
       fm.textured = true;
     } catch (const InputError& e) {
@@ -291,7 +294,10 @@ tinygltf::Model build_model(const Layout& layout, const GlbOptions& opts, GlbSum
     auto it = materials.find(o.label);
     if (it == materials.end()) {
       const bool ceiling = is_ceiling_object(o.label);
-      it = materials.emplace(o.label, b.add_material(o.label, class_color(o.label), ceiling ? 0.55 : 1.0, false)).first;
+      it = materials
+               .emplace(o.label,
+                        b.add_material(o.label, class_color(o.label), ceiling ? 0.55 : 1.0, false))
+               .first;
     }
     const FurnitureModel* model =
         opts.furniture ? opts.furniture->closest(layout.room_type, o.label, o.half_size) : nullptr;
@@ -342,10 +348,10 @@ tinygltf::Model build_model(const Layout& layout, const GlbOptions& opts, GlbSum
   extras["room_type"] = tinygltf::Value(layout.room_type);
   extras["scene_id"] = tinygltf::Value(layout.scene_id);
   extras["units"] = tinygltf::Value(std::string("m"));
-  extras["floor_centroid"] = tinygltf::Value(tinygltf::Value::Array{
-      tinygltf::Value(static_cast<double>(layout.floor.centroid.x)),
-      tinygltf::Value(static_cast<double>(layout.floor.centroid.y)),
-      tinygltf::Value(static_cast<double>(layout.floor.centroid.z))});
+  extras["floor_centroid"] = tinygltf::Value(
+      tinygltf::Value::Array{tinygltf::Value(static_cast<double>(layout.floor.centroid.x)),
+                             tinygltf::Value(static_cast<double>(layout.floor.centroid.y)),
+                             tinygltf::Value(static_cast<double>(layout.floor.centroid.z))});
   scene.extras = tinygltf::Value(std::move(extras));
   b.model.scenes.push_back(std::move(scene));
   b.model.defaultScene = 0;

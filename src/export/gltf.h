@@ -44,8 +44,9 @@ struct GlbSummary {
 
 // The .glb bytes; the counts are added to *summary. Throws InputError for an invalid
 // layout or a floor that cannot be triangulated.
-std::string glb_bytes(const Layout& layout, const GlbOptions& options = {}, GlbSummary* summary = nullptr);
-void write_glb(const Layout& layout, const std::filesystem::path& path, const GlbOptions& options = {},
-               GlbSummary* summary = nullptr);
+std::string glb_bytes(const Layout& layout, const GlbOptions& options = {},
+                      GlbSummary* summary = nullptr);
+void write_glb(const Layout& layout, const std::filesystem::path& path,
+               const GlbOptions& options = {}, GlbSummary* summary = nullptr);
 
 }  // namespace cofs

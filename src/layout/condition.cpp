@@ -19,7 +19,8 @@ const char* const kAxes[3] = {"x", "y", "z"};
 float number_at(const Json& v, const std::string& path) {
   if (!v.is_number()) throw InputError(path + ": expected a number, got " + v.dump());
   const double d = v.get<double>();
-  if (!std::isfinite(d) || std::abs(d) > 1e4) throw InputError(path + ": value " + v.dump() + " is out of range");
+  if (!std::isfinite(d) || std::abs(d) > 1e4)
+    throw InputError(path + ": value " + v.dump() + " is out of range");
   return static_cast<float>(d);
 }
 
@@ -27,7 +28,8 @@ float number_at(const Json& v, const std::string& path) {
 std::array<std::optional<float>, 3> read_vec3(const Json& v, const std::string& path) {
   std::array<std::optional<float>, 3> out;
   if (v.is_array()) {
-    if (v.size() != 3) throw InputError(path + ": expected 3 values, got " + std::to_string(v.size()));
+    if (v.size() != 3)
+      throw InputError(path + ": expected 3 values, got " + std::to_string(v.size()));
     for (size_t i = 0; i < 3; ++i) {
       if (!v[i].is_null()) out[i] = number_at(v[i], path + "[" + std::to_string(i) + "]");
     }
@@ -84,7 +86,8 @@ LayoutCondition condition_from_json(std::string_view text, const std::string& wh
   try {
     for (const auto& [k, v] : j.items()) {
       if (k == "format") {
-        if (v != "cofs-condition") throw InputError("format: expected \"cofs-condition\", got " + v.dump());
+        if (v != "cofs-condition")
+          throw InputError("format: expected \"cofs-condition\", got " + v.dump());
       } else if (k == "version") {
         if (v != 1) throw InputError("version: only version 1 is supported, got " + v.dump());
       } else if (k == "room_type") {
@@ -112,9 +115,11 @@ LayoutCondition condition_from_json(std::string_view text, const std::string& wh
         bool have_size = false, have_half = false;
         for (const auto& [k, v] : o.items()) {
           if (k == "class") {
-            if (!v.is_string() || v.get<std::string>().empty()) throw InputError(p + ".class: expected a class name");
+            if (!v.is_string() || v.get<std::string>().empty())
+              throw InputError(p + ".class: expected a class name");
             if (rt != nullptr && rt->class_index(v.get<std::string>()) < 0) {
-              throw InputError(p + ".class: unknown class '" + v.get<std::string>() + "' for room type " + rt->name);
+              throw InputError(p + ".class: unknown class '" + v.get<std::string>() +
+                               "' for room type " + rt->name);
             }
             oc.label = v.get<std::string>();
           } else if (k == "position") {
@@ -127,7 +132,8 @@ LayoutCondition condition_from_json(std::string_view text, const std::string& wh
             for (size_t a = 0; a < 3; ++a) {
               if (!s[a]) continue;
               if (!(*s[a] > 0.0f)) {
-                throw InputError(p + "." + k + "." + kAxes[a] + ": must be > 0, got " + std::to_string(*s[a]));
+                throw InputError(p + "." + k + "." + kAxes[a] + ": must be > 0, got " +
+                                 std::to_string(*s[a]));
               }
               oc.values[3 + a] = *s[a] * scale;
             }
@@ -169,7 +175,8 @@ std::string condition_to_json(const LayoutCondition& c) {
     if (o.label) jo["class"] = *o.label;
     auto vec = [&](size_t base) {
       Json v = Json::array();
-      for (size_t a = 0; a < 3; ++a) v.push_back(o.values[base + a] ? Json(*o.values[base + a]) : Json(nullptr));
+      for (size_t a = 0; a < 3; ++a)
+        v.push_back(o.values[base + a] ? Json(*o.values[base + a]) : Json(nullptr));
       return v;
     };
     if (o.values[0] || o.values[1] || o.values[2]) jo["position"] = vec(0);

@@ -31,7 +31,7 @@ struct ObjectCondition {
   std::array<std::optional<float>, kNumAttrs> values;
 
   bool empty() const;
-  bool complete() const;  // class and all 7 values fixed
+  bool complete() const;                                // class and all 7 values fixed
   static ObjectCondition from_object(const Object& o);  // everything fixed
 };
 

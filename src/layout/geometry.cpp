@@ -13,7 +13,9 @@ Vec2 rotate_yaw(Vec2 l, double yaw) {
   return {c * l.x + s * l.z, -s * l.x + c * l.z};
 }
 
-Vec2 front_direction(double yaw) { return {std::sin(yaw), std::cos(yaw)}; }
+Vec2 front_direction(double yaw) {
+  return {std::sin(yaw), std::cos(yaw)};
+}
 
 Footprint footprint(Vec2 centre, double hx, double hz, double yaw) {
   // Local corners counter-clockwise in (x, z); a rotation keeps the orientation.
@@ -30,7 +32,9 @@ Footprint footprint(const Object& o) {
   return footprint({o.position.x, o.position.z}, o.half_size.x, o.half_size.z, o.yaw);
 }
 
-double footprint_area(const Object& o) { return 4.0 * o.half_size.x * o.half_size.z; }
+double footprint_area(const Object& o) {
+  return 4.0 * o.half_size.x * o.half_size.z;
+}
 
 double signed_area(const std::vector<Vec2>& ring) {
   double a = 0.0;
@@ -45,7 +49,9 @@ double signed_area(const std::vector<Vec2>& ring) {
 
 namespace {
 
-double cross(Vec2 o, Vec2 a, Vec2 b) { return (a.x - o.x) * (b.z - o.z) - (a.z - o.z) * (b.x - o.x); }
+double cross(Vec2 o, Vec2 a, Vec2 b) {
+  return (a.x - o.x) * (b.z - o.z) - (a.z - o.z) * (b.x - o.x);
+}
 
 // Sutherland-Hodgman: clips polygon `subject` by the convex CCW polygon `clip`.
 std::vector<Vec2> clip_convex(std::vector<Vec2> subject, const Footprint& clip) {
@@ -203,7 +209,8 @@ bool is_simple_ring(const std::vector<Vec2>& r) {
            std::min(a.z, b.z) - 1e-12 <= p.z && p.z <= std::max(a.z, b.z) + 1e-12;
   };
   auto intersects = [&](Vec2 a, Vec2 b, Vec2 c, Vec2 d) {
-    const int o1 = orient(a, b, c), o2 = orient(a, b, d), o3 = orient(c, d, a), o4 = orient(c, d, b);
+    const int o1 = orient(a, b, c), o2 = orient(a, b, d), o3 = orient(c, d, a),
+              o4 = orient(c, d, b);
     if (o1 != o2 && o3 != o4) return true;
     if (o1 == 0 && on_segment(a, b, c)) return true;
     if (o2 == 0 && on_segment(a, b, d)) return true;

@@ -15,7 +15,9 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-bool finite2(Vec2 p) { return std::isfinite(p.x) && std::isfinite(p.z); }
+bool finite2(Vec2 p) {
+  return std::isfinite(p.x) && std::isfinite(p.z);
+}
 
 // True if every point lies on the line through the first point and the point farthest
 // from it (within 1e-9 of that distance).
@@ -63,12 +65,16 @@ std::vector<Vec2> clean_ring(const std::vector<Vec2>& in) {
 }
 
 bool point_in_triangle(Vec2 p, Vec2 a, Vec2 b, Vec2 c) {
-  auto cr = [](Vec2 o, Vec2 u, Vec2 v) { return (u.x - o.x) * (v.z - o.z) - (u.z - o.z) * (v.x - o.x); };
+  auto cr = [](Vec2 o, Vec2 u, Vec2 v) {
+    return (u.x - o.x) * (v.z - o.z) - (u.z - o.z) * (v.x - o.x);
+  };
   return cr(a, b, p) >= -1e-12 && cr(b, c, p) >= -1e-12 && cr(c, a, p) >= -1e-12;
 }
 
 bool segments_cross(Vec2 a, Vec2 b, Vec2 c, Vec2 d) {
-  auto cr = [](Vec2 o, Vec2 u, Vec2 v) { return (u.x - o.x) * (v.z - o.z) - (u.z - o.z) * (v.x - o.x); };
+  auto cr = [](Vec2 o, Vec2 u, Vec2 v) {
+    return (u.x - o.x) * (v.z - o.z) - (u.z - o.z) * (v.x - o.x);
+  };
   const double d1 = cr(a, b, c), d2 = cr(a, b, d), d3 = cr(c, d, a), d4 = cr(c, d, b);
   return ((d1 > 1e-12 && d2 < -1e-12) || (d1 < -1e-12 && d2 > 1e-12)) &&
          ((d3 > 1e-12 && d4 < -1e-12) || (d3 < -1e-12 && d4 > 1e-12));
@@ -76,7 +82,8 @@ bool segments_cross(Vec2 a, Vec2 b, Vec2 c, Vec2 d) {
 
 // Merges each (clockwise) hole into the (counter-clockwise) outer ring through a
 // bridge edge to a visible outer vertex, giving one weakly simple ring.
-std::vector<Vec2> bridge_holes(std::vector<Vec2> outer, const std::vector<std::vector<Vec2>>& holes) {
+std::vector<Vec2> bridge_holes(std::vector<Vec2> outer,
+                               const std::vector<std::vector<Vec2>>& holes) {
   for (auto hole : holes) {
     if (signed_area(hole) > 0) std::reverse(hole.begin(), hole.end());
     // Rightmost hole vertex.
@@ -130,7 +137,8 @@ std::vector<std::array<size_t, 3>> ear_clip(const std::vector<Vec2>& ring) {
       for (size_t k : idx) {
         if (k == ia || k == ib || k == ic) continue;
         const Vec2 p = ring[k];
-        if ((p.x == a.x && p.z == a.z) || (p.x == b.x && p.z == b.z) || (p.x == c.x && p.z == c.z)) continue;
+        if ((p.x == a.x && p.z == a.z) || (p.x == b.x && p.z == b.z) || (p.x == c.x && p.z == c.z))
+          continue;
         if (point_in_triangle(p, a, b, c)) {
           contains = true;
           break;
@@ -157,7 +165,9 @@ float wrap_angle(float a) {
   return static_cast<float>(x - kPi);
 }
 
-double FloorPlan::area() const { return boost::geometry::area(bgx::to_multi(*this)); }
+double FloorPlan::area() const {
+  return boost::geometry::area(bgx::to_multi(*this));
+}
 
 Bounds2 FloorPlan::bounds() const {
   Bounds2 b{1e300, 1e300, -1e300, -1e300};
@@ -317,7 +327,8 @@ FloorPlan FloorPlan::from_triangles(const std::vector<std::array<double, 3>>& ve
   std::vector<Vec2> pts;
   std::vector<size_t> id_of(vertices.size());
   for (size_t i = 0; i < vertices.size(); ++i) {
-    const auto key = std::make_pair(std::llround(vertices[i][0] * 1e4), std::llround(vertices[i][2] * 1e4));
+    const auto key =
+        std::make_pair(std::llround(vertices[i][0] * 1e4), std::llround(vertices[i][2] * 1e4));
     auto [it, fresh] = ids.emplace(key, pts.size());
     if (fresh) {
       pts.push_back({static_cast<double>(key.first) / 1e4 - centroid.x,
@@ -333,7 +344,8 @@ FloorPlan FloorPlan::from_triangles(const std::vector<std::array<double, 3>>& ve
       const int64_t k = faces[f][c];
       if (k < 0 || k >= static_cast<int64_t>(vertices.size())) {
         throw InputError("floor_plan_faces: face " + std::to_string(f) + " has index " +
-                         std::to_string(k) + " outside [0, " + std::to_string(vertices.size()) + ")");
+                         std::to_string(k) + " outside [0, " + std::to_string(vertices.size()) +
+                         ")");
       }
       t[c] = id_of[static_cast<size_t>(k)];
     }
@@ -404,13 +416,14 @@ const char* attr_name(int attr) {
 }
 
 const char* attr_field(int attr) {
-  static const char* const names[kNumAttrs] = {"position.x",  "position.y",  "position.z", "half_size.x",
-                                               "half_size.y", "half_size.z", "yaw"};
+  static const char* const names[kNumAttrs] = {
+      "position.x", "position.y", "position.z", "half_size.x", "half_size.y", "half_size.z", "yaw"};
   return attr >= 0 && attr < kNumAttrs ? names[attr] : "?";
 }
 
 AttrValues attr_values(const Object& o) {
-  return {o.position.x, o.position.y, o.position.z, o.half_size.x, o.half_size.y, o.half_size.z, o.yaw};
+  return {o.position.x,  o.position.y,  o.position.z, o.half_size.x,
+          o.half_size.y, o.half_size.z, o.yaw};
 }
 
 void set_attr_values(Object& o, const AttrValues& v) {
@@ -427,7 +440,9 @@ void validate_layout(const Layout& layout) {
     const AttrValues vals = attr_values(o);
     for (int k = 0; k < kNumAttrs; ++k) {
       const float v = vals[static_cast<size_t>(k)];
-      if (!std::isfinite(v)) throw InputError(where + ": " + attr_field(k) + " is not finite (" + std::to_string(v) + ")");
+      if (!std::isfinite(v))
+        throw InputError(where + ": " + attr_field(k) + " is not finite (" + std::to_string(v) +
+                         ")");
       if (k >= kSx && k <= kSz && !(v > 0.0f)) {
         throw InputError(where + ": " + attr_field(k) + " must be > 0, got " + std::to_string(v));
       }

@@ -71,8 +71,7 @@ struct FloorPlan {
   // coordinates, `faces` (F, 3) indices, `centroid` subtracted from x and z. Throws
   // InputError for out-of-range indices, non-finite vertices or an empty union.
   static FloorPlan from_triangles(const std::vector<std::array<double, 3>>& vertices,
-                                  const std::vector<std::array<int64_t, 3>>& faces,
-                                  Vec3 centroid);
+                                  const std::vector<std::array<int64_t, 3>>& faces, Vec3 centroid);
 
   // Triangulates the polygons (ear clipping; holes are bridged) into world-coordinate
   // vertices at y = centroid.y and triangle indices: the inverse of from_triangles.

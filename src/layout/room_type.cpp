@@ -11,18 +11,35 @@ namespace {
 
 std::vector<RoomType> make_room_types() {
   const std::vector<std::string> bedroom = {
-      "armchair",     "bookshelf",      "cabinet",     "ceiling_lamp", "chair",
-      "children_cabinet", "coffee_table", "desk",      "double_bed",   "dressing_chair",
-      "dressing_table", "kids_bed",     "nightstand",  "pendant_lamp", "shelf",
-      "single_bed",   "sofa",           "stool",       "table",        "tv_stand",
+      "armchair",         "bookshelf",    "cabinet",    "ceiling_lamp", "chair",
+      "children_cabinet", "coffee_table", "desk",       "double_bed",   "dressing_chair",
+      "dressing_table",   "kids_bed",     "nightstand", "pendant_lamp", "shelf",
+      "single_bed",       "sofa",         "stool",      "table",        "tv_stand",
       "wardrobe"};
-  const std::vector<std::string> living = {
-      "armchair",        "bookshelf",         "cabinet",        "ceiling_lamp",
-      "chaise_longue_sofa", "chinese_chair",  "coffee_table",   "console_table",
-      "corner_side_table", "desk",            "dining_chair",   "dining_table",
-      "l_shaped_sofa",   "lazy_sofa",         "lounge_chair",   "loveseat_sofa",
-      "multi_seat_sofa", "pendant_lamp",      "round_end_table", "shelf",
-      "stool",           "tv_stand",          "wardrobe",       "wine_cabinet"};
+  const std::vector<std::string> living = {"armchair",
+                                           "bookshelf",
+                                           "cabinet",
+                                           "ceiling_lamp",
+                                           "chaise_longue_sofa",
+                                           "chinese_chair",
+                                           "coffee_table",
+                                           "console_table",
+                                           "corner_side_table",
+                                           "desk",
+                                           "dining_chair",
+                                           "dining_table",
+                                           "l_shaped_sofa",
+                                           "lazy_sofa",
+                                           "lounge_chair",
+                                           "loveseat_sofa",
+                                           "multi_seat_sofa",
+                                           "pendant_lamp",
+                                           "round_end_table",
+                                           "shelf",
+                                           "stool",
+                                           "tv_stand",
+                                           "wardrobe",
+                                           "wine_cabinet"};
   std::vector<std::string> library;
   for (const auto& c : living) {
     if (c != "tv_stand") library.push_back(c);
@@ -95,10 +112,13 @@ bool is_one_of(std::string_view label, std::initializer_list<const char*> labels
 
 }  // namespace
 
-bool is_bed(std::string_view label) { return is_one_of(label, {"double_bed", "single_bed", "kids_bed"}); }
+bool is_bed(std::string_view label) {
+  return is_one_of(label, {"double_bed", "single_bed", "kids_bed"});
+}
 
 bool is_sofa(std::string_view label) {
-  return is_one_of(label, {"multi_seat_sofa", "loveseat_sofa", "l_shaped_sofa", "chaise_longue_sofa", "lazy_sofa", "sofa"});
+  return is_one_of(label, {"multi_seat_sofa", "loveseat_sofa", "l_shaped_sofa",
+                           "chaise_longue_sofa", "lazy_sofa", "sofa"});
 }
 
 bool is_key_piece(std::string_view room_type, std::string_view label) {
@@ -109,10 +129,12 @@ bool is_key_piece(std::string_view room_type, std::string_view label) {
 }
 
 bool is_wall_furniture(std::string_view label) {
-  return is_one_of(label, {"wardrobe", "bookshelf", "shelf", "cabinet", "children_cabinet", "tv_stand",
-                           "wine_cabinet", "dressing_table", "console_table"});
+  return is_one_of(label, {"wardrobe", "bookshelf", "shelf", "cabinet", "children_cabinet",
+                           "tv_stand", "wine_cabinet", "dressing_table", "console_table"});
 }
 
-bool is_wall_standing(std::string_view label) { return is_bed(label) || is_wall_furniture(label); }
+bool is_wall_standing(std::string_view label) {
+  return is_bed(label) || is_wall_furniture(label);
+}
 
 }  // namespace cofs

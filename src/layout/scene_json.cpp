@@ -45,7 +45,9 @@ std::string show(const json& j) {
   return std::string(j.type_name()) + " " + s;
 }
 
-std::string num_text(double v) { return fmt::format("{}", v); }
+std::string num_text(double v) {
+  return fmt::format("{}", v);
+}
 
 class Reader {
  public:
@@ -61,13 +63,16 @@ class Reader {
     return *it;
   }
 
-  const json& array(const json& j, const std::string& path, size_t min_size, size_t max_size) const {
+  const json& array(const json& j, const std::string& path, size_t min_size,
+                    size_t max_size) const {
     if (!j.is_array()) fail(path, "must be an array, got " + show(j));
     if (j.size() < min_size) {
-      fail(path, "must have at least " + std::to_string(min_size) + " elements, got " + std::to_string(j.size()));
+      fail(path, "must have at least " + std::to_string(min_size) + " elements, got " +
+                     std::to_string(j.size()));
     }
     if (j.size() > max_size) {
-      fail(path, "must have at most " + std::to_string(max_size) + " elements, got " + std::to_string(j.size()));
+      fail(path, "must have at most " + std::to_string(max_size) + " elements, got " +
+                     std::to_string(j.size()));
     }
     return j;
   }
@@ -81,14 +86,16 @@ class Reader {
     if (!j.is_number()) fail(path, "must be a number, got " + show(j));
     const double v = j.get<double>();
     if (!std::isfinite(v)) fail(path, "must be finite, got " + num_text(v));
-    if (std::abs(v) > max_abs) fail(path, "must be within +-" + num_text(max_abs) + ", got " + num_text(v));
+    if (std::abs(v) > max_abs)
+      fail(path, "must be within +-" + num_text(max_abs) + ", got " + num_text(v));
     return v;
   }
 
   std::array<float, 3> vec3(const json& j, const std::string& path, double max_abs) const {
     array(j, path, 3, 3);
     std::array<float, 3> out{};
-    for (size_t i = 0; i < 3; ++i) out[i] = static_cast<float>(number(j[i], path + "[" + std::to_string(i) + "]", max_abs));
+    for (size_t i = 0; i < 3; ++i)
+      out[i] = static_cast<float>(number(j[i], path + "[" + std::to_string(i) + "]", max_abs));
     return out;
   }
 
@@ -99,7 +106,8 @@ class Reader {
     for (size_t i = 0; i < j.size(); ++i) {
       const std::string pp = path + "[" + std::to_string(i) + "]";
       array(j[i], pp, 2, 2);
-      pts.push_back({number(j[i][0], pp + "[0]", kMaxCoordinate), number(j[i][1], pp + "[1]", kMaxCoordinate)});
+      pts.push_back({number(j[i][0], pp + "[0]", kMaxCoordinate),
+                     number(j[i][1], pp + "[1]", kMaxCoordinate)});
     }
     return pts;
   }
@@ -147,8 +155,8 @@ FloorPlan read_floor(const Reader& r, const json& j) {
       }
       std::string why;
       if (!boost::geometry::is_valid(bgx::to_poly(poly), why)) {
-        r.fail(hp, "holes must lie inside polygon " + std::to_string(i) + " without crossing it or each other (" +
-                       why + ")");
+        r.fail(hp, "holes must lie inside polygon " + std::to_string(i) +
+                       " without crossing it or each other (" + why + ")");
       }
     }
     floor.polygons.push_back(std::move(poly));
@@ -169,7 +177,8 @@ Object read_object(const Reader& r, const json& j, const std::string& path, cons
   if (rt.class_index(o.label) < 0) {
     std::string known;
     for (const auto& c : rt.object_types) known += (known.empty() ? "" : ", ") + c;
-    r.fail(path + ".class", "unknown class '" + o.label + "' for room type " + rt.name + " (known: " + known + ")");
+    r.fail(path + ".class",
+           "unknown class '" + o.label + "' for room type " + rt.name + " (known: " + known + ")");
   }
   const auto p = r.vec3(r.member(j, path, "position"), path + ".position", kMaxCoordinate);
   o.position = {p[0], p[1], p[2]};
@@ -197,7 +206,8 @@ std::string float_text(float f) {
   std::string s = fmt::format("{}", f);
   double d = 0.0;
   const auto res = std::from_chars(s.data(), s.data() + s.size(), d);
-  if (res.ec != std::errc() || static_cast<float>(d) != f) s = fmt::format("{}", static_cast<double>(f));
+  if (res.ec != std::errc() || static_cast<float>(d) != f)
+    s = fmt::format("{}", static_cast<double>(f));
   return s;
 }
 
@@ -206,7 +216,9 @@ std::string double_text(double v) {
   return fmt::format("{}", v);
 }
 
-std::string quote(const std::string& s) { return json(s).dump(-1, ' ', false, json::error_handler_t::replace); }
+std::string quote(const std::string& s) {
+  return json(s).dump(-1, ' ', false, json::error_handler_t::replace);
+}
 
 }  // namespace
 
@@ -215,9 +227,13 @@ std::string scene_to_json(const Layout& layout, int indent) {
   const bool pretty = indent >= 0;
   const std::string nl = pretty ? "\n" : "";
   const std::string sp = pretty ? " " : "";
-  auto ind = [&](int level) { return pretty ? std::string(static_cast<size_t>(indent * level), ' ') : ""; };
+  auto ind = [&](int level) {
+    return pretty ? std::string(static_cast<size_t>(indent * level), ' ') : "";
+  };
   auto kv = [&](const char* key) { return quote(key) + ":" + sp; };
-  auto point = [&](const Vec2& p) { return "[" + double_text(p.x) + "," + sp + double_text(p.z) + "]"; };
+  auto point = [&](const Vec2& p) {
+    return "[" + double_text(p.x) + "," + sp + double_text(p.z) + "]";
+  };
   auto ring = [&](const std::vector<Vec2>& r) {
     std::string s = "[";
     for (size_t i = 0; i < r.size(); ++i) s += (i ? "," + sp : "") + point(r[i]);
@@ -258,9 +274,9 @@ std::string scene_to_json(const Layout& layout, int indent) {
   s += ind(1) + kv("objects") + "[";
   for (size_t i = 0; i < layout.objects.size(); ++i) {
     const Object& o = layout.objects[i];
-    s += (i ? "," : "") + nl + ind(2) + "{" + kv("class") + quote(o.label) + "," + sp + kv("position") +
-         vec3(o.position) + "," + sp + kv("half_size") + vec3(o.half_size) + "," + sp + kv("yaw") +
-         float_text(o.yaw) + "}";
+    s += (i ? "," : "") + nl + ind(2) + "{" + kv("class") + quote(o.label) + "," + sp +
+         kv("position") + vec3(o.position) + "," + sp + kv("half_size") + vec3(o.half_size) + "," +
+         sp + kv("yaw") + float_text(o.yaw) + "}";
   }
   s += (layout.objects.empty() ? "" : nl + ind(1)) + "]" + nl + "}";
   return s;
@@ -274,7 +290,8 @@ Layout scene_from_json(std::string_view text, const std::string& where) {
     // and printing or destroying such a value recurses.
     const json::parser_callback_t limit_depth = [&](int depth, json::parse_event_t, json&) {
       if (depth > kMaxDepth) {
-        throw InputError(where + ": not valid JSON: nested deeper than " + std::to_string(kMaxDepth) + " levels");
+        throw InputError(where + ": not valid JSON: nested deeper than " +
+                         std::to_string(kMaxDepth) + " levels");
       }
       return true;
     };
@@ -282,15 +299,19 @@ Layout scene_from_json(std::string_view text, const std::string& where) {
   } catch (const json::exception& e) {  // parse_error, or out_of_range for 1e400
     std::string msg = e.what();
     const auto close = msg.find("] ");
-    if (msg.rfind("[json.exception", 0) == 0 && close != std::string::npos) msg = msg.substr(close + 2);
+    if (msg.rfind("[json.exception", 0) == 0 && close != std::string::npos)
+      msg = msg.substr(close + 2);
     throw InputError(where + ": not valid JSON: " + msg);
   }
-  if (!doc.is_object()) throw InputError(where + ": the document must be a JSON object, got " + show(doc));
+  if (!doc.is_object())
+    throw InputError(where + ": the document must be a JSON object, got " + show(doc));
 
   const std::string format = r.string(r.member(doc, "", "format"), "format");
-  if (format != kFormat) r.fail("format", "must be \"" + std::string(kFormat) + "\", got " + quote(format));
+  if (format != kFormat)
+    r.fail("format", "must be \"" + std::string(kFormat) + "\", got " + quote(format));
   const json& version = r.member(doc, "", "version");
-  if (!version.is_number_integer()) r.fail("version", "must be the integer " + std::to_string(kVersion) + ", got " + show(version));
+  if (!version.is_number_integer())
+    r.fail("version", "must be the integer " + std::to_string(kVersion) + ", got " + show(version));
   if (version.get<int64_t>() != kVersion) {
     r.fail("version", "unsupported version " + version.dump() + " (this build reads version " +
                           std::to_string(kVersion) + ")");

@@ -1,7 +1,7 @@
 #include "model/checkpoint.h"
 
-#include <nlohmann/json.hpp>
 #include <torch/torch.h>
+#include <nlohmann/json.hpp>
 
 #include <sstream>
 
@@ -51,13 +51,14 @@ void check_tensor(const torch::Tensor& t, const torch::Tensor& dst, const std::s
                   const std::string& where) {
   if (t.sizes() != dst.sizes()) {
     std::ostringstream s;
-    s << where << ": tensor '" << name << "' has shape " << t.sizes() << ", the model config expects "
-      << dst.sizes();
+    s << where << ": tensor '" << name << "' has shape " << t.sizes()
+      << ", the model config expects " << dst.sizes();
     throw InputError(s.str());
   }
   if (t.is_floating_point() != dst.is_floating_point()) {
     std::ostringstream s;
-    s << where << ": tensor '" << name << "' has dtype " << t.dtype() << ", expected " << dst.dtype();
+    s << where << ": tensor '" << name << "' has dtype " << t.dtype() << ", expected "
+      << dst.dtype();
     throw InputError(s.str());
   }
   if (!t.is_floating_point()) return;
@@ -65,8 +66,9 @@ void check_tensor(const torch::Tensor& t, const torch::Tensor& dst, const std::s
   const int64_t n_nan = values.isnan().sum().item<int64_t>();
   const int64_t n_inf = values.isinf().sum().item<int64_t>();
   if (n_nan + n_inf > 0) {
-    throw InputError(where + ": tensor '" + name + "' holds " + std::to_string(n_nan) + " NaN and " +
-                     std::to_string(n_inf) + " infinite values (of " + std::to_string(t.numel()) +
+    throw InputError(where + ": tensor '" + name + "' holds " + std::to_string(n_nan) +
+                     " NaN and " + std::to_string(n_inf) + " infinite values (of " +
+                     std::to_string(t.numel()) +
                      "): a corrupt checkpoint or a diverged training run");
   }
 }
@@ -184,7 +186,8 @@ bool load_optimizer_state(const std::filesystem::path& path, torch::optim::Optim
     optimizer.load(opt);
   } catch (const std::exception& e) {
     std::string what = e.what();
-    throw InputError(path.string() + ": optimizer state does not fit: " + what.substr(0, what.find('\n')));
+    throw InputError(path.string() +
+                     ": optimizer state does not fit: " + what.substr(0, what.find('\n')));
   }
   // A NaN moment would turn every weight it touches into NaN at the first step.
   int64_t bad = 0;
@@ -192,10 +195,12 @@ bool load_optimizer_state(const std::filesystem::path& path, torch::optim::Optim
     const auto* adamw = dynamic_cast<const torch::optim::AdamWParamState*>(entry.second.get());
     const auto* adam = dynamic_cast<const torch::optim::AdamParamState*>(entry.second.get());
     std::vector<torch::Tensor> moments;
-    if (adamw != nullptr) moments = {adamw->exp_avg(), adamw->exp_avg_sq(), adamw->max_exp_avg_sq()};
+    if (adamw != nullptr)
+      moments = {adamw->exp_avg(), adamw->exp_avg_sq(), adamw->max_exp_avg_sq()};
     if (adam != nullptr) moments = {adam->exp_avg(), adam->exp_avg_sq(), adam->max_exp_avg_sq()};
     for (const auto& t : moments) {
-      if (t.defined() && t.is_floating_point()) bad += t.numel() - torch::isfinite(t).sum().item<int64_t>();
+      if (t.defined() && t.is_floating_point())
+        bad += t.numel() - torch::isfinite(t).sum().item<int64_t>();
     }
   }
   if (bad > 0) {

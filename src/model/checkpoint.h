@@ -26,15 +26,17 @@ struct ModelMeta {
   ModelConfig config;
   std::string room_type;
   std::vector<std::string> object_types;  // C names, index = class id
-  AttrBounds bounds;                       // normalisation of the 7 continuous attributes
-  float room_side = 3.1f;                  // floor-mask window, metres
-  std::vector<int> object_counts;          // training histogram, index = number of objects
-  std::string train_state;                 // JSON: step, epoch, best validation NLL, ...
-  std::string train_config;                // JSON of the training config that made it
-  std::string command;                     // command line that trained it
+  AttrBounds bounds;                      // normalisation of the 7 continuous attributes
+  float room_side = 3.1f;                 // floor-mask window, metres
+  std::vector<int> object_counts;         // training histogram, index = number of objects
+  std::string train_state;                // JSON: step, epoch, best validation NLL, ...
+  std::string train_config;               // JSON of the training config that made it
+  std::string command;                    // command line that trained it
 
   // The tokenizer of this model (its classes, bounds, floor window and mask size).
-  Tokenizer tokenizer() const { return Tokenizer{object_types, bounds, room_side, config.mask_size}; }
+  Tokenizer tokenizer() const {
+    return Tokenizer{object_types, bounds, room_side, config.mask_size};
+  }
 
   std::string to_json() const;
   static ModelMeta from_json(const std::string& text, const std::string& where);

@@ -37,11 +37,13 @@ CofsModelImpl::CofsModelImpl(const ModelConfig& cfg) : cfg_(cfg) {
   position_embedding = register_module("position_embedding", nn::Embedding(cfg_.n_positions(), d));
   encoder_layers = register_module("encoder_layers", nn::ModuleList());
   for (int i = 0; i < cfg_.n_encoder_layers; ++i) {
-    encoder_layers->push_back(EncoderLayer(d, cfg_.n_heads, cfg_.d_ff, cfg_.dropout, cfg_.norm_first));
+    encoder_layers->push_back(
+        EncoderLayer(d, cfg_.n_heads, cfg_.d_ff, cfg_.dropout, cfg_.norm_first));
   }
   decoder_layers = register_module("decoder_layers", nn::ModuleList());
   for (int i = 0; i < cfg_.n_decoder_layers; ++i) {
-    decoder_layers->push_back(DecoderLayer(d, cfg_.n_heads, cfg_.d_ff, cfg_.dropout, cfg_.norm_first));
+    decoder_layers->push_back(
+        DecoderLayer(d, cfg_.n_heads, cfg_.d_ff, cfg_.dropout, cfg_.norm_first));
   }
   class_head = register_module("class_head", nn::Linear(d, cfg_.n_classes + 1));
   translation_head = register_module("translation_head", make_head(cfg_));
@@ -52,9 +54,10 @@ CofsModelImpl::CofsModelImpl(const ModelConfig& cfg) : cfg_(cfg) {
 torch::Tensor CofsModelImpl::embed_tokens(const torch::Tensor& cls, const torch::Tensor& val,
                                           const torch::Tensor& masked) {
   const int64_t d = cfg_.d_model;
-  auto cls_emb = class_embedding(cls).unsqueeze(2);                   // (B, K, 1, D)
-  auto val_emb = value_encoding(val, cfg_.value_encoding_dims, cfg_.value_encoding_min_freq);  // (B, K, 7, D)
-  auto tok = torch::cat({cls_emb, val_emb}, 2);                       // (B, K, 8, D)
+  auto cls_emb = class_embedding(cls).unsqueeze(2);  // (B, K, 1, D)
+  auto val_emb =
+      value_encoding(val, cfg_.value_encoding_dims, cfg_.value_encoding_min_freq);  // (B, K, 7, D)
+  auto tok = torch::cat({cls_emb, val_emb}, 2);                                     // (B, K, 8, D)
   if (masked.defined()) {
     auto mask_vec = class_embedding->weight[cfg_.mask_token()].view({1, 1, 1, d});
     tok = torch::where(masked.unsqueeze(-1), mask_vec, tok);
@@ -70,11 +73,13 @@ torch::Tensor CofsModelImpl::boundary_feature(const torch::Tensor& floor) {
   return boundary_encoder(floor);  // (B, D)
 }
 
-std::pair<torch::Tensor, torch::Tensor> CofsModelImpl::encode(const ModelInput& in, const torch::Tensor& boundary_bd) {
+std::pair<torch::Tensor, torch::Tensor> CofsModelImpl::encode(const ModelInput& in,
+                                                              const torch::Tensor& boundary_bd) {
   const int64_t b = in.cond_cls.size(0), k = in.cond_cls.size(1), d = cfg_.d_model;
   TORCH_CHECK(k <= cfg_.max_objects, "encode: ", k, " objects exceed the model's max_objects ",
               cfg_.max_objects);
-  auto masked = torch::cat({(in.cond_cls == cfg_.mask_token()).unsqueeze(-1), in.cond_masked}, -1);  // (B, K, 8)
+  auto masked = torch::cat({(in.cond_cls == cfg_.mask_token()).unsqueeze(-1), in.cond_masked},
+                           -1);  // (B, K, 8)
   auto cls = in.cond_cls;
   auto tok = embed_tokens(cls, in.cond_val, masked);  // (B, K, 8, D)
   auto dev = tok.device();
@@ -85,9 +90,10 @@ std::pair<torch::Tensor, torch::Tensor> CofsModelImpl::encode(const ModelInput& 
   auto x = torch::cat({boundary, tok}, 1);                    // (B, T + 1, D)
   auto obj = torch::arange(k, torch::TensorOptions().dtype(torch::kLong).device(dev));
   auto obj_pad = obj.unsqueeze(0) >= in.n_objects.unsqueeze(1);  // (B, K)
-  auto tok_pad = obj_pad.unsqueeze(-1).expand({b, k, kTokensPerObject}).reshape({b, k * kTokensPerObject});
+  auto tok_pad =
+      obj_pad.unsqueeze(-1).expand({b, k, kTokensPerObject}).reshape({b, k * kTokensPerObject});
   auto pad = torch::cat({torch::zeros({b, 1}, tok_pad.options()), tok_pad}, 1);  // (B, T + 1)
-  auto mask = padding_mask(pad, x.options());                 // (B, 1, 1, T + 1)
+  auto mask = padding_mask(pad, x.options());                                    // (B, 1, 1, T + 1)
   for (auto& layer : *encoder_layers) x = layer->as<EncoderLayer>()->forward(x, mask);
   return {x, mask};
 }
@@ -109,18 +115,22 @@ torch::Tensor CofsModelImpl::decode(const torch::Tensor& memory, const torch::Te
   return x;
 }
 
-torch::Tensor CofsModelImpl::decoder_inputs(const torch::Tensor& seq_cls, const torch::Tensor& seq_val, int64_t a,
+torch::Tensor CofsModelImpl::decoder_inputs(const torch::Tensor& seq_cls,
+                                            const torch::Tensor& seq_val, int64_t a,
                                             int64_t b_end) {
   const int64_t b = seq_cls.size(0), k = seq_cls.size(1), d = cfg_.d_model;
-  TORCH_CHECK(a >= 0 && a < b_end && b_end <= k * kTokensPerObject + 1, "decoder_inputs: positions [", a, ", ",
-              b_end, ") outside [0, ", k * kTokensPerObject + 1, ")");
+  TORCH_CHECK(a >= 0 && a < b_end && b_end <= k * kTokensPerObject + 1,
+              "decoder_inputs: positions [", a, ", ", b_end, ") outside [0, ",
+              k * kTokensPerObject + 1, ")");
   std::vector<torch::Tensor> parts;
-  if (a == 0) parts.push_back(class_embedding->weight[cfg_.sos_token()].view({1, 1, d}).expand({b, 1, d}));
+  if (a == 0)
+    parts.push_back(class_embedding->weight[cfg_.sos_token()].view({1, 1, d}).expand({b, 1, d}));
   // Position i > 0 reads token i - 1: tokens [t0, t1) of objects [j0, j1].
   const int64_t t0 = std::max<int64_t>(a - 1, 0), t1 = b_end - 1;
   if (t1 > t0) {
     const int64_t j0 = t0 / kTokensPerObject, j1 = (t1 - 1) / kTokensPerObject;
-    auto tok = embed_tokens(seq_cls.narrow(1, j0, j1 - j0 + 1), seq_val.narrow(1, j0, j1 - j0 + 1), torch::Tensor())
+    auto tok = embed_tokens(seq_cls.narrow(1, j0, j1 - j0 + 1), seq_val.narrow(1, j0, j1 - j0 + 1),
+                            torch::Tensor())
                    .reshape({b, (j1 - j0 + 1) * kTokensPerObject, d});  // (B, objects * 8, D)
     parts.push_back(tok.narrow(1, t0 - j0 * kTokensPerObject, t1 - t0));
   }
@@ -139,15 +149,18 @@ void DecoderCache::truncate(int64_t positions) {
   length = std::min(length, positions);
   deep_length = std::min(deep_length, positions);
   for (size_t l = 0; l < self_kv.size(); ++l) self_kv[l].truncate(l == 0 ? length : deep_length);
-  if (layer0.defined() && layer0.size(1) > length) layer0 = length == 0 ? torch::Tensor() : layer0.narrow(1, 0, length);
+  if (layer0.defined() && layer0.size(1) > length)
+    layer0 = length == 0 ? torch::Tensor() : layer0.narrow(1, 0, length);
 }
 
-void CofsModelImpl::set_memory(DecoderCache& cache, const torch::Tensor& memory, const torch::Tensor& memory_mask) {
+void CofsModelImpl::set_memory(DecoderCache& cache, const torch::Tensor& memory,
+                               const torch::Tensor& memory_mask) {
   const size_t n_layers = decoder_layers->size();
   cache.self_kv.resize(n_layers);
   cache.memory_kv.resize(n_layers);
   for (size_t l = 0; l < n_layers; ++l) {
-    cache.memory_kv[l] = decoder_layers[l]->as<DecoderLayer>()->cross_attn->project_kv(memory);  // (B', H, T', dh)
+    cache.memory_kv[l] =
+        decoder_layers[l]->as<DecoderLayer>()->cross_attn->project_kv(memory);  // (B', H, T', dh)
   }
   // A mask without padding adds zeros (at batch 1 the encoder runs at the real length):
   // leaving it out gives the same scores.
@@ -160,22 +173,26 @@ void CofsModelImpl::set_memory(DecoderCache& cache, const torch::Tensor& memory,
 torch::Tensor CofsModelImpl::decode_step(DecoderCache& cache, const torch::Tensor& seq_cls,
                                          const torch::Tensor& seq_val, int64_t position) {
   const int64_t n_layers = static_cast<int64_t>(decoder_layers->size());
-  TORCH_CHECK(static_cast<int64_t>(cache.memory_kv.size()) == n_layers, "decode_step: no memory set");
+  TORCH_CHECK(static_cast<int64_t>(cache.memory_kv.size()) == n_layers,
+              "decode_step: no memory set");
   TORCH_CHECK(!is_training(), "decode_step: eval mode only");
   const int64_t t = position, end = t + 1;
-  cache.truncate(end);                                        // nothing beyond `position` is kept
-  if (cache.deep_length == end) cache.truncate(t);            // position t itself is recomputed
+  cache.truncate(end);                              // nothing beyond `position` is kept
+  if (cache.deep_length == end) cache.truncate(t);  // position t itself is recomputed
   auto opts = cache.memory_kv[0].k.options();
   // Rows [from, end) of the causal mask over keys [0, end): (end - from, end), none for one row.
   auto rows_mask = [&](int64_t from) {
     return end - from == 1 ? torch::Tensor() : causal_mask(end, opts).narrow(0, from, end - from);
   };
-  auto layer = [&](int64_t l) { return decoder_layers[static_cast<size_t>(l)]->as<DecoderLayer>(); };
+  auto layer = [&](int64_t l) {
+    return decoder_layers[static_cast<size_t>(l)]->as<DecoderLayer>();
+  };
   // Layer 0's self-attention block for the positions not fed yet.
   if (cache.length < end) {
     const int64_t from = cache.length;
     auto x_new = decoder_inputs(seq_cls, seq_val, from, end);  // (B', end - from, D)
-    auto y = layer(0)->self_block(x_new, cache.self_kv[0], rows_mask(from), end - from);  // (B', end - from, D)
+    auto y = layer(0)->self_block(x_new, cache.self_kv[0], rows_mask(from),
+                                  end - from);                        // (B', end - from, D)
     cache.layer0 = from == 0 ? y : torch::cat({cache.layer0, y}, 1);  // (B', end, D)
     cache.length = end;
   }
@@ -186,7 +203,8 @@ torch::Tensor CofsModelImpl::decode_step(DecoderCache& cache, const torch::Tenso
     const bool last = l == n_layers - 1;
     if (l > 0) {
       const int64_t n_query = last ? 1 : end - from;
-      h = layer(l)->self_block(h, cache.self_kv[static_cast<size_t>(l)], rows_mask(end - n_query), n_query);
+      h = layer(l)->self_block(h, cache.self_kv[static_cast<size_t>(l)], rows_mask(end - n_query),
+                               n_query);
     } else if (last) {
       h = h.narrow(1, end - from - 1, 1);  // (B', 1, D)
     }
@@ -196,7 +214,9 @@ torch::Tensor CofsModelImpl::decode_step(DecoderCache& cache, const torch::Tenso
   return h.select(1, h.size(1) - 1);  // (B', D)
 }
 
-torch::Tensor CofsModelImpl::class_logits(const torch::Tensor& h) { return class_head(h); }
+torch::Tensor CofsModelImpl::class_logits(const torch::Tensor& h) {
+  return class_head(h);
+}
 
 torch::Tensor CofsModelImpl::mixture_params(const torch::Tensor& h, int attr) {
   TORCH_CHECK(attr >= 0 && attr < kTokensPerObject - 1, "mixture_params: attr ", attr);
@@ -222,8 +242,10 @@ torch::Tensor CofsModelImpl::mixture_params_step(const torch::Tensor& h, int att
 
 ModelOutput CofsModelImpl::heads(const torch::Tensor& h, int64_t k) {
   const int64_t b = h.size(0), d = cfg_.d_model;
-  auto slots = h.narrow(1, 0, k * kTokensPerObject).view({b, k, kTokensPerObject, d});  // (B, K, 8, D)
-  auto cls_h = torch::cat({slots.select(2, 0), h.narrow(1, k * kTokensPerObject, 1)}, 1);  // (B, K + 1, D)
+  auto slots =
+      h.narrow(1, 0, k * kTokensPerObject).view({b, k, kTokensPerObject, d});  // (B, K, 8, D)
+  auto cls_h =
+      torch::cat({slots.select(2, 0), h.narrow(1, k * kTokensPerObject, 1)}, 1);  // (B, K + 1, D)
   ModelOutput out;
   out.cls_logits = class_head(cls_h);
   out.mix_params = torch::cat({translation_head->forward(slots.narrow(2, 1 + kTx, 3)),
@@ -233,7 +255,9 @@ ModelOutput CofsModelImpl::heads(const torch::Tensor& h, int64_t k) {
   return out;
 }
 
-ModelOutput CofsModelImpl::forward(const ModelInput& in) { return forward(in, boundary_feature(in.floor)); }
+ModelOutput CofsModelImpl::forward(const ModelInput& in) {
+  return forward(in, boundary_feature(in.floor));
+}
 
 ModelOutput CofsModelImpl::forward(const ModelInput& in, const torch::Tensor& boundary) {
   auto [memory, memory_mask] = encode(in, boundary);
@@ -245,8 +269,8 @@ ModelOutput CofsModelImpl::forward(const ModelInput& in, const torch::Tensor& bo
 TokenNll CofsModelImpl::token_nll(const ModelOutput& out, const ModelInput& in) const {
   const int64_t b = in.seq_cls.size(0), k = in.seq_cls.size(1);
   auto opts = in.seq_cls.options();
-  auto j = torch::arange(k + 1, opts).unsqueeze(0);                   // (1, K + 1)
-  auto n = in.n_objects.unsqueeze(1);                                 // (B, 1)
+  auto j = torch::arange(k + 1, opts).unsqueeze(0);  // (1, K + 1)
+  auto n = in.n_objects.unsqueeze(1);                // (B, 1)
   auto target = torch::cat({in.seq_cls, torch::full({b, 1}, cfg_.end_token(), opts)}, 1);
   target = torch::where(j == n, torch::full_like(target, cfg_.end_token()), target);
   TokenNll t;

@@ -45,10 +45,10 @@ struct ModelOutput {
 
 // Per-token negative log-likelihood (nats) and which tokens count.
 struct TokenNll {
-  torch::Tensor cls;        // (B, K + 1)
-  torch::Tensor cont;       // (B, K, 7)
-  torch::Tensor cls_valid;  // (B, K + 1) bool: j <= n_objects
-  torch::Tensor obj_valid;  // (B, K) bool: j < n_objects
+  torch::Tensor cls;            // (B, K + 1)
+  torch::Tensor cont;           // (B, K, 7)
+  torch::Tensor cls_valid;      // (B, K + 1) bool: j <= n_objects
+  torch::Tensor obj_valid;      // (B, K) bool: j < n_objects
   torch::Tensor sum() const;    // scalar: sum over valid tokens
   torch::Tensor count() const;  // scalar: number of valid tokens
 };
@@ -60,11 +60,12 @@ struct TokenNll {
 // memory changes (refresh per token), while every later layer depends on the memory.
 // Letters: B' rows kept, T' memory positions, L positions fed, dh = D / H.
 struct DecoderCache {
-  std::vector<AttentionKV> self_kv;    // per layer (B', H, L_l, dh): L_0 = length, later layers deep_length
+  std::vector<AttentionKV>
+      self_kv;  // per layer (B', H, L_l, dh): L_0 = length, later layers deep_length
   std::vector<AttentionKV> memory_kv;  // per layer (B', H, T', dh)
   torch::Tensor memory_mask;           // (B', 1, 1, T'), undefined when it masks nothing
   torch::Tensor layer0;                // (B', length, D): layer 0 after its self-attention block
-  int64_t length = 0;       // positions fed through layer 0's self-attention block
+  int64_t length = 0;                  // positions fed through layer 0's self-attention block
   int64_t deep_length = 0;  // positions whose later-layer keys/values match the current memory
 
   // Keeps the rows `rows` (B'') long, in that order.
@@ -88,7 +89,8 @@ class CofsModelImpl : public torch::nn::Module {
   std::pair<torch::Tensor, torch::Tensor> encode(const ModelInput& in);
   // The same with the boundary feature (B, D) = boundary_feature(in.floor) given (the
   // sampler computes it once per layout; in.floor is not read).
-  std::pair<torch::Tensor, torch::Tensor> encode(const ModelInput& in, const torch::Tensor& boundary);
+  std::pair<torch::Tensor, torch::Tensor> encode(const ModelInput& in,
+                                                 const torch::Tensor& boundary);
   // g_psi: floor masks (B, 1, m, m) -> boundary features (B, D).
   torch::Tensor boundary_feature(const torch::Tensor& floor);
   // Decoder over the first `length` positions (SOS + length - 1 tokens of S): (B, L, D).
@@ -103,12 +105,14 @@ class CofsModelImpl : public torch::nn::Module {
   // layers for positions not yet computed under the current memory (all positions after
   // set_memory; in the last layer only `position` queries). seq_cls (B', K), seq_val
   // (B', K, 7) hold the tokens before `position`. Eval mode only (no dropout).
-  void set_memory(DecoderCache& cache, const torch::Tensor& memory, const torch::Tensor& memory_mask);
-  torch::Tensor decode_step(DecoderCache& cache, const torch::Tensor& seq_cls, const torch::Tensor& seq_val,
-                            int64_t position);
+  void set_memory(DecoderCache& cache, const torch::Tensor& memory,
+                  const torch::Tensor& memory_mask);
+  torch::Tensor decode_step(DecoderCache& cache, const torch::Tensor& seq_cls,
+                            const torch::Tensor& seq_val, int64_t position);
   // Decoder inputs (B, b - a, D) of positions [a, b): SOS, then the tokens of S shifted
   // by one, plus E_p (as decode() builds them).
-  torch::Tensor decoder_inputs(const torch::Tensor& seq_cls, const torch::Tensor& seq_val, int64_t a, int64_t b);
+  torch::Tensor decoder_inputs(const torch::Tensor& seq_cls, const torch::Tensor& seq_val,
+                               int64_t a, int64_t b);
 
   // Heads on decoder states h (..., D).
   torch::Tensor class_logits(const torch::Tensor& h);              // (..., C + 1)
@@ -130,15 +134,15 @@ class CofsModelImpl : public torch::nn::Module {
                              const torch::Tensor& masked);
 
   ModelConfig cfg_;
-  ResNet18 boundary_encoder{nullptr};          // "boundary_encoder"
-  torch::nn::Embedding class_embedding{nullptr};     // "class_embedding" (C + 3, D)
-  torch::nn::Embedding attribute_embedding{nullptr}; // "attribute_embedding" E_r (8, D)
-  torch::nn::Embedding object_embedding{nullptr};    // "object_embedding" E_o (k_max, D)
-  torch::nn::Embedding position_embedding{nullptr};  // "position_embedding" E_p (8 k_max + 1, D)
-  torch::nn::ModuleList encoder_layers{nullptr};     // "encoder_layers.<i>"
-  torch::nn::ModuleList decoder_layers{nullptr};     // "decoder_layers.<i>"
-  torch::nn::Linear class_head{nullptr};             // "class_head" (C + 1, D)
-  torch::nn::Sequential translation_head{nullptr};   // MLP D -> h1 -> h2 -> 3M
+  ResNet18 boundary_encoder{nullptr};                 // "boundary_encoder"
+  torch::nn::Embedding class_embedding{nullptr};      // "class_embedding" (C + 3, D)
+  torch::nn::Embedding attribute_embedding{nullptr};  // "attribute_embedding" E_r (8, D)
+  torch::nn::Embedding object_embedding{nullptr};     // "object_embedding" E_o (k_max, D)
+  torch::nn::Embedding position_embedding{nullptr};   // "position_embedding" E_p (8 k_max + 1, D)
+  torch::nn::ModuleList encoder_layers{nullptr};      // "encoder_layers.<i>"
+  torch::nn::ModuleList decoder_layers{nullptr};      // "decoder_layers.<i>"
+  torch::nn::Linear class_head{nullptr};              // "class_head" (C + 1, D)
+  torch::nn::Sequential translation_head{nullptr};    // MLP D -> h1 -> h2 -> 3M
   torch::nn::Sequential size_head{nullptr};
   torch::nn::Sequential angle_head{nullptr};
 };

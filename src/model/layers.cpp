@@ -19,10 +19,11 @@ torch::Tensor value_encoding(const torch::Tensor& x, int64_t dims, double min_fr
     // sigma_i = 2 pi / 0.1^(2 i / dims) = 2 pi * 10^(2 i / dims)
     sigma = 2.0 * M_PI * torch::pow(10.0, 2.0 * i / static_cast<double>(dims));
   } else {
-    const double top = 2.0 * M_PI * std::pow(10.0, static_cast<double>(dims - 2) / static_cast<double>(dims));
+    const double top =
+        2.0 * M_PI * std::pow(10.0, static_cast<double>(dims - 2) / static_cast<double>(dims));
     sigma = min_freq * torch::pow(top / min_freq, i / static_cast<double>(half - 1));
   }
-  auto arg = x.to(torch::kFloat).unsqueeze(-1) * sigma;  // (..., dims/2)
+  auto arg = x.to(torch::kFloat).unsqueeze(-1) * sigma;       // (..., dims/2)
   return torch::cat({torch::sin(arg), torch::cos(arg)}, -1);  // (..., dims)
 }
 
@@ -63,7 +64,8 @@ torch::Tensor MultiheadAttentionImpl::forward(const torch::Tensor& query,
     k = kv[0];
     v = kv[1];
   }
-  auto scores = torch::matmul(q, k.transpose(-2, -1)) / std::sqrt(static_cast<double>(dh));  // (B, H, Tq, Tk)
+  auto scores =
+      torch::matmul(q, k.transpose(-2, -1)) / std::sqrt(static_cast<double>(dh));  // (B, H, Tq, Tk)
   if (mask.defined()) scores = scores + mask;
   auto attn = attn_dropout(torch::softmax(scores, -1));
   auto out = torch::matmul(attn, v).transpose(1, 2).reshape({b, tq, d_model});  // (B, Tq, D)
@@ -82,8 +84,9 @@ void AttentionKV::append(const torch::Tensor& kv) {
   const int64_t n = length(), tn = kv.size(3), need = n + tn;
   if (!store.defined() || store.size(3) < need || store.size(1) != kv.size(1)) {
     // Room for twice the positions needed: a decoding pass grows by one position a step.
-    auto grown = torch::empty({2, kv.size(1), kv.size(2), std::max<int64_t>(2 * need, 16), kv.size(4)},
-                              kv.options());  // (2, B, H, capacity, dh)
+    auto grown =
+        torch::empty({2, kv.size(1), kv.size(2), std::max<int64_t>(2 * need, 16), kv.size(4)},
+                     kv.options());  // (2, B, H, capacity, dh)
     if (n > 0) {
       grown.select(0, 0).narrow(2, 0, n).copy_(k);
       grown.select(0, 1).narrow(2, 0, n).copy_(v);
@@ -124,11 +127,15 @@ namespace {
 torch::Tensor attention_core(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
                              const torch::Tensor& mask, int64_t d_model) {
   const int64_t b = q.size(0), h = q.size(1), tq = q.size(2), tk = k.size(2), dh = q.size(3);
-  auto scores = torch::bmm(q.reshape({b * h, tq, dh}), k.reshape({b * h, tk, dh}).transpose(1, 2));  // (B H, Tq, Tk)
+  auto scores = torch::bmm(q.reshape({b * h, tq, dh}),
+                           k.reshape({b * h, tk, dh}).transpose(1, 2));  // (B H, Tq, Tk)
   scores.div_(std::sqrt(static_cast<double>(dh)));
   if (mask.defined()) scores.view({b, h, tq, tk}).add_(mask);
   auto attn = torch::softmax(scores, -1);
-  return torch::bmm(attn, v.reshape({b * h, tk, dh})).view({b, h, tq, dh}).transpose(1, 2).reshape({b, tq, d_model});
+  return torch::bmm(attn, v.reshape({b * h, tk, dh}))
+      .view({b, h, tq, dh})
+      .transpose(1, 2)
+      .reshape({b, tq, d_model});
 }
 
 }  // namespace
@@ -150,15 +157,19 @@ torch::Tensor MultiheadAttentionImpl::attend(const torch::Tensor& query, const A
   auto wq = in_proj_weight.narrow(0, 0, d_model);
   auto bq = in_proj_bias.narrow(0, 0, d_model);
   auto q = linear_rows(query, wq, bq).view({b, tq, n_heads, dh}).transpose(1, 2);  // (B, H, Tq, dh)
-  return linear_rows(attention_core(q, kv.k, kv.v, mask, d_model), out_proj->weight, out_proj->bias);
+  return linear_rows(attention_core(q, kv.k, kv.v, mask, d_model), out_proj->weight,
+                     out_proj->bias);
 }
 
-torch::Tensor MultiheadAttentionImpl::self_attend_cached(const torch::Tensor& x_new, AttentionKV& cache,
-                                                         const torch::Tensor& mask, int64_t n_query) {
+torch::Tensor MultiheadAttentionImpl::self_attend_cached(const torch::Tensor& x_new,
+                                                         AttentionKV& cache,
+                                                         const torch::Tensor& mask,
+                                                         int64_t n_query) {
   const int64_t b = x_new.size(0), tn = x_new.size(1), dh = d_model / n_heads;
-  TORCH_CHECK(n_query >= 1 && n_query <= tn, "self_attend_cached: n_query ", n_query, " outside [1, ", tn, "]");
+  TORCH_CHECK(n_query >= 1 && n_query <= tn, "self_attend_cached: n_query ", n_query,
+              " outside [1, ", tn, "]");
   torch::Tensor q, added;  // (B, H, n_query, dh), (2, B, H, Tn, dh)
-  if (n_query == tn) {  // every new position queries: one fused projection, as forward()
+  if (n_query == tn) {     // every new position queries: one fused projection, as forward()
     auto parts = linear_rows(x_new, in_proj_weight, in_proj_bias)
                      .view({b, tn, 3, n_heads, dh})
                      .permute({2, 0, 3, 1, 4});  // (3, B, H, Tn, dh)
@@ -231,7 +242,8 @@ torch::Tensor DecoderLayerImpl::self_block(const torch::Tensor& x_new, Attention
                                            const torch::Tensor& mask, int64_t n_query) {
   const int64_t tn = x_new.size(1);
   auto x_q = x_new.narrow(1, tn - n_query, n_query);  // (B, n_query, D)
-  if (norm_first) return self_attn->self_attend_cached(norm1(x_new), cache, mask, n_query).add_(x_q);
+  if (norm_first)
+    return self_attn->self_attend_cached(norm1(x_new), cache, mask, n_query).add_(x_q);
   return norm1(self_attn->self_attend_cached(x_new, cache, mask, n_query).add_(x_q));
 }
 

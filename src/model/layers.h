@@ -30,7 +30,8 @@ namespace cofs {
 // float precision). Otherwise sigma_i runs geometrically from min_freq to ATISS's top
 // frequency 2 pi 10^((dims - 2) / dims) (model_config.h says why).
 // x: (...) -> (..., dims)
-torch::Tensor value_encoding(const torch::Tensor& x, int64_t dims, double min_freq = 6.283185307179586);
+torch::Tensor value_encoding(const torch::Tensor& x, int64_t dims,
+                             double min_freq = 6.283185307179586);
 
 // x (..., in) W^T + b for W (out, in) -> (..., out), what Linear computes up to float
 // rounding; a single row is a matrix-vector product (a GEMM would pack all of W to
@@ -43,7 +44,8 @@ torch::Tensor linear_rows(const torch::Tensor& x, const torch::Tensor& w, const 
 // copying the whole cache (torch::cat) to extend it.
 struct AttentionKV {
   torch::Tensor k, v;
-  torch::Tensor store;  // (2, B, H, capacity, dh) or undefined: k = store[0][:, :, :T], v = store[1][...]
+  torch::Tensor
+      store;  // (2, B, H, capacity, dh) or undefined: k = store[0][:, :, :T], v = store[1][...]
 
   int64_t length() const { return k.defined() ? k.size(2) : 0; }
   // Appends the keys and values kv (2, B, H, Tn, dh) after the first length() positions.
@@ -69,17 +71,18 @@ class MultiheadAttentionImpl : public torch::nn::Module {
   // Attention of query (B, Tq, D) over precomputed keys/values (B, H, Tk, dh); mask as in
   // forward(). Returns (B, Tq, D). This and self_attend_cached() are eval-mode paths (no
   // attention dropout).
-  torch::Tensor attend(const torch::Tensor& query, const AttentionKV& kv, const torch::Tensor& mask);
+  torch::Tensor attend(const torch::Tensor& query, const AttentionKV& kv,
+                       const torch::Tensor& mask);
   // Self-attention of the last n_query positions of x_new (B, Tn, D) over the cached
   // positions and all of x_new; appends x_new's keys/values to `cache` (B, H, Tc, dh) ->
   // (B, H, Tc + Tn, dh). mask (n_query, Tc + Tn) additive, or undefined for none (a
   // single query at the last position needs none). Returns (B, n_query, D).
-  torch::Tensor self_attend_cached(const torch::Tensor& x_new, AttentionKV& cache, const torch::Tensor& mask,
-                                   int64_t n_query);
+  torch::Tensor self_attend_cached(const torch::Tensor& x_new, AttentionKV& cache,
+                                   const torch::Tensor& mask, int64_t n_query);
 
   int64_t d_model, n_heads;
-  torch::Tensor in_proj_weight;  // "in_proj_weight" (3D, D): rows [q; k; v]
-  torch::Tensor in_proj_bias;    // "in_proj_bias" (3D)
+  torch::Tensor in_proj_weight;         // "in_proj_weight" (3D, D): rows [q; k; v]
+  torch::Tensor in_proj_bias;           // "in_proj_bias" (3D)
   torch::nn::Linear out_proj{nullptr};  // "out_proj" (D, D)
   torch::nn::Dropout attn_dropout{nullptr};
 };
@@ -112,12 +115,13 @@ class DecoderLayerImpl : public torch::nn::Module {
   // residual stream after the self-attention block, for the last n_query positions of
   // x_new (B, Tn, D), appending x_new's self-attention keys/values to `cache`; mask
   // (n_query, Tc + Tn) or undefined. Returns (B, n_query, D).
-  torch::Tensor self_block(const torch::Tensor& x_new, AttentionKV& cache, const torch::Tensor& mask,
-                           int64_t n_query);
+  torch::Tensor self_block(const torch::Tensor& x_new, AttentionKV& cache,
+                           const torch::Tensor& mask, int64_t n_query);
   // The cross-attention block (over the memory's keys/values from
   // cross_attn->project_kv(memory)) and the feed-forward block on y (B, Tq, D); memory_mask
   // (B, 1, 1, T'). Returns (B, Tq, D).
-  torch::Tensor cross_block(const torch::Tensor& y, const AttentionKV& memory_kv, const torch::Tensor& memory_mask);
+  torch::Tensor cross_block(const torch::Tensor& y, const AttentionKV& memory_kv,
+                            const torch::Tensor& memory_mask);
 
   bool norm_first;
   MultiheadAttention self_attn{nullptr};   // "self_attn"

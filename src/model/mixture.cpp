@@ -17,7 +17,8 @@ struct Parts {
 };
 
 Parts split(const torch::Tensor& params) {
-  TORCH_CHECK(params.size(-1) % 3 == 0, "mixture params: last dim must be 3M, got ", params.size(-1));
+  TORCH_CHECK(params.size(-1) % 3 == 0, "mixture params: last dim must be 3M, got ",
+              params.size(-1));
   const int64_t m = params.size(-1) / 3;
   auto p = params.split(m, -1);
   return {p[0], p[1], torch::clamp_min(p[2], kMinLogScale)};
@@ -28,15 +29,15 @@ Parts split(const torch::Tensor& params) {
 torch::Tensor mixture_nll(const torch::Tensor& params, const torch::Tensor& x) {
   const Parts p = split(params);
   const double half_bin = 1.0 / (kMixtureBins - 1);
-  auto xe = x.unsqueeze(-1);                 // (..., 1)
-  auto centered = xe - p.means;              // (..., M)
+  auto xe = x.unsqueeze(-1);     // (..., 1)
+  auto centered = xe - p.means;  // (..., M)
   auto inv_s = torch::exp(-p.log_scales);
   auto plus_in = inv_s * (centered + half_bin);
   auto min_in = inv_s * (centered - half_bin);
   auto cdf_plus = torch::sigmoid(plus_in);
   auto cdf_min = torch::sigmoid(min_in);
-  auto log_cdf_plus = plus_in - F::softplus(plus_in);   // log P(X <= x + b) for the left edge
-  auto log_one_minus_cdf_min = -F::softplus(min_in);    // log P(X >= x - b) for the right edge
+  auto log_cdf_plus = plus_in - F::softplus(plus_in);  // log P(X <= x + b) for the left edge
+  auto log_one_minus_cdf_min = -F::softplus(min_in);   // log P(X >= x - b) for the right edge
   auto cdf_delta = cdf_plus - cdf_min;
   auto mid_in = inv_s * centered;
   auto log_pdf_mid = mid_in - p.log_scales - 2.0 * F::softplus(mid_in);
@@ -52,7 +53,7 @@ torch::Tensor mixture_nll(const torch::Tensor& params, const torch::Tensor& x) {
 
 torch::Tensor mixture_bin_probs(const torch::Tensor& params, int64_t bins) {
   const Parts p = split(params);
-  auto edges = torch::linspace(-1.0, 1.0, bins, params.options()) ;  // bin centres
+  auto edges = torch::linspace(-1.0, 1.0, bins, params.options());  // bin centres
   const double half_bin = 1.0 / (bins - 1);
   auto c = edges.view({bins, 1});
   std::vector<int64_t> shape(params.sizes().begin(), params.sizes().end() - 1);
@@ -66,7 +67,7 @@ torch::Tensor mixture_bin_probs(const torch::Tensor& params, int64_t bins) {
   cdf_lo = torch::where(idx == 0, torch::zeros_like(cdf_lo), cdf_lo);
   cdf_hi = torch::where(idx == bins - 1, torch::ones_like(cdf_hi), cdf_hi);
   auto w = torch::softmax(p.logits, -1).unsqueeze(-2);  // (..., 1, M)
-  return ((cdf_hi - cdf_lo) * w).sum(-1);              // (..., bins)
+  return ((cdf_hi - cdf_lo) * w).sum(-1);               // (..., bins)
 }
 
 namespace {
@@ -75,7 +76,8 @@ namespace {
 // draws (u then v, of the same shapes, from the same generator), the same float formulas
 // evaluated in the same order, without the ~25 small tensor ops (the sampler's cost per
 // token at batch 1 is mostly per-op overhead).
-torch::Tensor mixture_sample_host(const torch::Tensor& params, float t, c10::optional<at::Generator> generator) {
+torch::Tensor mixture_sample_host(const torch::Tensor& params, float t,
+                                  c10::optional<at::Generator> generator) {
   const int64_t m = params.size(-1) / 3, rows = params.numel() / (3 * m);
   std::vector<int64_t> shape(params.sizes().begin(), params.sizes().end() - 1);
   auto pc = params.contiguous();
@@ -114,8 +116,8 @@ torch::Tensor mixture_sample_host(const torch::Tensor& params, float t, c10::opt
 torch::Tensor mixture_sample(const torch::Tensor& params, double temperature,
                              c10::optional<at::Generator> generator) {
   const double t = std::max(temperature, 1e-4);
-  if (params.device().is_cpu() && params.scalar_type() == torch::kFloat && !params.requires_grad() &&
-      params.size(-1) % 3 == 0 && params.numel() > 0) {
+  if (params.device().is_cpu() && params.scalar_type() == torch::kFloat &&
+      !params.requires_grad() && params.size(-1) % 3 == 0 && params.numel() > 0) {
     return mixture_sample_host(params, static_cast<float>(t), generator);
   }
   const Parts p = split(params);

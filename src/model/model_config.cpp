@@ -54,22 +54,28 @@ void require(bool ok, const std::string& what) {
 }  // namespace
 
 void ModelConfig::validate() const {
-  require(n_classes >= 1 && n_classes <= 1000, "n_classes must be in [1, 1000], got " + std::to_string(n_classes));
-  require(max_objects >= 1 && max_objects <= 256, "max_objects must be in [1, 256], got " + std::to_string(max_objects));
-  require(d_model >= 8 && d_model % 2 == 0, "d_model must be even and >= 8, got " + std::to_string(d_model));
-  require(n_heads >= 1 && d_model % n_heads == 0,
-          "n_heads must divide d_model (" + std::to_string(d_model) + "), got " + std::to_string(n_heads));
+  require(n_classes >= 1 && n_classes <= 1000,
+          "n_classes must be in [1, 1000], got " + std::to_string(n_classes));
+  require(max_objects >= 1 && max_objects <= 256,
+          "max_objects must be in [1, 256], got " + std::to_string(max_objects));
+  require(d_model >= 8 && d_model % 2 == 0,
+          "d_model must be even and >= 8, got " + std::to_string(d_model));
+  require(n_heads >= 1 && d_model % n_heads == 0, "n_heads must divide d_model (" +
+                                                      std::to_string(d_model) + "), got " +
+                                                      std::to_string(n_heads));
   require(d_ff >= 1, "d_ff must be >= 1, got " + std::to_string(d_ff));
   require(n_encoder_layers >= 0 && n_encoder_layers <= 64, "n_encoder_layers out of range");
   require(n_decoder_layers >= 1 && n_decoder_layers <= 64, "n_decoder_layers out of range");
-  require(dropout >= 0.0 && dropout < 1.0, "dropout must be in [0, 1), got " + std::to_string(dropout));
+  require(dropout >= 0.0 && dropout < 1.0,
+          "dropout must be in [0, 1), got " + std::to_string(dropout));
   require(n_mixtures >= 1 && n_mixtures <= 64, "n_mixtures must be in [1, 64]");
   require(head_hidden >= 1 && head_hidden2 >= 1, "head sizes must be >= 1");
   require(resnet_width >= 4 && resnet_width % 4 == 0, "resnet_width must be a multiple of 4, >= 4");
   require(mask_size >= 16 && mask_size % 16 == 0, "mask_size must be a multiple of 16, >= 16");
   require(std::isfinite(value_encoding_min_freq) && value_encoding_min_freq > 0 &&
               value_encoding_min_freq <= kAtissMinFrequency,
-          "value_encoding_min_freq must be in (0, 2 pi], got " + std::to_string(value_encoding_min_freq));
+          "value_encoding_min_freq must be in (0, 2 pi], got " +
+              std::to_string(value_encoding_min_freq));
   require(value_encoding_dims == d_model,
           "value_encoding_dims must equal d_model (" + std::to_string(d_model) + ")");
 }

@@ -20,20 +20,20 @@ constexpr int kTokensPerObject = 8;
 constexpr double kAtissMinFrequency = 6.283185307179586;
 
 struct ModelConfig {
-  int n_classes = 21;       // C: object classes of the room type (ATISS object_types)
-  int max_objects = 13;     // k_max: rows of E_o; decoder positions = 8 k_max + 1
-  int d_model = 256;        // D
+  int n_classes = 21;    // C: object classes of the room type (ATISS object_types)
+  int max_objects = 13;  // k_max: rows of E_o; decoder positions = 8 k_max + 1
+  int d_model = 256;     // D
   int n_heads = 4;
-  int d_ff = 1024;          // feed-forward width
-  int n_encoder_layers = 4; // condition encoder g_phi (bidirectional)
-  int n_decoder_layers = 4; // generative model f_theta (causal + cross-attention)
-  double dropout = 0.1;     // as ATISS's transformer layers
-  bool norm_first = false;  // post-norm (BART / the paper); true = pre-norm
-  int n_mixtures = 10;      // M logistic components per continuous token
-  int head_hidden = 512;    // MLP 256 -> 512 -> 256 -> 3M (paper); hidden sizes
+  int d_ff = 1024;           // feed-forward width
+  int n_encoder_layers = 4;  // condition encoder g_phi (bidirectional)
+  int n_decoder_layers = 4;  // generative model f_theta (causal + cross-attention)
+  double dropout = 0.1;      // as ATISS's transformer layers
+  bool norm_first = false;   // post-norm (BART / the paper); true = pre-norm
+  int n_mixtures = 10;       // M logistic components per continuous token
+  int head_hidden = 512;     // MLP 256 -> 512 -> 256 -> 3M (paper); hidden sizes
   int head_hidden2 = 256;
-  int resnet_width = 64;    // ResNet-18 base width (64 = the standard ResNet-18)
-  int mask_size = 64;       // floor mask input, pixels
+  int resnet_width = 64;          // ResNet-18 base width (64 = the standard ResNet-18)
+  int mask_size = 64;             // floor mask input, pixels
   int value_encoding_dims = 256;  // gamma: 128 frequencies x (sin, cos); must equal d_model
   // gamma's lowest angular frequency; the highest stays ATISS's 2 pi 10^((D-2)/D), with
   // geometric spacing between them. ATISS (FixedPositionalEncoding) starts at 2 pi, so a

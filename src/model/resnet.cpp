@@ -27,7 +27,8 @@ BasicBlockImpl::BasicBlockImpl(int64_t in, int64_t out, int64_t stride) {
   conv2 = register_module("conv2", conv(out, out, 3, 1, 1));
   bn2 = register_module("bn2", nn::BatchNorm2d(out));
   if (stride != 1 || in != out) {
-    downsample = register_module("downsample", nn::Sequential(conv(in, out, 1, stride, 0), nn::BatchNorm2d(out)));
+    downsample = register_module("downsample",
+                                 nn::Sequential(conv(in, out, 1, stride, 0), nn::BatchNorm2d(out)));
   }
 }
 
@@ -54,11 +55,11 @@ ResNet18Impl::ResNet18Impl(int64_t in_channels, int64_t w, int64_t out_features)
 }
 
 torch::Tensor ResNet18Impl::forward(const torch::Tensor& x) {
-  auto y = torch::relu(bn1(conv1(x)));                           // (B, w, H/2, W/2)
-  y = torch::max_pool2d(y, /*kernel=*/3, /*stride=*/2, /*padding=*/1);  // (B, w, H/4, W/4)
+  auto y = torch::relu(bn1(conv1(x)));                                        // (B, w, H/2, W/2)
+  y = torch::max_pool2d(y, /*kernel=*/3, /*stride=*/2, /*padding=*/1);        // (B, w, H/4, W/4)
   y = layer4->forward(layer3->forward(layer2->forward(layer1->forward(y))));  // (B, 8w, H/32, W/32)
-  y = torch::adaptive_avg_pool2d(y, {1, 1}).flatten(1);          // (B, 8w)
-  return fc(y);                                                  // (B, out_features)
+  y = torch::adaptive_avg_pool2d(y, {1, 1}).flatten(1);                       // (B, 8w)
+  return fc(y);                                                               // (B, out_features)
 }
 
 }  // namespace cofs

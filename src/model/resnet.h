@@ -33,7 +33,7 @@ class ResNet18Impl : public torch::nn::Module {
   torch::nn::Conv2d conv1{nullptr};  // 7x7 stride 2
   torch::nn::BatchNorm2d bn1{nullptr};
   torch::nn::Sequential layer1{nullptr}, layer2{nullptr}, layer3{nullptr}, layer4{nullptr};
-  torch::nn::Linear fc{nullptr};     // (out_features, 8 width)
+  torch::nn::Linear fc{nullptr};  // (out_features, 8 width)
 };
 TORCH_MODULE(ResNet18);
 

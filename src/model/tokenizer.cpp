@@ -19,7 +19,8 @@ std::vector<float> Tokenizer::encode_floor(const FloorPlan& floor) const {
   return floor_mask_input(floor, room_side, mask_size);
 }
 
-RoomTokens Tokenizer::encode(const Layout& room, double rotation, const std::vector<int>& order) const {
+RoomTokens Tokenizer::encode(const Layout& room, double rotation,
+                             const std::vector<int>& order) const {
   RoomTokens t;
   const size_t k = order.empty() ? room.objects.size() : order.size();
   t.cls.resize(k);
@@ -34,7 +35,9 @@ RoomTokens Tokenizer::encode(const Layout& room, double rotation, const std::vec
       v[kYaw] = wrap_angle(static_cast<float>(v[kYaw] + rotation));
     }
     t.cls[j] = class_id(o.label);
-    for (int a = 0; a < kNumAttrs; ++a) t.val[j * kNumAttrs + static_cast<size_t>(a)] = bounds.normalize(a, v[static_cast<size_t>(a)]);
+    for (int a = 0; a < kNumAttrs; ++a)
+      t.val[j * kNumAttrs + static_cast<size_t>(a)] =
+          bounds.normalize(a, v[static_cast<size_t>(a)]);
   }
   t.floor = encode_floor(rotation != 0.0 ? room.floor.rotated(rotation) : room.floor);
   return t;
@@ -58,7 +61,8 @@ AttrBounds rotation_safe_bounds(const AttrBounds& b, bool quarter_turns_only) {
   AttrBounds r = b;
   const double mx = std::max(std::abs(b.lo[kTx]), std::abs(b.hi[kTx]));
   const double mz = std::max(std::abs(b.lo[kTz]), std::abs(b.hi[kTz]));
-  const float radius = static_cast<float>(quarter_turns_only ? std::max(mx, mz) : std::sqrt(mx * mx + mz * mz));
+  const float radius =
+      static_cast<float>(quarter_turns_only ? std::max(mx, mz) : std::sqrt(mx * mx + mz * mz));
   r.lo[kTx] = r.lo[kTz] = -radius;
   r.hi[kTx] = r.hi[kTz] = radius;
   r.lo[kYaw] = static_cast<float>(-M_PI);

@@ -16,17 +16,20 @@ cairo_status_t append_to_string(void* closure, const unsigned char* data, unsign
 }  // namespace
 
 void check_cairo(cairo_status_t st, const std::string& what) {
-  if (st != CAIRO_STATUS_SUCCESS) throw std::runtime_error(what + ": " + cairo_status_to_string(st));
+  if (st != CAIRO_STATUS_SUCCESS)
+    throw std::runtime_error(what + ": " + cairo_status_to_string(st));
 }
 
-CairoSurface make_image_surface(cairo_format_t format, int width, int height, const std::string& what) {
+CairoSurface make_image_surface(cairo_format_t format, int width, int height,
+                                const std::string& what) {
   CairoSurface s(cairo_image_surface_create(format, width, height));
-  check_cairo(cairo_surface_status(s.get()), what + ": cannot create a " + std::to_string(width) + "x" +
-                                                 std::to_string(height) + " image surface");
+  check_cairo(cairo_surface_status(s.get()), what + ": cannot create a " + std::to_string(width) +
+                                                 "x" + std::to_string(height) + " image surface");
   return s;
 }
 
-CairoSurface make_svg_surface(std::string* out, double width, double height, const std::string& what) {
+CairoSurface make_svg_surface(std::string* out, double width, double height,
+                              const std::string& what) {
   CairoSurface s(cairo_svg_surface_create_for_stream(append_to_string, out, width, height));
   check_cairo(cairo_surface_status(s.get()), what + ": cannot create the SVG surface");
   cairo_svg_surface_restrict_to_version(s.get(), CAIRO_SVG_VERSION_1_1);

@@ -26,9 +26,11 @@ using CairoContext = std::unique_ptr<cairo_t, CairoContextDeleter>;
 // Throws std::runtime_error "<what>: <cairo's message>" unless `st` is success.
 void check_cairo(cairo_status_t st, const std::string& what);
 // An image surface of width x height; throws naming `what` when cairo cannot make it.
-CairoSurface make_image_surface(cairo_format_t format, int width, int height, const std::string& what);
+CairoSurface make_image_surface(cairo_format_t format, int width, int height,
+                                const std::string& what);
 // An SVG 1.1 surface that appends its bytes to *out (which must outlive the surface).
-CairoSurface make_svg_surface(std::string* out, double width, double height, const std::string& what);
+CairoSurface make_svg_surface(std::string* out, double width, double height,
+                              const std::string& what);
 // A drawing context on `surface`; throws naming `what` on failure.
 CairoContext make_context(cairo_surface_t* surface, const std::string& what);
 

@@ -20,8 +20,8 @@
 //     tests/render/floor_mask_test.cpp compares with a fixture written by Pillow 9.4.
 //     (ATISS then rotates the 64x64 float mask with scipy.ndimage.rotate for its
 //     augmentation; COFS rotates the floor plan itself and rasterises again.)
-#include "render/cairo_util.h"
 #include "render/floor_mask.h"
+#include "render/cairo_util.h"
 
 #include <cairo.h>
 
@@ -76,10 +76,12 @@ bool finite_floor(const FloorPlan& floor) {
 
 void check_args(float room_side, int size) {
   if (!(room_side > 0.0f) || !std::isfinite(room_side)) {
-    throw std::invalid_argument("floor mask: room_side must be > 0, got " + std::to_string(room_side));
+    throw std::invalid_argument("floor mask: room_side must be > 0, got " +
+                                std::to_string(room_side));
   }
   if (size <= 0 || size > 16384) {
-    throw std::invalid_argument("floor mask: size must be in [1, 16384], got " + std::to_string(size));
+    throw std::invalid_argument("floor mask: size must be in [1, 16384], got " +
+                                std::to_string(size));
   }
 }
 
@@ -103,7 +105,8 @@ void scanline_fill(const FloorPlan& floor, double side, int n, uint8_t* out) {
       xs.clear();
       for (const auto& e : edges) {
         // Half-open in z: a vertex on the scanline is counted once.
-        if (e.z0 <= zc && zc < e.z1) xs.push_back(e.x0 + (zc - e.z0) * (e.x1 - e.x0) / (e.z1 - e.z0));
+        if (e.z0 <= zc && zc < e.z1)
+          xs.push_back(e.x0 + (zc - e.z0) * (e.x1 - e.x0) / (e.z1 - e.z0));
       }
       std::sort(xs.begin(), xs.end());
       uint8_t* row = out + static_cast<size_t>(r) * static_cast<size_t>(n);
@@ -157,8 +160,8 @@ inline uint8_t clip8(int32_t v) {
 
 struct Coeffs {
   int in = 0, out = 0, ksize = 0;
-  std::vector<int> bounds;  // (xmin, count) per output pixel
-  std::vector<int32_t> k;   // out * ksize
+  std::vector<int> bounds;    // (xmin, count) per output pixel
+  std::vector<int32_t> k;     // out * ksize
   std::vector<uint8_t> full;  // per output pixel: the result when every tap reads 255
   // Windows [xmin, xmin + count) start and end non-decreasingly with the output pixel, so
   // the windows inside an input run [a, b) are the outputs [first_start_ge[a],
@@ -206,7 +209,8 @@ Coeffs make_coeffs(int in_size, int out_size) {
   for (int xx = 0; xx < out_size; ++xx) {
     int32_t ss = int32_t{1} << (kPrecisionBits - 1);
     for (int x = 0; x < c.bounds[static_cast<size_t>(xx) * 2 + 1]; ++x) {
-      ss += 255 * c.k[static_cast<size_t>(xx) * static_cast<size_t>(c.ksize) + static_cast<size_t>(x)];
+      ss += 255 *
+            c.k[static_cast<size_t>(xx) * static_cast<size_t>(c.ksize) + static_cast<size_t>(x)];
     }
     c.full[static_cast<size_t>(xx)] = clip8(ss);
   }
@@ -217,7 +221,9 @@ Coeffs make_coeffs(int in_size, int out_size) {
     c.first_start_ge[static_cast<size_t>(p)] = xx;
   }
   for (int p = 0, xx = 0; p <= in_size; ++p) {
-    while (xx < out_size && c.bounds[static_cast<size_t>(xx) * 2] + c.bounds[static_cast<size_t>(xx) * 2 + 1] <= p) ++xx;
+    while (xx < out_size &&
+           c.bounds[static_cast<size_t>(xx) * 2] + c.bounds[static_cast<size_t>(xx) * 2 + 1] <= p)
+      ++xx;
     c.first_end_gt[static_cast<size_t>(p)] = xx;
   }
   return c;
@@ -245,15 +251,17 @@ void horizontal_row(const uint8_t* __restrict src, const Coeffs& c, uint8_t* __r
   const int n = c.in;
   const size_t ks = static_cast<size_t>(c.ksize);
   auto mac = [&](int xx) {
-    const int xmin = c.bounds[static_cast<size_t>(xx) * 2], cnt = c.bounds[static_cast<size_t>(xx) * 2 + 1];
+    const int xmin = c.bounds[static_cast<size_t>(xx) * 2],
+              cnt = c.bounds[static_cast<size_t>(xx) * 2 + 1];
     const int32_t* k = c.k.data() + static_cast<size_t>(xx) * ks;
     int32_t ss = kHalf;
     for (int x = 0; x < cnt; ++x) ss += static_cast<int32_t>(src[xmin + x]) * k[x];
     dst[xx] = clip8(ss);
   };
-  int next = 0;  // outputs [0, next) are done
+  int next = 0;                   // outputs [0, next) are done
   auto run = [&](int a, int b) {  // src[a, b) holds one value
-    const int lo = c.first_start_ge[static_cast<size_t>(a)], hi = c.first_end_gt[static_cast<size_t>(b)];
+    const int lo = c.first_start_ge[static_cast<size_t>(a)],
+              hi = c.first_end_gt[static_cast<size_t>(b)];
     if (lo >= hi) return;
     for (int xx = next; xx < lo; ++xx) mac(xx);  // these windows straddle a change
     const uint8_t v = src[a];
@@ -294,8 +302,8 @@ void horizontal_row(const uint8_t* __restrict src, const Coeffs& c, uint8_t* __r
 // PIL's vertical pass over the (in, out) uint8 image `tmp` into (out, out) floats / 255.
 // Columns go in blocks of 64 through a local accumulator so that the inner loop
 // vectorises (no aliasing between the accumulator and the rows).
-void vertical_pass(const uint8_t* __restrict tmp, size_t uout, const int* bounds, const int32_t* kk, size_t ks,
-                   float* __restrict res) {
+void vertical_pass(const uint8_t* __restrict tmp, size_t uout, const int* bounds, const int32_t* kk,
+                   size_t ks, float* __restrict res) {
   constexpr int32_t kHalf = int32_t{1} << (kPrecisionBits - 1);
   constexpr size_t kBlock = 64;
   for (size_t yy = 0; yy < uout; ++yy) {
@@ -310,7 +318,8 @@ void vertical_pass(const uint8_t* __restrict tmp, size_t uout, const int* bounds
         const int32_t w = k[y];
         for (size_t i = 0; i < n; ++i) acc[i] += static_cast<int32_t>(row[i]) * w;
       }
-      for (size_t i = 0; i < n; ++i) res[yy * uout + x0 + i] = static_cast<float>(clip8(acc[i])) / 255.0f;
+      for (size_t i = 0; i < n; ++i)
+        res[yy * uout + x0 + i] = static_cast<float>(clip8(acc[i])) / 255.0f;
     }
   }
 }
@@ -332,12 +341,12 @@ std::vector<uint8_t> rasterize_floor_mask(const FloorPlan& floor, float room_sid
 
 std::vector<float> resize_mask(const std::vector<uint8_t>& mask, int in, int out) {
   if (in <= 0 || out <= 0 || in > 16384 || out > 16384) {
-    throw std::invalid_argument("resize_mask: sizes must be in [1, 16384], got " + std::to_string(in) +
-                                " -> " + std::to_string(out));
+    throw std::invalid_argument("resize_mask: sizes must be in [1, 16384], got " +
+                                std::to_string(in) + " -> " + std::to_string(out));
   }
   if (mask.size() != static_cast<size_t>(in) * static_cast<size_t>(in)) {
-    throw std::invalid_argument("resize_mask: expected " + std::to_string(in) + "x" + std::to_string(in) +
-                                " bytes, got " + std::to_string(mask.size()));
+    throw std::invalid_argument("resize_mask: expected " + std::to_string(in) + "x" +
+                                std::to_string(in) + " bytes, got " + std::to_string(mask.size()));
   }
   std::vector<float> result(static_cast<size_t>(out) * static_cast<size_t>(out));
   if (in == out) {  // PIL returns a copy

@@ -92,24 +92,33 @@ struct Rgbd {
   double r, g, b;
 };
 // c / 255 reaches cairo's 8-bit surfaces unchanged.
-Rgbd to_d(Rgb c) { return {c[0] / 255.0, c[1] / 255.0, c[2] / 255.0}; }
-Rgbd shade(Rgbd c, double f) { return {c.r * f, c.g * f, c.b * f}; }
-void set_rgb(cairo_t* cr, Rgbd c, double a = 1.0) { cairo_set_source_rgba(cr, c.r, c.g, c.b, a); }
-void set_rgb(cairo_t* cr, Rgb c) { set_rgb(cr, to_d(c)); }
+Rgbd to_d(Rgb c) {
+  return {c[0] / 255.0, c[1] / 255.0, c[2] / 255.0};
+}
+Rgbd shade(Rgbd c, double f) {
+  return {c.r * f, c.g * f, c.b * f};
+}
+void set_rgb(cairo_t* cr, Rgbd c, double a = 1.0) {
+  cairo_set_source_rgba(cr, c.r, c.g, c.b, a);
+}
+void set_rgb(cairo_t* cr, Rgb c) {
+  set_rgb(cr, to_d(c));
+}
 
 struct Frame {
-  int size = 0;          // the square scene part, pixels
-  int legend_width = 0;  // extra pixels on the right
-  double side = 0.0;     // half window, metres
-  double mpp = 0.0;      // metres per pixel
-  double k = 1.0;        // stroke/text scale: size / 768
+  int size = 0;                                                // the square scene part, pixels
+  int legend_width = 0;                                        // extra pixels on the right
+  double side = 0.0;                                           // half window, metres
+  double mpp = 0.0;                                            // metres per pixel
+  double k = 1.0;                                              // stroke/text scale: size / 768
   double px(double pixels) const { return pixels * k * mpp; }  // scaled pixels -> metres
 };
 
 double resolve_side(const Layout& layout, const RenderOptions& opts) {
   if (opts.room_side != 0.0f) {
     if (!(opts.room_side > 0.0f) || !std::isfinite(opts.room_side) || opts.room_side > 1000.0f) {
-      throw InputError("render: room_side must be in (0, 1000] metres, got " + std::to_string(opts.room_side));
+      throw InputError("render: room_side must be in (0, 1000] metres, got " +
+                       std::to_string(opts.room_side));
     }
     return opts.room_side;
   }
@@ -119,7 +128,6 @@ double resolve_side(const Layout& layout, const RenderOptions& opts) {
     throw InputError(std::string("render: cannot pick the window (pass a room side): ") + e.what());
   }
 }
-
 
 void footprint_path(cairo_t* cr, const Footprint& f) {
   cairo_move_to(cr, f[0].x, f[0].z);
@@ -141,8 +149,8 @@ struct Label {
 
 // Sizes a label (shrinking the font down to 75% to fit `max_width_px`) and computes
 // its device-space bounds.
-Label measure_label(cairo_t* cr, const std::string& text, double x, double y, double angle, double font_px,
-                    double max_width_px) {
+Label measure_label(cairo_t* cr, const std::string& text, double x, double y, double angle,
+                    double font_px, double max_width_px) {
   cairo_save(cr);
   cairo_identity_matrix(cr);
   cairo_select_font_face(cr, "DejaVu Sans", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_NORMAL);
@@ -190,7 +198,8 @@ Label object_label(cairo_t* cr, const Object& o, const Frame& fr) {
   cairo_user_to_device(cr, &x, &y);
   const double font = std::max(8.0, 12.0 * fr.k);
   const double hx = o.half_size.x, hz = o.half_size.z;
-  const double long_px = 2.0 * std::max(hx, hz) / fr.mpp, short_px = 2.0 * std::min(hx, hz) / fr.mpp;
+  const double long_px = 2.0 * std::max(hx, hz) / fr.mpp,
+               short_px = 2.0 * std::min(hx, hz) / fr.mpp;
   double angle = 0.0, width = long_px;
   if (!is_ceiling_object(o.label) && std::max(hx, hz) > 1.3 * std::min(hx, hz)) {
     const Vec2 axis = hx >= hz ? rotate_yaw({1.0, 0.0}, o.yaw) : rotate_yaw({0.0, 1.0}, o.yaw);
@@ -226,11 +235,13 @@ std::vector<size_t> floor_then_ceiling(const Layout& layout, Before before) {
 // label that would overlap one already placed is left out (the legend names it).
 void draw_labels(cairo_t* cr, const Layout& layout, const Frame& fr) {
   const std::vector<size_t> order = floor_then_ceiling(
-      layout, [](const Object& a, const Object& b) { return footprint_area(a) > footprint_area(b); });
+      layout,
+      [](const Object& a, const Object& b) { return footprint_area(a) > footprint_area(b); });
   std::vector<Rect> placed;
   for (size_t i : order) {
     const Label l = object_label(cr, layout.objects[i], fr);
-    if (std::any_of(placed.begin(), placed.end(), [&](const Rect& r) { return r.overlaps(l.box); })) continue;
+    if (std::any_of(placed.begin(), placed.end(), [&](const Rect& r) { return r.overlaps(l.box); }))
+      continue;
     placed.push_back(l.box);
     draw_label(cr, l);
   }
@@ -443,7 +454,8 @@ void draw_legend(cairo_t* cr, const Layout& layout, const Frame& fr) {
   cairo_set_font_size(cr, fs * 1.1);
   set_rgb(cr, kText);
   cairo_move_to(cr, x0 + pad, y);
-  cairo_show_text(cr, (layout.room_type.empty() ? std::string("layout") : layout.room_type).c_str());
+  cairo_show_text(cr,
+                  (layout.room_type.empty() ? std::string("layout") : layout.room_type).c_str());
   cairo_select_font_face(cr, "DejaVu Sans", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_NORMAL);
   if (!layout.scene_id.empty()) {
     y += 1.3 * fs;
@@ -627,20 +639,22 @@ void write_png(const Image& img, const std::filesystem::path& path) {
   if (img.width <= 0 || img.height <= 0 ||
       img.rgb.size() != static_cast<size_t>(img.width) * static_cast<size_t>(img.height) * 3) {
     throw std::invalid_argument("write_png: image of " + std::to_string(img.width) + "x" +
-                                std::to_string(img.height) + " with " + std::to_string(img.rgb.size()) +
-                                " bytes");
+                                std::to_string(img.height) + " with " +
+                                std::to_string(img.rgb.size()) + " bytes");
   }
   // RGB24 (0x00RRGGBB words): cairo writes an 8-bit RGB PNG without alpha.
-  const CairoSurface surf = make_image_surface(CAIRO_FORMAT_RGB24, img.width, img.height, "write_png");
+  const CairoSurface surf =
+      make_image_surface(CAIRO_FORMAT_RGB24, img.width, img.height, "write_png");
   cairo_surface_flush(surf.get());
   unsigned char* data = cairo_image_surface_get_data(surf.get());
   const int stride = cairo_image_surface_get_stride(surf.get());
   for (int y = 0; y < img.height; ++y) {
-    const uint8_t* in = img.rgb.data() + static_cast<size_t>(y) * static_cast<size_t>(img.width) * 3;
+    const uint8_t* in =
+        img.rgb.data() + static_cast<size_t>(y) * static_cast<size_t>(img.width) * 3;
     unsigned char* row = data + static_cast<size_t>(y) * static_cast<size_t>(stride);
     for (int x = 0; x < img.width; ++x) {
-      const uint32_t p = 0xFF000000u | (uint32_t{in[x * 3]} << 16) | (uint32_t{in[x * 3 + 1]} << 8) |
-                         uint32_t{in[x * 3 + 2]};
+      const uint32_t p = 0xFF000000u | (uint32_t{in[x * 3]} << 16) |
+                         (uint32_t{in[x * 3 + 1]} << 8) | uint32_t{in[x * 3 + 2]};
       std::memcpy(row + static_cast<size_t>(x) * 4, &p, 4);
     }
   }
@@ -648,7 +662,8 @@ void write_png(const Image& img, const std::filesystem::path& path) {
   write_file_atomic(path, cairo_png_bytes(surf.get(), "render: PNG encoding failed"));
 }
 
-void render_png(const Layout& layout, const std::filesystem::path& path, const RenderOptions& opts) {
+void render_png(const Layout& layout, const std::filesystem::path& path,
+                const RenderOptions& opts) {
   write_png(render_image(layout, opts), path);
 }
 
@@ -656,7 +671,8 @@ std::string render_svg_string(const Layout& layout, const RenderOptions& opts) {
   const Frame fr = make_frame(layout, opts);
   std::string bytes;
   {
-    const CairoSurface surf = make_svg_surface(&bytes, fr.size + fr.legend_width, fr.size, "render");
+    const CairoSurface surf =
+        make_svg_surface(&bytes, fr.size + fr.legend_width, fr.size, "render");
     {
       const CairoContext cr = make_context(surf.get(), "render");
       draw_scene(cr.get(), layout, opts, fr);
@@ -668,7 +684,8 @@ std::string render_svg_string(const Layout& layout, const RenderOptions& opts) {
   return bytes;
 }
 
-void render_svg(const Layout& layout, const std::filesystem::path& path, const RenderOptions& opts) {
+void render_svg(const Layout& layout, const std::filesystem::path& path,
+                const RenderOptions& opts) {
   write_file_atomic(path, render_svg_string(layout, opts));
 }
 

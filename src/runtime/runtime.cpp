@@ -17,7 +17,9 @@ std::string blas_library_path() {
   return info.dli_fname;
 }
 
-bool blas_is_openblas() { return ::dlsym(RTLD_DEFAULT, "openblas_get_config") != nullptr; }
+bool blas_is_openblas() {
+  return ::dlsym(RTLD_DEFAULT, "openblas_get_config") != nullptr;
+}
 
 std::string runtime_init(const RuntimeConfig& cfg) {
   int threads = cfg.threads;
@@ -35,7 +37,8 @@ std::string runtime_init(const RuntimeConfig& cfg) {
   if (blas_is_openblas()) {
     using SetThreads = void (*)(int);
     using GetConfig = char* (*)();
-    if (auto set = reinterpret_cast<SetThreads>(::dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) {
+    if (auto set =
+            reinterpret_cast<SetThreads>(::dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) {
       set(std::max(1, cfg.blas_threads));
     }
     blas = "OpenBLAS";
@@ -51,7 +54,8 @@ std::string runtime_init(const RuntimeConfig& cfg) {
     if (blas_is_openblas()) {
       spdlog::info("runtime: {}", desc);
     } else {
-      spdlog::warn("runtime: {} -- not OpenBLAS: install libopenblas0-pthread (about 20x faster)", desc);
+      spdlog::warn("runtime: {} -- not OpenBLAS: install libopenblas0-pthread (about 20x faster)",
+                   desc);
     }
   }
   return desc;

@@ -8,9 +8,9 @@
 namespace cofs {
 
 struct RuntimeConfig {
-  int threads = 0;     // torch intra-op threads; 0 = all cores (std::thread::hardware_concurrency)
+  int threads = 0;  // torch intra-op threads; 0 = all cores (std::thread::hardware_concurrency)
   int blas_threads = 1;  // OpenBLAS threads; torch already parallelises around its calls
-  bool log = true;     // log the BLAS line at info level
+  bool log = true;       // log the BLAS line at info level
 };
 
 // Applies the config (idempotent enough to call from tests) and returns a description

@@ -65,7 +65,8 @@ std::string paper_config_path(const std::string& room) {
 // Random-weight model for a room type: the network section of `network_config` (empty:
 // the paper configuration, see paper_config_path), with plausible bounds and a flat
 // object-count histogram. `used` receives the YAML read ("" = ModelConfig defaults).
-LoadedModel random_model(const RoomType& rt, const std::string& network_config, uint64_t seed, std::string* used) {
+LoadedModel random_model(const RoomType& rt, const std::string& network_config, uint64_t seed,
+                         std::string* used) {
   *used = network_config.empty() ? paper_config_path(rt.name) : network_config;
   ModelConfig c = used->empty() ? ModelConfig{} : TrainConfig::from_yaml_file(*used).network;
   c.n_classes = rt.n_object_types();
@@ -114,8 +115,8 @@ struct SampleTiming {
   SampleStats stats;
 };
 
-SampleTiming time_sampling(Sampler& sampler, const RoomType& rt, int k, int batch, Refresh mode, bool cache,
-                           int repeats, uint64_t seed) {
+SampleTiming time_sampling(Sampler& sampler, const RoomType& rt, int k, int batch, Refresh mode,
+                           bool cache, int repeats, uint64_t seed) {
   std::vector<SampleRequest> reqs(static_cast<size_t>(batch));
   for (auto& r : reqs) {
     r.floor = bench_floor(rt);
@@ -148,7 +149,8 @@ Json time_training(CofsModel& model, int batch, int k, int steps, uint64_t seed)
     for (int j = 0; j < k; ++j) r.cls.push_back(cls(rng));
     for (int j = 0; j < kNumAttrs * k; ++j) r.val.push_back(val(rng));
     r.floor.resize(static_cast<size_t>(c.mask_size * c.mask_size));
-    for (size_t p = 0; p < r.floor.size(); ++p) r.floor[p] = (p / static_cast<size_t>(c.mask_size)) % 40 < 30 ? 1.0f : 0.0f;
+    for (size_t p = 0; p < r.floor.size(); ++p)
+      r.floor[p] = (p / static_cast<size_t>(c.mask_size)) % 40 < 30 ? 1.0f : 0.0f;
   }
   std::vector<const RoomTokens*> ptrs;
   for (const auto& r : rooms) ptrs.push_back(&r);
@@ -168,7 +170,10 @@ Json time_training(CofsModel& model, int batch, int k, int steps, uint64_t seed)
   }
   model->eval();
   const double step_s = median(secs);
-  return Json{{"batch", batch}, {"k", k}, {"steps", steps}, {"step_ms", 1000 * step_s},
+  return Json{{"batch", batch},
+              {"k", k},
+              {"steps", steps},
+              {"step_ms", 1000 * step_s},
               {"samples_per_s", batch / step_s}};
 }
 
@@ -200,9 +205,12 @@ void BenchOptions::validate() const {
     }
   }
   if (modes.empty()) throw InputError("bench: no refresh modes");
-  if (latency_repeats < 0 || throughput_repeats < 1) throw InputError("bench: repeats must be >= 1");
-  if (throughput_batch < 0 || throughput_batch > 4096) throw InputError("bench: batch must be in [0, 4096]");
-  if (train_batch < 0 || train_steps < 1 || train_k < 1) throw InputError("bench: bad training settings");
+  if (latency_repeats < 0 || throughput_repeats < 1)
+    throw InputError("bench: repeats must be >= 1");
+  if (throughput_batch < 0 || throughput_batch > 4096)
+    throw InputError("bench: batch must be in [0, 4096]");
+  if (train_batch < 0 || train_steps < 1 || train_k < 1)
+    throw InputError("bench: bad training settings");
 }
 
 Json run_bench(const BenchOptions& opts, std::ostream* log) {
@@ -211,16 +219,21 @@ Json run_bench(const BenchOptions& opts, std::ostream* log) {
     if (log != nullptr) *log << line << std::endl;
   };
   Json out;
-  out["runtime"] = {{"torch_threads", torch::get_num_threads()}, {"blas", blas_library_path()},
+  out["runtime"] = {{"torch_threads", torch::get_num_threads()},
+                    {"blas", blas_library_path()},
                     {"hardware_threads", std::thread::hardware_concurrency()}};
-  out["options"] = {{"model", opts.model_path.empty() ? "random (paper configuration)" : opts.model_path},
-                    {"latency_repeats", opts.latency_repeats}, {"throughput_batch", opts.throughput_batch},
-                    {"use_cache", opts.use_cache}, {"seed", opts.seed}};
+  out["options"] = {
+      {"model", opts.model_path.empty() ? "random (paper configuration)" : opts.model_path},
+      {"latency_repeats", opts.latency_repeats},
+      {"throughput_batch", opts.throughput_batch},
+      {"use_cache", opts.use_cache},
+      {"seed", opts.seed}};
 
   const double gemm_s = opts.latency_repeats <= 1 ? 0.2 : 0.5;
   out["gemm"] = Json::array();
-  for (auto [m, k, n] : {std::array<int64_t, 3>{1024, 1024, 1024}, std::array<int64_t, 3>{64 * 65, 256, 1024},
-                         std::array<int64_t, 3>{64, 256, 768}}) {
+  for (auto [m, k, n] :
+       {std::array<int64_t, 3>{1024, 1024, 1024}, std::array<int64_t, 3>{64 * 65, 256, 1024},
+        std::array<int64_t, 3>{64, 256, 768}}) {
     Json g = gemm_rate(m, k, n, gemm_s);
     say("gemm " + std::to_string(m) + "x" + std::to_string(k) + "x" + std::to_string(n) + ": " +
         fmt("%.1f", g["gflop_per_s"].get<double>()) + " GFLOP/s");
@@ -247,10 +260,13 @@ Json run_bench(const BenchOptions& opts, std::ostream* log) {
       say("skipping " + rt.name + ": the checkpoint is for " + checkpoint.meta.room_type);
       continue;
     }
-    models.push_back({{"room_type", rt.name}, {"parameters", count_parameters(*lm->model)},
-                      {"network_from", network}, {"config", Json::parse(lm->meta.config.to_json())}});
+    models.push_back({{"room_type", rt.name},
+                      {"parameters", count_parameters(*lm->model)},
+                      {"network_from", network},
+                      {"config", Json::parse(lm->meta.config.to_json())}});
     Sampler sampler(*lm, torch::kCPU);
-    time_sampling(sampler, rt, std::min(3, lm->meta.config.max_objects), 1, Refresh::kOnce, opts.use_cache, 1,
+    time_sampling(sampler, rt, std::min(3, lm->meta.config.max_objects), 1, Refresh::kOnce,
+                  opts.use_cache, 1,
                   opts.seed);  // warm-up
     for (int k : br.counts) {
       if (k > lm->meta.config.max_objects) {
@@ -262,10 +278,12 @@ Json run_bench(const BenchOptions& opts, std::ostream* log) {
         for (int batch : {1, opts.throughput_batch}) {
           if (batch == 0 || (batch == 1 && opts.latency_repeats == 0)) continue;
           const int repeats = batch == 1 ? opts.latency_repeats : opts.throughput_repeats;
-          Json row = {{"room_type", rt.name}, {"k", k}, {"refresh", refresh_name(mode)}, {"batch", batch}};
+          Json row = {
+              {"room_type", rt.name}, {"k", k}, {"refresh", refresh_name(mode)}, {"batch", batch}};
           double cached_s = 0;
           for (bool cache : cache_modes) {
-            const SampleTiming t = time_sampling(sampler, rt, k, batch, mode, cache, repeats, opts.seed);
+            const SampleTiming t =
+                time_sampling(sampler, rt, k, batch, mode, cache, repeats, opts.seed);
             Json r = row;
             r["use_cache"] = cache;
             r["repeats"] = repeats;
@@ -276,8 +294,9 @@ Json run_bench(const BenchOptions& opts, std::ostream* log) {
             r["decoder_runs"] = t.stats.decoder_runs;
             if (cache) cached_s = t.seconds;
             if (!cache && cached_s > 0) r["cache_speedup"] = t.seconds / cached_s;
-            say(rt.name + " k=" + std::to_string(k) + " " + refresh_name(mode) + " batch " + std::to_string(batch) +
-                (cache ? "" : " (no cache)") + ": " + fmt("%.1f", 1000 * t.seconds / batch) + " ms per layout, " +
+            say(rt.name + " k=" + std::to_string(k) + " " + refresh_name(mode) + " batch " +
+                std::to_string(batch) + (cache ? "" : " (no cache)") + ": " +
+                fmt("%.1f", 1000 * t.seconds / batch) + " ms per layout, " +
                 fmt("%.2f", batch / t.seconds) + " layouts/s");
             out["sampling"].push_back(r);
           }
@@ -290,7 +309,8 @@ Json run_bench(const BenchOptions& opts, std::ostream* log) {
 
   out["training"] = Json::array();
   if (opts.train_batch > 0) {
-    const RoomType& rt = room_type(opts.model_path.empty() ? opts.rooms.front().room_type : checkpoint.meta.room_type);
+    const RoomType& rt = room_type(opts.model_path.empty() ? opts.rooms.front().room_type
+                                                           : checkpoint.meta.room_type);
     LoadedModel fresh;
     LoadedModel* lm = &checkpoint;
     std::string network;
@@ -301,9 +321,9 @@ Json run_bench(const BenchOptions& opts, std::ostream* log) {
     const int k = std::min(opts.train_k, lm->meta.config.max_objects);
     Json t = time_training(lm->model, opts.train_batch, k, opts.train_steps, opts.seed);
     t["room_type"] = rt.name;
-    say("training " + rt.name + " batch " + std::to_string(opts.train_batch) + " k=" + std::to_string(k) + ": " +
-        fmt("%.2f", t["samples_per_s"].get<double>()) + " samples/s (" + fmt("%.0f", t["step_ms"].get<double>()) +
-        " ms per step)");
+    say("training " + rt.name + " batch " + std::to_string(opts.train_batch) +
+        " k=" + std::to_string(k) + ": " + fmt("%.2f", t["samples_per_s"].get<double>()) +
+        " samples/s (" + fmt("%.0f", t["step_ms"].get<double>()) + " ms per step)");
     out["training"].push_back(t);
     out["peak_rss_mb"]["after_training"] = peak_rss_mib();
   }
@@ -317,35 +337,42 @@ std::string bench_table(const Json& r) {
   os << "runtime: " << r["runtime"]["torch_threads"].get<int>() << " torch thread(s), BLAS "
      << r["runtime"]["blas"].get<std::string>() << "\n";
   for (const auto& g : r["gemm"]) {
-    std::snprintf(line, sizeof(line), "GEMM %lldx%lldx%lld: %.1f GFLOP/s\n", static_cast<long long>(g["m"].get<int64_t>()),
-                  static_cast<long long>(g["k"].get<int64_t>()), static_cast<long long>(g["n"].get<int64_t>()),
-                  g["gflop_per_s"].get<double>());
+    std::snprintf(line, sizeof(line), "GEMM %lldx%lldx%lld: %.1f GFLOP/s\n",
+                  static_cast<long long>(g["m"].get<int64_t>()),
+                  static_cast<long long>(g["k"].get<int64_t>()),
+                  static_cast<long long>(g["n"].get<int64_t>()), g["gflop_per_s"].get<double>());
     os << line;
   }
   for (const auto& m : r["model"]) {
-    os << "model " << m["room_type"].get<std::string>() << ": " << m["parameters"].get<int64_t>() << " parameters ("
-       << m["network_from"].get<std::string>() << ")\n";
+    os << "model " << m["room_type"].get<std::string>() << ": " << m["parameters"].get<int64_t>()
+       << " parameters (" << m["network_from"].get<std::string>() << ")\n";
   }
-  std::snprintf(line, sizeof(line), "%-11s %3s %-7s %5s %-6s %12s %11s %8s %8s %8s\n", "room", "k", "refresh", "batch",
-                "cache", "ms/layout", "layouts/s", "encoder", "decoder", "speedup");
+  std::snprintf(line, sizeof(line), "%-11s %3s %-7s %5s %-6s %12s %11s %8s %8s %8s\n", "room", "k",
+                "refresh", "batch", "cache", "ms/layout", "layouts/s", "encoder", "decoder",
+                "speedup");
   os << line;
   for (const auto& s : r["sampling"]) {
-    const std::string speedup = s.contains("cache_speedup") ? fmt("%.2fx", s["cache_speedup"].get<double>()) : "";
+    const std::string speedup =
+        s.contains("cache_speedup") ? fmt("%.2fx", s["cache_speedup"].get<double>()) : "";
     std::snprintf(line, sizeof(line), "%-11s %3d %-7s %5d %-6s %12.1f %11.2f %8lld %8lld %8s\n",
-                  s["room_type"].get<std::string>().c_str(), s["k"].get<int>(), s["refresh"].get<std::string>().c_str(),
-                  s["batch"].get<int>(), s["use_cache"].get<bool>() ? "on" : "off", s["ms_per_layout"].get<double>(),
-                  s["layouts_per_s"].get<double>(), static_cast<long long>(s["encoder_runs"].get<int64_t>()),
+                  s["room_type"].get<std::string>().c_str(), s["k"].get<int>(),
+                  s["refresh"].get<std::string>().c_str(), s["batch"].get<int>(),
+                  s["use_cache"].get<bool>() ? "on" : "off", s["ms_per_layout"].get<double>(),
+                  s["layouts_per_s"].get<double>(),
+                  static_cast<long long>(s["encoder_runs"].get<int64_t>()),
                   static_cast<long long>(s["decoder_runs"].get<int64_t>()), speedup.c_str());
     os << line;
   }
   for (const auto& t : r["training"]) {
-    std::snprintf(line, sizeof(line), "training %s batch %d k=%d: %.2f samples/s (%.0f ms per step)\n",
-                  t["room_type"].get<std::string>().c_str(), t["batch"].get<int>(), t["k"].get<int>(),
-                  t["samples_per_s"].get<double>(), t["step_ms"].get<double>());
+    std::snprintf(line, sizeof(line),
+                  "training %s batch %d k=%d: %.2f samples/s (%.0f ms per step)\n",
+                  t["room_type"].get<std::string>().c_str(), t["batch"].get<int>(),
+                  t["k"].get<int>(), t["samples_per_s"].get<double>(), t["step_ms"].get<double>());
     os << line;
   }
   os << "peak RSS:";
-  for (const auto& [name, v] : r["peak_rss_mb"].items()) os << " " << name << " " << fmt("%.0f", v.get<double>()) << " MiB;";
+  for (const auto& [name, v] : r["peak_rss_mb"].items())
+    os << " " << name << " " << fmt("%.0f", v.get<double>()) << " MiB;";
   os << "\n";
   return os.str();
 }

@@ -23,23 +23,24 @@
 namespace cofs {
 
 struct BenchRoom {
-  std::string room_type;   // "bedroom", "livingroom", ...
-  std::vector<int> counts; // object counts k to sample
+  std::string room_type;    // "bedroom", "livingroom", ...
+  std::vector<int> counts;  // object counts k to sample
 };
 
 struct BenchOptions {
   std::string model_path;      // checkpoint; empty = random weights (paper configuration)
-  std::string network_config;  // YAML with a network section (random weights only); empty = configs/<room>.yaml
+  std::string network_config;  // YAML with a network section (random weights only); empty =
+                               // configs/<room>.yaml
   std::vector<BenchRoom> rooms = {{"bedroom", {5, 8, 12}}, {"livingroom", {12, 21}}};
   std::vector<Refresh> modes = {Refresh::kToken, Refresh::kObject, Refresh::kOnce};
-  int latency_repeats = 3;     // batch-1 runs per configuration (the median is reported)
-  int throughput_batch = 64;   // 0 = no throughput runs
+  int latency_repeats = 3;    // batch-1 runs per configuration (the median is reported)
+  int throughput_batch = 64;  // 0 = no throughput runs
   int throughput_repeats = 1;
-  int train_batch = 32;        // 0 = no training runs
-  int train_k = 8;             // objects in every training room
-  int train_steps = 3;         // timed optimizer steps (after one warm-up step)
+  int train_batch = 32;  // 0 = no training runs
+  int train_k = 8;       // objects in every training room
+  int train_steps = 3;   // timed optimizer steps (after one warm-up step)
   uint64_t seed = 1;
-  bool use_cache = true;       // SamplingConfig::use_cache
+  bool use_cache = true;          // SamplingConfig::use_cache
   bool compare_uncached = false;  // also run every sampling configuration without the cache
   // The short version: bedroom k = 8 only, batch 8 instead of 64, one repeat, one
   // training step.

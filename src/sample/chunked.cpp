@@ -5,9 +5,9 @@
 #include <random>
 #include <string>
 
-#include "core/seed.h"
 #include "core/error.h"
 #include "core/parse.h"
+#include "core/seed.h"
 
 namespace cofs {
 
@@ -26,7 +26,8 @@ Shard parse_shard(const std::string& text) {
     return v.has_value();
   };
   if (slash == std::string::npos || !number(text.substr(0, slash), &s.index) ||
-      !number(text.substr(slash + 1), &s.count) || s.count < 1 || s.count > 65536 || s.index >= s.count) {
+      !number(text.substr(slash + 1), &s.count) || s.count < 1 || s.count > 65536 ||
+      s.index >= s.count) {
     throw InputError("--shard must be I/N with 0 <= I < N <= 65536, got '" + text + "'");
   }
   return s;
@@ -43,8 +44,8 @@ void accumulate_stats(SampleStats& sum, const SampleStats& add) {
 }
 
 ChunkedSample sample_in_chunks(Sampler& sampler, const std::vector<SampleRequest>& requests,
-                               const SamplingConfig& cfg, int chunk,
-                               const SampleProgress& progress, const Shard& shard) {
+                               const SamplingConfig& cfg, int chunk, const SampleProgress& progress,
+                               const Shard& shard) {
   if (chunk < 1) throw InputError("chunk must be >= 1, got " + std::to_string(chunk));
   cfg.validate();
   // Every request's object count, floor and room type before any work, so that a bad

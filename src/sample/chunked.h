@@ -43,7 +43,9 @@ struct Shard {
   int index = 0;
   int count = 1;
   bool whole() const { return count == 1; }
-  bool owns_chunk(uint64_t chunk) const { return static_cast<int>(chunk % static_cast<uint64_t>(count)) == index; }
+  bool owns_chunk(uint64_t chunk) const {
+    return static_cast<int>(chunk % static_cast<uint64_t>(count)) == index;
+  }
   // How many of n items, in chunks of `chunk`, fall in the chunks this shard owns.
   int64_t owned_items(size_t n, size_t chunk) const {
     int64_t owned = 0;

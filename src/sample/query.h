@@ -24,7 +24,7 @@ std::vector<ClassProbability> query_classes(Sampler& sampler, const Layout& scen
                                             const ObjectCondition& query);
 
 struct HeatmapOptions {
-  int grid = 48;    // cells along the floor's longer side, [4, 256]
+  int grid = 48;  // cells along the floor's longer side, [4, 256]
   // Grid points per batched model call, [1, 65536]. Larger batches are slower per point on
   // a CPU (1862 points, one thread: 3.9 ms at 32-64, 7.0 at 512, 10.0 at 2048).
   int chunk = 64;

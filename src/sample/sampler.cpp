@@ -41,9 +41,12 @@ Refresh parse_refresh(const std::string& s) {
 
 const char* refresh_name(Refresh r) {
   switch (r) {
-    case Refresh::kToken: return "token";
-    case Refresh::kObject: return "object";
-    case Refresh::kOnce: return "once";
+    case Refresh::kToken:
+      return "token";
+    case Refresh::kObject:
+      return "object";
+    case Refresh::kOnce:
+      return "once";
   }
   return "?";
 }
@@ -58,13 +61,12 @@ void SamplingConfig::validate() const {
 }
 
 Sampler::Sampler(LoadedModel& model, torch::Device device)
-    : model_(model),
-      device_(device),
-      tok_{model.meta.tokenizer()} {
+    : model_(model), device_(device), tok_{model.meta.tokenizer()} {
   model_.model->eval();
 }
 
-int Sampler::resolve_count(const SampleRequest& r, std::mt19937_64& rng, const std::string& where) const {
+int Sampler::resolve_count(const SampleRequest& r, std::mt19937_64& rng,
+                           const std::string& where) const {
   const int max_k = model_.meta.config.max_objects;
   const int given = static_cast<int>(r.condition.objects.size());
   int k = r.n_objects > 0 ? r.n_objects : r.condition.n_objects;
@@ -80,16 +82,17 @@ int Sampler::resolve_count(const SampleRequest& r, std::mt19937_64& rng, const s
   }
   if (k < 1) throw InputError(where + ": the number of objects must be >= 1");
   if (k > max_k) {
-    throw InputError(where + ": " + std::to_string(k) + " objects requested, the model handles at most " +
-                     std::to_string(max_k));
+    throw InputError(where + ": " + std::to_string(k) +
+                     " objects requested, the model handles at most " + std::to_string(max_k));
   }
   if (given > k) {
-    throw InputError(where + ": the condition lists " + std::to_string(given) + " objects but only " +
-                     std::to_string(k) + " are to be generated");
+    throw InputError(where + ": the condition lists " + std::to_string(given) +
+                     " objects but only " + std::to_string(k) + " are to be generated");
   }
-  if (!r.condition.room_type.empty() && room_type(r.condition.room_type).name != model_.meta.room_type) {
-    throw InputError(where + ": condition is for room type " + r.condition.room_type + ", the model for " +
-                     model_.meta.room_type);
+  if (!r.condition.room_type.empty() &&
+      room_type(r.condition.room_type).name != model_.meta.room_type) {
+    throw InputError(where + ": condition is for room type " + r.condition.room_type +
+                     ", the model for " + model_.meta.room_type);
   }
   if (r.floor.empty()) throw InputError(where + ": no floor plan");
   return k;
@@ -134,9 +137,12 @@ Prepared prepare(const std::vector<SampleRequest>& reqs, const std::vector<int>&
         const auto& v = oc.values[static_cast<size_t>(a)];
         if (!v) continue;
         if (!std::isfinite(*v)) throw InputError(ow + "." + attr_field(a) + " is not finite");
-        const float tol = a == kYaw ? 1e-3f : 1e-4f + 1e-3f * (tok.bounds.hi[static_cast<size_t>(a)] - tok.bounds.lo[static_cast<size_t>(a)]);
+        const float tol = a == kYaw ? 1e-3f
+                                    : 1e-4f + 1e-3f * (tok.bounds.hi[static_cast<size_t>(a)] -
+                                                       tok.bounds.lo[static_cast<size_t>(a)]);
         if (!tok.bounds.contains(a, *v, tol)) {
-          throw InputError(ow + "." + attr_field(a) + " = " + std::to_string(*v) + " is outside the model's range [" +
+          throw InputError(ow + "." + attr_field(a) + " = " + std::to_string(*v) +
+                           " is outside the model's range [" +
                            std::to_string(tok.bounds.lo[static_cast<size_t>(a)]) + ", " +
                            std::to_string(tok.bounds.hi[static_cast<size_t>(a)]) + "]");
         }
@@ -161,7 +167,8 @@ torch::Tensor fixed_tensor(const Prepared& p, const torch::Device& device) {
 // overlap by more than collision_area collide whatever their heights (a check in 3D let
 // objects sampled at a wrong height through: dining rooms kept 12% colliding rooms with
 // nothing reported unresolved).
-bool object_is_bad(const std::vector<Object>& objs, size_t j, const FloorPlan& floor, const SamplingConfig& cfg) {
+bool object_is_bad(const std::vector<Object>& objs, size_t j, const FloorPlan& floor,
+                   const SamplingConfig& cfg) {
   const Object& o = objs[j];
   if (!is_ceiling_object(o.label)) {
     for (size_t i = 0; i < j; ++i) {
@@ -175,8 +182,8 @@ bool object_is_bad(const std::vector<Object>& objs, size_t j, const FloorPlan& f
 
 }  // namespace
 
-std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, const SamplingConfig& cfg,
-                                    SampleStats* stats) {
+std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
+                                    const SamplingConfig& cfg, SampleStats* stats) {
   cfg.validate();
   if (requests.empty()) return {};
   const auto t0 = std::chrono::steady_clock::now();
@@ -195,11 +202,12 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, 
   in.floor = p.floor;
   in.seq_cls = p.cls.clone();
   in.seq_val = p.val.clone();
-  auto fixed = fixed_tensor(p, device_);                          // (B, K, 8)
+  auto fixed = fixed_tensor(p, device_);  // (B, K, 8)
   in.cond_cls = torch::where(fixed.select(2, 0), p.cls, torch::full_like(p.cls, mc.mask_token()));
-  in.cond_val = in.seq_val;                                       // shared storage: C and S agree
+  in.cond_val = in.seq_val;  // shared storage: C and S agree
   in.cond_masked = fixed.narrow(2, 1, kNumAttrs).logical_not();
-  in.n_objects = torch::tensor(std::vector<int64_t>(counts.begin(), counts.end()), torch::kLong).to(device_);
+  in.n_objects =
+      torch::tensor(std::vector<int64_t>(counts.begin(), counts.end()), torch::kLong).to(device_);
 
   // g_psi depends on the floor alone: once per layout, not at every encoder refresh.
   const torch::Tensor boundary = model_.model->boundary_feature(p.floor);  // (B, D)
@@ -234,7 +242,8 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, 
       }
     }
     if (keep.size() == live.size()) return;
-    if (!cache.memory_kv.empty()) cache.keep_rows(torch::tensor(keep_pos, torch::kLong).to(device_));
+    if (!cache.memory_kv.empty())
+      cache.keep_rows(torch::tensor(keep_pos, torch::kLong).to(device_));
     live = std::move(keep);
     live_t = torch::tensor(live, torch::kLong).to(device_);
     live_k = 1;
@@ -253,10 +262,10 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, 
     if (!need) return;
     if (use_cache) {
       ModelInput sub;
-      sub.cond_cls = live_rows(in.cond_cls).narrow(1, 0, live_k);        // (B', K')
-      sub.cond_val = live_rows(in.cond_val).narrow(1, 0, live_k);        // (B', K', 7)
-      sub.cond_masked = live_rows(in.cond_masked).narrow(1, 0, live_k);  // (B', K', 7)
-      sub.n_objects = live_rows(in.n_objects);                           // (B')
+      sub.cond_cls = live_rows(in.cond_cls).narrow(1, 0, live_k);             // (B', K')
+      sub.cond_val = live_rows(in.cond_val).narrow(1, 0, live_k);             // (B', K', 7)
+      sub.cond_masked = live_rows(in.cond_masked).narrow(1, 0, live_k);       // (B', K', 7)
+      sub.n_objects = live_rows(in.n_objects);                                // (B')
       auto [mem, mem_mask] = model_.model->encode(sub, live_rows(boundary));  // (B', 8K' + 1, D)
       model_.model->set_memory(cache, mem, mem_mask);
     } else {
@@ -268,8 +277,10 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, 
   };
   // Decoder state (B, D) at position t.
   auto decode_at = [&](int64_t t) {
-    if (!use_cache) return model_.model->decode(memory, memory_mask, in.seq_cls, in.seq_val, t + 1).select(1, t);
-    auto h_live = model_.model->decode_step(cache, live_rows(in.seq_cls), live_rows(in.seq_val), t);  // (B', D)
+    if (!use_cache)
+      return model_.model->decode(memory, memory_mask, in.seq_cls, in.seq_val, t + 1).select(1, t);
+    auto h_live = model_.model->decode_step(cache, live_rows(in.seq_cls), live_rows(in.seq_val),
+                                            t);  // (B', D)
     if (static_cast<int64_t>(live.size()) == b) return h_live;
     return torch::zeros({b, h_live.size(1)}, h_live.options()).index_copy_(0, live_t, h_live);
   };
@@ -294,8 +305,10 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, 
           // only where the object goes (resampling the class as well skews the class
           // histogram towards what fits anywhere); the later ones redraw the class too.
           const bool keep_class =
-              r == 0 && attempt > 0 && (attempt <= keep_class_attempts || keep_key[static_cast<size_t>(bi)] != 0);
-          act[static_cast<size_t>(bi)] = redo[static_cast<size_t>(bi)] && !p.is_fixed(bi, j, r) && !keep_class;
+              r == 0 && attempt > 0 &&
+              (attempt <= keep_class_attempts || keep_key[static_cast<size_t>(bi)] != 0);
+          act[static_cast<size_t>(bi)] =
+              redo[static_cast<size_t>(bi)] && !p.is_fixed(bi, j, r) && !keep_class;
           any |= act[static_cast<size_t>(bi)] != 0;
         }
         if (!any) continue;
@@ -308,7 +321,8 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, 
         ++st.decoder_runs;
         auto act_t = torch::from_blob(act.data(), {b}, torch::kUInt8).to(torch::kBool).to(device_);
         if (r == 0) {
-          auto all_logits = use_cache ? model_.model->class_logits_step(h) : model_.model->class_logits(h);  // (B, C + 1)
+          auto all_logits = use_cache ? model_.model->class_logits_step(h)
+                                      : model_.model->class_logits(h);  // (B, C + 1)
           auto logits = all_logits.narrow(-1, 0, n_cls).to(torch::kCPU).to(torch::kFloat);
           auto probs = torch::softmax(logits / cfg.temperature, -1);
           auto c = torch::multinomial(probs, 1, false, gen).squeeze(-1).to(device_);  // (B)
@@ -318,9 +332,10 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, 
           ccol.copy_(torch::where(act_t, c, ccol));
         } else {
           const int attr = static_cast<int>(r - 1);
-          auto params = (use_cache ? model_.model->mixture_params_step(h, attr) : model_.model->mixture_params(h, attr))
+          auto params = (use_cache ? model_.model->mixture_params_step(h, attr)
+                                   : model_.model->mixture_params(h, attr))
                             .to(torch::kCPU)
-                            .to(torch::kFloat);  // (B, 3M)
+                            .to(torch::kFloat);                               // (B, 3M)
           auto v = mixture_sample(params, cfg.temperature, gen).to(device_);  // (B)
           auto col = in.seq_val.select(1, j).select(1, r - 1);
           col.copy_(torch::where(act_t, v, col));
@@ -338,9 +353,11 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, 
         if (!redo[static_cast<size_t>(bi)]) continue;
         std::vector<Object> objs;
         for (int64_t i = 0; i <= j; ++i) {
-          objs.push_back(tok_.decode_object(cls_cpu[bi][i].item<int64_t>(), val_cpu.data_ptr<float>() + (bi * k + i) * kNumAttrs));
+          objs.push_back(tok_.decode_object(cls_cpu[bi][i].item<int64_t>(),
+                                            val_cpu.data_ptr<float>() + (bi * k + i) * kNumAttrs));
         }
-        const bool bad = object_is_bad(objs, static_cast<size_t>(j), requests[static_cast<size_t>(bi)].floor, cfg);
+        const bool bad = object_is_bad(objs, static_cast<size_t>(j),
+                                       requests[static_cast<size_t>(bi)].floor, cfg);
         redo[static_cast<size_t>(bi)] = bad;
         if (bad && attempt >= cfg.max_retries) ++st.unresolved;
         any_bad |= bad;
@@ -353,7 +370,8 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, 
         auto key = [&](int64_t i) {
           const int64_t c = cls_cpu[bi][i].item<int64_t>();
           return c >= 0 && c < n_cls &&
-                 is_key_piece(model_.meta.room_type, model_.meta.object_types[static_cast<size_t>(c)]);
+                 is_key_piece(model_.meta.room_type,
+                              model_.meta.object_types[static_cast<size_t>(c)]);
         };
         if (!key(j)) return false;
         for (int64_t i = 0; i < j; ++i) {
@@ -366,7 +384,8 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, 
         if (!redo[static_cast<size_t>(bi)]) continue;
         ++st.retries;
         keep_key[static_cast<size_t>(bi)] = lone_key_piece(bi);
-        if (!p.is_fixed(bi, j, 0) && attempt + 1 > keep_class_attempts && keep_key[static_cast<size_t>(bi)] == 0) {
+        if (!p.is_fixed(bi, j, 0) && attempt + 1 > keep_class_attempts &&
+            keep_key[static_cast<size_t>(bi)] == 0) {
           in.cond_cls.index_put_({bi, j}, mc.mask_token());
         }
         for (int64_t r = 1; r < kT; ++r) {
@@ -389,7 +408,8 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests, 
     l.room_type = model_.meta.room_type;
     l.floor = r.floor;
     for (int64_t j = 0; j < counts[static_cast<size_t>(bi)]; ++j) {
-      Object o = tok_.decode_object(cls_cpu[bi][j].item<int64_t>(), val_cpu.data_ptr<float>() + (bi * k + j) * kNumAttrs);
+      Object o = tok_.decode_object(cls_cpu[bi][j].item<int64_t>(),
+                                    val_cpu.data_ptr<float>() + (bi * k + j) * kNumAttrs);
       if (j < static_cast<int64_t>(r.condition.objects.size())) {
         // Fixed values exactly as given (not through the [-1, 1] round trip).
         const ObjectCondition& oc = r.condition.objects[static_cast<size_t>(j)];
@@ -416,15 +436,16 @@ namespace {
 // Log-likelihood of every token of `layout` for each of B copies of C, where copy i masks
 // the tokens marked in masks[i] (K x 8 bools). Returns (B, K, 8) log-likelihoods.
 torch::Tensor masked_token_logp(CofsModel& model, const Tokenizer& tok, const Layout& layout,
-                                const std::vector<std::vector<uint8_t>>& masks, const torch::Device& device) {
+                                const std::vector<std::vector<uint8_t>>& masks,
+                                const torch::Device& device) {
   const ModelConfig& mc = model->config();
   const int64_t k = static_cast<int64_t>(layout.objects.size());
   const int64_t b = static_cast<int64_t>(masks.size());
   if (k == 0) throw InputError("the layout has no objects");
   if (layout.floor.empty()) throw InputError("the layout has no floor plan");
   if (k > mc.max_objects) {
-    throw InputError("the layout has " + std::to_string(k) + " objects, the model handles at most " +
-                     std::to_string(mc.max_objects));
+    throw InputError("the layout has " + std::to_string(k) +
+                     " objects, the model handles at most " + std::to_string(mc.max_objects));
   }
   const RoomTokens rt = tok.encode(layout, 0.0, {});
   auto cls = torch::tensor(rt.cls, torch::kLong).view({1, k});
@@ -433,24 +454,30 @@ torch::Tensor masked_token_logp(CofsModel& model, const Tokenizer& tok, const La
   for (const auto& m : masks) flat.insert(flat.end(), m.begin(), m.end());
   auto mask = torch::from_blob(flat.data(), {b, k, kT}, torch::kUInt8).to(torch::kBool);
   ModelInput in;
-  in.floor = torch::tensor(rt.floor).view({1, 1, mc.mask_size, mc.mask_size}).expand({b, 1, mc.mask_size, mc.mask_size}).to(device);
+  in.floor = torch::tensor(rt.floor)
+                 .view({1, 1, mc.mask_size, mc.mask_size})
+                 .expand({b, 1, mc.mask_size, mc.mask_size})
+                 .to(device);
   in.seq_cls = cls.expand({b, k}).to(device);
   in.seq_val = val.expand({b, k, kNumAttrs}).to(device);
-  in.cond_cls = torch::where(mask.select(2, 0), torch::full({b, k}, mc.mask_token(), torch::kLong), cls.expand({b, k})).to(device);
+  in.cond_cls = torch::where(mask.select(2, 0), torch::full({b, k}, mc.mask_token(), torch::kLong),
+                             cls.expand({b, k}))
+                    .to(device);
   in.cond_val = in.seq_val;
   in.cond_masked = mask.narrow(2, 1, kNumAttrs).to(device);
   in.n_objects = torch::full({b}, k, torch::kLong).to(device);
   ModelOutput out = model->forward(in);
   auto cls_logp = torch::log_softmax(out.cls_logits.narrow(1, 0, k).narrow(2, 0, mc.n_classes), -1)
-                      .gather(-1, in.seq_cls.unsqueeze(-1));         // (B, K, 1)
-  auto val_logp = -mixture_nll(out.mix_params, in.seq_val);          // (B, K, 7)
+                      .gather(-1, in.seq_cls.unsqueeze(-1));                       // (B, K, 1)
+  auto val_logp = -mixture_nll(out.mix_params, in.seq_val);                        // (B, K, 7)
   return torch::cat({cls_logp, val_logp}, -1).to(torch::kCPU).to(torch::kDouble);  // (B, K, 8)
 }
 
 // A layout scored by a model of another room type would be scored with the wrong classes.
 void check_room_type(const Layout& layout, const ModelMeta& meta) {
   if (!layout.room_type.empty() && room_type(layout.room_type).name != meta.room_type) {
-    throw InputError("the layout is a " + layout.room_type + ", the model is for " + meta.room_type);
+    throw InputError("the layout is a " + layout.room_type + ", the model is for " +
+                     meta.room_type);
   }
 }
 
@@ -462,7 +489,8 @@ std::vector<ObjectScore> Sampler::object_scores(const Layout& layout) {
   return object_scores(layout, all);
 }
 
-std::vector<ObjectScore> Sampler::object_scores(const Layout& layout, const std::vector<int>& objects) {
+std::vector<ObjectScore> Sampler::object_scores(const Layout& layout,
+                                                const std::vector<int>& objects) {
   c10::InferenceMode inference;  // no autograd, no version counters: cheaper ops at batch 1
   check_room_type(layout, model_.meta);
   const int64_t k = static_cast<int64_t>(layout.objects.size());
@@ -470,8 +498,8 @@ std::vector<ObjectScore> Sampler::object_scores(const Layout& layout, const std:
   std::vector<std::vector<uint8_t>> masks;
   for (int j : objects) {
     if (j < 0 || j >= k) {
-      throw InputError("object index " + std::to_string(j) + " is outside the layout's " + std::to_string(k) +
-                       " objects");
+      throw InputError("object index " + std::to_string(j) + " is outside the layout's " +
+                       std::to_string(k) + " objects");
     }
     for (int64_t r = 0; r < kT; ++r) {
       std::vector<uint8_t> m(static_cast<size_t>(k * kT), 0);
@@ -479,7 +507,8 @@ std::vector<ObjectScore> Sampler::object_scores(const Layout& layout, const std:
       masks.push_back(std::move(m));
     }
   }
-  auto logp = masked_token_logp(model_.model, tok_, layout, masks, device_).contiguous();  // (8n, K, 8)
+  auto logp =
+      masked_token_logp(model_.model, tok_, layout, masks, device_).contiguous();  // (8n, K, 8)
   const double* lp = logp.data_ptr<double>();
   std::vector<ObjectScore> scores(objects.size());
   for (size_t n = 0; n < objects.size(); ++n) {
@@ -503,7 +532,8 @@ std::pair<double, int64_t> Sampler::layout_nll(const Layout& layout) {
   std::vector<std::vector<uint8_t>> masks;
   for (int64_t t = 0; t < k * kT; ++t) {
     std::vector<uint8_t> m(static_cast<size_t>(k * kT), 0);
-    for (int64_t u = t; u < k * kT; ++u) m[static_cast<size_t>(u)] = 1;  // C holds the tokens before t
+    for (int64_t u = t; u < k * kT; ++u)
+      m[static_cast<size_t>(u)] = 1;  // C holds the tokens before t
     masks.push_back(std::move(m));
   }
   auto logp = masked_token_logp(model_.model, tok_, layout, masks, device_);
@@ -512,7 +542,8 @@ std::pair<double, int64_t> Sampler::layout_nll(const Layout& layout) {
   return {nll, k * kT};
 }
 
-std::vector<std::vector<ClassProbability>> Sampler::class_probabilities(const std::vector<SampleRequest>& requests) {
+std::vector<std::vector<ClassProbability>> Sampler::class_probabilities(
+    const std::vector<SampleRequest>& requests) {
   c10::InferenceMode inference;  // no autograd, no version counters: cheaper ops at batch 1
   if (requests.empty()) return {};
   std::mt19937_64 rng(1);
@@ -523,7 +554,8 @@ std::vector<std::vector<ClassProbability>> Sampler::class_probabilities(const st
     if (r.condition.objects.empty()) throw InputError(where + ": no object to query");
     for (size_t j = 0; j + 1 < r.condition.objects.size(); ++j) {
       if (!r.condition.objects[j].complete()) {
-        throw InputError(where + ": objects[" + std::to_string(j) + "] must be complete (only the last object is queried)");
+        throw InputError(where + ": objects[" + std::to_string(j) +
+                         "] must be complete (only the last object is queried)");
       }
     }
     SampleRequest exact = r;
@@ -540,20 +572,25 @@ std::vector<std::vector<ClassProbability>> Sampler::class_probabilities(const st
   in.cond_cls = torch::where(fixed.select(2, 0), p.cls, torch::full_like(p.cls, mc.mask_token()));
   in.cond_val = p.val;
   in.cond_masked = fixed.narrow(2, 1, kNumAttrs).logical_not();
-  in.n_objects = torch::tensor(std::vector<int64_t>(counts.begin(), counts.end()), torch::kLong).to(device_);
+  in.n_objects =
+      torch::tensor(std::vector<int64_t>(counts.begin(), counts.end()), torch::kLong).to(device_);
   auto [memory, memory_mask] = model_.model->encode(in);
   int64_t longest = 0;
   for (int c : counts) longest = std::max<int64_t>(longest, (c - 1) * kT + 1);
   auto h = model_.model->decode(memory, memory_mask, in.seq_cls, in.seq_val, longest);  // (B, L, D)
   std::vector<int64_t> pos;
   for (int c : counts) pos.push_back((c - 1) * kT);
-  auto idx = torch::tensor(pos, torch::kLong).to(device_).view({p.b, 1, 1}).expand({p.b, 1, h.size(2)});
+  auto idx =
+      torch::tensor(pos, torch::kLong).to(device_).view({p.b, 1, 1}).expand({p.b, 1, h.size(2)});
   auto hq = h.gather(1, idx).squeeze(1);  // (B, D)
-  auto probs = torch::softmax(model_.model->class_logits(hq).narrow(-1, 0, mc.n_classes), -1).to(torch::kCPU).to(torch::kDouble);
+  auto probs = torch::softmax(model_.model->class_logits(hq).narrow(-1, 0, mc.n_classes), -1)
+                   .to(torch::kCPU)
+                   .to(torch::kDouble);
   std::vector<std::vector<ClassProbability>> out(static_cast<size_t>(p.b));
   for (int64_t bi = 0; bi < p.b; ++bi) {
     for (int64_t c = 0; c < mc.n_classes; ++c) {
-      out[static_cast<size_t>(bi)].push_back({tok_.object_types[static_cast<size_t>(c)], probs[bi][c].item<double>()});
+      out[static_cast<size_t>(bi)].push_back(
+          {tok_.object_types[static_cast<size_t>(c)], probs[bi][c].item<double>()});
     }
     std::sort(out[static_cast<size_t>(bi)].begin(), out[static_cast<size_t>(bi)].end(),
               [](const auto& a, const auto& c) { return a.probability > c.probability; });

@@ -41,8 +41,8 @@ struct SamplingConfig {
   Refresh refresh = Refresh::kToken;
   double temperature = 1.0;  // class logits / T; mixture weights / T, scales * T
   uint64_t seed = 1;
-  int max_retries = 0;       // resample an object that collides or leaves the floor (the
-                             // first max_retries / 2 times keeping its class, then all of it)
+  int max_retries = 0;           // resample an object that collides or leaves the floor (the
+                                 // first max_retries / 2 times keeping its class, then all of it)
   double collision_area = 0.05;  // m^2 of footprint overlap that counts as a collision
   double outside_margin = 0.1;   // m a footprint may leave the floor plan
   // With max_retries > 0, also resample a wall-standing object (bed, wardrobe, shelf, ...:
@@ -68,16 +68,17 @@ struct SampleRequest {
 struct SampleStats {
   int64_t layouts = 0;
   int64_t objects = 0;
-  int64_t retries = 0;           // objects resampled because of --max-retries
-  int64_t unresolved = 0;        // objects still implausible (colliding, outside, facing away) after the retries
+  int64_t retries = 0;  // objects resampled because of --max-retries
+  int64_t unresolved =
+      0;  // objects still implausible (colliding, outside, facing away) after the retries
   int64_t encoder_runs = 0;
   int64_t decoder_runs = 0;
   double seconds = 0;
 };
 
 struct ObjectScore {
-  int index = 0;          // object index in the layout
-  double log_likelihood;  // sum over its 8 tokens (nats)
+  int index = 0;                               // object index in the layout
+  double log_likelihood;                       // sum over its 8 tokens (nats)
   std::array<double, 8> token_log_likelihood;  // class, tx, ty, tz, sx, sy, sz, yaw
 };
 
@@ -110,7 +111,8 @@ class Sampler {
   std::pair<double, int64_t> layout_nll(const Layout& layout);
   // Class distribution of the last object of each request (its other attributes as the
   // request fixes them; the objects before it must be complete). Sorted, highest first.
-  std::vector<std::vector<ClassProbability>> class_probabilities(const std::vector<SampleRequest>& requests);
+  std::vector<std::vector<ClassProbability>> class_probabilities(
+      const std::vector<SampleRequest>& requests);
 
   // Validates a request and returns its object count (drawing it if 0).
   int resolve_count(const SampleRequest& r, std::mt19937_64& rng, const std::string& where) const;

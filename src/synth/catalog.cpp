@@ -68,8 +68,10 @@ Range lookup(std::string_view label, SizeVariant v) {
     if (label == "coffee_table") return {0.5, 0.7, 0.2, 0.25, 0.3, 0.45};
   }
   if (v == SizeVariant::kBench && label == "stool") return {0.45, 0.7, 0.2, 0.25, 0.2, 0.25};
-  if (v == SizeVariant::kRound && label == "coffee_table") return {0.35, 0.5, 0.2, 0.25, 0.35, 0.5, true};
-  if (v == SizeVariant::kOffice && label == "lounge_chair") return {0.28, 0.33, 0.45, 0.55, 0.28, 0.33};
+  if (v == SizeVariant::kRound && label == "coffee_table")
+    return {0.35, 0.5, 0.2, 0.25, 0.35, 0.5, true};
+  if (v == SizeVariant::kOffice && label == "lounge_chair")
+    return {0.28, 0.33, 0.45, 0.55, 0.28, 0.33};
   for (const Row& row : kSizes) {
     if (label == row.label) return row.r;
   }
@@ -77,7 +79,9 @@ Range lookup(std::string_view label, SizeVariant v) {
 }
 
 // Rounded to millimetres, as model dimensions are.
-float mm(double v) { return static_cast<float>(std::round(v * 1000.0) / 1000.0); }
+float mm(double v) {
+  return static_cast<float>(std::round(v * 1000.0) / 1000.0);
+}
 
 }  // namespace
 

@@ -11,7 +11,9 @@ namespace {
 // Overlaps smaller than this (m^2) are numerical contact, not collision.
 constexpr double kContact = 1e-6;
 
-bool hits(const Footprint& a, const Footprint& b) { return overlap_area(a, b) > kContact; }
+bool hits(const Footprint& a, const Footprint& b) {
+  return overlap_area(a, b) > kContact;
+}
 
 }  // namespace
 
@@ -21,7 +23,8 @@ Furnisher::Furnisher(const RoomType& rt, const RoomShape& shape, std::mt19937_64
 }
 
 bool Furnisher::has(const std::string& label) const {
-  return std::any_of(placed_.begin(), placed_.end(), [&](const Placed& p) { return p.obj.label == label; });
+  return std::any_of(placed_.begin(), placed_.end(),
+                     [&](const Placed& p) { return p.obj.label == label; });
 }
 
 Object Furnisher::make(const std::string& label, Vec3 half, Vec2 c, double yaw) {
@@ -36,7 +39,8 @@ Object Furnisher::make(const std::string& label, Vec3 half, Vec2 c, double yaw) 
 Footprint Furnisher::front_zone(const Object& o, double depth) {
   const Vec2 f = front_direction(o.yaw);
   const double d = o.half_size.z + 0.5 * depth;
-  return footprint({o.position.x + f.x * d, o.position.z + f.z * d}, o.half_size.x, 0.5 * depth, o.yaw);
+  return footprint({o.position.x + f.x * d, o.position.z + f.z * d}, o.half_size.x, 0.5 * depth,
+                   o.yaw);
 }
 
 bool Furnisher::fits(const Candidate& c, int group) const {
@@ -76,10 +80,12 @@ bool Furnisher::try_add(const std::vector<Candidate>& members, int group) {
   return true;
 }
 
-int Furnisher::place_on_wall(const std::string& label, Vec3 half, double clear, double corner, int tries) {
+int Furnisher::place_on_wall(const std::string& label, Vec3 half, double clear, double corner,
+                             int tries) {
   const auto& walls = shape_.walls;
   std::vector<double> weights(walls.size());
-  for (size_t i = 0; i < walls.size(); ++i) weights[i] = std::max(0.0, walls[i].length - 2.0 * half.x - 0.02);
+  for (size_t i = 0; i < walls.size(); ++i)
+    weights[i] = std::max(0.0, walls[i].length - 2.0 * half.x - 0.02);
   const int group = new_group();
   for (int k = 0; k < tries; ++k) {
     const Wall& w = walls[pick_weighted(rng_, weights)];

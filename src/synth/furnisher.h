@@ -76,7 +76,8 @@ class Furnisher {
   // An object with its back against a random wall, facing into the room, with a front
   // clearance of `clear` metres. `corner` = probability of pushing it into a corner.
   // Returns the index of the placed object or -1.
-  int place_on_wall(const std::string& label, Vec3 half, double clear, double corner, int tries = 40);
+  int place_on_wall(const std::string& label, Vec3 half, double clear, double corner,
+                    int tries = 40);
   // A lamp hanging from the ceiling centred at `c` (skipped when outside the floor).
   int place_lamp(const std::string& label, Vec2 c);
 

@@ -27,7 +27,6 @@ size_t pick_weighted(std::mt19937_64& rng, const std::vector<double>& weights) {
 
 namespace {
 
-
 // Distance from p to segment ab.
 double seg_dist(Vec2 p, Vec2 a, Vec2 b) {
   const double dx = b.x - a.x, dz = b.z - a.z;
@@ -39,7 +38,9 @@ double seg_dist(Vec2 p, Vec2 a, Vec2 b) {
 
 // True when segment ab enters the interior of the convex CCW quad f by more than eps.
 bool segment_enters(Vec2 a, Vec2 b, const Footprint& f, double eps) {
-  Vec2 axes[3] = {{f[1].x - f[0].x, f[1].z - f[0].z}, {f[2].x - f[1].x, f[2].z - f[1].z}, {-(b.z - a.z), b.x - a.x}};
+  Vec2 axes[3] = {{f[1].x - f[0].x, f[1].z - f[0].z},
+                  {f[2].x - f[1].x, f[2].z - f[1].z},
+                  {-(b.z - a.z), b.x - a.x}};
   for (const Vec2& ax : axes) {
     const double len = std::hypot(ax.x, ax.z);
     if (len < 1e-12) continue;
@@ -70,14 +71,16 @@ bool point_in_ring(const std::vector<Vec2>& ring, Vec2 p) {
   return in;
 }
 
-double round_cm(double v) { return std::round(v * 100.0) / 100.0; }
+double round_cm(double v) {
+  return std::round(v * 100.0) / 100.0;
+}
 
 struct SizeSpec {
-  double long_lo, long_hi;  // longer side, triangular-ish between
-  double short_lo;          // shorter side at least
-  double aspect_hi;         // long / short at most
-  double min_arm;           // narrowest arm of an L-shape
-  double notch_hi;          // largest corner notch side
+  double long_lo, long_hi;            // longer side, triangular-ish between
+  double short_lo;                    // shorter side at least
+  double aspect_hi;                   // long / short at most
+  double min_arm;                     // narrowest arm of an L-shape
+  double notch_hi;                    // largest corner notch side
   std::vector<double> shape_weights;  // rectangle, L, corner notch, side notch
 };
 
@@ -161,9 +164,13 @@ RoomShape make_shape(std::vector<Vec2> ring, ShapeKind kind) {
     zs.push_back(v.z);
   }
   std::sort(xs.begin(), xs.end());
-  xs.erase(std::unique(xs.begin(), xs.end(), [](double a, double b) { return std::abs(a - b) < 1e-9; }), xs.end());
+  xs.erase(
+      std::unique(xs.begin(), xs.end(), [](double a, double b) { return std::abs(a - b) < 1e-9; }),
+      xs.end());
   std::sort(zs.begin(), zs.end());
-  zs.erase(std::unique(zs.begin(), zs.end(), [](double a, double b) { return std::abs(a - b) < 1e-9; }), zs.end());
+  zs.erase(
+      std::unique(zs.begin(), zs.end(), [](double a, double b) { return std::abs(a - b) < 1e-9; }),
+      zs.end());
   double best = -1;
   for (size_t i = 0; i < xs.size(); ++i) {
     for (size_t j = i + 1; j < xs.size(); ++j) {
@@ -200,7 +207,8 @@ RoomShape random_shape(const RoomType& rt, std::mt19937_64& rng) {
 
   auto kind = static_cast<ShapeKind>(pick_weighted(rng, sp.shape_weights));
   // A cut needs room for it: fall back to a rectangle for small rooms.
-  if (kind == ShapeKind::kLShape && std::min(W, D) < 2 * sp.min_arm - 0.3) kind = ShapeKind::kCornerNotch;
+  if (kind == ShapeKind::kLShape && std::min(W, D) < 2 * sp.min_arm - 0.3)
+    kind = ShapeKind::kCornerNotch;
 
   std::vector<Vec2> ring;
   if (kind == ShapeKind::kRectangle) {

@@ -17,9 +17,15 @@ namespace cofs::synth {
 
 // A uniform double in [0, 1) from the top 53 bits (the same on every standard library,
 // unlike std::uniform_real_distribution).
-inline double u01(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
-inline double uniform(std::mt19937_64& rng, double lo, double hi) { return lo + (hi - lo) * u01(rng); }
-inline bool chance(std::mt19937_64& rng, double p) { return u01(rng) < p; }
+inline double u01(std::mt19937_64& rng) {
+  return static_cast<double>(rng() >> 11) * 0x1.0p-53;
+}
+inline double uniform(std::mt19937_64& rng, double lo, double hi) {
+  return lo + (hi - lo) * u01(rng);
+}
+inline bool chance(std::mt19937_64& rng, double p) {
+  return u01(rng) < p;
+}
 // An integer in [lo, hi].
 inline int uniform_int(std::mt19937_64& rng, int lo, int hi) {
   return lo + static_cast<int>(u01(rng) * (hi - lo + 1));
@@ -31,8 +37,8 @@ size_t pick_weighted(std::mt19937_64& rng, const std::vector<double>& weights);
 // the left; `normal` points into the room and `yaw` is the yaw whose front is `normal`.
 struct Wall {
   Vec2 a, b;
-  Vec2 dir;      // unit (b - a)
-  Vec2 normal;   // unit, into the room
+  Vec2 dir;     // unit (b - a)
+  Vec2 normal;  // unit, into the room
   double length = 0;
   double yaw = 0;
 };

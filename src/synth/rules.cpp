@@ -31,20 +31,20 @@ namespace cofs {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-constexpr double kOverlapArea = 0.01;      // m^2
-constexpr double kOverlapShare = 0.05;     // of the smaller footprint
-constexpr double kOverlapHeight = 0.05;    // m of shared height range
-constexpr double kOutsideDistance = 0.1;   // m
-constexpr double kOutsideShare = 0.1;      // of the footprint
-constexpr double kWallDistance = 0.15;     // m
-constexpr double kBehindProbe = 0.3;       // m behind the back edge
-constexpr double kNightstandReach = 0.6;   // m from the bed's footprint
-constexpr double kChairReach = 0.5;        // m from the chair centre to the table footprint
-constexpr double kChairAngle = 60.0;       // degrees
-constexpr double kTvAngle = 45.0;          // degrees
-constexpr double kFloating = 0.1;          // m of bottom above the floor
-constexpr double kBelowFloor = 0.05;       // m of bottom below the floor
-constexpr double kLampTopLo = 2.0, kLampTopHi = 4.0;  // m
+constexpr double kOverlapArea = 0.01;     // m^2
+constexpr double kOverlapShare = 0.05;    // of the smaller footprint
+constexpr double kOverlapHeight = 0.05;   // m of shared height range
+constexpr double kOutsideDistance = 0.1;  // m
+constexpr double kOutsideShare = 0.1;     // of the footprint
+constexpr double kWallDistance = 0.15;    // m
+constexpr double kBehindProbe = 0.3;      // m behind the back edge
+constexpr double kNightstandReach = 0.6;  // m from the bed's footprint
+constexpr double kChairReach = 0.5;       // m from the chair centre to the table footprint
+constexpr double kChairAngle = 60.0;      // degrees
+constexpr double kTvAngle = 45.0;         // degrees
+constexpr double kFloating = 0.1;         // m of bottom above the floor
+constexpr double kBelowFloor = 0.05;      // m of bottom below the floor
+constexpr double kLampTopLo = 2.0, kLampTopHi = 4.0;              // m
 constexpr double kCeilingLampBottom = 1.8, kPendantBottom = 1.2;  // m
 
 bool in(const std::string& s, std::initializer_list<const char*> list) {
@@ -54,13 +54,16 @@ bool in(const std::string& s, std::initializer_list<const char*> list) {
   return false;
 }
 
-bool is_chair(const std::string& l) { return in(l, {"dining_chair", "chair", "chinese_chair", "dressing_chair"}); }
+bool is_chair(const std::string& l) {
+  return in(l, {"dining_chair", "chair", "chinese_chair", "dressing_chair"});
+}
 bool is_table(const std::string& l) {
   return in(l, {"dining_table", "table", "desk", "dressing_table", "coffee_table"});
 }
 
 bool valid(const Object& o) {
-  const float v[7] = {o.position.x, o.position.y, o.position.z, o.half_size.x, o.half_size.y, o.half_size.z, o.yaw};
+  const float v[7] = {o.position.x,  o.position.y,  o.position.z, o.half_size.x,
+                      o.half_size.y, o.half_size.z, o.yaw};
   for (float x : v) {
     if (!std::isfinite(x)) return false;
   }
@@ -77,10 +80,14 @@ std::string name(const Layout& l, int i) {
   return l.objects[static_cast<size_t>(i)].label + " #" + std::to_string(i);
 }
 
-Vec2 centre(const Object& o) { return {o.position.x, o.position.z}; }
+Vec2 centre(const Object& o) {
+  return {o.position.x, o.position.z};
+}
 
 // p in the local (x, z) frame of o.
-Vec2 to_local(const Object& o, Vec2 p) { return rotate_yaw({p.x - o.position.x, p.z - o.position.z}, -o.yaw); }
+Vec2 to_local(const Object& o, Vec2 p) {
+  return rotate_yaw({p.x - o.position.x, p.z - o.position.z}, -o.yaw);
+}
 
 // Distance from p to the footprint rectangle of o (0 inside).
 double distance_to_box(const Object& o, Vec2 p) {
@@ -93,8 +100,9 @@ double distance_to_box(const Object& o, Vec2 p) {
 // The point of o's footprint nearest to p (p itself when inside).
 Vec2 nearest_on_box(const Object& o, Vec2 p) {
   const Vec2 l = to_local(o, p);
-  const Vec2 c = {std::clamp(l.x, -static_cast<double>(o.half_size.x), static_cast<double>(o.half_size.x)),
-                  std::clamp(l.z, -static_cast<double>(o.half_size.z), static_cast<double>(o.half_size.z))};
+  const Vec2 c = {
+      std::clamp(l.x, -static_cast<double>(o.half_size.x), static_cast<double>(o.half_size.x)),
+      std::clamp(l.z, -static_cast<double>(o.half_size.z), static_cast<double>(o.half_size.z))};
   const Vec2 w = rotate_yaw(c, o.yaw);
   return {o.position.x + w.x, o.position.z + w.z};
 }
@@ -127,7 +135,8 @@ class Checker {
  public:
   explicit Checker(const Layout& l) : l_(l) {}
 
-  void check(bool passed, const std::string& rule, std::vector<int> objects, const std::string& message) {
+  void check(bool passed, const std::string& rule, std::vector<int> objects,
+             const std::string& message) {
     ++r_.rules_checked;
     if (!passed) r_.violations.push_back({rule, std::move(objects), message});
   }
@@ -165,8 +174,8 @@ RuleReport Checker::run() {
   // Room-level rules.
   if (rt) {
     check(n >= rt->min_objects && n <= rt->max_objects, "object_count", {},
-          std::to_string(n) + " objects, " + rt->name + " allows " + std::to_string(rt->min_objects) + ".." +
-              std::to_string(rt->max_objects));
+          std::to_string(n) + " objects, " + rt->name + " allows " +
+              std::to_string(rt->min_objects) + ".." + std::to_string(rt->max_objects));
     for (int i = 0; i < n; ++i) {
       if (!good(i)) continue;
       check(rt->class_index(obj(i).label) >= 0, "known_class", {i},
@@ -182,7 +191,8 @@ RuleReport Checker::run() {
   if (l_.room_type == "bedroom") {
     check(any(is_bed), "bed_present", {}, "bedroom without a double_bed, single_bed or kids_bed");
   }
-  if (l_.room_type == "livingroom") check(any(is_sofa), "sofa_present", {}, "living room without a sofa");
+  if (l_.room_type == "livingroom")
+    check(any(is_sofa), "sofa_present", {}, "living room without a sofa");
   if (l_.room_type == "diningroom") {
     check(any([](const std::string& s) { return s == "dining_table"; }), "dining_table_present", {},
           "dining room without a dining_table");
@@ -196,7 +206,8 @@ RuleReport Checker::run() {
     if (floor_ok) {
       const double dist = outside_distance(o, l_.floor);
       const double area = outside_area(o, l_.floor);
-      check(dist <= kOutsideDistance && area <= kOutsideShare * footprint_area(o), "outside_floor", {i},
+      check(dist <= kOutsideDistance && area <= kOutsideShare * footprint_area(o), "outside_floor",
+            {i},
             name(l_, i) + " is outside the floor by " + fmt(dist) + " m (" + fmt(area) + " m^2)");
     }
     if (!ceiling) {
@@ -206,37 +217,44 @@ RuleReport Checker::run() {
         if (j == i || !good(j) || is_ceiling_object(obj(j).label)) continue;
         if (vertical_overlap(o, obj(j)) <= kOverlapHeight) continue;
         const double a = overlap_area(o, obj(j));
-        const double limit = std::max(kOverlapArea, kOverlapShare * std::min(footprint_area(o), footprint_area(obj(j))));
+        const double limit = std::max(
+            kOverlapArea, kOverlapShare * std::min(footprint_area(o), footprint_area(obj(j))));
         if (a > limit) {
           partners.push_back(j);
           worst = std::max(worst, a);
         }
       }
       std::string with;
-      for (size_t k = 1; k < partners.size(); ++k) with += (k > 1 ? ", " : "") + name(l_, partners[k]);
+      for (size_t k = 1; k < partners.size(); ++k)
+        with += (k > 1 ? ", " : "") + name(l_, partners[k]);
       check(partners.size() == 1, "overlap", partners,
             name(l_, i) + " overlaps " + with + " (up to " + fmt(worst, 3) + " m^2)");
       const double bottom = o.position.y - o.half_size.y;
-      check(bottom <= kFloating, "floating", {i}, name(l_, i) + " floats " + fmt(bottom) + " m above the floor");
-      check(bottom >= -kBelowFloor, "below_floor", {i}, name(l_, i) + " sinks " + fmt(-bottom) + " m below the floor");
+      check(bottom <= kFloating, "floating", {i},
+            name(l_, i) + " floats " + fmt(bottom) + " m above the floor");
+      check(bottom >= -kBelowFloor, "below_floor", {i},
+            name(l_, i) + " sinks " + fmt(-bottom) + " m below the floor");
     } else {
       const double top = o.position.y + o.half_size.y, bottom = o.position.y - o.half_size.y;
       const double min_bottom = o.label == "ceiling_lamp" ? kCeilingLampBottom : kPendantBottom;
       check(top >= kLampTopLo && top <= kLampTopHi && bottom >= min_bottom, "lamp_height", {i},
-            name(l_, i) + " spans " + fmt(bottom) + ".." + fmt(top) + " m (top must be in " + fmt(kLampTopLo, 1) +
-                ".." + fmt(kLampTopHi, 1) + ", bottom >= " + fmt(min_bottom, 1) + ")");
+            name(l_, i) + " spans " + fmt(bottom) + ".." + fmt(top) + " m (top must be in " +
+                fmt(kLampTopLo, 1) + ".." + fmt(kLampTopHi, 1) +
+                ", bottom >= " + fmt(min_bottom, 1) + ")");
     }
     if (floor_ok && is_bed(o.label)) {
       double worst = 0;
       const bool at_wall = against_wall(o, l_.floor, &worst);
       check(at_wall, "bed_against_wall", {i},
-            name(l_, i) + ": headboard not against a wall (back edge up to " + fmt(worst) + " m from it)");
+            name(l_, i) + ": headboard not against a wall (back edge up to " + fmt(worst) +
+                " m from it)");
     }
     if (floor_ok && is_wall_furniture(o.label)) {
       double worst = 0;
       const bool at_wall = against_wall(o, l_.floor, &worst);
-      check(at_wall, "wall_objects_against_wall", {i},
-            name(l_, i) + ": back not against a wall (back edge up to " + fmt(worst) + " m from it)");
+      check(
+          at_wall, "wall_objects_against_wall", {i},
+          name(l_, i) + ": back not against a wall (back edge up to " + fmt(worst) + " m from it)");
     }
     if (o.label == "nightstand") {
       bool near = false;
@@ -249,7 +267,8 @@ RuleReport Checker::run() {
       }
       std::vector<int> involved = {i};
       if (nearest >= 0) involved.push_back(nearest);
-      check(near, "nightstand_near_bed", involved, name(l_, i) + " is not beside the head of a bed");
+      check(near, "nightstand_near_bed", involved,
+            name(l_, i) + " is not beside the head of a bed");
     }
     if (is_chair(o.label)) {
       int table = -1;
@@ -297,29 +316,39 @@ double RuleReport::score() const {
   return std::clamp(1.0 - static_cast<double>(violations.size()) / rules_checked, 0.0, 1.0);
 }
 
-RuleReport check_layout(const Layout& layout) { return Checker(layout).run(); }
+RuleReport check_layout(const Layout& layout) {
+  return Checker(layout).run();
+}
 
 std::vector<std::pair<std::string, std::string>> rule_descriptions() {
   return {
       {"valid_values", "positions, sizes and yaws are finite, sizes positive, labels non-empty"},
       {"floor_plan", "the layout has a floor plan"},
-      {"object_count", "the object count is within the room type's limits (bedroom 3..13, living/dining 3..21)"},
+      {"object_count",
+       "the object count is within the room type's limits (bedroom 3..13, living/dining 3..21)"},
       {"known_class", "every label is a class of the room type"},
       {"bed_present", "a bedroom has a double_bed, single_bed or kids_bed"},
       {"sofa_present", "a living room has a sofa"},
       {"dining_table_present", "a dining room has a dining_table"},
-      {"outside_floor", "no footprint corner more than 0.1 m, and no more than 10% of a footprint, outside the floor"},
-      {"overlap", "no floor object overlaps another by more than max(0.01 m^2, 5% of the smaller footprint) "
-                  "(ceiling and pendant lamps excepted)"},
+      {"outside_floor",
+       "no footprint corner more than 0.1 m, and no more than 10% of a footprint, outside the "
+       "floor"},
+      {"overlap",
+       "no floor object overlaps another by more than max(0.01 m^2, 5% of the smaller footprint) "
+       "(ceiling and pendant lamps excepted)"},
       {"floating", "floor objects stand on the floor (bottom at most 0.1 m above it)"},
       {"below_floor", "no object's bottom more than 0.05 m below the floor"},
-      {"lamp_height", "lamp tops within 2.0..4.0 m; bottoms at least 1.8 m (ceiling lamps) or 1.2 m (pendants)"},
-      {"bed_against_wall", "a bed's headboard (back edge) is within 0.15 m of a wall, with the wall behind it"},
-      {"wall_objects_against_wall", "wardrobes, shelves, bookshelves, cabinets, TV stands, wine cabinets, dressing "
-                                    "and console tables stand with their back within 0.15 m of a wall"},
+      {"lamp_height",
+       "lamp tops within 2.0..4.0 m; bottoms at least 1.8 m (ceiling lamps) or 1.2 m (pendants)"},
+      {"bed_against_wall",
+       "a bed's headboard (back edge) is within 0.15 m of a wall, with the wall behind it"},
+      {"wall_objects_against_wall",
+       "wardrobes, shelves, bookshelves, cabinets, TV stands, wine cabinets, dressing "
+       "and console tables stand with their back within 0.15 m of a wall"},
       {"nightstand_near_bed", "a nightstand stands within 0.6 m of a bed, beside its head half"},
       {"chair_faces_table", "a chair within 0.5 m of a table faces it (within 60 degrees)"},
-      {"sofa_faces_tv", "a TV stand is faced (within 45 degrees) by a sofa or bed, where the room has one"},
+      {"sofa_faces_tv",
+       "a TV stand is faced (within 45 degrees) by a sofa or bed, where the room has one"},
   };
 }
 

@@ -17,7 +17,7 @@ struct RuleViolation {
 
 struct RuleReport {
   std::vector<RuleViolation> violations;
-  int rules_checked = 0;     // number of (rule, object) checks evaluated
+  int rules_checked = 0;  // number of (rule, object) checks evaluated
   bool ok() const { return violations.empty(); }
   // Share of checks that passed, in [0, 1].
   double score() const;

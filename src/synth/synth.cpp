@@ -25,8 +25,8 @@
 #include <cmath>
 #include <thread>
 
-#include "core/seed.h"
 #include "core/error.h"
+#include "core/seed.h"
 #include "synth/furnisher.h"
 #include "synth/room_shape.h"
 #include "synth/rules.h"
@@ -79,9 +79,13 @@ Footprint back_zone(const Object& o, double depth) {
 }
 
 // Yaw whose front points from `from` to `to`.
-double yaw_towards(Vec2 from, Vec2 to) { return std::atan2(to.x - from.x, to.z - from.z); }
+double yaw_towards(Vec2 from, Vec2 to) {
+  return std::atan2(to.x - from.x, to.z - from.z);
+}
 
-Vec2 centre_of(const Object& o) { return {o.position.x, o.position.z}; }
+Vec2 centre_of(const Object& o) {
+  return {o.position.x, o.position.z};
+}
 
 // Places a group built by `build(frame)` on a random wall: the frame's origin is on the
 // wall, u along it, v into the room. `half_width` is the group's half extent along the
@@ -91,7 +95,8 @@ bool place_wall_group(Furnisher& f, double half_width, double corner, int tries,
   auto& rng = f.rng();
   const auto& walls = f.shape().walls;
   std::vector<double> weights(walls.size());
-  for (size_t i = 0; i < walls.size(); ++i) weights[i] = std::max(0.0, walls[i].length - 2.0 * half_width - 0.02);
+  for (size_t i = 0; i < walls.size(); ++i)
+    weights[i] = std::max(0.0, walls[i].length - 2.0 * half_width - 0.02);
   const int group = f.new_group();
   for (int k = 0; k < tries; ++k) {
     const Wall& w = walls[pick_weighted(rng, weights)];
@@ -122,7 +127,8 @@ bool place_free_group(Furnisher& f, int tries, Vec2 centre, double near, Build b
     if (near > 0 && k < tries / 2) {
       p = {centre.x + uniform(rng, -near, near), centre.z + uniform(rng, -near, near)};
     } else {
-      p = {uniform(rng, -0.5 * s.width, 0.5 * s.width), uniform(rng, -0.5 * s.depth, 0.5 * s.depth)};
+      p = {uniform(rng, -0.5 * s.width, 0.5 * s.width),
+           uniform(rng, -0.5 * s.depth, 0.5 * s.depth)};
     }
     if (!s.contains(p)) continue;
     const double yaw = 0.5 * kPi * static_cast<double>(synth::uniform_int(rng, 0, 3));
@@ -160,7 +166,8 @@ Candidate seat_in_front(Furnisher& f, const Frame& fr, const std::string& label,
 
 // A piece against a wall with a seat in front of it (desk + chair, dressing table +
 // stool). seat empty = no seat.
-bool place_piece_with_seat(Furnisher& f, const std::string& piece, const std::string& seat, double corner) {
+bool place_piece_with_seat(Furnisher& f, const std::string& piece, const std::string& seat,
+                           double corner) {
   auto& rng = f.rng();
   if (f.slots_left() < (seat.empty() ? 1 : 2)) return false;
   const Vec3 ph = sample_half_size(piece, rng);
@@ -240,7 +247,8 @@ bool furnish_bedroom(Furnisher& f) {
   const Object bed_obj = f.placed()[static_cast<size_t>(bed)].obj;
 
   // Nightstands beside the head(s), one model for all.
-  const int n_ns = kind == 0 ? pick_count(rng, {0.1, 0.2, 0.7}) : pick_count(rng, {0.35, 0.5, 0.15});
+  const int n_ns =
+      kind == 0 ? pick_count(rng, {0.1, 0.2, 0.7}) : pick_count(rng, {0.35, 0.5, 0.15});
   std::vector<double> spots;  // u of each nightstand
   const double outer = half_width + ns_gap + nh.x;
   if (twin) spots.push_back(0.0);
@@ -255,14 +263,18 @@ bool furnish_bedroom(Furnisher& f) {
   }
   for (double u : spots) {
     const double v = uniform(rng, 0.0, 0.03) + nh.z;
-    f.try_add(Candidate{Furnisher::make("nightstand", nh, bed_frame.at(u, v), bed_frame.yaw), {}}, bed_group);
+    f.try_add(Candidate{Furnisher::make("nightstand", nh, bed_frame.at(u, v), bed_frame.yaw), {}},
+              bed_group);
   }
 
   // A bench at the bed's foot.
   if (chance(rng, 0.04)) {
     const Vec3 sh = sample_half_size("stool", rng, SizeVariant::kBench);
     const double v = bed_gap + 2 * bh.z + uniform(rng, 0.05, 0.15) + sh.z;
-    f.try_add(Candidate{Furnisher::make("stool", sh, bed_frame.at(twin ? -bed_u : 0.0, v), bed_frame.yaw), {}}, bed_group);
+    f.try_add(
+        Candidate{Furnisher::make("stool", sh, bed_frame.at(twin ? -bed_u : 0.0, v), bed_frame.yaw),
+                  {}},
+        bed_group);
   }
 
   // Wardrobes.
@@ -282,14 +294,17 @@ bool furnish_bedroom(Furnisher& f) {
     // bed's axis; no TV when there is no such spot.
     for (int k = 0; k < 12 && !done; ++k) {
       for (const Wall& w : s.walls) {
-        if (done || w.normal.x * front.x + w.normal.z * front.z > -0.99 || w.length < 2 * th.x) continue;
+        if (done || w.normal.x * front.x + w.normal.z * front.z > -0.99 || w.length < 2 * th.x)
+          continue;
         double t = (bc.x - w.a.x) * w.dir.x + (bc.z - w.a.z) * w.dir.z;
         if (k > 0) t = th.x + u01(rng) * (w.length - 2 * th.x);
         if (t < th.x || t > w.length - th.x) continue;
         const Frame fr = wall_frame(w, t);
-        Candidate c{Furnisher::make("tv_stand", th, fr.at(0, uniform(rng, 0.0, 0.03) + th.z), fr.yaw), {}};
+        Candidate c{
+            Furnisher::make("tv_stand", th, fr.at(0, uniform(rng, 0.0, 0.03) + th.z), fr.yaw), {}};
         const Vec2 to = {c.obj.position.x - bc.x, c.obj.position.z - bc.z};
-        if (front.x * to.x + front.z * to.z < std::cos(40.0 * kPi / 180.0) * std::hypot(to.x, to.z)) continue;
+        if (front.x * to.x + front.z * to.z < std::cos(40.0 * kPi / 180.0) * std::hypot(to.x, to.z))
+          continue;
         c.zones.push_back(Furnisher::front_zone(c.obj, 0.5));
         done = f.try_add(c, group);
       }
@@ -343,7 +358,10 @@ bool furnish_bedroom(Furnisher& f) {
       const double gap = uniform(rng, 0.0, 0.05);
       m.push_back({Furnisher::make(seat, sh, fr.at(0, gap + sh.z), fr.yaw), {}});
       if (table) {
-        m.push_back({Furnisher::make("coffee_table", ch, fr.at(0, gap + 2 * sh.z + uniform(rng, 0.3, 0.45) + ch.z), fr.yaw), {}});
+        m.push_back(
+            {Furnisher::make("coffee_table", ch,
+                             fr.at(0, gap + 2 * sh.z + uniform(rng, 0.3, 0.45) + ch.z), fr.yaw),
+             {}});
       }
       m[0].zones.push_back(Furnisher::front_zone(m[0].obj, table ? 0.6 + 2 * ch.z : 0.6));
       return m;
@@ -382,13 +400,15 @@ SofaGroupResult place_sofa_group(Furnisher& f, double p_tv, double p_extra) {
   SofaGroupResult res;
   if (f.slots_left() < 1) return res;
   const size_t k = pick_weighted(rng, {0.62, 0.15, 0.13, 0.05, 0.05});
-  const char* kinds[] = {"multi_seat_sofa", "l_shaped_sofa", "loveseat_sofa", "chaise_longue_sofa", "lazy_sofa"};
+  const char* kinds[] = {"multi_seat_sofa", "l_shaped_sofa", "loveseat_sofa", "chaise_longue_sofa",
+                         "lazy_sofa"};
   const std::string sofa = kinds[k];
   const Vec3 sh = sample_half_size(sofa, rng);
   const bool tv = chance(rng, p_tv) && f.slots_left() >= 2;
   const Vec3 th = sample_half_size("tv_stand", rng, SizeVariant::kLiving);
   const bool table = chance(rng, 0.85) && f.slots_left() >= (tv ? 3 : 2);
-  const Vec3 ch = sample_half_size("coffee_table", rng, chance(rng, 0.2) ? SizeVariant::kRound : SizeVariant::kLiving);
+  const Vec3 ch = sample_half_size("coffee_table", rng,
+                                   chance(rng, 0.2) ? SizeVariant::kRound : SizeVariant::kLiving);
   const double half_width = std::max<double>(sh.x, tv ? th.x : 0.0);
 
   std::vector<double> weights;
@@ -457,7 +477,8 @@ SofaGroupResult place_sofa_group(Furnisher& f, double p_tv, double p_extra) {
   for (int i = 0; i < std::max(n_arm, second_sofa ? 1 : 0); ++i) {
     const double side = i == 0 ? first_side : -first_side;
     const bool is_sofa = second_sofa && i == 0;
-    const std::string label = is_sofa ? (chance(rng, 0.7) ? "loveseat_sofa" : "multi_seat_sofa") : arm;
+    const std::string label =
+        is_sofa ? (chance(rng, 0.7) ? "loveseat_sofa" : "multi_seat_sofa") : arm;
     const Vec3 h = is_sofa ? sample_half_size(label, rng) : ah;
     for (int tryi = 0; tryi < 6; ++tryi) {
       const double u = side * (std::max<double>(ch.x, 0.3) + uniform(rng, 0.3, 0.5) + h.z);
@@ -509,11 +530,14 @@ DiningResult place_dining_group(Furnisher& f, bool centred) {
     if (seats + 1 > f.slots_left()) continue;
     Vec3 th = sample_half_size("dining_table", rng);
     // Chair spots in the table frame: (u, v, yaw).
-    struct Spot { double u, v, yaw; };
+    struct Spot {
+      double u, v, yaw;
+    };
     std::vector<Spot> spots;
     const double g = uniform(rng, 0.02, 0.1);
     if (round) {
-      th.x = th.z = static_cast<float>(seats <= 4 ? uniform(rng, 0.45, 0.55) : uniform(rng, 0.6, 0.72));
+      th.x = th.z =
+          static_cast<float>(seats <= 4 ? uniform(rng, 0.45, 0.55) : uniform(rng, 0.6, 0.72));
       const double r = th.x + g + chh.z;
       const double a0 = chance(rng, 0.5) ? 0.0 : kPi / seats;
       for (int i = 0; i < seats; ++i) {
@@ -522,10 +546,17 @@ DiningResult place_dining_group(Furnisher& f, bool centred) {
       }
     } else {
       int per_side = seats / 2, ends = 0;
-      if (seats == 2) th.x = static_cast<float>(uniform(rng, 0.4, 0.55)), th.z = static_cast<float>(uniform(rng, 0.35, 0.42));
-      if (seats == 6 && ends6) per_side = 2, ends = 2, th.x = static_cast<float>(uniform(rng, 0.65, 0.8));
-      if (seats == 6 && !ends6) th.x = static_cast<float>(uniform(rng, 0.85, 1.0)), th.z = static_cast<float>(uniform(rng, 0.42, 0.5));
-      if (seats == 8) per_side = 3, ends = 2, th.x = static_cast<float>(uniform(rng, 1.1, 1.3)), th.z = static_cast<float>(uniform(rng, 0.45, 0.55));
+      if (seats == 2)
+        th.x = static_cast<float>(uniform(rng, 0.4, 0.55)),
+        th.z = static_cast<float>(uniform(rng, 0.35, 0.42));
+      if (seats == 6 && ends6)
+        per_side = 2, ends = 2, th.x = static_cast<float>(uniform(rng, 0.65, 0.8));
+      if (seats == 6 && !ends6)
+        th.x = static_cast<float>(uniform(rng, 0.85, 1.0)),
+        th.z = static_cast<float>(uniform(rng, 0.42, 0.5));
+      if (seats == 8)
+        per_side = 3, ends = 2, th.x = static_cast<float>(uniform(rng, 1.1, 1.3)),
+        th.z = static_cast<float>(uniform(rng, 0.45, 0.55));
       const double spacing = 2.0 * th.x / per_side;
       for (int side : {-1, 1}) {
         for (int i = 0; i < per_side; ++i) {
@@ -550,7 +581,8 @@ DiningResult place_dining_group(Furnisher& f, bool centred) {
       if (centred && attempt < 25) {
         c = {s.main_centre.x + uniform(rng, -0.4, 0.4), s.main_centre.z + uniform(rng, -0.4, 0.4)};
       } else {
-        c = {uniform(rng, -0.5 * s.width, 0.5 * s.width), uniform(rng, -0.5 * s.depth, 0.5 * s.depth)};
+        c = {uniform(rng, -0.5 * s.width, 0.5 * s.width),
+             uniform(rng, -0.5 * s.depth, 0.5 * s.depth)};
       }
       const Frame fr{c, yaw};
       std::vector<Candidate> m;
@@ -574,7 +606,8 @@ DiningResult place_dining_group(Furnisher& f, bool centred) {
   const Frame fr{centre_of(res.table), res.table.yaw};
   const double spread = std::min(0.7, 2.0 * res.table.half_size.x / std::max(1, n_lamps));
   for (int i = 0; i < n_lamps; ++i) {
-    Object o = Furnisher::make("pendant_lamp", lh, fr.at((i - 0.5 * (n_lamps - 1)) * spread, 0), 0.0);
+    Object o =
+        Furnisher::make("pendant_lamp", lh, fr.at((i - 0.5 * (n_lamps - 1)) * spread, 0), 0.0);
     o.position.y = static_cast<float>(f.ceiling_height() - lh.y);
     f.try_add(Candidate{o, {}}, f.new_group());
   }
@@ -585,12 +618,15 @@ DiningResult place_dining_group(Furnisher& f, bool centred) {
 // Wall furniture of living and dining rooms.
 void place_living_extras(Furnisher& f, bool dining) {
   auto& rng = f.rng();
-  struct Extra { const char* label; double p_living, p_dining, clear; };
+  struct Extra {
+    const char* label;
+    double p_living, p_dining, clear;
+  };
   const Extra extras[] = {
-      {"cabinet", 0.35, 0.5, 0.5},       {"wine_cabinet", 0.15, 0.35, 0.5},
-      {"bookshelf", 0.15, 0.08, 0.5},    {"shelf", 0.18, 0.12, 0.4},
+      {"cabinet", 0.35, 0.5, 0.5},        {"wine_cabinet", 0.15, 0.35, 0.5},
+      {"bookshelf", 0.15, 0.08, 0.5},     {"shelf", 0.18, 0.12, 0.4},
       {"console_table", 0.15, 0.12, 0.5}, {"wardrobe", 0.05, 0.04, 0.6},
-      {"cabinet", 0.15, 0.2, 0.5},       {"wine_cabinet", 0.0, 0.1, 0.5},
+      {"cabinet", 0.15, 0.2, 0.5},        {"wine_cabinet", 0.0, 0.1, 0.5},
   };
   for (const Extra& e : extras) {
     if (!chance(rng, dining ? e.p_dining : e.p_living)) continue;
@@ -654,7 +690,8 @@ bool furnish_library(Furnisher& f) {
       std::vector<Candidate> m;
       const double gap = uniform(rng, 0.0, 0.03);
       for (int i = 0; i < n; ++i) {
-        Candidate c{Furnisher::make(label, h, fr.at((2 * i - (n - 1)) * h.x, gap + h.z), fr.yaw), {}};
+        Candidate c{Furnisher::make(label, h, fr.at((2 * i - (n - 1)) * h.x, gap + h.z), fr.yaw),
+                    {}};
         c.zones.push_back(Furnisher::front_zone(c.obj, 0.5));
         m.push_back(std::move(c));
       }
@@ -666,7 +703,10 @@ bool furnish_library(Furnisher& f) {
   if (chance(rng, 0.8)) {
     // (3D-FUTURE files office chairs under lounge_chair.)
     const size_t k = pick_weighted(rng, {0.25, 0.2, 0.45, 0.1});
-    const char* seat = k == 0 ? "dining_chair" : k == 1 ? "chinese_chair" : k == 2 ? "lounge_chair" : "armchair";
+    const char* seat = k == 0   ? "dining_chair"
+                       : k == 1 ? "chinese_chair"
+                       : k == 2 ? "lounge_chair"
+                                : "armchair";
     if (chance(rng, 0.55)) {
       place_piece_with_seat(f, "desk", seat, 0.3);
     } else if (f.slots_left() >= 2) {
@@ -677,7 +717,9 @@ bool furnish_library(Furnisher& f) {
         const double desk_v = chair_v + ch.z + uniform(rng, 0.0, 0.08) + dh.z;
         std::vector<Candidate> m;
         m.push_back({Furnisher::make("desk", dh, fr.at(0, desk_v), fr.yaw + kPi), {}});
-        m.push_back({Furnisher::make(seat, ch, fr.at(uniform(rng, -0.1, 0.1), chair_v), fr.yaw + uniform(rng, -0.15, 0.15)), {}});
+        m.push_back({Furnisher::make(seat, ch, fr.at(uniform(rng, -0.1, 0.1), chair_v),
+                                     fr.yaw + uniform(rng, -0.15, 0.15)),
+                     {}});
         // Walkway behind the chair and in front of the desk.
         m[1].zones.push_back(back_zone(m[1].obj, 0.3));
         m[0].zones.push_back(back_zone(m[0].obj, 0.5));
@@ -696,10 +738,12 @@ bool furnish_library(Furnisher& f) {
       std::vector<Candidate> m;
       const double off = side ? -(sth.x + 0.05) : 0.0;
       const double v = uniform(rng, 0.05, 0.2) + ah.z;
-      m.push_back({Furnisher::make(seat, ah, fr.at(off, v), fr.yaw + uniform(rng, -0.35, 0.35)), {}});
+      m.push_back(
+          {Furnisher::make(seat, ah, fr.at(off, v), fr.yaw + uniform(rng, -0.35, 0.35)), {}});
       m[0].zones.push_back(Furnisher::front_zone(m[0].obj, 0.5));
       if (side) {
-        m.push_back({Furnisher::make(st, sth, fr.at(off + ah.x + 0.1 + sth.x, 0.02 + sth.z), fr.yaw), {}});
+        m.push_back(
+            {Furnisher::make(st, sth, fr.at(off + ah.x + 0.1 + sth.x, 0.02 + sth.z), fr.yaw), {}});
       }
       return m;
     });
@@ -720,9 +764,15 @@ bool furnish_library(Furnisher& f) {
       return m;
     });
   }
-  struct Extra { const char* label; double p, clear; };
-  const Extra extras[] = {{"cabinet", 0.3, 0.4}, {"shelf", 0.25, 0.3}, {"console_table", 0.08, 0.4},
-                          {"wine_cabinet", 0.04, 0.4}, {"wardrobe", 0.05, 0.6}};
+  struct Extra {
+    const char* label;
+    double p, clear;
+  };
+  const Extra extras[] = {{"cabinet", 0.3, 0.4},
+                          {"shelf", 0.25, 0.3},
+                          {"console_table", 0.08, 0.4},
+                          {"wine_cabinet", 0.04, 0.4},
+                          {"wardrobe", 0.05, 0.6}};
   for (const Extra& e : extras) {
     if (chance(rng, e.p)) f.place_on_wall(e.label, sample_half_size(e.label, rng), e.clear, 0.35);
   }
@@ -744,7 +794,9 @@ bool main_furniture_present(const std::string& room_type, const Layout& l) {
     return false;
   };
   if (room_type == "bedroom") return has({"double_bed", "single_bed", "kids_bed"});
-  if (room_type == "livingroom") return has({"multi_seat_sofa", "l_shaped_sofa", "loveseat_sofa", "chaise_longue_sofa", "lazy_sofa"});
+  if (room_type == "livingroom")
+    return has(
+        {"multi_seat_sofa", "l_shaped_sofa", "loveseat_sofa", "chaise_longue_sofa", "lazy_sofa"});
   if (room_type == "diningroom") return has({"dining_table"}) && has({"dining_chair"});
   return true;
 }
@@ -797,7 +849,8 @@ Layout synth_room(const RoomType& rt, uint64_t seed, uint64_t index) {
 
 std::vector<Layout> synth_rooms(const RoomType& rt, uint64_t seed, size_t n, int threads) {
   std::vector<Layout> rooms(n);
-  int t = threads > 0 ? threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  int t =
+      threads > 0 ? threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   t = static_cast<int>(std::min<size_t>(static_cast<size_t>(t), std::max<size_t>(n, 1)));
   if (t <= 1) {
     for (size_t i = 0; i < n; ++i) rooms[i] = synth_room(rt, seed, i);
@@ -806,7 +859,8 @@ std::vector<Layout> synth_rooms(const RoomType& rt, uint64_t seed, size_t n, int
   std::vector<std::thread> pool;
   for (int k = 0; k < t; ++k) {
     pool.emplace_back([&, k] {
-      for (size_t i = static_cast<size_t>(k); i < n; i += static_cast<size_t>(t)) rooms[i] = synth_room(rt, seed, i);
+      for (size_t i = static_cast<size_t>(k); i < n; i += static_cast<size_t>(t))
+        rooms[i] = synth_room(rt, seed, i);
     });
   }
   for (auto& th : pool) th.join();

@@ -97,7 +97,9 @@ double NllBreakdown::per_token() const {
   return c > 0 ? total_sum() / c : 0.0;
 }
 
-double NllBreakdown::mean(int group) const { return count[group] > 0 ? sum[group] / count[group] : 0.0; }
+double NllBreakdown::mean(int group) const {
+  return count[group] > 0 ? sum[group] / count[group] : 0.0;
+}
 
 const char* NllBreakdown::group_name(int group) {
   static const char* names[4] = {"class", "translation", "size", "angle"};
@@ -106,7 +108,8 @@ const char* NllBreakdown::group_name(int group) {
 
 void NllBreakdown::add(const TokenNll& nll) {
   auto cls = (nll.cls * nll.cls_valid).sum();
-  torch::Tensor cont = (nll.cont * nll.obj_valid.unsqueeze(-1)).sum(std::vector<int64_t>{0, 1});  // (7)
+  torch::Tensor cont =
+      (nll.cont * nll.obj_valid.unsqueeze(-1)).sum(std::vector<int64_t>{0, 1});  // (7)
   const double n_obj = nll.obj_valid.sum().item<double>();
   sum[kClass] += cls.item<double>();
   count[kClass] += nll.cls_valid.sum().item<double>();
@@ -122,7 +125,8 @@ NllBreakdown teacher_forced_nll(CofsModel& model, const std::vector<RoomTokens>&
                                 const MaskingOptions& masking, uint64_t seed, size_t batch_size,
                                 const torch::Device& device, int shard, int shards) {
   TORCH_CHECK(batch_size > 0, "teacher_forced_nll: batch size 0");
-  TORCH_CHECK(shards >= 1 && shard >= 0 && shard < shards, "teacher_forced_nll: shard ", shard, " of ", shards);
+  TORCH_CHECK(shards >= 1 && shard >= 0 && shard < shards, "teacher_forced_nll: shard ", shard,
+              " of ", shards);
   torch::NoGradGuard no_grad;
   const bool was_training = model->is_training();
   model->eval();
@@ -130,7 +134,8 @@ NllBreakdown teacher_forced_nll(CofsModel& model, const std::vector<RoomTokens>&
   for (size_t start = 0, bi = 0; start < rooms.size(); start += batch_size, ++bi) {
     if (static_cast<int>(bi % static_cast<size_t>(shards)) != shard) continue;
     std::vector<const RoomTokens*> batch;
-    for (size_t i = start; i < std::min(rooms.size(), start + batch_size); ++i) batch.push_back(&rooms[i]);
+    for (size_t i = start; i < std::min(rooms.size(), start + batch_size); ++i)
+      batch.push_back(&rooms[i]);
     std::mt19937_64 rng(seed_mix(seed, 0xfa1, bi));
     ModelInput in = make_batch(batch, model->config(), masking, rng, device);
     out.add(model->token_nll(model->forward(in), in));

@@ -45,9 +45,9 @@ struct NllBreakdown {
   double count[4] = {0, 0, 0, 0};
   double total_sum() const { return sum[0] + sum[1] + sum[2] + sum[3]; }
   double total_count() const { return count[0] + count[1] + count[2] + count[3]; }
-  double per_token() const;       // total NLL / total count (0 when empty)
-  double mean(int group) const;   // per token of one group (0 when empty)
-  void add(const TokenNll& nll);  // accumulates one batch (valid tokens only)
+  double per_token() const;                  // total NLL / total count (0 when empty)
+  double mean(int group) const;              // per token of one group (0 when empty)
+  void add(const TokenNll& nll);             // accumulates one batch (valid tokens only)
   static const char* group_name(int group);  // "class", "translation", "size", "angle"
 };
 
@@ -59,6 +59,5 @@ struct NllBreakdown {
 NllBreakdown teacher_forced_nll(CofsModel& model, const std::vector<RoomTokens>& rooms,
                                 const MaskingOptions& masking, uint64_t seed, size_t batch_size,
                                 const torch::Device& device, int shard = 0, int shards = 1);
-
 
 }  // namespace cofs

@@ -38,7 +38,8 @@ void EpochOrder::build(int64_t epoch) {
   batch_ranges_.clear();
   for (int64_t bi : order) {
     const int64_t start = static_cast<int64_t>(perm_.size());
-    for (int64_t i = bi * bsz; i < std::min(n, (bi + 1) * bsz); ++i) perm_.push_back(perm[static_cast<size_t>(i)]);
+    for (int64_t i = bi * bsz; i < std::min(n, (bi + 1) * bsz); ++i)
+      perm_.push_back(perm[static_cast<size_t>(i)]);
     batch_ranges_.emplace_back(start, static_cast<int64_t>(perm_.size()));
   }
   epoch_ = epoch;

@@ -1,5 +1,5 @@
-#include "render/cairo_util.h"
 #include "train/plot.h"
+#include "render/cairo_util.h"
 
 #include <cairo.h>
 #include <nlohmann/json.hpp>
@@ -20,7 +20,6 @@ namespace {
 struct Series {
   std::vector<double> x, y;
 };
-
 
 }  // namespace
 

@@ -3,8 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
-#include <nlohmann/json.hpp>
 #include <yaml-cpp/yaml.h>
+#include <nlohmann/json.hpp>
 
 #include <functional>
 #include <map>
@@ -61,7 +61,9 @@ struct Key {
 
 template <typename T>
 Key num(T TrainConfig::*m) {
-  return {[m](TrainConfig& c, const std::string& k, const std::string& v) { c.*m = parse_number<T>(k, v); },
+  return {[m](TrainConfig& c, const std::string& k, const std::string& v) {
+            c.*m = parse_number<T>(k, v);
+          },
           [m](const TrainConfig& c) { return Json(c.*m); }};
 }
 Key str(std::string TrainConfig::*m) {
@@ -133,15 +135,18 @@ void TrainConfig::validate() const {
   require(max_objects >= 0, "data.max_objects must be >= 0");
   require(std::isfinite(dequantize_bins) && dequantize_bins >= 0 && dequantize_bins <= 16,
           "data.dequantize_bins must be in [0, 16], got " + std::to_string(dequantize_bins));
-  require(std::isfinite(dequantize_angle_bins) && dequantize_angle_bins >= 0 && dequantize_angle_bins <= 32,
-          "data.dequantize_angle_bins must be in [0, 32], got " + std::to_string(dequantize_angle_bins));
+  require(std::isfinite(dequantize_angle_bins) && dequantize_angle_bins >= 0 &&
+              dequantize_angle_bins <= 32,
+          "data.dequantize_angle_bins must be in [0, 32], got " +
+              std::to_string(dequantize_angle_bins));
   require(std::isfinite(dequantize_angle_bins_final) && dequantize_angle_bins_final >= 0 &&
               dequantize_angle_bins_final <= 32,
-          "data.dequantize_angle_bins_final must be in [0, 32], got " + std::to_string(dequantize_angle_bins_final));
-  require(dequantize_anneal_start >= 0,
-          "data.dequantize_anneal_start must be >= 0, got " + std::to_string(dequantize_anneal_start));
-  require(dequantize_anneal_steps >= 0,
-          "data.dequantize_anneal_steps must be >= 0, got " + std::to_string(dequantize_anneal_steps));
+          "data.dequantize_angle_bins_final must be in [0, 32], got " +
+              std::to_string(dequantize_angle_bins_final));
+  require(dequantize_anneal_start >= 0, "data.dequantize_anneal_start must be >= 0, got " +
+                                            std::to_string(dequantize_anneal_start));
+  require(dequantize_anneal_steps >= 0, "data.dequantize_anneal_steps must be >= 0, got " +
+                                            std::to_string(dequantize_anneal_steps));
   require(batch_size >= 1, "training.batch_size must be >= 1, got " + std::to_string(batch_size));
   require(lr > 0 && lr < 1, "training.lr must be in (0, 1)");
   require(weight_decay >= 0, "training.weight_decay must be >= 0");
@@ -155,20 +160,27 @@ void TrainConfig::validate() const {
   require(max_steps >= 0, "training.max_steps must be >= 0");
   require(mask_min >= 0 && mask_max <= 1 && mask_min <= mask_max,
           "training.mask_min/mask_max must satisfy 0 <= min <= max <= 1");
-  require(log_every >= 1 && checkpoint_every >= 1, "training.log_every/checkpoint_every must be >= 1");
+  require(log_every >= 1 && checkpoint_every >= 1,
+          "training.log_every/checkpoint_every must be >= 1");
   require(val_every_epochs >= 1 && val_every_steps >= 0, "validation.every_* out of range");
-  require(val_batch_size >= 1 && val_max_rooms >= 0, "validation.batch_size/max_rooms out of range");
-  require(val_sample_rooms >= 0 && val_sample_every >= 1, "validation.sample_rooms/sample_every out of range");
-  require(val_sample_refresh == "token" || val_sample_refresh == "object" || val_sample_refresh == "once",
-          "validation.sample_refresh must be token, object or once, got '" + val_sample_refresh + "'");
+  require(val_batch_size >= 1 && val_max_rooms >= 0,
+          "validation.batch_size/max_rooms out of range");
+  require(val_sample_rooms >= 0 && val_sample_every >= 1,
+          "validation.sample_rooms/sample_every out of range");
+  require(
+      val_sample_refresh == "token" || val_sample_refresh == "object" ||
+          val_sample_refresh == "once",
+      "validation.sample_refresh must be token, object or once, got '" + val_sample_refresh + "'");
 }
 
 double TrainConfig::lr_at(int64_t step, int64_t total_steps) const {
   // Written as before the schedules existed, so that constant-rate runs are bit-identical.
-  if (warmup_steps > 0 && step < warmup_steps) return lr * std::min(1.0, (step + 1.0) / warmup_steps);
+  if (warmup_steps > 0 && step < warmup_steps)
+    return lr * std::min(1.0, (step + 1.0) / warmup_steps);
   if (lr_schedule != "cosine" || total_steps <= warmup_steps) return lr;
-  const double t = std::clamp(static_cast<double>(step - warmup_steps) / static_cast<double>(total_steps - warmup_steps),
-                              0.0, 1.0);
+  const double t = std::clamp(
+      static_cast<double>(step - warmup_steps) / static_cast<double>(total_steps - warmup_steps),
+      0.0, 1.0);
   const double pi = 3.14159265358979323846;
   return lr * (lr_final_ratio + (1.0 - lr_final_ratio) * 0.5 * (1.0 + std::cos(pi * t)));
 }

@@ -3,9 +3,11 @@
 //
 //   data:       dataset, train_splits, val_splits, augment_rotation (any|quarter|none),
 //               dequantize_bins, dequantize_angle_bins, dequantize_angle_bins_final,
-//               dequantize_anneal_start, dequantize_anneal_steps, max_objects (0 = the room type's limit)
+//               dequantize_anneal_start, dequantize_anneal_steps, max_objects (0 = the room type's
+//               limit)
 //   network:    every ModelConfig field (n_classes / max_objects come from the data)
-//   training:   batch_size, lr, weight_decay, warmup_steps, lr_schedule, lr_final_ratio, grad_clip, epochs, max_steps,
+//   training:   batch_size, lr, weight_decay, warmup_steps, lr_schedule, lr_final_ratio, grad_clip,
+//   epochs, max_steps,
 //               seed, mask_min, mask_max, log_every, checkpoint_every, init_from
 //   validation: every_epochs, every_steps, batch_size, max_rooms, sample_rooms,
 //               sample_every, sample_refresh
@@ -22,11 +24,11 @@ namespace cofs {
 
 struct TrainConfig {
   // data
-  std::string dataset;                              // folder in ATISS format
+  std::string dataset;  // folder in ATISS format
   std::vector<std::string> train_splits = {"train"};
   std::vector<std::string> val_splits = {"val"};
-  std::string augment_rotation = "any";             // uniform 0..360 degrees (COFS)
-  int max_objects = 0;                              // 0 = the room type's max_objects
+  std::string augment_rotation = "any";  // uniform 0..360 degrees (COFS)
+  int max_objects = 0;                   // 0 = the room type's max_objects
   // Uniform dequantisation noise on every continuous value, in bins of the 256-bin
   // mixture: U(-d, d) bin widths (2/255 each). A deviation from the paper (0 = the
   // paper): values that sit on exact numbers (quarter-turn yaws, catalogue sizes) let
@@ -38,8 +40,8 @@ struct TrainConfig {
   double dequantize_angle_bins = 8.0;
   // Curriculum on the yaw noise: dequantize_angle_bins until step dequantize_anneal_start,
   // then linearly down to dequantize_angle_bins_final over dequantize_anneal_steps steps,
-  // then held (anneal_steps 0 = no schedule). The wide noise breaks the collapse early; once the yaw depends on
-  // the position, less noise sharpens it (8 bins = +-11 degrees of learned tilt).
+  // then held (anneal_steps 0 = no schedule). The wide noise breaks the collapse early; once the
+  // yaw depends on the position, less noise sharpens it (8 bins = +-11 degrees of learned tilt).
   double dequantize_angle_bins_final = 8.0;
   int64_t dequantize_anneal_start = 0;
   int64_t dequantize_anneal_steps = 0;
@@ -61,9 +63,9 @@ struct TrainConfig {
   double lr_at(int64_t step, int64_t total_steps) const;
   double grad_clip = 30.0;
   int epochs = 1000;
-  int64_t max_steps = 0;       // 0 = epochs * steps per epoch
+  int64_t max_steps = 0;  // 0 = epochs * steps per epoch
   uint64_t seed = 1;
-  double mask_min = 0.0;       // masking ratio of C drawn per sequence from U(mask_min, mask_max)
+  double mask_min = 0.0;  // masking ratio of C drawn per sequence from U(mask_min, mask_max)
   double mask_max = 1.0;
   int log_every = 20;          // steps
   int checkpoint_every = 200;  // steps between last.pt writes
@@ -72,7 +74,7 @@ struct TrainConfig {
   int val_every_epochs = 5;
   int64_t val_every_steps = 0;  // > 0 overrides val_every_epochs
   int val_batch_size = 128;
-  int val_max_rooms = 0;        // 0 = all
+  int val_max_rooms = 0;  // 0 = all
   // Plausibility of sampled layouts on the first `sample_rooms` validation floors (their
   // object counts, raw sampler, temperature 1), every `sample_every` validations: rooms
   // with a collision, objects out of the floor, orientation (logged). When on, best.pt is

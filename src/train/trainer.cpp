@@ -1,14 +1,14 @@
-#include "runtime/device.h"
 #include "train/trainer.h"
+#include "runtime/device.h"
 
-#include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 #include <torch/torch.h>
+#include <nlohmann/json.hpp>
 
 #include <atomic>
 #include <chrono>
-#include <csignal>
 #include <cmath>
+#include <csignal>
 #include <fstream>
 #include <numeric>
 #include <random>
@@ -17,15 +17,15 @@
 #include "core/file_io.h"
 #include "core/progress.h"
 #include "data/dataset.h"
+#include "dist/communicator.h"
+#include "eval/metrics.h"
 #include "layout/room_type.h"
 #include "model/checkpoint.h"
 #include "model/tokenizer.h"
-#include "eval/metrics.h"
 #include "sample/sampler.h"
 #include "train/batch.h"
 #include "train/data_order.h"
 #include "train/plot.h"
-#include "dist/communicator.h"
 
 namespace cofs {
 
@@ -36,7 +36,9 @@ namespace fs = std::filesystem;
 
 std::atomic<bool> g_stop{false};
 
-extern "C" void on_stop_signal(int) { g_stop.store(true); }
+extern "C" void on_stop_signal(int) {
+  g_stop.store(true);
+}
 
 struct SignalScope {
   using Handler = void (*)(int);
@@ -52,7 +54,8 @@ struct SignalScope {
   }
 };
 
-std::vector<Layout> load_rooms(const Dataset& ds, int max_objects, const std::string& what, bool quiet) {
+std::vector<Layout> load_rooms(const Dataset& ds, int max_objects, const std::string& what,
+                               bool quiet) {
   std::vector<Layout> rooms;
   rooms.reserve(ds.size());
   Progress progress("load " + what, static_cast<int64_t>(ds.size()));
@@ -76,7 +79,8 @@ std::vector<Layout> load_rooms(const Dataset& ds, int max_objects, const std::st
 // Initialises `model` from another checkpoint: every tensor whose name and shape match is
 // copied; the class-dependent ones (class embedding, class head) are re-initialised from
 // N(0, 0.01) unless both models have the same class list (the supplement's transfer).
-void transfer_from(CofsModel& model, const fs::path& path, const std::vector<std::string>& object_types) {
+void transfer_from(CofsModel& model, const fs::path& path,
+                   const std::vector<std::string>& object_types) {
   LoadedModel src = load_checkpoint(path, torch::kCPU);
   const bool same_classes = src.meta.object_types == object_types;
   auto src_tensors = src.model->named_parameters();
@@ -92,7 +96,8 @@ void transfer_from(CofsModel& model, const fs::path& path, const std::vector<std
       dst.copy_(s->to(dst.device(), dst.dtype()));
       ++copied;
     } else if (s != nullptr && s->dim() == 2 && dst.dim() == 2 && s->size(1) == dst.size(1) &&
-               (name.rfind("object_embedding.", 0) == 0 || name.rfind("position_embedding.", 0) == 0)) {
+               (name.rfind("object_embedding.", 0) == 0 ||
+                name.rfind("position_embedding.", 0) == 0)) {
       // Another max_objects: the rows both models have (the first objects / positions).
       const int64_t rows = std::min(s->size(0), dst.size(0));
       dst.narrow(0, 0, rows).copy_(s->narrow(0, 0, rows).to(dst.device(), dst.dtype()));
@@ -100,7 +105,8 @@ void transfer_from(CofsModel& model, const fs::path& path, const std::vector<std
       spdlog::info("init-from: '{}' copied its first {} rows", name, rows);
     } else {
       ++kept;
-      spdlog::info("init-from: '{}' has no tensor of the same shape in {}: kept fresh", name, path.string());
+      spdlog::info("init-from: '{}' has no tensor of the same shape in {}: kept fresh", name,
+                   path.string());
     }
   };
   for (auto& p : model->named_parameters()) visit(p.key(), p.value());
@@ -128,20 +134,28 @@ void truncate_log(const fs::path& path, int64_t step) {
   write_file_atomic(path, kept);
 }
 
-
 // Plain sums of a PhysicalStats, for reducing it across ranks.
 constexpr int kPhysicalFields = 10;
 void physical_to(const PhysicalStats& s, double* v) {
-  const int64_t f[kPhysicalFields] = {s.scenes, s.floor_objects, s.objects, s.colliding_scenes, s.colliding_objects,
-                                      s.colliding_pairs, s.outside_scenes, s.outside_objects, s.wall_objects,
+  const int64_t f[kPhysicalFields] = {s.scenes,
+                                      s.floor_objects,
+                                      s.objects,
+                                      s.colliding_scenes,
+                                      s.colliding_objects,
+                                      s.colliding_pairs,
+                                      s.outside_scenes,
+                                      s.outside_objects,
+                                      s.wall_objects,
                                       s.wall_objects_facing};
   for (int i = 0; i < kPhysicalFields; ++i) v[i] = static_cast<double>(f[i]);
 }
 PhysicalStats physical_from(const double* v) {
   auto n = [&](int i) { return static_cast<int64_t>(std::llround(v[i])); };
   PhysicalStats s;
-  s.scenes = n(0), s.floor_objects = n(1), s.objects = n(2), s.colliding_scenes = n(3), s.colliding_objects = n(4);
-  s.colliding_pairs = n(5), s.outside_scenes = n(6), s.outside_objects = n(7), s.wall_objects = n(8);
+  s.scenes = n(0), s.floor_objects = n(1), s.objects = n(2), s.colliding_scenes = n(3),
+  s.colliding_objects = n(4);
+  s.colliding_pairs = n(5), s.outside_scenes = n(6), s.outside_objects = n(7),
+  s.wall_objects = n(8);
   s.wall_objects_facing = n(9);
   return s;
 }
@@ -179,8 +193,9 @@ class Trainer {
     if (cfg_.dataset.empty()) throw InputError("no dataset: set data.dataset or pass --data DIR");
     if (opts_.out_dir.empty()) throw InputError("no output folder (--out)");
     if (cfg_.batch_size < comm_.world_size()) {
-      throw InputError("training.batch_size " + std::to_string(cfg_.batch_size) + " is smaller than the " +
-                       std::to_string(comm_.world_size()) + " processes: each needs at least one room a step");
+      throw InputError("training.batch_size " + std::to_string(cfg_.batch_size) +
+                       " is smaller than the " + std::to_string(comm_.world_size()) +
+                       " processes: each needs at least one room a step");
     }
     last_path_ = opts_.out_dir / "last.pt";
     best_path_ = opts_.out_dir / "best.pt";
@@ -249,7 +264,8 @@ void Trainer::load_data() {
   try {
     rt = &room_type(rt_name);
   } catch (const InputError&) {
-    spdlog::warn("room type '{}' is not built in: using a 3.1 m window and the data's max count", rt_name);
+    spdlog::warn("room type '{}' is not built in: using a 3.1 m window and the data's max count",
+                 rt_name);
   }
   int max_objects = cfg_.max_objects > 0 ? cfg_.max_objects : (rt ? rt->max_objects : 0);
   if (max_objects == 0) {
@@ -257,7 +273,8 @@ void Trainer::load_data() {
       if (stats.object_counts[i] > 0) max_objects = static_cast<int>(i);
     }
   }
-  if (max_objects <= 0) throw InputError(cfg_.dataset + ": cannot tell the maximum object count; set data.max_objects");
+  if (max_objects <= 0)
+    throw InputError(cfg_.dataset + ": cannot tell the maximum object count; set data.max_objects");
   const bool quiet = !show_progress();
   train_rooms_ = load_rooms(train_ds, max_objects, "train", quiet);
   if (train_rooms_.empty()) throw InputError(cfg_.dataset + ": no training rooms");
@@ -314,8 +331,10 @@ void Trainer::resume_or_initialise() {
   if (opts_.resume && fs::exists(last_path_)) {
     // Every rank reads last.pt (the run folder is on a disk they share).
     LoadedModel prev = load_checkpoint(last_path_, device_);
-    if (prev.meta.config.to_json() != meta_.config.to_json() || prev.meta.object_types != meta_.object_types) {
-      throw InputError(last_path_.string() + ": its model config or classes differ from this run's; "
+    if (prev.meta.config.to_json() != meta_.config.to_json() ||
+        prev.meta.object_types != meta_.object_types) {
+      throw InputError(last_path_.string() +
+                       ": its model config or classes differ from this run's; "
                        "resume with the same config and data");
     }
     {
@@ -329,16 +348,19 @@ void Trainer::resume_or_initialise() {
     const Json st = Json::parse(prev.meta.train_state);
     step_ = st.value("step", int64_t{0});
     // null before the first validation; read as double (a float default would round it).
-    best_val_ = st.contains("best_val_nll") && st["best_val_nll"].is_number() ? st["best_val_nll"].get<double>()
-                                                                                : INFINITY;
-    last_val_ = st.contains("val_nll") && st["val_nll"].is_number() ? st["val_nll"].get<double>() : 0.0;
+    best_val_ = st.contains("best_val_nll") && st["best_val_nll"].is_number()
+                    ? st["best_val_nll"].get<double>()
+                    : INFINITY;
+    last_val_ =
+        st.contains("val_nll") && st["val_nll"].is_number() ? st["val_nll"].get<double>() : 0.0;
     if (st.contains("best_implausibility") && st["best_implausibility"].is_number()) {
       best_implausible_ = st["best_implausibility"].get<double>();
     }
     if (comm_.is_main()) truncate_log(log_path_, step_);
     spdlog::info("resumed from {} at step {}", last_path_.string(), step_);
   } else {
-    if (opts_.resume) spdlog::warn("--resume: no {} yet, starting from scratch", last_path_.string());
+    if (opts_.resume)
+      spdlog::warn("--resume: no {} yet, starting from scratch", last_path_.string());
     if (!cfg_.init_from.empty()) transfer_from(model_, cfg_.init_from, meta_.object_types);
     std::error_code ec;
     if (comm_.is_main()) fs::remove(log_path_, ec);
@@ -350,7 +372,8 @@ void Trainer::resume_or_initialise() {
   comm_.broadcast(tensors, 0);
   if (comm_.is_main()) {
     write_file_atomic(opts_.out_dir / "config.yaml", cfg_.to_yaml());
-    if (!opts_.command.empty()) write_file_atomic(opts_.out_dir / "command.txt", opts_.command + "\n");
+    if (!opts_.command.empty())
+      write_file_atomic(opts_.out_dir / "command.txt", opts_.command + "\n");
   }
 }
 
@@ -375,7 +398,8 @@ Trainer::StepBatch Trainer::batch_for_step(int64_t step) {
   std::mt19937_64 mrng(seed_mix(cfg_.seed, static_cast<uint64_t>(step), 0x3a5c));
   StepBatch sb;
   sb.global = make_batch(ptrs, meta_.config, {cfg_.mask_min, cfg_.mask_max}, mrng, device_);
-  std::tie(sb.a, sb.b) = shard_range(static_cast<int64_t>(rooms.size()), comm_.rank(), comm_.world_size());
+  std::tie(sb.a, sb.b) =
+      shard_range(static_cast<int64_t>(rooms.size()), comm_.rank(), comm_.world_size());
   if (comm_.distributed()) sb.local = rows_of(sb.global, sb.a, sb.b);
   return sb;
 }
@@ -384,7 +408,8 @@ void Trainer::sync_gradients() {
   if (!comm_.distributed()) return;
   std::vector<torch::Tensor> grads;
   for (auto& p : model_->parameters()) {
-    if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);  // the same buckets on every rank
+    if (!p.grad().defined())
+      p.mutable_grad() = torch::zeros_like(p);  // the same buckets on every rank
     grads.push_back(p.grad());
   }
   comm_.all_reduce_sum(grads);
@@ -400,9 +425,11 @@ double Trainer::train_step(const StepBatch& batch, double lr, double* grad_norm)
   // Distributed: every rank runs g_psi over the whole global batch (BatchNorm statistics
   // and running averages as in one process; the ResNet is a small part of the step) and
   // keeps its rows; the ranks' gradients through it then sum to the one-process gradient.
-  ModelOutput out = dist ? model_->forward(in, model_->boundary_feature(batch.global.floor).narrow(0, batch.a,
-                                                                                               batch.b - batch.a))
-                         : model_->forward(in);
+  ModelOutput out =
+      dist ? model_->forward(
+                 in,
+                 model_->boundary_feature(batch.global.floor).narrow(0, batch.a, batch.b - batch.a))
+           : model_->forward(in);
   TokenNll nll = model_->token_nll(out, in);
   torch::Tensor loss;
   double loss_v = 0;
@@ -430,9 +457,9 @@ double Trainer::train_step(const StepBatch& batch, double lr, double* grad_norm)
 }
 
 NllBreakdown Trainer::validation_nll() {
-  NllBreakdown v = teacher_forced_nll(model_, val_tokens_, {cfg_.mask_min, cfg_.mask_max}, cfg_.seed,
-                                      static_cast<size_t>(cfg_.val_batch_size), device_, comm_.rank(),
-                                      comm_.world_size());
+  NllBreakdown v = teacher_forced_nll(model_, val_tokens_, {cfg_.mask_min, cfg_.mask_max},
+                                      cfg_.seed, static_cast<size_t>(cfg_.val_batch_size), device_,
+                                      comm_.rank(), comm_.world_size());
   reduce(comm_, v);
   return v;
 }
@@ -477,8 +504,9 @@ void Trainer::validate(int64_t step) {
   row["epoch"] = static_cast<double>(step) / steps_per_epoch;
   row["val_nll"] = last_val_;
   for (int g = 0; g < 4; ++g) row[std::string("val_") + NllBreakdown::group_name(g)] = v.mean(g);
-  const int64_t val_index = cfg_.val_every_steps > 0 ? step / cfg_.val_every_steps
-                                                     : step / steps_per_epoch / cfg_.val_every_epochs;
+  const int64_t val_index = cfg_.val_every_steps > 0
+                                ? step / cfg_.val_every_steps
+                                : step / steps_per_epoch / cfg_.val_every_epochs;
   const bool sample_val = cfg_.val_sample_rooms > 0 && !val_rooms_.empty();
   bool better = false;
   if (sample_val && (val_index % cfg_.val_sample_every == 0 || step == total_steps_)) {
@@ -504,7 +532,8 @@ std::string Trainer::state_json(int64_t s) const {
   st["epoch"] = s / order_->steps_per_epoch();
   st["best_val_nll"] = std::isfinite(best_val_) ? Json(best_val_) : Json(nullptr);
   st["val_nll"] = last_val_;
-  st["best_implausibility"] = std::isfinite(best_implausible_) ? Json(best_implausible_) : Json(nullptr);
+  st["best_implausibility"] =
+      std::isfinite(best_implausible_) ? Json(best_implausible_) : Json(nullptr);
   st["world_size"] = comm_.world_size();
   return st.dump();
 }
@@ -519,8 +548,9 @@ TrainResult Trainer::run() {
   const int64_t steps_per_epoch = order_->steps_per_epoch();
   const int64_t bsz = order_->batch_size();
   spdlog::info("train: {} rooms, {} val rooms, {} parameters, batch {}, {} steps/epoch, {} steps{}",
-               train_rooms_.size(), val_rooms_.size(), count_parameters(*model_), bsz, steps_per_epoch,
-               total_steps_, comm_.distributed() ? ", " + std::to_string(comm_.world_size()) + " processes" : "");
+               train_rooms_.size(), val_rooms_.size(), count_parameters(*model_), bsz,
+               steps_per_epoch, total_steps_,
+               comm_.distributed() ? ", " + std::to_string(comm_.world_size()) + " processes" : "");
   SignalScope signals;
   Progress progress("train", total_steps_);
   TrainResult result;
@@ -531,7 +561,8 @@ TrainResult Trainer::run() {
   auto window_t0 = t0;
   while (step_ < total_steps_) {
     // Every rank stops at the same step when any was asked to.
-    const bool stop_here = g_stop.load() || (opts_.stop_after_steps > 0 && steps_this_run >= opts_.stop_after_steps);
+    const bool stop_here =
+        g_stop.load() || (opts_.stop_after_steps > 0 && steps_this_run >= opts_.stop_after_steps);
     if (comm_.any(stop_here)) {
       result.interrupted = true;
       break;
@@ -543,8 +574,9 @@ TrainResult Trainer::run() {
     double grad_norm = 0;
     const double loss_v = train_step(batch, lr, &grad_norm);
     if (!std::isfinite(loss_v)) {
-      throw std::runtime_error("training diverged: loss is " + std::to_string(loss_v) + " at step " +
-                               std::to_string(step_) + " (last good checkpoint: " + last_path_.string() + ")");
+      throw std::runtime_error("training diverged: loss is " + std::to_string(loss_v) +
+                               " at step " + std::to_string(step_) +
+                               " (last good checkpoint: " + last_path_.string() + ")");
     }
     ++step_;
     ++steps_this_run;
@@ -553,9 +585,10 @@ TrainResult Trainer::run() {
     samples_done += rows;
 
     const bool end_of_epoch = step_ % steps_per_epoch == 0;
-    const bool do_val = cfg_.val_every_steps > 0
-                            ? step_ % cfg_.val_every_steps == 0
-                            : end_of_epoch && (step_ / steps_per_epoch) % cfg_.val_every_epochs == 0;
+    const bool do_val =
+        cfg_.val_every_steps > 0
+            ? step_ % cfg_.val_every_steps == 0
+            : end_of_epoch && (step_ / steps_per_epoch) % cfg_.val_every_epochs == 0;
     if (step_ % cfg_.log_every == 0 || step_ == total_steps_) {
       reduce(comm_, window_parts_);
       const auto now = std::chrono::steady_clock::now();
@@ -567,7 +600,8 @@ TrainResult Trainer::run() {
       row["lr"] = lr;
       row["grad_norm"] = grad_norm;
       row["samples_per_s"] = dt > 0 ? window_steps * bsz / dt : 0.0;
-      for (int g = 0; g < 4; ++g) row[std::string("train_") + NllBreakdown::group_name(g)] = window_parts_.mean(g);
+      for (int g = 0; g < 4; ++g)
+        row[std::string("train_") + NllBreakdown::group_name(g)] = window_parts_.mean(g);
       log_row(row);
       result.last_train_loss = window_loss / window_steps;
       window_loss = 0;
@@ -593,21 +627,25 @@ TrainResult Trainer::run() {
       spdlog::warn("could not plot the training curves: {}", e.what());
     }
   }
-  const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double elapsed =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   result.steps = step_;
   result.epochs = static_cast<int>(step_ / steps_per_epoch);
   result.best_val_nll = std::isfinite(best_val_) ? best_val_ : 0.0;
   result.last_val_nll = last_val_;
   result.samples_per_s = elapsed > 0 ? samples_done / elapsed : 0.0;
   if (result.interrupted && comm_.is_main()) {
-    spdlog::warn("stopped at step {}: {} written; continue with --resume", step_, last_path_.string());
+    spdlog::warn("stopped at step {}: {} written; continue with --resume", step_,
+                 last_path_.string());
   }
   return result;
 }
 
 }  // namespace
 
-void request_stop() { g_stop.store(true); }
+void request_stop() {
+  g_stop.store(true);
+}
 
 TrainResult train_model(const TrainConfig& cfg, const TrainOptions& opts, Communicator* comm) {
   Communicator single;

@@ -32,19 +32,19 @@ namespace cofs {
 
 struct TrainOptions {
   std::filesystem::path out_dir;
-  bool resume = false;         // continue from out_dir/last.pt
-  std::string device = "cpu";  // torch device string ("cpu", "cuda", "cuda:1")
-  std::string command;         // recorded in the checkpoint and command.txt
-  bool quiet = false;          // no progress bar (tests)
+  bool resume = false;           // continue from out_dir/last.pt
+  std::string device = "cpu";    // torch device string ("cpu", "cuda", "cuda:1")
+  std::string command;           // recorded in the checkpoint and command.txt
+  bool quiet = false;            // no progress bar (tests)
   int64_t stop_after_steps = 0;  // > 0: stop (with a checkpoint) after this many steps in
                                  // this invocation, as if interrupted (tests)
 };
 
 struct TrainResult {
-  int64_t steps = 0;            // global step reached
+  int64_t steps = 0;  // global step reached
   int epochs = 0;
-  double last_train_loss = 0;   // mean NLL per token, last logging window
-  double best_val_nll = 0;      // per token; 0 if never validated
+  double last_train_loss = 0;  // mean NLL per token, last logging window
+  double best_val_nll = 0;     // per token; 0 if never validated
   double last_val_nll = 0;
   double samples_per_s = 0;
   bool interrupted = false;
@@ -53,7 +53,8 @@ struct TrainResult {
 class Communicator;
 
 // comm: the processes of a distributed run (nullptr: this process alone).
-TrainResult train_model(const TrainConfig& cfg, const TrainOptions& opts, Communicator* comm = nullptr);
+TrainResult train_model(const TrainConfig& cfg, const TrainOptions& opts,
+                        Communicator* comm = nullptr);
 
 // Sets the flag the loop polls; installed for SIGINT and SIGTERM by train_model.
 void request_stop();

@@ -11,7 +11,8 @@ TEST(Parse, IntegerTakesTheWholeString) {
   EXPECT_EQ(parse_integer("0"), 0);
   EXPECT_EQ(parse_integer("-12"), -12);
   EXPECT_EQ(parse_integer("9223372036854775807"), INT64_MAX);
-  for (const char* bad : {"", " 1", "1 ", "+1", "12abc", "1.0", "0x10", "1e3", "9223372036854775808", "-"}) {
+  for (const char* bad :
+       {"", " 1", "1 ", "+1", "12abc", "1.0", "0x10", "1e3", "9223372036854775808", "-"}) {
     EXPECT_FALSE(parse_integer(bad).has_value()) << "'" << bad << "'";
   }
 }

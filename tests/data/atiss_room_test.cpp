@@ -77,7 +77,8 @@ Layout sample_layout() {
   Layout l;
   l.room_type = "bedroom";
   l.scene_id = "Bedroom-7";
-  l.floor = FloorPlan::from_points({{-2, -1.5}, {2, -1.5}, {2, 0}, {0.5, 0}, {0.5, 1.5}, {-2, 1.5}}, {5.0f, 0.1f, -7.0f});
+  l.floor = FloorPlan::from_points({{-2, -1.5}, {2, -1.5}, {2, 0}, {0.5, 0}, {0.5, 1.5}, {-2, 1.5}},
+                                   {5.0f, 0.1f, -7.0f});
   l.objects = {{"double_bed", {-0.5f, 0.5f, 0}, {1, 0.5f, 1.1f}, 0.25f},
                {"wardrobe", {1.2f, 1, -1}, {0.6f, 1, 0.3f}, -3.0f}};
   return l;
@@ -177,7 +178,8 @@ assert str(D['scene_id']) == 'Bedroom-7' and str(D['scene_uid']) == 'house_Bedro
 assert str(D['scene_type']) == 'bedroom' and str(D['json_path']) == 'house'
 assert D['uids'].shape == (2,) and D['jids'].shape == (2,)
 print('ok')
-)PY", &rc);
+)PY",
+                                              &rc);
   EXPECT_EQ(rc, 0) << out;
 }
 
@@ -189,7 +191,8 @@ class BadRoom : public ::testing::Test {
   // Writes the edited archive and expects read_atiss_room to fail naming `substr`.
   void expect_error(const std::string& substr) {
     write_npz(tmp_ / "boxes.npz", z_);
-    EXPECT_INPUT_ERROR(read_atiss_room(tmp_.path(), labels()), (tmp_ / "boxes.npz").string() + ": " + substr);
+    EXPECT_INPUT_ERROR(read_atiss_room(tmp_.path(), labels()),
+                       (tmp_ / "boxes.npz").string() + ": " + substr);
   }
   void set_float(const std::string& key, std::vector<float> v, std::vector<int64_t> shape) {
     z_[key] = NpyArray::from_float(v, std::move(shape));
@@ -223,7 +226,8 @@ TEST_F(BadRoom, NaNInAngles) {
   expect_error("angles: row 1 holds nan (not finite)");
 }
 TEST_F(BadRoom, InfInTranslations) {
-  set_float("translations", {0, 0, 0, 0, 0, 0, 0, std::numeric_limits<float>::infinity(), 0}, {3, 3});
+  set_float("translations", {0, 0, 0, 0, 0, 0, 0, std::numeric_limits<float>::infinity(), 0},
+            {3, 3});
   expect_error("translations: row 2 holds inf");
 }
 TEST_F(BadRoom, StartTokenRow) {
@@ -292,7 +296,8 @@ TEST(AtissRoom, WriteRejectsUnknownClassWithoutOutput) {
   TempDir tmp;
   Layout l = sample_layout();
   l.objects[1].label = "piano";
-  EXPECT_INPUT_ERROR(write_atiss_room(tmp / "r", l, labels(), 3.1f, {}), "object 1 has the class 'piano'");
+  EXPECT_INPUT_ERROR(write_atiss_room(tmp / "r", l, labels(), 3.1f, {}),
+                     "object 1 has the class 'piano'");
   EXPECT_FALSE(std::filesystem::exists(tmp / "r" / "boxes.npz"));
   l.objects[1].label = "start";
   EXPECT_INPUT_ERROR(write_atiss_room(tmp / "r", l, labels(), 3.1f, {}), "class 'start'");
@@ -310,14 +315,16 @@ TEST_F(BadRoom, ZipBombIsRejectedQuickly) {
   const auto t0 = std::chrono::steady_clock::now();
   std::ofstream(tmp_ / "boxes.npz", std::ios::binary)
       << testing::zero_bomb_npz(z_, "room_layout", {40000, 40000, 1});
-  EXPECT_INPUT_ERROR(read_atiss_room(tmp_.path(), labels()),
-                     (tmp_ / "boxes.npz").string() + ": room_layout.npy: the arrays inflate to more than");
+  EXPECT_INPUT_ERROR(
+      read_atiss_room(tmp_.path(), labels()),
+      (tmp_ / "boxes.npz").string() + ": room_layout.npy: the arrays inflate to more than");
   // Under the cap but larger than any floor mask: rejected from its header.
   std::ofstream(tmp_ / "boxes.npz", std::ios::binary)
       << testing::zero_bomb_npz(z_, "room_layout", {8000, 8000, 1});
-  EXPECT_INPUT_ERROR(read_atiss_room(tmp_.path(), labels()),
-                     (tmp_ / "boxes.npz").string() +
-                         ": room_layout: shape (8000, 8000, 1), expected (H, W, 1) with H, W <= 4096");
+  EXPECT_INPUT_ERROR(
+      read_atiss_room(tmp_.path(), labels()),
+      (tmp_ / "boxes.npz").string() +
+          ": room_layout: shape (8000, 8000, 1), expected (H, W, 1) with H, W <= 4096");
   EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 2.0);
 }
 

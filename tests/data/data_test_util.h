@@ -19,14 +19,17 @@ namespace cofs::testing {
 
 namespace fs = std::filesystem;
 
-inline fs::path fixture(const std::string& rel) { return fs::path(COFS_FIXTURES) / "data" / rel; }
+inline fs::path fixture(const std::string& rel) {
+  return fs::path(COFS_FIXTURES) / "data" / rel;
+}
 
 // A fresh folder under the system temp dir, removed at the end of the test.
 class TempDir {
  public:
   TempDir() {
     std::random_device rd;
-    path_ = fs::temp_directory_path() / ("cofs-data-test-" + std::to_string(rd()) + std::to_string(rd()));
+    path_ = fs::temp_directory_path() /
+            ("cofs-data-test-" + std::to_string(rd()) + std::to_string(rd()));
     fs::create_directories(path_);
   }
   ~TempDir() {
@@ -75,7 +78,8 @@ inline std::string zero_bomb_npz(const Npz& others, const std::string& key,
                                  const std::vector<int64_t>& shape) {
   uint64_t numel = 1;
   for (int64_t d : shape) numel *= static_cast<uint64_t>(d);
-  std::string dict = "{'descr': '|u1', 'fortran_order': False, 'shape': " + shape_str(shape) + ", }";
+  std::string dict =
+      "{'descr': '|u1', 'fortran_order': False, 'shape': " + shape_str(shape) + ", }";
   dict.append(118 - dict.size() - 1, ' ');
   dict += '\n';
   std::string npy_head = std::string("\x93NUMPY\x01\x00", 8);
@@ -100,7 +104,8 @@ inline std::string zero_bomb_npz(const Npz& others, const std::string& key,
     return crc32(0L, reinterpret_cast<const Bytef*>(b.data()), static_cast<uInt>(b.size()));
   };
   const uint64_t chunk = uint64_t{1} << 20;
-  const std::string zeros(static_cast<size_t>(chunk), '\0'), rest(static_cast<size_t>(numel % chunk), '\0');
+  const std::string zeros(static_cast<size_t>(chunk), '\0'),
+      rest(static_cast<size_t>(numel % chunk), '\0');
   std::string stream = deflate_part(npy_head, Z_FULL_FLUSH);
   const std::string zeros_chunk = deflate_part(zeros, Z_FULL_FLUSH);
   uLong crc = crc_of(npy_head);
@@ -174,13 +179,13 @@ inline std::string zero_bomb_npz(const Npz& others, const std::string& key,
 }  // namespace cofs::testing
 
 // Expects `stmt` to throw cofs::InputError whose message contains `substr`.
-#define EXPECT_INPUT_ERROR(stmt, substr)                                                     \
-  do {                                                                                       \
-    try {                                                                                    \
-      stmt;                                                                                  \
-      ADD_FAILURE() << "expected InputError containing \"" << (substr) << "\"";             \
-    } catch (const ::cofs::InputError& e) {                                                  \
-      EXPECT_NE(std::string(e.what()).find(substr), std::string::npos)                       \
-          << "message: " << e.what() << "\nexpected to contain: " << (substr);               \
-    }                                                                                        \
+#define EXPECT_INPUT_ERROR(stmt, substr)                                        \
+  do {                                                                          \
+    try {                                                                       \
+      stmt;                                                                     \
+      ADD_FAILURE() << "expected InputError containing \"" << (substr) << "\""; \
+    } catch (const ::cofs::InputError& e) {                                     \
+      EXPECT_NE(std::string(e.what()).find(substr), std::string::npos)          \
+          << "message: " << e.what() << "\nexpected to contain: " << (substr);  \
+    }                                                                           \
   } while (0)

@@ -49,7 +49,8 @@ Layout room(std::vector<Object> objects) {
 TEST(DatasetStats, ComputeMatchesAtissDefinitions) {
   const auto& rt = room_type("bedroom");
   const std::vector<Layout> rooms = {
-      room({{"double_bed", {0, 0.5f, 0}, {1, 0.5f, 1.1f}, 0.0f}, {"nightstand", {-1.2f, 0.3f, -1}, {0.2f, 0.3f, 0.2f}, 1.5f}}),
+      room({{"double_bed", {0, 0.5f, 0}, {1, 0.5f, 1.1f}, 0.0f},
+            {"nightstand", {-1.2f, 0.3f, -1}, {0.2f, 0.3f, 0.2f}, 1.5f}}),
       room({{"nightstand", {1, 0.3f, 1}, {0.25f, 0.3f, 0.2f}, -3.0f},
             {"nightstand", {1, 0.3f, -1}, {0.25f, 0.3f, 0.2f}, 0.0f},
             {"wardrobe", {0, 1, 1.5f}, {0.6f, 1, 0.3f}, 3.1f}})};
@@ -67,24 +68,27 @@ TEST(DatasetStats, ComputeMatchesAtissDefinitions) {
   EXPECT_EQ(s.object_counts, (std::vector<int>{0, 0, 1, 1}));
   EXPECT_EQ(s.room_type, "bedroom");
 
-  EXPECT_INPUT_ERROR(DatasetStats::compute({room({{"piano", {0, 0, 0}, {1, 1, 1}, 0}})}, rt.object_types, "bedroom"),
+  EXPECT_INPUT_ERROR(DatasetStats::compute({room({{"piano", {0, 0, 0}, {1, 1, 1}, 0}})},
+                                           rt.object_types, "bedroom"),
                      "unknown class 'piano'");
   EXPECT_INPUT_ERROR(DatasetStats::compute({room({})}, rt.object_types, "bedroom"), "no objects");
 }
 
 TEST(DatasetStats, WritesAtissKeysInOrderAndRoundTrips) {
   const auto& rt = room_type("bedroom");
-  const DatasetStats s = DatasetStats::compute(
-      {room({{"double_bed", {0, 0.045f, 0}, {1, 0.5f, 1.1f}, 0.0f}, {"nightstand", {-1, 0.3f, -1}, {0.2f, 0.3f, 0.2f}, 1.5f},
-             {"nightstand", {1, 0.3f, -1}, {0.2f, 0.3f, 0.2f}, 1.5f}})},
-      rt.object_types, "bedroom");
+  const DatasetStats s =
+      DatasetStats::compute({room({{"double_bed", {0, 0.045f, 0}, {1, 0.5f, 1.1f}, 0.0f},
+                                   {"nightstand", {-1, 0.3f, -1}, {0.2f, 0.3f, 0.2f}, 1.5f},
+                                   {"nightstand", {1, 0.3f, -1}, {0.2f, 0.3f, 0.2f}, 1.5f}})},
+                            rt.object_types, "bedroom");
   const std::string text = s.to_json();
   const auto j = nlohmann::ordered_json::parse(text);
   std::vector<std::string> keys;
   for (auto it = j.begin(); it != j.end(); ++it) keys.push_back(it.key());
-  EXPECT_EQ(keys, (std::vector<std::string>{"bounds_translations", "bounds_sizes", "bounds_angles", "class_labels",
-                                            "object_types", "class_frequencies", "class_order", "count_furniture",
-                                            "room_type", "object_counts"}));
+  EXPECT_EQ(keys, (std::vector<std::string>{"bounds_translations", "bounds_sizes", "bounds_angles",
+                                            "class_labels", "object_types", "class_frequencies",
+                                            "class_order", "count_furniture", "room_type",
+                                            "object_counts"}));
   EXPECT_EQ(j["count_furniture"].begin().key(), "nightstand");  // descending count, as ATISS
   EXPECT_TRUE(j["count_furniture"]["nightstand"].is_number_integer());
   EXPECT_TRUE(j["class_order"]["nightstand"].is_number_integer());
@@ -124,11 +128,14 @@ assert s['class_labels'][-2:] == ['start', 'end'] and len(s['object_types']) == 
 assert list(s['count_furniture'].values()) == sorted(s['count_furniture'].values(), reverse=True)
 assert s['class_order']['ceiling_lamp'] == 6
 print('ok')
-)PY", &rc);
+)PY",
+                                              &rc);
   EXPECT_EQ(rc, 0) << out;
 }
 
-std::string atiss_text() { return read_file(fixture("atiss_bedroom/dataset_stats.txt")); }
+std::string atiss_text() {
+  return read_file(fixture("atiss_bedroom/dataset_stats.txt"));
+}
 
 std::string edit(const std::function<void(nlohmann::json&)>& f) {
   auto j = nlohmann::json::parse(atiss_text());
@@ -141,38 +148,56 @@ TEST(DatasetStats, RejectsMalformedFiles) {
   EXPECT_INPUT_ERROR(DatasetStats::parse("{", "stats.txt"), "stats.txt: invalid JSON");
   EXPECT_INPUT_ERROR(DatasetStats::parse("[1]", "stats.txt"), "expected a JSON object");
   EXPECT_INPUT_ERROR(DatasetStats::parse(R"({"bounds_translations": [NaN]})", "s"), "invalid JSON");
-  EXPECT_INPUT_ERROR(DatasetStats::parse(R"({"bounds_translations": [1e400]})", "s"), "invalid JSON");
+  EXPECT_INPUT_ERROR(DatasetStats::parse(R"({"bounds_translations": [1e400]})", "s"),
+                     "invalid JSON");
   EXPECT_INPUT_ERROR(DatasetStats::parse(edit([](J& j) { j.erase("bounds_sizes"); }), "s"),
                      "s: missing key 'bounds_sizes'");
-  EXPECT_INPUT_ERROR(DatasetStats::parse(edit([](J& j) { j["bounds_angles"] = {1, 2, 3}; }), "s"),
+  EXPECT_INPUT_ERROR(DatasetStats::parse(edit([](J& j) {
+                                           j["bounds_angles"] = {1, 2, 3};
+                                         }),
+                                         "s"),
                      "bounds_angles: expected a list of 2 numbers, got 3 items");
-  EXPECT_INPUT_ERROR(DatasetStats::parse(edit([](J& j) { j["bounds_translations"][2] = "x"; }), "s"),
-                     "bounds_translations[2]: expected a number, got string");
+  EXPECT_INPUT_ERROR(
+      DatasetStats::parse(edit([](J& j) { j["bounds_translations"][2] = "x"; }), "s"),
+      "bounds_translations[2]: expected a number, got string");
   EXPECT_INPUT_ERROR(DatasetStats::parse(edit([](J& j) { j["bounds_sizes"][0] = 5.0; }), "s"),
                      "bounds_sizes: min 5.000000 > max");
   EXPECT_INPUT_ERROR(DatasetStats::parse(edit([](J& j) { j["bounds_sizes"][0] = 1e300; }), "s"),
                      "is not a finite float");
-  EXPECT_INPUT_ERROR(DatasetStats::parse(edit([](J& j) { j["class_labels"].erase(j["class_labels"].size() - 1); }), "s"),
-                     "class_labels: must be the object types followed by");
+  EXPECT_INPUT_ERROR(
+      DatasetStats::parse(edit([](J& j) { j["class_labels"].erase(j["class_labels"].size() - 1); }),
+                          "s"),
+      "class_labels: must be the object types followed by");
   EXPECT_INPUT_ERROR(DatasetStats::parse(edit([](J& j) { j["class_labels"][0] = 3; }), "s"),
                      "class_labels: item 0 is not a non-empty string");
   EXPECT_INPUT_ERROR(DatasetStats::parse(edit([](J& j) { j["object_types"][0] = "zzz"; }), "s"),
                      "object_types: differs from class_labels");
-  EXPECT_INPUT_ERROR(DatasetStats::parse(edit([](J& j) { j["count_furniture"]["piano"] = 1; }), "s"),
-                     "count_furniture: unknown class 'piano'");
-  EXPECT_INPUT_ERROR(DatasetStats::parse(edit([](J& j) { j["count_furniture"]["desk"] = -1; }), "s"),
-                     "count_furniture.desk: value -1 is not a non-negative integer");
+  EXPECT_INPUT_ERROR(
+      DatasetStats::parse(edit([](J& j) { j["count_furniture"]["piano"] = 1; }), "s"),
+      "count_furniture: unknown class 'piano'");
+  EXPECT_INPUT_ERROR(
+      DatasetStats::parse(edit([](J& j) { j["count_furniture"]["desk"] = -1; }), "s"),
+      "count_furniture.desk: value -1 is not a non-negative integer");
   EXPECT_INPUT_ERROR(DatasetStats::parse(edit([](J& j) { j["class_order"]["desk"] = 1.5; }), "s"),
                      "class_order.desk: value 1.5 is not a non-negative integer");
-  EXPECT_INPUT_ERROR(DatasetStats::parse(edit([](J& j) { j["class_frequencies"]["desk"] = 2; }), "s"),
-                     "outside [0, 1]");
-  EXPECT_INPUT_ERROR(DatasetStats::parse(edit([](J& j) { j["class_frequencies"] = J::array(); }), "s"),
-                     "class_frequencies: expected an object, got array");
-  EXPECT_INPUT_ERROR(DatasetStats::parse(edit([](J& j) { j["room_type"] = 1; }), "s"), "room_type: expected a string");
-  EXPECT_INPUT_ERROR(DatasetStats::parse(edit([](J& j) { j["object_counts"] = {1, "x"}; }), "s"), "object_counts[1]");
+  EXPECT_INPUT_ERROR(
+      DatasetStats::parse(edit([](J& j) { j["class_frequencies"]["desk"] = 2; }), "s"),
+      "outside [0, 1]");
+  EXPECT_INPUT_ERROR(
+      DatasetStats::parse(edit([](J& j) { j["class_frequencies"] = J::array(); }), "s"),
+      "class_frequencies: expected an object, got array");
+  EXPECT_INPUT_ERROR(DatasetStats::parse(edit([](J& j) { j["room_type"] = 1; }), "s"),
+                     "room_type: expected a string");
+  EXPECT_INPUT_ERROR(DatasetStats::parse(edit([](J& j) {
+                                           j["object_counts"] = {1, "x"};
+                                         }),
+                                         "s"),
+                     "object_counts[1]");
   EXPECT_INPUT_ERROR(DatasetStats::read(fixture("nope/dataset_stats.txt")), "no such file");
   // An integral float count (3.0) is accepted.
-  EXPECT_EQ(DatasetStats::parse(edit([](J& j) { j["count_furniture"]["desk"] = 3.0; }), "s").count_furniture.at("desk"), 3);
+  EXPECT_EQ(DatasetStats::parse(edit([](J& j) { j["count_furniture"]["desk"] = 3.0; }), "s")
+                .count_furniture.at("desk"),
+            3);
 }
 
 TEST(AttrBounds, NormalisesClipsAndInverts) {
@@ -185,11 +210,11 @@ TEST(AttrBounds, NormalisesClipsAndInverts) {
   EXPECT_FLOAT_EQ(b.normalize(kTx, -2), -1);
   EXPECT_FLOAT_EQ(b.normalize(kTx, 0), 0);
   EXPECT_FLOAT_EQ(b.normalize(kTx, 1), 0.5f);
-  EXPECT_FLOAT_EQ(b.normalize(kTx, 100), 1);   // clipped
-  EXPECT_FLOAT_EQ(b.normalize(kTy, -5), -1);   // clipped
+  EXPECT_FLOAT_EQ(b.normalize(kTx, 100), 1);  // clipped
+  EXPECT_FLOAT_EQ(b.normalize(kTy, -5), -1);  // clipped
   EXPECT_FLOAT_EQ(b.normalize(kYaw, 0), 0);
   EXPECT_FLOAT_EQ(b.denormalize(kTz, 0.5f), 2);
-  EXPECT_FLOAT_EQ(b.denormalize(kTz, 7), 4);   // unit clipped
+  EXPECT_FLOAT_EQ(b.denormalize(kTz, 7), 4);  // unit clipped
   for (int k = 0; k < kNumAttrs; ++k) {
     const float v = 0.3f * b.lo[static_cast<size_t>(k)] + 0.7f * b.hi[static_cast<size_t>(k)];
     EXPECT_NEAR(b.denormalize(k, b.normalize(k, v)), v, 1e-5) << attr_name(k);

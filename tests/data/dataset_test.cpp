@@ -19,7 +19,8 @@ using testing::fixture;
 using testing::TempDir;
 
 TEST(SplitCsv, ParsesAtissRows) {
-  const auto m = parse_split_csv("MasterBedroom-28057,train\r\nLivingRoom-1,val\r\n\r\nBedroom-2, test\n", "s.csv");
+  const auto m = parse_split_csv(
+      "MasterBedroom-28057,train\r\nLivingRoom-1,val\r\n\r\nBedroom-2, test\n", "s.csv");
   ASSERT_EQ(m.size(), 3u);
   EXPECT_EQ(m.at("MasterBedroom-28057"), "train");
   EXPECT_EQ(m.at("LivingRoom-1"), "val");
@@ -31,11 +32,14 @@ TEST(SplitCsv, ParsesAtissRows) {
 }
 
 TEST(SplitCsv, BadRowsNameTheLine) {
-  EXPECT_INPUT_ERROR(parse_split_csv("a,train\nb\n", "s.csv"), "s.csv: line 2: expected \"instanceid,split\", got \"b\"");
-  EXPECT_INPUT_ERROR(parse_split_csv("a,train\r\n\r\nb,val,x\r\n", "s.csv"), "s.csv: line 3: expected");
+  EXPECT_INPUT_ERROR(parse_split_csv("a,train\nb\n", "s.csv"),
+                     "s.csv: line 2: expected \"instanceid,split\", got \"b\"");
+  EXPECT_INPUT_ERROR(parse_split_csv("a,train\r\n\r\nb,val,x\r\n", "s.csv"),
+                     "s.csv: line 3: expected");
   EXPECT_INPUT_ERROR(parse_split_csv(",train\n", "s.csv"), "line 1: empty instance id");
   EXPECT_INPUT_ERROR(parse_split_csv("a,\n", "s.csv"), "line 1: empty split name");
-  EXPECT_INPUT_ERROR(parse_split_csv("a,train\na,test\n", "s.csv"), "line 2: instance id 'a' is in both 'train' and 'test'");
+  EXPECT_INPUT_ERROR(parse_split_csv("a,train\na,test\n", "s.csv"),
+                     "line 2: instance id 'a' is in both 'train' and 'test'");
 }
 
 TEST(Dataset, OpensAtissFixture) {
@@ -71,9 +75,12 @@ TEST(Dataset, OpenErrors) {
   copy_fixture_dataset(tmp / "d");
   DatasetOptions none;
   none.splits = {"holdout"};
-  EXPECT_INPUT_ERROR(Dataset::open(tmp / "d", none), "no room folders in the splits holdout (4 folders, 3 ids in bedroom_threed_front_splits.csv)");
+  EXPECT_INPUT_ERROR(Dataset::open(tmp / "d", none),
+                     "no room folders in the splits holdout (4 folders, 3 ids in "
+                     "bedroom_threed_front_splits.csv)");
   write_file_atomic(tmp / "d" / "other.csv", "x,train\n");
-  EXPECT_INPUT_ERROR(Dataset::open(tmp / "d"), "several split CSVs (bedroom_threed_front_splits.csv, other.csv)");
+  EXPECT_INPUT_ERROR(Dataset::open(tmp / "d"),
+                     "several split CSVs (bedroom_threed_front_splits.csv, other.csv)");
   DatasetOptions named;
   named.split_csv = tmp / "d" / "bedroom_threed_front_splits.csv";
   EXPECT_EQ(Dataset::open(tmp / "d", named).size(), 2u);
@@ -86,9 +93,11 @@ TEST(Dataset, OpenErrors) {
   EXPECT_INPUT_ERROR(Dataset::open(tmp / "d"), "missing dataset statistics");
 
   fs::create_directories(tmp / "empty");
-  write_file_atomic(tmp / "empty" / "dataset_stats.txt", read_file(fixture("atiss_bedroom/dataset_stats.txt")));
+  write_file_atomic(tmp / "empty" / "dataset_stats.txt",
+                    read_file(fixture("atiss_bedroom/dataset_stats.txt")));
   write_file_atomic(tmp / "empty" / "splits.csv", "");
-  EXPECT_INPUT_ERROR(Dataset::open(tmp / "empty"), "no room folders in the splits train, val (0 folders, 0 ids");
+  EXPECT_INPUT_ERROR(Dataset::open(tmp / "empty"),
+                     "no room folders in the splits train, val (0 folders, 0 ids");
 }
 
 TEST(Dataset, LoadErrorsNameTheRoomFolder) {
@@ -113,10 +122,13 @@ std::vector<Layout> synthetic_rooms(int n) {
     l.room_type = "bedroom";
     l.scene_id = "Bedroom-" + std::to_string(100 + i);
     const double w = 2.0 + 0.1 * i;
-    l.floor = FloorPlan::from_points({{-w, -2}, {w, -2}, {w, 2}, {-w, 2}}, {static_cast<float>(i), 0, 0});
+    l.floor =
+        FloorPlan::from_points({{-w, -2}, {w, -2}, {w, 2}, {-w, 2}}, {static_cast<float>(i), 0, 0});
     for (int k = 0; k < 3 + i % 3; ++k) {
-      l.objects.push_back({classes[(i + k) % 5], {0.1f * static_cast<float>(k), 0.4f, -0.2f * static_cast<float>(i % 4)},
-                           {0.3f + 0.01f * static_cast<float>(i), 0.4f, 0.25f}, 0.1f * static_cast<float>(k)});
+      l.objects.push_back({classes[(i + k) % 5],
+                           {0.1f * static_cast<float>(k), 0.4f, -0.2f * static_cast<float>(i % 4)},
+                           {0.3f + 0.01f * static_cast<float>(i), 0.4f, 0.25f},
+                           0.1f * static_cast<float>(k)});
     }
     rooms.push_back(std::move(l));
   }
@@ -162,7 +174,8 @@ TEST(WriteDataset, WritesAnOpenableDeterministicDataset) {
   EXPECT_EQ(counted, n_objects);
   for (size_t i = 0; i < d.size(); ++i) {
     const Layout l = d.load(i);
-    const auto it = std::find_if(rooms.begin(), rooms.end(), [&](const Layout& r) { return r.scene_id == l.scene_id; });
+    const auto it = std::find_if(rooms.begin(), rooms.end(),
+                                 [&](const Layout& r) { return r.scene_id == l.scene_id; });
     ASSERT_NE(it, rooms.end());
     ASSERT_EQ(l.objects.size(), it->objects.size());
     EXPECT_EQ(l.objects.back().label, it->objects.back().label);
@@ -181,29 +194,39 @@ TEST(WriteDataset, FailingWriteLeavesNoPartialOutput) {
   TempDir tmp;
   auto rooms = synthetic_rooms(10);
   rooms[7].objects[1].label = "piano";
-  EXPECT_INPUT_ERROR(write_dataset(tmp / "out", rooms, "bedroom", {0.8, 0.1}, 1, false), "unknown class 'piano'");
+  EXPECT_INPUT_ERROR(write_dataset(tmp / "out", rooms, "bedroom", {0.8, 0.1}, 1, false),
+                     "unknown class 'piano'");
   EXPECT_FALSE(fs::exists(tmp / "out"));
   EXPECT_EQ(entries_in(tmp.path()), 0u) << "no staging folder left behind";
 
   rooms = synthetic_rooms(10);
   rooms[9].objects[0].half_size.y = std::numeric_limits<float>::quiet_NaN();
-  EXPECT_INPUT_ERROR(write_dataset(tmp / "out", rooms, "bedroom", {0.0, 0.0}, 1, false), "no room falls in train or val");
-  EXPECT_INPUT_ERROR(write_dataset(tmp / "out", rooms, "bedroom", {1.0, 0.0}, 1, false), "not finite");
+  EXPECT_INPUT_ERROR(write_dataset(tmp / "out", rooms, "bedroom", {0.0, 0.0}, 1, false),
+                     "no room falls in train or val");
+  EXPECT_INPUT_ERROR(write_dataset(tmp / "out", rooms, "bedroom", {1.0, 0.0}, 1, false),
+                     "not finite");
   EXPECT_EQ(entries_in(tmp.path()), 0u);
 
   rooms = synthetic_rooms(3);
   rooms[2].scene_id = rooms[0].scene_id;
-  EXPECT_INPUT_ERROR(write_dataset(tmp / "out", rooms, "bedroom", {}, 1, false), "room 2: duplicate scene_id");
+  EXPECT_INPUT_ERROR(write_dataset(tmp / "out", rooms, "bedroom", {}, 1, false),
+                     "room 2: duplicate scene_id");
   rooms[2].scene_id = "has_underscore";
-  EXPECT_INPUT_ERROR(write_dataset(tmp / "out", rooms, "bedroom", {}, 1, false), "room 2: bad scene_id 'has_underscore'");
+  EXPECT_INPUT_ERROR(write_dataset(tmp / "out", rooms, "bedroom", {}, 1, false),
+                     "room 2: bad scene_id 'has_underscore'");
   EXPECT_INPUT_ERROR(write_dataset(tmp / "out", {}, "bedroom", {}, 1, false), "no rooms");
-  EXPECT_INPUT_ERROR(write_dataset(tmp / "out", synthetic_rooms(3), "kitchen", {}, 1, false), "unknown room type 'kitchen'");
-  EXPECT_INPUT_ERROR(write_dataset(tmp / "out", synthetic_rooms(3), "bedroom", {0.9, 0.2}, 1, false), "bad split fractions");
-  EXPECT_INPUT_ERROR(write_dataset(tmp / "out", synthetic_rooms(3), "bedroom", {}, 1, false, "a_b"), "bad basename");
+  EXPECT_INPUT_ERROR(write_dataset(tmp / "out", synthetic_rooms(3), "kitchen", {}, 1, false),
+                     "unknown room type 'kitchen'");
+  EXPECT_INPUT_ERROR(
+      write_dataset(tmp / "out", synthetic_rooms(3), "bedroom", {0.9, 0.2}, 1, false),
+      "bad split fractions");
+  EXPECT_INPUT_ERROR(write_dataset(tmp / "out", synthetic_rooms(3), "bedroom", {}, 1, false, "a_b"),
+                     "bad basename");
   EXPECT_EQ(entries_in(tmp.path()), 0u);
 
   write_dataset(tmp / "out", synthetic_rooms(3), "bedroom", {}, 1, false);
-  EXPECT_INPUT_ERROR(write_dataset(tmp / "out", synthetic_rooms(4), "bedroom", {}, 1, false), "already exists");
+  EXPECT_INPUT_ERROR(write_dataset(tmp / "out", synthetic_rooms(4), "bedroom", {}, 1, false),
+                     "already exists");
   write_dataset(tmp / "out", synthetic_rooms(4), "bedroom", {1.0, 0.0}, 1, true);
   EXPECT_EQ(Dataset::open(tmp / "out").size(), 4u);
 }
@@ -214,7 +237,8 @@ TEST(Dataset, LoadIsFast) {
   const auto t0 = std::chrono::steady_clock::now();
   const int n = 200;
   for (int i = 0; i < n; ++i) (void)d.load(static_cast<size_t>(i) % d.size());
-  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() / n;
+  const double ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() / n;
   RecordProperty("load_ms", std::to_string(ms));
   EXPECT_LT(ms, 20.0) << "Dataset::load took " << ms << " ms per room";
 }

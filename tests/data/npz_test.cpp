@@ -45,11 +45,15 @@ TEST(Npy, ReadsUnicodeStringsAsUtf8) {
 }
 
 TEST(Npy, RejectsUnsupportedArraysByName) {
-  EXPECT_INPUT_ERROR(parse_npy(read_file(fixture("fortran.npy")), "fortran.npy"), "fortran.npy: Fortran-order");
-  EXPECT_INPUT_ERROR(parse_npy(read_file(fixture("big_endian.npy")), "b.npy"), "dtype '>f4' is big-endian");
+  EXPECT_INPUT_ERROR(parse_npy(read_file(fixture("fortran.npy")), "fortran.npy"),
+                     "fortran.npy: Fortran-order");
+  EXPECT_INPUT_ERROR(parse_npy(read_file(fixture("big_endian.npy")), "b.npy"),
+                     "dtype '>f4' is big-endian");
   EXPECT_INPUT_ERROR(parse_npy(read_file(fixture("structured.npy")), "s.npy"), "structured dtypes");
-  EXPECT_INPUT_ERROR(parse_npy(read_file(fixture("object.npy")), "o.npy"), "dtype '|O' is not supported");
-  EXPECT_INPUT_ERROR(parse_npy(read_file(fixture("int16.npy")), "i.npy"), "dtype '<i2' is not supported");
+  EXPECT_INPUT_ERROR(parse_npy(read_file(fixture("object.npy")), "o.npy"),
+                     "dtype '|O' is not supported");
+  EXPECT_INPUT_ERROR(parse_npy(read_file(fixture("int16.npy")), "i.npy"),
+                     "dtype '<i2' is not supported");
 }
 
 TEST(Npy, RejectsCorruptHeaders) {
@@ -71,27 +75,42 @@ TEST(Npy, RejectsCorruptHeaders) {
   };
   EXPECT_INPUT_ERROR(parse_npy(with_header("{'descr': '<f4', 'shape': (1,), }\n"), "x"),
                      "lacks the key 'fortran_order'");
-  EXPECT_INPUT_ERROR(parse_npy(with_header("{'descr': '<f4', 'fortran_order': False, 'shape': (1,), 'x': 1}"), "x"),
-                     "unexpected key 'x'");
-  EXPECT_INPUT_ERROR(parse_npy(with_header("{'descr': '<f4', 'fortran_order': False, 'shape': (-1,)}"), "x"),
-                     "bad dimension");
-  EXPECT_INPUT_ERROR(parse_npy(with_header("{'descr': '<f4', 'fortran_order': False, 'shape': (99999999999, 99999999999)}"), "x"),
-                     "too large");
-  EXPECT_INPUT_ERROR(parse_npy(with_header("{'descr': '<f4', 'fortran_order': False, 'shape': (4000000000,)}"), "x"),
-                     "truncated array data");
-  EXPECT_INPUT_ERROR(parse_npy(with_header("{'descr': '<f4', 'fortran_order': False, 'shape': (1,"), "x"),
-                     "npy header");
-  EXPECT_INPUT_ERROR(parse_npy(with_header("{'descr': '<f4', 'fortran_order': 0, 'shape': ()}"), "x"),
-                     "fortran_order is not True/False");
-  EXPECT_INPUT_ERROR(parse_npy(with_header("{'descr': '|b1', 'fortran_order': False, 'shape': ()}\x07"), "x"),
-                     "npy header");
+  EXPECT_INPUT_ERROR(
+      parse_npy(with_header("{'descr': '<f4', 'fortran_order': False, 'shape': (1,), 'x': 1}"),
+                "x"),
+      "unexpected key 'x'");
+  EXPECT_INPUT_ERROR(
+      parse_npy(with_header("{'descr': '<f4', 'fortran_order': False, 'shape': (-1,)}"), "x"),
+      "bad dimension");
+  EXPECT_INPUT_ERROR(
+      parse_npy(
+          with_header(
+              "{'descr': '<f4', 'fortran_order': False, 'shape': (99999999999, 99999999999)}"),
+          "x"),
+      "too large");
+  EXPECT_INPUT_ERROR(
+      parse_npy(with_header("{'descr': '<f4', 'fortran_order': False, 'shape': (4000000000,)}"),
+                "x"),
+      "truncated array data");
+  EXPECT_INPUT_ERROR(
+      parse_npy(with_header("{'descr': '<f4', 'fortran_order': False, 'shape': (1,"), "x"),
+      "npy header");
+  EXPECT_INPUT_ERROR(
+      parse_npy(with_header("{'descr': '<f4', 'fortran_order': 0, 'shape': ()}"), "x"),
+      "fortran_order is not True/False");
+  EXPECT_INPUT_ERROR(
+      parse_npy(with_header("{'descr': '|b1', 'fortran_order': False, 'shape': ()}\x07"), "x"),
+      "npy header");
   // Spacing, double quotes and key order do not matter; a bool byte > 1 is corrupt.
-  const NpyArray ok = parse_npy(with_header("{ \"shape\" : ( 2 , ) ,\"fortran_order\":False,'descr':'|b1'}  \n") +
-                                    std::string("\x01\x00", 2),
-                                "x");
+  const NpyArray ok =
+      parse_npy(with_header("{ \"shape\" : ( 2 , ) ,\"fortran_order\":False,'descr':'|b1'}  \n") +
+                    std::string("\x01\x00", 2),
+                "x");
   EXPECT_EQ(ok.to_int("b"), (std::vector<int64_t>{1, 0}));
-  EXPECT_INPUT_ERROR(parse_npy(with_header("{'descr': '|b1', 'fortran_order': False, 'shape': (1,)}") + "\x05", "x"),
-                     "bool array holds the byte 5");
+  EXPECT_INPUT_ERROR(
+      parse_npy(with_header("{'descr': '|b1', 'fortran_order': False, 'shape': (1,)}") + "\x05",
+                "x"),
+      "bool array holds the byte 5");
 }
 
 void expect_all_dtypes(const Npz& z) {
@@ -102,7 +121,8 @@ void expect_all_dtypes(const Npz& z) {
   EXPECT_EQ(z.at("f8").to_double("f8"), (std::vector<double>{1.0, 2.0, 3.0, M_PI}));
   EXPECT_EQ(z.at("i4").dtype, DType::kI4);
   EXPECT_EQ(z.at("i4").to_int("i4"), (std::vector<int64_t>{-7, 0, 2147483647}));
-  EXPECT_EQ(z.at("i8").to_int("i8"), (std::vector<int64_t>{-(int64_t{1} << 40), 1, int64_t{1} << 62}));
+  EXPECT_EQ(z.at("i8").to_int("i8"),
+            (std::vector<int64_t>{-(int64_t{1} << 40), 1, int64_t{1} << 62}));
   EXPECT_EQ(z.at("u1").dtype, DType::kU1);
   EXPECT_EQ(z.at("u1").shape, (std::vector<int64_t>{2, 3}));
   EXPECT_EQ(z.at("u1").to_int("u1"), (std::vector<int64_t>{0, 51, 102, 153, 204, 255}));
@@ -129,8 +149,12 @@ void expect_all_dtypes(const Npz& z) {
   EXPECT_EQ(z.at("cube").to_int("x")[23], 23);
 }
 
-TEST(Npz, ReadsNumpySavez) { expect_all_dtypes(read_npz(fixture("all_dtypes_stored.npz"))); }
-TEST(Npz, ReadsNumpySavezCompressed) { expect_all_dtypes(read_npz(fixture("all_dtypes_deflated.npz"))); }
+TEST(Npz, ReadsNumpySavez) {
+  expect_all_dtypes(read_npz(fixture("all_dtypes_stored.npz")));
+}
+TEST(Npz, ReadsNumpySavezCompressed) {
+  expect_all_dtypes(read_npz(fixture("all_dtypes_deflated.npz")));
+}
 
 TEST(Npz, ReadsPositionalNames) {
   const Npz z = read_npz(fixture("positional.npz"));
@@ -320,7 +344,8 @@ TEST(Npz, CapCountsEveryEntryOfTheFile) {
   const std::string b = testing::zero_bomb_npz(others, "z", {500000});
   NpzLimits limits;
   limits.max_total_bytes = 1000000;  // each entry fits, both do not
-  EXPECT_INPUT_ERROR(parse_npz(b, "f.npz", limits), "f.npz: z.npy: the arrays inflate to more than the 1000000");
+  EXPECT_INPUT_ERROR(parse_npz(b, "f.npz", limits),
+                     "f.npz: z.npy: the arrays inflate to more than the 1000000");
   limits.max_total_bytes = 1200000;
   EXPECT_EQ(parse_npz(b, "f.npz", limits).at("z").data, std::vector<uint8_t>(500000, 0));
 }

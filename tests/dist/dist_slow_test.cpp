@@ -40,7 +40,8 @@ Child spawn(const std::string& cmd, const fs::path& log) {
   const char* argv[] = {"sh", "-c", full.c_str(), nullptr};
   Child c;
   c.log = log;
-  EXPECT_EQ(posix_spawnp(&c.pid, "sh", nullptr, nullptr, const_cast<char* const*>(argv), environ), 0);
+  EXPECT_EQ(posix_spawnp(&c.pid, "sh", nullptr, nullptr, const_cast<char* const*>(argv), environ),
+            0);
   return c;
 }
 
@@ -87,21 +88,23 @@ class DistTrain : public ::testing::Test {
     fs::remove_all(root_, ec);
   }
   // `cofs train` of one rank (world 1: no distributed variables).
-  std::string train_cmd(const std::string& out, int rank, int world, int64_t steps, const std::string& extra = "",
-                        int timeout_s = 60) {
+  std::string train_cmd(const std::string& out, int rank, int world, int64_t steps,
+                        const std::string& extra = "", int timeout_s = 60) {
     std::string env = "OMP_NUM_THREADS=1 ";
     if (world > 1) {
       env += "RANK=" + std::to_string(rank) + " WORLD_SIZE=" + std::to_string(world) +
              " MASTER_ADDR=127.0.0.1 MASTER_PORT=" + std::to_string(port_) + " ";
     }
-    return env + COFS_BINARY_DIR "/cofs --threads 1 train --config " + config_.string() + " --out " +
-           (root_ / out).string() + " --max-steps " + std::to_string(steps) + " --dist-timeout " + std::to_string(timeout_s) + " " + extra;
+    return env + COFS_BINARY_DIR "/cofs --threads 1 train --config " + config_.string() +
+           " --out " + (root_ / out).string() + " --max-steps " + std::to_string(steps) +
+           " --dist-timeout " + std::to_string(timeout_s) + " " + extra;
   }
   // Runs `world` ranks to the end; expects every exit code 0.
   void run(const std::string& out, int world, int64_t steps, const std::string& extra = "") {
     std::vector<Child> ranks;
     for (int r = 0; r < world; ++r) {
-      ranks.push_back(spawn(train_cmd(out, r, world, steps, extra), root_ / (out + ".rank" + std::to_string(r) + ".log")));
+      ranks.push_back(spawn(train_cmd(out, r, world, steps, extra),
+                            root_ / (out + ".rank" + std::to_string(r) + ".log")));
     }
     for (const auto& c : ranks) EXPECT_EQ(wait_for(c, 300), 0) << read_all(c.log);
     ++port_;  // a fresh port for the next rendezvous (the old one may linger in TIME_WAIT)
@@ -132,7 +135,8 @@ class DistTrain : public ::testing::Test {
     return std::sqrt(gap / moved);
   }
   int64_t step_of(const std::string& out) {
-    return nlohmann::json::parse(load_checkpoint(root_ / out / "last.pt", torch::kCPU).meta.train_state)["step"];
+    return nlohmann::json::parse(
+        load_checkpoint(root_ / out / "last.pt", torch::kCPU).meta.train_state)["step"];
   }
 
   fs::path data_, root_, config_;
@@ -155,16 +159,19 @@ TEST_F(DistTrain, TwoProcessesEndWithTheParametersOfOne) {
   double worst = 0;
   const double gap = relative_gap("one", "two", true, &worst, &where);
   const double transformer_gap = relative_gap("one", "two", false);
-  EXPECT_LT(gap, kTolerance) << "||one - two|| / ||one - start|| = " << gap << "; worst weight " << where << " by "
-                             << worst;
+  EXPECT_LT(gap, kTolerance) << "||one - two|| / ||one - start|| = " << gap << "; worst weight "
+                             << where << " by " << worst;
   EXPECT_LT(transformer_gap, kTransformerTolerance);
-  std::printf("two processes vs one after 30 steps: relative gap %.2e (%.2e without the ResNet), worst weight %s by "
-              "%.2e\n",
-              gap, transformer_gap, where.c_str(), worst);
+  std::printf(
+      "two processes vs one after 30 steps: relative gap %.2e (%.2e without the ResNet), worst "
+      "weight %s by "
+      "%.2e\n",
+      gap, transformer_gap, where.c_str(), worst);
   // Rank 0 alone wrote the run folder: log rows once each, validation reduced over both.
   const std::string log = read_all(root_ / "two" / "train_log.jsonl");
   const std::string one_log = read_all(root_ / "one" / "train_log.jsonl");
-  EXPECT_EQ(std::count(log.begin(), log.end(), '\n'), std::count(one_log.begin(), one_log.end(), '\n'));
+  EXPECT_EQ(std::count(log.begin(), log.end(), '\n'),
+            std::count(one_log.begin(), one_log.end(), '\n'));
   EXPECT_NE(read_all(root_ / "two.rank0.log").find("2 processes"), std::string::npos);
 }
 
@@ -215,7 +222,8 @@ TEST_F(DistTrain, SigintOnOneRankStopsBothWithACheckpoint) {
   Child r0 = spawn(train_cmd("stopped", 0, 2, 100000), root_ / "stopped.rank0.log");
   Child r1 = spawn(train_cmd("stopped", 1, 2, 100000), root_ / "stopped.rank1.log");
   const auto t0 = Clock::now();
-  while (!fs::exists(root_ / "stopped" / "last.pt") && std::chrono::duration<double>(Clock::now() - t0).count() < 120) {
+  while (!fs::exists(root_ / "stopped" / "last.pt") &&
+         std::chrono::duration<double>(Clock::now() - t0).count() < 120) {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
   ASSERT_TRUE(fs::exists(root_ / "stopped" / "last.pt")) << read_all(r0.log);

@@ -32,7 +32,10 @@ TEST(LaunchEnv, NoVariablesIsOneProcess) {
 }
 
 TEST(LaunchEnv, TorchrunVariables) {
-  const LaunchEnv e = env_of({{"RANK", "3"}, {"WORLD_SIZE", "4"}, {"LOCAL_RANK", "1"}, {"MASTER_ADDR", "10.0.0.7"},
+  const LaunchEnv e = env_of({{"RANK", "3"},
+                              {"WORLD_SIZE", "4"},
+                              {"LOCAL_RANK", "1"},
+                              {"MASTER_ADDR", "10.0.0.7"},
                               {"MASTER_PORT", "29611"}});
   EXPECT_TRUE(e.distributed());
   EXPECT_EQ(e.rank, 3);
@@ -44,7 +47,9 @@ TEST(LaunchEnv, TorchrunVariables) {
 }
 
 TEST(LaunchEnv, SlurmVariablesTakeTheMasterFromTheNodeList) {
-  const LaunchEnv e = env_of({{"SLURM_PROCID", "5"}, {"SLURM_NTASKS", "8"}, {"SLURM_LOCALID", "1"},
+  const LaunchEnv e = env_of({{"SLURM_PROCID", "5"},
+                              {"SLURM_NTASKS", "8"},
+                              {"SLURM_LOCALID", "1"},
                               {"SLURM_JOB_NODELIST", "gpu[007-010],cpu3"}});
   EXPECT_EQ(e.source, "slurm");
   EXPECT_EQ(e.rank, 5);
@@ -53,8 +58,11 @@ TEST(LaunchEnv, SlurmVariablesTakeTheMasterFromTheNodeList) {
   EXPECT_EQ(e.master_addr, "gpu007");
   EXPECT_EQ(e.master_port, 29500);
   // MASTER_ADDR / MASTER_PORT win over the node list.
-  const LaunchEnv o = env_of({{"SLURM_PROCID", "0"}, {"SLURM_NTASKS", "2"}, {"SLURM_NODELIST", "n[1-2]"},
-                              {"MASTER_ADDR", "head"}, {"MASTER_PORT", "4000"}});
+  const LaunchEnv o = env_of({{"SLURM_PROCID", "0"},
+                              {"SLURM_NTASKS", "2"},
+                              {"SLURM_NODELIST", "n[1-2]"},
+                              {"MASTER_ADDR", "head"},
+                              {"MASTER_PORT", "4000"}});
   EXPECT_EQ(o.master_addr, "head");
   EXPECT_EQ(o.master_port, 4000);
 }
@@ -68,11 +76,14 @@ TEST(LaunchEnv, MalformedVariablesNameTheVariable) {
     }
     return std::string("no error");
   };
-  EXPECT_NE(message({{"WORLD_SIZE", "two"}, {"RANK", "0"}}).find("WORLD_SIZE='two'"), std::string::npos);
-  EXPECT_NE(message({{"WORLD_SIZE", "2"}, {"RANK", "2"}}).find("RANK='2' is not an integer in [0, 1]"),
+  EXPECT_NE(message({{"WORLD_SIZE", "two"}, {"RANK", "0"}}).find("WORLD_SIZE='two'"),
             std::string::npos);
+  EXPECT_NE(
+      message({{"WORLD_SIZE", "2"}, {"RANK", "2"}}).find("RANK='2' is not an integer in [0, 1]"),
+      std::string::npos);
   EXPECT_NE(message({{"WORLD_SIZE", "2"}}).find("RANK is not"), std::string::npos);
-  EXPECT_NE(message({{"WORLD_SIZE", "2"}, {"RANK", "1"}, {"MASTER_PORT", "70000"}}).find("MASTER_PORT='70000'"),
+  EXPECT_NE(message({{"WORLD_SIZE", "2"}, {"RANK", "1"}, {"MASTER_PORT", "70000"}})
+                .find("MASTER_PORT='70000'"),
             std::string::npos);
   EXPECT_NE(message({{"SLURM_PROCID", "0"}, {"SLURM_NTASKS", "2"}, {"SLURM_JOB_NODELIST", "n[1-"}})
                 .find("Slurm node list 'n[1-' is malformed"),

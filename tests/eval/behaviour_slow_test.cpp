@@ -67,15 +67,16 @@ Layout wardrobe_room(bool west) {
 // test (400 rooms, yaw 8 bins, the rest 1) at 2000 steps: class 0.963, tx 0.805, tz 0.744,
 // yaw 0.795 on session 2's machine, but class 0.940 and yaw 0.609 on session 3's (the
 // data files were identical; a likely cause is OpenBLAS picking its kernels per CPU, whose
-// rounding a tiny model's trajectory amplifies; not bisected). At 3000 steps (session 3): class 0.953, tx 0.893, tz 0.926,
-// yaw 0.986. The class bound is 0.9: the test is about the yaw head's collapse (0.18).
+// rounding a tiny model's trajectory amplifies; not bisected). At 3000 steps (session 3): class
+// 0.953, tx 0.893, tz 0.926, yaw 0.986. The class bound is 0.9: the test is about the yaw head's
+// collapse (0.18).
 TEST(Behaviour, TrainedModelCopiesShownLayouts) {
   LoadedModel m = train_tiny("behaviour_copy", 400, 3000, 8.0);
   const auto held_out = synth_rooms(room_type("bedroom"), 4242, 40);
   const CopyStats c = copy_test(m, held_out, 3.0, torch::kCPU);
   std::printf("copy test: %lld objects, class %.3f, tx %.3f tz %.3f sx %.3f sz %.3f yaw %.3f\n",
-              static_cast<long long>(c.objects), c.class_rate(), c.value_rate(0), c.value_rate(2), c.value_rate(3),
-              c.value_rate(5), c.value_rate(6));
+              static_cast<long long>(c.objects), c.class_rate(), c.value_rate(0), c.value_rate(2),
+              c.value_rate(3), c.value_rate(5), c.value_rate(6));
   EXPECT_GE(c.class_rate(), 0.9);
   EXPECT_GE(c.value_rate(6), 0.6) << "yaw not copied: the yaw head collapsed";
   EXPECT_GE(c.min_value_rate(), 0.6);
@@ -90,7 +91,8 @@ TEST(Behaviour, DISABLED_YawDependsOnPosition) {
   const auto west = yaw_distribution(m, wardrobe_room(true), 0, torch::kCPU);
   const auto east = yaw_distribution(m, wardrobe_room(false), 0, torch::kCPU);
   const double tv = total_variation(west, east);
-  std::printf("yaw distribution, wardrobe at the west vs the east wall: total variation %.3f\n", tv);
+  std::printf("yaw distribution, wardrobe at the west vs the east wall: total variation %.3f\n",
+              tv);
   EXPECT_GE(tv, 0.5) << "the yaw does not depend on the wardrobe's position";
 }
 

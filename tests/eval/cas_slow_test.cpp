@@ -32,7 +32,8 @@ TEST(CasSlow, SeparatesGroundTruthFromShuffledPositions) {
   o.repeats = 1;
   o.quiet = true;
   const CasResult r = classification_accuracy(real_train, real_test, shuffled, o);
-  std::cout << "accuracy " << r.accuracy.mean << ", last-epoch BCE " << r.last_epoch_loss << ", " << r.seconds << " s\n";
+  std::cout << "accuracy " << r.accuracy.mean << ", last-epoch BCE " << r.last_epoch_loss << ", "
+            << r.seconds << " s\n";
   EXPECT_EQ(r.train_per_class, 60);
   EXPECT_EQ(r.test_per_class, 60);
   EXPECT_GE(r.accuracy.mean, 0.75) << "last-epoch BCE " << r.last_epoch_loss;

@@ -168,8 +168,11 @@ TEST(Cas, ShufflePositionsMovesEveryObjectAndKeepsTheRest) {
 // torchvision's alexnet feature shapes, keyed as its state dict.
 c10::Dict<std::string, at::Tensor> alexnet_features_dict(bool wrong_shape = false) {
   c10::Dict<std::string, at::Tensor> d;
-  const std::vector<std::pair<int, std::vector<int64_t>>> convs = {
-      {0, {64, 3, 11, 11}}, {3, {192, 64, 5, 5}}, {6, {384, 192, 3, 3}}, {8, {256, 384, 3, 3}}, {10, {256, 256, 3, 3}}};
+  const std::vector<std::pair<int, std::vector<int64_t>>> convs = {{0, {64, 3, 11, 11}},
+                                                                   {3, {192, 64, 5, 5}},
+                                                                   {6, {384, 192, 3, 3}},
+                                                                   {8, {256, 384, 3, 3}},
+                                                                   {10, {256, 256, 3, 3}}};
   for (const auto& [i, shape] : convs) {
     auto s = shape;
     if (wrong_shape && i == 3) s[1] = 32;

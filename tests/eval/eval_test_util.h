@@ -15,7 +15,8 @@ class TempDir {
  public:
   TempDir() {
     std::random_device rd;
-    path_ = std::filesystem::temp_directory_path() / ("cofs-eval-test-" + std::to_string(rd()) + std::to_string(rd()));
+    path_ = std::filesystem::temp_directory_path() /
+            ("cofs-eval-test-" + std::to_string(rd()) + std::to_string(rd()));
     std::filesystem::create_directories(path_);
   }
   ~TempDir() {
@@ -33,7 +34,8 @@ class TempDir {
 // (N, 3, H, W) 0..255 -> (N, F): mean over pixels, then @ w with w[c][j] = c + 1 + j.
 inline void save_mean_feature_net(const std::filesystem::path& path, int64_t features) {
   torch::jit::Module m("MeanFeatures");
-  auto w = torch::arange(features, torch::kFloat32).unsqueeze(0) + torch::arange(1, 4, torch::kFloat32).unsqueeze(1);
+  auto w = torch::arange(features, torch::kFloat32).unsqueeze(0) +
+           torch::arange(1, 4, torch::kFloat32).unsqueeze(1);
   m.register_parameter("w", w, false);
   m.define("def forward(self, x):\n    return torch.matmul(torch.mean(x, dim=[2, 3]), self.w)\n");
   m.save(path.string());

@@ -2,9 +2,9 @@
 // TorchScript feature networks built here in C++ (a custom one, an Inception-shaped one
 // with a `layers` submodule, and broken ones).
 #include <gtest/gtest.h>
-#include <nlohmann/json.hpp>
 #include <torch/script.h>
 #include <torch/torch.h>
+#include <nlohmann/json.hpp>
 
 #include <filesystem>
 
@@ -19,7 +19,8 @@ namespace {
 namespace fs = std::filesystem;
 
 TEST(Resize, MatchesPilBicubicFloatResize) {
-  const auto ref = nlohmann::json::parse(read_file(std::string(COFS_FIXTURES) + "/eval/reference.json"))["resize"];
+  const auto ref = nlohmann::json::parse(
+      read_file(std::string(COFS_FIXTURES) + "/eval/reference.json"))["resize"];
   Image img;
   img.width = ref["w"];
   img.height = ref["h"];
@@ -29,7 +30,8 @@ TEST(Resize, MatchesPilBicubicFloatResize) {
     const auto out = resize_bicubic_pil(img, r["w"], r["h"]);
     ASSERT_EQ(out.size(), r["planar"].size()) << which;
     double worst = 0;
-    for (size_t i = 0; i < out.size(); ++i) worst = std::max(worst, std::fabs(out[i] - r["planar"][i].get<double>()));
+    for (size_t i = 0; i < out.size(); ++i)
+      worst = std::max(worst, std::fabs(out[i] - r["planar"][i].get<double>()));
     EXPECT_LT(worst, 2e-3) << which;
   }
   // A constant image stays constant (normalised weights).
@@ -48,7 +50,8 @@ std::vector<Image> colour_images() {
     im.width = 20;
     im.height = 12;
     im.rgb.resize(20 * 12 * 3);
-    for (size_t p = 0; p < im.rgb.size(); ++p) im.rgb[p] = static_cast<uint8_t>((p % 3 == 0 ? 40 * i : 10 + i) % 256);
+    for (size_t p = 0; p < im.rgb.size(); ++p)
+      im.rgb[p] = static_cast<uint8_t>((p % 3 == 0 ? 40 * i : 10 + i) % 256);
     imgs.push_back(std::move(im));
   }
   return imgs;
@@ -67,8 +70,9 @@ TEST(FeatureNet, CustomTorchScriptModule) {
   ASSERT_EQ(f.cols, 4);
   // The net: per-channel means (0..255) times a fixed (3, 4) matrix w[c][j] = c + 1 + j.
   for (int i = 0; i < 5; ++i) {
-    const double r = (40.0 * i) , g = 10.0 + i, b = 10.0 + i;
-    for (int j = 0; j < 4; ++j) EXPECT_NEAR(f.row(i)[j], r * (1 + j) + g * (2 + j) + b * (3 + j), 1e-2);
+    const double r = (40.0 * i), g = 10.0 + i, b = 10.0 + i;
+    for (int j = 0; j < 4; ++j)
+      EXPECT_NEAR(f.row(i)[j], r * (1 + j) + g * (2 + j) + b * (3 + j), 1e-2);
   }
 }
 

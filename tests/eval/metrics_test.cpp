@@ -33,7 +33,8 @@ FeatureMatrix matrix(const nlohmann::json& rows) {
 TEST(CategoryKl, HandComputedHistograms) {
   const double e = 1e-6;
   // gt = (0.5, 0.25, 0.25), gen = (0.25, 0.25, 0.5)
-  const double expected = 0.5 * std::log((0.5 + e) / (0.25 + e)) + 0.25 * std::log((0.25 + e) / (0.5 + e));
+  const double expected =
+      0.5 * std::log((0.5 + e) / (0.25 + e)) + 0.25 * std::log((0.25 + e) / (0.5 + e));
   EXPECT_NEAR(category_kl({2, 1, 1}, {1, 1, 2}), expected, 1e-12);
   EXPECT_NEAR(category_kl({2, 1, 1}, {1, 1, 2}), 0.25 * std::log(2.0), 1e-5);
   // Counts are normalised: scaling changes nothing; KL(p || p) = 0.
@@ -141,19 +142,20 @@ TEST(Physical, CollisionAndOutOfBoundaryRatesOnConstructedLayouts) {
   l1.room_type = "bedroom";
   l1.floor = floor;
   l1.objects = {
-      box("double_bed", -1, 0.3f, -1, 0.5f, 0.3f, 0.5f),       // [-1.5, -0.5]^2
-      box("nightstand", -0.2f, 0.3f, -1, 0.5f, 0.3f, 0.5f),    // overlaps the bed by 0.2 m^2
-      box("pendant_lamp", -1, 2.5f, -1, 0.3f, 0.2f, 0.3f),     // above the bed: ignored
-      box("wardrobe", 2.0f, 1, 1, 0.2f, 1, 0.3f),              // 0.2 m outside
-      box("chair", 1.0f, 0.4f, -1.8f, 0.2f, 0.4f, 0.25f),      // 0.05 m outside: within the margin
-      box("stool", 0.5f, 0.2f, 1.0f, 0.2f, 0.2f, 0.2f),        // overlaps the table by 0.02 m^2 only
+      box("double_bed", -1, 0.3f, -1, 0.5f, 0.3f, 0.5f),     // [-1.5, -0.5]^2
+      box("nightstand", -0.2f, 0.3f, -1, 0.5f, 0.3f, 0.5f),  // overlaps the bed by 0.2 m^2
+      box("pendant_lamp", -1, 2.5f, -1, 0.3f, 0.2f, 0.3f),   // above the bed: ignored
+      box("wardrobe", 2.0f, 1, 1, 0.2f, 1, 0.3f),            // 0.2 m outside
+      box("chair", 1.0f, 0.4f, -1.8f, 0.2f, 0.4f, 0.25f),    // 0.05 m outside: within the margin
+      box("stool", 0.5f, 0.2f, 1.0f, 0.2f, 0.2f, 0.2f),      // overlaps the table by 0.02 m^2 only
       box("table", 0.85f, 0.4f, 1.0f, 0.2f, 0.4f, 0.2f),
   };
   Layout l2;
   l2.room_type = "bedroom";
   l2.floor = floor;
-  l2.objects = {box("double_bed", 0, 0.3f, 0, 0.8f, 0.3f, 1.0f),
-                box("ceiling_lamp", 2.5f, 2.6f, 0, 0.2f, 0.1f, 0.2f)};  // a lamp outside the room counts
+  l2.objects = {
+      box("double_bed", 0, 0.3f, 0, 0.8f, 0.3f, 1.0f),
+      box("ceiling_lamp", 2.5f, 2.6f, 0, 0.2f, 0.1f, 0.2f)};  // a lamp outside the room counts
   const PhysicalStats s = physical_stats({l1, l2});
   EXPECT_EQ(s.scenes, 2);
   EXPECT_EQ(s.objects, 9);
@@ -185,8 +187,8 @@ TEST(Physical, OrientationOfWallObjects) {
   Layout l;
   l.floor = floor;
   l.objects = {
-      box("wardrobe", 0, 1, -1.7f, 1, 1, 0.3f),    // back to z = -2, front +z (yaw 0)
-      box("wardrobe", 0, 1, 1.7f, 1, 1, 0.3f),     // the same yaw at z = +2: facing the wall
+      box("wardrobe", 0, 1, -1.7f, 1, 1, 0.3f),         // back to z = -2, front +z (yaw 0)
+      box("wardrobe", 0, 1, 1.7f, 1, 1, 0.3f),          // the same yaw at z = +2: facing the wall
       box("nightstand", 1, 0.3f, 1, 0.2f, 0.3f, 0.2f),  // not a wall object
   };
   l.objects[1].yaw = 0.0f;

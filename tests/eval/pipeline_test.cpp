@@ -150,7 +150,8 @@ TEST(Pipeline, ShardsMergeIntoTheUnshardedReport) {
   const auto b = nlohmann::json::parse(read_file(m.out / "report.json"));
   const auto& sa = a["systems"][0];
   const auto& sb = b["systems"][0];
-  for (const char* k : {"class_histogram", "kl", "physical", "rules", "fid", "kid", "objects", "guard"}) {
+  for (const char* k :
+       {"class_histogram", "kl", "physical", "rules", "fid", "kid", "objects", "guard"}) {
     EXPECT_EQ(sa[k], sb[k]) << k;
   }
   EXPECT_NEAR(sa["nll"]["per_token"].get<double>(), sb["nll"]["per_token"].get<double>(), 1e-9);
@@ -167,15 +168,19 @@ TEST(Pipeline, ShardsMergeIntoTheUnshardedReport) {
     }
     return std::string("no error");
   };
-  EXPECT_NE(merge_error({fx.dir.path() / "shard0"}, opts("x")).find("need shards 0..1 of 2 once each, got 0"),
+  EXPECT_NE(merge_error({fx.dir.path() / "shard0"}, opts("x"))
+                .find("need shards 0..1 of 2 once each, got 0"),
             std::string::npos);
-  EXPECT_NE(merge_error({fx.dir.path() / "shard0", fx.dir.path() / "shard0"}, opts("x")).find("once each"),
+  EXPECT_NE(merge_error({fx.dir.path() / "shard0", fx.dir.path() / "shard0"}, opts("x"))
+                .find("once each"),
             std::string::npos);
   EvalOptions other_seed = opts("x");
   other_seed.seed = 7;
-  EXPECT_NE(merge_error({fx.dir.path() / "shard0", fx.dir.path() / "shard1"}, other_seed).find("other options"),
+  EXPECT_NE(merge_error({fx.dir.path() / "shard0", fx.dir.path() / "shard1"}, other_seed)
+                .find("other options"),
             std::string::npos);
-  EXPECT_NE(merge_error({fx.dir.path() / "whole"}, opts("x")).find("not a shard folder"), std::string::npos);
+  EXPECT_NE(merge_error({fx.dir.path() / "whole"}, opts("x")).find("not a shard folder"),
+            std::string::npos);
   EvalOptions both = opts("x");
   both.shard = parse_shard("0/2");
   both.merge = {fx.dir.path() / "shard0"};
@@ -193,7 +198,8 @@ TEST(Pipeline, WithoutInceptionFidIsSkippedNotFaked) {
   EXPECT_TRUE(j["systems"][0]["fid"].is_null());
   EXPECT_TRUE(j["systems"][0]["cas"].is_null());
   EXPECT_TRUE(j["cas_sanity"].is_null());
-  EXPECT_NE(j["protocol"]["fid_skipped"].get<std::string>().find("inception-2015-12-05.pt"), std::string::npos);
+  EXPECT_NE(j["protocol"]["fid_skipped"].get<std::string>().find("inception-2015-12-05.pt"),
+            std::string::npos);
   const std::string md = read_file(o.out / "report.md");
   EXPECT_NE(md.find("FID/KID not computed"), std::string::npos);
   o.overwrite = true;

@@ -25,7 +25,8 @@ Layout small_layout() {
   Layout l;
   l.room_type = "bedroom";
   l.scene_id = "Test-1";
-  l.floor = FloorPlan::from_points({{-2, -2}, {2, -2}, {2, 1}, {0, 1}, {0, 2}, {-2, 2}}, {10.0f, 0.0f, -4.0f});
+  l.floor = FloorPlan::from_points({{-2, -2}, {2, -2}, {2, 1}, {0, 1}, {0, 2}, {-2, 2}},
+                                   {10.0f, 0.0f, -4.0f});
   l.objects.push_back({"double_bed", {-0.8f, 0.45f, -1.0f}, {0.8f, 0.45f, 1.0f}, 0.0f});
   l.objects.push_back({"nightstand", {1.2f, 0.25f, -1.6f}, {0.25f, 0.25f, 0.2f}, 0.7f});
   l.objects.push_back({"nightstand", {1.5f, 0.25f, 0.0f}, {0.25f, 0.25f, 0.2f}, -2.0f});
@@ -56,7 +57,8 @@ std::vector<float> floats(const tinygltf::Model& m, int accessor) {
   const auto& view = m.bufferViews.at(static_cast<size_t>(acc.bufferView));
   const auto& buf = m.buffers.at(static_cast<size_t>(view.buffer));
   std::vector<float> out(acc.count * 3);
-  std::memcpy(out.data(), buf.data.data() + view.byteOffset + acc.byteOffset, out.size() * sizeof(float));
+  std::memcpy(out.data(), buf.data.data() + view.byteOffset + acc.byteOffset,
+              out.size() * sizeof(float));
   return out;
 }
 
@@ -66,7 +68,8 @@ std::vector<uint32_t> indices(const tinygltf::Model& m, int accessor) {
   const auto& view = m.bufferViews.at(static_cast<size_t>(acc.bufferView));
   const auto& buf = m.buffers.at(static_cast<size_t>(view.buffer));
   std::vector<uint32_t> out(acc.count);
-  std::memcpy(out.data(), buf.data.data() + view.byteOffset + acc.byteOffset, out.size() * sizeof(uint32_t));
+  std::memcpy(out.data(), buf.data.data() + view.byteOffset + acc.byteOffset,
+              out.size() * sizeof(uint32_t));
   return out;
 }
 
@@ -84,7 +87,7 @@ TEST(Gltf, LoadsBackWithNodesMaterialsAndExtras) {
   write_glb(l, dir / "a.glb");
   const tinygltf::Model m = load(dir / "a.glb");
   EXPECT_EQ(m.nodes.size(), l.objects.size() + 2);  // objects, floor, root
-  EXPECT_EQ(m.materials.size(), 4u);                 // floor + 3 classes
+  EXPECT_EQ(m.materials.size(), 4u);                // floor + 3 classes
   EXPECT_EQ(m.meshes.size(), l.objects.size() + 1);
   ASSERT_EQ(m.scenes.size(), 1u);
   ASSERT_EQ(m.scenes[0].nodes.size(), 1u);
@@ -95,7 +98,8 @@ TEST(Gltf, LoadsBackWithNodesMaterialsAndExtras) {
   EXPECT_EQ(m.scenes[0].extras.Get("floor_centroid").Get(0).GetNumberAsDouble(), 10.0);
   std::set<std::string> names;
   for (const auto& n : m.nodes) names.insert(n.name);
-  for (const char* want : {"floor", "0_double_bed", "1_nightstand", "2_nightstand", "3_ceiling_lamp"}) {
+  for (const char* want :
+       {"floor", "0_double_bed", "1_nightstand", "2_nightstand", "3_ceiling_lamp"}) {
     EXPECT_TRUE(names.count(want)) << want;
   }
   EXPECT_EQ(node_named(m, "2_nightstand").extras.Get("class").Get<std::string>(), "nightstand");
@@ -143,7 +147,8 @@ TEST(Gltf, BoxVerticesMatchTheFootprint) {
     // And every footprint corner is used.
     for (const auto& c : f) {
       bool found = false;
-      for (size_t v = 0; v < 24 && !found; ++v) found = std::hypot(c.x - pos[v * 3], c.z - pos[v * 3 + 2]) < 1e-5;
+      for (size_t v = 0; v < 24 && !found; ++v)
+        found = std::hypot(c.x - pos[v * 3], c.z - pos[v * 3 + 2]) < 1e-5;
       EXPECT_TRUE(found);
     }
     // Triangles wind counter-clockwise seen from outside: the geometric normal agrees
@@ -152,8 +157,10 @@ TEST(Gltf, BoxVerticesMatchTheFootprint) {
       const float* a = &pos[idx[t * 3] * 3];
       const float* b = &pos[idx[t * 3 + 1] * 3];
       const float* c = &pos[idx[t * 3 + 2] * 3];
-      const double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, w[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
-      const double n[3] = {u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0]};
+      const double u[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]},
+                   w[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+      const double n[3] = {u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2],
+                           u[0] * w[1] - u[1] * w[0]};
       const float* sn = &nrm[idx[t * 3] * 3];
       EXPECT_GT(n[0] * sn[0] + n[1] * sn[1] + n[2] * sn[2], 0.0);
       const double out[3] = {a[0] - o.position.x, a[1] - o.position.y, a[2] - o.position.z};

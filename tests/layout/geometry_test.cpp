@@ -134,8 +134,8 @@ TEST(FloorPlanTest, FromTrianglesOfConcatenatedMeshesWithDuplicateVertices) {
   ASSERT_EQ(p.polygons.size(), 1u);
   EXPECT_NEAR(p.area(), 3.0, 1e-9);
   EXPECT_EQ(p.polygons[0].outer.size(), 6u);
-  EXPECT_TRUE(p.contains({-0.5, 0.5}));   // centred frame
-  EXPECT_FALSE(p.contains({0.5, 0.5}));   // the missing corner
+  EXPECT_TRUE(p.contains({-0.5, 0.5}));  // centred frame
+  EXPECT_FALSE(p.contains({0.5, 0.5}));  // the missing corner
 }
 
 TEST(FloorPlanTest, FromTrianglesKeepsHolesAndOverlapsFallBackToUnion) {
@@ -167,9 +167,12 @@ TEST(Geometry, RayDistanceToBoundary) {
 TEST(Geometry, BackFacesNearestWall) {
   // A 4 x 3 room; a wardrobe (2 m wide, 0.6 m deep) against the wall z = -1.5.
   const FloorPlan f = FloorPlan::from_points({{-2, -1.5}, {2, -1.5}, {2, 1.5}, {-2, 1.5}});
-  EXPECT_TRUE(back_faces_nearest_wall(box(0, -1.2, 1.0, 0.3, 0.0, "wardrobe"), f));       // faces +z, into the room
-  EXPECT_FALSE(back_faces_nearest_wall(box(0, -1.2, 1.0, 0.3, kPi, "wardrobe"), f));      // faces the wall
-  EXPECT_FALSE(back_faces_nearest_wall(box(0, -1.2, 0.3, 1.0, kPi / 2, "wardrobe"), f));  // side to the wall
+  EXPECT_TRUE(back_faces_nearest_wall(box(0, -1.2, 1.0, 0.3, 0.0, "wardrobe"),
+                                      f));  // faces +z, into the room
+  EXPECT_FALSE(
+      back_faces_nearest_wall(box(0, -1.2, 1.0, 0.3, kPi, "wardrobe"), f));  // faces the wall
+  EXPECT_FALSE(
+      back_faces_nearest_wall(box(0, -1.2, 0.3, 1.0, kPi / 2, "wardrobe"), f));  // side to the wall
   // A bed in a corner: head against x = -2 (front +x), a side against z = -1.5 too.
   EXPECT_TRUE(back_faces_nearest_wall(box(-1.0, -0.7, 0.8, 1.0, kPi / 2, "double_bed"), f));
   EXPECT_FALSE(back_faces_nearest_wall(box(-1.0, -0.7, 0.8, 1.0, -kPi / 2, "double_bed"), f));

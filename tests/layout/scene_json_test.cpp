@@ -92,7 +92,9 @@ TEST(SceneJson, RoundTripIsExact) {
   }
   // The pretty form keeps one object per line.
   const std::string pretty = scene_to_json(a);
-  EXPECT_NE(pretty.find("\n    {\"class\": \"double_bed\", \"position\": [0, 0.45, -0.4]"), std::string::npos) << pretty;
+  EXPECT_NE(pretty.find("\n    {\"class\": \"double_bed\", \"position\": [0, 0.45, -0.4]"),
+            std::string::npos)
+      << pretty;
   EXPECT_EQ(scene_to_json(a, -1).find('\n'), std::string::npos);
 }
 
@@ -151,7 +153,8 @@ TEST(SceneJson, OptionalFieldsAndWrappedYaw) {
   j["objects"][0]["yaw"] = 2 * M_PI + 0.25;
   j["objects"][1]["x_note"] = "unknown keys are ignored";
   j["room_type"] = "living";  // ATISS spelling
-  j["objects"] = json::parse(R"([{"class": "coffee_table", "position": [0, 0.2, 0], "half_size": [0.5, 0.2, 0.3], "yaw": 7.0}])");
+  j["objects"] = json::parse(
+      R"([{"class": "coffee_table", "position": [0, 0.2, 0], "half_size": [0.5, 0.2, 0.3], "yaw": 7.0}])");
   const Layout l = scene_from_json(j.dump(), "opt.json");
   EXPECT_EQ(l.room_type, "livingroom");
   EXPECT_EQ(l.scene_id, "");
@@ -180,7 +183,8 @@ TEST(SceneJson, FilesAreWrittenAtomically) {
   Layout bad = a;
   bad.objects[0].position.y = std::nanf("");
   EXPECT_THROW(write_scene_json(dir / "c.json", bad), InputError);
-  EXPECT_EQ(std::distance(fs::directory_iterator(dir), fs::directory_iterator{}), 2);  // a.json, file.txt
+  EXPECT_EQ(std::distance(fs::directory_iterator(dir), fs::directory_iterator{}),
+            2);  // a.json, file.txt
   try {
     read_scene_json(dir / "missing.json");
     FAIL() << "no error";
@@ -202,7 +206,8 @@ void expect_error(const std::string& text, const std::string& message, const std
   } catch (const InputError& e) {
     const std::string what = e.what();
     EXPECT_EQ(what.rfind("scene.json: ", 0), 0u) << name << ": " << what;
-    EXPECT_NE(what.find(message), std::string::npos) << name << ": got \"" << what << "\", want \"" << message << "\"";
+    EXPECT_NE(what.find(message), std::string::npos)
+        << name << ": got \"" << what << "\", want \"" << message << "\"";
   } catch (const std::exception& e) {
     ADD_FAILURE() << name << ": not an InputError: " << e.what();
   }
@@ -212,57 +217,74 @@ TEST(SceneJson, EveryBadInputNamesTheField) {
   const std::vector<BadCase> cases = {
       {"negative size", [](json& j) { j["objects"][1]["half_size"][1] = -0.2; },
        "scene.json: objects[1].half_size[1]: must be > 0, got -0.2"},
-      {"zero size", [](json& j) { j["objects"][0]["half_size"][0] = 0; }, "objects[0].half_size[0]: must be > 0, got 0"},
+      {"zero size", [](json& j) { j["objects"][0]["half_size"][0] = 0; },
+       "objects[0].half_size[0]: must be > 0, got 0"},
       {"size underflows float", [](json& j) { j["objects"][0]["half_size"][2] = 1e-50; },
        "objects[0].half_size[2]: must be > 0, got 1e-50"},
-      {"size huge", [](json& j) { j["objects"][0]["half_size"][2] = 5e3; }, "objects[0].half_size[2]: must be within"},
+      {"size huge", [](json& j) { j["objects"][0]["half_size"][2] = 5e3; },
+       "objects[0].half_size[2]: must be within"},
       {"string number", [](json& j) { j["objects"][0]["position"][2] = "0.5"; },
        "objects[0].position[2]: must be a number, got string \"0.5\""},
       {"null number", [](json& j) { j["objects"][0]["position"][0] = nullptr; },
        "objects[0].position[0]: must be a number, got null"},
-      {"bool number", [](json& j) { j["objects"][0]["yaw"] = true; }, "objects[0].yaw: must be a number, got boolean"},
-      {"huge number", [](json& j) { j["objects"][0]["position"][0] = 1e300; }, "objects[0].position[0]: must be within"},
-      {"position not array", [](json& j) { j["objects"][0]["position"] = 3; }, "objects[0].position: must be an array"},
+      {"bool number", [](json& j) { j["objects"][0]["yaw"] = true; },
+       "objects[0].yaw: must be a number, got boolean"},
+      {"huge number", [](json& j) { j["objects"][0]["position"][0] = 1e300; },
+       "objects[0].position[0]: must be within"},
+      {"position not array", [](json& j) { j["objects"][0]["position"] = 3; },
+       "objects[0].position: must be an array"},
       {"position short", [](json& j) { j["objects"][0]["position"].erase(2); },
        "objects[0].position: must have at least 3 elements, got 2"},
       {"position long", [](json& j) { j["objects"][0]["position"].push_back(1); },
        "objects[0].position: must have at most 3 elements, got 4"},
       {"missing yaw", [](json& j) { j["objects"][1].erase("yaw"); }, "objects[1].yaw: missing"},
-      {"missing class", [](json& j) { j["objects"][0].erase("class"); }, "objects[0].class: missing"},
-      {"missing half_size", [](json& j) { j["objects"][0].erase("half_size"); }, "objects[0].half_size: missing"},
+      {"missing class", [](json& j) { j["objects"][0].erase("class"); },
+       "objects[0].class: missing"},
+      {"missing half_size", [](json& j) { j["objects"][0].erase("half_size"); },
+       "objects[0].half_size: missing"},
       {"unknown class", [](json& j) { j["objects"][1]["class"] = "toilet"; },
        "objects[1].class: unknown class 'toilet' for room type bedroom"},
       {"class of another room type", [](json& j) { j["objects"][1]["class"] = "dining_table"; },
        "objects[1].class: unknown class 'dining_table'"},
-      {"class not string", [](json& j) { j["objects"][0]["class"] = 5; }, "objects[0].class: must be a string, got number 5"},
-      {"object not object", [](json& j) { j["objects"][1] = 7; }, "objects[1]: must be an object, got number 7"},
-      {"objects not array", [](json& j) { j["objects"] = json::object(); }, "objects: must be an array, got object"},
+      {"class not string", [](json& j) { j["objects"][0]["class"] = 5; },
+       "objects[0].class: must be a string, got number 5"},
+      {"object not object", [](json& j) { j["objects"][1] = 7; },
+       "objects[1]: must be an object, got number 7"},
+      {"objects not array", [](json& j) { j["objects"] = json::object(); },
+       "objects: must be an array, got object"},
       {"missing objects", [](json& j) { j.erase("objects"); }, "objects: missing"},
-      {"unknown room type", [](json& j) { j["room_type"] = "kitchen"; }, "room_type: unknown room type 'kitchen'"},
-      {"room type not string", [](json& j) { j["room_type"] = json::array(); }, "room_type: must be a string, got array"},
+      {"unknown room type", [](json& j) { j["room_type"] = "kitchen"; },
+       "room_type: unknown room type 'kitchen'"},
+      {"room type not string", [](json& j) { j["room_type"] = json::array(); },
+       "room_type: must be a string, got array"},
       {"missing room type", [](json& j) { j.erase("room_type"); }, "room_type: missing"},
       {"bad version", [](json& j) { j["version"] = 2; }, "version: unsupported version 2"},
       {"version as string", [](json& j) { j["version"] = "1"; }, "version: must be the integer 1"},
       {"version as float", [](json& j) { j["version"] = 1.5; }, "version: must be the integer 1"},
       {"missing version", [](json& j) { j.erase("version"); }, "version: missing"},
-      {"bad format", [](json& j) { j["format"] = "atiss"; }, "format: must be \"cofs-scene\", got \"atiss\""},
+      {"bad format", [](json& j) { j["format"] = "atiss"; },
+       "format: must be \"cofs-scene\", got \"atiss\""},
       {"missing format", [](json& j) { j.erase("format"); }, "format: missing"},
       {"bad units", [](json& j) { j["units"] = "cm"; }, "units: must be \"m\""},
       {"bad up", [](json& j) { j["up"] = "+z"; }, "up: must be \"+y\""},
       {"scene id not string", [](json& j) { j["scene_id"] = 12; }, "scene_id: must be a string"},
       {"missing floor", [](json& j) { j.erase("floor"); }, "floor: missing"},
       {"floor not object", [](json& j) { j["floor"] = json::array(); }, "floor: must be an object"},
-      {"missing polygons", [](json& j) { j["floor"].erase("polygons"); }, "floor.polygons: missing"},
+      {"missing polygons", [](json& j) { j["floor"].erase("polygons"); },
+       "floor.polygons: missing"},
       {"no polygons", [](json& j) { j["floor"]["polygons"] = json::array(); },
        "floor.polygons: must have at least 1 elements, got 0"},
       {"self-intersecting floor",
        [](json& j) { j["floor"]["polygons"][0] = json::parse("[[-2,-2],[2,1],[2,-2],[-2,2]]"); },
        "floor.polygons[0]: polygon is self-intersecting"},
-      {"two-point polygon", [](json& j) { j["floor"]["polygons"][0] = json::parse("[[0,0],[1,1]]"); },
+      {"two-point polygon",
+       [](json& j) { j["floor"]["polygons"][0] = json::parse("[[0,0],[1,1]]"); },
        "floor.polygons[0]: must have at least 3 elements, got 2"},
-      {"zero-area polygon", [](json& j) { j["floor"]["polygons"][0] = json::parse("[[0,0],[1,1],[2,2]]"); },
+      {"zero-area polygon",
+       [](json& j) { j["floor"]["polygons"][0] = json::parse("[[0,0],[1,1],[2,2]]"); },
        "floor.polygons[0]: polygon has zero area"},
-      {"point with three coords", [](json& j) { j["floor"]["polygons"][0][1] = json::parse("[2,-1.5,0]"); },
+      {"point with three coords",
+       [](json& j) { j["floor"]["polygons"][0][1] = json::parse("[2,-1.5,0]"); },
        "floor.polygons[0][1]: must have at most 2 elements, got 3"},
       {"point coordinate string", [](json& j) { j["floor"]["polygons"][0][2][1] = "x"; },
        "floor.polygons[0][2][1]: must be a number"},
@@ -279,7 +301,11 @@ TEST(SceneJson, EveryBadInputNamesTheField) {
       {"overlapping polygons",
        [](json& j) { j["floor"]["polygons"].push_back(json::parse("[[0,0],[3,0],[3,3],[0,3]]")); },
        "floor.polygons: polygons must not overlap"},
-      {"document not object", [](json& j) { j = json::array({1, 2}); }, "the document must be a JSON object, got array"},
+      {"document not object",
+       [](json& j) {
+         j = json::array({1, 2});
+       },
+       "the document must be a JSON object, got array"},
   };
   for (const auto& c : cases) {
     json j = json::parse(kBase);
@@ -293,8 +319,8 @@ TEST(SceneJson, BadTextNamesTheProblem) {
   expect_error("{\"format\": ", "not valid JSON", "truncated");
   expect_error("{} trailing", "not valid JSON", "trailing");
   expect_error("{\"a\": \"\xff\"}", "not valid JSON", "invalid UTF-8");
-  expect_error(std::string(20, '[') + std::string(20, ']'),
-               "the document must be a JSON object", "nested");
+  expect_error(std::string(20, '[') + std::string(20, ']'), "the document must be a JSON object",
+               "nested");
   // Out-of-range number literals.
   std::string text = kBase;
   text.replace(text.find("[0, 0.45, -0.4]"), 15, "[1e400, 0.45, -0.4]");
@@ -303,7 +329,8 @@ TEST(SceneJson, BadTextNamesTheProblem) {
     ADD_FAILURE() << "1e400 accepted";
   } catch (const InputError& e) {
     const std::string what = e.what();
-    EXPECT_NE(what.find("not valid JSON: number overflow parsing '1e400'"), std::string::npos) << what;
+    EXPECT_NE(what.find("not valid JSON: number overflow parsing '1e400'"), std::string::npos)
+        << what;
   }
   // Deep nesting must not overflow the stack.
   std::string deep = "{\"format\": " + std::string(100000, '[') + std::string(100000, ']') + "}";

@@ -42,7 +42,8 @@ ModelMeta tiny_meta() {
 }
 
 fs::path tmp(const std::string& name) {
-  return fs::temp_directory_path() / ("cofs_ckpt_" + name + "_" + std::to_string(::getpid()) + ".pt");
+  return fs::temp_directory_path() /
+         ("cofs_ckpt_" + name + "_" + std::to_string(::getpid()) + ".pt");
 }
 
 TEST(Checkpoint, RoundTripKeepsTensorsAndMeta) {
@@ -86,7 +87,8 @@ TEST(Checkpoint, BadFilesAreClearErrors) {
   expect_error(bytes.substr(0, bytes.size() / 2), "not a readable cofs checkpoint");  // truncated
   expect_error("garbage that is not a zip archive", "not a readable cofs checkpoint");
   std::string flipped = bytes;
-  for (size_t i = 200; i < flipped.size(); i += 97) flipped[i] = static_cast<char>(flipped[i] ^ 0x5a);
+  for (size_t i = 200; i < flipped.size(); i += 97)
+    flipped[i] = static_cast<char>(flipped[i] ^ 0x5a);
   write_file_atomic(p, flipped);
   EXPECT_THROW(load_checkpoint(p, torch::kCPU), InputError);
   // A torch archive without our metadata.
@@ -110,7 +112,9 @@ std::string load_error(const fs::path& p) {
   return "";
 }
 
-fs::path shipped(const std::string& room) { return fs::path(COFS_SOURCE_DIR) / "models" / (room + ".pt"); }
+fs::path shipped(const std::string& room) {
+  return fs::path(COFS_SOURCE_DIR) / "models" / (room + ".pt");
+}
 
 // Issue 13: LibTorch's zip reader skips CRCs, so 4 KB overwritten in the middle of
 // models/bedroom.pt, or one flipped bit, loaded silently and changed the layouts.
@@ -122,14 +126,17 @@ TEST(Checkpoint, OverwrittenBlockOrFlippedBitIsAnError) {
   for (size_t i = b.size() / 2; i < b.size() / 2 + 4096; ++i) b[i] = static_cast<char>(rng());
   write_file_atomic(p, b);
   std::string what = load_error(p);
-  EXPECT_NE(what.find(p.string() + ": not a readable cofs checkpoint: archive/data/"), std::string::npos) << what;
+  EXPECT_NE(what.find(p.string() + ": not a readable cofs checkpoint: archive/data/"),
+            std::string::npos)
+      << what;
   EXPECT_NE(what.find("CRC-32 mismatch"), std::string::npos) << what;
   for (const size_t at : {bytes.size() / 2, bytes.size() / 3, size_t{300}}) {
     b = bytes;
     b[at] = static_cast<char>(b[at] ^ 0x10);
     write_file_atomic(p, b);
     what = load_error(p);
-    EXPECT_NE(what.find(p.string() + ": not a readable cofs checkpoint"), std::string::npos) << at << ": " << what;
+    EXPECT_NE(what.find(p.string() + ": not a readable cofs checkpoint"), std::string::npos)
+        << at << ": " << what;
   }
   fs::remove(p);
 }
@@ -186,8 +193,10 @@ TEST(Checkpoint, NonFiniteOptimizerStateIsAnErrorOnResume) {
     load_optimizer_state(p, again);
     ADD_FAILURE() << "no InputError";
   } catch (const InputError& e) {
-    EXPECT_EQ(std::string(e.what()), p.string() + ": optimizer state holds 1 NaN or infinite values: a corrupt "
-                                                  "checkpoint or a diverged training run");
+    EXPECT_EQ(std::string(e.what()),
+              p.string() +
+                  ": optimizer state holds 1 NaN or infinite values: a corrupt "
+                  "checkpoint or a diverged training run");
   }
   fs::remove(p);
 }
@@ -195,7 +204,8 @@ TEST(Checkpoint, NonFiniteOptimizerStateIsAnErrorOnResume) {
 TEST(Checkpoint, IncompatibleMetaIsAClearError) {
   ModelMeta meta = tiny_meta();
   std::string j = meta.to_json();
-  EXPECT_THROW(ModelMeta::from_json(j.replace(j.find("\"format_version\":1"), 18, "\"format_version\":9"), "x.pt"),
+  EXPECT_THROW(ModelMeta::from_json(
+                   j.replace(j.find("\"format_version\":1"), 18, "\"format_version\":9"), "x.pt"),
                InputError);
   meta.object_types.pop_back();  // 20 names for a 21-class model
   EXPECT_THROW(ModelMeta::from_json(meta.to_json(), "x.pt"), InputError);

@@ -35,25 +35,31 @@ ModelConfig cache_config(bool norm_first, int decoder_layers) {
 ModelInput random_input(const ModelConfig& c, int64_t b, int64_t k, uint64_t seed) {
   torch::manual_seed(seed);
   ModelInput in;
-  in.floor = (torch::rand({b, 1, c.mask_size, c.mask_size}) > 0.3).to(torch::kFloat);  // (B, 1, m, m)
-  in.seq_cls = torch::randint(0, c.n_classes, {b, k}, torch::kLong);                   // (B, K)
-  in.seq_val = torch::rand({b, k, 7}) * 2 - 1;                                          // (B, K, 7)
-  in.cond_cls = torch::where(torch::rand({b, k}) < 0.5, in.seq_cls, torch::full_like(in.seq_cls, c.mask_token()));
+  in.floor =
+      (torch::rand({b, 1, c.mask_size, c.mask_size}) > 0.3).to(torch::kFloat);  // (B, 1, m, m)
+  in.seq_cls = torch::randint(0, c.n_classes, {b, k}, torch::kLong);            // (B, K)
+  in.seq_val = torch::rand({b, k, 7}) * 2 - 1;                                  // (B, K, 7)
+  in.cond_cls = torch::where(torch::rand({b, k}) < 0.5, in.seq_cls,
+                             torch::full_like(in.seq_cls, c.mask_token()));
   in.cond_val = in.seq_val.clone();
-  in.cond_masked = torch::rand({b, k, 7}) < 0.5;                                        // (B, K, 7)
+  in.cond_masked = torch::rand({b, k, 7}) < 0.5;  // (B, K, 7)
   in.n_objects = torch::full({b}, k, torch::kLong);
   return in;
 }
 
-double max_diff(const torch::Tensor& a, const torch::Tensor& b) { return (a - b).abs().max().item<double>(); }
+double max_diff(const torch::Tensor& a, const torch::Tensor& b) {
+  return (a - b).abs().max().item<double>();
+}
 
 // Decoder state, class logits and the three mixture heads at position t: cached (with the
 // sampler's step heads) vs decode() (with the teacher-forcing heads).
 void expect_same_at(CofsModel& m, const torch::Tensor& cached_h, const torch::Tensor& memory,
-                    const torch::Tensor& memory_mask, const ModelInput& in, int64_t t, const std::string& what) {
+                    const torch::Tensor& memory_mask, const ModelInput& in, int64_t t,
+                    const std::string& what) {
   auto ref = m->decode(memory, memory_mask, in.seq_cls, in.seq_val, t + 1).select(1, t);  // (B, D)
   EXPECT_LT(max_diff(cached_h, ref), 1e-5) << what << " position " << t;
-  EXPECT_LT(max_diff(m->class_logits_step(cached_h), m->class_logits(ref)), 1e-5) << what << " logits at " << t;
+  EXPECT_LT(max_diff(m->class_logits_step(cached_h), m->class_logits(ref)), 1e-5)
+      << what << " logits at " << t;
   for (int attr : {0, 3, 6}) {
     EXPECT_LT(max_diff(m->mixture_params_step(cached_h, attr), m->mixture_params(ref, attr)), 1e-5)
         << what << " mixture " << attr << " at " << t;
@@ -68,8 +74,8 @@ void run_all_modes(bool norm_first, int layers, int64_t b) {
   CofsModel m(c);
   m->eval();
   const int64_t k = 4, s = k * kTokensPerObject + 1;
-  const std::string what = std::string(norm_first ? "pre-norm" : "post-norm") + ", " + std::to_string(layers) +
-                           " layers, batch " + std::to_string(b);
+  const std::string what = std::string(norm_first ? "pre-norm" : "post-norm") + ", " +
+                           std::to_string(layers) + " layers, batch " + std::to_string(b);
   const ModelInput in = random_input(c, b, k, 11);
   auto [memory, memory_mask] = m->encode(in);
 
@@ -78,7 +84,8 @@ void run_all_modes(bool norm_first, int layers, int64_t b) {
     DecoderCache cache;
     m->set_memory(cache, memory, memory_mask);
     for (int64_t t = 0; t < s; ++t) {
-      expect_same_at(m, m->decode_step(cache, in.seq_cls, in.seq_val, t), memory, memory_mask, in, t, what + ", once");
+      expect_same_at(m, m->decode_step(cache, in.seq_cls, in.seq_val, t), memory, memory_mask, in,
+                     t, what + ", once");
     }
   }
   // Positions skipped (fed several at once), as when tokens are fixed.
@@ -86,7 +93,8 @@ void run_all_modes(bool norm_first, int layers, int64_t b) {
     DecoderCache cache;
     m->set_memory(cache, memory, memory_mask);
     for (int64_t t : {2, 3, 9, 10, 11, 20, 32}) {
-      expect_same_at(m, m->decode_step(cache, in.seq_cls, in.seq_val, t), memory, memory_mask, in, t, what + ", jumps");
+      expect_same_at(m, m->decode_step(cache, in.seq_cls, in.seq_val, t), memory, memory_mask, in,
+                     t, what + ", jumps");
     }
   }
   // A new memory at every step (refresh token) or at every object start (refresh object).
@@ -117,13 +125,15 @@ void run_all_modes(bool norm_first, int layers, int64_t b) {
     sub.seq_val = in.seq_val.index_select(0, rows).clone();
     auto sub_mem = memory.index_select(0, rows), sub_mask = memory_mask.index_select(0, rows);
     for (int64_t t = 12; t < 22; ++t) {
-      expect_same_at(m, m->decode_step(cache, sub.seq_cls, sub.seq_val, t), sub_mem, sub_mask, sub, t, what + ", rows dropped");
+      expect_same_at(m, m->decode_step(cache, sub.seq_cls, sub.seq_val, t), sub_mem, sub_mask, sub,
+                     t, what + ", rows dropped");
     }
     sub.seq_cls.select(1, 2).fill_(1);
     sub.seq_val.select(1, 2).mul_(-0.5);
     cache.truncate(2 * kTokensPerObject + 1);
     for (int64_t t = 2 * kTokensPerObject + 1; t < s; ++t) {
-      expect_same_at(m, m->decode_step(cache, sub.seq_cls, sub.seq_val, t), sub_mem, sub_mask, sub, t, what + ", truncated");
+      expect_same_at(m, m->decode_step(cache, sub.seq_cls, sub.seq_val, t), sub_mem, sub_mask, sub,
+                     t, what + ", truncated");
     }
   }
 }
@@ -163,11 +173,15 @@ TEST(DecoderCache, DecoderInputsMatchDecode) {
   m->eval();
   const ModelInput in = random_input(c, 2, 3, 4);
   const int64_t s = 3 * kTokensPerObject + 1, d = c.d_model;
-  auto tok = m->embed_tokens(in.seq_cls, in.seq_val, torch::Tensor()).reshape({2, 3 * kTokensPerObject, d});
+  auto tok = m->embed_tokens(in.seq_cls, in.seq_val, torch::Tensor())
+                 .reshape({2, 3 * kTokensPerObject, d});
   auto sos = m->class_embedding->weight[c.sos_token()].view({1, 1, d}).expand({2, 1, d});
-  auto all = torch::cat({sos, tok.narrow(1, 0, s - 1)}, 1) + m->position_embedding->weight.narrow(0, 0, s).unsqueeze(0);
-  for (auto [a, e] : {std::pair<int64_t, int64_t>{0, 1}, {0, s}, {1, 2}, {5, 17}, {8, 9}, {9, 10}, {16, s}}) {
-    EXPECT_TRUE(torch::equal(m->decoder_inputs(in.seq_cls, in.seq_val, a, e), all.narrow(1, a, e - a)))
+  auto all = torch::cat({sos, tok.narrow(1, 0, s - 1)}, 1) +
+             m->position_embedding->weight.narrow(0, 0, s).unsqueeze(0);
+  for (auto [a, e] :
+       {std::pair<int64_t, int64_t>{0, 1}, {0, s}, {1, 2}, {5, 17}, {8, 9}, {9, 10}, {16, s}}) {
+    EXPECT_TRUE(
+        torch::equal(m->decoder_inputs(in.seq_cls, in.seq_val, a, e), all.narrow(1, a, e - a)))
         << "positions [" << a << ", " << e << ")";
   }
 }

@@ -72,8 +72,7 @@ TEST(CofsModel, ShapesOfEveryStage) {
   EXPECT_EQ(out.mix_params.sizes(), torch::IntArrayRef({b, k, 7, 3 * c.n_mixtures}));
   auto nll = m->token_nll(out, in);
   EXPECT_TRUE(torch::isfinite(nll.sum()).item<bool>());
-  EXPECT_EQ(nll.count().item<int64_t>(),
-            (in.n_objects.sum().item<int64_t>() * 8 + b));
+  EXPECT_EQ(nll.count().item<int64_t>(), (in.n_objects.sum().item<int64_t>() * 8 + b));
 }
 
 TEST(CofsModel, DecoderIsCausalAndPrefixConsistent) {
@@ -102,7 +101,7 @@ TEST(CofsModel, YawHeadReceivesThePositionTokens) {
   in.seq_val.requires_grad_(true);
   in.cond_val = in.seq_val.detach();
   ModelOutput out = m->forward(in);
-  auto yaw = out.mix_params.select(1, 0).select(1, 6);  // (B, 3M)
+  auto yaw = out.mix_params.select(1, 0).select(1, 6);           // (B, 3M)
   auto g = torch::autograd::grad({yaw.sum()}, {in.seq_val})[0];  // (B, K, 7)
   const double g_tx = g.select(1, 0).select(1, 0).abs().sum().item<double>();
   const double g_tz = g.select(1, 0).select(1, 2).abs().sum().item<double>();
@@ -129,7 +128,8 @@ TEST(CofsModel, PaddingObjectsDoNotChangeValidOutputs) {
   in2.cond_val.index_put_({0, 3}, 0.7);
   auto b = m->forward(in2);
   // Object slots 0, 1 and the end position 2 only see valid tokens.
-  EXPECT_TRUE(torch::allclose(a.cls_logits.narrow(1, 0, 3), b.cls_logits.narrow(1, 0, 3), 1e-4, 1e-5));
+  EXPECT_TRUE(
+      torch::allclose(a.cls_logits.narrow(1, 0, 3), b.cls_logits.narrow(1, 0, 3), 1e-4, 1e-5));
 }
 
 TEST(ModelConfigTest, JsonRoundTripAndValidation) {
@@ -201,9 +201,9 @@ TEST(Mixture, BinProbabilitiesSumToOneAndMatchNll) {
 TEST(Mixture, SamplesStayInRangeAndFollowTheMode) {
   auto params = torch::zeros({1000, 30});
   params.narrow(1, 0, 10).fill_(-10.0);
-  params.index_put_({torch::indexing::Slice(), 3}, 10.0);     // component 3 dominates
-  params.index_put_({torch::indexing::Slice(), 13}, 0.4);     // its mean
-  params.narrow(1, 20, 10).fill_(-4.0);                        // small scales
+  params.index_put_({torch::indexing::Slice(), 3}, 10.0);  // component 3 dominates
+  params.index_put_({torch::indexing::Slice(), 13}, 0.4);  // its mean
+  params.narrow(1, 20, 10).fill_(-4.0);                    // small scales
   auto gen = at::detail::createCPUGenerator(7);
   auto s = mixture_sample(params, 1.0, gen);
   EXPECT_LE(s.max().item<float>(), 1.0f);

@@ -61,7 +61,8 @@ TEST(FloorMask, LShapePixelCountMatchesArea) {
   const float side = 3.1f;
   const int n = 256;
   const double px = 2.0 * side / n;
-  const FloorPlan f = FloorPlan::from_points({{-2.5, -2.5}, {2.5, -2.5}, {2.5, 0.0}, {0.3, 0.0}, {0.3, 2.7}, {-2.5, 2.7}});
+  const FloorPlan f = FloorPlan::from_points(
+      {{-2.5, -2.5}, {2.5, -2.5}, {2.5, 0.0}, {0.3, 0.0}, {0.3, 2.7}, {-2.5, 2.7}});
   const auto m = rasterize_floor_mask(f, side, n);
   const double expect = f.area() / (px * px);
   const double perimeter = 5.0 + 2.5 + 2.2 + 2.7 + 2.8 + 5.2;
@@ -162,8 +163,8 @@ void expect_pil(const std::string& name, int in, int out) {
   for (size_t i = 0; i < got.size(); ++i) {
     const float expect = static_cast<float>(want[i]) / 255.0f;
     if (got[i] != expect && bad++ < 5) {
-      ADD_FAILURE() << name << " " << in << "->" << out << " pixel " << i << ": got " << got[i] * 255.0f
-                    << ", PIL " << int(want[i]);
+      ADD_FAILURE() << name << " " << in << "->" << out << " pixel " << i << ": got "
+                    << got[i] * 255.0f << ", PIL " << int(want[i]);
     }
   }
   EXPECT_EQ(bad, 0);
@@ -195,15 +196,20 @@ std::vector<uint8_t> reference_resize(const std::vector<uint8_t>& src, int in, i
       ww += w.back();
     }
     xmin[static_cast<size_t>(xx)] = lo;
-    for (double v : w) k[static_cast<size_t>(xx)].push_back(static_cast<int32_t>(0.5 + (ww != 0.0 ? v / ww : v) * (1 << bits)));
+    for (double v : w)
+      k[static_cast<size_t>(xx)].push_back(
+          static_cast<int32_t>(0.5 + (ww != 0.0 ? v / ww : v) * (1 << bits)));
   }
-  auto clip = [&](int64_t v) { return static_cast<uint8_t>(v <= 0 ? 0 : v >= (int64_t{255} << bits) ? 255 : v >> bits); };
+  auto clip = [&](int64_t v) {
+    return static_cast<uint8_t>(v <= 0 ? 0 : v >= (int64_t{255} << bits) ? 255 : v >> bits);
+  };
   std::vector<uint8_t> tmp(static_cast<size_t>(in * out)), res(static_cast<size_t>(out * out));
   for (int y = 0; y < in; ++y) {
     for (int xx = 0; xx < out; ++xx) {
       int64_t ss = 1 << (bits - 1);
       const auto& kx = k[static_cast<size_t>(xx)];
-      for (size_t t = 0; t < kx.size(); ++t) ss += src[static_cast<size_t>(y * in + xmin[static_cast<size_t>(xx)]) + t] * int64_t{kx[t]};
+      for (size_t t = 0; t < kx.size(); ++t)
+        ss += src[static_cast<size_t>(y * in + xmin[static_cast<size_t>(xx)]) + t] * int64_t{kx[t]};
       tmp[static_cast<size_t>(y * out + xx)] = clip(ss);
     }
   }
@@ -212,7 +218,9 @@ std::vector<uint8_t> reference_resize(const std::vector<uint8_t>& src, int in, i
       int64_t ss = 1 << (bits - 1);
       const auto& ky = k[static_cast<size_t>(yy)];
       for (size_t t = 0; t < ky.size(); ++t) {
-        ss += tmp[static_cast<size_t>((xmin[static_cast<size_t>(yy)] + static_cast<int>(t)) * out + xx)] * int64_t{ky[t]};
+        ss += tmp[static_cast<size_t>((xmin[static_cast<size_t>(yy)] + static_cast<int>(t)) * out +
+                                      xx)] *
+              int64_t{ky[t]};
       }
       res[static_cast<size_t>(yy * out + xx)] = clip(ss);
     }
@@ -222,7 +230,8 @@ std::vector<uint8_t> reference_resize(const std::vector<uint8_t>& src, int in, i
 
 TEST(ResizeMask, FastPathEqualsTheReferenceOnRandomShapes) {
   std::mt19937 rng(3);
-  const int sizes[][2] = {{256, 64}, {256, 100}, {37, 64}, {100, 7}, {300, 64}, {64, 1}, {50, 200}, {9, 4}};
+  const int sizes[][2] = {{256, 64}, {256, 100}, {37, 64},  {100, 7},
+                          {300, 64}, {64, 1},    {50, 200}, {9, 4}};
   for (const auto& sz : sizes) {
     const int in = sz[0], out = sz[1];
     for (int trial = 0; trial < 6; ++trial) {
@@ -246,7 +255,8 @@ TEST(ResizeMask, FastPathEqualsTheReferenceOnRandomShapes) {
       const auto got = resize_mask(m, in, out);
       const auto want = reference_resize(m, in, out);
       for (size_t i = 0; i < want.size(); ++i) {
-        ASSERT_EQ(got[i], static_cast<float>(want[i]) / 255.0f) << in << "->" << out << " trial " << trial << " at " << i;
+        ASSERT_EQ(got[i], static_cast<float>(want[i]) / 255.0f)
+            << in << "->" << out << " trial " << trial << " at " << i;
       }
     }
   }
@@ -259,7 +269,8 @@ TEST(ResizeMask, FullFloorStaysOne) {
 }
 
 TEST(FloorMaskInput, SpeedPerCall) {
-  const FloorPlan f = FloorPlan::from_points({{-2.5, -2.5}, {2.5, -2.5}, {2.5, 0.0}, {0.3, 0.0}, {0.3, 2.7}, {-2.5, 2.7}});
+  const FloorPlan f = FloorPlan::from_points(
+      {{-2.5, -2.5}, {2.5, -2.5}, {2.5, 0.0}, {0.3, 0.0}, {0.3, 2.7}, {-2.5, 2.7}});
   const int iters = 2000;
   double checksum = 0.0;
   const auto t0 = std::chrono::steady_clock::now();
@@ -268,7 +279,8 @@ TEST(FloorMaskInput, SpeedPerCall) {
     checksum += v[32 * 64 + 32];
   }
   const double us =
-      std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count() / iters;
+      std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count() /
+      iters;
   std::printf("floor_mask_input (rotate + rasterise 256 + resize 64): %.1f us/call\n", us);
   RecordProperty("floor_mask_input_us", std::to_string(us));
   EXPECT_GT(checksum, 0.0);

@@ -21,7 +21,9 @@
 
 // cairo 1.16's toy text API keeps a few fontconfig patterns for the life of the process
 // (1 KB, the same after 1 or 100 renders); LeakSanitizer would report them at exit.
-extern "C" const char* __lsan_default_suppressions() { return "leak:libfontconfig.so\n"; }
+extern "C" const char* __lsan_default_suppressions() {
+  return "leak:libfontconfig.so\n";
+}
 
 namespace cofs {
 namespace {
@@ -44,12 +46,14 @@ Rgb pixel_at(const Image& img, double x, double z, double side) {
   const int n = img.height;
   const int c = static_cast<int>((x + side) / (2 * side) * n);
   const int r = static_cast<int>((z + side) / (2 * side) * n);
-  const size_t i = (static_cast<size_t>(r) * static_cast<size_t>(img.width) + static_cast<size_t>(c)) * 3;
+  const size_t i =
+      (static_cast<size_t>(r) * static_cast<size_t>(img.width) + static_cast<size_t>(c)) * 3;
   return {img.rgb[i], img.rgb[i + 1], img.rgb[i + 2]};
 }
 
 Rgb pixel(const Image& img, int c, int r) {
-  const size_t i = (static_cast<size_t>(r) * static_cast<size_t>(img.width) + static_cast<size_t>(c)) * 3;
+  const size_t i =
+      (static_cast<size_t>(r) * static_cast<size_t>(img.width) + static_cast<size_t>(c)) * 3;
   return {img.rgb[i], img.rgb[i + 1], img.rgb[i + 2]};
 }
 
@@ -70,7 +74,7 @@ TEST(Render, SizeAndColoursAtKnownPixels) {
   const double side = room_type("bedroom").room_side;
   EXPECT_EQ(pixel_at(img, 1.0, 1.0, side), class_color("double_bed"));
   EXPECT_EQ(pixel_at(img, -1.0, -1.0, side), class_color("wardrobe"));
-  EXPECT_EQ(pixel(img, 3, 3), (Rgb{247, 247, 245}));            // background
+  EXPECT_EQ(pixel(img, 3, 3), (Rgb{247, 247, 245}));                // background
   EXPECT_EQ(pixel_at(img, -1.3, 1.3, side), (Rgb{234, 227, 214}));  // floor
 }
 
@@ -110,7 +114,8 @@ TEST(Render, FidStyle) {
 TEST(Render, CeilingLampIsTranslucentAndDrawnLast) {
   Layout l = small_layout();
   // A lamp listed first, over the bed: it must not hide it.
-  l.objects.insert(l.objects.begin(), Object{"ceiling_lamp", {1.0f, 2.6f, 1.0f}, {0.3f, 0.1f, 0.3f}, 0.0f});
+  l.objects.insert(l.objects.begin(),
+                   Object{"ceiling_lamp", {1.0f, 2.6f, 1.0f}, {0.3f, 0.1f, 0.3f}, 0.0f});
   RenderOptions o;
   o.size = 256;
   const Image img = render_image(l, o);
@@ -171,7 +176,8 @@ TEST(Render, PngIsWrittenAndDecodesToTheSamePixels) {
       uint32_t p;
       std::memcpy(&p, data + r * stride + c * 4, 4);
       const Rgb want = pixel(img, c, r);
-      mismatches += (((p >> 16) & 255) != want[0]) || (((p >> 8) & 255) != want[1]) || ((p & 255) != want[2]);
+      mismatches +=
+          (((p >> 16) & 255) != want[0]) || (((p >> 8) & 255) != want[1]) || ((p & 255) != want[2]);
     }
   }
   cairo_surface_destroy(s);

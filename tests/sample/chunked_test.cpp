@@ -127,13 +127,15 @@ TEST_F(ChunkedTest, ShardsAreDisjointAndTogetherTheWholeRun) {
   ASSERT_EQ(whole.indices.size(), reqs.size());
   std::vector<int> seen(reqs.size(), 0);
   for (int i = 0; i < 2; ++i) {
-    const ChunkedSample part = sample_in_chunks(sampler, reqs, cfg, 8, {}, parse_shard(std::to_string(i) + "/2"));
+    const ChunkedSample part =
+        sample_in_chunks(sampler, reqs, cfg, 8, {}, parse_shard(std::to_string(i) + "/2"));
     ASSERT_EQ(part.layouts.size(), part.indices.size());
     for (size_t j = 0; j < part.layouts.size(); ++j) {
       const auto idx = static_cast<size_t>(part.indices[j]);
       EXPECT_EQ(static_cast<int>(idx / 8 % 2), i);  // chunk idx / 8 belongs to shard i
       ++seen[idx];
-      EXPECT_EQ(scene_to_json(part.layouts[j]), scene_to_json(whole.layouts[idx])) << "request " << idx;
+      EXPECT_EQ(scene_to_json(part.layouts[j]), scene_to_json(whole.layouts[idx]))
+          << "request " << idx;
     }
   }
   EXPECT_EQ(std::count(seen.begin(), seen.end(), 1), static_cast<long>(reqs.size()));

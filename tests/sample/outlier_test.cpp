@@ -1,18 +1,19 @@
 // Outlier detection with the shipped bedroom model (paper, "Outlier Detection"): in 50
-// held-out synthetic bedrooms (seed 12345; the model was trained on seed 1), one object is displaced (a nightstand moved into the middle
-// of the room, or a bed pushed through a wall, alternately), and the displaced object
-// must be the lowest-scoring object (Sampler::object_scores) in at least 80% of them.
-// A missing model is a failure, not a skip: the shipped model is part of the product.
+// held-out synthetic bedrooms (seed 12345; the model was trained on seed 1), one object is
+// displaced (a nightstand moved into the middle of the room, or a bed pushed through a wall,
+// alternately), and the displaced object must be the lowest-scoring object (Sampler::object_scores)
+// in at least 80% of them. A missing model is a failure, not a skip: the shipped model is part of
+// the product.
 #include <gtest/gtest.h>
 
 #include <chrono>
 #include <filesystem>
 
-#include "layout/room_type.h"
-#include "synth/synth.h"
 #include "layout/geometry.h"
+#include "layout/room_type.h"
 #include "sample/sampler.h"
 #include "sample_test_util.h"
+#include "synth/synth.h"
 
 namespace cofs {
 namespace {
@@ -61,7 +62,8 @@ TEST(OutlierTest, DisplacedObjectIsTheTopRankedOutlierIn80PercentOf50TestRooms) 
   const auto t0 = std::chrono::steady_clock::now();
   for (uint64_t r = 0; r < 500 && cases < 50; ++r) {
     Layout l = synth_room(rt, 12345, r);
-    if (l.objects.size() < 3 || static_cast<int>(l.objects.size()) > m.meta.config.max_objects) continue;
+    if (l.objects.size() < 3 || static_cast<int>(l.objects.size()) > m.meta.config.max_objects)
+      continue;
     // Alternate the two displacements; fall back to the other when the room lacks one.
     int night = -1, bed = -1;
     for (size_t i = 0; i < l.objects.size(); ++i) {
@@ -86,7 +88,9 @@ TEST(OutlierTest, DisplacedObjectIsTheTopRankedOutlierIn80PercentOf50TestRooms) 
     const auto scores = sampler.object_scores(l);
     int rank = 0;
     for (const auto& s : scores) {
-      if (s.index != target && s.log_likelihood < scores[static_cast<size_t>(target)].log_likelihood) ++rank;
+      if (s.index != target &&
+          s.log_likelihood < scores[static_cast<size_t>(target)].log_likelihood)
+        ++rank;
     }
     ++cases;
     rank_sum += rank;
@@ -94,13 +98,14 @@ TEST(OutlierTest, DisplacedObjectIsTheTopRankedOutlierIn80PercentOf50TestRooms) 
     (nightstand ? night_cases : bed_cases) += 1;
     (nightstand ? night_hits : bed_hits) += rank == 0;
   }
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   ASSERT_EQ(cases, 50) << "not enough test rooms with a nightstand or a bed";
   const double rate = static_cast<double>(hits) / cases;
-  std::cout << "outliers (" << model_path << "): displaced object ranked lowest in " << hits << "/" << cases << " rooms ("
-            << 100.0 * rate << " %); nightstand to the middle " << night_hits << "/" << night_cases
-            << ", bed through a wall " << bed_hits << "/" << bed_cases << "; mean rank " << rank_sum / cases << "; "
-            << seconds << " s\n";
+  std::cout << "outliers (" << model_path << "): displaced object ranked lowest in " << hits << "/"
+            << cases << " rooms (" << 100.0 * rate << " %); nightstand to the middle " << night_hits
+            << "/" << night_cases << ", bed through a wall " << bed_hits << "/" << bed_cases
+            << "; mean rank " << rank_sum / cases << "; " << seconds << " s\n";
   EXPECT_GE(rate, 0.8);
 }
 

@@ -27,7 +27,8 @@ LoadedModel deeper_tiny_model(bool norm_first) {
   return m;
 }
 
-void expect_same_layouts(const std::vector<Layout>& a, const std::vector<Layout>& b, const std::string& what) {
+void expect_same_layouts(const std::vector<Layout>& a, const std::vector<Layout>& b,
+                         const std::string& what) {
   ASSERT_EQ(a.size(), b.size()) << what;
   for (size_t i = 0; i < a.size(); ++i) {
     ASSERT_EQ(a[i].objects.size(), b[i].objects.size()) << what << " layout " << i;
@@ -37,7 +38,8 @@ void expect_same_layouts(const std::vector<Layout>& a, const std::vector<Layout>
       EXPECT_EQ(x.label, y.label) << what << " layout " << i << " object " << j;
       const auto vx = attr_values(x), vy = attr_values(y);
       for (size_t v = 0; v < vx.size(); ++v) {
-        EXPECT_NEAR(vx[v], vy[v], 1e-4) << what << " layout " << i << " object " << j << " value " << v;
+        EXPECT_NEAR(vx[v], vy[v], 1e-4)
+            << what << " layout " << i << " object " << j << " value " << v;
       }
     }
   }
@@ -95,7 +97,8 @@ void check_cache_on_off(LoadedModel& model, const std::vector<SampleRequest>& re
       const auto off = sampler.sample(reqs, cfg, &off_stats);
       cfg.use_cache = true;
       const auto on = sampler.sample(reqs, cfg, &on_stats);
-      const std::string w = what + ", refresh " + refresh_name(mode) + ", seed " + std::to_string(seed);
+      const std::string w =
+          what + ", refresh " + refresh_name(mode) + ", seed " + std::to_string(seed);
       expect_same_layouts(off, on, w);
       EXPECT_EQ(off_stats.encoder_runs, on_stats.encoder_runs) << w;
       EXPECT_EQ(off_stats.decoder_runs, on_stats.decoder_runs) << w;
@@ -139,7 +142,8 @@ TEST(SamplerCache, SingleLayoutAndSameSeedRepeats) {
     const auto b = sampler.sample({r}, cfg);
     expect_same_layouts(a, b, std::string("repeat, refresh ") + refresh_name(mode));
     cfg.use_cache = false;
-    expect_same_layouts(a, sampler.sample({r}, cfg), std::string("batch 1, refresh ") + refresh_name(mode));
+    expect_same_layouts(a, sampler.sample({r}, cfg),
+                        std::string("batch 1, refresh ") + refresh_name(mode));
   }
 }
 

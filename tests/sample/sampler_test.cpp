@@ -46,7 +46,9 @@ class SamplerTest : public ::testing::Test {
 // position / size (full or half) / yaw (radians or degrees) per object, values drawn
 // inside the model's bounds.
 std::string random_condition_json(std::mt19937_64& rng, const ModelMeta& meta) {
-  auto u = [&](double lo, double hi) { return std::uniform_real_distribution<double>(lo, hi)(rng); };
+  auto u = [&](double lo, double hi) {
+    return std::uniform_real_distribution<double>(lo, hi)(rng);
+  };
   auto coin = [&](double p) { return std::bernoulli_distribution(p)(rng); };
   const AttrBounds& b = meta.bounds;
   const int given = std::uniform_int_distribution<int>(0, 6)(rng);
@@ -60,11 +62,13 @@ std::string random_condition_json(std::mt19937_64& rng, const ModelMeta& meta) {
   for (int i = 0; i < given; ++i) {
     Json o = Json::object();
     if (coin(0.5)) {
-      o["class"] = meta.object_types[std::uniform_int_distribution<size_t>(0, meta.object_types.size() - 1)(rng)];
+      o["class"] = meta.object_types[std::uniform_int_distribution<size_t>(
+          0, meta.object_types.size() - 1)(rng)];
     }
     if (coin(0.6)) {
       Json p = Json::array();
-      for (int a = 0; a < 3; ++a) p.push_back(coin(0.6) ? Json(u(b.lo[a], b.hi[a])) : Json(nullptr));
+      for (int a = 0; a < 3; ++a)
+        p.push_back(coin(0.6) ? Json(u(b.lo[a], b.hi[a])) : Json(nullptr));
       o["position"] = p;
     }
     if (coin(0.5)) {
@@ -95,8 +99,10 @@ TEST_F(SamplerTest, FixedValuesOfRandomConditionFilesAppearExactly) {
   for (int i = 0; i < 200; ++i) {
     SampleRequest r;
     r.floor = floor;
-    r.condition = condition_from_json(random_condition_json(rng, model.meta), "random " + std::to_string(i));
-    if (r.condition.n_objects == 0) r.n_objects = std::max<int>(1, static_cast<int>(r.condition.objects.size()));
+    r.condition =
+        condition_from_json(random_condition_json(rng, model.meta), "random " + std::to_string(i));
+    if (r.condition.n_objects == 0)
+      r.n_objects = std::max<int>(1, static_cast<int>(r.condition.objects.size()));
     reqs.push_back(std::move(r));
   }
   SamplingConfig cfg;
@@ -153,7 +159,8 @@ TEST_F(SamplerTest, SameSeedSameBytesDifferentSeedDifferentLayouts) {
   EXPECT_EQ(differ, 3);
   for (Refresh r : {Refresh::kObject, Refresh::kOnce}) {
     cfg.refresh = r;
-    EXPECT_EQ(scene_to_json(sampler.sample(reqs, cfg)[0]), scene_to_json(sampler.sample(reqs, cfg)[0]))
+    EXPECT_EQ(scene_to_json(sampler.sample(reqs, cfg)[0]),
+              scene_to_json(sampler.sample(reqs, cfg)[0]))
         << refresh_name(r);
   }
 }
@@ -186,7 +193,8 @@ TEST_F(SamplerTest, CompletionKeepsTheGivenObjectsExactly) {
 }
 
 TEST_F(SamplerTest, PaperExampleClassTokensFixed) {
-  const LayoutCondition c = read_condition_json(fs::path(COFS_SOURCE_DIR) / "examples" / "condition_paper_classes.json");
+  const LayoutCondition c =
+      read_condition_json(fs::path(COFS_SOURCE_DIR) / "examples" / "condition_paper_classes.json");
   ASSERT_EQ(c.objects.size(), 4u);
   const std::vector<std::string> want = {"ceiling_lamp", "double_bed", "wardrobe", "table"};
   std::vector<SampleRequest> reqs(20);
@@ -227,7 +235,7 @@ TEST_F(SamplerTest, ThousandBatchedSamplesAreFiniteAndInRange) {
   SamplingConfig cfg;
   cfg.seed = 9;
   cfg.refresh = Refresh::kOnce;  // the value ranges do not depend on the refresh mode
-  cfg.temperature = 1.5;           // a wide distribution reaches the edges of the bounds
+  cfg.temperature = 1.5;         // a wide distribution reaches the edges of the bounds
   SampleStats st;
   const auto layouts = sampler.sample(reqs, cfg, &st);
   ASSERT_EQ(layouts.size(), 1000u);
@@ -301,8 +309,12 @@ TEST_F(SamplerTest, LikelihoodQueriesAreFiniteAndConsistent) {
 // --- bad input ---------------------------------------------------------------------
 
 TEST_F(SamplerTest, UnknownClassIsAnInputError) {
-  expect_input_error([] { condition_from_json(R"({"room_type": "bedroom", "objects": [{"class": "spaceship"}]})", "c.json"); },
-                     "unknown class 'spaceship'");
+  expect_input_error(
+      [] {
+        condition_from_json(R"({"room_type": "bedroom", "objects": [{"class": "spaceship"}]})",
+                            "c.json");
+      },
+      "unknown class 'spaceship'");
   SampleRequest r;
   r.floor = floor;
   r.condition = condition_from_json(R"({"objects": [{"class": "spaceship"}]})", "c.json");
@@ -319,13 +331,17 @@ TEST_F(SamplerTest, UnknownClassIsAnInputError) {
 TEST_F(SamplerTest, ValueOutsideTheModelsBoundsIsAnInputError) {
   SampleRequest r;
   r.floor = floor;
-  r.condition = condition_from_json(R"({"objects": [{"class": "table", "position": [50, null, 0]}]})", "c.json");
+  r.condition = condition_from_json(
+      R"({"objects": [{"class": "table", "position": [50, null, 0]}]})", "c.json");
   expect_input_error([&] { sampler.sample({r}, SamplingConfig{}); }, "position.x = 50");
   r.condition = condition_from_json(R"({"objects": [{"size": {"y": 9.0}}]})", "c.json");
   expect_input_error([&] { sampler.sample({r}, SamplingConfig{}); }, "outside the model's range");
-  expect_input_error([] { condition_from_json(R"({"objects": [{"size": [1, -2, 1]}]})", "c.json"); }, "must be > 0");
-  expect_input_error([] { condition_from_json(R"({"objects": [{"position": [1e9, 0, 0]}]})", "c.json"); },
-                     "out of range");
+  expect_input_error(
+      [] { condition_from_json(R"({"objects": [{"size": [1, -2, 1]}]})", "c.json"); },
+      "must be > 0");
+  expect_input_error(
+      [] { condition_from_json(R"({"objects": [{"position": [1e9, 0, 0]}]})", "c.json"); },
+      "out of range");
 }
 
 TEST_F(SamplerTest, MoreObjectsThanTheModelsMaximumIsAnInputError) {
@@ -345,13 +361,18 @@ TEST_F(SamplerTest, MoreObjectsThanTheModelsMaximumIsAnInputError) {
 }
 
 TEST_F(SamplerTest, SelfContradictingConditionIsAnInputError) {
-  expect_input_error([] { condition_from_json(R"({"n_objects": 1, "objects": [{}, {}]})", "c.json"); },
-                     "n_objects (1) is smaller than the 2 objects listed");
   expect_input_error(
-      [] { condition_from_json(R"({"objects": [{"size": [1, 1, 1], "half_size": [0.5, 0.5, 0.5]}]})", "c.json"); },
+      [] { condition_from_json(R"({"n_objects": 1, "objects": [{}, {}]})", "c.json"); },
+      "n_objects (1) is smaller than the 2 objects listed");
+  expect_input_error(
+      [] {
+        condition_from_json(R"({"objects": [{"size": [1, 1, 1], "half_size": [0.5, 0.5, 0.5]}]})",
+                            "c.json");
+      },
       "give size or half_size, not both");
-  expect_input_error([] { condition_from_json(R"({"objects": [{"yaw": 1, "yaw_deg": 50}]})", "c.json"); },
-                     "not both");
+  expect_input_error(
+      [] { condition_from_json(R"({"objects": [{"yaw": 1, "yaw_deg": 50}]})", "c.json"); },
+      "not both");
   expect_input_error([] { condition_from_json(R"({"objects": [{"colour": "red"}]})", "c.json"); },
                      "unknown field 'colour'");
   SampleRequest r;
@@ -374,7 +395,9 @@ TEST_F(SamplerTest, SceneWithoutAFloorPlanIsAnInputError) {
   expect_input_error([&] { sampler.layout_nll(l); }, "no floor plan");
   expect_input_error(
       [] {
-        scene_from_json(R"({"format": "cofs-scene", "version": 1, "room_type": "bedroom", "objects": []})", "s.json");
+        scene_from_json(
+            R"({"format": "cofs-scene", "version": 1, "room_type": "bedroom", "objects": []})",
+            "s.json");
       },
       "floor");
 }
@@ -400,7 +423,8 @@ int count_problems(const Layout& l, const SamplingConfig& cfg) {
     if (!is_ceiling_object(o.label)) {
       for (size_t i = 0; i < j; ++i) {
         if (is_ceiling_object(l.objects[i].label)) continue;
-        n += overlap_area(o, l.objects[i]) > cfg.collision_area && vertical_overlap(o, l.objects[i]) > 0.05;
+        n += overlap_area(o, l.objects[i]) > cfg.collision_area &&
+             vertical_overlap(o, l.objects[i]) > 0.05;
       }
     }
     n += outside_distance(o, l.floor) > cfg.outside_margin;
@@ -420,7 +444,8 @@ std::vector<SampleRequest> test_floor_requests(size_t n, int k) {
 
 TEST(SamplerTrained, MaxRetriesReducesCollisionsOnAverage) {
   const fs::path path = test::shipped_bedroom_model();
-  if (!fs::exists(path)) GTEST_SKIP() << "needs the shipped model " << path << " (see OutlierTest for the failure)";
+  if (!fs::exists(path))
+    GTEST_SKIP() << "needs the shipped model " << path << " (see OutlierTest for the failure)";
   LoadedModel m = load_checkpoint(path, torch::kCPU);
   Sampler s(m, torch::kCPU);
   const std::vector<SampleRequest> reqs = test_floor_requests(16, 7);
@@ -435,9 +460,9 @@ TEST(SamplerTrained, MaxRetriesReducesCollisionsOnAverage) {
   for (const auto& l : retried) p1 += count_problems(l, cfg);
   p0 /= static_cast<double>(reqs.size());
   p1 /= static_cast<double>(reqs.size());
-  std::cout << "collisions + outside per layout: " << p0 << " without retries (" << st0.seconds << " s), " << p1
-            << " with --max-retries 4 (" << st1.seconds << " s, " << st1.retries << " objects resampled, "
-            << st1.unresolved << " unresolved)\n";
+  std::cout << "collisions + outside per layout: " << p0 << " without retries (" << st0.seconds
+            << " s), " << p1 << " with --max-retries 4 (" << st1.seconds << " s, " << st1.retries
+            << " objects resampled, " << st1.unresolved << " unresolved)\n";
   EXPECT_GT(st1.retries, 0);
   EXPECT_LT(p1, p0);
 }
@@ -457,7 +482,8 @@ double orientation_share(const std::vector<Layout>& layouts) {
 
 TEST(SamplerTrained, GuardTurnsWallFurnitureToFaceTheRoom) {
   const fs::path path = test::shipped_bedroom_model();
-  if (!fs::exists(path)) GTEST_SKIP() << "needs the shipped model " << path << " (see OutlierTest for the failure)";
+  if (!fs::exists(path))
+    GTEST_SKIP() << "needs the shipped model " << path << " (see OutlierTest for the failure)";
   LoadedModel m = load_checkpoint(path, torch::kCPU);
   Sampler s(m, torch::kCPU);
   const std::vector<SampleRequest> reqs = test_floor_requests(16, 6);
@@ -471,9 +497,10 @@ TEST(SamplerTrained, GuardTurnsWallFurnitureToFaceTheRoom) {
   const double off = orientation_share(s.sample(reqs, cfg, &st_off));
   cfg.guard_orientation = true;
   const double on = orientation_share(s.sample(reqs, cfg, &st_on));
-  std::cout << "wall objects with their back to the nearest wall: raw " << raw << ", guard without orientation "
-            << off << " (" << st_off.retries << " resampled), guard " << on << " (" << st_on.retries
-            << " resampled, " << st_on.unresolved << " unresolved)\n";
+  std::cout << "wall objects with their back to the nearest wall: raw " << raw
+            << ", guard without orientation " << off << " (" << st_off.retries
+            << " resampled), guard " << on << " (" << st_on.retries << " resampled, "
+            << st_on.unresolved << " unresolved)\n";
   EXPECT_GT(st_on.retries, st_off.retries);
   EXPECT_GE(on, 0.9);
   EXPECT_GT(on, off);

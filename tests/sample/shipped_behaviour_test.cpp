@@ -25,8 +25,8 @@ TEST(ShippedBehaviour, BedroomModelCopiesLayoutsAndItsYawDependsOnPosition) {
   const CopyStats c = copy_test(m, rooms, 3.0, torch::kCPU);
   int64_t n = 0;
   const double tv = yaw_dependence(m, rooms, torch::kCPU, &n);
-  std::printf("copy: class %.3f tx %.3f yaw %.3f; yaw dependence %.3f over %lld rooms\n", c.class_rate(),
-              c.value_rate(0), c.value_rate(6), tv, static_cast<long long>(n));
+  std::printf("copy: class %.3f tx %.3f yaw %.3f; yaw dependence %.3f over %lld rooms\n",
+              c.class_rate(), c.value_rate(0), c.value_rate(6), tv, static_cast<long long>(n));
   EXPECT_GE(c.class_rate(), 0.95);
   EXPECT_GE(c.value_rate(6), 0.9);
   EXPECT_GE(c.min_value_rate(), 0.8);
@@ -43,7 +43,8 @@ TEST(ShippedBehaviour, BedroomPositionsDependOnTheFloorPlan) {
   const double tv = floor_dependence(m, rooms, torch::kCPU, &n);
   for (auto& r : rooms) r.floor = rooms[0].floor;  // every pair on the same floor: no change
   const double same = floor_dependence(m, rooms, torch::kCPU);
-  std::printf("floor dependence %.3f over %lld rooms (same floor: %.3g)\n", tv, static_cast<long long>(n), same);
+  std::printf("floor dependence %.3f over %lld rooms (same floor: %.3g)\n", tv,
+              static_cast<long long>(n), same);
   EXPECT_GE(n, 20);
   EXPECT_NEAR(same, 0.0, 1e-6);
   EXPECT_GE(tv, 0.25) << "the first object's position ignores the floor plan";

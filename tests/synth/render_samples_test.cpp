@@ -19,7 +19,9 @@ TEST(SynthRender, SampleRooms) {
   // COFS_SYNTH_RENDER_DIR keeps the renders (e.g. for docs/); by default 3 rooms per type
   // go to a temporary folder and the test checks that they were drawn.
   const char* dir_env = std::getenv("COFS_SYNTH_RENDER_DIR");
-  const std::string tmp = (std::filesystem::temp_directory_path() / ("cofs_synth_render_" + std::to_string(::getpid()))).string();
+  const std::string tmp =
+      (std::filesystem::temp_directory_path() / ("cofs_synth_render_" + std::to_string(::getpid())))
+          .string();
   const char* dir = dir_env ? dir_env : tmp.c_str();
   const char* n_env = std::getenv("COFS_SYNTH_RENDER_N");
   const int n = n_env ? std::atoi(n_env) : (dir_env ? 6 : 3);
@@ -36,7 +38,8 @@ TEST(SynthRender, SampleRooms) {
     grid.rgb.assign(static_cast<size_t>(grid.width) * grid.height * 3, 255);
     for (int i = 0; i < n; ++i) {
       const Layout l = synth_room(rt, seed, static_cast<uint64_t>(i));
-      render_png(l, std::filesystem::path(dir) / (rt.name + "_" + std::to_string(i) + ".png"), opts);
+      render_png(l, std::filesystem::path(dir) / (rt.name + "_" + std::to_string(i) + ".png"),
+                 opts);
       if (i >= 9) continue;
       RenderOptions small = opts;
       small.size = cell;
@@ -44,8 +47,9 @@ TEST(SynthRender, SampleRooms) {
       for (int y = 0; y < std::min(cell, im.height); ++y) {
         for (int x = 0; x < std::min(cell, im.width); ++x) {
           for (int c = 0; c < 3; ++c) {
-            grid.rgb[(static_cast<size_t>((i / 3) * cell + y) * grid.width + (i % 3) * cell + x) * 3 + c] =
-                im.rgb[(static_cast<size_t>(y) * im.width + x) * 3 + c];
+            grid.rgb[(static_cast<size_t>((i / 3) * cell + y) * grid.width + (i % 3) * cell + x) *
+                         3 +
+                     c] = im.rgb[(static_cast<size_t>(y) * im.width + x) * 3 + c];
           }
         }
       }

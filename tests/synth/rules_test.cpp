@@ -210,10 +210,11 @@ TEST(Rules, BadValuesAndMissingFloorDoNotCrash) {
 TEST(Rules, DescriptionsCoverEveryRuleId) {
   const auto d = rule_descriptions();
   EXPECT_GE(d.size(), 15u);
-  for (const char* id : {"overlap", "outside_floor", "bed_present", "bed_against_wall", "nightstand_near_bed",
-                         "wall_objects_against_wall", "chair_faces_table", "sofa_faces_tv", "object_count",
-                         "floating", "lamp_height"}) {
-    EXPECT_TRUE(std::any_of(d.begin(), d.end(), [&](const auto& p) { return p.first == id; })) << id;
+  for (const char* id : {"overlap", "outside_floor", "bed_present", "bed_against_wall",
+                         "nightstand_near_bed", "wall_objects_against_wall", "chair_faces_table",
+                         "sofa_faces_tv", "object_count", "floating", "lamp_height"}) {
+    EXPECT_TRUE(std::any_of(d.begin(), d.end(), [&](const auto& p) { return p.first == id; }))
+        << id;
   }
 }
 

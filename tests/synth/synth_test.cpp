@@ -133,8 +133,9 @@ TEST(Synth, MainFurnitureOfEachRoomType) {
     EXPECT_GE(count(din, "dining_table"), 1);
     EXPECT_GE(count(din, "dining_chair"), 2);
     const Layout liv = synth_room(room_type("livingroom"), 9, i);
-    EXPECT_GE(count(liv, "multi_seat_sofa") + count(liv, "l_shaped_sofa") + count(liv, "loveseat_sofa") +
-                  count(liv, "chaise_longue_sofa") + count(liv, "lazy_sofa"),
+    EXPECT_GE(count(liv, "multi_seat_sofa") + count(liv, "l_shaped_sofa") +
+                  count(liv, "loveseat_sofa") + count(liv, "chaise_longue_sofa") +
+                  count(liv, "lazy_sofa"),
               1);
   }
 }
@@ -155,7 +156,8 @@ TEST(Synth, BedroomStatisticsResemble3DFront) {
   const double mean = static_cast<double>(total) / rooms.size();
   std::printf("bedroom: mean %.2f objects\n", mean);
   for (const auto& [k, v] : hist) std::printf("  %zu objects: %d\n", k, v);
-  for (const auto& [k, v] : freq) std::printf("  %-18s %.4f\n", k.c_str(), static_cast<double>(v) / total);
+  for (const auto& [k, v] : freq)
+    std::printf("  %-18s %.4f\n", k.c_str(), static_cast<double>(v) / total);
   EXPECT_GT(mean, 4.5);
   EXPECT_LT(mean, 8.5);
   auto share = [&](const char* k) { return static_cast<double>(freq[k]) / total; };
@@ -181,7 +183,8 @@ TEST(Synth, FloorSurvivesTriangleRoundTrip) {
       std::vector<std::array<int64_t, 3>> f;
       l.floor.to_triangles(v, f);
       const FloorPlan back = FloorPlan::from_triangles(v, f, l.floor.centroid);
-      ASSERT_NEAR(back.area(), l.floor.area(), 1e-3) << rt.name << " " << i << " ring of " << l.floor.polygons[0].outer.size();
+      ASSERT_NEAR(back.area(), l.floor.area(), 1e-3)
+          << rt.name << " " << i << " ring of " << l.floor.polygons[0].outer.size();
     }
   }
 }

@@ -17,14 +17,16 @@ namespace test {
 namespace fs = std::filesystem;
 
 inline fs::path temp_dir(const std::string& name) {
-  const fs::path p = fs::temp_directory_path() / ("cofs_train_test_" + name + "_" + std::to_string(::getpid()));
+  const fs::path p =
+      fs::temp_directory_path() / ("cofs_train_test_" + name + "_" + std::to_string(::getpid()));
   fs::remove_all(p);
   return p;
 }
 
 // A small synthetic dataset; all rooms in train and val so that validation
 // measures how well the rooms were memorised.
-inline fs::path make_dataset(const std::string& name, size_t n_rooms, const std::string& room = "bedroom") {
+inline fs::path make_dataset(const std::string& name, size_t n_rooms,
+                             const std::string& room = "bedroom") {
   const fs::path dir = temp_dir(name) / "data";
   const auto rooms = synth_rooms(room_type(room), 7, n_rooms);
   write_dataset(dir, rooms, room, SplitFractions{1.0, 0.0}, 1, true);

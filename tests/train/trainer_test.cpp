@@ -12,8 +12,8 @@
 #include "model/checkpoint.h"
 #include "runtime/runtime.h"
 #include "synth/synth.h"
-#include "train/trainer.h"
 #include "train/train_fixtures.h"
+#include "train/trainer.h"
 
 namespace cofs {
 namespace {
@@ -40,7 +40,8 @@ TEST(TrainConfigTest, YamlSectionsAndOverrides) {
   EXPECT_THROW(c.apply_override("training.lr=fast"), InputError);
   EXPECT_THROW(c.apply_override("no_equals_sign"), InputError);
   EXPECT_THROW(TrainConfig::from_yaml_text("training: [1, 2]", "t.yaml"), InputError);
-  EXPECT_THROW(TrainConfig::from_yaml_text("training:\n  lr: -1\n", "t.yaml").validate(), InputError);
+  EXPECT_THROW(TrainConfig::from_yaml_text("training:\n  lr: -1\n", "t.yaml").validate(),
+               InputError);
   // Round trip through the YAML the trainer writes next to its checkpoints.
   const TrainConfig back = TrainConfig::from_yaml_text(c.to_yaml(), "back.yaml");
   EXPECT_EQ(back.to_json(), c.to_json());
