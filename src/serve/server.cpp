@@ -179,4 +179,8 @@ void Server::stop() {
   if (http_) http_->stop();
 }
 
+bool Server::running() const {
+  return http_ && http_->is_running();
+}
+
 }  // namespace cofs

@@ -39,6 +39,9 @@ class Server {
   // Serves until stop() (call bind() first). Returns false on a socket error.
   bool run();
   void stop();  // from any thread (also a signal handler)
+  // Whether run() is accepting connections: a stop() before that is lost (httplib), so
+  // whoever starts run() in a thread and may stop it soon waits for this first.
+  bool running() const;
   int port() const { return port_; }
 
  private:

@@ -9,6 +9,7 @@
 #include <torch/torch.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <memory>
@@ -49,6 +50,23 @@ inline Json test_scene_json() {
                  {"yaw", -1.5707964}}}}};
 }
 
+// A client of a loopback test server, with generous timeouts (sampling is slow on 2 cores).
+inline std::unique_ptr<httplib::Client> loopback_client(int port) {
+  auto c = std::make_unique<httplib::Client>("127.0.0.1", port);
+  c->set_read_timeout(120, 0);
+  c->set_write_timeout(30, 0);
+  return c;
+}
+
+// Runs server.run() in a thread and returns once it accepts connections, so that a stop()
+// soon after is not lost (and the destructor's join cannot hang).
+inline std::thread serve_in_thread(Server& server) {
+  std::thread t([&server] { server.run(); });
+  for (int i = 0; i < 5000 && !server.running(); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  return t;
+}
+
 class TestServer {
  public:
   TestServer() {
@@ -69,7 +87,7 @@ class TestServer {
     o.threads = 6;
     server_ = std::make_unique<Server>(*api_, o);
     port_ = server_->bind();
-    thread_ = std::thread([this] { server_->run(); });
+    thread_ = serve_in_thread(*server_);
   }
   ~TestServer() {
     server_->stop();
@@ -81,12 +99,7 @@ class TestServer {
   int port() const { return port_; }
   Api& api() { return *api_; }
   ModelRegistry& models() { return models_; }
-  std::unique_ptr<httplib::Client> client() const {
-    auto c = std::make_unique<httplib::Client>("127.0.0.1", port_);
-    c->set_read_timeout(120, 0);
-    c->set_write_timeout(30, 0);
-    return c;
-  }
+  std::unique_ptr<httplib::Client> client() const { return loopback_client(port_); }
 
  private:
   fs::path web_;
@@ -103,18 +116,13 @@ class ApiServer {
  public:
   explicit ApiServer(Api& api) : server_(api, options()) {
     port_ = server_.bind();
-    thread_ = std::thread([this] { server_.run(); });
+    thread_ = serve_in_thread(server_);
   }
   ~ApiServer() {
     server_.stop();
     thread_.join();
   }
-  std::unique_ptr<httplib::Client> client() const {
-    auto c = std::make_unique<httplib::Client>("127.0.0.1", port_);
-    c->set_read_timeout(120, 0);
-    c->set_write_timeout(30, 0);
-    return c;
-  }
+  std::unique_ptr<httplib::Client> client() const { return loopback_client(port_); }
 
  private:
   static ServerOptions options() {
