@@ -383,7 +383,11 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
       for (int64_t bi = 0; bi < b; ++bi) {
         if (!redo[static_cast<size_t>(bi)]) continue;
         ++st.retries;
-        keep_key[static_cast<size_t>(bi)] = lone_key_piece(bi);
+        // Only a key piece the model drew first is kept: one that a later retry drew in
+        // place of another class (a nightstand that did not fit) may be redrawn again;
+        // locking it left beds that fit nowhere (1-object rooms of 1.5 x 2 m: 27 of 64
+        // unresolved, now 10; ShippedBehaviour.GuardKeepsTheBeds...).
+        if (attempt == 0) keep_key[static_cast<size_t>(bi)] = lone_key_piece(bi);
         if (!p.is_fixed(bi, j, 0) && attempt + 1 > keep_class_attempts &&
             keep_key[static_cast<size_t>(bi)] == 0) {
           in.cond_cls.index_put_({bi, j}, mc.mask_token());

@@ -11,6 +11,7 @@
 
 #include "eval/behaviour.h"
 #include "layout/room_type.h"
+#include "sample/sampler.h"
 #include "sample_test_util.h"
 #include "synth/synth.h"
 
@@ -48,6 +49,39 @@ TEST(ShippedBehaviour, BedroomPositionsDependOnTheFloorPlan) {
   EXPECT_GE(n, 20);
   EXPECT_NEAR(same, 0.0, 1e-6);
   EXPECT_GE(tv, 0.25) << "the first object's position ignores the floor plan";
+}
+
+// The guard's key-piece rule (sample/sampler.cpp): a bed the model drew first keeps its
+// class through the retries, and a bed that a retry drew in place of something else is
+// not locked in. On a 1.5 x 2 m floor with one object, where little fits, the guarded
+// rooms hold about as many beds as the raw ones: before the second half of the rule,
+// the retries turned nightstands into beds and kept them (10 beds raw, 28 guarded, 27
+// objects unresolved of 64; now 10, 10 and 10); without the first half, beds would be traded away.
+TEST(ShippedBehaviour, GuardKeepsTheBedsTheModelDrewAndLocksInNoOthers) {
+  const std::filesystem::path path = test::shipped_bedroom_model();
+  ASSERT_TRUE(std::filesystem::exists(path)) << "the shipped model is missing: " << path;
+  LoadedModel m = load_checkpoint(path, torch::kCPU);
+  Sampler sampler(m, torch::kCPU);
+  SampleRequest r;
+  r.floor =
+      FloorPlan::from_points({{-0.75f, 1.0f}, {-0.75f, -1.0f}, {0.75f, -1.0f}, {0.75f, 1.0f}});
+  r.n_objects = 1;
+  const std::vector<SampleRequest> reqs(64, r);
+  auto beds = [&](int retries, SampleStats* st) {
+    SamplingConfig cfg;
+    cfg.seed = 5;
+    cfg.max_retries = retries;
+    int n = 0;
+    for (const Layout& l : sampler.sample(reqs, cfg, st))
+      n += is_bed(l.objects.at(0).label) ? 1 : 0;
+    return n;
+  };
+  SampleStats raw_st, guard_st;
+  const int raw = beds(0, &raw_st), guarded = beds(32, &guard_st);
+  std::printf("beds of 64: raw %d, guarded %d (%lld unresolved)\n", raw, guarded,
+              static_cast<long long>(guard_st.unresolved));
+  EXPECT_LE(guarded, raw + 6) << "the guard locked in beds that it drew itself";
+  EXPECT_GE(guarded, raw - 6) << "the guard traded the model's beds for other classes";
 }
 
 }  // namespace
