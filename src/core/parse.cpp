@@ -14,6 +14,14 @@ std::optional<int64_t> parse_integer(std::string_view text) {
   return v;
 }
 
+std::optional<uint64_t> parse_unsigned(std::string_view text) {
+  uint64_t v = 0;
+  const char* end = text.data() + text.size();
+  const auto [ptr, ec] = std::from_chars(text.data(), end, v);
+  if (text.empty() || ec != std::errc() || ptr != end) return std::nullopt;
+  return v;
+}
+
 std::optional<double> parse_finite(std::string_view text) {
   double v = 0.0;
   const char* end = text.data() + text.size();

@@ -13,6 +13,8 @@ namespace cofs {
 
 // A decimal integer ("-12", "7"), or nothing.
 std::optional<int64_t> parse_integer(std::string_view text);
+// A decimal integer >= 0 up to 2^64 - 1 (seeds), or nothing; "-1" is nothing, not 2^64 - 1.
+std::optional<uint64_t> parse_unsigned(std::string_view text);
 // A finite decimal floating-point number ("0.5", "-3", "1e-3"), or nothing (nan and inf too).
 std::optional<double> parse_finite(std::string_view text);
 

@@ -7,11 +7,14 @@
 #include <nlohmann/json.hpp>
 
 #include <functional>
+#include <limits>
 #include <map>
+#include <optional>
 #include <sstream>
 
 #include "core/error.h"
 #include "core/file_io.h"
+#include "core/parse.h"
 
 namespace cofs {
 
@@ -35,23 +38,18 @@ std::vector<std::string> parse_list(const std::string& v) {
 
 template <typename T>
 T parse_number(const std::string& key, const std::string& v) {
-  try {
-    size_t used = 0;
-    T out;
-    if constexpr (std::is_same_v<T, int>) {
-      out = std::stoi(v, &used);
-    } else if constexpr (std::is_same_v<T, int64_t>) {
-      out = std::stoll(v, &used);
-    } else if constexpr (std::is_same_v<T, uint64_t>) {
-      out = std::stoull(v, &used);
-    } else {
-      out = std::stod(v, &used);
-    }
-    if (used != v.size()) throw std::invalid_argument("trailing characters");
-    return out;
-  } catch (const std::exception&) {
-    throw InputError("config key '" + key + "': '" + v + "' is not a valid number");
+  std::optional<T> out;
+  if constexpr (std::is_same_v<T, uint64_t>) {
+    out = parse_unsigned(v);
+  } else if constexpr (std::is_integral_v<T>) {
+    const auto n =
+        parse_integer_in(v, std::numeric_limits<T>::min(), std::numeric_limits<T>::max());
+    if (n) out = static_cast<T>(*n);
+  } else {
+    out = parse_finite(v);
   }
+  if (!out) throw InputError("config key '" + key + "': '" + v + "' is not a valid number");
+  return *out;
 }
 
 struct Key {

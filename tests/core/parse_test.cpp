@@ -17,6 +17,13 @@ TEST(Parse, IntegerTakesTheWholeString) {
   }
 }
 
+TEST(Parse, UnsignedTakesTheWholeRange) {
+  EXPECT_EQ(parse_unsigned("18446744073709551615"), UINT64_MAX);
+  for (const char* bad : {"-1", "", "+1", "18446744073709551616", "1.5"}) {
+    EXPECT_FALSE(parse_unsigned(bad).has_value()) << "'" << bad << "'";
+  }
+}
+
 TEST(Parse, IntegerInRange) {
   EXPECT_EQ(parse_integer_in("3", 0, 3), 3);
   EXPECT_FALSE(parse_integer_in("4", 0, 3).has_value());
