@@ -81,6 +81,14 @@ if(COFS_WITH_TORCH)
   endif()
   target_compile_options(cofs PRIVATE ${COFS_WARNINGS})
   target_link_libraries(cofs PUBLIC cofs_core torch)
+  # at::parallel_for is inline: without -fopenmp in the file that calls it, its OpenMP
+  # pragma is dropped and it runs on one thread (the torch target does not add the flag).
+  # LibTorch itself runs on the same libgomp.
+  find_package(OpenMP COMPONENTS CXX)
+  if(OpenMP_CXX_FOUND)
+    set_source_files_properties(src/model/packed_linear.cpp PROPERTIES COMPILE_OPTIONS "${OpenMP_CXX_FLAGS}")
+    target_link_libraries(cofs PUBLIC OpenMP::OpenMP_CXX)
+  endif()
   if(HTTPLIB_FOUND)
     target_link_libraries(cofs PUBLIC PkgConfig::HTTPLIB)
   endif()

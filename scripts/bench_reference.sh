@@ -42,6 +42,9 @@ echo "bench_reference: cofs bench ($cofs, $threads thread(s)) ..." >&2
   --train-batch "$train_batch" --train-k "$k" --train-steps "$train_steps" \
   --json "$out/cofs.json" >"$out/cofs.txt" 2>"$out/cofs.log"
 echo "bench_reference: reference ..." >&2
+# Both get one OpenBLAS thread (torch's threads are the budget): with 2 torch and 2
+# OpenBLAS threads the reference's exact sampler took 5069 ms instead of 1285 ms at one
+# thread (2026-12-16, the two pools spinning against each other on 2 cores).
 /usr/bin/python3 tests/reference/cofs_reference.py bench --config "$out/cofs.json" --threads "$threads" \
   --k "$k" --repeats "$repeats" --train-batch "$train_batch" --train-steps "$train_steps" \
   --json "$out/reference.json" 2>"$out/reference.log"

@@ -94,7 +94,12 @@ std::pair<torch::Tensor, torch::Tensor> CofsModelImpl::encode(const ModelInput& 
       obj_pad.unsqueeze(-1).expand({b, k, kTokensPerObject}).reshape({b, k * kTokensPerObject});
   auto pad = torch::cat({torch::zeros({b, 1}, tok_pad.options()), tok_pad}, 1);  // (B, T + 1)
   auto mask = padding_mask(pad, x.options());                                    // (B, 1, 1, T + 1)
-  for (auto& layer : *encoder_layers) x = layer->as<EncoderLayer>()->forward(x, mask);
+  // Eval mode without autograd (sampling, scoring): through the packed weights.
+  const bool eval_path = !is_training() && !torch::GradMode::is_enabled();
+  for (auto& layer : *encoder_layers) {
+    auto* l = layer->as<EncoderLayer>();
+    x = eval_path ? l->forward_eval(x, mask) : l->forward(x, mask);
+  }
   return {x, mask};
 }
 
@@ -226,16 +231,17 @@ torch::Tensor CofsModelImpl::mixture_params(const torch::Tensor& h, int attr) {
 }
 
 torch::Tensor CofsModelImpl::class_logits_step(const torch::Tensor& h) {
-  return linear_rows(h, class_head->weight, class_head->bias);
+  return linear_rows(h, class_head->weight, class_head->bias, pack_class);
 }
 
 torch::Tensor CofsModelImpl::mixture_params_step(const torch::Tensor& h, int attr) {
   TORCH_CHECK(attr >= 0 && attr < kTokensPerObject - 1, "mixture_params_step: attr ", attr);
-  nn::Sequential& head = attr < 3 ? translation_head : attr < 6 ? size_head : angle_head;
+  const size_t which = attr < 3 ? 0 : attr < 6 ? 1 : 2;
+  nn::Sequential& head = which == 0 ? translation_head : which == 1 ? size_head : angle_head;
   // make_head: Linear, ReLU, Linear, ReLU, Linear.
   auto lin = [&](size_t i, const torch::Tensor& x) {
     auto& l = *head[i]->as<nn::Linear>();
-    return linear_rows(x, l.weight, l.bias);
+    return linear_rows(x, l.weight, l.bias, pack_heads[which][i / 2]);
   };
   return lin(4, torch::relu(lin(2, torch::relu(lin(0, h)))));  // (..., 3M)
 }

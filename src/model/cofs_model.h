@@ -18,6 +18,7 @@
 #include <torch/nn/modules/linear.h>
 #include <torch/nn/pimpl.h>
 
+#include <array>
 #include <vector>
 
 #include "model/layers.h"
@@ -145,6 +146,10 @@ class CofsModelImpl : public torch::nn::Module {
   torch::nn::Sequential translation_head{nullptr};    // MLP D -> h1 -> h2 -> 3M
   torch::nn::Sequential size_head{nullptr};
   torch::nn::Sequential angle_head{nullptr};
+  // Packed weights of the heads for class_logits_step / mixture_params_step: the class
+  // head, then the three Linears of the translation, size and angle heads.
+  PackedLinearCache pack_class;
+  std::array<std::array<PackedLinearCache, 3>, 3> pack_heads;
 };
 TORCH_MODULE(CofsModel);
 

@@ -5,6 +5,8 @@
 #include <cmath>
 #include <limits>
 
+#include "model/packed_linear.h"
+
 namespace cofs {
 
 namespace F = torch::nn::functional;
@@ -80,6 +82,47 @@ torch::Tensor linear_rows(const torch::Tensor& x, const torch::Tensor& w, const 
   return torch::addmm(b, x.reshape({rows, in}), w.t()).view(sizes);
 }
 
+std::shared_ptr<const PackedWeight> PackedLinearCache::get(const torch::Tensor& w,
+                                                           const torch::Tensor& b) {
+  const bool packable = w.device().is_cpu() && w.scalar_type() == torch::kFloat && w.dim() == 2 &&
+                        w.is_contiguous() &&
+                        (!b.defined() || (b.device().is_cpu() && b.scalar_type() == torch::kFloat &&
+                                          b.is_contiguous() && b.numel() == w.size(0)));
+  if (!packable) return nullptr;
+  const void* b_ptr = b.defined() ? b.data_ptr() : nullptr;
+  const int64_t b_version = b.defined() ? static_cast<int64_t>(b._version()) : 0;
+  std::lock_guard<std::mutex> lock(mu_);
+  if (!packed_ || w.data_ptr() != w_ptr_ || b_ptr != b_ptr_ ||
+      static_cast<int64_t>(w._version()) != w_version_ || b_version != b_version_ ||
+      w.size(0) != out_ || w.size(1) != in_) {
+    auto p = std::make_shared<PackedWeight>();
+    p->pack(w.data_ptr<float>(), b.defined() ? b.data_ptr<float>() : nullptr, w.size(0), w.size(1));
+    packed_ = std::move(p);
+    w_ptr_ = w.data_ptr();
+    b_ptr_ = b_ptr;
+    w_version_ = static_cast<int64_t>(w._version());
+    b_version_ = b_version;
+    out_ = w.size(0);
+    in_ = w.size(1);
+  }
+  return packed_;
+}
+
+torch::Tensor linear_rows(const torch::Tensor& x, const torch::Tensor& w, const torch::Tensor& b,
+                          PackedLinearCache& cache) {
+  if (!x.device().is_cpu() || x.scalar_type() != torch::kFloat) return linear_rows(x, w, b);
+  const auto packed = cache.get(w, b);
+  if (!packed) return linear_rows(x, w, b);
+  const int64_t in = w.size(1), out = w.size(0), rows = x.numel() / in;
+  TORCH_CHECK(x.size(-1) == in, "linear_rows: input has ", x.size(-1), " features, W ", in);
+  auto sizes = x.sizes().vec();
+  sizes.back() = out;
+  auto xc = x.contiguous();
+  auto y = torch::empty(sizes, x.options());
+  packed_linear(xc.data_ptr<float>(), rows, *packed, y.data_ptr<float>());
+  return y;
+}
+
 void AttentionKV::append(const torch::Tensor& kv) {
   const int64_t n = length(), tn = kv.size(3), need = n + tn;
   if (!store.defined() || store.size(3) < need || store.size(1) != kv.size(1)) {
@@ -144,7 +187,7 @@ AttentionKV MultiheadAttentionImpl::project_kv(const torch::Tensor& key_value) {
   const int64_t b = key_value.size(0), tk = key_value.size(1), dh = d_model / n_heads;
   auto wkv = in_proj_weight.narrow(0, d_model, 2 * d_model);
   auto bkv = in_proj_bias.narrow(0, d_model, 2 * d_model);
-  auto kv = linear_rows(key_value, wkv, bkv)
+  auto kv = linear_rows(key_value, wkv, bkv, pack_kv)
                 .view({b, tk, 2, n_heads, dh})
                 .permute({2, 0, 3, 1, 4})
                 .contiguous();  // (2, B, H, Tk, dh)
@@ -156,9 +199,11 @@ torch::Tensor MultiheadAttentionImpl::attend(const torch::Tensor& query, const A
   const int64_t b = query.size(0), tq = query.size(1), dh = d_model / n_heads;
   auto wq = in_proj_weight.narrow(0, 0, d_model);
   auto bq = in_proj_bias.narrow(0, 0, d_model);
-  auto q = linear_rows(query, wq, bq).view({b, tq, n_heads, dh}).transpose(1, 2);  // (B, H, Tq, dh)
-  return linear_rows(attention_core(q, kv.k, kv.v, mask, d_model), out_proj->weight,
-                     out_proj->bias);
+  auto q = linear_rows(query, wq, bq, pack_q)
+               .view({b, tq, n_heads, dh})
+               .transpose(1, 2);  // (B, H, Tq, dh)
+  return linear_rows(attention_core(q, kv.k, kv.v, mask, d_model), out_proj->weight, out_proj->bias,
+                     pack_out);
 }
 
 torch::Tensor MultiheadAttentionImpl::self_attend_cached(const torch::Tensor& x_new,
@@ -170,24 +215,35 @@ torch::Tensor MultiheadAttentionImpl::self_attend_cached(const torch::Tensor& x_
               " outside [1, ", tn, "]");
   torch::Tensor q, added;  // (B, H, n_query, dh), (2, B, H, Tn, dh)
   if (n_query == tn) {     // every new position queries: one fused projection, as forward()
-    auto parts = linear_rows(x_new, in_proj_weight, in_proj_bias)
+    auto parts = linear_rows(x_new, in_proj_weight, in_proj_bias, pack_qkv)
                      .view({b, tn, 3, n_heads, dh})
                      .permute({2, 0, 3, 1, 4});  // (3, B, H, Tn, dh)
     q = parts[0];
     added = parts.narrow(0, 1, 2);
   } else {
     auto xq = x_new.narrow(1, tn - n_query, n_query);  // (B, n_query, D)
-    q = linear_rows(xq, in_proj_weight.narrow(0, 0, d_model), in_proj_bias.narrow(0, 0, d_model))
+    q = linear_rows(xq, in_proj_weight.narrow(0, 0, d_model), in_proj_bias.narrow(0, 0, d_model),
+                    pack_q)
             .view({b, n_query, n_heads, dh})
             .transpose(1, 2);
     added = linear_rows(x_new, in_proj_weight.narrow(0, d_model, 2 * d_model),
-                        in_proj_bias.narrow(0, d_model, 2 * d_model))
+                        in_proj_bias.narrow(0, d_model, 2 * d_model), pack_kv)
                 .view({b, tn, 2, n_heads, dh})
                 .permute({2, 0, 3, 1, 4});
   }
   cache.append(added);  // (B, H, Tc + Tn, dh)
   return linear_rows(attention_core(q, cache.k, cache.v, mask, d_model), out_proj->weight,
-                     out_proj->bias);  // (B, n_query, D)
+                     out_proj->bias, pack_out);  // (B, n_query, D)
+}
+
+torch::Tensor MultiheadAttentionImpl::self_attend_eval(const torch::Tensor& x,
+                                                       const torch::Tensor& mask) {
+  const int64_t b = x.size(0), t = x.size(1), dh = d_model / n_heads;
+  auto parts = linear_rows(x, in_proj_weight, in_proj_bias, pack_qkv)
+                   .view({b, t, 3, n_heads, dh})
+                   .permute({2, 0, 3, 1, 4});  // (3, B, H, T, dh)
+  return linear_rows(attention_core(parts[0], parts[1], parts[2], mask, d_model), out_proj->weight,
+                     out_proj->bias, pack_out);  // (B, T, D)
 }
 
 EncoderLayerImpl::EncoderLayerImpl(int64_t d, int64_t h, int64_t ff, double p, bool nf)
@@ -209,6 +265,20 @@ torch::Tensor EncoderLayerImpl::forward(const torch::Tensor& x, const torch::Ten
   }
   auto y = norm1(x + dropout(self_attn(x, x, mask)));
   return norm2(y + dropout(ff(y)));
+}
+
+torch::Tensor EncoderLayerImpl::forward_eval(const torch::Tensor& x, const torch::Tensor& mask) {
+  auto ff = [&](const torch::Tensor& z) {
+    auto hidden =
+        F::gelu(linear_rows(z, linear1->weight, linear1->bias, pack_ff1));  // (B, T, d_ff)
+    return linear_rows(hidden, linear2->weight, linear2->bias, pack_ff2);
+  };
+  if (norm_first) {
+    auto y = self_attn->self_attend_eval(norm1(x), mask).add_(x);
+    return ff(norm2(y)).add_(y);
+  }
+  auto y = norm1(self_attn->self_attend_eval(x, mask).add_(x));
+  return norm2(ff(y).add_(y));
 }
 
 DecoderLayerImpl::DecoderLayerImpl(int64_t d, int64_t h, int64_t ff, double p, bool nf)
@@ -250,8 +320,9 @@ torch::Tensor DecoderLayerImpl::self_block(const torch::Tensor& x_new, Attention
 torch::Tensor DecoderLayerImpl::cross_block(const torch::Tensor& y, const AttentionKV& memory_kv,
                                             const torch::Tensor& memory_mask) {
   auto ff = [&](const torch::Tensor& z) {
-    auto hidden = F::gelu(linear_rows(z, linear1->weight, linear1->bias));  // (B, Tq, d_ff)
-    return linear_rows(hidden, linear2->weight, linear2->bias);
+    auto hidden =
+        F::gelu(linear_rows(z, linear1->weight, linear1->bias, pack_ff1));  // (B, Tq, d_ff)
+    return linear_rows(hidden, linear2->weight, linear2->bias, pack_ff2);
   };
   if (norm_first) {
     auto z = cross_attn->attend(norm2(y), memory_kv, memory_mask).add_(y);

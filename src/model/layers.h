@@ -22,7 +22,12 @@
 #include <torch/nn/modules/normalization.h>
 #include <torch/nn/pimpl.h>
 
+#include <memory>
+#include <mutex>
+
 namespace cofs {
+
+struct PackedWeight;
 
 // gamma(x) = [sin(sigma_i x), cos(sigma_i x)], i = 0 .. dims/2 - 1. With min_freq = 2 pi
 // (kAtissMinFrequency): sigma_i = 2 pi / 0.1^(2 i / dims), ATISS's FixedPositionalEncoding,
@@ -37,6 +42,32 @@ torch::Tensor value_encoding(const torch::Tensor& x, int64_t dims,
 // rounding; a single row is a matrix-vector product (a GEMM would pack all of W to
 // multiply it with one row: every step of incremental decoding at batch 1).
 torch::Tensor linear_rows(const torch::Tensor& x, const torch::Tensor& w, const torch::Tensor& b);
+
+// W and b packed for packed_linear (model/packed_linear.h), kept by the layer that owns
+// them and packed again when they are other tensors or were changed in place (their
+// version counters): the weights of a model that trains between two samplings, or
+// loads a checkpoint, are never stale. Copies start empty.
+class PackedLinearCache {
+ public:
+  PackedLinearCache() = default;
+  PackedLinearCache(const PackedLinearCache&) {}
+  PackedLinearCache& operator=(const PackedLinearCache&) { return *this; }
+  // The packed weights, or nullptr when packed_linear cannot take them (not float
+  // tensors on the CPU, W not contiguous).
+  std::shared_ptr<const PackedWeight> get(const torch::Tensor& w, const torch::Tensor& b);
+
+ private:
+  std::mutex mu_;
+  std::shared_ptr<const PackedWeight> packed_;
+  const void* w_ptr_ = nullptr;
+  const void* b_ptr_ = nullptr;
+  int64_t w_version_ = -1, b_version_ = -1, out_ = 0, in_ = 0;
+};
+
+// linear_rows through the packed weights of `cache` (inference paths: rows of x are few,
+// the weights the same at every call); linear_rows itself where they cannot be packed.
+torch::Tensor linear_rows(const torch::Tensor& x, const torch::Tensor& w, const torch::Tensor& b,
+                          PackedLinearCache& cache);
 
 // Keys and values of one attention layer, (B, H, T, dh) each; undefined = no positions.
 // A self-attention cache grows by append(): k and v are then views of `store`, which has
@@ -79,12 +110,17 @@ class MultiheadAttentionImpl : public torch::nn::Module {
   // single query at the last position needs none). Returns (B, n_query, D).
   torch::Tensor self_attend_cached(const torch::Tensor& x_new, AttentionKV& cache,
                                    const torch::Tensor& mask, int64_t n_query);
+  // Self-attention of x (B, T, D) over itself, forward(x, x, mask) in eval mode (no
+  // dropout) through the packed weights. Returns (B, T, D).
+  torch::Tensor self_attend_eval(const torch::Tensor& x, const torch::Tensor& mask);
 
   int64_t d_model, n_heads;
   torch::Tensor in_proj_weight;         // "in_proj_weight" (3D, D): rows [q; k; v]
   torch::Tensor in_proj_bias;           // "in_proj_bias" (3D)
   torch::nn::Linear out_proj{nullptr};  // "out_proj" (D, D)
   torch::nn::Dropout attn_dropout{nullptr};
+  // Packed rows of in_proj (all, q, k and v) and out_proj for the eval-mode paths.
+  PackedLinearCache pack_qkv, pack_q, pack_kv, pack_out;
 };
 TORCH_MODULE(MultiheadAttention);
 
@@ -93,6 +129,9 @@ class EncoderLayerImpl : public torch::nn::Module {
   EncoderLayerImpl(int64_t d_model, int64_t n_heads, int64_t d_ff, double dropout, bool norm_first);
   // x (B, T, D), mask additive (B, 1, 1, T) or undefined -> (B, T, D)
   torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& mask);
+  // forward() in eval mode without autograd (the sampler's encoder refreshes): the same
+  // arithmetic through packed weights, equal up to float rounding.
+  torch::Tensor forward_eval(const torch::Tensor& x, const torch::Tensor& mask);
 
   bool norm_first;
   MultiheadAttention self_attn{nullptr};  // "self_attn"
@@ -100,6 +139,7 @@ class EncoderLayerImpl : public torch::nn::Module {
   torch::nn::Linear linear2{nullptr};     // "linear2" (D, d_ff)
   torch::nn::LayerNorm norm1{nullptr}, norm2{nullptr};
   torch::nn::Dropout dropout{nullptr};
+  PackedLinearCache pack_ff1, pack_ff2;
 };
 TORCH_MODULE(EncoderLayer);
 
@@ -129,6 +169,7 @@ class DecoderLayerImpl : public torch::nn::Module {
   torch::nn::Linear linear1{nullptr}, linear2{nullptr};
   torch::nn::LayerNorm norm1{nullptr}, norm2{nullptr}, norm3{nullptr};
   torch::nn::Dropout dropout{nullptr};
+  PackedLinearCache pack_ff1, pack_ff2;
 };
 TORCH_MODULE(DecoderLayer);
 

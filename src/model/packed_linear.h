@@ -1,0 +1,41 @@
+// y = x W^T + b for a few rows x, with W packed once: the sampler's linear layers.
+//
+// Incremental decoding multiplies 1 to 65 rows by the same weights thousands of times.
+// A BLAS GEMM packs the whole of W into its panel layout on every call, which for a few
+// rows costs more than the multiplication (a decoder step right after an encoder refresh
+// spent most of its time there), and a GEMV reads W row by row. Here W (out, in) is packed
+// once into panels of kPanel output columns, each panel a contiguous (in, kPanel) block
+// that stays in L1 while every row block of x passes over it: one pass over W per call,
+// whatever the number of rows, and register-blocked FMAs (AVX2 + FMA when the CPU has
+// them, a portable loop otherwise). The panels are split across torch's intra-op threads.
+//
+// Results equal BLAS's up to float rounding (another summation order). No torch in this
+// header: the kernel works on raw float arrays.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+namespace cofs {
+
+struct PackedWeight {
+  static constexpr int64_t kPanel = 16;  // output columns per panel (two AVX registers)
+  int64_t out = 0, in = 0;
+  std::vector<float> panels;  // (ceil(out / kPanel), in, kPanel); the last panel zero-padded
+  std::vector<float> bias;    // (out); zeros when the layer has none
+
+  // Packs W (out, in) row-major and its bias (out, or nullptr).
+  void pack(const float* w, const float* b, int64_t out_features, int64_t in_features);
+  bool empty() const { return panels.empty(); }
+};
+
+// y (m, out) = x (m, in) W^T + b; x and y row-major and contiguous, not overlapping.
+// `portable` forces the portable loop (tests compare the two kernels).
+void packed_linear(const float* x, int64_t m, const PackedWeight& w, float* y,
+                   bool portable = false);
+
+// Whether the AVX2 + FMA kernel runs on this CPU (else the portable loop).
+bool packed_linear_uses_avx2();
+
+}  // namespace cofs
