@@ -116,14 +116,16 @@ BENCHMARK(BM_heads)->Unit(benchmark::kMicrosecond);
 // One linear layer of the decoder (in_proj: 768 x 256) on m rows: the BLAS (linear_rows:
 // GEMV for one row, GEMM otherwise) against packed_linear.
 void BM_linear_blas(benchmark::State& state) {
-  runtime_init({std::getenv("COFS_THREADS") ? std::atoi(std::getenv("COFS_THREADS")) : 1, 1, false});
+  runtime_init(
+      {std::getenv("COFS_THREADS") ? std::atoi(std::getenv("COFS_THREADS")) : 1, 1, false});
   const int64_t m = state.range(0), out = state.range(1), in = state.range(2);
   auto x = torch::randn({m, in}), w = torch::randn({out, in}), b = torch::randn({out});
   c10::InferenceMode guard;
   for (auto _ : state) benchmark::DoNotOptimize(linear_rows(x, w, b));
 }
 void BM_linear_packed(benchmark::State& state) {
-  runtime_init({std::getenv("COFS_THREADS") ? std::atoi(std::getenv("COFS_THREADS")) : 1, 1, false});
+  runtime_init(
+      {std::getenv("COFS_THREADS") ? std::atoi(std::getenv("COFS_THREADS")) : 1, 1, false});
   const int64_t m = state.range(0), out = state.range(1), in = state.range(2);
   auto x = torch::randn({m, in}), w = torch::randn({out, in}), b = torch::randn({out});
   PackedWeight pw;
@@ -134,8 +136,10 @@ void BM_linear_packed(benchmark::State& state) {
     benchmark::DoNotOptimize(y.data_ptr<float>());
   }
 }
-#define COFS_LINEAR_ARGS \
-  ArgsProduct({{1, 2, 8, 32, 65}, {768}, {256}})->Args({1, 256, 1024})->Args({65, 256, 1024})
+#define COFS_LINEAR_ARGS                                          \
+  ArgsProduct({{1, 2, 8, 32, 65, 260, 1040, 4160}, {768}, {256}}) \
+      ->Args({1, 256, 1024})                                      \
+      ->Args({65, 256, 1024})
 BENCHMARK(BM_linear_blas)->COFS_LINEAR_ARGS->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_linear_packed)->COFS_LINEAR_ARGS->Unit(benchmark::kMicrosecond);
 

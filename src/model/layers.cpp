@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <limits>
+#include <vector>
 
 #include "model/packed_linear.h"
 
@@ -308,8 +309,92 @@ torch::Tensor DecoderLayerImpl::forward(const torch::Tensor& x, const torch::Ten
   return norm3(y + dropout(ff(y)));
 }
 
+namespace {
+
+// The one-row path of incremental decoding (refresh once / object, and the last layer of
+// every step): each of the B rows has one new position, and the blocks below do on raw
+// arrays what the tensor code does, one row and one head at a time, so that a decoder
+// step is not a hundred small ATen ops (their dispatch cost more than the arithmetic at
+// batch 1). The same arithmetic as the tensor path up to float rounding.
+
+bool one_row_path(const torch::Tensor& x) {
+  return x.device().is_cpu() && x.scalar_type() == torch::kFloat && x.dim() == 3 && x.size(1) == 1;
+}
+
+// y = LayerNorm(x) over the last dimension d, for `rows` rows; in place is fine.
+void layer_norm_rows(const float* x, float* y, int64_t rows, int64_t d,
+                     const torch::nn::LayerNorm& ln) {
+  const float* g = ln->weight.defined() ? ln->weight.data_ptr<float>() : nullptr;
+  const float* b = ln->bias.defined() ? ln->bias.data_ptr<float>() : nullptr;
+  const double eps = ln->options.eps();
+  for (int64_t r = 0; r < rows; ++r) {
+    const float* xr = x + r * d;
+    float* yr = y + r * d;
+    double mean = 0, var = 0;
+    for (int64_t i = 0; i < d; ++i) mean += xr[i];
+    mean /= static_cast<double>(d);
+    for (int64_t i = 0; i < d; ++i) var += (xr[i] - mean) * (xr[i] - mean);
+    const float rstd = static_cast<float>(1.0 / std::sqrt(var / static_cast<double>(d) + eps));
+    const float m = static_cast<float>(mean);
+    for (int64_t i = 0; i < d; ++i) {
+      const float v = (xr[i] - m) * rstd;
+      yr[i] = g ? v * g[i] + (b ? b[i] : 0.0f) : v;
+    }
+  }
+}
+
+// One query row per batch row over keys/values k, v (B, H, T, dh) (any strides in B and
+// H, contiguous rows of dh): out (B, D) = heads of softmax(q k^T / sqrt(dh) + mask) v;
+// q (B, D) with head h at columns [h dh, (h + 1) dh); mask (B, T) additive or nullptr.
+void attend_rows(const float* q, const torch::Tensor& k, const torch::Tensor& v, const float* mask,
+                 int64_t b, int64_t heads, int64_t d, float* out) {
+  const int64_t t = k.size(2), dh = d / heads;
+  TORCH_CHECK(k.stride(3) == 1 && v.stride(3) == 1 && k.stride(2) == dh && v.stride(2) == dh,
+              "attend_rows: keys/values rows must be contiguous");
+  const float* kp = k.data_ptr<float>();
+  const float* vp = v.data_ptr<float>();
+  const float scale = 1.0f / std::sqrt(static_cast<float>(dh));
+  std::vector<float> p(static_cast<size_t>(t));
+  for (int64_t bi = 0; bi < b; ++bi) {
+    for (int64_t h = 0; h < heads; ++h) {
+      const float* qh = q + bi * d + h * dh;
+      const float* kh = kp + bi * k.stride(0) + h * k.stride(1);
+      const float* vh = vp + bi * v.stride(0) + h * v.stride(1);
+      float top = -std::numeric_limits<float>::infinity();
+      for (int64_t j = 0; j < t; ++j) {
+        float dot = 0;
+        for (int64_t i = 0; i < dh; ++i) dot += qh[i] * kh[j * dh + i];
+        p[static_cast<size_t>(j)] = dot * scale + (mask ? mask[bi * t + j] : 0.0f);
+        top = std::max(top, p[static_cast<size_t>(j)]);
+      }
+      float sum = 0;
+      for (int64_t j = 0; j < t; ++j) {
+        p[static_cast<size_t>(j)] = std::exp(p[static_cast<size_t>(j)] - top);
+        sum += p[static_cast<size_t>(j)];
+      }
+      float* oh = out + bi * d + h * dh;
+      std::fill(oh, oh + dh, 0.0f);
+      for (int64_t j = 0; j < t; ++j) {
+        const float w = p[static_cast<size_t>(j)] / sum;
+        for (int64_t i = 0; i < dh; ++i) oh[i] += w * vh[j * dh + i];
+      }
+    }
+  }
+}
+
+// y (rows, out) = x W^T + b through the packed weights (rows contiguous).
+void linear_raw(const float* x, int64_t rows, const torch::Tensor& w, const torch::Tensor& b,
+                PackedLinearCache& cache, float* y) {
+  const auto packed = cache.get(w, b);
+  TORCH_CHECK(packed != nullptr, "linear_raw: weights cannot be packed");
+  packed_linear(x, rows, *packed, y);
+}
+
+}  // namespace
+
 torch::Tensor DecoderLayerImpl::self_block(const torch::Tensor& x_new, AttentionKV& cache,
                                            const torch::Tensor& mask, int64_t n_query) {
+  if (one_row_path(x_new) && n_query == 1) return self_block_row(x_new, cache);
   const int64_t tn = x_new.size(1);
   auto x_q = x_new.narrow(1, tn - n_query, n_query);  // (B, n_query, D)
   if (norm_first)
@@ -317,8 +402,76 @@ torch::Tensor DecoderLayerImpl::self_block(const torch::Tensor& x_new, Attention
   return norm1(self_attn->self_attend_cached(x_new, cache, mask, n_query).add_(x_q));
 }
 
+torch::Tensor DecoderLayerImpl::self_block_row(const torch::Tensor& x_new, AttentionKV& cache) {
+  const int64_t b = x_new.size(0), d = self_attn->d_model, heads = self_attn->n_heads;
+  const int64_t dh = d / heads;
+  auto x = x_new.contiguous();  // (B, 1, D)
+  auto h = norm_first ? torch::empty_like(x) : x;
+  if (norm_first) layer_norm_rows(x.data_ptr<float>(), h.data_ptr<float>(), b, d, norm1);
+  auto qkv = torch::empty({b, 1, 3 * d}, x.options());
+  linear_raw(h.data_ptr<float>(), b, self_attn->in_proj_weight, self_attn->in_proj_bias,
+             self_attn->pack_qkv, qkv.data_ptr<float>());
+  cache.append(qkv.view({b, 1, 3, heads, dh}).permute({2, 0, 3, 1, 4}).narrow(0, 1, 2));
+  std::vector<float> att(static_cast<size_t>(b * d));
+  std::vector<float> q(static_cast<size_t>(b * d));
+  for (int64_t bi = 0; bi < b; ++bi)
+    std::copy_n(qkv.data_ptr<float>() + bi * 3 * d, d, q.data() + bi * d);
+  attend_rows(q.data(), cache.k, cache.v, nullptr, b, heads, d, att.data());
+  auto y = torch::empty({b, 1, d}, x.options());
+  float* yp = y.data_ptr<float>();
+  linear_raw(att.data(), b, self_attn->out_proj->weight, self_attn->out_proj->bias,
+             self_attn->pack_out, yp);
+  const float* xp = x.data_ptr<float>();
+  for (int64_t i = 0; i < b * d; ++i) yp[i] += xp[i];
+  if (!norm_first) layer_norm_rows(yp, yp, b, d, norm1);
+  return y;
+}
+
+torch::Tensor DecoderLayerImpl::cross_block_row(const torch::Tensor& y_in,
+                                                const AttentionKV& memory_kv,
+                                                const torch::Tensor& memory_mask) {
+  const int64_t b = y_in.size(0), d = cross_attn->d_model, heads = cross_attn->n_heads;
+  const int64_t ff = linear1->weight.size(0), t = memory_kv.k.size(2);
+  auto y = y_in.contiguous();  // (B, 1, D)
+  const float* yp = y.data_ptr<float>();
+  torch::Tensor mask;  // (B, T') additive
+  if (memory_mask.defined()) mask = memory_mask.reshape({b, t}).contiguous();
+  std::vector<float> a(static_cast<size_t>(b * d)), q(static_cast<size_t>(b * d)),
+      att(static_cast<size_t>(b * d));
+  // Cross-attention block: z = y + attn(LN2 y) (pre-norm) or LN2(y + attn(y)).
+  const float* in = yp;
+  if (norm_first) {
+    layer_norm_rows(yp, a.data(), b, d, norm2);
+    in = a.data();
+  }
+  linear_raw(in, b, cross_attn->in_proj_weight.narrow(0, 0, d),
+             cross_attn->in_proj_bias.narrow(0, 0, d), cross_attn->pack_q, q.data());
+  attend_rows(q.data(), memory_kv.k, memory_kv.v, mask.defined() ? mask.data_ptr<float>() : nullptr,
+              b, heads, d, att.data());
+  auto out = torch::empty({b, 1, d}, y.options());
+  float* z = out.data_ptr<float>();
+  linear_raw(att.data(), b, cross_attn->out_proj->weight, cross_attn->out_proj->bias,
+             cross_attn->pack_out, z);
+  for (int64_t i = 0; i < b * d; ++i) z[i] += yp[i];
+  if (!norm_first) layer_norm_rows(z, z, b, d, norm2);
+  // Feed-forward block: r = z + FF(LN3 z) (pre-norm) or LN3(z + FF(z)).
+  const float* zin = z;
+  if (norm_first) {
+    layer_norm_rows(z, a.data(), b, d, norm3);
+    zin = a.data();
+  }
+  std::vector<float> hidden(static_cast<size_t>(b * ff));
+  linear_raw(zin, b, linear1->weight, linear1->bias, pack_ff1, hidden.data());
+  for (float& v : hidden) v = 0.5f * v * (1.0f + std::erf(v * static_cast<float>(M_SQRT1_2)));
+  linear_raw(hidden.data(), b, linear2->weight, linear2->bias, pack_ff2, q.data());
+  for (int64_t i = 0; i < b * d; ++i) z[i] += q[static_cast<size_t>(i)];
+  if (!norm_first) layer_norm_rows(z, z, b, d, norm3);
+  return out;
+}
+
 torch::Tensor DecoderLayerImpl::cross_block(const torch::Tensor& y, const AttentionKV& memory_kv,
                                             const torch::Tensor& memory_mask) {
+  if (one_row_path(y)) return cross_block_row(y, memory_kv, memory_mask);
   auto ff = [&](const torch::Tensor& z) {
     auto hidden =
         F::gelu(linear_rows(z, linear1->weight, linear1->bias, pack_ff1));  // (B, Tq, d_ff)

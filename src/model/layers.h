@@ -162,6 +162,12 @@ class DecoderLayerImpl : public torch::nn::Module {
   // (B, 1, 1, T'). Returns (B, Tq, D).
   torch::Tensor cross_block(const torch::Tensor& y, const AttentionKV& memory_kv,
                             const torch::Tensor& memory_mask);
+  // The two blocks for one new position per row (y, x_new (B, 1, D), CPU float) on raw
+  // arrays: what self_block (n_query 1) and cross_block compute, without the ATen op per
+  // step of the tensor code; self_block and cross_block take this path by themselves.
+  torch::Tensor self_block_row(const torch::Tensor& x_new, AttentionKV& cache);
+  torch::Tensor cross_block_row(const torch::Tensor& y, const AttentionKV& memory_kv,
+                                const torch::Tensor& memory_mask);
 
   bool norm_first;
   MultiheadAttention self_attn{nullptr};   // "self_attn"
