@@ -38,7 +38,7 @@ std::string command_line(const CLI::App& app) {
     if (o->count() == 0 || o->get_name() == "--help") continue;
     const std::string name = o->get_name(false, true);
     if (name == "--overwrite" || name == "--no-cas" || name == "--no-nll" ||
-        name == "--no-cas-sanity") {  // flags
+        name == "--no-cas-sanity" || name == "--keep-unresolved") {  // flags
       c += " " + name;
       continue;
     }
@@ -72,6 +72,10 @@ COFS_COMMAND(
              "--max-retries", o.max_retries,
              "plausibility guard as in generate (0 = the paper's raw sampler, the default here)")
           ->capture_default_str();
+      app.add_flag_callback(
+          "--keep-unresolved", [a] { a->opts.drop_unresolved = false; },
+          "with --max-retries: keep objects still implausible after the last retry (generate "
+          "leaves them out)");
       app.add_option("--device", o.device, "torch device (cpu, cuda, cuda:N)")
           ->capture_default_str();
       app.add_option("--refresh", a->refresh,

@@ -36,10 +36,9 @@ void report(const std::vector<Layout>& layouts, const std::vector<std::string>& 
       st.layouts, st.objects, st.seconds, 1000.0 * st.seconds / std::max<int64_t>(1, st.layouts),
       st.encoder_runs, st.decoder_runs);
   spdlog::info(
-      "plausibility guard: {} objects resampled, {} still colliding, outside the floor or facing "
-      "away "
-      "from their wall",
-      st.retries, st.unresolved);
+      "plausibility guard: {} objects resampled; after the last retry {} left out and {} kept "
+      "though still colliding, outside the floor or facing away from their wall",
+      st.retries, st.dropped, st.unresolved);
 }
 
 // The layouts of `reqs`, kDefaultSampleChunk requests per batched pass (time linear in

@@ -43,6 +43,10 @@ void add_sampling_options(CLI::App& app, SamplingArgs& a) {
   app.add_flag(
       "--no-orientation-guard", a.no_orientation_guard,
       "the guard checks collisions and the floor only, not which way wall furniture faces");
+  app.add_flag("--keep-unresolved", a.keep_unresolved,
+               "keep an object that is still implausible after the last retry (by default it is "
+               "left out, unless the condition fixed it or it is the room's only bed, sofa or "
+               "table)");
 }
 
 void add_output_options(CLI::App& app, OutputArgs& a, bool required) {
@@ -76,6 +80,7 @@ SamplingConfig sampling_config(const SamplingArgs& a) {
   c.refresh = parse_refresh(a.refresh);
   c.max_retries = a.max_retries;
   c.guard_orientation = !a.no_orientation_guard;
+  c.drop_unresolved = !a.keep_unresolved;
   c.validate();
   return c;
 }

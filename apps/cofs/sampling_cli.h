@@ -31,6 +31,7 @@ struct SamplingArgs {
   int max_retries =
       kDefaultGuardRetries;  // the plausibility guard, on by default; 0 = the paper's raw sampler
   bool no_orientation_guard = false;  // the guard checks collisions and the floor only
+  bool keep_unresolved = false;       // keep objects still implausible after the retries
 };
 
 struct OutputArgs {

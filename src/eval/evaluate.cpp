@@ -214,6 +214,7 @@ std::vector<std::pair<size_t, Layout>> generate_system(Sampler& sampler, Samplin
     guard->objects += st.objects;
     guard->retries += st.retries;
     guard->unresolved += st.unresolved;
+    guard->dropped += st.dropped;
     for (size_t k = 0; k < layouts.size(); ++k) {
       layouts[k].scene_id = gt[start + k].scene_id;
       layouts[k].floor.centroid = gt[start + k].floor.centroid;
@@ -241,6 +242,7 @@ Json shard_key(const EvalOptions& opts, const std::vector<System>& systems, cons
               {"seed", opts.seed},
               {"temperature", opts.temperature},
               {"max_retries", opts.max_retries},
+              {"drop_unresolved", opts.drop_unresolved},
               {"nll", opts.nll}};
 }
 
@@ -270,6 +272,7 @@ EvalSummary write_shard(const EvalOptions& opts, std::vector<LoadedModel>& model
     cfg.refresh = s.refresh;
     cfg.temperature = opts.temperature;
     cfg.max_retries = opts.max_retries;
+    cfg.drop_unresolved = opts.drop_unresolved;
     SampleStats guard;
     const auto t0 = Clock::now();
     const auto layouts = generate_system(sampler, cfg, gt, opts, &guard, refresh_name(s.refresh));
@@ -286,7 +289,8 @@ EvalSummary write_shard(const EvalOptions& opts, std::vector<LoadedModel>& model
                    {"guard",
                     {{"objects", guard.objects},
                      {"resampled", guard.retries},
-                     {"unresolved", guard.unresolved}}}});
+                     {"unresolved", guard.unresolved},
+                     {"dropped", guard.dropped}}}});
   }
   manifest["systems"] = sys;
   Json nll = Json::array();
@@ -368,6 +372,7 @@ MergedShards read_shards(const EvalOptions& opts, const std::vector<System>& sys
         m.guard[k].objects += sj.at("guard").at("objects").get<int64_t>();
         m.guard[k].retries += sj.at("guard").at("resampled").get<int64_t>();
         m.guard[k].unresolved += sj.at("guard").at("unresolved").get<int64_t>();
+        m.guard[k].dropped += sj.at("guard").value("dropped", int64_t{0});
         m.generation_seconds[k] += sj.at("generation_seconds").get<double>();
       }
       const Json& nll = j.at("nll");
@@ -607,6 +612,7 @@ Json evaluate_system(const EvalContext& c, size_t k, System& s, LoadedModel& lm,
   cfg.refresh = s.refresh;
   cfg.temperature = c.opts.temperature;
   cfg.max_retries = c.opts.max_retries;
+  cfg.drop_unresolved = c.opts.drop_unresolved;
   Json sj;
   sj["name"] = s.name;
   sj["model"] = c.opts.models[s.model_index].string();
@@ -639,10 +645,10 @@ Json evaluate_system(const EvalContext& c, size_t k, System& s, LoadedModel& lm,
     sj["time"] = {{"batch_size", c.opts.batch_size},
                   {"generation_seconds", gen_s},
                   {"batched_ms_per_layout", 1000.0 * gen_s / static_cast<double>(c.gt.size())}};
-    sj["guard"] = {{"max_retries", c.opts.max_retries},
-                   {"objects", guard_stats.objects},
-                   {"resampled", guard_stats.retries},
-                   {"unresolved", guard_stats.unresolved}};
+    sj["guard"] = {
+        {"max_retries", c.opts.max_retries}, {"objects", guard_stats.objects},
+        {"resampled", guard_stats.retries},  {"unresolved", guard_stats.unresolved},
+        {"dropped", guard_stats.dropped},    {"drop_unresolved", c.opts.drop_unresolved}};
   }
   // Batch-1 synthesis time: the first timing_rooms floor plans one at a time.
   if (c.opts.timing_rooms > 0) {
@@ -739,7 +745,9 @@ Json protocol_json(const EvalOptions& opts, const FeatureExtractor* fx,
       (opts.max_retries == 0
            ? std::string(", raw sampler (no max-retries)")
            : ", plausibility guard --max-retries " + std::to_string(opts.max_retries) +
-                 " (collisions, floor, orientation)");
+                 " (collisions, floor, orientation)" +
+                 (opts.drop_unresolved ? "; objects still implausible after the last retry left out"
+                                       : "; objects still implausible after the last retry kept"));
   protocol["renders"] =
       "top-down 256x256 renders of ground truth and generated rooms with the same renderer "
       "(fid_render_options: black background, white floor, class-coloured boxes, ATISS window of "

@@ -459,6 +459,11 @@ std::string format_report_markdown(const Json& r) {
       [](const Json& s) { return num(s["time"], "batch1_ms_per_layout", 1); });
   row("parameters (M)", "-", [](const Json& s) { return num(s, "parameters", 2, 1e-6); });
   row("objects", str(gt, "objects"), [](const Json& s) { return str(s, "objects"); });
+  row("guard: objects resampled / left out / kept implausible", "-", [](const Json& s) {
+    const Json& g = s.contains("guard") ? s["guard"] : Json();
+    if (!g.is_object() || g.value("max_retries", 0) == 0) return std::string("-");
+    return str(g, "resampled") + " / " + str(g, "dropped") + " / " + str(g, "unresolved");
+  });
   md << "\n";
 
   md << "Plots: `class_histograms.png` (class frequencies), `renders_grid.png` (ground truth and "

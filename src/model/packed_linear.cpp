@@ -28,7 +28,8 @@ void block_portable(const float* x, int64_t in, const float* panel, const float*
       for (int64_t c = 0; c < kP; ++c) acc[r][c] += xr * w[c];
     }
   }
-  for (int r = 0; r < R; ++r) std::memcpy(y + r * ldy, acc[r], sizeof(float) * static_cast<size_t>(cols));
+  for (int r = 0; r < R; ++r)
+    std::memcpy(y + r * ldy, acc[r], sizeof(float) * static_cast<size_t>(cols));
 }
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
@@ -36,9 +37,9 @@ void block_portable(const float* x, int64_t in, const float* panel, const float*
 // Accumulators are named variables, not arrays: GCC keeps an array of __m256 in memory
 // and stores it back on every iteration (half the FMA rate).
 template <int R>
-__attribute__((target("avx2,fma"))) void block_avx2(const float* x, int64_t in,
-                                                     const float* panel, const float* bias,
-                                                     float* y, int64_t ldy, int64_t cols) {
+__attribute__((target("avx2,fma"))) void block_avx2(const float* x, int64_t in, const float* panel,
+                                                    const float* bias, float* y, int64_t ldy,
+                                                    int64_t cols) {
   static_assert(R >= 1 && R <= 6, "block_avx2: 1 to 6 rows");
   const __m256 b0 = _mm256_loadu_ps(bias), b1 = _mm256_loadu_ps(bias + 8);
   __m256 a00 = b0, a01 = b1, a10 = b0, a11 = b1, a20 = b0, a21 = b1;
@@ -75,8 +76,7 @@ __attribute__((target("avx2,fma"))) void block_avx2(const float* x, int64_t in,
       a51 = _mm256_fmadd_ps(xr, w1, a51);
     }
   }
-  const __m256 acc[6][2] = {{a00, a01}, {a10, a11}, {a20, a21},
-                            {a30, a31}, {a40, a41}, {a50, a51}};
+  const __m256 acc[6][2] = {{a00, a01}, {a10, a11}, {a20, a21}, {a30, a31}, {a40, a41}, {a50, a51}};
   alignas(32) float tmp[kP];
   for (int r = 0; r < R; ++r) {
     if (cols == kP) {
@@ -151,7 +151,8 @@ void packed_linear(const float* x, int64_t m, const PackedWeight& w, float* y, b
   const Kernels& kern = kernels(portable);
   const int64_t n_panels = (w.out + kP - 1) / kP, in = w.in;
   // Panels per task: at least ~64k multiply-adds, so that small products stay on one thread.
-  const int64_t grain = std::max<int64_t>(1, (int64_t{1} << 16) / std::max<int64_t>(1, m * in * kP));
+  const int64_t grain =
+      std::max<int64_t>(1, (int64_t{1} << 16) / std::max<int64_t>(1, m * in * kP));
   at::parallel_for(0, n_panels, grain, [&](int64_t p0, int64_t p1) {
     for (int64_t p = p0; p < p1; ++p) {
       const float* panel = w.panels.data() + p * in * kP;
@@ -165,6 +166,8 @@ void packed_linear(const float* x, int64_t m, const PackedWeight& w, float* y, b
   });
 }
 
-bool packed_linear_uses_avx2() { return kernels(false).avx2; }
+bool packed_linear_uses_avx2() {
+  return kernels(false).avx2;
+}
 
 }  // namespace cofs

@@ -38,6 +38,7 @@ void accumulate_stats(SampleStats& sum, const SampleStats& add) {
   sum.objects += add.objects;
   sum.retries += add.retries;
   sum.unresolved += add.unresolved;
+  sum.dropped += add.dropped;
   sum.encoder_runs += add.encoder_runs;
   sum.decoder_runs += add.decoder_runs;
   sum.seconds += add.seconds;

@@ -286,6 +286,8 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
   };
 
   std::vector<uint8_t> redo(static_cast<size_t>(b));
+  // Objects left out of the layout (drop_unresolved), (B, K) host.
+  std::vector<uint8_t> dropped(static_cast<size_t>(b * k), 0);
   std::vector<uint8_t> keep_key(static_cast<size_t>(b));  // object j is the room's lone key piece
   const int keep_class_attempts = cfg.max_retries / 2;
   for (int64_t j = 0; j < k; ++j) {
@@ -348,21 +350,6 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
       // Check the objects just sampled; resample the ones that collide or leave the floor.
       auto cls_cpu = in.seq_cls.to(torch::kCPU);
       auto val_cpu = in.seq_val.to(torch::kCPU).contiguous();
-      bool any_bad = false;
-      for (int64_t bi = 0; bi < b; ++bi) {
-        if (!redo[static_cast<size_t>(bi)]) continue;
-        std::vector<Object> objs;
-        for (int64_t i = 0; i <= j; ++i) {
-          objs.push_back(tok_.decode_object(cls_cpu[bi][i].item<int64_t>(),
-                                            val_cpu.data_ptr<float>() + (bi * k + i) * kNumAttrs));
-        }
-        const bool bad = object_is_bad(objs, static_cast<size_t>(j),
-                                       requests[static_cast<size_t>(bi)].floor, cfg);
-        redo[static_cast<size_t>(bi)] = bad;
-        if (bad && attempt >= cfg.max_retries) ++st.unresolved;
-        any_bad |= bad;
-      }
-      if (!any_bad || attempt >= cfg.max_retries) break;
       // The room's key piece (a bed in a bedroom, a sofa, the dining table) keeps its
       // class through every retry while no earlier object is one: redrawing it traded
       // beds that did not fit for nightstands (bedrooms without a bed 3% raw, 9% guarded).
@@ -379,6 +366,58 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
         }
         return true;
       };
+      bool any_bad = false;
+      for (int64_t bi = 0; bi < b; ++bi) {
+        if (!redo[static_cast<size_t>(bi)]) continue;
+        const FloorPlan& floor = requests[static_cast<size_t>(bi)].floor;
+        std::vector<Object> objs;    // the objects kept so far, then object j
+        std::vector<int64_t> index;  // their positions in the sequence
+        auto gather = [&] {
+          objs.clear();
+          index.clear();
+          for (int64_t i = 0; i <= j; ++i) {
+            if (i < j && dropped[static_cast<size_t>(bi * k + i)] != 0) continue;
+            objs.push_back(
+                tok_.decode_object(cls_cpu[bi][i].item<int64_t>(),
+                                   val_cpu.data_ptr<float>() + (bi * k + i) * kNumAttrs));
+            index.push_back(i);
+          }
+        };
+        auto has_fixed = [&](int64_t i) {
+          bool any = false;
+          for (int64_t r = 0; r < kT; ++r) any |= p.is_fixed(bi, i, r);
+          return any;
+        };
+        gather();
+        bool bad = object_is_bad(objs, objs.size() - 1, floor, cfg);
+        if (bad && attempt >= cfg.max_retries) {
+          const bool key = lone_key_piece(bi);
+          if (cfg.drop_unresolved && !key && !has_fixed(j)) {
+            dropped[static_cast<size_t>(bi * k + j)] = 1;
+            ++st.dropped;
+          } else {
+            if (cfg.drop_unresolved && key) {
+              // The room's bed (sofa, table) stays: the free objects drawn before it that
+              // it collides with make room (a nightstand where the bed must go).
+              const Object& piece = objs.back();
+              for (size_t q = 0; q + 1 < objs.size(); ++q) {
+                if (has_fixed(index[q]) || is_ceiling_object(objs[q].label) ||
+                    is_ceiling_object(piece.label) ||
+                    overlap_area(piece, objs[q]) <= cfg.collision_area)
+                  continue;
+                dropped[static_cast<size_t>(bi * k + index[q])] = 1;
+                ++st.dropped;
+              }
+              gather();
+              bad = object_is_bad(objs, objs.size() - 1, floor, cfg);
+            }
+            if (bad) ++st.unresolved;
+          }
+        }
+        redo[static_cast<size_t>(bi)] = bad;
+        any_bad |= bad;
+      }
+      if (!any_bad || attempt >= cfg.max_retries) break;
       // Reset the free tokens of the bad objects to MASK in C.
       for (int64_t bi = 0; bi < b; ++bi) {
         if (!redo[static_cast<size_t>(bi)]) continue;
@@ -412,6 +451,7 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
     l.room_type = model_.meta.room_type;
     l.floor = r.floor;
     for (int64_t j = 0; j < counts[static_cast<size_t>(bi)]; ++j) {
+      if (dropped[static_cast<size_t>(bi * k + j)] != 0) continue;
       Object o = tok_.decode_object(cls_cpu[bi][j].item<int64_t>(),
                                     val_cpu.data_ptr<float>() + (bi * k + j) * kNumAttrs);
       if (j < static_cast<int64_t>(r.condition.objects.size())) {
@@ -429,7 +469,7 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
     out.push_back(std::move(l));
   }
   st.layouts = b;
-  for (int c : counts) st.objects += c;
+  for (const Layout& l : out) st.objects += static_cast<int64_t>(l.objects.size());
   st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (stats != nullptr) *stats = st;
   return out;

@@ -48,6 +48,13 @@ struct SamplingConfig {
   // With max_retries > 0, also resample a wall-standing object (bed, wardrobe, shelf, ...:
   // is_wall_standing) whose back does not face its nearest wall (back_faces_nearest_wall).
   bool guard_orientation = true;
+  // With max_retries > 0: an object still implausible after the last retry is left out
+  // of the layout (SampleStats::dropped), unless one of its tokens was fixed by the
+  // condition or it is the room's lone key piece (a bed, a sofa: a room without one is
+  // worse than one with a collision); such a key piece instead has the free objects drawn
+  // before it that it collides with left out. Later objects are checked against the
+  // objects kept. false keeps them all (SampleStats::unresolved).
+  bool drop_unresolved = true;
   // Incremental decoding (decoder K/V cache, finished layouts dropped, encoder at the
   // live layouts' real length). Same layouts as without it up to float rounding.
   bool use_cache = true;
@@ -68,9 +75,10 @@ struct SampleRequest {
 struct SampleStats {
   int64_t layouts = 0;
   int64_t objects = 0;
-  int64_t retries = 0;  // objects resampled because of --max-retries
-  int64_t unresolved =
-      0;  // objects still implausible (colliding, outside, facing away) after the retries
+  int64_t retries = 0;     // objects resampled because of --max-retries
+  int64_t unresolved = 0;  // objects still implausible (colliding, outside, facing away) after the
+                           // retries, kept in the layout
+  int64_t dropped = 0;  // objects implausible after the retries and left out (drop_unresolved)
   int64_t encoder_runs = 0;
   int64_t decoder_runs = 0;
   double seconds = 0;

@@ -180,13 +180,10 @@ void check_scene_size(const Layout& scene, const ModelSession& s) {
 }
 
 Json stats_json(const SampleStats& s) {
-  return {{"layouts", s.layouts},
-          {"objects", s.objects},
-          {"retries", s.retries},
-          {"unresolved", s.unresolved},
-          {"encoder_runs", s.encoder_runs},
-          {"decoder_runs", s.decoder_runs},
-          {"seconds", s.seconds}};
+  return {{"layouts", s.layouts},           {"objects", s.objects},
+          {"retries", s.retries},           {"unresolved", s.unresolved},
+          {"dropped", s.dropped},           {"encoder_runs", s.encoder_runs},
+          {"decoder_runs", s.decoder_runs}, {"seconds", s.seconds}};
 }
 
 // The room type of a request: "room_type" or, when absent, the scene's (both must agree).
@@ -220,6 +217,7 @@ SamplingConfig sampling_config(const Fields& f, const Deadline& deadline) {
   }
   c.max_retries = static_cast<int>(f.integer("max_retries", kDefaultGuardRetries, 0, 100));
   c.guard_orientation = f.boolean("guard_orientation", true);
+  c.drop_unresolved = f.boolean("drop_unresolved", true);
   c.validate();
   return c;
 }
@@ -392,7 +390,7 @@ Json Api::floors(const std::map<std::string, std::string>& params) {
 Json Api::generate(const Json& req, const Deadline& deadline) {
   const Fields f(req, "",
                  {"room_type", "floor", "scene", "n", "seed", "temperature", "refresh",
-                  "max_retries", "guard_orientation", "n_objects", "condition"});
+                  "max_retries", "guard_orientation", "drop_unresolved", "n_objects", "condition"});
   if (f.has("floor") == f.has("scene"))
     throw InputError("floor: give a floor plan as \"floor\" or \"scene\" (one of them)");
   Layout base;
@@ -441,7 +439,7 @@ Json Api::generate(const Json& req, const Deadline& deadline) {
 Json Api::complete(const Json& req, const Deadline& deadline) {
   const Fields f(req, "",
                  {"room_type", "scene", "resample", "condition", "add", "n", "seed", "temperature",
-                  "refresh", "max_retries", "guard_orientation"});
+                  "refresh", "max_retries", "guard_orientation", "drop_unresolved"});
   if (!f.has("scene")) throw InputError("scene: missing");
   const Layout scene = parse_scene(f.at("scene"), "scene");
   if (scene.floor.empty()) throw InputError("scene.floor: the floor plan is empty");
@@ -531,7 +529,7 @@ Json Api::query(const Json& req, const Deadline& deadline) {
 Json Api::outliers(const Json& req, const Deadline& deadline) {
   const Fields f(req, "",
                  {"room_type", "scene", "fix", "fix_attributes", "candidates", "seed",
-                  "temperature", "refresh", "max_retries", "guard_orientation"});
+                  "temperature", "refresh", "max_retries", "guard_orientation", "drop_unresolved"});
   if (!f.has("scene")) throw InputError("scene: missing");
   const Layout scene = parse_scene(f.at("scene"), "scene");
   if (scene.floor.empty()) throw InputError("scene.floor: the floor plan is empty");

@@ -8,7 +8,9 @@
 //   GET  /api/rooms       room types, class lists, whether each has a model
 //   GET  /api/floors      ?room_type=&n=&seed=  preset synthetic floor plans (scenes)
 //   POST /api/generate    {room_type, floor | scene, n, seed, temperature, refresh,
-//                          max_retries, n_objects, condition} -> {layouts, stats}
+//                          max_retries, guard_orientation, drop_unresolved, n_objects,
+//                          condition} -> {layouts, stats: {..., retries, dropped,
+//                          unresolved}}
 //   POST /api/complete    {scene, resample: [{index, lock: [attr]}], condition, add,
 //                          n, ...sampling} -> {layouts, stats}
 //   POST /api/query       {scene, object, top, heatmap: {grid, chunk}} -> {classes, heatmap}

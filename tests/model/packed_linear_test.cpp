@@ -23,7 +23,8 @@ std::vector<double> reference(const std::vector<float>& x, int64_t m, const std:
     for (int64_t o = 0; o < out; ++o) {
       double s = b ? (*b)[static_cast<size_t>(o)] : 0.0;
       for (int64_t k = 0; k < in; ++k)
-        s += static_cast<double>(x[static_cast<size_t>(r * in + k)]) * w[static_cast<size_t>(o * in + k)];
+        s += static_cast<double>(x[static_cast<size_t>(r * in + k)]) *
+             w[static_cast<size_t>(o * in + k)];
       y[static_cast<size_t>(r * out + o)] = s;
     }
   }

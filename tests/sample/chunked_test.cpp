@@ -36,6 +36,7 @@ class ChunkedTest : public ::testing::Test {
     cfg.seed = 11;
     cfg.refresh = Refresh::kOnce;  // chunking does not depend on the refresh mode; this is fast
     cfg.max_retries = 2;           // the untrained model collides: retries to sum
+    cfg.drop_unresolved = false;   // every layout keeps its k objects
     return cfg;
   }
   LoadedModel model = test::tiny_model();

@@ -180,6 +180,7 @@ TEST_F(SamplerTest, CompletionKeepsTheGivenObjectsExactly) {
   for (uint64_t seed = 1; seed <= 4; ++seed) {
     cfg.seed = seed;
     cfg.max_retries = seed == 4 ? 3 : 0;
+    cfg.drop_unresolved = false;  // the untrained model's objects are kept: 7 of them
     const auto l = sampler.sample({r, r}, cfg);
     for (const auto& layout : l) {
       ASSERT_EQ(layout.objects.size(), 7u);

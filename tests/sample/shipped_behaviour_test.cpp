@@ -10,6 +10,7 @@
 #include <filesystem>
 
 #include "eval/behaviour.h"
+#include "layout/geometry.h"
 #include "layout/room_type.h"
 #include "sample/sampler.h"
 #include "sample_test_util.h"
@@ -71,6 +72,7 @@ TEST(ShippedBehaviour, GuardKeepsTheBedsTheModelDrewAndLocksInNoOthers) {
     SamplingConfig cfg;
     cfg.seed = 5;
     cfg.max_retries = retries;
+    cfg.drop_unresolved = false;  // every room keeps its one object: the rule under test
     int n = 0;
     for (const Layout& l : sampler.sample(reqs, cfg, st))
       n += is_bed(l.objects.at(0).label) ? 1 : 0;
@@ -82,6 +84,79 @@ TEST(ShippedBehaviour, GuardKeepsTheBedsTheModelDrewAndLocksInNoOthers) {
               static_cast<long long>(guard_st.unresolved));
   EXPECT_LE(guarded, raw + 6) << "the guard locked in beds that it drew itself";
   EXPECT_GE(guarded, raw - 6) << "the guard traded the model's beds for other classes";
+}
+
+// The guard's last resort (SamplingConfig::drop_unresolved): on cramped floors an object
+// that still does not fit after the retries is left out, so that every object of the
+// output passes the guard's rules, except the room's bed, which instead has the objects
+// it collides with left out; an object whose class and position the condition fixed
+// stays, wherever it is; --keep-unresolved keeps them all.
+TEST(ShippedBehaviour, GuardLeavesOutWhatDoesNotFitButNeverAFixedObject) {
+  const std::filesystem::path path = test::shipped_bedroom_model();
+  ASSERT_TRUE(std::filesystem::exists(path)) << "the shipped model is missing: " << path;
+  LoadedModel m = load_checkpoint(path, torch::kCPU);
+  Sampler sampler(m, torch::kCPU);
+  SampleRequest cramped;
+  cramped.floor =
+      FloorPlan::from_points({{-1.0f, 1.3f}, {-1.0f, -1.3f}, {1.0f, -1.3f}, {1.0f, 1.3f}});
+  cramped.n_objects = 7;
+  std::vector<SampleRequest> reqs(12, cramped);
+  // One request fixes a wardrobe's class and place half out of the floor.
+  ObjectCondition wardrobe;
+  wardrobe.label = "wardrobe";
+  wardrobe.values[kTx] = 1.0f;
+  wardrobe.values[kTz] = 0.0f;
+  reqs[0].condition.objects.push_back(wardrobe);
+  SamplingConfig cfg;
+  cfg.seed = 3;
+  cfg.max_retries = 4;
+  SampleStats dropping, keeping;
+  const auto dropped = sampler.sample(reqs, cfg, &dropping);
+  cfg.drop_unresolved = false;
+  const auto kept = sampler.sample(reqs, cfg, &keeping);
+  std::printf(
+      "7 objects on 2 x 2.6 m, 4 retries: %lld left out, %lld kept implausible; "
+      "keeping: %lld implausible\n",
+      static_cast<long long>(dropping.dropped), static_cast<long long>(dropping.unresolved),
+      static_cast<long long>(keeping.unresolved));
+  EXPECT_GT(dropping.dropped, 0) << "nothing was left out: the test floor is not cramped enough";
+  EXPECT_EQ(keeping.dropped, 0);
+  int64_t objects = 0;
+  for (const Layout& l : kept) EXPECT_EQ(l.objects.size(), 7u);
+  for (size_t i = 0; i < dropped.size(); ++i) {
+    const Layout& l = dropped[i];
+    objects += static_cast<int64_t>(l.objects.size());
+    if (i == 0) {
+      ASSERT_FALSE(l.objects.empty());
+      EXPECT_EQ(l.objects[0].label, "wardrobe") << "the fixed wardrobe was left out";
+      EXPECT_NEAR(l.objects[0].position.x, 1.0f, 1e-4);
+    }
+    bool bed_seen = false;
+    for (size_t j = 0; j < l.objects.size(); ++j) {
+      const Object& o = l.objects[j];
+      const bool lone_key = is_key_piece("bedroom", o.label) && !bed_seen;
+      bed_seen |= is_key_piece("bedroom", o.label);
+      if (i == 0 && j == 0) continue;  // fixed: stays wherever it is
+      const std::string w =
+          "room " + std::to_string(i) + ", object " + std::to_string(j) + " (" + o.label + ")";
+      // The room's bed may stay out of the floor or turned, but what it collided with
+      // made room for it (the fixed wardrobe excepted).
+      if (!lone_key) {
+        EXPECT_LE(outside_distance(o, l.floor), cfg.outside_margin) << w << ": out of the floor";
+        if (is_wall_standing(o.label)) {
+          EXPECT_TRUE(back_faces_nearest_wall(o, l.floor)) << w << ": back not to its wall";
+        }
+      }
+      if (is_ceiling_object(o.label)) continue;
+      for (size_t q = 0; q < j; ++q) {
+        if (is_ceiling_object(l.objects[q].label) || (i == 0 && q == 0)) continue;
+        EXPECT_LE(overlap_area(o, l.objects[q]), cfg.collision_area)
+            << w << " collides with object " << q << " (" << l.objects[q].label << ")";
+      }
+    }
+  }
+  EXPECT_EQ(objects, dropping.objects);
+  EXPECT_EQ(objects + dropping.dropped, 12 * 7);
 }
 
 }  // namespace
