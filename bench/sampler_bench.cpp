@@ -1,5 +1,6 @@
 // Where the batch-1 sampler's time goes, phase by phase, on the paper configuration
-// with random weights (bedroom, k objects): the boundary feature g_psi, one encoder run
+// with random weights (bedroom, k objects): the boundary feature g_psi (oneDNN, and
+// LibTorch's own convolutions), one encoder run
 // g_phi, set_memory (the decoder's cross-attention keys/values), a decoder step right
 // after set_memory at position p (what refresh-token pays at every token: layers 1.. over
 // the whole prefix), an incremental decoder step (refresh once / object: one new row),
@@ -49,6 +50,14 @@ void BM_boundary_feature(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(f.model->boundary_feature(f.in.floor));
 }
 BENCHMARK(BM_boundary_feature)->Unit(benchmark::kMillisecond);
+
+// The same ResNet-18 through LibTorch's own convolution choice (its im2col path at batch 1).
+void BM_boundary_feature_native(benchmark::State& state) {
+  Fixture f(8);
+  c10::InferenceMode guard;
+  for (auto _ : state) benchmark::DoNotOptimize(f.model->boundary_encoder->forward(f.in.floor));
+}
+BENCHMARK(BM_boundary_feature_native)->Unit(benchmark::kMillisecond);
 
 void BM_encode(benchmark::State& state) {
   Fixture f(state.range(0));

@@ -70,7 +70,8 @@ std::pair<torch::Tensor, torch::Tensor> CofsModelImpl::encode(const ModelInput& 
 }
 
 torch::Tensor CofsModelImpl::boundary_feature(const torch::Tensor& floor) {
-  return boundary_encoder(floor);  // (B, D)
+  // Eval mode without autograd (sampling, scoring): through oneDNN, BatchNorm folded.
+  return boundary_encoder->forward_eval(floor);  // (B, D)
 }
 
 std::pair<torch::Tensor, torch::Tensor> CofsModelImpl::encode(const ModelInput& in,

@@ -394,7 +394,7 @@ void linear_raw(const float* x, int64_t rows, const torch::Tensor& w, const torc
 
 torch::Tensor DecoderLayerImpl::self_block(const torch::Tensor& x_new, AttentionKV& cache,
                                            const torch::Tensor& mask, int64_t n_query) {
-  if (one_row_path(x_new) && n_query == 1) return self_block_row(x_new, cache);
+  if (one_row_path(x_new) && n_query == 1 && !mask.defined()) return self_block_row(x_new, cache);
   const int64_t tn = x_new.size(1);
   auto x_q = x_new.narrow(1, tn - n_query, n_query);  // (B, n_query, D)
   if (norm_first)

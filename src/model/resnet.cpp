@@ -63,3 +63,81 @@ torch::Tensor ResNet18Impl::forward(const torch::Tensor& x) {
 }
 
 }  // namespace cofs
+
+namespace cofs {
+
+std::vector<std::pair<nn::Conv2d, nn::BatchNorm2d>> ResNet18Impl::conv_bn_pairs() {
+  std::vector<std::pair<nn::Conv2d, nn::BatchNorm2d>> pairs = {{conv1, bn1}};
+  for (auto* layer : {&layer1, &layer2, &layer3, &layer4}) {
+    for (size_t k = 0; k < (*layer)->size(); ++k) {
+      auto* b = (*layer)[k]->as<BasicBlock>();
+      pairs.emplace_back(b->conv1, b->bn1);
+      pairs.emplace_back(b->conv2, b->bn2);
+      if (b->downsample) {
+        pairs.emplace_back(std::dynamic_pointer_cast<nn::Conv2dImpl>(b->downsample[0]),
+                           std::dynamic_pointer_cast<nn::BatchNorm2dImpl>(b->downsample[1]));
+      }
+    }
+  }
+  return pairs;
+}
+
+std::vector<int64_t> ResNet18Impl::fold_key() {
+  std::vector<int64_t> key;
+  for (auto& [c, bn] : conv_bn_pairs()) {
+    for (const torch::Tensor* t :
+         {&c->weight, &bn->weight, &bn->bias, &bn->running_mean, &bn->running_var}) {
+      key.push_back(reinterpret_cast<int64_t>(t->data_ptr()));
+      key.push_back(static_cast<int64_t>(t->_version()));
+    }
+  }
+  return key;
+}
+
+torch::Tensor ResNet18Impl::forward_eval(const torch::Tensor& x) {
+  if (!at::hasMKLDNN() || !x.device().is_cpu() || x.scalar_type() != torch::kFloat ||
+      is_training() || torch::GradMode::is_enabled())
+    return forward(x);
+  std::vector<FoldedConv> folded;
+  {
+    std::lock_guard<std::mutex> lock(fold_mu_);
+    std::vector<int64_t> key = fold_key();
+    if (key != folded_key_) {
+      folded_.clear();
+      for (auto& [c, bn] : conv_bn_pairs()) {
+        FoldedConv f;
+        f.stride = c->options.stride()->at(0);
+        f.padding = c10::get<torch::ExpandingArray<2>>(c->options.padding())->at(0);
+        auto scale = bn->weight / torch::sqrt(bn->running_var + bn->options.eps());  // (out)
+        auto w = (c->weight * scale.view({-1, 1, 1, 1})).contiguous();
+        f.bias = (bn->bias - bn->running_mean * scale).contiguous();
+        f.weight = at::mkldnn_reorder_conv2d_weight(w.to_mkldnn(), {f.padding, f.padding},
+                                                    {f.stride, f.stride}, {1, 1}, 1);
+        folded_.push_back(std::move(f));
+      }
+      folded_key_ = std::move(key);
+    }
+    folded = folded_;
+  }
+  size_t i = 0;
+  auto conv = [&](const torch::Tensor& in) {
+    const FoldedConv& f = folded[i++];
+    return at::mkldnn_convolution(in, f.weight, f.bias, {f.padding, f.padding},
+                                  {f.stride, f.stride}, {1, 1}, 1);
+  };
+  auto y = torch::relu(conv(x.contiguous().to_mkldnn()));  // (B, w, H/2, W/2)
+  y = torch::max_pool2d(y, 3, 2, 1);                       // (B, w, H/4, W/4)
+  for (auto* layer : {&layer1, &layer2, &layer3, &layer4}) {
+    for (size_t k = 0; k < (*layer)->size(); ++k) {
+      auto* b = (*layer)[k]->as<BasicBlock>();
+      auto out = torch::relu(conv(y));
+      out = conv(out);
+      auto identity = b->downsample ? conv(y) : y;
+      y = torch::relu(out + identity);
+    }
+  }
+  auto pooled = torch::adaptive_avg_pool2d(y, {1, 1}).to_dense().flatten(1);  // (B, 8w)
+  return fc(pooled);                                                          // (B, out_features)
+}
+
+}  // namespace cofs

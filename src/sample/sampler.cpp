@@ -392,7 +392,8 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
         bool bad = object_is_bad(objs, objs.size() - 1, floor, cfg);
         if (bad && attempt >= cfg.max_retries) {
           const bool key = lone_key_piece(bi);
-          if (cfg.drop_unresolved && !key && !has_fixed(j)) {
+          // A room is never left empty: an object with none kept before it stays.
+          if (cfg.drop_unresolved && !key && !has_fixed(j) && objs.size() > 1) {
             dropped[static_cast<size_t>(bi * k + j)] = 1;
             ++st.dropped;
           } else {

@@ -50,7 +50,8 @@ struct SamplingConfig {
   bool guard_orientation = true;
   // With max_retries > 0: an object still implausible after the last retry is left out
   // of the layout (SampleStats::dropped), unless one of its tokens was fixed by the
-  // condition or it is the room's lone key piece (a bed, a sofa: a room without one is
+  // condition, no object is kept before it (a room is never left empty), or it is the
+  // room's lone key piece (a bed, a sofa: a room without one is
   // worse than one with a collision); such a key piece instead has the free objects drawn
   // before it that it collides with left out. Later objects are checked against the
   // objects kept. false keeps them all (SampleStats::unresolved).

@@ -9,6 +9,7 @@
 #include "core/error.h"
 #include "model/cofs_model.h"
 #include "model/mixture.h"
+#include "model/resnet.h"
 
 namespace cofs {
 namespace {
@@ -40,6 +41,48 @@ ModelInput random_input(const ModelConfig& c, int64_t b, int64_t k) {
   in.cond_masked = torch::rand({b, k, 7}) < 0.5;
   in.n_objects = torch::randint(1, k + 1, {b}, torch::kLong);
   return in;
+}
+
+// The boundary encoder's eval path (oneDNN, BatchNorm folded into the convolutions)
+// against forward() in eval mode, at batch 1 and 3, with trained-looking BatchNorm
+// statistics; and again after the statistics change in place (the folded weights must
+// follow), and in training mode (forward() itself).
+TEST(ResNet18, EvalPathMatchesForwardAndFollowsChangedStatistics) {
+  torch::manual_seed(5);
+  ResNet18 net(1, 8, 32);
+  {
+    torch::NoGradGuard no_grad;
+    for (auto& m : net->modules(false)) {
+      if (auto* bn = m->as<torch::nn::BatchNorm2d>()) {
+        bn->running_mean.uniform_(-0.5, 0.5);
+        bn->running_var.uniform_(0.5, 2.0);
+        bn->weight.uniform_(0.5, 1.5);
+        bn->bias.uniform_(-0.2, 0.2);
+      }
+    }
+  }
+  net->eval();
+  auto check = [&](const torch::Tensor& x, const std::string& what) {
+    torch::NoGradGuard no_grad;
+    auto want = net->forward(x);
+    auto got = net->forward_eval(x);
+    ASSERT_EQ(got.sizes(), want.sizes()) << what;
+    EXPECT_LT((got - want).abs().max().item<float>(), 1e-4 * (1 + want.abs().max().item<float>()))
+        << what;
+  };
+  auto x1 = (torch::rand({1, 1, 64, 64}) > 0.4).to(torch::kFloat);
+  auto x3 = (torch::rand({3, 1, 64, 64}) > 0.4).to(torch::kFloat);
+  check(x1, "batch 1");
+  check(x3, "batch 3");
+  {
+    torch::NoGradGuard no_grad;
+    net->bn1->running_mean.add_(0.3);
+    net->conv1->weight.mul_(1.5);
+  }
+  check(x1, "after BatchNorm and weights changed in place");
+  net->train();
+  auto a = net->forward_eval(x3), b = net->forward(x3);  // training mode: forward() itself
+  EXPECT_LT((a - b).abs().max().item<float>(), 1e-5);
 }
 
 TEST(CofsModel, PaperConfigurationHasAbout19_44MParameters) {

@@ -89,8 +89,9 @@ TEST(ShippedBehaviour, GuardKeepsTheBedsTheModelDrewAndLocksInNoOthers) {
 // The guard's last resort (SamplingConfig::drop_unresolved): on cramped floors an object
 // that still does not fit after the retries is left out, so that every object of the
 // output passes the guard's rules, except the room's bed, which instead has the objects
-// it collides with left out; an object whose class and position the condition fixed
-// stays, wherever it is; --keep-unresolved keeps them all.
+// it collides with left out, and a room's first object, kept so that no room is empty;
+// an object whose class and position the condition fixed stays, wherever it is;
+// --keep-unresolved keeps them all.
 TEST(ShippedBehaviour, GuardLeavesOutWhatDoesNotFitButNeverAFixedObject) {
   const std::filesystem::path path = test::shipped_bedroom_model();
   ASSERT_TRUE(std::filesystem::exists(path)) << "the shipped model is missing: " << path;
@@ -140,8 +141,9 @@ TEST(ShippedBehaviour, GuardLeavesOutWhatDoesNotFitButNeverAFixedObject) {
       const std::string w =
           "room " + std::to_string(i) + ", object " + std::to_string(j) + " (" + o.label + ")";
       // The room's bed may stay out of the floor or turned, but what it collided with
-      // made room for it (the fixed wardrobe excepted).
-      if (!lone_key) {
+      // made room for it (the fixed wardrobe excepted); so may a room's first object (a
+      // room is never left empty).
+      if (!lone_key && j > 0) {
         EXPECT_LE(outside_distance(o, l.floor), cfg.outside_margin) << w << ": out of the floor";
         if (is_wall_standing(o.label)) {
           EXPECT_TRUE(back_faces_nearest_wall(o, l.floor)) << w << ": back not to its wall";
