@@ -78,16 +78,25 @@ void BM_set_memory(benchmark::State& state) {
 }
 BENCHMARK(BM_set_memory)->Unit(benchmark::kMillisecond);
 
+// A decoder cache holding positions [0, p) under the encoder's memory (call in
+// InferenceMode).
+struct PrimedCache {
+  std::pair<torch::Tensor, torch::Tensor> mem;  // memory (1, T', D) and its mask
+  DecoderCache cache;
+  PrimedCache(Fixture& f, int64_t p) : mem(f.model->encode(f.in, f.boundary)) {
+    f.model->set_memory(cache, mem.first, mem.second);
+    f.model->decode_step(cache, f.in.seq_cls, f.in.seq_val, p - 1);
+  }
+};
+
 // Refresh token: set_memory, then the decoder state at position p (layers 1.. over the
 // whole prefix of p + 1 positions under the new memory).
 void BM_decode_after_refresh(benchmark::State& state) {
   Fixture f(8);
   c10::InferenceMode guard;
   const int64_t p = state.range(0);
-  auto mem = f.model->encode(f.in, f.boundary);
-  DecoderCache cache;
-  f.model->set_memory(cache, mem.first, mem.second);
-  f.model->decode_step(cache, f.in.seq_cls, f.in.seq_val, p - 1);
+  PrimedCache primed(f, p);
+  auto& [mem, cache] = primed;
   for (auto _ : state) {
     f.model->set_memory(cache, mem.first, mem.second);
     benchmark::DoNotOptimize(f.model->decode_step(cache, f.in.seq_cls, f.in.seq_val, p));
@@ -100,10 +109,8 @@ void BM_decode_incremental(benchmark::State& state) {
   Fixture f(8);
   c10::InferenceMode guard;
   const int64_t p = state.range(0);
-  auto mem = f.model->encode(f.in, f.boundary);
-  DecoderCache cache;
-  f.model->set_memory(cache, mem.first, mem.second);
-  f.model->decode_step(cache, f.in.seq_cls, f.in.seq_val, p - 1);
+  PrimedCache primed(f, p);
+  DecoderCache& cache = primed.cache;
   for (auto _ : state) {
     cache.truncate(p);
     benchmark::DoNotOptimize(f.model->decode_step(cache, f.in.seq_cls, f.in.seq_val, p));
