@@ -95,7 +95,7 @@ std::shared_ptr<const PackedWeight> PackedLinearCache::get(const torch::Tensor& 
   std::lock_guard<std::mutex> lock(mu_);
   if (!packed_ || w.data_ptr() != w_ptr_ || b_ptr != b_ptr_ ||
       static_cast<int64_t>(w._version()) != w_version_ || b_version != b_version_ ||
-      w.size(0) != out_ || w.size(1) != in_) {
+      w.size(0) != packed_->out || w.size(1) != packed_->in) {
     auto p = std::make_shared<PackedWeight>();
     p->pack(w.data_ptr<float>(), b.defined() ? b.data_ptr<float>() : nullptr, w.size(0), w.size(1));
     packed_ = std::move(p);
@@ -103,8 +103,6 @@ std::shared_ptr<const PackedWeight> PackedLinearCache::get(const torch::Tensor& 
     b_ptr_ = b_ptr;
     w_version_ = static_cast<int64_t>(w._version());
     b_version_ = b_version;
-    out_ = w.size(0);
-    in_ = w.size(1);
   }
   return packed_;
 }
@@ -268,11 +266,22 @@ torch::Tensor EncoderLayerImpl::forward(const torch::Tensor& x, const torch::Ten
   return norm2(y + dropout(ff(y)));
 }
 
+namespace {
+
+// linear2(gelu(linear1(z))) through packed weights, eval mode (no dropout): the
+// feed-forward block of the encoder's and the decoder's eval paths. z (B, T, D).
+torch::Tensor feed_forward_eval(const torch::Tensor& z, const torch::nn::Linear& linear1,
+                                const torch::nn::Linear& linear2, PackedLinearCache& pack1,
+                                PackedLinearCache& pack2) {
+  auto hidden = F::gelu(linear_rows(z, linear1->weight, linear1->bias, pack1));  // (B, T, d_ff)
+  return linear_rows(hidden, linear2->weight, linear2->bias, pack2);
+}
+
+}  // namespace
+
 torch::Tensor EncoderLayerImpl::forward_eval(const torch::Tensor& x, const torch::Tensor& mask) {
   auto ff = [&](const torch::Tensor& z) {
-    auto hidden =
-        F::gelu(linear_rows(z, linear1->weight, linear1->bias, pack_ff1));  // (B, T, d_ff)
-    return linear_rows(hidden, linear2->weight, linear2->bias, pack_ff2);
+    return feed_forward_eval(z, linear1, linear2, pack_ff1, pack_ff2);
   };
   if (norm_first) {
     auto y = self_attn->self_attend_eval(norm1(x), mask).add_(x);
@@ -345,9 +354,9 @@ void layer_norm_rows(const float* x, float* y, int64_t rows, int64_t d,
 
 // One query row per batch row over keys/values k, v (B, H, T, dh) (any strides in B and
 // H, contiguous rows of dh): out (B, D) = heads of softmax(q k^T / sqrt(dh) + mask) v;
-// q (B, D) with head h at columns [h dh, (h + 1) dh); mask (B, T) additive or nullptr.
-void attend_rows(const float* q, const torch::Tensor& k, const torch::Tensor& v, const float* mask,
-                 int64_t b, int64_t heads, int64_t d, float* out) {
+// q (B, ldq) with head h at columns [h dh, (h + 1) dh); mask (B, T) additive or nullptr.
+void attend_rows(const float* q, int64_t ldq, const torch::Tensor& k, const torch::Tensor& v,
+                 const float* mask, int64_t b, int64_t heads, int64_t d, float* out) {
   const int64_t t = k.size(2), dh = d / heads;
   TORCH_CHECK(k.stride(3) == 1 && v.stride(3) == 1 && k.stride(2) == dh && v.stride(2) == dh,
               "attend_rows: keys/values rows must be contiguous");
@@ -357,7 +366,7 @@ void attend_rows(const float* q, const torch::Tensor& k, const torch::Tensor& v,
   std::vector<float> p(static_cast<size_t>(t));
   for (int64_t bi = 0; bi < b; ++bi) {
     for (int64_t h = 0; h < heads; ++h) {
-      const float* qh = q + bi * d + h * dh;
+      const float* qh = q + bi * ldq + h * dh;
       const float* kh = kp + bi * k.stride(0) + h * k.stride(1);
       const float* vh = vp + bi * v.stride(0) + h * v.stride(1);
       float top = -std::numeric_limits<float>::infinity();
@@ -413,10 +422,8 @@ torch::Tensor DecoderLayerImpl::self_block_row(const torch::Tensor& x_new, Atten
              self_attn->pack_qkv, qkv.data_ptr<float>());
   cache.append(qkv.view({b, 1, 3, heads, dh}).permute({2, 0, 3, 1, 4}).narrow(0, 1, 2));
   std::vector<float> att(static_cast<size_t>(b * d));
-  std::vector<float> q(static_cast<size_t>(b * d));
-  for (int64_t bi = 0; bi < b; ++bi)
-    std::copy_n(qkv.data_ptr<float>() + bi * 3 * d, d, q.data() + bi * d);
-  attend_rows(q.data(), cache.k, cache.v, nullptr, b, heads, d, att.data());
+  attend_rows(qkv.data_ptr<float>(), 3 * d, cache.k, cache.v, nullptr, b, heads, d,
+              att.data());  // q: the first D columns of each qkv row
   auto y = torch::empty({b, 1, d}, x.options());
   float* yp = y.data_ptr<float>();
   linear_raw(att.data(), b, self_attn->out_proj->weight, self_attn->out_proj->bias,
@@ -446,8 +453,8 @@ torch::Tensor DecoderLayerImpl::cross_block_row(const torch::Tensor& y_in,
   }
   linear_raw(in, b, cross_attn->in_proj_weight.narrow(0, 0, d),
              cross_attn->in_proj_bias.narrow(0, 0, d), cross_attn->pack_q, q.data());
-  attend_rows(q.data(), memory_kv.k, memory_kv.v, mask.defined() ? mask.data_ptr<float>() : nullptr,
-              b, heads, d, att.data());
+  attend_rows(q.data(), d, memory_kv.k, memory_kv.v,
+              mask.defined() ? mask.data_ptr<float>() : nullptr, b, heads, d, att.data());
   auto out = torch::empty({b, 1, d}, y.options());
   float* z = out.data_ptr<float>();
   linear_raw(att.data(), b, cross_attn->out_proj->weight, cross_attn->out_proj->bias,
@@ -473,9 +480,7 @@ torch::Tensor DecoderLayerImpl::cross_block(const torch::Tensor& y, const Attent
                                             const torch::Tensor& memory_mask) {
   if (one_row_path(y)) return cross_block_row(y, memory_kv, memory_mask);
   auto ff = [&](const torch::Tensor& z) {
-    auto hidden =
-        F::gelu(linear_rows(z, linear1->weight, linear1->bias, pack_ff1));  // (B, Tq, d_ff)
-    return linear_rows(hidden, linear2->weight, linear2->bias, pack_ff2);
+    return feed_forward_eval(z, linear1, linear2, pack_ff1, pack_ff2);
   };
   if (norm_first) {
     auto z = cross_attn->attend(norm2(y), memory_kv, memory_mask).add_(y);

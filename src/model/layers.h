@@ -61,7 +61,7 @@ class PackedLinearCache {
   std::shared_ptr<const PackedWeight> packed_;
   const void* w_ptr_ = nullptr;
   const void* b_ptr_ = nullptr;
-  int64_t w_version_ = -1, b_version_ = -1, out_ = 0, in_ = 0;
+  int64_t w_version_ = -1, b_version_ = -1;
 };
 
 // linear_rows through the packed weights of `cache` (inference paths: rows of x are few,
