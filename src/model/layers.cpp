@@ -6,6 +6,8 @@
 #include <limits>
 #include <vector>
 
+#include "model/attention_rows.h"
+#include "model/flops.h"
 #include "model/packed_linear.h"
 
 namespace cofs {
@@ -77,6 +79,7 @@ torch::Tensor MultiheadAttentionImpl::forward(const torch::Tensor& query,
 
 torch::Tensor linear_rows(const torch::Tensor& x, const torch::Tensor& w, const torch::Tensor& b) {
   const int64_t in = w.size(1), out = w.size(0), rows = x.numel() / in;
+  count_flops(2.0 * static_cast<double>(rows) * static_cast<double>(in) * static_cast<double>(out));
   auto sizes = x.sizes().vec();
   sizes.back() = out;
   if (rows == 1) return torch::addmv(b, w, x.reshape({in})).view(sizes);
@@ -163,12 +166,33 @@ void AttentionKV::keep_rows(const torch::Tensor& rows) {
 namespace {
 
 // softmax(q k^T / sqrt(dh) + mask) v for q (B, H, Tq, dh), k, v (B, H, Tk, dh), heads
-// merged: (B, Tq, D) before the output projection. forward()'s arithmetic, written as
-// batched matrix products over the B H heads (torch::matmul on 4-d operands dispatches
-// several more ops to get there, which counts at batch 1); no dropout (eval mode).
+// merged: (B, Tq, D) before the output projection. forward()'s arithmetic, no dropout
+// (eval mode). On the CPU in float with dh contiguous, the two products run through the
+// packed kernel (attention_rows.h) and only the mask and the softmax are ATen ops;
+// otherwise batched matrix products over the B H heads (torch::matmul on 4-d operands
+// dispatches several more ops to get there, which counts at batch 1).
 torch::Tensor attention_core(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
                              const torch::Tensor& mask, int64_t d_model) {
   const int64_t b = q.size(0), h = q.size(1), tq = q.size(2), tk = k.size(2), dh = q.size(3);
+  count_flops(4.0 * static_cast<double>(b * h * tq) * static_cast<double>(tk * dh));
+  const bool raw = q.device().is_cpu() && q.scalar_type() == torch::kFloat &&
+                   k.scalar_type() == torch::kFloat && v.scalar_type() == torch::kFloat &&
+                   q.stride(3) == 1 && k.stride(3) == 1 && v.stride(3) == 1 && h * dh == d_model &&
+                   !q.requires_grad() && !k.requires_grad() && !v.requires_grad();
+  if (raw) {
+    auto strides = [](const torch::Tensor& t) {
+      return HeadStrides{t.stride(0), t.stride(1), t.stride(2)};
+    };
+    auto scores = torch::empty({b, h, tq, tk}, q.options());  // (B, H, Tq, Tk)
+    attention_scores(q.data_ptr<float>(), strides(q), k.data_ptr<float>(), strides(k), b, h, tq, tk,
+                     dh, scores.data_ptr<float>());
+    if (mask.defined()) scores.add_(mask);
+    auto attn = torch::softmax(scores, -1).contiguous();
+    auto out = torch::empty({b, tq, d_model}, q.options());  // (B, Tq, D)
+    attention_values(attn.data_ptr<float>(), v.data_ptr<float>(), strides(v), b, h, tq, tk, dh,
+                     out.data_ptr<float>(), d_model);
+    return out;
+  }
   auto scores = torch::bmm(q.reshape({b * h, tq, dh}),
                            k.reshape({b * h, tk, dh}).transpose(1, 2));  // (B H, Tq, Tk)
   scores.div_(std::sqrt(static_cast<double>(dh)));
@@ -358,6 +382,7 @@ void layer_norm_rows(const float* x, float* y, int64_t rows, int64_t d,
 void attend_rows(const float* q, int64_t ldq, const torch::Tensor& k, const torch::Tensor& v,
                  const float* mask, int64_t b, int64_t heads, int64_t d, float* out) {
   const int64_t t = k.size(2), dh = d / heads;
+  count_flops(4.0 * static_cast<double>(b * heads) * static_cast<double>(t * dh));
   TORCH_CHECK(k.stride(3) == 1 && v.stride(3) == 1 && k.stride(2) == dh && v.stride(2) == dh,
               "attend_rows: keys/values rows must be contiguous");
   const float* kp = k.data_ptr<float>();

@@ -6,6 +6,8 @@
 #include <algorithm>
 #include <cstring>
 
+#include "model/flops.h"
+
 namespace cofs {
 
 namespace {
@@ -17,14 +19,14 @@ constexpr int kRowBlock = 6;  // rows per register block: 12 accumulators + 2 we
 // panel[k][c] for the first `cols` columns. The portable version (the compiler vectorises
 // the inner loop at whatever the build targets).
 template <int R>
-void block_portable(const float* x, int64_t in, const float* panel, const float* bias, float* y,
-                    int64_t ldy, int64_t cols) {
+void block_portable(const float* x, int64_t ldx, int64_t in, const float* panel, const float* bias,
+                    float* y, int64_t ldy, int64_t cols) {
   float acc[R][kP];
   for (int r = 0; r < R; ++r) std::memcpy(acc[r], bias, sizeof(float) * kP);
   for (int64_t k = 0; k < in; ++k) {
     const float* w = panel + k * kP;
     for (int r = 0; r < R; ++r) {
-      const float xr = x[r * in + k];
+      const float xr = x[r * ldx + k];
       for (int64_t c = 0; c < kP; ++c) acc[r][c] += xr * w[c];
     }
   }
@@ -37,9 +39,9 @@ void block_portable(const float* x, int64_t in, const float* panel, const float*
 // Accumulators are named variables, not arrays: GCC keeps an array of __m256 in memory
 // and stores it back on every iteration (half the FMA rate).
 template <int R>
-__attribute__((target("avx2,fma"))) void block_avx2(const float* x, int64_t in, const float* panel,
-                                                    const float* bias, float* y, int64_t ldy,
-                                                    int64_t cols) {
+__attribute__((target("avx2,fma"))) void block_avx2(const float* x, int64_t ldx, int64_t in,
+                                                    const float* panel, const float* bias, float* y,
+                                                    int64_t ldy, int64_t cols) {
   static_assert(R >= 1 && R <= 6, "block_avx2: 1 to 6 rows");
   const __m256 b0 = _mm256_loadu_ps(bias), b1 = _mm256_loadu_ps(bias + 8);
   __m256 a00 = b0, a01 = b1, a10 = b0, a11 = b1, a20 = b0, a21 = b1;
@@ -51,27 +53,27 @@ __attribute__((target("avx2,fma"))) void block_avx2(const float* x, int64_t in, 
     a00 = _mm256_fmadd_ps(xr, w0, a00);
     a01 = _mm256_fmadd_ps(xr, w1, a01);
     if constexpr (R > 1) {
-      xr = _mm256_broadcast_ss(x0 + in);
+      xr = _mm256_broadcast_ss(x0 + ldx);
       a10 = _mm256_fmadd_ps(xr, w0, a10);
       a11 = _mm256_fmadd_ps(xr, w1, a11);
     }
     if constexpr (R > 2) {
-      xr = _mm256_broadcast_ss(x0 + 2 * in);
+      xr = _mm256_broadcast_ss(x0 + 2 * ldx);
       a20 = _mm256_fmadd_ps(xr, w0, a20);
       a21 = _mm256_fmadd_ps(xr, w1, a21);
     }
     if constexpr (R > 3) {
-      xr = _mm256_broadcast_ss(x0 + 3 * in);
+      xr = _mm256_broadcast_ss(x0 + 3 * ldx);
       a30 = _mm256_fmadd_ps(xr, w0, a30);
       a31 = _mm256_fmadd_ps(xr, w1, a31);
     }
     if constexpr (R > 4) {
-      xr = _mm256_broadcast_ss(x0 + 4 * in);
+      xr = _mm256_broadcast_ss(x0 + 4 * ldx);
       a40 = _mm256_fmadd_ps(xr, w0, a40);
       a41 = _mm256_fmadd_ps(xr, w1, a41);
     }
     if constexpr (R > 5) {
-      xr = _mm256_broadcast_ss(x0 + 5 * in);
+      xr = _mm256_broadcast_ss(x0 + 5 * ldx);
       a50 = _mm256_fmadd_ps(xr, w0, a50);
       a51 = _mm256_fmadd_ps(xr, w1, a51);
     }
@@ -91,8 +93,8 @@ __attribute__((target("avx2,fma"))) void block_avx2(const float* x, int64_t in, 
 }
 #endif
 
-using BlockFn = void (*)(const float*, int64_t, const float*, const float*, float*, int64_t,
-                         int64_t);
+using BlockFn = void (*)(const float*, int64_t, int64_t, const float*, const float*, float*,
+                         int64_t, int64_t);
 
 struct Kernels {
   BlockFn fn[kRowBlock + 1] = {};
@@ -133,37 +135,72 @@ const Kernels& kernels(bool portable) {
 }  // namespace
 
 void PackedWeight::pack(const float* w, const float* b, int64_t out_features, int64_t in_features) {
+  pack_strided(w, b, out_features, in_features, in_features, 1);
+}
+
+void PackedWeight::pack_strided(const float* w, const float* b, int64_t out_features,
+                                int64_t in_features, int64_t stride_out, int64_t stride_in) {
   out = out_features;
   in = in_features;
   const int64_t n_panels = (out + kP - 1) / kP;
-  panels.assign(static_cast<size_t>(n_panels * in * kP), 0.0f);
+  panels.resize(static_cast<size_t>(n_panels * in * kP));
   bias.assign(static_cast<size_t>(n_panels * kP), 0.0f);
-  for (int64_t o = 0; o < out; ++o) {
-    float* dst = panels.data() + (o / kP) * in * kP + (o % kP);
-    const float* src = w + o * in;
-    for (int64_t k = 0; k < in; ++k) dst[k * kP] = src[k];
-    if (b != nullptr) bias[static_cast<size_t>(o)] = b[o];
+  if (b != nullptr) std::copy(b, b + out, bias.begin());
+  for (int64_t p = 0; p < n_panels; ++p) {
+    float* panel = panels.data() + p * in * kP;
+    const int64_t cols = std::min(kP, out - p * kP);
+    const float* src = w + p * kP * stride_out;
+    if (stride_out == 1) {  // the panel's columns are contiguous in w: copy them row by row
+      for (int64_t k = 0; k < in; ++k) {
+        std::memcpy(panel + k * kP, src + k * stride_in, sizeof(float) * static_cast<size_t>(cols));
+        std::fill(panel + k * kP + cols, panel + (k + 1) * kP, 0.0f);
+      }
+      continue;
+    }
+    if (cols < kP) std::fill(panel, panel + in * kP, 0.0f);
+    for (int64_t c = 0; c < cols; ++c) {
+      const float* row = src + c * stride_out;
+      for (int64_t k = 0; k < in; ++k) panel[k * kP + c] = row[k * stride_in];
+    }
   }
 }
 
+namespace {
+
+// Panels [p0, p1) of y = x W^T + b, every row of x.
+void panels_range(const Kernels& kern, const float* x, int64_t ldx, int64_t m,
+                  const PackedWeight& w, float* y, int64_t ldy, int64_t p0, int64_t p1) {
+  for (int64_t p = p0; p < p1; ++p) {
+    const float* panel = w.panels.data() + p * w.in * kP;
+    const float* bias = w.bias.data() + p * kP;
+    const int64_t cols = std::min(kP, w.out - p * kP);
+    for (int64_t r = 0; r < m; r += kRowBlock) {
+      const int64_t rows = std::min<int64_t>(kRowBlock, m - r);
+      kern.fn[rows](x + r * ldx, ldx, w.in, panel, bias, y + r * ldy + p * kP, ldy, cols);
+    }
+  }
+}
+
+}  // namespace
+
 void packed_linear(const float* x, int64_t m, const PackedWeight& w, float* y, bool portable) {
   if (m <= 0 || w.out == 0) return;
+  count_flops(2.0 * static_cast<double>(m) * static_cast<double>(w.in) *
+              static_cast<double>(w.out));
   const Kernels& kern = kernels(portable);
   const int64_t n_panels = (w.out + kP - 1) / kP, in = w.in;
   // Panels per task: at least ~64k multiply-adds, so that small products stay on one thread.
   const int64_t grain =
       std::max<int64_t>(1, (int64_t{1} << 16) / std::max<int64_t>(1, m * in * kP));
   at::parallel_for(0, n_panels, grain, [&](int64_t p0, int64_t p1) {
-    for (int64_t p = p0; p < p1; ++p) {
-      const float* panel = w.panels.data() + p * in * kP;
-      const float* bias = w.bias.data() + p * kP;
-      const int64_t cols = std::min(kP, w.out - p * kP);
-      for (int64_t r = 0; r < m; r += kRowBlock) {
-        const int64_t rows = std::min<int64_t>(kRowBlock, m - r);
-        kern.fn[rows](x + r * in, in, panel, bias, y + r * w.out + p * kP, w.out, cols);
-      }
-    }
+    panels_range(kern, x, in, m, w, y, w.out, p0, p1);
   });
+}
+
+void packed_linear_serial(const float* x, int64_t ldx, int64_t m, const PackedWeight& w, float* y,
+                          int64_t ldy) {
+  if (m <= 0 || w.out == 0) return;
+  panels_range(kernels(false), x, ldx, m, w, y, ldy, 0, (w.out + kP - 1) / kP);
 }
 
 bool packed_linear_uses_avx2() {

@@ -27,6 +27,11 @@ struct PackedWeight {
 
   // Packs W (out, in) row-major and its bias (out, or nullptr).
   void pack(const float* w, const float* b, int64_t out_features, int64_t in_features);
+  // Packs W with W[o][k] at w[o * stride_out + k * stride_in] (a transposed or strided
+  // view: attention packs its keys, and its values transposed, this way). Reuses the
+  // vectors' storage when it is large enough.
+  void pack_strided(const float* w, const float* b, int64_t out_features, int64_t in_features,
+                    int64_t stride_out, int64_t stride_in);
   bool empty() const { return panels.empty(); }
 };
 
@@ -34,6 +39,12 @@ struct PackedWeight {
 // `portable` forces the portable loop (tests compare the two kernels).
 void packed_linear(const float* x, int64_t m, const PackedWeight& w, float* y,
                    bool portable = false);
+
+// packed_linear with row strides (x rows ldx floats apart, y rows ldy apart), on the
+// calling thread only and without counting FLOPs: for callers that split their own work
+// across threads (attention_rows.h) and count it themselves.
+void packed_linear_serial(const float* x, int64_t ldx, int64_t m, const PackedWeight& w, float* y,
+                          int64_t ldy);
 
 // Whether the AVX2 + FMA kernel runs on this CPU (else the portable loop).
 bool packed_linear_uses_avx2();

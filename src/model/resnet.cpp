@@ -2,6 +2,8 @@
 
 #include <torch/torch.h>
 
+#include "model/flops.h"
+
 namespace cofs {
 
 namespace nn = torch::nn;
@@ -108,6 +110,7 @@ torch::Tensor ResNet18Impl::forward_eval(const torch::Tensor& x) {
         FoldedConv f;
         f.stride = c->options.stride()->at(0);
         f.padding = c10::get<torch::ExpandingArray<2>>(c->options.padding())->at(0);
+        f.macs_per_output = c->weight.numel() / c->weight.size(0);
         auto scale = bn->weight / torch::sqrt(bn->running_var + bn->options.eps());  // (out)
         auto w = (c->weight * scale.view({-1, 1, 1, 1})).contiguous();
         f.bias = (bn->bias - bn->running_mean * scale).contiguous();
@@ -122,8 +125,10 @@ torch::Tensor ResNet18Impl::forward_eval(const torch::Tensor& x) {
   size_t i = 0;
   auto conv = [&](const torch::Tensor& in) {
     const FoldedConv& f = folded[i++];
-    return at::mkldnn_convolution(in, f.weight, f.bias, {f.padding, f.padding},
-                                  {f.stride, f.stride}, {1, 1}, 1);
+    auto out = at::mkldnn_convolution(in, f.weight, f.bias, {f.padding, f.padding},
+                                      {f.stride, f.stride}, {1, 1}, 1);
+    count_flops(2.0 * static_cast<double>(out.numel()) * static_cast<double>(f.macs_per_output));
+    return out;
   };
   auto y = torch::relu(conv(x.contiguous().to_mkldnn()));  // (B, w, H/2, W/2)
   y = torch::max_pool2d(y, 3, 2, 1);                       // (B, w, H/4, W/4)
@@ -137,7 +142,8 @@ torch::Tensor ResNet18Impl::forward_eval(const torch::Tensor& x) {
     }
   }
   auto pooled = torch::adaptive_avg_pool2d(y, {1, 1}).to_dense().flatten(1);  // (B, 8w)
-  return fc(pooled);                                                          // (B, out_features)
+  count_flops(2.0 * static_cast<double>(pooled.numel()) * static_cast<double>(fc->weight.size(0)));
+  return fc(pooled);  // (B, out_features)
 }
 
 }  // namespace cofs

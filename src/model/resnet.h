@@ -50,6 +50,7 @@ class ResNet18Impl : public torch::nn::Module {
     torch::Tensor weight;  // oneDNN-reordered, BatchNorm folded in
     torch::Tensor bias;    // (out) dense
     int64_t stride = 1, padding = 0;
+    int64_t macs_per_output = 0;  // in channels x kernel height x kernel width
   };
   // The (conv, BatchNorm) pairs in forward order: conv1, then per block conv1, conv2
   // and the downsample's.

@@ -18,6 +18,7 @@
 #include "core/error.h"
 #include "layout/room_type.h"
 #include "model/checkpoint.h"
+#include "model/flops.h"
 #include "runtime/runtime.h"
 #include "train/batch.h"
 #include "train/train_config.h"
@@ -112,6 +113,7 @@ Json gemm_rate(int64_t m, int64_t k, int64_t n, double min_seconds) {
 
 struct SampleTiming {
   double seconds = 0;  // median over repeats, one sample() call
+  double flops = 0;    // counted per sample() call (model/flops.h), mean over repeats
   SampleStats stats;
 };
 
@@ -128,12 +130,14 @@ SampleTiming time_sampling(Sampler& sampler, const RoomType& rt, int k, int batc
   cfg.use_cache = cache;
   std::vector<double> secs;
   SampleTiming t;
+  const double flops0 = flops_counted();
   for (int i = 0; i < repeats; ++i) {
     const auto t0 = Clock::now();
     sampler.sample(reqs, cfg, &t.stats);
     secs.push_back(seconds_since(t0));
   }
   t.seconds = median(secs);
+  t.flops = repeats > 0 ? (flops_counted() - flops0) / repeats : 0;
   return t;
 }
 
@@ -231,6 +235,7 @@ Json run_bench(const BenchOptions& opts, std::ostream* log) {
 
   const double gemm_s = opts.latency_repeats <= 1 ? 0.2 : 0.5;
   out["gemm"] = Json::array();
+  double best_gemm = 0;  // the fastest of the GEMMs below: what the sampler's rate is compared with
   for (auto [m, k, n] :
        {std::array<int64_t, 3>{1024, 1024, 1024}, std::array<int64_t, 3>{64 * 65, 256, 1024},
         std::array<int64_t, 3>{64, 256, 768}}) {
@@ -238,7 +243,9 @@ Json run_bench(const BenchOptions& opts, std::ostream* log) {
     say("gemm " + std::to_string(m) + "x" + std::to_string(k) + "x" + std::to_string(n) + ": " +
         fmt("%.1f", g["gflop_per_s"].get<double>()) + " GFLOP/s");
     out["gemm"].push_back(g);
+    best_gemm = std::max(best_gemm, g["gflop_per_s"].get<double>());
   }
+  out["gemm_best_gflop_per_s"] = best_gemm;
   out["peak_rss_mb"]["start"] = peak_rss_mib();
 
   out["sampling"] = Json::array();
@@ -292,12 +299,22 @@ Json run_bench(const BenchOptions& opts, std::ostream* log) {
             r["layouts_per_s"] = batch / t.seconds;
             r["encoder_runs"] = t.stats.encoder_runs;
             r["decoder_runs"] = t.stats.decoder_runs;
+            // Counted only where the kernels count (model/flops.h): the cached paths.
+            if (cache && t.flops > 0) {
+              r["gflop_per_layout"] = t.flops / batch / 1e9;
+              r["gflop_per_s"] = t.flops / t.seconds / 1e9;
+              if (best_gemm > 0) r["of_gemm_rate"] = t.flops / t.seconds / 1e9 / best_gemm;
+            }
             if (cache) cached_s = t.seconds;
             if (!cache && cached_s > 0) r["cache_speedup"] = t.seconds / cached_s;
             say(rt.name + " k=" + std::to_string(k) + " " + refresh_name(mode) + " batch " +
                 std::to_string(batch) + (cache ? "" : " (no cache)") + ": " +
                 fmt("%.1f", 1000 * t.seconds / batch) + " ms per layout, " +
-                fmt("%.2f", batch / t.seconds) + " layouts/s");
+                fmt("%.2f", batch / t.seconds) + " layouts/s" +
+                (r.contains("gflop_per_s")
+                     ? ", " + fmt("%.1f", r["gflop_per_s"].get<double>()) + " GFLOP/s (" +
+                           fmt("%.0f", 100 * r.value("of_gemm_rate", 0.0)) + "% of the GEMM rate)"
+                     : ""));
             out["sampling"].push_back(r);
           }
         }
@@ -347,20 +364,25 @@ std::string bench_table(const Json& r) {
     os << "model " << m["room_type"].get<std::string>() << ": " << m["parameters"].get<int64_t>()
        << " parameters (" << m["network_from"].get<std::string>() << ")\n";
   }
-  std::snprintf(line, sizeof(line), "%-11s %3s %-7s %5s %-6s %12s %11s %8s %8s %8s\n", "room", "k",
-                "refresh", "batch", "cache", "ms/layout", "layouts/s", "encoder", "decoder",
-                "speedup");
+  std::snprintf(line, sizeof(line), "%-11s %3s %-7s %5s %-6s %12s %11s %8s %8s %8s %8s %6s\n",
+                "room", "k", "refresh", "batch", "cache", "ms/layout", "layouts/s", "encoder",
+                "decoder", "speedup", "GFLOP/s", "%GEMM");
   os << line;
   for (const auto& s : r["sampling"]) {
     const std::string speedup =
         s.contains("cache_speedup") ? fmt("%.2fx", s["cache_speedup"].get<double>()) : "";
-    std::snprintf(line, sizeof(line), "%-11s %3d %-7s %5d %-6s %12.1f %11.2f %8lld %8lld %8s\n",
-                  s["room_type"].get<std::string>().c_str(), s["k"].get<int>(),
-                  s["refresh"].get<std::string>().c_str(), s["batch"].get<int>(),
-                  s["use_cache"].get<bool>() ? "on" : "off", s["ms_per_layout"].get<double>(),
-                  s["layouts_per_s"].get<double>(),
-                  static_cast<long long>(s["encoder_runs"].get<int64_t>()),
-                  static_cast<long long>(s["decoder_runs"].get<int64_t>()), speedup.c_str());
+    const std::string rate =
+        s.contains("gflop_per_s") ? fmt("%.1f", s["gflop_per_s"].get<double>()) : "";
+    const std::string of_gemm =
+        s.contains("of_gemm_rate") ? fmt("%.0f%%", 100 * s["of_gemm_rate"].get<double>()) : "";
+    std::snprintf(
+        line, sizeof(line), "%-11s %3d %-7s %5d %-6s %12.1f %11.2f %8lld %8lld %8s %8s %6s\n",
+        s["room_type"].get<std::string>().c_str(), s["k"].get<int>(),
+        s["refresh"].get<std::string>().c_str(), s["batch"].get<int>(),
+        s["use_cache"].get<bool>() ? "on" : "off", s["ms_per_layout"].get<double>(),
+        s["layouts_per_s"].get<double>(), static_cast<long long>(s["encoder_runs"].get<int64_t>()),
+        static_cast<long long>(s["decoder_runs"].get<int64_t>()), speedup.c_str(), rate.c_str(),
+        of_gemm.c_str());
     os << line;
   }
   for (const auto& t : r["training"]) {
