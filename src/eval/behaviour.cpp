@@ -8,6 +8,7 @@
 #include <random>
 
 #include "core/error.h"
+#include "layout/geometry.h"
 #include "layout/room_type.h"
 #include "model/mixture.h"
 #include "model/tokenizer.h"
@@ -145,6 +146,75 @@ double floor_dependence(LoadedModel& lm, const std::vector<Layout>& rooms,
   }
   if (n) *n = count;
   return count > 0 ? sum / static_cast<double>(count) : 0.0;
+}
+
+double KeyPieceStats::rate() const {
+  return rooms > 0 ? static_cast<double>(overlapping) / static_cast<double>(rooms) : 0.0;
+}
+
+double KeyPieceStats::mirror_rate() const {
+  return mirror_rooms > 0
+             ? static_cast<double>(overlapping_mirror) / static_cast<double>(mirror_rooms)
+             : 0.0;
+}
+
+KeyPieceStats key_piece_respect(LoadedModel& lm, const std::vector<Layout>& rooms,
+                                const SamplingConfig& cfg, const torch::Device& device) {
+  struct Case {
+    size_t room;
+    Object piece, mirror;
+    bool mirror_on_floor;
+  };
+  std::vector<Case> cases;
+  std::vector<SampleRequest> requests;
+  for (size_t r = 0; r < rooms.size(); ++r) {
+    const Layout& room = rooms[r];
+    const auto key = std::find_if(room.objects.begin(), room.objects.end(), [&](const Object& o) {
+      return is_key_piece(lm.meta.room_type, o.label);
+    });
+    const auto others = std::count_if(room.objects.begin(), room.objects.end(),
+                                      [](const Object& o) { return !is_ceiling_object(o.label); });
+    if (key == room.objects.end() || others < 2 ||
+        static_cast<int>(room.objects.size()) > lm.meta.config.max_objects)
+      continue;
+    Object mirror = *key;
+    mirror.position.x = -mirror.position.x;
+    mirror.position.z = -mirror.position.z;
+    mirror.yaw = wrap_angle(static_cast<float>(mirror.yaw + M_PI));
+    cases.push_back({r, *key, mirror, outside_distance(mirror, room.floor) <= cfg.outside_margin});
+    SampleRequest q;
+    q.floor = room.floor;
+    q.n_objects = static_cast<int>(room.objects.size());
+    q.condition.objects.push_back(ObjectCondition::from_object(*key));
+    requests.push_back(std::move(q));
+  }
+  KeyPieceStats st;
+  Sampler sampler(lm, device);
+  const size_t batch = 32;
+  for (size_t i0 = 0; i0 < requests.size(); i0 += batch) {
+    const size_t i1 = std::min(requests.size(), i0 + batch);
+    std::vector<SampleRequest> part(requests.begin() + static_cast<std::ptrdiff_t>(i0),
+                                    requests.begin() + static_cast<std::ptrdiff_t>(i1));
+    SamplingConfig c = cfg;
+    c.seed = cfg.seed + i0;
+    const std::vector<Layout> drawn = sampler.sample(part, c);
+    for (size_t j = 0; j < drawn.size(); ++j) {
+      const Case& k = cases[i0 + j];
+      bool hit = false, hit_mirror = false;
+      for (size_t o = 1; o < drawn[j].objects.size(); ++o) {  // object 0 is the fixed piece
+        const Object& x = drawn[j].objects[o];
+        if (is_ceiling_object(x.label)) continue;
+        hit = hit || overlap_area(x, k.piece) > cfg.collision_area;
+        hit_mirror =
+            hit_mirror || (k.mirror_on_floor && overlap_area(x, k.mirror) > cfg.collision_area);
+      }
+      ++st.rooms;
+      st.overlapping += hit ? 1 : 0;
+      st.mirror_rooms += k.mirror_on_floor ? 1 : 0;
+      st.overlapping_mirror += hit_mirror ? 1 : 0;
+    }
+  }
+  return st;
 }
 
 double total_variation(const std::vector<double>& p, const std::vector<double>& q) {

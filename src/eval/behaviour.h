@@ -10,6 +10,11 @@
 //                      sequence, C all MASK, its class, position and size given: compare
 //                      two inputs by total variation (0 = the input did not matter).
 //   floor_dependence   the same for the first object's position under two floor plans.
+//   key_piece_respect  the room's key piece (bed, sofa, dining table) fixed at its true
+//                      pose, the other objects drawn: how often one of them lands on it
+//                      (ground truth: never), next to how often one lands on the piece's
+//                      mirror image, where nothing stands (a model that placed objects
+//                      without looking at the piece would hit both about as often).
 #pragma once
 
 #include <array>
@@ -18,6 +23,7 @@
 
 #include "layout/layout.h"
 #include "model/checkpoint.h"
+#include "sample/sampler.h"
 
 namespace cofs {
 
@@ -56,6 +62,24 @@ double yaw_dependence(LoadedModel& lm, const std::vector<Layout>& rooms,
 // first object hangs from the ceiling are skipped; `n` gets the number of pairs.
 double floor_dependence(LoadedModel& lm, const std::vector<Layout>& rooms,
                         const torch::Device& device, int64_t* n = nullptr);
+
+struct KeyPieceStats {
+  int64_t rooms = 0;               // rooms with a key piece and at least one other floor object
+  int64_t overlapping = 0;         // ... where a drawn floor object overlaps the fixed piece
+  int64_t mirror_rooms = 0;        // ... whose key piece's mirror image lies on the floor
+  int64_t overlapping_mirror = 0;  // ... of them where a drawn object overlaps that image
+  double rate() const;
+  double mirror_rate() const;
+};
+
+// For each room with a key piece (is_key_piece; its first one), that piece fixed in the
+// condition with all its attributes and the room's other objects (as many as it has)
+// drawn by `cfg` on its floor (one batch of the rooms per Sampler::sample call). A drawn
+// floor object "overlaps" when its footprint shares more than cfg.collision_area with the
+// piece's; the mirror image is the piece turned half round about the floor centre (-x,
+// -z), counted only where it lies on the floor (outside_distance <= cfg.outside_margin).
+KeyPieceStats key_piece_respect(LoadedModel& lm, const std::vector<Layout>& rooms,
+                                const SamplingConfig& cfg, const torch::Device& device);
 
 // 0.5 * sum |p - q|.
 double total_variation(const std::vector<double>& p, const std::vector<double>& q);

@@ -62,7 +62,8 @@ Json physical_json(const PhysicalStats& s, const PhysicalOptions& o) {
               {"orientation_rate", s.orientation_rate()}};
 }
 
-// Copy test, yaw and floor dependence (behaviour.h) on the evaluated rooms (the first 100).
+// Copy test, yaw and floor dependence and the fixed key piece (behaviour.h) on the
+// evaluated rooms (the first 100).
 Json behaviour_json(LoadedModel& lm, const std::vector<Layout>& rooms,
                     const torch::Device& device) {
   const std::vector<Layout> some(
@@ -73,13 +74,22 @@ Json behaviour_json(LoadedModel& lm, const std::vector<Layout>& rooms,
   const double dep = yaw_dependence(lm, some, device, &n);
   int64_t n_floor = 0;
   const double floor_dep = floor_dependence(lm, some, device, &n_floor);
+  SamplingConfig raw;  // the paper's sampler: no guard, temperature 1
+  raw.refresh = Refresh::kObject;
+  const KeyPieceStats key = key_piece_respect(lm, some, raw, device);
   Json copy = {{"objects", c.objects}, {"tolerance_bins", 3.0}, {"class", c.class_rate()}};
   for (int a = 0; a < kNumAttrs; ++a) copy[attr_name(a)] = c.value_rate(a);
   return Json{{"copy", copy},
               {"yaw_dependence_tv", dep},
               {"yaw_dependence_rooms", n},
               {"floor_dependence_tv", floor_dep},
-              {"floor_dependence_rooms", n_floor}};
+              {"floor_dependence_rooms", n_floor},
+              {"key_piece",
+               {{"rooms", key.rooms},
+                {"overlapped", key.rate()},
+                {"mirror_rooms", key.mirror_rooms},
+                {"mirror_overlapped", key.mirror_rate()},
+                {"refresh", "object"}}}};
 }
 
 Json rules_json(const RuleStats& r) {

@@ -453,6 +453,16 @@ std::string format_report_markdown(const Json& r) {
       [&](const Json& s) { return behaviour(s, "yaw_dependence_tv", nullptr); });
   row("position dependence on the floor plan (total variation, 0 = none)", "-",
       [&](const Json& s) { return behaviour(s, "floor_dependence_tv", nullptr); });
+  row("fixed key piece (bed / sofa / table at its true pose): rooms where a drawn object lands "
+      "on it / on its mirror image",
+      "0.0% / -", [&](const Json& s) {
+        if (!s["nll"].is_object() || !s["nll"].contains("behaviour") ||
+            !s["nll"]["behaviour"].contains("key_piece") ||
+            s["nll"]["behaviour"]["key_piece"]["rooms"].get<int64_t>() == 0)
+          return std::string("-");
+        const Json& k = s["nll"]["behaviour"]["key_piece"];
+        return rate(k, "overlapped") + " / " + rate(k, "mirror_overlapped");
+      });
   row("synthesis ms / layout, batched", "-",
       [](const Json& s) { return num(s["time"], "batched_ms_per_layout", 1); });
   row("synthesis ms / layout, batch 1", "-",

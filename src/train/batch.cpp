@@ -41,12 +41,19 @@ ModelInput make_batch(const std::vector<const RoomTokens*>& rooms, const ModelCo
     const int64_t n = r.n_objects();
     no[i] = n;
     const double ratio = masking.min_ratio + (masking.max_ratio - masking.min_ratio) * unit(rng);
+    // Prefix masking: token t (object j's class at 8 j, its attribute a at 8 j + 1 + a) is
+    // masked iff t >= cut.
+    int64_t cut = -1;
+    if (masking.prefix_share > 0 && unit(rng) < masking.prefix_share)
+      cut = std::uniform_int_distribution<int64_t>(0, n * (1 + kNumAttrs))(rng);
     for (int64_t j = 0; j < n; ++j) {
+      const int64_t t0 = j * (1 + kNumAttrs);
       sc[i * k + j] = r.cls[static_cast<size_t>(j)];
-      cc[i * k + j] = unit(rng) < ratio ? cfg.mask_token() : r.cls[static_cast<size_t>(j)];
+      const bool cls_masked = cut >= 0 ? t0 >= cut : unit(rng) < ratio;
+      cc[i * k + j] = cls_masked ? cfg.mask_token() : r.cls[static_cast<size_t>(j)];
       for (int64_t a = 0; a < kNumAttrs; ++a) {
         sv[(i * k + j) * kNumAttrs + a] = r.val[static_cast<size_t>(j * kNumAttrs + a)];
-        cm[(i * k + j) * kNumAttrs + a] = unit(rng) < ratio;
+        cm[(i * k + j) * kNumAttrs + a] = cut >= 0 ? t0 + 1 + a >= cut : unit(rng) < ratio;
       }
     }
   }

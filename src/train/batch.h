@@ -17,6 +17,10 @@ namespace cofs {
 struct MaskingOptions {
   double min_ratio = 0.0;
   double max_ratio = 1.0;
+  // Share of sequences masked the way the token sampler's condition looks instead (beyond
+  // the paper): every token before a cut drawn uniformly from [0, 8 n] visible, every one
+  // from it on masked. 0 = the paper's masking for all (and the same random draws).
+  double prefix_share = 0.0;
 };
 
 // rooms -> tensors on `device`; K = the largest room. rng draws the masking.

@@ -67,6 +67,9 @@ struct TrainConfig {
   uint64_t seed = 1;
   double mask_min = 0.0;  // masking ratio of C drawn per sequence from U(mask_min, mask_max)
   double mask_max = 1.0;
+  // Share of sequences whose C is masked as the token sampler sees it (a visible prefix,
+  // the rest masked; MaskingOptions::prefix_share). Beyond the paper; 0 = the paper.
+  double mask_prefix_share = 0.0;
   int log_every = 20;          // steps
   int checkpoint_every = 200;  // steps between last.pt writes
   std::string init_from;       // transfer learning from a checkpoint

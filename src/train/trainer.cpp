@@ -397,7 +397,8 @@ Trainer::StepBatch Trainer::batch_for_step(int64_t step) {
   for (const auto& t : tokens) ptrs.push_back(&t);
   std::mt19937_64 mrng(seed_mix(cfg_.seed, static_cast<uint64_t>(step), 0x3a5c));
   StepBatch sb;
-  sb.global = make_batch(ptrs, meta_.config, {cfg_.mask_min, cfg_.mask_max}, mrng, device_);
+  sb.global = make_batch(ptrs, meta_.config, {cfg_.mask_min, cfg_.mask_max, cfg_.mask_prefix_share},
+                         mrng, device_);
   std::tie(sb.a, sb.b) =
       shard_range(static_cast<int64_t>(rooms.size()), comm_.rank(), comm_.world_size());
   if (comm_.distributed()) sb.local = rows_of(sb.global, sb.a, sb.b);
@@ -457,9 +458,9 @@ double Trainer::train_step(const StepBatch& batch, double lr, double* grad_norm)
 }
 
 NllBreakdown Trainer::validation_nll() {
-  NllBreakdown v = teacher_forced_nll(model_, val_tokens_, {cfg_.mask_min, cfg_.mask_max},
-                                      cfg_.seed, static_cast<size_t>(cfg_.val_batch_size), device_,
-                                      comm_.rank(), comm_.world_size());
+  NllBreakdown v = teacher_forced_nll(
+      model_, val_tokens_, {cfg_.mask_min, cfg_.mask_max, cfg_.mask_prefix_share}, cfg_.seed,
+      static_cast<size_t>(cfg_.val_batch_size), device_, comm_.rank(), comm_.world_size());
   reduce(comm_, v);
   return v;
 }

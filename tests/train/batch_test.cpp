@@ -60,6 +60,37 @@ TEST(Batch, MaskingRatioIsDrawnPerSequence) {
   EXPECT_LT(fm.std().item<double>(), 0.05);
 }
 
+TEST(Batch, PrefixMaskingShowsATokenPrefixAndMasksTheRest) {
+  ModelConfig c;
+  c.max_objects = 6;
+  const RoomTokens r = room(5, c.mask_size);
+  std::vector<const RoomTokens*> rooms(300, &r);
+  std::mt19937_64 rng(11);
+  const ModelInput in = make_batch(rooms, c, {0.0, 1.0, 1.0}, rng, torch::kCPU);
+  // (B, 5 x 8) masked flags in sequence order: class, then the seven values, per object.
+  auto masked = torch::cat({(in.cond_cls == c.mask_token()).unsqueeze(-1), in.cond_masked}, -1)
+                    .view({300, -1});
+  int64_t all_visible = 0, all_masked = 0;
+  for (int64_t i = 0; i < 300; ++i) {
+    auto row = masked[i];
+    const int64_t visible = (~row).sum().item<int64_t>();
+    // Monotone: exactly the first `visible` tokens are shown.
+    EXPECT_FALSE(row.narrow(0, 0, visible).any().item<bool>()) << "sequence " << i;
+    EXPECT_TRUE(row.narrow(0, visible, 40 - visible).all().item<bool>()) << "sequence " << i;
+    all_visible += visible == 40 ? 1 : 0;
+    all_masked += visible == 0 ? 1 : 0;
+  }
+  // The cut is uniform on [0, 40]: both ends occur (about 7 of 300 each).
+  EXPECT_GT(all_visible, 0);
+  EXPECT_GT(all_masked, 0);
+  // Share 0 leaves the paper's masking and its random draws unchanged.
+  std::mt19937_64 a(5), b(5);
+  const ModelInput p = make_batch(rooms, c, {0.0, 1.0}, a, torch::kCPU);
+  const ModelInput q = make_batch(rooms, c, {0.0, 1.0, 0.0}, b, torch::kCPU);
+  EXPECT_TRUE(torch::equal(p.cond_masked, q.cond_masked));
+  EXPECT_TRUE(torch::equal(p.cond_cls, q.cond_cls));
+}
+
 TEST(Batch, DequantizeMovesValuesByAtMostTheGivenBins) {
   RoomTokens t = room(4, 8);
   t.val[0] = 1.0f;
