@@ -177,6 +177,12 @@ KeyPieceStats key_piece_respect(LoadedModel& lm, const std::vector<Layout>& room
     if (key == room.objects.end() || others < 2 ||
         static_cast<int>(room.objects.size()) > lm.meta.config.max_objects)
       continue;
+    // A piece outside the model's value range cannot be fixed (the sampler refuses it).
+    const ObjectCondition fixed = ObjectCondition::from_object(*key);
+    bool in_range = true;
+    for (int a = 0; a < kNumAttrs; ++a)
+      in_range = in_range && lm.meta.bounds.contains(a, *fixed.values[static_cast<size_t>(a)]);
+    if (!in_range) continue;
     Object mirror = *key;
     mirror.position.x = -mirror.position.x;
     mirror.position.z = -mirror.position.z;
@@ -185,7 +191,7 @@ KeyPieceStats key_piece_respect(LoadedModel& lm, const std::vector<Layout>& room
     SampleRequest q;
     q.floor = room.floor;
     q.n_objects = static_cast<int>(room.objects.size());
-    q.condition.objects.push_back(ObjectCondition::from_object(*key));
+    q.condition.objects.push_back(fixed);
     requests.push_back(std::move(q));
   }
   KeyPieceStats st;

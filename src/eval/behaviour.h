@@ -72,7 +72,8 @@ struct KeyPieceStats {
   double mirror_rate() const;
 };
 
-// For each room with a key piece (is_key_piece; its first one), that piece fixed in the
+// For each room with a key piece (is_key_piece; its first one) inside the model's value
+// range (a piece outside it cannot be fixed and is skipped), that piece fixed in the
 // condition with all its attributes and the room's other objects (as many as it has)
 // drawn by `cfg` on its floor (one batch of the rooms per Sampler::sample call). A drawn
 // floor object "overlaps" when its footprint shares more than cfg.collision_area with the
