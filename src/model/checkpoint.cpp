@@ -18,16 +18,22 @@ using Json = nlohmann::json;
 // LibTorch's zip reader skips the CRC-32 of every record, so a flipped bit or an
 // overwritten block in the weights loads silently; the CRCs it wrote are checked here
 // first (every cofs checkpoint, old ones included, has them).
-torch::serialize::InputArchive open_archive(const std::filesystem::path& path, std::string& bytes) {
-  bytes = read_file(path);
-  try {
-    verify_zip_crcs(bytes, "not a readable cofs checkpoint");
-  } catch (const InputError& e) {
-    rethrow_with_context(path.string(), e);
+// The archive is read from the file after the CRC check, with the check's copy of the
+// bytes released first: load_from(data, size) kept the whole file in memory beside every
+// tensor it holds, which made sampling from a training checkpoint (weights + AdamW
+// moments, 235 MB for the paper network) peak at 742 MiB of RSS.
+torch::serialize::InputArchive open_archive(const std::filesystem::path& path) {
+  {
+    const std::string bytes = read_file(path);
+    try {
+      verify_zip_crcs(bytes, "not a readable cofs checkpoint");
+    } catch (const InputError& e) {
+      rethrow_with_context(path.string(), e);
+    }
   }
   torch::serialize::InputArchive ar;
   try {
-    ar.load_from(bytes.data(), bytes.size());
+    ar.load_from(path.string());
   } catch (const std::exception& e) {
     std::string what = e.what();
     what = what.substr(0, what.find('\n'));
@@ -148,14 +154,12 @@ void save_checkpoint(const std::filesystem::path& path, CofsModel& model, const 
 }
 
 ModelMeta read_checkpoint_meta(const std::filesystem::path& path) {
-  std::string bytes;
-  auto ar = open_archive(path, bytes);
+  auto ar = open_archive(path);
   return read_meta(ar, path.string());
 }
 
 LoadedModel load_checkpoint(const std::filesystem::path& path, const torch::Device& device) {
-  std::string bytes;
-  auto ar = open_archive(path, bytes);
+  auto ar = open_archive(path);
   LoadedModel out;
   out.meta = read_meta(ar, path.string());
   out.model = CofsModel(out.meta.config);
@@ -178,8 +182,7 @@ LoadedModel load_checkpoint(const std::filesystem::path& path, const torch::Devi
 }
 
 bool load_optimizer_state(const std::filesystem::path& path, torch::optim::Optimizer& optimizer) {
-  std::string bytes;
-  auto ar = open_archive(path, bytes);
+  auto ar = open_archive(path);
   torch::serialize::InputArchive opt;
   if (!ar.try_read("optimizer", opt)) return false;
   try {
