@@ -8,6 +8,7 @@
 #include <random>
 
 #include "core/error.h"
+#include "eval/metrics.h"
 #include "layout/geometry.h"
 #include "layout/room_type.h"
 #include "model/mixture.h"
@@ -149,13 +150,11 @@ double floor_dependence(LoadedModel& lm, const std::vector<Layout>& rooms,
 }
 
 double KeyPieceStats::rate() const {
-  return rooms > 0 ? static_cast<double>(overlapping) / static_cast<double>(rooms) : 0.0;
+  return share(overlapping, rooms);
 }
 
 double KeyPieceStats::mirror_rate() const {
-  return mirror_rooms > 0
-             ? static_cast<double>(overlapping_mirror) / static_cast<double>(mirror_rooms)
-             : 0.0;
+  return share(overlapping_mirror, mirror_rooms);
 }
 
 KeyPieceStats key_piece_respect(LoadedModel& lm, const std::vector<Layout>& rooms,

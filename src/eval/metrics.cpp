@@ -319,24 +319,20 @@ ResampledScores resampled_fid_kid(const FeatureMatrix& real, const FeatureMatrix
 }
 
 double PhysicalStats::collision_scene_rate() const {
-  return scenes > 0 ? static_cast<double>(colliding_scenes) / static_cast<double>(scenes) : 0.0;
+  return share(colliding_scenes, scenes);
 }
 double PhysicalStats::collision_object_rate() const {
-  return floor_objects > 0
-             ? static_cast<double>(colliding_objects) / static_cast<double>(floor_objects)
-             : 0.0;
+  return share(colliding_objects, floor_objects);
 }
 double PhysicalStats::outside_scene_rate() const {
-  return scenes > 0 ? static_cast<double>(outside_scenes) / static_cast<double>(scenes) : 0.0;
+  return share(outside_scenes, scenes);
 }
 double PhysicalStats::outside_object_rate() const {
-  return objects > 0 ? static_cast<double>(outside_objects) / static_cast<double>(objects) : 0.0;
+  return share(outside_objects, objects);
 }
 
 double PhysicalStats::orientation_rate() const {
-  return wall_objects > 0
-             ? static_cast<double>(wall_objects_facing) / static_cast<double>(wall_objects)
-             : 1.0;
+  return share(wall_objects_facing, wall_objects, 1.0);
 }
 
 PhysicalStats physical_stats(const std::vector<Layout>& layouts, const PhysicalOptions& opts) {

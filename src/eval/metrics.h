@@ -83,6 +83,11 @@ struct PhysicalOptions {
   double collision_area = 0.05;  // m^2 of footprint overlap that counts as a collision
   double outside_margin = 0.1;   // m a footprint corner may leave the floor plan
 };
+// part / whole as a double; `empty` when whole is 0 (the rates below).
+inline double share(int64_t part, int64_t whole, double empty = 0.0) {
+  return whole > 0 ? static_cast<double>(part) / static_cast<double>(whole) : empty;
+}
+
 struct PhysicalStats {
   int64_t scenes = 0;
   int64_t floor_objects = 0;      // objects that are not ceiling objects
