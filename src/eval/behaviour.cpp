@@ -13,6 +13,7 @@
 #include "layout/room_type.h"
 #include "model/mixture.h"
 #include "model/tokenizer.h"
+#include "sample/chunked.h"
 #include "train/batch.h"
 
 namespace cofs {
@@ -160,7 +161,6 @@ double KeyPieceStats::mirror_rate() const {
 KeyPieceStats key_piece_respect(LoadedModel& lm, const std::vector<Layout>& rooms,
                                 const SamplingConfig& cfg, const torch::Device& device) {
   struct Case {
-    size_t room;
     Object piece, mirror;
     bool mirror_on_floor;
   };
@@ -186,7 +186,7 @@ KeyPieceStats key_piece_respect(LoadedModel& lm, const std::vector<Layout>& room
     mirror.position.x = -mirror.position.x;
     mirror.position.z = -mirror.position.z;
     mirror.yaw = wrap_angle(static_cast<float>(mirror.yaw + M_PI));
-    cases.push_back({r, *key, mirror, outside_distance(mirror, room.floor) <= cfg.outside_margin});
+    cases.push_back({*key, mirror, outside_distance(mirror, room.floor) <= cfg.outside_margin});
     SampleRequest q;
     q.floor = room.floor;
     q.n_objects = static_cast<int>(room.objects.size());
@@ -195,29 +195,21 @@ KeyPieceStats key_piece_respect(LoadedModel& lm, const std::vector<Layout>& room
   }
   KeyPieceStats st;
   Sampler sampler(lm, device);
-  const size_t batch = 32;
-  for (size_t i0 = 0; i0 < requests.size(); i0 += batch) {
-    const size_t i1 = std::min(requests.size(), i0 + batch);
-    std::vector<SampleRequest> part(requests.begin() + static_cast<std::ptrdiff_t>(i0),
-                                    requests.begin() + static_cast<std::ptrdiff_t>(i1));
-    SamplingConfig c = cfg;
-    c.seed = cfg.seed + i0;
-    const std::vector<Layout> drawn = sampler.sample(part, c);
-    for (size_t j = 0; j < drawn.size(); ++j) {
-      const Case& k = cases[i0 + j];
-      bool hit = false, hit_mirror = false;
-      for (size_t o = 1; o < drawn[j].objects.size(); ++o) {  // object 0 is the fixed piece
-        const Object& x = drawn[j].objects[o];
-        if (is_ceiling_object(x.label)) continue;
-        hit = hit || overlap_area(x, k.piece) > cfg.collision_area;
-        hit_mirror =
-            hit_mirror || (k.mirror_on_floor && overlap_area(x, k.mirror) > cfg.collision_area);
-      }
-      ++st.rooms;
-      st.overlapping += hit ? 1 : 0;
-      st.mirror_rooms += k.mirror_on_floor ? 1 : 0;
-      st.overlapping_mirror += hit_mirror ? 1 : 0;
+  const std::vector<Layout> drawn = sample_in_chunks(sampler, requests, cfg).layouts;
+  for (size_t j = 0; j < drawn.size(); ++j) {
+    const Case& k = cases[j];
+    bool hit = false, hit_mirror = false;
+    for (size_t o = 1; o < drawn[j].objects.size(); ++o) {  // object 0 is the fixed piece
+      const Object& x = drawn[j].objects[o];
+      if (is_ceiling_object(x.label)) continue;
+      hit = hit || overlap_area(x, k.piece) > cfg.collision_area;
+      hit_mirror =
+          hit_mirror || (k.mirror_on_floor && overlap_area(x, k.mirror) > cfg.collision_area);
     }
+    ++st.rooms;
+    st.overlapping += hit ? 1 : 0;
+    st.mirror_rooms += k.mirror_on_floor ? 1 : 0;
+    st.overlapping_mirror += hit_mirror ? 1 : 0;
   }
   return st;
 }

@@ -75,7 +75,7 @@ struct KeyPieceStats {
 // For each room with a key piece (is_key_piece; its first one) inside the model's value
 // range (a piece outside it cannot be fixed and is skipped), that piece fixed in the
 // condition with all its attributes and the room's other objects (as many as it has)
-// drawn by `cfg` on its floor (one batch of the rooms per Sampler::sample call). A drawn
+// drawn by `cfg` on its floor (sample_in_chunks: 32 rooms per Sampler::sample call). A drawn
 // floor object "overlaps" when its footprint shares more than cfg.collision_area with the
 // piece's; the mirror image is the piece turned half round about the floor centre (-x,
 // -z), counted only where it lies on the floor (outside_distance <= cfg.outside_margin).

@@ -20,6 +20,13 @@ RoomTokens room(int k, int m) {
   return t;
 }
 
+// (B, K x 8) masked flags of the condition in sequence order: per object its class,
+// then its seven values.
+torch::Tensor masked_flags(const ModelInput& in, const ModelConfig& c) {
+  return torch::cat({(in.cond_cls == c.mask_token()).unsqueeze(-1), in.cond_masked}, -1)
+      .view({in.cond_cls.size(0), -1});
+}
+
 TEST(Batch, PaddingAndShapes) {
   ModelConfig c;
   c.max_objects = 6;
@@ -44,10 +51,7 @@ TEST(Batch, MaskingRatioIsDrawnPerSequence) {
   std::vector<const RoomTokens*> rooms(400, &r);
   std::mt19937_64 rng(7);
   const ModelInput in = make_batch(rooms, c, {0.0, 1.0}, rng, torch::kCPU);
-  auto masked = torch::cat({(in.cond_cls == c.mask_token()).unsqueeze(-1), in.cond_masked}, -1)
-                    .to(torch::kFloat)
-                    .view({400, -1})
-                    .mean(1);  // per-sequence masked share (B)
+  auto masked = masked_flags(in, c).to(torch::kFloat).mean(1);  // per-sequence masked share (B)
   // Uniform ratio on [0, 1]: mean 1/2, spread like U(0, 1) (std 0.289), extremes reached.
   EXPECT_NEAR(masked.mean().item<double>(), 0.5, 0.05);
   EXPECT_NEAR(masked.std().item<double>(), 0.289, 0.04);
@@ -67,9 +71,7 @@ TEST(Batch, PrefixMaskingShowsATokenPrefixAndMasksTheRest) {
   std::vector<const RoomTokens*> rooms(300, &r);
   std::mt19937_64 rng(11);
   const ModelInput in = make_batch(rooms, c, {0.0, 1.0, 1.0}, rng, torch::kCPU);
-  // (B, 5 x 8) masked flags in sequence order: class, then the seven values, per object.
-  auto masked = torch::cat({(in.cond_cls == c.mask_token()).unsqueeze(-1), in.cond_masked}, -1)
-                    .view({300, -1});
+  auto masked = masked_flags(in, c);  // (B, 5 x 8)
   int64_t all_visible = 0, all_masked = 0;
   for (int64_t i = 0; i < 300; ++i) {
     auto row = masked[i];
