@@ -86,7 +86,7 @@ if(COFS_WITH_TORCH)
   # LibTorch itself runs on the same libgomp.
   find_package(OpenMP COMPONENTS CXX)
   if(OpenMP_CXX_FOUND)
-    set_source_files_properties(src/model/packed_linear.cpp src/model/attention_rows.cpp PROPERTIES COMPILE_OPTIONS "${OpenMP_CXX_FLAGS}")
+    set_source_files_properties(src/model/packed_linear.cpp src/model/attention_rows.cpp src/model/layers.cpp src/train/parallel_grad.cpp PROPERTIES COMPILE_OPTIONS "${OpenMP_CXX_FLAGS}")
     target_link_libraries(cofs PUBLIC OpenMP::OpenMP_CXX)
   endif()
   if(HTTPLIB_FOUND)

@@ -10,12 +10,16 @@
 # samples/s. Timings on a loaded machine are upper bounds; the ratios, measured in the
 # same run, are what to read. Needs /usr/bin/python3 with python3-torch (scripts/setup.sh).
 #
+# cofs's training step runs once per entry of --train-workers (its rows split over that many
+# threads, training.workers; default 1 and, with 2 threads or more, the thread count too).
+#
 # Usage: scripts/bench_reference.sh [--cofs build/cofs] [--threads 1] [--k 8] [--repeats 5]
-#                                   [--train-batch 32] [--train-steps 3] [--out DIR]
+#                                   [--train-batch 32] [--train-steps 3] [--train-workers 1,2]
+#                                   [--out DIR]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-cofs=build/cofs threads=1 k=8 repeats=5 train_batch=32 train_steps=3 out=""
+cofs=build/cofs threads=1 k=8 repeats=5 train_batch=32 train_steps=3 train_workers="" out=""
 while [ $# -gt 0 ]; do
   case "$1" in
     --cofs) cofs=$2; shift 2 ;;
@@ -24,8 +28,9 @@ while [ $# -gt 0 ]; do
     --repeats) repeats=$2; shift 2 ;;
     --train-batch) train_batch=$2; shift 2 ;;
     --train-steps) train_steps=$2; shift 2 ;;
+    --train-workers) train_workers=$2; shift 2 ;;
     --out) out=$2; shift 2 ;;
-    -h|--help) sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,18p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "bench_reference: unknown option $1" >&2; exit 2 ;;
   esac
 done
@@ -33,6 +38,9 @@ done
 /usr/bin/python3 -c 'import torch' 2>/dev/null || {
   echo "bench_reference: /usr/bin/python3 has no torch (apt-get install python3-torch)" >&2; exit 2; }
 if [ -z "$out" ]; then out=$(mktemp -d); fi
+if [ -z "$train_workers" ]; then
+  if [ "$threads" -gt 1 ]; then train_workers="1,$threads"; else train_workers=1; fi
+fi
 mkdir -p "$out"
 
 export OMP_NUM_THREADS=$threads OPENBLAS_NUM_THREADS=1
@@ -40,7 +48,7 @@ load_before=$(cut -d' ' -f1-3 /proc/loadavg)
 echo "bench_reference: cofs bench ($cofs, $threads thread(s)) ..." >&2
 "$cofs" --threads "$threads" bench --rooms "bedroom:$k" --batch 0 --repeats "$repeats" --compare \
   --train-batch "$train_batch" --train-k "$k" --train-steps "$train_steps" \
-  --json "$out/cofs.json" >"$out/cofs.txt" 2>"$out/cofs.log"
+  --train-workers "$train_workers" --json "$out/cofs.json" >"$out/cofs.txt" 2>"$out/cofs.log"
 echo "bench_reference: reference ..." >&2
 # Both get one OpenBLAS thread (torch's threads are the budget): with 2 torch and 2
 # OpenBLAS threads the reference's exact sampler took 5069 ms instead of 1285 ms at one
@@ -73,9 +81,11 @@ naive = r["token_naive_floor"]
 print(f"{'reference exact, floor every step':<36}{naive:>14.1f} ms ({naive / exact:.2f}x the exact sampler "
       f"with the floor feature once)")
 print()
-ct, rt = cofs["training"][0], ref["training"][0]
-print(f"training step, batch {ct['batch']}, k = {ct['k']} (median of {ct['steps']} steps):")
-print(f"  cofs {ct['samples_per_s']:.2f} samples/s ({ct['step_ms']:.0f} ms), reference {rt['samples_per_s']:.2f} "
-      f"samples/s ({rt['step_ms']:.0f} ms): cofs/reference {ct['samples_per_s'] / rt['samples_per_s']:.3f}")
+rt = ref["training"][0]
+print(f"training step, batch {rt['batch']}, k = {rt['k']} (median of {rt['steps']} steps): "
+      f"reference {rt['samples_per_s']:.2f} samples/s ({rt['step_ms']:.0f} ms)")
+for ct in cofs["training"]:
+    print(f"  cofs, {ct.get('workers', 1)} worker(s): {ct['samples_per_s']:.2f} samples/s ({ct['step_ms']:.0f} ms): "
+          f"cofs/reference {ct['samples_per_s'] / rt['samples_per_s']:.3f}")
 EOF
 echo "bench_reference: raw results in $out" >&2

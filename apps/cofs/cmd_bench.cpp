@@ -82,6 +82,11 @@ COFS_COMMAND(
           ->capture_default_str();
       app.add_option("--train-steps", a->opts.train_steps, "timed optimizer steps")
           ->capture_default_str();
+      app.add_option("--train-workers", a->opts.train_workers,
+                     "threads splitting a training step's rows (training.workers), "
+                     "comma-separated: one training row each")
+          ->delimiter(',')
+          ->capture_default_str();
       app.add_option("--seed", a->opts.seed, "seed of the weights and the sampler")
           ->check(cofs::cli::non_negative())
           ->capture_default_str();

@@ -1,5 +1,6 @@
 #include "model/layers.h"
 
+#include <ATen/CPUGeneratorImpl.h>
 #include <torch/torch.h>
 
 #include <cmath>
@@ -13,6 +14,65 @@
 namespace cofs {
 
 namespace F = torch::nn::functional;
+
+namespace {
+
+// The generator of the calling thread's DropoutGeneratorScope (nullptr: none).
+thread_local at::Generator* t_dropout_generator = nullptr;
+
+// One 64-bit draw from the thread's scope generator, else from torch's default one.
+uint64_t dropout_seed() {
+  at::Generator gen =
+      t_dropout_generator ? *t_dropout_generator : at::detail::getDefaultCPUGenerator();
+  std::lock_guard<std::mutex> lock(gen.mutex());
+  return gen.get<at::CPUGeneratorImpl>()->random64();
+}
+
+// d(x): x times a Bernoulli(1 - p) mask divided by 1 - p, as torch::dropout. On the CPU the
+// mask comes from a counter-based generator: element i keeps when splitmix64(seed + i)
+// falls below (1 - p) 2^64, with one seed per call drawn from dropout_seed(). torch's CPU
+// bernoulli_ draws one element at a time under the generator's lock (Debian's LibTorch has
+// no MKL): about 6% of a training step of the paper network. The same seed gives the same
+// mask at every thread count.
+torch::Tensor drop(torch::nn::Dropout& d, const torch::Tensor& x) {
+  const double p = d->options.p();
+  if (!d->is_training() || p == 0.0) return x;
+  if (!x.device().is_cpu() || x.scalar_type() != torch::kFloat) return d(x);
+  const double keep = 1.0 - p;
+  const uint64_t seed = dropout_seed();
+  // keep * 2^64, as the threshold of a uniform 64-bit draw (keep < 1).
+  const uint64_t threshold = static_cast<uint64_t>(std::ldexp(keep, 64));
+  const float scale = static_cast<float>(1.0 / keep);
+  auto noise = torch::empty(x.sizes(), x.options().requires_grad(false));  // x's shape
+  float* out = noise.data_ptr<float>();
+  at::parallel_for(0, noise.numel(), 1 << 15, [&](int64_t begin, int64_t end) {
+    for (int64_t i = begin; i < end; ++i) {
+      uint64_t z = seed + static_cast<uint64_t>(i) * 0x9E3779B97F4A7C15ull;
+      z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+      z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+      z ^= z >> 31;
+      out[i] = z < threshold ? scale : 0.0f;
+    }
+  });
+  return x * noise;
+}
+
+}  // namespace
+
+struct DropoutGeneratorScope::Impl {
+  at::Generator gen;
+  at::Generator* previous = nullptr;
+};
+
+DropoutGeneratorScope::DropoutGeneratorScope(uint64_t seed) : impl_(std::make_unique<Impl>()) {
+  impl_->gen = at::make_generator<at::CPUGeneratorImpl>(seed);
+  impl_->previous = t_dropout_generator;
+  t_dropout_generator = &impl_->gen;
+}
+
+DropoutGeneratorScope::~DropoutGeneratorScope() {
+  t_dropout_generator = impl_->previous;
+}
 
 torch::Tensor value_encoding(const torch::Tensor& x, int64_t dims, double min_freq) {
   TORCH_CHECK(dims % 2 == 0, "value_encoding: dims must be even, got ", dims);
@@ -72,7 +132,7 @@ torch::Tensor MultiheadAttentionImpl::forward(const torch::Tensor& query,
   auto scores =
       torch::matmul(q, k.transpose(-2, -1)) / std::sqrt(static_cast<double>(dh));  // (B, H, Tq, Tk)
   if (mask.defined()) scores = scores + mask;
-  auto attn = attn_dropout(torch::softmax(scores, -1));
+  auto attn = drop(attn_dropout, torch::softmax(scores, -1));
   auto out = torch::matmul(attn, v).transpose(1, 2).reshape({b, tq, d_model});  // (B, Tq, D)
   return out_proj(out);
 }
@@ -280,14 +340,14 @@ EncoderLayerImpl::EncoderLayerImpl(int64_t d, int64_t h, int64_t ff, double p, b
 }
 
 torch::Tensor EncoderLayerImpl::forward(const torch::Tensor& x, const torch::Tensor& mask) {
-  auto ff = [&](const torch::Tensor& y) { return linear2(dropout(F::gelu(linear1(y)))); };
+  auto ff = [&](const torch::Tensor& y) { return linear2(drop(dropout, F::gelu(linear1(y)))); };
   if (norm_first) {
     auto h = norm1(x);
-    auto y = x + dropout(self_attn(h, h, mask));
-    return y + dropout(ff(norm2(y)));
+    auto y = x + drop(dropout, self_attn(h, h, mask));
+    return y + drop(dropout, ff(norm2(y)));
   }
-  auto y = norm1(x + dropout(self_attn(x, x, mask)));
-  return norm2(y + dropout(ff(y)));
+  auto y = norm1(x + drop(dropout, self_attn(x, x, mask)));
+  return norm2(y + drop(dropout, ff(y)));
 }
 
 namespace {
@@ -330,16 +390,16 @@ DecoderLayerImpl::DecoderLayerImpl(int64_t d, int64_t h, int64_t ff, double p, b
 torch::Tensor DecoderLayerImpl::forward(const torch::Tensor& x, const torch::Tensor& memory,
                                         const torch::Tensor& self_mask,
                                         const torch::Tensor& memory_mask) {
-  auto ff = [&](const torch::Tensor& y) { return linear2(dropout(F::gelu(linear1(y)))); };
+  auto ff = [&](const torch::Tensor& y) { return linear2(drop(dropout, F::gelu(linear1(y)))); };
   if (norm_first) {
     auto h = norm1(x);
-    auto y = x + dropout(self_attn(h, h, self_mask));
-    y = y + dropout(cross_attn(norm2(y), memory, memory_mask));
-    return y + dropout(ff(norm3(y)));
+    auto y = x + drop(dropout, self_attn(h, h, self_mask));
+    y = y + drop(dropout, cross_attn(norm2(y), memory, memory_mask));
+    return y + drop(dropout, ff(norm3(y)));
   }
-  auto y = norm1(x + dropout(self_attn(x, x, self_mask)));
-  y = norm2(y + dropout(cross_attn(y, memory, memory_mask)));
-  return norm3(y + dropout(ff(y)));
+  auto y = norm1(x + drop(dropout, self_attn(x, x, self_mask)));
+  y = norm2(y + drop(dropout, cross_attn(y, memory, memory_mask)));
+  return norm3(y + drop(dropout, ff(y)));
 }
 
 namespace {

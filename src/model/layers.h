@@ -22,12 +22,31 @@
 #include <torch/nn/modules/normalization.h>
 #include <torch/nn/pimpl.h>
 
+#include <cstdint>
 #include <memory>
 #include <mutex>
 
 namespace cofs {
 
 struct PackedWeight;
+
+// The layers' dropout (training) draws one seed per call from torch's default CPU generator
+// and makes its mask from that seed with a counter-based generator (layers.cpp says why).
+// While a scope is alive, the calls on its thread draw their seeds from a generator of its
+// own, seeded with `seed`, instead: torch's default generator is shared by every thread,
+// and two threads drawing from it interleave their draws by timing. For the worker
+// threads of train/parallel_grad.h; scopes nest.
+class DropoutGeneratorScope {
+ public:
+  explicit DropoutGeneratorScope(uint64_t seed);
+  ~DropoutGeneratorScope();
+  DropoutGeneratorScope(const DropoutGeneratorScope&) = delete;
+  DropoutGeneratorScope& operator=(const DropoutGeneratorScope&) = delete;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
 
 // gamma(x) = [sin(sigma_i x), cos(sigma_i x)], i = 0 .. dims/2 - 1. With min_freq = 2 pi
 // (kAtissMinFrequency): sigma_i = 2 pi / 0.1^(2 i / dims), ATISS's FixedPositionalEncoding,

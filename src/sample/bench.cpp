@@ -21,6 +21,7 @@
 #include "model/flops.h"
 #include "runtime/runtime.h"
 #include "train/batch.h"
+#include "train/parallel_grad.h"
 #include "train/train_config.h"
 
 namespace cofs {
@@ -142,8 +143,9 @@ SampleTiming time_sampling(Sampler& sampler, const RoomType& rt, int k, int batc
 }
 
 // Optimizer steps of the trainer's kind (AdamW, clipping at 30, teacher forcing, random
-// masking) on random rooms of exactly k objects.
-Json time_training(CofsModel& model, int batch, int k, int steps, uint64_t seed) {
+// masking) on random rooms of exactly k objects, the rows split over `workers` threads as
+// the trainer splits them (ParallelGradient).
+Json time_training(CofsModel& model, int batch, int k, int steps, int workers, uint64_t seed) {
   const ModelConfig& c = model->config();
   std::mt19937_64 rng(seed);
   std::uniform_int_distribution<int64_t> cls(0, c.n_classes - 1);
@@ -160,25 +162,32 @@ Json time_training(CofsModel& model, int batch, int k, int steps, uint64_t seed)
   for (const auto& r : rooms) ptrs.push_back(&r);
   model->train();
   torch::optim::AdamW opt(model->parameters(), torch::optim::AdamWOptions(1e-4).weight_decay(1e-3));
+  std::unique_ptr<ParallelGradient> parallel;
+  if (workers > 1) parallel = std::make_unique<ParallelGradient>(model, workers);
   std::vector<double> secs;
   for (int s = 0; s <= steps; ++s) {  // step 0: warm-up
     const auto t0 = Clock::now();
     ModelInput in = make_batch(ptrs, c, {}, rng, torch::kCPU);
     opt.zero_grad();
-    TokenNll nll = model->token_nll(model->forward(in), in);
-    auto loss = nll.sum() / nll.count();
-    loss.backward();
+    if (parallel) {
+      double count = 0;
+      for (const TokenNll& nll : parallel->backward_sum(in, {}, seed + static_cast<uint64_t>(s)))
+        count += nll.count().item<double>();
+      scale_gradients(*model, 1.0 / count);
+    } else {
+      TokenNll nll = model->token_nll(model->forward(in), in);
+      auto loss = nll.sum() / nll.count();
+      loss.backward();
+    }
     torch::nn::utils::clip_grad_norm_(model->parameters(), 30.0);
     opt.step();
     if (s > 0) secs.push_back(seconds_since(t0));
   }
   model->eval();
   const double step_s = median(secs);
-  return Json{{"batch", batch},
-              {"k", k},
-              {"steps", steps},
-              {"step_ms", 1000 * step_s},
-              {"samples_per_s", batch / step_s}};
+  return Json{{"batch", batch},           {"k", k},
+              {"workers", workers},       {"steps", steps},
+              {"step_ms", 1000 * step_s}, {"samples_per_s", batch / step_s}};
 }
 
 }  // namespace
@@ -215,6 +224,11 @@ void BenchOptions::validate() const {
     throw InputError("bench: batch must be in [0, 4096]");
   if (train_batch < 0 || train_steps < 1 || train_k < 1)
     throw InputError("bench: bad training settings");
+  if (train_batch > 0 && train_workers.empty()) throw InputError("bench: no training workers");
+  for (const int w : train_workers) {
+    if (w < 1 || w > 64)
+      throw InputError("bench: training workers must be in [1, 64], got " + std::to_string(w));
+  }
 }
 
 Json run_bench(const BenchOptions& opts, std::ostream* log) {
@@ -336,12 +350,15 @@ Json run_bench(const BenchOptions& opts, std::ostream* log) {
       lm = &fresh;
     }
     const int k = std::min(opts.train_k, lm->meta.config.max_objects);
-    Json t = time_training(lm->model, opts.train_batch, k, opts.train_steps, opts.seed);
-    t["room_type"] = rt.name;
-    say("training " + rt.name + " batch " + std::to_string(opts.train_batch) +
-        " k=" + std::to_string(k) + ": " + fmt("%.2f", t["samples_per_s"].get<double>()) +
-        " samples/s (" + fmt("%.0f", t["step_ms"].get<double>()) + " ms per step)");
-    out["training"].push_back(t);
+    for (const int workers : opts.train_workers) {
+      Json t = time_training(lm->model, opts.train_batch, k, opts.train_steps, workers, opts.seed);
+      t["room_type"] = rt.name;
+      say("training " + rt.name + " batch " + std::to_string(opts.train_batch) +
+          " k=" + std::to_string(k) + " workers " + std::to_string(workers) + ": " +
+          fmt("%.2f", t["samples_per_s"].get<double>()) + " samples/s (" +
+          fmt("%.0f", t["step_ms"].get<double>()) + " ms per step)");
+      out["training"].push_back(t);
+    }
     out["peak_rss_mb"]["after_training"] = peak_rss_mib();
   }
   out["peak_rss_mb"]["end"] = peak_rss_mib();
@@ -387,9 +404,10 @@ std::string bench_table(const Json& r) {
   }
   for (const auto& t : r["training"]) {
     std::snprintf(line, sizeof(line),
-                  "training %s batch %d k=%d: %.2f samples/s (%.0f ms per step)\n",
+                  "training %s batch %d k=%d workers %d: %.2f samples/s (%.0f ms per step)\n",
                   t["room_type"].get<std::string>().c_str(), t["batch"].get<int>(),
-                  t["k"].get<int>(), t["samples_per_s"].get<double>(), t["step_ms"].get<double>());
+                  t["k"].get<int>(), t.value("workers", 1), t["samples_per_s"].get<double>(),
+                  t["step_ms"].get<double>());
     os << line;
   }
   os << "peak RSS:";

@@ -39,6 +39,9 @@ struct BenchOptions {
   int train_batch = 32;  // 0 = no training runs
   int train_k = 8;       // objects in every training room
   int train_steps = 3;   // timed optimizer steps (after one warm-up step)
+  // One training row per entry: the step's rows split over this many threads
+  // (train/parallel_grad.h, training.workers).
+  std::vector<int> train_workers = {1};
   uint64_t seed = 1;
   bool use_cache = true;          // SamplingConfig::use_cache
   bool compare_uncached = false;  // also run every sampling configuration without the cache

@@ -28,6 +28,11 @@ ModelInput make_batch(const std::vector<const RoomTokens*>& rooms, const ModelCo
                       const MaskingOptions& masking, std::mt19937_64& rng,
                       const torch::Device& device);
 
+// Rows [a, b) of a batch, cut to the longest room among them (the rows' results do not
+// depend on the padding). The floor stays whole: callers that split a batch encode the
+// floor plans of all its rows once (CofsModelImpl::boundary_feature) and narrow the feature.
+ModelInput batch_rows(const ModelInput& in, int64_t a, int64_t b);
+
 // Uniform dequantisation noise (a deviation from the paper, see train_config.h): every
 // position and size value of `room` moves by U(-bins, bins) bin widths of the 256-bin
 // mixture (bin width 2/255), the yaw by U(-angle_bins, angle_bins); clipped to [-1, 1].

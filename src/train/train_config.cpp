@@ -98,6 +98,7 @@ const std::map<std::string, Key>& keys() {
       {"training.mask_min", num(&TrainConfig::mask_min)},
       {"training.mask_max", num(&TrainConfig::mask_max)},
       {"training.mask_prefix_share", num(&TrainConfig::mask_prefix_share)},
+      {"training.workers", num(&TrainConfig::workers)},
       {"training.log_every", num(&TrainConfig::log_every)},
       {"training.checkpoint_every", num(&TrainConfig::checkpoint_every)},
       {"training.init_from", str(&TrainConfig::init_from)},
@@ -161,6 +162,8 @@ void TrainConfig::validate() const {
           "training.mask_min/mask_max must satisfy 0 <= min <= max <= 1");
   require(std::isfinite(mask_prefix_share) && mask_prefix_share >= 0 && mask_prefix_share <= 1,
           "training.mask_prefix_share must be in [0, 1], got " + std::to_string(mask_prefix_share));
+  require(workers >= 1 && workers <= 64,
+          "training.workers must be in [1, 64], got " + std::to_string(workers));
   require(log_every >= 1 && checkpoint_every >= 1,
           "training.log_every/checkpoint_every must be >= 1");
   require(val_every_epochs >= 1 && val_every_steps >= 0, "validation.every_* out of range");

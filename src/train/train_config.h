@@ -8,7 +8,8 @@
 //   network:    every ModelConfig field (n_classes / max_objects come from the data)
 //   training:   batch_size, lr, weight_decay, warmup_steps, lr_schedule, lr_final_ratio, grad_clip,
 //   epochs, max_steps,
-//               seed, mask_min, mask_max, log_every, checkpoint_every, init_from
+//               seed, mask_min, mask_max, mask_prefix_share, workers, log_every,
+//               checkpoint_every, init_from
 //   validation: every_epochs, every_steps, batch_size, max_rooms, sample_rooms,
 //               sample_every, sample_refresh
 #pragma once
@@ -70,6 +71,10 @@ struct TrainConfig {
   // Share of sequences whose C is masked as the token sampler sees it (a visible prefix,
   // the rest masked; MaskingOptions::prefix_share). Beyond the paper; 0 = the paper.
   double mask_prefix_share = 0.0;
+  // Threads that split each step's rows, each with one intra-op thread (train/parallel_grad.h):
+  // 2 on two cores: 1.62x the samples/s of 1 worker with 2 torch threads (README). The dropout
+  // masks depend on it, so runs with other counts differ (resume with any). CPU only.
+  int workers = 1;
   int log_every = 20;          // steps
   int checkpoint_every = 200;  // steps between last.pt writes
   std::string init_from;       // transfer learning from a checkpoint

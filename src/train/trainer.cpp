@@ -25,6 +25,7 @@
 #include "sample/sampler.h"
 #include "train/batch.h"
 #include "train/data_order.h"
+#include "train/parallel_grad.h"
 #include "train/plot.h"
 
 namespace cofs {
@@ -167,23 +168,6 @@ void reduce(Communicator& comm, NllBreakdown& b) {
   for (int g = 0; g < 4; ++g) b.sum[g] = v[g], b.count[g] = v[4 + g];
 }
 
-// Rows [a, b) of a batch, cut to the longest room among them (the rows' results do not
-// depend on the padding). The floor stays whole (the trainer encodes it for all rows).
-ModelInput rows_of(const ModelInput& in, int64_t a, int64_t b) {
-  ModelInput r;
-  const int64_t n = b - a;
-  r.n_objects = in.n_objects.narrow(0, a, n);
-  const int64_t k = std::max<int64_t>(1, r.n_objects.max().item<int64_t>());
-  auto cut = [&](const torch::Tensor& t) { return t.narrow(0, a, n).narrow(1, 0, k); };
-  r.floor = in.floor;
-  r.cond_cls = cut(in.cond_cls);
-  r.cond_val = cut(in.cond_val);
-  r.cond_masked = cut(in.cond_masked);
-  r.seq_cls = cut(in.seq_cls);
-  r.seq_val = cut(in.seq_val);
-  return r;
-}
-
 // One training run, part by part; see trainer.h.
 class Trainer {
  public:
@@ -246,6 +230,7 @@ class Trainer {
   std::unique_ptr<EpochOrder> order_;
   CofsModel model_{nullptr};
   std::unique_ptr<torch::optim::AdamW> optimizer_;
+  std::unique_ptr<ParallelGradient> parallel_;  // training.workers > 1
 
   int64_t step_ = 0, total_steps_ = 0;
   double best_val_ = INFINITY, last_val_ = 0;
@@ -324,6 +309,13 @@ void Trainer::build_model() {
   model_->to(device_);
   optimizer_ = std::make_unique<torch::optim::AdamW>(
       model_->parameters(), torch::optim::AdamWOptions(cfg_.lr).weight_decay(cfg_.weight_decay));
+  if (cfg_.workers > 1) {
+    if (!device_.is_cpu()) {
+      throw InputError("training.workers " + std::to_string(cfg_.workers) +
+                       " splits a step over CPU threads; on " + device_.str() + " use 1");
+    }
+    parallel_ = std::make_unique<ParallelGradient>(model_, cfg_.workers);
+  }
 }
 
 void Trainer::resume_or_initialise() {
@@ -401,7 +393,7 @@ Trainer::StepBatch Trainer::batch_for_step(int64_t step) {
                          mrng, device_);
   std::tie(sb.a, sb.b) =
       shard_range(static_cast<int64_t>(rooms.size()), comm_.rank(), comm_.world_size());
-  if (comm_.distributed()) sb.local = rows_of(sb.global, sb.a, sb.b);
+  if (comm_.distributed()) sb.local = batch_rows(sb.global, sb.a, sb.b);
   return sb;
 }
 
@@ -423,6 +415,31 @@ double Trainer::train_step(const StepBatch& batch, double lr, double* grad_norm)
   optimizer_->zero_grad();
   const bool dist = comm_.distributed();
   const ModelInput& in = dist ? batch.local : batch.global;
+  if (parallel_) {
+    // The gradient of the rows' NLL sum over the workers, summed over the ranks, then
+    // divided by the global token count.
+    torch::Tensor boundary;
+    if (dist) {
+      boundary = model_->boundary_feature(batch.global.floor).narrow(0, batch.a, batch.b - batch.a);
+    }
+    const std::vector<TokenNll> parts = parallel_->backward_sum(
+        in, boundary, seed_mix(cfg_.seed, static_cast<uint64_t>(step_), 0xd21));
+    double v[2] = {0, 0};
+    {
+      torch::NoGradGuard ng;
+      for (const TokenNll& nll : parts) {
+        v[0] += nll.sum().item<double>();
+        v[1] += nll.count().item<double>();
+        window_parts_.add(nll);
+      }
+    }
+    comm_.all_reduce_sum(v, 2);
+    sync_gradients();
+    scale_gradients(*model_, 1.0 / v[1]);
+    *grad_norm = torch::nn::utils::clip_grad_norm_(model_->parameters(), cfg_.grad_clip);
+    optimizer_->step();
+    return v[0] / v[1];
+  }
   // Distributed: every rank runs g_psi over the whole global batch (BatchNorm statistics
   // and running averages as in one process; the ResNet is a small part of the step) and
   // keeps its rows; the ranks' gradients through it then sum to the one-process gradient.

@@ -42,6 +42,10 @@ TEST(TrainConfigTest, YamlSectionsAndOverrides) {
   EXPECT_THROW(TrainConfig::from_yaml_text("training: [1, 2]", "t.yaml"), InputError);
   EXPECT_THROW(TrainConfig::from_yaml_text("training:\n  lr: -1\n", "t.yaml").validate(),
                InputError);
+  c.apply_override("training.workers=2");
+  EXPECT_EQ(c.workers, 2);
+  EXPECT_THROW(TrainConfig::from_yaml_text("training:\n  workers: 0\n", "t.yaml").validate(),
+               InputError);
   // Round trip through the YAML the trainer writes next to its checkpoints.
   const TrainConfig back = TrainConfig::from_yaml_text(c.to_yaml(), "back.yaml");
   EXPECT_EQ(back.to_json(), c.to_json());
@@ -108,15 +112,17 @@ TEST(TrainConfigTest, ShippedConfigsParseAndValidate) {
   EXPECT_GE(n, 5);
 }
 
-TEST(Trainer, InterruptedAndResumedRunEqualsUninterrupted) {
+// With `workers` threads splitting each step (training.workers).
+void expect_resume_equals_uninterrupted(int workers) {
   runtime_init({1, 1, false});
-  const fs::path data = make_dataset("resume", 5);
+  const fs::path data = make_dataset("resume_w" + std::to_string(workers), 5);
   TrainConfig cfg = tiny_config(data);
   cfg.network.dropout = 0.1;  // exercise the RNG too
   cfg.augment_rotation = "any";
   cfg.max_steps = 12;
   cfg.batch_size = 2;  // 3 steps per epoch: epoch boundaries inside the run
   cfg.val_every_steps = 4;
+  cfg.workers = workers;
   TrainOptions straight;
   straight.out_dir = data.parent_path() / "straight";
   straight.quiet = true;
@@ -140,6 +146,14 @@ TEST(Trainer, InterruptedAndResumedRunEqualsUninterrupted) {
     EXPECT_TRUE(torch::equal(p.value(), *pa.find(p.key()))) << p.key();
   }
   fs::remove_all(data.parent_path());
+}
+
+TEST(Trainer, InterruptedAndResumedRunEqualsUninterrupted) {
+  expect_resume_equals_uninterrupted(1);
+}
+
+TEST(Trainer, InterruptedAndResumedRunEqualsUninterruptedWithTwoWorkers) {
+  expect_resume_equals_uninterrupted(2);
 }
 
 // Issue 13: a checkpoint written before the first validation (best_val_nll null) resumes,
