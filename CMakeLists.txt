@@ -98,6 +98,23 @@ if(COFS_WITH_TORCH)
   set_target_properties(cofs_cli PROPERTIES OUTPUT_NAME cofs RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
   target_compile_options(cofs_cli PRIVATE ${COFS_WARNINGS})
   target_link_libraries(cofs_cli PRIVATE cofs CLI11::CLI11)
+  # tcmalloc (Debian's libgoogle-perftools-dev) as the executable's malloc: with glibc's,
+  # the sampler's activations, a little larger at every refresh, grew the heap around the
+  # holes they left (batch-64 sampling of the paper network peaked at 774 MiB RSS, with
+  # tcmalloc 499 MiB, at the same speed; README, issue 9). Not with the sanitizers.
+  option(COFS_TCMALLOC "link the cofs executable with tcmalloc_minimal when it is installed" ON)
+  set(COFS_CLI_MALLOC glibc)  # what the executable reports (tests/cli checks it)
+  if(COFS_TCMALLOC AND NOT COFS_SANITIZE AND NOT COFS_FUZZ)
+    find_library(COFS_TCMALLOC_LIB NAMES tcmalloc_minimal)
+    if(COFS_TCMALLOC_LIB)
+      # --no-as-needed: nothing calls tcmalloc by name, it replaces malloc.
+      target_link_libraries(cofs_cli PRIVATE "-Wl,--push-state,--no-as-needed" ${COFS_TCMALLOC_LIB} "-Wl,--pop-state")
+      set(COFS_CLI_MALLOC tcmalloc)
+      message(STATUS "cofs: the cofs executable allocates with ${COFS_TCMALLOC_LIB}")
+    else()
+      message(STATUS "cofs: no tcmalloc_minimal (libgoogle-perftools-dev): glibc malloc")
+    endif()
+  endif()
 endif()
 
 if(COFS_TESTS)

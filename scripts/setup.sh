@@ -8,7 +8,7 @@ cd "$(dirname "$0")/.."
 PKGS=(
   build-essential cmake ninja-build ccache pkg-config git
   clang-14 libclang-rt-14-dev clang-format-14
-  libtorch-dev libopenblas0-pthread libgloo-dev
+  libtorch-dev libopenblas0-pthread libgloo-dev libgoogle-perftools-dev
   nlohmann-json3-dev libcli11-dev libspdlog-dev libfmt-dev
   libcpp-httplib-dev libcairo2-dev libyaml-cpp-dev
   zlib1g-dev libpng-dev libboost-dev libtinygltf-dev libtinyobjloader-dev

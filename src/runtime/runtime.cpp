@@ -21,6 +21,10 @@ bool blas_is_openblas() {
   return ::dlsym(RTLD_DEFAULT, "openblas_get_config") != nullptr;
 }
 
+std::string malloc_name() {
+  return ::dlsym(RTLD_DEFAULT, "tc_malloc") != nullptr ? "tcmalloc" : "glibc";
+}
+
 std::string runtime_init(const RuntimeConfig& cfg) {
   int threads = cfg.threads;
   if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
@@ -49,7 +53,8 @@ std::string runtime_init(const RuntimeConfig& cfg) {
   const std::string path = blas_library_path();
   std::string desc = "torch threads " + std::to_string(threads) + ", BLAS " + blas + " (" +
                      (path.empty() ? "sgemm_ not found" : path) + "), " +
-                     std::to_string(std::max(1, cfg.blas_threads)) + " BLAS thread(s)";
+                     std::to_string(std::max(1, cfg.blas_threads)) + " BLAS thread(s), malloc " +
+                     malloc_name();
   if (cfg.log) {
     if (blas_is_openblas()) {
       spdlog::info("runtime: {}", desc);

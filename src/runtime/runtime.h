@@ -1,6 +1,6 @@
 // Process set-up every cofs main calls first: thread counts for torch (intra- and
 // inter-op) and OpenBLAS set together (their pools oversubscribe 2 cores otherwise),
-// and one log line naming the BLAS library actually loaded.
+// and one log line naming the BLAS library actually loaded and the malloc.
 #pragma once
 
 #include <string>
@@ -16,6 +16,10 @@ struct RuntimeConfig {
 // Applies the config (idempotent enough to call from tests) and returns a description
 // such as "threads 2, BLAS openblas-pthread (/usr/lib/.../libblas.so.3), 1 BLAS thread".
 std::string runtime_init(const RuntimeConfig& cfg = {});
+
+// "tcmalloc" when the process allocates with tcmalloc (the cofs executable links it when
+// it is installed, CMakeLists.txt), else "glibc".
+std::string malloc_name();
 
 // Path of the shared library that provides sgemm_, and whether it is OpenBLAS.
 std::string blas_library_path();

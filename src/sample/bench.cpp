@@ -239,6 +239,7 @@ Json run_bench(const BenchOptions& opts, std::ostream* log) {
   Json out;
   out["runtime"] = {{"torch_threads", torch::get_num_threads()},
                     {"blas", blas_library_path()},
+                    {"malloc", malloc_name()},
                     {"hardware_threads", std::thread::hardware_concurrency()}};
   out["options"] = {
       {"model", opts.model_path.empty() ? "random (paper configuration)" : opts.model_path},
@@ -369,7 +370,8 @@ std::string bench_table(const Json& r) {
   std::ostringstream os;
   char line[256];
   os << "runtime: " << r["runtime"]["torch_threads"].get<int>() << " torch thread(s), BLAS "
-     << r["runtime"]["blas"].get<std::string>() << "\n";
+     << r["runtime"]["blas"].get<std::string>() << ", malloc "
+     << r["runtime"].value("malloc", std::string("?")) << "\n";
   for (const auto& g : r["gemm"]) {
     std::snprintf(line, sizeof(line), "GEMM %lldx%lldx%lld: %.1f GFLOP/s\n",
                   static_cast<long long>(g["m"].get<int64_t>()),

@@ -58,6 +58,14 @@ class Cli : public ::testing::Test {
   fs::path dir_;
 };
 
+// Issue 9: the executable allocates with the malloc the build linked (tcmalloc when
+// installed: glibc's heap grew by a third more in batched sampling) and says which.
+TEST_F(Cli, ReportsTheMallocItWasLinkedWith) {
+  const CliRun r = cofs("generate --room-type bedroom --num 1 --objects 3 --out " + path("g"));
+  ASSERT_EQ(r.rc, 0) << r.output;
+  EXPECT_NE(r.output.find(std::string("malloc ") + COFS_CLI_MALLOC), std::string::npos) << r.output;
+}
+
 // Issue 13: these failed only after sampling (exit 1), some leaving partial output.
 TEST_F(Cli, BadOptionsAreExit2BeforeAnyWork) {
   std::ofstream(path("file")) << "x";

@@ -65,8 +65,9 @@ std::vector<torch::Tensor> gradients(CofsModel& m) {
 }
 
 // Two SGD steps (linear in the gradient: AdamW's first step is about lr sign(g), which
-// turns the rounding of a gradient near 0 into a step of 2 lr), each on the gradient of the batch's mean token NLL with `workers`;
-// returns the second step's gradients (the replicas must follow the first update).
+// turns the rounding of a gradient near 0 into a step of 2 lr), each on the gradient of the batch's
+// mean token NLL with `workers`; returns the second step's gradients (the replicas must follow the
+// first update).
 std::vector<torch::Tensor> two_steps(const ModelConfig& c, int workers, uint64_t dropout_seed) {
   CofsModel m = model_of(c);
   ParallelGradient pg(m, workers);
