@@ -9,39 +9,11 @@
 #include "core/error.h"
 #include "model/cofs_model.h"
 #include "model/mixture.h"
+#include "model/model_fixtures.h"
 #include "model/resnet.h"
 
 namespace cofs {
 namespace {
-
-ModelConfig tiny_config() {
-  ModelConfig c;
-  c.n_classes = 5;
-  c.max_objects = 4;
-  c.d_model = 32;
-  c.value_encoding_dims = 32;
-  c.n_heads = 4;
-  c.d_ff = 64;
-  c.n_encoder_layers = 1;
-  c.n_decoder_layers = 2;
-  c.head_hidden = 32;
-  c.head_hidden2 = 16;
-  c.resnet_width = 8;
-  c.dropout = 0.0;
-  return c;
-}
-
-ModelInput random_input(const ModelConfig& c, int64_t b, int64_t k) {
-  ModelInput in;
-  in.floor = torch::rand({b, 1, c.mask_size, c.mask_size});
-  in.seq_cls = torch::randint(0, c.n_classes, {b, k}, torch::kLong);
-  in.seq_val = torch::rand({b, k, 7}) * 2 - 1;
-  in.cond_cls = in.seq_cls.clone();
-  in.cond_val = in.seq_val.clone();
-  in.cond_masked = torch::rand({b, k, 7}) < 0.5;
-  in.n_objects = torch::randint(1, k + 1, {b}, torch::kLong);
-  return in;
-}
 
 // The boundary encoder's eval path (oneDNN, BatchNorm folded into the convolutions)
 // against forward() in eval mode, at batch 1 and 3, with trained-looking BatchNorm
@@ -99,10 +71,10 @@ TEST(CofsModel, PaperConfigurationHasAbout19_44MParameters) {
 
 TEST(CofsModel, ShapesOfEveryStage) {
   torch::manual_seed(0);
-  const ModelConfig c = tiny_config();
+  const ModelConfig c = test::tiny_model_config();
   CofsModel m(c);
   const int64_t b = 3, k = 4, t = k * kTokensPerObject;
-  ModelInput in = random_input(c, b, k);
+  ModelInput in = test::random_model_input(c, b, k);
   auto feat = m->boundary_encoder(in.floor);
   EXPECT_EQ(feat.sizes(), torch::IntArrayRef({b, c.d_model}));
   auto [memory, mmask] = m->encode(in);
@@ -120,10 +92,10 @@ TEST(CofsModel, ShapesOfEveryStage) {
 
 TEST(CofsModel, DecoderIsCausalAndPrefixConsistent) {
   torch::manual_seed(1);
-  const ModelConfig c = tiny_config();
+  const ModelConfig c = test::tiny_model_config();
   CofsModel m(c);
   m->eval();
-  ModelInput in = random_input(c, 2, 3);
+  ModelInput in = test::random_model_input(c, 2, 3);
   auto [memory, mmask] = m->encode(in);
   auto full = m->decode(memory, mmask, in.seq_cls, in.seq_val, 25);
   auto prefix = m->decode(memory, mmask, in.seq_cls, in.seq_val, 10);
@@ -134,10 +106,10 @@ TEST(CofsModel, DecoderIsCausalAndPrefixConsistent) {
 // position (tokens tx, tz earlier in the sequence) through the decoder's self-attention.
 TEST(CofsModel, YawHeadReceivesThePositionTokens) {
   torch::manual_seed(3);
-  const ModelConfig c = tiny_config();
+  const ModelConfig c = test::tiny_model_config();
   CofsModel m(c);
   m->eval();
-  ModelInput in = random_input(c, 2, 3);
+  ModelInput in = test::random_model_input(c, 2, 3);
   in.cond_masked.fill_(true);
   in.cond_cls.fill_(c.mask_token());
   in.n_objects.fill_(3);
@@ -158,10 +130,10 @@ TEST(CofsModel, YawHeadReceivesThePositionTokens) {
 
 TEST(CofsModel, PaddingObjectsDoNotChangeValidOutputs) {
   torch::manual_seed(2);
-  const ModelConfig c = tiny_config();
+  const ModelConfig c = test::tiny_model_config();
   CofsModel m(c);
   m->eval();
-  ModelInput in = random_input(c, 1, 4);
+  ModelInput in = test::random_model_input(c, 1, 4);
   in.n_objects = torch::tensor({2}, torch::kLong);
   auto a = m->forward(in);
   ModelInput in2 = in;
@@ -176,7 +148,7 @@ TEST(CofsModel, PaddingObjectsDoNotChangeValidOutputs) {
 }
 
 TEST(ModelConfigTest, JsonRoundTripAndValidation) {
-  ModelConfig c = tiny_config();
+  ModelConfig c = test::tiny_model_config();
   const ModelConfig back = ModelConfig::from_json(c.to_json(), "test");
   EXPECT_EQ(back.to_json(), c.to_json());
   EXPECT_THROW(ModelConfig::from_json("{\"d_model\": 30, \"n_heads\": 4}", "x"), InputError);

@@ -11,6 +11,7 @@
 
 #include "model/cofs_model.h"
 #include "model/layers.h"
+#include "model/model_fixtures.h"
 #include "runtime/runtime.h"
 #include "train/parallel_grad.h"
 
@@ -18,33 +19,16 @@ namespace cofs {
 namespace {
 
 ModelConfig tiny_config(double dropout) {
-  ModelConfig c;
-  c.n_classes = 5;
-  c.max_objects = 5;
-  c.d_model = 32;
-  c.value_encoding_dims = 32;
-  c.n_heads = 4;
-  c.d_ff = 64;
-  c.n_encoder_layers = 1;
-  c.n_decoder_layers = 2;
-  c.head_hidden = 32;
-  c.head_hidden2 = 16;
-  c.resnet_width = 8;
+  ModelConfig c = test::tiny_model_config();
   c.dropout = dropout;
   return c;
 }
 
-// Rows of different lengths (the workers cut their shares to their longest room).
+// Rows of different lengths (the workers cut their shares to their longest room), the first
+// at the full k.
 ModelInput random_input(const ModelConfig& c, int64_t b, int64_t k, uint64_t seed) {
   torch::manual_seed(seed);
-  ModelInput in;
-  in.floor = (torch::rand({b, 1, c.mask_size, c.mask_size}) < 0.6).to(torch::kFloat);
-  in.seq_cls = torch::randint(0, c.n_classes, {b, k}, torch::kLong);
-  in.seq_val = torch::rand({b, k, 7}) * 2 - 1;
-  in.cond_cls = in.seq_cls.clone();
-  in.cond_val = in.seq_val.clone();
-  in.cond_masked = torch::rand({b, k, 7}) < 0.5;
-  in.n_objects = torch::randint(1, k + 1, {b}, torch::kLong);
+  ModelInput in = test::random_model_input(c, b, k);
   in.n_objects[0] = k;
   return in;
 }
@@ -74,7 +58,7 @@ std::vector<torch::Tensor> two_steps(const ModelConfig& c, int workers, uint64_t
   torch::optim::SGD opt(m->parameters(), torch::optim::SGDOptions(0.05));
   std::vector<torch::Tensor> g;
   for (int step = 0; step < 2; ++step) {
-    const ModelInput in = random_input(c, 7, 5, 11 + static_cast<uint64_t>(step));
+    const ModelInput in = random_input(c, 7, 4, 11 + static_cast<uint64_t>(step));
     opt.zero_grad();
     torch::manual_seed(dropout_seed + static_cast<uint64_t>(step));  // one worker's dropout
     double count = 0;
@@ -95,7 +79,7 @@ TEST(ParallelGradient, WorkersSumToTheOneWorkerGradientAndFollowTheOptimizer) {
   torch::optim::SGD opt(ref->parameters(), torch::optim::SGDOptions(0.05));
   std::vector<torch::Tensor> want;
   for (int step = 0; step < 2; ++step) {
-    const ModelInput in = random_input(c, 7, 5, 11 + static_cast<uint64_t>(step));
+    const ModelInput in = random_input(c, 7, 4, 11 + static_cast<uint64_t>(step));
     opt.zero_grad();
     TokenNll nll = ref->token_nll(ref->forward(in), in);
     (nll.sum() / nll.count()).backward();
