@@ -204,6 +204,10 @@ class Trainer {
   };
   StepBatch batch_for_step(int64_t step);
   double train_step(const StepBatch& batch, double lr, double* grad_norm);
+  // The step's gradient into the parameters' .grad (summed over the ranks); returns the
+  // mean token NLL. boundary: this rank's rows of the global batch's floor feature.
+  double backward(const ModelInput& in, const torch::Tensor& boundary);
+  double backward_parallel(const ModelInput& in, const torch::Tensor& boundary);  // workers > 1
   void sync_gradients();
   // Validation.
   NllBreakdown validation_nll();
@@ -415,39 +419,21 @@ double Trainer::train_step(const StepBatch& batch, double lr, double* grad_norm)
   optimizer_->zero_grad();
   const bool dist = comm_.distributed();
   const ModelInput& in = dist ? batch.local : batch.global;
-  if (parallel_) {
-    // The gradient of the rows' NLL sum over the workers, summed over the ranks, then
-    // divided by the global token count.
-    torch::Tensor boundary;
-    if (dist) {
-      boundary = model_->boundary_feature(batch.global.floor).narrow(0, batch.a, batch.b - batch.a);
-    }
-    const std::vector<TokenNll> parts = parallel_->backward_sum(
-        in, boundary, seed_mix(cfg_.seed, static_cast<uint64_t>(step_), 0xd21));
-    double v[2] = {0, 0};
-    {
-      torch::NoGradGuard ng;
-      for (const TokenNll& nll : parts) {
-        v[0] += nll.sum().item<double>();
-        v[1] += nll.count().item<double>();
-        window_parts_.add(nll);
-      }
-    }
-    comm_.all_reduce_sum(v, 2);
-    sync_gradients();
-    scale_gradients(*model_, 1.0 / v[1]);
-    *grad_norm = torch::nn::utils::clip_grad_norm_(model_->parameters(), cfg_.grad_clip);
-    optimizer_->step();
-    return v[0] / v[1];
-  }
   // Distributed: every rank runs g_psi over the whole global batch (BatchNorm statistics
   // and running averages as in one process; the ResNet is a small part of the step) and
   // keeps its rows; the ranks' gradients through it then sum to the one-process gradient.
-  ModelOutput out =
-      dist ? model_->forward(
-                 in,
-                 model_->boundary_feature(batch.global.floor).narrow(0, batch.a, batch.b - batch.a))
-           : model_->forward(in);
+  torch::Tensor boundary;  // (rows, D), undefined: computed from in.floor
+  if (dist) {
+    boundary = model_->boundary_feature(batch.global.floor).narrow(0, batch.a, batch.b - batch.a);
+  }
+  const double loss_v = parallel_ ? backward_parallel(in, boundary) : backward(in, boundary);
+  *grad_norm = torch::nn::utils::clip_grad_norm_(model_->parameters(), cfg_.grad_clip);
+  optimizer_->step();
+  return loss_v;
+}
+
+double Trainer::backward(const ModelInput& in, const torch::Tensor& boundary) {
+  ModelOutput out = boundary.defined() ? model_->forward(in, boundary) : model_->forward(in);
   TokenNll nll = model_->token_nll(out, in);
   torch::Tensor loss;
   double loss_v = 0;
@@ -469,9 +455,27 @@ double Trainer::train_step(const StepBatch& batch, double lr, double* grad_norm)
   }
   loss.backward();
   sync_gradients();
-  *grad_norm = torch::nn::utils::clip_grad_norm_(model_->parameters(), cfg_.grad_clip);
-  optimizer_->step();
   return loss_v;
+}
+
+double Trainer::backward_parallel(const ModelInput& in, const torch::Tensor& boundary) {
+  // The gradient of the rows' NLL sum over the workers, summed over the ranks, then divided
+  // by the global token count.
+  const std::vector<TokenNll> parts = parallel_->backward_sum(
+      in, boundary, seed_mix(cfg_.seed, static_cast<uint64_t>(step_), 0xd21));
+  double v[2] = {0, 0};
+  {
+    torch::NoGradGuard ng;
+    for (const TokenNll& nll : parts) {
+      v[0] += nll.sum().item<double>();
+      v[1] += nll.count().item<double>();
+      window_parts_.add(nll);
+    }
+  }
+  comm_.all_reduce_sum(v, 2);
+  sync_gradients();
+  scale_gradients(*model_, 1.0 / v[1]);
+  return v[0] / v[1];
 }
 
 NllBreakdown Trainer::validation_nll() {
