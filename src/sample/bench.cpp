@@ -162,23 +162,16 @@ Json time_training(CofsModel& model, int batch, int k, int steps, int workers, u
   for (const auto& r : rooms) ptrs.push_back(&r);
   model->train();
   torch::optim::AdamW opt(model->parameters(), torch::optim::AdamWOptions(1e-4).weight_decay(1e-3));
-  std::unique_ptr<ParallelGradient> parallel;
-  if (workers > 1) parallel = std::make_unique<ParallelGradient>(model, workers);
+  ParallelGradient parallel(model, workers);  // one worker: the plain step
   std::vector<double> secs;
   for (int s = 0; s <= steps; ++s) {  // step 0: warm-up
     const auto t0 = Clock::now();
     ModelInput in = make_batch(ptrs, c, {}, rng, torch::kCPU);
     opt.zero_grad();
-    if (parallel) {
-      double count = 0;
-      for (const TokenNll& nll : parallel->backward_sum(in, {}, seed + static_cast<uint64_t>(s)))
-        count += nll.count().item<double>();
-      scale_gradients(*model, 1.0 / count);
-    } else {
-      TokenNll nll = model->token_nll(model->forward(in), in);
-      auto loss = nll.sum() / nll.count();
-      loss.backward();
-    }
+    double count = 0;
+    for (const TokenNll& nll : parallel.backward_sum(in, {}, seed + static_cast<uint64_t>(s)))
+      count += nll.count().item<double>();
+    scale_gradients(*model, 1.0 / count);
     torch::nn::utils::clip_grad_norm_(model->parameters(), 30.0);
     opt.step();
     if (s > 0) secs.push_back(seconds_since(t0));
