@@ -35,6 +35,13 @@ CofsModelImpl::CofsModelImpl(const ModelConfig& cfg) : cfg_(cfg) {
   attribute_embedding = register_module("attribute_embedding", nn::Embedding(kTokensPerObject, d));
   object_embedding = register_module("object_embedding", nn::Embedding(cfg_.max_objects, d));
   position_embedding = register_module("position_embedding", nn::Embedding(cfg_.n_positions(), d));
+  if (cfg_.object_summary) {
+    object_summary =
+        register_module("object_summary", nn::Linear(kTokensPerObject * d, d));  // zero: no-op
+    torch::NoGradGuard no_grad;
+    object_summary->weight.zero_();
+    object_summary->bias.zero_();
+  }
   encoder_layers = register_module("encoder_layers", nn::ModuleList());
   for (int i = 0; i < cfg_.n_encoder_layers; ++i) {
     encoder_layers->push_back(
@@ -107,13 +114,10 @@ std::pair<torch::Tensor, torch::Tensor> CofsModelImpl::encode(const ModelInput& 
 torch::Tensor CofsModelImpl::decode(const torch::Tensor& memory, const torch::Tensor& memory_mask,
                                     const torch::Tensor& seq_cls, const torch::Tensor& seq_val,
                                     int64_t length) {
-  const int64_t b = seq_cls.size(0), k = seq_cls.size(1), d = cfg_.d_model;
+  const int64_t k = seq_cls.size(1);
   TORCH_CHECK(length >= 1 && length <= k * kTokensPerObject + 1, "decode: length ", length,
               " outside [1, ", k * kTokensPerObject + 1, "]");
-  auto tok = embed_tokens(seq_cls, seq_val, torch::Tensor()).reshape({b, k * kTokensPerObject, d});
-  auto sos = class_embedding->weight[cfg_.sos_token()].view({1, 1, d}).expand({b, 1, d});
-  auto x = torch::cat({sos, tok.narrow(1, 0, length - 1)}, 1);  // (B, L, D)
-  x = x + position_embedding->weight.narrow(0, 0, length).unsqueeze(0);
+  auto x = decoder_inputs(seq_cls, seq_val, 0, length);  // (B, L, D)
   auto self_mask = causal_mask(length, x.options());
   for (auto& layer : *decoder_layers) {
     x = layer->as<DecoderLayer>()->forward(x, memory, self_mask, memory_mask);
@@ -133,15 +137,34 @@ torch::Tensor CofsModelImpl::decoder_inputs(const torch::Tensor& seq_cls,
     parts.push_back(class_embedding->weight[cfg_.sos_token()].view({1, 1, d}).expand({b, 1, d}));
   // Position i > 0 reads token i - 1: tokens [t0, t1) of objects [j0, j1].
   const int64_t t0 = std::max<int64_t>(a - 1, 0), t1 = b_end - 1;
+  torch::Tensor summary;  // (B, n, D) at positions 8 (js + 1) ...
+  int64_t js = 0;
   if (t1 > t0) {
     const int64_t j0 = t0 / kTokensPerObject, j1 = (t1 - 1) / kTokensPerObject;
-    auto tok = embed_tokens(seq_cls.narrow(1, j0, j1 - j0 + 1), seq_val.narrow(1, j0, j1 - j0 + 1),
-                            torch::Tensor())
-                   .reshape({b, (j1 - j0 + 1) * kTokensPerObject, d});  // (B, objects * 8, D)
+    auto emb = embed_tokens(seq_cls.narrow(1, j0, j1 - j0 + 1), seq_val.narrow(1, j0, j1 - j0 + 1),
+                            torch::Tensor());  // (B, objects, 8, D)
+    auto tok = emb.reshape({b, (j1 - j0 + 1) * kTokensPerObject, d});  // (B, objects * 8, D)
     parts.push_back(tok.narrow(1, t0 - j0 * kTokensPerObject, t1 - t0));
+    if (cfg_.object_summary) {
+      // Objects whose summary position 8 (j + 1) lies in [a, b): all their tokens are read
+      // at or before it, so they lie in [j0, j1].
+      js = std::max<int64_t>((a + kTokensPerObject - 1) / kTokensPerObject, 1) - 1;
+      const int64_t je = (b_end - 1) / kTokensPerObject - 1;
+      if (je >= js) {
+        summary = object_summary(emb.narrow(1, js - j0, je - js + 1)
+                                     .reshape({b, je - js + 1, kTokensPerObject * d}));
+      }
+    }
   }
   auto x = parts.size() == 1 ? parts[0] : torch::cat(parts, 1);  // (B, b - a, D)
-  return x + position_embedding->weight.narrow(0, a, b_end - a).unsqueeze(0);
+  x = x + position_embedding->weight.narrow(0, a, b_end - a).unsqueeze(0);
+  if (summary.defined()) {
+    auto at = torch::arange(summary.size(1), torch::TensorOptions().dtype(torch::kLong).device(x.device()))
+                  .mul(kTokensPerObject)
+                  .add(kTokensPerObject * (js + 1) - a);  // (n) offsets in [0, b - a)
+    x = x.index_add(1, at, summary);
+  }
+  return x;
 }
 
 void DecoderCache::keep_rows(const torch::Tensor& rows) {

@@ -111,7 +111,9 @@ class CofsModelImpl : public torch::nn::Module {
   torch::Tensor decode_step(DecoderCache& cache, const torch::Tensor& seq_cls,
                             const torch::Tensor& seq_val, int64_t position);
   // Decoder inputs (B, b - a, D) of positions [a, b): SOS, then the tokens of S shifted
-  // by one, plus E_p (as decode() builds them).
+  // by one, plus E_p (decode() builds them through it). With cfg.object_summary, position
+  // 8 (j + 1), which reads object j's yaw, also gets object_summary(object j's 8 token
+  // embeddings).
   torch::Tensor decoder_inputs(const torch::Tensor& seq_cls, const torch::Tensor& seq_val,
                                int64_t a, int64_t b);
 
@@ -140,6 +142,7 @@ class CofsModelImpl : public torch::nn::Module {
   torch::nn::Embedding attribute_embedding{nullptr};  // "attribute_embedding" E_r (8, D)
   torch::nn::Embedding object_embedding{nullptr};     // "object_embedding" E_o (k_max, D)
   torch::nn::Embedding position_embedding{nullptr};   // "position_embedding" E_p (8 k_max + 1, D)
+  torch::nn::Linear object_summary{nullptr};  // "object_summary" (D, 8 D), cfg.object_summary only
   torch::nn::ModuleList encoder_layers{nullptr};      // "encoder_layers.<i>"
   torch::nn::ModuleList decoder_layers{nullptr};      // "decoder_layers.<i>"
   torch::nn::Linear class_head{nullptr};              // "class_head" (C + 1, D)

@@ -43,6 +43,7 @@ const std::map<std::string, Field>& fields() {
       {"mask_size", field(&ModelConfig::mask_size)},
       {"value_encoding_dims", field(&ModelConfig::value_encoding_dims)},
       {"value_encoding_min_freq", field(&ModelConfig::value_encoding_min_freq)},
+      {"object_summary", field(&ModelConfig::object_summary)},
   };
   return f;
 }

@@ -41,6 +41,12 @@ struct ModelConfig {
   // pi / 2 makes the lowest band monotone over [-1, 1] (a deviation, docs/quality.md).
   // Checkpoints without the field are ATISS's: kAtissMinFrequency.
   double value_encoding_min_freq = 1.5707963267948966;
+  // Beyond the paper (docs/quality.md, session 9): the decoder position that reads an
+  // object's last token (its yaw) also gets a linear projection of all 8 of that object's
+  // token embeddings, so one key / value carries the object's whole footprint. Causal (every
+  // token of the object has been fed by then) and cache-compatible. The projection starts at
+  // zero, so a model with it equals the model without it until it trains (--init-from).
+  bool object_summary = false;
 
   int n_positions() const { return kTokensPerObject * max_objects + 1; }
   int mask_token() const { return n_classes + 2; }  // class_embedding rows: C, end, sos, mask

@@ -65,6 +65,18 @@ TEST(Checkpoint, RoundTripKeepsTensorsAndMeta) {
     EXPECT_EQ(q.value().dtype(), torch::kFloat);
     EXPECT_TRUE(torch::allclose(q.value(), *orig.find(q.key()), 1e-2, 1e-3)) << q.key();
   }
+  // A network with the object summary keeps it (and its weights) through the file.
+  ModelMeta with_summary = meta;
+  with_summary.config.object_summary = true;
+  CofsModel summarised(with_summary.config);
+  {
+    torch::NoGradGuard no_grad;
+    summarised->object_summary->weight.normal_();
+  }
+  save_checkpoint(p, summarised, with_summary);
+  const LoadedModel s = load_checkpoint(p, torch::kCPU);
+  ASSERT_TRUE(s.model->config().object_summary);
+  EXPECT_TRUE(torch::equal(s.model->object_summary->weight, summarised->object_summary->weight));
   fs::remove(p);
 }
 

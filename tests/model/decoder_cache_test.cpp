@@ -13,7 +13,7 @@
 namespace cofs {
 namespace {
 
-ModelConfig cache_config(bool norm_first, int decoder_layers) {
+ModelConfig cache_config(bool norm_first, int decoder_layers, bool summary = false) {
   ModelConfig c;
   c.n_classes = 6;
   c.max_objects = 5;
@@ -29,7 +29,16 @@ ModelConfig cache_config(bool norm_first, int decoder_layers) {
   c.mask_size = 32;
   c.dropout = 0.1;  // eval mode: off
   c.norm_first = norm_first;
+  c.object_summary = summary;
   return c;
+}
+
+// The object summary starts at zero (a no-op): random weights make the tests see it.
+void randomise_summary(CofsModel& m) {
+  if (!m->object_summary) return;
+  torch::NoGradGuard no_grad;
+  m->object_summary->weight.normal_(0.0, 0.05);
+  m->object_summary->bias.normal_(0.0, 0.05);
 }
 
 ModelInput random_input(const ModelConfig& c, int64_t b, int64_t k, uint64_t seed) {
@@ -67,15 +76,17 @@ void expect_same_at(CofsModel& m, const torch::Tensor& cached_h, const torch::Te
 }
 
 // b = 1 exercises the matrix-vector path (one row per step), b = 3 the GEMM path.
-void run_all_modes(bool norm_first, int layers, int64_t b) {
+void run_all_modes(bool norm_first, int layers, int64_t b, bool summary = false) {
   torch::NoGradGuard no_grad;
-  const ModelConfig c = cache_config(norm_first, layers);
+  const ModelConfig c = cache_config(norm_first, layers, summary);
   torch::manual_seed(3);
   CofsModel m(c);
+  randomise_summary(m);
   m->eval();
   const int64_t k = 4, s = k * kTokensPerObject + 1;
   const std::string what = std::string(norm_first ? "pre-norm" : "post-norm") + ", " +
-                           std::to_string(layers) + " layers, batch " + std::to_string(b);
+                           std::to_string(layers) + " layers, batch " + std::to_string(b) +
+                           (summary ? ", object summary" : "");
   const ModelInput in = random_input(c, b, k, 11);
   auto [memory, memory_mask] = m->encode(in);
 
@@ -152,6 +163,10 @@ TEST(DecoderCache, MatchesUncachedDecoderPreNorm) {
   }
 }
 
+TEST(DecoderCache, MatchesUncachedDecoderWithObjectSummary) {
+  for (int64_t b : {3, 1}) run_all_modes(false, 2, b, true);
+}
+
 TEST(DecoderCache, SplitEncoderIsBitIdentical) {
   torch::NoGradGuard no_grad;
   const ModelConfig c = cache_config(false, 2);
@@ -184,6 +199,68 @@ TEST(DecoderCache, DecoderInputsMatchDecode) {
         torch::equal(m->decoder_inputs(in.seq_cls, in.seq_val, a, e), all.narrow(1, a, e - a)))
         << "positions [" << a << ", " << e << ")";
   }
+}
+
+}  // namespace
+}  // namespace cofs
+
+namespace cofs {
+namespace {
+
+// Any range of positions equals the same rows of the whole sequence's inputs, and the
+// summary lands exactly at positions 8, 16, ...: the inputs minus the summary-free model's
+// (same weights otherwise) are zero elsewhere and object_summary(object j) at 8 (j + 1).
+TEST(DecoderCache, ObjectSummaryLandsAfterEachObjectAndAnyRangeAgrees) {
+  torch::NoGradGuard no_grad;
+  torch::manual_seed(6);
+  CofsModel plain(cache_config(false, 1));
+  CofsModel m(cache_config(false, 1, true));
+  auto src = plain->named_parameters();
+  for (auto& p : m->named_parameters()) {
+    if (const auto* t = src.find(p.key())) p.value().copy_(*t);
+  }
+  randomise_summary(m);
+  m->eval();
+  plain->eval();
+  const ModelInput in = random_input(m->config(), 2, 3, 4);
+  const int64_t s = 3 * kTokensPerObject + 1, d = m->config().d_model;
+  auto all = m->decoder_inputs(in.seq_cls, in.seq_val, 0, s);  // (2, S, D)
+  auto diff = all - plain->decoder_inputs(in.seq_cls, in.seq_val, 0, s);
+  auto emb = m->embed_tokens(in.seq_cls, in.seq_val, torch::Tensor());  // (2, 3, 8, D)
+  for (int64_t p = 0; p < s; ++p) {
+    if (p >= kTokensPerObject && p % kTokensPerObject == 0) {
+      const int64_t j = p / kTokensPerObject - 1;
+      auto want = m->object_summary(emb.select(1, j).reshape({2, kTokensPerObject * d}));
+      EXPECT_LT(max_diff(diff.select(1, p), want), 1e-5) << "position " << p;
+    } else {
+      EXPECT_EQ(diff.select(1, p).abs().max().item<double>(), 0.0) << "position " << p;
+    }
+  }
+  for (auto [a, e] : {std::pair<int64_t, int64_t>{0, 1}, {0, 9}, {8, 9}, {9, 10}, {7, 17},
+                      {16, 17}, {17, s}, {1, s}}) {
+    EXPECT_LT(max_diff(m->decoder_inputs(in.seq_cls, in.seq_val, a, e), all.narrow(1, a, e - a)),
+              1e-5)
+        << "positions [" << a << ", " << e << ")";
+  }
+}
+
+// Zero-initialised, the summary changes nothing: --init-from a model without it starts
+// from that model's outputs.
+TEST(DecoderCache, FreshObjectSummaryIsANoOp) {
+  torch::NoGradGuard no_grad;
+  torch::manual_seed(8);
+  CofsModel plain(cache_config(false, 2));
+  CofsModel m(cache_config(false, 2, true));
+  auto src = plain->named_parameters();
+  for (auto& p : m->named_parameters()) {
+    if (const auto* t = src.find(p.key())) p.value().copy_(*t);
+  }
+  m->eval();
+  plain->eval();
+  const ModelInput in = random_input(m->config(), 2, 3, 9);
+  auto a = m->forward(in), b = plain->forward(in);
+  EXPECT_TRUE(torch::equal(a.cls_logits, b.cls_logits));
+  EXPECT_TRUE(torch::equal(a.mix_params, b.mix_params));
 }
 
 }  // namespace

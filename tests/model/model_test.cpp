@@ -128,6 +128,37 @@ TEST(CofsModel, YawHeadReceivesThePositionTokens) {
   EXPECT_EQ(g_later, 0.0);  // causal
 }
 
+// With the object summary (random weights), a change to object 1's tokens leaves every
+// output that predicts object 0 or 1 (or reads them only) unchanged, and reaches the
+// later ones; its gradient reaches the summary's weights.
+TEST(CofsModel, ObjectSummaryIsCausalAndTrains) {
+  torch::manual_seed(4);
+  ModelConfig c = test::tiny_model_config();
+  c.object_summary = true;
+  CofsModel m(c);
+  {
+    torch::NoGradGuard no_grad;
+    m->object_summary->weight.normal_(0.0, 0.05);
+  }
+  m->eval();
+  ModelInput in = test::random_model_input(c, 2, 3);
+  in.n_objects.fill_(3);
+  auto [memory, mmask] = m->encode(in);
+  ModelInput changed = in;
+  changed.seq_val = in.seq_val.clone();
+  changed.seq_val.select(1, 1).select(1, 6).mul_(-0.5);  // object 1's yaw: token 15
+  auto a = m->decode(memory, mmask, in.seq_cls, in.seq_val, 25);
+  auto b = m->decode(memory, mmask, changed.seq_cls, changed.seq_val, 25);
+  // Position p reads token p - 1: positions <= 15 do not read token 15.
+  EXPECT_TRUE(torch::equal(a.narrow(1, 0, 16), b.narrow(1, 0, 16)));
+  EXPECT_GT((a.select(1, 16) - b.select(1, 16)).abs().max().item<double>(), 1e-4);
+  m->train();
+  auto out = m->forward(in);
+  auto loss = m->token_nll(out, in).sum();
+  loss.backward();
+  EXPECT_GT(m->object_summary->weight.grad().abs().sum().item<double>(), 0.0);
+}
+
 TEST(CofsModel, PaddingObjectsDoNotChangeValidOutputs) {
   torch::manual_seed(2);
   const ModelConfig c = test::tiny_model_config();
@@ -155,6 +186,11 @@ TEST(ModelConfigTest, JsonRoundTripAndValidation) {
   EXPECT_THROW(ModelConfig::from_json("{\"bogus\": 1}", "x"), InputError);
   EXPECT_THROW(ModelConfig::from_json("not json", "x"), InputError);
   EXPECT_THROW(c.set("n_heads", "three"), InputError);
+  // The object summary (beyond the paper) is off unless set, and travels in the JSON.
+  EXPECT_FALSE(ModelConfig::from_json("{}", "x").object_summary);
+  c.set("object_summary", "true");
+  EXPECT_TRUE(ModelConfig::from_json(c.to_json(), "x").object_summary);
+  EXPECT_THROW(c.set("object_summary", "maybe"), InputError);
 }
 
 // Direct computation of the discretised logistic mixture likelihood of one value.
