@@ -277,6 +277,11 @@ void put_sampler_runs(Npz& z, CofsModel& model, const ModelConfig& c) {
 void write_parity_dump(const ModelConfig& c, uint64_t seed, const fs::path& path) {
   torch::manual_seed(seed);
   CofsModel model(c);
+  if (c.object_summary) {  // zero-initialised: random weights make the comparison see it
+    torch::NoGradGuard no_grad;
+    model->object_summary->weight.normal_(0.0, 0.05);
+    model->object_summary->bias.normal_(0.0, 0.05);
+  }
   model->train();
   Npz z;
   z["config_json"] = NpyArray::from_string(c.to_json());
@@ -371,6 +376,13 @@ TEST(ReferenceParity, PostNormMatchesPlainPyTorch) {
 TEST(ReferenceParity, PreNormAtissEncodingMatchesPlainPyTorch) {
   if (!reference_available()) GTEST_SKIP() << kSkipMessage;
   expect_reference_agrees(parity_config(true), 20240602, "prenorm");
+}
+
+TEST(ReferenceParity, ObjectSummaryMatchesPlainPyTorch) {
+  if (!reference_available()) GTEST_SKIP() << kSkipMessage;
+  ModelConfig c = parity_config(false);
+  c.object_summary = true;
+  expect_reference_agrees(c, 20240603, "summary");
 }
 
 }  // namespace

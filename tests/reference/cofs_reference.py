@@ -89,6 +89,7 @@ class ModelConfig:
     mask_size: int = 64
     value_encoding_dims: int = 256
     value_encoding_min_freq: float = math.pi / 2
+    object_summary: bool = False
 
     @property
     def end_token(self):
@@ -341,6 +342,8 @@ class Cofs(nn.Module):
         self.attribute_embedding = nn.Embedding(TOKENS_PER_OBJECT, d)  # E_r
         self.object_embedding = nn.Embedding(c.max_objects, d)  # E_o
         self.position_embedding = nn.Embedding(c.n_positions, d)  # E_p
+        if c.object_summary:  # beyond the paper: all of an object's tokens, in one place
+            self.object_summary = nn.Linear(TOKENS_PER_OBJECT * d, d)
         self.encoder_layers = nn.ModuleList(
             [EncoderLayer(d, c.n_heads, c.d_ff, c.dropout, c.norm_first) for _ in range(c.n_encoder_layers)])
         self.decoder_layers = nn.ModuleList(
@@ -385,6 +388,16 @@ class Cofs(nn.Module):
         tok = self.gamma(seq_cls, seq_val).reshape(B, K * TOKENS_PER_OBJECT, -1)
         sos = self.class_embedding.weight[c.sos_token].expand(B, 1, -1)
         x = torch.cat([sos, tok[:, :length - 1]], dim=1) + self.position_embedding.weight[:length]
+        if c.object_summary:
+            # Position 8 (j + 1) reads object j's yaw, its last token: it also gets a
+            # projection of the object's 8 token embeddings.
+            summary = self.object_summary(tok.reshape(B, K, -1))  # (B, K, D)
+            add = torch.zeros_like(x)
+            for j in range(K):
+                p = TOKENS_PER_OBJECT * (j + 1)
+                if p < length:
+                    add[:, p] = summary[:, j]
+            x = x + add
         causal = torch.triu(torch.ones(length, length, dtype=torch.bool), diagonal=1)
         for layer in self.decoder_layers:
             x = layer(x, memory, causal, memory_pad)
