@@ -1,7 +1,8 @@
 // `cofs strip CKPT -o OUT`: a weights-only copy of a training checkpoint (last.pt holds
 // the optimizer state too, three times the size), with the same metadata: model config,
 // classes, bounds, training state and the command that trained it. This is how a run's
-// last.pt becomes a shipped models/<room>.pt.
+// last.pt becomes a shipped models/<room>.pt. A run with training.ema_decay stores the
+// average of its weights as the weights; --live copies the optimizer's own ones instead.
 #include <spdlog/spdlog.h>
 
 #include <torch/torch.h>
@@ -21,6 +22,7 @@ namespace fs = std::filesystem;
 struct StripArgs {
   std::string input, output;
   bool half = false;
+  bool live = false;
 };
 
 cofs::cli::Runner setup_strip(CLI::App& app) {
@@ -29,6 +31,8 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
       ->required();
   app.add_option("-o,--output", a->output, "weights-only checkpoint to write")->required();
   app.add_flag("--half", a->half, "store the weights as fp16 (loaded back as fp32)");
+  app.add_flag("--live", a->live,
+               "copy the training run's own weights, not their moving average (training.ema_decay)");
   return [a]() {
     std::error_code ec;
     if (fs::exists(a->output, ec) && fs::equivalent(a->input, a->output, ec)) {
@@ -36,6 +40,11 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
                              ": is the input checkpoint itself; write the copy elsewhere");
     }
     cofs::LoadedModel m = cofs::load_checkpoint(a->input, torch::kCPU);
+    if (a->live && !cofs::load_live_weights(a->input, m.model)) {
+      throw cofs::InputError(a->input +
+                             ": has no live weights (only a run with training.ema_decay > 0 "
+                             "writes them, in last.pt)");
+    }
     cofs::save_checkpoint(a->output, m.model, m.meta, nullptr, a->half);
     cofs::load_checkpoint(a->output, torch::kCPU);  // what was written loads back
     spdlog::info("wrote {} ({} bytes, from {} bytes)", a->output, fs::file_size(a->output),

@@ -132,7 +132,7 @@ ModelMeta ModelMeta::from_json(const std::string& text, const std::string& where
 }
 
 void save_checkpoint(const std::filesystem::path& path, CofsModel& model, const ModelMeta& meta,
-                     torch::optim::Optimizer* optimizer, bool half) {
+                     torch::optim::Optimizer* optimizer, bool half, CofsModel* live) {
   torch::NoGradGuard no_grad;
   torch::serialize::OutputArchive ar;
   ar.write("meta", c10::IValue(meta.to_json()));
@@ -143,6 +143,12 @@ void save_checkpoint(const std::filesystem::path& path, CofsModel& model, const 
   };
   for (const auto& p : model->named_parameters()) store(p.key(), p.value(), false);
   for (const auto& b : model->named_buffers()) store(b.key(), b.value(), true);
+  if (live != nullptr) {
+    for (const auto& p : (*live)->named_parameters())
+      ar.write("live/" + p.key(), p.value().detach().to(torch::kCPU), false);
+    for (const auto& b : (*live)->named_buffers())
+      ar.write("live/" + b.key(), b.value().detach().to(torch::kCPU), true);
+  }
   if (optimizer != nullptr) {
     torch::serialize::OutputArchive opt;
     optimizer->save(opt);
@@ -179,6 +185,28 @@ LoadedModel load_checkpoint(const std::filesystem::path& path, const torch::Devi
   out.model->to(device);
   out.model->eval();
   return out;
+}
+
+bool load_live_weights(const std::filesystem::path& path, CofsModel& model) {
+  auto ar = open_archive(path);
+  torch::NoGradGuard no_grad;
+  bool any = false;
+  auto restore = [&](const std::string& name, torch::Tensor& dst, bool is_buffer) {
+    torch::Tensor t;
+    if (!ar.try_read("live/" + name, t, is_buffer)) {
+      if (any) throw InputError(path.string() + ": checkpoint has no tensor 'live/" + name + "'");
+      return false;
+    }
+    check_tensor(t, dst, "live/" + name, path.string());
+    dst.copy_(t.to(dst.device(), dst.dtype()));
+    any = true;
+    return true;
+  };
+  for (auto& p : model->named_parameters()) {
+    if (!restore(p.key(), p.value(), false)) return false;
+  }
+  for (auto& b : model->named_buffers()) restore(b.key(), b.value(), true);
+  return true;
 }
 
 bool load_optimizer_state(const std::filesystem::path& path, torch::optim::Optimizer& optimizer) {

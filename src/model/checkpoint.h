@@ -42,8 +42,11 @@ struct ModelMeta {
   static ModelMeta from_json(const std::string& text, const std::string& where);
 };
 
+// `live`: a training run's own weights when `model` holds their moving average (stored as
+// "live/<name>"; sampling reads "model/").
 void save_checkpoint(const std::filesystem::path& path, CofsModel& model, const ModelMeta& meta,
-                     torch::optim::Optimizer* optimizer = nullptr, bool half = false);
+                     torch::optim::Optimizer* optimizer = nullptr, bool half = false,
+                     CofsModel* live = nullptr);
 
 struct LoadedModel {
   ModelMeta meta;
@@ -56,6 +59,9 @@ struct LoadedModel {
 // model config gives it and (floating) finite values.
 LoadedModel load_checkpoint(const std::filesystem::path& path, const torch::Device& device);
 ModelMeta read_checkpoint_meta(const std::filesystem::path& path);
+// Copies the checkpoint's "live/" weights into `model` (false if it has none; an
+// InputError if they do not fit, as load_checkpoint).
+bool load_live_weights(const std::filesystem::path& path, CofsModel& model);
 // Restores the optimizer state saved with the checkpoint (false if it has none).
 bool load_optimizer_state(const std::filesystem::path& path, torch::optim::Optimizer& optimizer);
 

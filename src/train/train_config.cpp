@@ -99,6 +99,7 @@ const std::map<std::string, Key>& keys() {
       {"training.mask_max", num(&TrainConfig::mask_max)},
       {"training.mask_prefix_share", num(&TrainConfig::mask_prefix_share)},
       {"training.workers", num(&TrainConfig::workers)},
+      {"training.ema_decay", num(&TrainConfig::ema_decay)},
       {"training.log_every", num(&TrainConfig::log_every)},
       {"training.checkpoint_every", num(&TrainConfig::checkpoint_every)},
       {"training.init_from", str(&TrainConfig::init_from)},
@@ -162,6 +163,8 @@ void TrainConfig::validate() const {
           "training.mask_min/mask_max must satisfy 0 <= min <= max <= 1");
   require(std::isfinite(mask_prefix_share) && mask_prefix_share >= 0 && mask_prefix_share <= 1,
           "training.mask_prefix_share must be in [0, 1], got " + std::to_string(mask_prefix_share));
+  require(std::isfinite(ema_decay) && ema_decay >= 0 && ema_decay < 1,
+          "training.ema_decay must be in [0, 1), got " + std::to_string(ema_decay));
   require(workers >= 1 && workers <= 64,
           "training.workers must be in [1, 64], got " + std::to_string(workers));
   require(log_every >= 1 && checkpoint_every >= 1,

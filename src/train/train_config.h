@@ -8,7 +8,7 @@
 //   network:    every ModelConfig field (n_classes / max_objects come from the data)
 //   training:   batch_size, lr, weight_decay, warmup_steps, lr_schedule, lr_final_ratio, grad_clip,
 //   epochs, max_steps,
-//               seed, mask_min, mask_max, mask_prefix_share, workers, log_every,
+//               seed, mask_min, mask_max, mask_prefix_share, workers, ema_decay, log_every,
 //               checkpoint_every, init_from
 //   validation: every_epochs, every_steps, batch_size, max_rooms, sample_rooms,
 //               sample_every, sample_refresh
@@ -75,6 +75,11 @@ struct TrainConfig {
   // 2 on two cores: 1.62x the samples/s of 1 worker with 2 torch threads (README). The dropout
   // masks depend on it, so runs with other counts differ (resume with any). CPU only.
   int workers = 1;
+  // Exponential moving average of the weights (beyond the paper; 0 = off, the paper): after
+  // each step ema = d ema + (1 - d) w with d = min(ema_decay, (1 + step) / (10 + step)).
+  // Validation, best.pt and the weights of last.pt are the average; last.pt keeps the
+  // optimizer's own weights beside them ("live/") to resume.
+  double ema_decay = 0.0;
   int log_every = 20;          // steps
   int checkpoint_every = 200;  // steps between last.pt writes
   std::string init_from;       // transfer learning from a checkpoint

@@ -209,8 +209,12 @@ class Trainer {
   double backward(const ModelInput& in, const torch::Tensor& boundary);
   double backward_parallel(const ModelInput& in, const torch::Tensor& boundary);  // workers > 1
   void sync_gradients();
+  // The moving average of the weights (training.ema_decay > 0).
+  void update_ema();
+  // The weights validation scores and best.pt holds: the average, or the live weights.
+  CofsModel& scored() { return ema_ ? ema_ : model_; }
   // Validation.
-  NllBreakdown validation_nll();
+  NllBreakdown validation_nll(CofsModel& model);
   PhysicalStats sample_plausibility();
   void validate(int64_t step);
   // Output (rank 0).
@@ -233,6 +237,7 @@ class Trainer {
   std::vector<RoomTokens> val_tokens_;
   std::unique_ptr<EpochOrder> order_;
   CofsModel model_{nullptr};
+  CofsModel ema_{nullptr};  // training.ema_decay > 0: the average of model_'s weights
   std::unique_ptr<torch::optim::AdamW> optimizer_;
   std::unique_ptr<ParallelGradient> parallel_;  // training.workers > 1
 
@@ -320,11 +325,40 @@ void Trainer::build_model() {
     }
     parallel_ = std::make_unique<ParallelGradient>(model_, cfg_.workers);
   }
+  if (cfg_.ema_decay > 0) {
+    ema_ = CofsModel(meta_.config);
+    ema_->to(device_);
+    ema_->eval();
+    for (auto& p : ema_->parameters()) p.requires_grad_(false);
+  }
+}
+
+// Copies every parameter and buffer of `src` into `dst` (same config).
+void copy_weights(CofsModel& dst, CofsModel& src) {
+  torch::NoGradGuard ng;
+  auto ps = src->named_parameters();
+  for (auto& p : dst->named_parameters()) p.value().copy_(*ps.find(p.key()));
+  auto bs = src->named_buffers();
+  for (auto& b : dst->named_buffers()) b.value().copy_(*bs.find(b.key()));
+}
+
+void Trainer::update_ema() {
+  torch::NoGradGuard ng;
+  const double s = static_cast<double>(step_);
+  const double d = std::min(cfg_.ema_decay, (1.0 + s) / (10.0 + s));
+  auto live = model_->parameters();
+  auto avg = ema_->parameters();
+  for (size_t i = 0; i < avg.size(); ++i) avg[i].mul_(d).add_(live[i], 1.0 - d);
+  // BatchNorm's running statistics are already averages: the live ones.
+  auto lb = model_->buffers();
+  auto ab = ema_->buffers();
+  for (size_t i = 0; i < ab.size(); ++i) ab[i].copy_(lb[i]);
 }
 
 void Trainer::resume_or_initialise() {
   if (comm_.is_main()) fs::create_directories(opts_.out_dir);
-  if (opts_.resume && fs::exists(last_path_)) {
+  const bool resumed = opts_.resume && fs::exists(last_path_);
+  if (resumed) {
     // Every rank reads last.pt (the run folder is on a disk they share).
     LoadedModel prev = load_checkpoint(last_path_, device_);
     if (prev.meta.config.to_json() != meta_.config.to_json() ||
@@ -333,13 +367,10 @@ void Trainer::resume_or_initialise() {
                        ": its model config or classes differ from this run's; "
                        "resume with the same config and data");
     }
-    {
-      torch::NoGradGuard ng;
-      auto src = prev.model->named_parameters();
-      for (auto& p : model_->named_parameters()) p.value().copy_(*src.find(p.key()));
-      auto srcb = prev.model->named_buffers();
-      for (auto& b : model_->named_buffers()) b.value().copy_(*srcb.find(b.key()));
-    }
+    // "model/" holds the average when the run had one, "live/" the optimizer's weights.
+    copy_weights(model_, prev.model);
+    if (ema_) copy_weights(ema_, prev.model);
+    load_live_weights(last_path_, model_);
     load_optimizer_state(last_path_, *optimizer_);
     const Json st = Json::parse(prev.meta.train_state);
     step_ = st.value("step", int64_t{0});
@@ -366,6 +397,7 @@ void Trainer::resume_or_initialise() {
   for (auto& p : model_->parameters()) tensors.push_back(p);
   for (auto& b : model_->buffers()) tensors.push_back(b);
   comm_.broadcast(tensors, 0);
+  if (ema_ && !resumed) copy_weights(ema_, model_);
   if (comm_.is_main()) {
     write_file_atomic(opts_.out_dir / "config.yaml", cfg_.to_yaml());
     if (!opts_.command.empty())
@@ -429,6 +461,7 @@ double Trainer::train_step(const StepBatch& batch, double lr, double* grad_norm)
   const double loss_v = parallel_ ? backward_parallel(in, boundary) : backward(in, boundary);
   *grad_norm = torch::nn::utils::clip_grad_norm_(model_->parameters(), cfg_.grad_clip);
   optimizer_->step();
+  if (ema_) update_ema();
   return loss_v;
 }
 
@@ -478,9 +511,9 @@ double Trainer::backward_parallel(const ModelInput& in, const torch::Tensor& bou
   return v[0] / v[1];
 }
 
-NllBreakdown Trainer::validation_nll() {
+NllBreakdown Trainer::validation_nll(CofsModel& model) {
   NllBreakdown v = teacher_forced_nll(
-      model_, val_tokens_, {cfg_.mask_min, cfg_.mask_max, cfg_.mask_prefix_share}, cfg_.seed,
+      model, val_tokens_, {cfg_.mask_min, cfg_.mask_max, cfg_.mask_prefix_share}, cfg_.seed,
       static_cast<size_t>(cfg_.val_batch_size), device_, comm_.rank(), comm_.world_size());
   reduce(comm_, v);
   return v;
@@ -491,7 +524,7 @@ NllBreakdown Trainer::validation_nll() {
 // chunk c on rank c modulo the world size.
 PhysicalStats Trainer::sample_plausibility() {
   torch::NoGradGuard ng;
-  LoadedModel lm{meta_, model_};
+  LoadedModel lm{meta_, scored()};
   Sampler sampler(lm, device_);
   SamplingConfig sc;
   sc.refresh = parse_refresh(cfg_.val_sample_refresh);
@@ -519,13 +552,14 @@ PhysicalStats Trainer::sample_plausibility() {
 
 void Trainer::validate(int64_t step) {
   const int64_t steps_per_epoch = order_->steps_per_epoch();
-  const NllBreakdown v = validation_nll();
+  const NllBreakdown v = validation_nll(scored());
   last_val_ = v.per_token();
   Json row;
   row["step"] = step;
   row["epoch"] = static_cast<double>(step) / steps_per_epoch;
   row["val_nll"] = last_val_;
   for (int g = 0; g < 4; ++g) row[std::string("val_") + NllBreakdown::group_name(g)] = v.mean(g);
+  if (ema_) row["val_nll_live"] = validation_nll(model_).per_token();  // without the average
   const int64_t val_index = cfg_.val_every_steps > 0
                                 ? step / cfg_.val_every_steps
                                 : step / steps_per_epoch / cfg_.val_every_epochs;
@@ -563,7 +597,12 @@ std::string Trainer::state_json(int64_t s) const {
 void Trainer::save(const fs::path& path, int64_t s, bool with_optimizer) {
   if (!comm_.is_main()) return;
   meta_.train_state = state_json(s);
-  save_checkpoint(path, model_, meta_, with_optimizer ? optimizer_.get() : nullptr);
+  if (ema_) {
+    save_checkpoint(path, ema_, meta_, with_optimizer ? optimizer_.get() : nullptr, false,
+                    with_optimizer ? &model_ : nullptr);
+  } else {
+    save_checkpoint(path, model_, meta_, with_optimizer ? optimizer_.get() : nullptr);
+  }
 }
 
 TrainResult Trainer::run() {

@@ -252,6 +252,11 @@ TEST_F(Cli, StripWritesAWeightsOnlyCopyThatSamplesTheSame) {
   EXPECT_EQ(a.substr(a.find("\"objects\"")), b.substr(b.find("\"objects\"")));
   const CliRun missing = cofs("strip " + path("nope.pt") + " -o " + path("x.pt"));
   EXPECT_EQ(missing.rc, 2) << missing.output;
+  // --live needs a run with a weight average (train.Trainer.WeightAverage* checks the rest).
+  const CliRun live = cofs("strip --live " + model + " -o " + path("live.pt"));
+  EXPECT_EQ(live.rc, 2) << live.output;
+  EXPECT_NE(live.output.find("has no live weights"), std::string::npos) << live.output;
+  EXPECT_FALSE(fs::exists(path("live.pt")));
 }
 
 }  // namespace

@@ -44,6 +44,8 @@ TEST(TrainConfigTest, YamlSectionsAndOverrides) {
                InputError);
   c.apply_override("training.workers=2");
   EXPECT_EQ(c.workers, 2);
+  EXPECT_THROW(TrainConfig::from_yaml_text("training:\n  ema_decay: 1\n", "t.yaml").validate(),
+               InputError);
   EXPECT_THROW(TrainConfig::from_yaml_text("training:\n  workers: 0\n", "t.yaml").validate(),
                InputError);
   // Round trip through the YAML the trainer writes next to its checkpoints.
@@ -112,10 +114,11 @@ TEST(TrainConfigTest, ShippedConfigsParseAndValidate) {
   EXPECT_GE(n, 5);
 }
 
-// With `workers` threads splitting each step (training.workers).
-void expect_resume_equals_uninterrupted(int workers) {
+// With `workers` threads splitting each step (training.workers), and a weight average.
+void expect_resume_equals_uninterrupted(int workers, double ema_decay = 0.0) {
   runtime_init({1, 1, false});
-  const fs::path data = make_dataset("resume_w" + std::to_string(workers), 5);
+  const fs::path data = make_dataset(
+      "resume_w" + std::to_string(workers) + (ema_decay > 0 ? "_ema" : ""), 5);
   TrainConfig cfg = tiny_config(data);
   cfg.network.dropout = 0.1;  // exercise the RNG too
   cfg.augment_rotation = "any";
@@ -123,6 +126,7 @@ void expect_resume_equals_uninterrupted(int workers) {
   cfg.batch_size = 2;  // 3 steps per epoch: epoch boundaries inside the run
   cfg.val_every_steps = 4;
   cfg.workers = workers;
+  cfg.ema_decay = ema_decay;
   TrainOptions straight;
   straight.out_dir = data.parent_path() / "straight";
   straight.quiet = true;
@@ -145,6 +149,15 @@ void expect_resume_equals_uninterrupted(int workers) {
   for (const auto& p : b.model->named_parameters()) {
     EXPECT_TRUE(torch::equal(p.value(), *pa.find(p.key()))) << p.key();
   }
+  if (ema_decay > 0) {  // the live weights too
+    CofsModel la(a.meta.config), lb(b.meta.config);
+    ASSERT_TRUE(load_live_weights(straight.out_dir / "last.pt", la));
+    ASSERT_TRUE(load_live_weights(broken.out_dir / "last.pt", lb));
+    auto pl = la->named_parameters();
+    for (const auto& p : lb->named_parameters()) {
+      EXPECT_TRUE(torch::equal(p.value(), *pl.find(p.key()))) << "live " << p.key();
+    }
+  }
   fs::remove_all(data.parent_path());
 }
 
@@ -154,6 +167,61 @@ TEST(Trainer, InterruptedAndResumedRunEqualsUninterrupted) {
 
 TEST(Trainer, InterruptedAndResumedRunEqualsUninterruptedWithTwoWorkers) {
   expect_resume_equals_uninterrupted(2);
+}
+
+TEST(Trainer, InterruptedAndResumedRunWithAWeightAverageEqualsUninterrupted) {
+  expect_resume_equals_uninterrupted(1, 0.9);
+}
+
+// training.ema_decay: last.pt's weights after step s are d e_{s-1} + (1 - d) w_s, with w_s
+// the live weights it keeps beside them and d = min(decay, s / (9 + s)); validation scores
+// the average (best.pt holds it) and logs the live weights' NLL beside it.
+TEST(Trainer, WeightAverageFollowsTheLiveWeightsAndIsWhatCheckpointsHold) {
+  runtime_init({1, 1, false});
+  const fs::path data = make_dataset("ema", 4);
+  TrainConfig cfg = tiny_config(data);
+  cfg.max_steps = 4;
+  cfg.batch_size = 2;
+  cfg.val_every_steps = 4;
+  cfg.val_sample_rooms = 0;
+  cfg.ema_decay = 0.9;
+  TrainOptions o;
+  o.out_dir = data.parent_path() / "run";
+  o.quiet = true;
+  o.stop_after_steps = 1;
+  std::vector<torch::Tensor> prev_avg;
+  for (int s = 1; s <= 4; ++s) {
+    o.resume = s > 1;
+    train_model(cfg, o);
+    const LoadedModel avg = load_checkpoint(o.out_dir / "last.pt", torch::kCPU);
+    CofsModel live(avg.meta.config);
+    ASSERT_TRUE(load_live_weights(o.out_dir / "last.pt", live));
+    std::vector<torch::Tensor> cur;
+    for (const auto& p : avg.model->parameters()) cur.push_back(p.detach().clone());
+    const auto lp = live->parameters();
+    if (s > 1) {
+      const double d = std::min(0.9, s / (9.0 + s));
+      double worst = 0, moved = 0;
+      for (size_t i = 0; i < cur.size(); ++i) {
+        auto want = prev_avg[i] * d + lp[i] * (1 - d);
+        worst = std::max(worst, (cur[i] - want).abs().max().item<double>());
+        moved = std::max(moved, (cur[i] - lp[i]).abs().max().item<double>());
+      }
+      EXPECT_LT(worst, 1e-6) << "step " << s;
+      EXPECT_GT(moved, 1e-6) << "step " << s << ": the average equals the live weights";
+    }
+    prev_avg = cur;
+  }
+  const LoadedModel best = load_checkpoint(o.out_dir / "best.pt", torch::kCPU);
+  const auto bp = best.model->parameters();
+  for (size_t i = 0; i < bp.size(); ++i) EXPECT_TRUE(torch::equal(bp[i], prev_avg[i]));
+  CofsModel none(best.meta.config);
+  EXPECT_FALSE(load_live_weights(o.out_dir / "best.pt", none));  // a sampling file
+  std::ifstream log(o.out_dir / "train_log.jsonl");
+  std::string line, all;
+  while (std::getline(log, line)) all += line;
+  EXPECT_NE(all.find("val_nll_live"), std::string::npos);
+  fs::remove_all(data.parent_path());
 }
 
 // Issue 13: a checkpoint written before the first validation (best_val_nll null) resumes,
