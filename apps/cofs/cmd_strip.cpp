@@ -31,8 +31,9 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
       ->required();
   app.add_option("-o,--output", a->output, "weights-only checkpoint to write")->required();
   app.add_flag("--half", a->half, "store the weights as fp16 (loaded back as fp32)");
-  app.add_flag("--live", a->live,
-               "copy the training run's own weights, not their moving average (training.ema_decay)");
+  app.add_flag(
+      "--live", a->live,
+      "copy the training run's own weights, not their moving average (training.ema_decay)");
   return [a]() {
     std::error_code ec;
     if (fs::exists(a->output, ec) && fs::equivalent(a->input, a->output, ec)) {

@@ -142,7 +142,7 @@ torch::Tensor CofsModelImpl::decoder_inputs(const torch::Tensor& seq_cls,
   if (t1 > t0) {
     const int64_t j0 = t0 / kTokensPerObject, j1 = (t1 - 1) / kTokensPerObject;
     auto emb = embed_tokens(seq_cls.narrow(1, j0, j1 - j0 + 1), seq_val.narrow(1, j0, j1 - j0 + 1),
-                            torch::Tensor());  // (B, objects, 8, D)
+                            torch::Tensor());                          // (B, objects, 8, D)
     auto tok = emb.reshape({b, (j1 - j0 + 1) * kTokensPerObject, d});  // (B, objects * 8, D)
     parts.push_back(tok.narrow(1, t0 - j0 * kTokensPerObject, t1 - t0));
     if (cfg_.object_summary) {
@@ -151,15 +151,16 @@ torch::Tensor CofsModelImpl::decoder_inputs(const torch::Tensor& seq_cls,
       js = std::max<int64_t>((a + kTokensPerObject - 1) / kTokensPerObject, 1) - 1;
       const int64_t je = (b_end - 1) / kTokensPerObject - 1;
       if (je >= js) {
-        summary = object_summary(emb.narrow(1, js - j0, je - js + 1)
-                                     .reshape({b, je - js + 1, kTokensPerObject * d}));
+        summary = object_summary(
+            emb.narrow(1, js - j0, je - js + 1).reshape({b, je - js + 1, kTokensPerObject * d}));
       }
     }
   }
   auto x = parts.size() == 1 ? parts[0] : torch::cat(parts, 1);  // (B, b - a, D)
   x = x + position_embedding->weight.narrow(0, a, b_end - a).unsqueeze(0);
   if (summary.defined()) {
-    auto at = torch::arange(summary.size(1), torch::TensorOptions().dtype(torch::kLong).device(x.device()))
+    auto at = torch::arange(summary.size(1),
+                            torch::TensorOptions().dtype(torch::kLong).device(x.device()))
                   .mul(kTokensPerObject)
                   .add(kTokensPerObject * (js + 1) - a);  // (n) offsets in [0, b - a)
     x = x.index_add(1, at, summary);

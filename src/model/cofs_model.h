@@ -143,10 +143,10 @@ class CofsModelImpl : public torch::nn::Module {
   torch::nn::Embedding object_embedding{nullptr};     // "object_embedding" E_o (k_max, D)
   torch::nn::Embedding position_embedding{nullptr};   // "position_embedding" E_p (8 k_max + 1, D)
   torch::nn::Linear object_summary{nullptr};  // "object_summary" (D, 8 D), cfg.object_summary only
-  torch::nn::ModuleList encoder_layers{nullptr};      // "encoder_layers.<i>"
-  torch::nn::ModuleList decoder_layers{nullptr};      // "decoder_layers.<i>"
-  torch::nn::Linear class_head{nullptr};              // "class_head" (C + 1, D)
-  torch::nn::Sequential translation_head{nullptr};    // MLP D -> h1 -> h2 -> 3M
+  torch::nn::ModuleList encoder_layers{nullptr};    // "encoder_layers.<i>"
+  torch::nn::ModuleList decoder_layers{nullptr};    // "decoder_layers.<i>"
+  torch::nn::Linear class_head{nullptr};            // "class_head" (C + 1, D)
+  torch::nn::Sequential translation_head{nullptr};  // MLP D -> h1 -> h2 -> 3M
   torch::nn::Sequential size_head{nullptr};
   torch::nn::Sequential angle_head{nullptr};
   // Packed weights of the heads for class_logits_step / mixture_params_step: the class

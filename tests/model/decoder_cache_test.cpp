@@ -236,8 +236,14 @@ TEST(DecoderCache, ObjectSummaryLandsAfterEachObjectAndAnyRangeAgrees) {
       EXPECT_EQ(diff.select(1, p).abs().max().item<double>(), 0.0) << "position " << p;
     }
   }
-  for (auto [a, e] : {std::pair<int64_t, int64_t>{0, 1}, {0, 9}, {8, 9}, {9, 10}, {7, 17},
-                      {16, 17}, {17, s}, {1, s}}) {
+  for (auto [a, e] : {std::pair<int64_t, int64_t>{0, 1},
+                      {0, 9},
+                      {8, 9},
+                      {9, 10},
+                      {7, 17},
+                      {16, 17},
+                      {17, s},
+                      {1, s}}) {
     EXPECT_LT(max_diff(m->decoder_inputs(in.seq_cls, in.seq_val, a, e), all.narrow(1, a, e - a)),
               1e-5)
         << "positions [" << a << ", " << e << ")";

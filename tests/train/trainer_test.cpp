@@ -117,8 +117,8 @@ TEST(TrainConfigTest, ShippedConfigsParseAndValidate) {
 // With `workers` threads splitting each step (training.workers), and a weight average.
 void expect_resume_equals_uninterrupted(int workers, double ema_decay = 0.0) {
   runtime_init({1, 1, false});
-  const fs::path data = make_dataset(
-      "resume_w" + std::to_string(workers) + (ema_decay > 0 ? "_ema" : ""), 5);
+  const fs::path data =
+      make_dataset("resume_w" + std::to_string(workers) + (ema_decay > 0 ? "_ema" : ""), 5);
   TrainConfig cfg = tiny_config(data);
   cfg.network.dropout = 0.1;  // exercise the RNG too
   cfg.augment_rotation = "any";
