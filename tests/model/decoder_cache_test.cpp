@@ -207,6 +207,14 @@ TEST(DecoderCache, DecoderInputsMatchDecode) {
 namespace cofs {
 namespace {
 
+// Copies into `dst` every parameter `src` has (all but the object summary).
+void copy_shared_parameters(CofsModel& dst, CofsModel& src) {
+  auto from = src->named_parameters();
+  for (auto& p : dst->named_parameters()) {
+    if (const auto* t = from.find(p.key())) p.value().copy_(*t);
+  }
+}
+
 // Any range of positions equals the same rows of the whole sequence's inputs, and the
 // summary lands exactly at positions 8, 16, ...: the inputs minus the summary-free model's
 // (same weights otherwise) are zero elsewhere and object_summary(object j) at 8 (j + 1).
@@ -215,10 +223,7 @@ TEST(DecoderCache, ObjectSummaryLandsAfterEachObjectAndAnyRangeAgrees) {
   torch::manual_seed(6);
   CofsModel plain(cache_config(false, 1));
   CofsModel m(cache_config(false, 1, true));
-  auto src = plain->named_parameters();
-  for (auto& p : m->named_parameters()) {
-    if (const auto* t = src.find(p.key())) p.value().copy_(*t);
-  }
+  copy_shared_parameters(m, plain);
   randomise_summary(m);
   m->eval();
   plain->eval();
@@ -257,10 +262,7 @@ TEST(DecoderCache, FreshObjectSummaryIsANoOp) {
   torch::manual_seed(8);
   CofsModel plain(cache_config(false, 2));
   CofsModel m(cache_config(false, 2, true));
-  auto src = plain->named_parameters();
-  for (auto& p : m->named_parameters()) {
-    if (const auto* t = src.find(p.key())) p.value().copy_(*t);
-  }
+  copy_shared_parameters(m, plain);
   m->eval();
   plain->eval();
   const ModelInput in = random_input(m->config(), 2, 3, 9);
