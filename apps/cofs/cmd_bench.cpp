@@ -87,6 +87,12 @@ COFS_COMMAND(
                      "comma-separated: one training row each")
           ->delimiter(',')
           ->capture_default_str();
+      app.add_option("--panels", a->opts.panels,
+                     "weight panels of the linear layers, comma-separated, one set of sampling "
+                     "rows each: auto (binary16 where the weights are exact halves), float, "
+                     "half (weights rounded to binary16 first, as strip --half)")
+          ->delimiter(',')
+          ->capture_default_str();
       app.add_option("--seed", a->opts.seed, "seed of the weights and the sampler")
           ->check(cofs::cli::non_negative())
           ->capture_default_str();

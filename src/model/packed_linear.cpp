@@ -4,6 +4,8 @@
 #include <immintrin.h>
 
 #include <algorithm>
+#include <atomic>
+#include <cmath>
 #include <cstring>
 
 #include "model/flops.h"
@@ -15,16 +17,39 @@ namespace {
 constexpr int64_t kP = PackedWeight::kPanel;
 constexpr int kRowBlock = 6;  // rows per register block: 12 accumulators + 2 weights + 1 x
 
+// IEEE binary16 -> float, exactly (every half is a float).
+float half_to_float(uint16_t h) {
+  const uint32_t sign = static_cast<uint32_t>(h & 0x8000u) << 16;
+  const uint32_t exponent = (h >> 10) & 0x1fu, mantissa = h & 0x3ffu;
+  if (exponent == 0) {  // zero or subnormal: mantissa * 2^-24
+    const float f = std::ldexp(static_cast<float>(mantissa), -24);
+    return sign != 0 ? -f : f;
+  }
+  const uint32_t bits = exponent == 31 ? sign | 0x7f800000u | (mantissa << 13)
+                                       : sign | ((exponent + 112) << 23) | (mantissa << 13);
+  float f;
+  std::memcpy(&f, &bits, sizeof f);
+  return f;
+}
+
+inline float widen(float w) {
+  return w;
+}
+inline float widen(uint16_t w) {
+  return half_to_float(w);
+}
+
 // Rows [0, R) of x (R, in) against one panel (in, kP): y[r][c] = bias[c] + sum_k x[r][k]
-// panel[k][c] for the first `cols` columns. The portable version (the compiler vectorises
-// the inner loop at whatever the build targets).
-template <int R>
-void block_portable(const float* x, int64_t ldx, int64_t in, const float* panel, const float* bias,
+// panel[k][c] for the first `cols` columns; the panel in float or in binary16 (T). The
+// portable version (the compiler vectorises the inner loop at whatever the build targets).
+template <int R, typename T>
+void block_portable(const float* x, int64_t ldx, int64_t in, const T* panel, const float* bias,
                     float* y, int64_t ldy, int64_t cols) {
   float acc[R][kP];
+  float w[kP];
   for (int r = 0; r < R; ++r) std::memcpy(acc[r], bias, sizeof(float) * kP);
   for (int64_t k = 0; k < in; ++k) {
-    const float* w = panel + k * kP;
+    for (int64_t c = 0; c < kP; ++c) w[c] = widen(panel[k * kP + c]);
     for (int r = 0; r < R; ++r) {
       const float xr = x[r * ldx + k];
       for (int64_t c = 0; c < kP; ++c) acc[r][c] += xr * w[c];
@@ -36,19 +61,34 @@ void block_portable(const float* x, int64_t ldx, int64_t in, const float* panel,
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #define COFS_PACKED_AVX2 1
+// The 16 weights of panel row k, in two registers: loaded, or loaded and widened.
+__attribute__((target("avx2,fma,f16c"))) inline void load_row(const float* panel, int64_t k,
+                                                              __m256& w0, __m256& w1) {
+  w0 = _mm256_loadu_ps(panel + k * kP);
+  w1 = _mm256_loadu_ps(panel + k * kP + 8);
+}
+__attribute__((target("avx2,fma,f16c"))) inline void load_row(const uint16_t* panel, int64_t k,
+                                                              __m256& w0, __m256& w1) {
+  const __m256i h = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(panel + k * kP));
+  w0 = _mm256_cvtph_ps(_mm256_castsi256_si128(h));
+  w1 = _mm256_cvtph_ps(_mm256_extracti128_si256(h, 1));
+}
+
 // Accumulators are named variables, not arrays: GCC keeps an array of __m256 in memory
-// and stores it back on every iteration (half the FMA rate).
-template <int R>
-__attribute__((target("avx2,fma"))) void block_avx2(const float* x, int64_t ldx, int64_t in,
-                                                    const float* panel, const float* bias, float* y,
-                                                    int64_t ldy, int64_t cols) {
+// and stores it back on every iteration (half the FMA rate). The float instantiation runs
+// where the CPU has AVX2 and FMA only; the half one also needs F16C.
+template <int R, typename T>
+__attribute__((target("avx2,fma,f16c"))) void block_avx2(const float* x, int64_t ldx, int64_t in,
+                                                         const T* panel, const float* bias,
+                                                         float* y, int64_t ldy, int64_t cols) {
   static_assert(R >= 1 && R <= 6, "block_avx2: 1 to 6 rows");
   const __m256 b0 = _mm256_loadu_ps(bias), b1 = _mm256_loadu_ps(bias + 8);
   __m256 a00 = b0, a01 = b1, a10 = b0, a11 = b1, a20 = b0, a21 = b1;
   __m256 a30 = b0, a31 = b1, a40 = b0, a41 = b1, a50 = b0, a51 = b1;
   const float* x0 = x;
   for (int64_t k = 0; k < in; ++k, ++x0) {
-    const __m256 w0 = _mm256_loadu_ps(panel + k * kP), w1 = _mm256_loadu_ps(panel + k * kP + 8);
+    __m256 w0, w1;
+    load_row(panel, k, w0, w1);
     __m256 xr = _mm256_broadcast_ss(x0);
     a00 = _mm256_fmadd_ps(xr, w0, a00);
     a01 = _mm256_fmadd_ps(xr, w1, a01);
@@ -93,37 +133,73 @@ __attribute__((target("avx2,fma"))) void block_avx2(const float* x, int64_t ldx,
 }
 #endif
 
-using BlockFn = void (*)(const float*, int64_t, int64_t, const float*, const float*, float*,
-                         int64_t, int64_t);
+template <typename T>
+using BlockFn = void (*)(const float*, int64_t, int64_t, const T*, const float*, float*, int64_t,
+                         int64_t);
 
 struct Kernels {
-  BlockFn fn[kRowBlock + 1] = {};
+  BlockFn<float> fn[kRowBlock + 1] = {};
+  BlockFn<uint16_t> fn_half[kRowBlock + 1] = {};
+  void (*widen)(const uint16_t*, size_t, float*) = nullptr;  // binary16 -> float, n values
   bool avx2 = false;
 };
+
+void widen_portable(const uint16_t* h, size_t n, float* f) {
+  for (size_t i = 0; i < n; ++i) f[i] = half_to_float(h[i]);
+}
+
+#ifdef COFS_PACKED_AVX2
+__attribute__((target("avx2,fma,f16c"))) void widen_f16c(const uint16_t* h, size_t n, float* f) {
+  size_t i = 0;
+  for (; i + 8 <= n; i += 8)
+    _mm256_storeu_ps(f + i,
+                     _mm256_cvtph_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(h + i))));
+  for (; i < n; ++i) f[i] = _cvtsh_ss(h[i]);
+}
+#endif
+
+template <typename T>
+void fill_portable(BlockFn<T>* fn) {
+  fn[1] = block_portable<1, T>;
+  fn[2] = block_portable<2, T>;
+  fn[3] = block_portable<3, T>;
+  fn[4] = block_portable<4, T>;
+  fn[5] = block_portable<5, T>;
+  fn[6] = block_portable<6, T>;
+}
+
+#ifdef COFS_PACKED_AVX2
+template <typename T>
+void fill_avx2(BlockFn<T>* fn) {
+  fn[1] = block_avx2<1, T>;
+  fn[2] = block_avx2<2, T>;
+  fn[3] = block_avx2<3, T>;
+  fn[4] = block_avx2<4, T>;
+  fn[5] = block_avx2<5, T>;
+  fn[6] = block_avx2<6, T>;
+}
+#endif
 
 Kernels make_kernels(bool portable) {
   Kernels k;
 #ifdef COFS_PACKED_AVX2
   if (!portable) {
     __builtin_cpu_init();
-    k.avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+    // Every CPU with AVX2 has F16C (Intel since Ivy Bridge, AMD since Piledriver); the
+    // kernel asks for all three.
+    k.avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") &&
+             __builtin_cpu_supports("f16c");
     if (k.avx2) {
-      k.fn[1] = block_avx2<1>;
-      k.fn[2] = block_avx2<2>;
-      k.fn[3] = block_avx2<3>;
-      k.fn[4] = block_avx2<4>;
-      k.fn[5] = block_avx2<5>;
-      k.fn[6] = block_avx2<6>;
+      fill_avx2<float>(k.fn);
+      fill_avx2<uint16_t>(k.fn_half);
+      k.widen = widen_f16c;
       return k;
     }
   }
 #endif
-  k.fn[1] = block_portable<1>;
-  k.fn[2] = block_portable<2>;
-  k.fn[3] = block_portable<3>;
-  k.fn[4] = block_portable<4>;
-  k.fn[5] = block_portable<5>;
-  k.fn[6] = block_portable<6>;
+  fill_portable<float>(k.fn);
+  fill_portable<uint16_t>(k.fn_half);
+  k.widen = widen_portable;
   return k;
 }
 
@@ -132,16 +208,70 @@ const Kernels& kernels(bool portable) {
   return portable ? plain : fast;
 }
 
+std::atomic<bool>& half_enabled() {
+  static std::atomic<bool> enabled{true};
+  return enabled;
+}
+
+std::atomic<int64_t> packs_half{0}, packs_full{0};
+
+#ifdef COFS_PACKED_AVX2
+// dst = src in binary16 when every value converts exactly (else false; dst partly written).
+__attribute__((target("avx2,fma,f16c"))) bool to_half_exact(const float* src, size_t n,
+                                                            uint16_t* dst) {
+  size_t i = 0;
+  for (; i + 8 <= n; i += 8) {
+    const __m256 v = _mm256_loadu_ps(src + i);
+    const __m128i h = _mm256_cvtps_ph(v, _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+    // NaN compares unequal, so a NaN weight keeps the float panels.
+    if (_mm256_movemask_ps(_mm256_cmp_ps(_mm256_cvtph_ps(h), v, _CMP_EQ_OQ)) != 0xff) return false;
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(dst + i), h);
+  }
+  for (; i < n; ++i) {
+    const uint16_t h = _cvtss_sh(src[i], _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+    if (!(_cvtsh_ss(h) == src[i])) return false;
+    dst[i] = h;
+  }
+  return true;
+}
+#endif
+
 }  // namespace
+
+bool packed_half_enabled() {
+  return half_enabled().load() && kernels(false).avx2;
+}
+
+void set_packed_half(bool enabled) {
+  half_enabled().store(enabled);
+}
 
 void PackedWeight::pack(const float* w, const float* b, int64_t out_features, int64_t in_features) {
   pack_strided(w, b, out_features, in_features, in_features, 1);
+  half_allowed = packed_half_enabled();
+#ifdef COFS_PACKED_AVX2
+  if (half_allowed) {
+    panels_half.resize(panels.size());
+    if (to_half_exact(panels.data(), panels.size(), panels_half.data())) {
+      std::vector<float>().swap(panels);
+    } else {
+      std::vector<uint16_t>().swap(panels_half);
+    }
+  }
+#endif
+  ++(half() ? packs_half : packs_full);
+}
+
+PackCounts packed_weight_counts() {
+  return {packs_half.load(), packs_full.load()};
 }
 
 void PackedWeight::pack_strided(const float* w, const float* b, int64_t out_features,
                                 int64_t in_features, int64_t stride_out, int64_t stride_in) {
   out = out_features;
   in = in_features;
+  panels_half.clear();
+  half_allowed = false;
   const int64_t n_panels = (out + kP - 1) / kP;
   panels.resize(static_cast<size_t>(n_panels * in * kP));
   bias.assign(static_cast<size_t>(n_panels * kP), 0.0f);
@@ -170,13 +300,30 @@ namespace {
 // Panels [p0, p1) of y = x W^T + b, every row of x.
 void panels_range(const Kernels& kern, const float* x, int64_t ldx, int64_t m,
                   const PackedWeight& w, float* y, int64_t ldy, int64_t p0, int64_t p1) {
+  // Half panels: widened in registers for one row block (a decoding step, bound by reading
+  // the weights), widened once into a float panel for more (bound by the FMAs: widening
+  // again for every block of 6 rows cost 40% at 64 rows).
+  const bool half = w.half() && m <= kRowBlock;
+  thread_local std::vector<float> widened;
+  auto panel_of = [&](const PackedWeight& pw, int64_t p) -> const float* {
+    if (!pw.half()) return pw.panels.data() + p * pw.in * kP;
+    widened.resize(static_cast<size_t>(pw.in * kP));
+    kern.widen(pw.panels_half.data() + p * pw.in * kP, widened.size(), widened.data());
+    return widened.data();
+  };
   for (int64_t p = p0; p < p1; ++p) {
-    const float* panel = w.panels.data() + p * w.in * kP;
     const float* bias = w.bias.data() + p * kP;
     const int64_t cols = std::min(kP, w.out - p * kP);
+    const float* panel = half ? nullptr : panel_of(w, p);
     for (int64_t r = 0; r < m; r += kRowBlock) {
       const int64_t rows = std::min<int64_t>(kRowBlock, m - r);
-      kern.fn[rows](x + r * ldx, ldx, w.in, panel, bias, y + r * ldy + p * kP, ldy, cols);
+      float* yr = y + r * ldy + p * kP;
+      if (half) {
+        kern.fn_half[rows](x + r * ldx, ldx, w.in, w.panels_half.data() + p * w.in * kP, bias, yr,
+                           ldy, cols);
+      } else {
+        kern.fn[rows](x + r * ldx, ldx, w.in, panel, bias, yr, ldy, cols);
+      }
     }
   }
 }

@@ -11,6 +11,12 @@
 //
 // Results equal BLAS's up to float rounding (another summation order). No torch in this
 // header: the kernel works on raw float arrays.
+//
+// Half panels: when every weight is exactly a 16-bit float (a checkpoint written by
+// `cofs strip --half`, as every shipped model is) and the CPU converts halves (F16C), the
+// panels are kept in 16 bits and widened in registers. The products are bit-identical to
+// the float panels' (the same values, the same summation order), and a step that is bound
+// by reading the weights (one row: a decoding step) reads half the bytes.
 #pragma once
 
 #include <cstdint>
@@ -23,16 +29,25 @@ struct PackedWeight {
   static constexpr int64_t kPanel = 16;  // output columns per panel (two AVX registers)
   int64_t out = 0, in = 0;
   std::vector<float> panels;  // (ceil(out / kPanel), in, kPanel); the last panel zero-padded
-  std::vector<float> bias;    // (out); zeros when the layer has none
+  std::vector<uint16_t> panels_half;  // the same layout in IEEE binary16, used instead of
+                                      // `panels` (then empty) when the weights allow it
+  std::vector<float> bias;            // (out); zeros when the layer has none
+  bool half_allowed = false;          // packed_half_enabled() when pack() ran
 
-  // Packs W (out, in) row-major and its bias (out, or nullptr).
+  // Packs W (out, in) row-major and its bias (out, or nullptr); in half panels when
+  // packed_half_enabled() and every weight is exactly a binary16 value.
   void pack(const float* w, const float* b, int64_t out_features, int64_t in_features);
   // Packs W with W[o][k] at w[o * stride_out + k * stride_in] (a transposed or strided
   // view: attention packs its keys, and its values transposed, this way). Reuses the
   // vectors' storage when it is large enough.
   void pack_strided(const float* w, const float* b, int64_t out_features, int64_t in_features,
                     int64_t stride_out, int64_t stride_in);
-  bool empty() const { return panels.empty(); }
+  bool empty() const { return panels.empty() && panels_half.empty(); }
+  bool half() const { return !panels_half.empty(); }
+  size_t bytes() const {
+    return panels.size() * sizeof(float) + panels_half.size() * sizeof(uint16_t) +
+           bias.size() * sizeof(float);
+  }
 };
 
 // y (m, out) = x (m, in) W^T + b; x and y row-major and contiguous, not overlapping.
@@ -48,5 +63,18 @@ void packed_linear_serial(const float* x, int64_t ldx, int64_t m, const PackedWe
 
 // Whether the AVX2 + FMA kernel runs on this CPU (else the portable loop).
 bool packed_linear_uses_avx2();
+
+// Whether PackedWeight::pack may keep half panels: true by default where the CPU has F16C
+// (and the AVX2 kernel runs); set_packed_half(false) keeps every panel in float (the
+// bench's baseline, tests). Weights packed before a change keep their form.
+bool packed_half_enabled();
+void set_packed_half(bool enabled);
+
+// How many PackedWeight::pack calls of this process kept half panels and how many float
+// ones (pack_strided is not counted): the bench reports which form its layers got.
+struct PackCounts {
+  int64_t half = 0, full = 0;
+};
+PackCounts packed_weight_counts();
 
 }  // namespace cofs

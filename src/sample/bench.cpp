@@ -19,6 +19,7 @@
 #include "layout/room_type.h"
 #include "model/checkpoint.h"
 #include "model/flops.h"
+#include "model/packed_linear.h"
 #include "runtime/runtime.h"
 #include "train/batch.h"
 #include "train/parallel_grad.h"
@@ -87,6 +88,28 @@ LoadedModel random_model(const RoomType& rt, const std::string& network_config, 
   m.meta.room_side = rt.room_side;
   m.meta.object_counts.assign(static_cast<size_t>(rt.max_objects) + 1, 1);
   return m;
+}
+
+// Every floating parameter and buffer rounded to binary16 and back, in place: the weights
+// a checkpoint from `cofs strip --half` holds.
+void round_weights_to_half(CofsModel& model) {
+  torch::NoGradGuard no_grad;
+  for (auto& p : model->parameters()) {
+    if (p.is_floating_point()) p.copy_(p.to(torch::kHalf).to(p.scalar_type()));
+  }
+  for (auto& b : model->buffers()) {
+    if (b.is_floating_point()) b.copy_(b.to(torch::kHalf).to(b.scalar_type()));
+  }
+}
+
+// The panels the layers packed between two counts: "binary16", "float", or "mixed (h of n
+// binary16)".
+std::string panels_packed(const PackCounts& before, const PackCounts& after) {
+  const int64_t half = after.half - before.half, full = after.full - before.full;
+  if (half == 0 && full == 0) return "unchanged";
+  if (full == 0) return "binary16";
+  if (half == 0) return "float";
+  return "mixed (" + std::to_string(half) + " of " + std::to_string(half + full) + " binary16)";
 }
 
 // A rectangular floor that fills most of the room type's window.
@@ -218,6 +241,11 @@ void BenchOptions::validate() const {
   if (train_batch < 0 || train_steps < 1 || train_k < 1)
     throw InputError("bench: bad training settings");
   if (train_batch > 0 && train_workers.empty()) throw InputError("bench: no training workers");
+  if (panels.empty()) throw InputError("bench: no panel forms");
+  for (const auto& p : panels) {
+    if (p != "auto" && p != "float" && p != "half")
+      throw InputError("bench: panels '" + p + "' is not auto, float or half");
+  }
   for (const int w : train_workers) {
     if (w < 1 || w > 64)
       throw InputError("bench: training workers must be in [1, 64], got " + std::to_string(w));
@@ -280,54 +308,61 @@ Json run_bench(const BenchOptions& opts, std::ostream* log) {
                       {"network_from", network},
                       {"config", Json::parse(lm->meta.config.to_json())}});
     Sampler sampler(*lm, torch::kCPU);
-    time_sampling(sampler, rt, std::min(3, lm->meta.config.max_objects), 1, Refresh::kOnce,
-                  opts.use_cache, 1,
-                  opts.seed);  // warm-up
-    for (int k : br.counts) {
-      if (k > lm->meta.config.max_objects) {
-        say("skipping " + rt.name + " k = " + std::to_string(k) + ": the model handles at most " +
-            std::to_string(lm->meta.config.max_objects));
-        continue;
-      }
-      for (Refresh mode : opts.modes) {
-        for (int batch : {1, opts.throughput_batch}) {
-          if (batch == 0 || (batch == 1 && opts.latency_repeats == 0)) continue;
-          const int repeats = batch == 1 ? opts.latency_repeats : opts.throughput_repeats;
-          Json row = {
-              {"room_type", rt.name}, {"k", k}, {"refresh", refresh_name(mode)}, {"batch", batch}};
-          double cached_s = 0;
-          for (bool cache : cache_modes) {
-            const SampleTiming t =
-                time_sampling(sampler, rt, k, batch, mode, cache, repeats, opts.seed);
-            Json r = row;
-            r["use_cache"] = cache;
-            r["repeats"] = repeats;
-            r["seconds"] = t.seconds;
-            r["ms_per_layout"] = 1000 * t.seconds / batch;
-            r["layouts_per_s"] = batch / t.seconds;
-            r["encoder_runs"] = t.stats.encoder_runs;
-            r["decoder_runs"] = t.stats.decoder_runs;
-            // Counted only where the kernels count (model/flops.h): the cached paths.
-            if (cache && t.flops > 0) {
-              r["gflop_per_layout"] = t.flops / batch / 1e9;
-              r["gflop_per_s"] = t.flops / t.seconds / 1e9;
-              if (best_gemm > 0) r["of_gemm_rate"] = t.flops / t.seconds / 1e9 / best_gemm;
+    for (const std::string& panels : opts.panels) {
+      set_packed_half(panels != "float");
+      if (panels == "half") round_weights_to_half(lm->model);
+      const PackCounts packs_before = packed_weight_counts();
+      time_sampling(sampler, rt, std::min(3, lm->meta.config.max_objects), 1, Refresh::kOnce,
+                    opts.use_cache, 1,
+                    opts.seed);  // warm-up (and the packing of every layer's panels)
+      const std::string panels_used = panels_packed(packs_before, packed_weight_counts());
+      for (int k : br.counts) {
+        if (k > lm->meta.config.max_objects) {
+          say("skipping " + rt.name + " k = " + std::to_string(k) + ": the model handles at most " +
+              std::to_string(lm->meta.config.max_objects));
+          continue;
+        }
+        for (Refresh mode : opts.modes) {
+          for (int batch : {1, opts.throughput_batch}) {
+            if (batch == 0 || (batch == 1 && opts.latency_repeats == 0)) continue;
+            const int repeats = batch == 1 ? opts.latency_repeats : opts.throughput_repeats;
+            Json row = {{"room_type", rt.name}, {"k", k},           {"refresh", refresh_name(mode)},
+                        {"batch", batch},       {"panels", panels}, {"panels_used", panels_used}};
+            double cached_s = 0;
+            for (bool cache : cache_modes) {
+              const SampleTiming t =
+                  time_sampling(sampler, rt, k, batch, mode, cache, repeats, opts.seed);
+              Json r = row;
+              r["use_cache"] = cache;
+              r["repeats"] = repeats;
+              r["seconds"] = t.seconds;
+              r["ms_per_layout"] = 1000 * t.seconds / batch;
+              r["layouts_per_s"] = batch / t.seconds;
+              r["encoder_runs"] = t.stats.encoder_runs;
+              r["decoder_runs"] = t.stats.decoder_runs;
+              // Counted only where the kernels count (model/flops.h): the cached paths.
+              if (cache && t.flops > 0) {
+                r["gflop_per_layout"] = t.flops / batch / 1e9;
+                r["gflop_per_s"] = t.flops / t.seconds / 1e9;
+                if (best_gemm > 0) r["of_gemm_rate"] = t.flops / t.seconds / 1e9 / best_gemm;
+              }
+              if (cache) cached_s = t.seconds;
+              if (!cache && cached_s > 0) r["cache_speedup"] = t.seconds / cached_s;
+              say(rt.name + " k=" + std::to_string(k) + " " + refresh_name(mode) + " batch " +
+                  std::to_string(batch) + (cache ? "" : " (no cache)") + ", " + panels_used +
+                  " panels: " + fmt("%.1f", 1000 * t.seconds / batch) + " ms per layout, " +
+                  fmt("%.2f", batch / t.seconds) + " layouts/s" +
+                  (r.contains("gflop_per_s")
+                       ? ", " + fmt("%.1f", r["gflop_per_s"].get<double>()) + " GFLOP/s (" +
+                             fmt("%.0f", 100 * r.value("of_gemm_rate", 0.0)) + "% of the GEMM rate)"
+                       : ""));
+              out["sampling"].push_back(r);
             }
-            if (cache) cached_s = t.seconds;
-            if (!cache && cached_s > 0) r["cache_speedup"] = t.seconds / cached_s;
-            say(rt.name + " k=" + std::to_string(k) + " " + refresh_name(mode) + " batch " +
-                std::to_string(batch) + (cache ? "" : " (no cache)") + ": " +
-                fmt("%.1f", 1000 * t.seconds / batch) + " ms per layout, " +
-                fmt("%.2f", batch / t.seconds) + " layouts/s" +
-                (r.contains("gflop_per_s")
-                     ? ", " + fmt("%.1f", r["gflop_per_s"].get<double>()) + " GFLOP/s (" +
-                           fmt("%.0f", 100 * r.value("of_gemm_rate", 0.0)) + "% of the GEMM rate)"
-                     : ""));
-            out["sampling"].push_back(r);
           }
         }
       }
     }
+    set_packed_half(true);
     out["peak_rss_mb"]["after_sampling_" + rt.name] = peak_rss_mib();
   }
   out["model"] = models;
@@ -376,9 +411,9 @@ std::string bench_table(const Json& r) {
     os << "model " << m["room_type"].get<std::string>() << ": " << m["parameters"].get<int64_t>()
        << " parameters (" << m["network_from"].get<std::string>() << ")\n";
   }
-  std::snprintf(line, sizeof(line), "%-11s %3s %-7s %5s %-6s %12s %11s %8s %8s %8s %8s %6s\n",
-                "room", "k", "refresh", "batch", "cache", "ms/layout", "layouts/s", "encoder",
-                "decoder", "speedup", "GFLOP/s", "%GEMM");
+  std::snprintf(line, sizeof(line), "%-11s %3s %-7s %5s %-6s %-8s %12s %11s %8s %8s %8s %8s %6s\n",
+                "room", "k", "refresh", "batch", "cache", "panels", "ms/layout", "layouts/s",
+                "encoder", "decoder", "speedup", "GFLOP/s", "%GEMM");
   os << line;
   for (const auto& s : r["sampling"]) {
     const std::string speedup =
@@ -387,11 +422,14 @@ std::string bench_table(const Json& r) {
         s.contains("gflop_per_s") ? fmt("%.1f", s["gflop_per_s"].get<double>()) : "";
     const std::string of_gemm =
         s.contains("of_gemm_rate") ? fmt("%.0f%%", 100 * s["of_gemm_rate"].get<double>()) : "";
+    // "binary16" / "float" / "mixed (...)": the first word fits the column.
+    const std::string used = s.value("panels_used", std::string("?"));
+    const std::string panels = used.substr(0, used.find(' '));
     std::snprintf(
-        line, sizeof(line), "%-11s %3d %-7s %5d %-6s %12.1f %11.2f %8lld %8lld %8s %8s %6s\n",
+        line, sizeof(line), "%-11s %3d %-7s %5d %-6s %-8s %12.1f %11.2f %8lld %8lld %8s %8s %6s\n",
         s["room_type"].get<std::string>().c_str(), s["k"].get<int>(),
         s["refresh"].get<std::string>().c_str(), s["batch"].get<int>(),
-        s["use_cache"].get<bool>() ? "on" : "off", s["ms_per_layout"].get<double>(),
+        s["use_cache"].get<bool>() ? "on" : "off", panels.c_str(), s["ms_per_layout"].get<double>(),
         s["layouts_per_s"].get<double>(), static_cast<long long>(s["encoder_runs"].get<int64_t>()),
         static_cast<long long>(s["decoder_runs"].get<int64_t>()), speedup.c_str(), rate.c_str(),
         of_gemm.c_str());

@@ -45,6 +45,12 @@ struct BenchOptions {
   uint64_t seed = 1;
   bool use_cache = true;          // SamplingConfig::use_cache
   bool compare_uncached = false;  // also run every sampling configuration without the cache
+  // Weight panels of the sampler's linear layers (model/packed_linear.h), one set of
+  // sampling rows each, in this order: "auto" (what users get: binary16 panels where every
+  // weight of a layer is exactly a half, as in a checkpoint from `cofs strip --half`),
+  // "float" (float panels whatever the weights), "half" (the weights rounded to binary16 in
+  // place first, as `cofs strip --half` stores them, then binary16 panels).
+  std::vector<std::string> panels = {"auto"};
   // The short version: bedroom k = 8 only, batch 8 instead of 64, one repeat, one
   // training step.
   void make_quick();

@@ -1,11 +1,14 @@
 // packed_linear (the sampler's linear layers on weights packed once) against a
 // double-precision loop: every row-block size (1 to 6 and more than one block), an output
 // width that is not a multiple of the panel, no bias; the AVX2 and the portable kernels;
+// half panels (weights that are exactly binary16: bit-identical products, half the bytes);
 // and PackedLinearCache, which must pack again when the weights change in place.
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
 #include <cmath>
+#include <cstring>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -63,6 +66,91 @@ TEST(PackedLinear, MatchesADoubleLoopForEveryRowCountAndWidth) {
       }
     }
   }
+}
+
+// Values rounded to binary16 and back, as `cofs strip --half` stores a checkpoint.
+std::vector<float> rounded_to_half(const std::vector<float>& v) {
+  auto t = torch::from_blob(const_cast<float*>(v.data()), {static_cast<int64_t>(v.size())})
+               .to(torch::kHalf)
+               .to(torch::kFloat);
+  return std::vector<float>(t.data_ptr<float>(), t.data_ptr<float>() + v.size());
+}
+
+// Restores set_packed_half's default when a test ends, whatever it asserted.
+struct HalfSetting {
+  ~HalfSetting() { set_packed_half(true); }
+};
+
+TEST(PackedLinear, HalfPanelsGiveBitIdenticalProductsInHalfTheBytes) {
+  HalfSetting restore;
+  std::mt19937 rng(11);
+  for (bool portable : {false, true}) {
+    for (int64_t out : {1, 37, 768}) {
+      for (int64_t in : {1, 5, 256}) {
+        auto w = rounded_to_half(random_values(static_cast<size_t>(out * in), rng));
+        // Extremes of binary16: subnormals, the largest finite value, zeros of both signs.
+        w[0] = std::ldexp(1.0f, -24);
+        if (w.size() > 4) {
+          w[1] = -std::ldexp(3.0f, -20);
+          w[2] = 65504.0f;
+          w[3] = -0.0f;
+        }
+        const auto b = random_values(static_cast<size_t>(out), rng);  // any float: kept in float
+        PackedWeight half, full;
+        set_packed_half(true);
+        half.pack(w.data(), b.data(), out, in);
+        set_packed_half(false);
+        full.pack(w.data(), b.data(), out, in);
+        EXPECT_FALSE(full.half());
+        if (!packed_linear_uses_avx2()) {
+          // No F16C kernel on this CPU: half panels are never made.
+          EXPECT_FALSE(half.half());
+          continue;
+        }
+        ASSERT_TRUE(half.half()) << "out " << out << ", in " << in;
+        EXPECT_TRUE(half.panels.empty());
+        EXPECT_EQ(half.panels_half.size(), full.panels.size());
+        EXPECT_LT(half.bytes(), full.bytes());
+        for (int64_t m : {1, 2, 3, 4, 5, 6, 7, 13, 65}) {
+          const auto x = random_values(static_cast<size_t>(m * in), rng);
+          std::vector<float> yh(static_cast<size_t>(m * out), -7.0f), yf(yh.size(), 3.0f);
+          packed_linear(x.data(), m, half, yh.data(), portable);
+          packed_linear(x.data(), m, full, yf.data(), portable);
+          EXPECT_EQ(std::memcmp(yh.data(), yf.data(), yh.size() * sizeof(float)), 0)
+              << "m " << m << ", out " << out << ", in " << in << ", portable " << portable;
+          const auto ref = reference(x, m, w, &b, out, in);
+          double worst = 0;
+          for (size_t i = 0; i < yh.size(); ++i)
+            worst = std::max(worst, std::abs(yh[i] - ref[i]) / (1 + std::abs(ref[i])));
+          EXPECT_LT(worst, 1e-5 * (1 + std::sqrt(static_cast<double>(in))))
+              << "m " << m << ", out " << out << ", in " << in << ", portable " << portable;
+        }
+      }
+    }
+  }
+}
+
+TEST(PackedLinear, WeightsThatAreNotExactlyHalfKeepFloatPanels) {
+  HalfSetting restore;
+  std::mt19937 rng(5);
+  auto w = rounded_to_half(random_values(40 * 24, rng));
+  PackedWeight pw;
+  pw.pack(w.data(), nullptr, 40, 24);
+  EXPECT_EQ(pw.half(), packed_linear_uses_avx2());
+  for (float bad :
+       {1.0f + std::ldexp(1.0f, -20), 1e-9f, 1e6f, std::numeric_limits<float>::quiet_NaN()}) {
+    auto v = w;
+    v[static_cast<size_t>(17 * 24 + 3)] = bad;  // one weight that binary16 cannot hold
+    pw.pack(v.data(), nullptr, 40, 24);
+    EXPECT_FALSE(pw.half()) << bad;
+    EXPECT_EQ(pw.panels.size(), static_cast<size_t>(3 * 24 * PackedWeight::kPanel)) << bad;
+  }
+  // pack_strided (attention's keys and values) never makes half panels, and a re-pack
+  // replaces half panels left from before.
+  pw.pack(w.data(), nullptr, 40, 24);
+  pw.pack_strided(w.data(), nullptr, 40, 24, 24, 1);
+  EXPECT_FALSE(pw.half());
+  EXPECT_FALSE(pw.empty());
 }
 
 TEST(PackedLinear, CacheRepacksWeightsChangedInPlaceOrReplaced) {

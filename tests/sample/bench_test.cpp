@@ -6,8 +6,10 @@
 
 #include <filesystem>
 
+#include "core/error.h"
 #include "model/flops.h"
 #include "model/layers.h"
+#include "model/packed_linear.h"
 #include "sample/bench.h"
 
 namespace cofs {
@@ -64,6 +66,27 @@ TEST(Bench, SamplingRowsReportARateWhoseWorkPerLayoutIsTheSameAtEveryBatch) {
   }
   // object refreshes the encoder per object: more work than once.
   EXPECT_GT(s[2]["gflop_per_layout"].get<double>(), s[0]["gflop_per_layout"].get<double>());
+}
+
+TEST(Bench, EveryPanelFormGetsItsOwnRowsAndPanels) {
+  BenchOptions o;
+  o.network_config =
+      (std::filesystem::path(COFS_SOURCE_DIR) / "configs" / "embedded.yaml").string();
+  o.rooms = {{"bedroom", {2}}};
+  o.modes = {Refresh::kOnce};
+  o.latency_repeats = 1;
+  o.throughput_batch = 0;
+  o.train_batch = 0;
+  o.panels = {"float", "half"};
+  const auto r = run_bench(o, nullptr);
+  ASSERT_EQ(r["sampling"].size(), 2u);
+  EXPECT_EQ(r["sampling"][0]["panels"], "float");
+  EXPECT_EQ(r["sampling"][0]["panels_used"], "float");
+  EXPECT_EQ(r["sampling"][1]["panels"], "half");
+  EXPECT_EQ(r["sampling"][1]["panels_used"], packed_linear_uses_avx2() ? "binary16" : "float");
+  EXPECT_TRUE(packed_half_enabled() || !packed_linear_uses_avx2()) << "bench left half panels off";
+  o.panels = {"fp8"};
+  EXPECT_THROW(run_bench(o, nullptr), InputError);
 }
 
 }  // namespace

@@ -3,11 +3,14 @@
 // (classes exactly, values within 1e-4 — the two paths differ only in float rounding)
 // and the same encoder/decoder pass counts, with layouts of different k in one batch,
 // objects fixed by a condition (layouts that finish early are dropped from the cache),
-// and --max-retries (resampled objects truncate the cache).
+// and --max-retries (resampled objects truncate the cache). And a model whose weights are
+// exact halves (`cofs strip --half`) samples the same bytes on half and on float panels.
 #include <gtest/gtest.h>
+#include <torch/torch.h>
 
 #include <cmath>
 
+#include "model/packed_linear.h"
 #include "sample/sampler.h"
 #include "sample_test_util.h"
 
@@ -144,6 +147,52 @@ TEST(SamplerCache, SingleLayoutAndSameSeedRepeats) {
     cfg.use_cache = false;
     expect_same_layouts(a, sampler.sample({r}, cfg),
                         std::string("batch 1, refresh ") + refresh_name(mode));
+  }
+}
+
+TEST(SamplerCache, HalfWeightsSampleTheSameBytesOnHalfAndFloatPanels) {
+  struct Restore {
+    ~Restore() { set_packed_half(true); }
+  } restore;
+  LoadedModel model = deeper_tiny_model(false);
+  {
+    torch::NoGradGuard no_grad;  // the weights a checkpoint from `cofs strip --half` holds
+    for (auto& p : model.model->parameters()) p.copy_(p.to(torch::kHalf).to(torch::kFloat));
+    for (auto& b : model.model->buffers()) {
+      if (b.is_floating_point()) b.copy_(b.to(torch::kHalf).to(torch::kFloat));
+    }
+  }
+  Sampler sampler(model, torch::kCPU);
+  const auto reqs = mixed_requests(model.meta);
+  for (Refresh mode : {Refresh::kToken, Refresh::kObject, Refresh::kOnce}) {
+    SamplingConfig cfg;
+    cfg.refresh = mode;
+    cfg.seed = 3;
+    cfg.temperature = 0.9;
+    set_packed_half(false);
+    const PackCounts c0 = packed_weight_counts();
+    const auto full = sampler.sample(reqs, cfg);
+    set_packed_half(true);
+    const PackCounts c1 = packed_weight_counts();
+    const auto half = sampler.sample(reqs, cfg);
+    const PackCounts c2 = packed_weight_counts();
+    const std::string what = std::string("refresh ") + refresh_name(mode);
+    if (mode == Refresh::kToken) {  // the first runs pack every layer, in each form
+      EXPECT_GT(c1.full, c0.full) << what;
+      if (packed_linear_uses_avx2()) {
+        EXPECT_GT(c2.half, c1.half) << what << ": no layer got half panels";
+        EXPECT_EQ(c2.full, c1.full) << what << ": a layer kept float panels";
+      }
+    }
+    ASSERT_EQ(full.size(), half.size());
+    for (size_t i = 0; i < full.size(); ++i) {
+      ASSERT_EQ(full[i].objects.size(), half[i].objects.size()) << what << " layout " << i;
+      for (size_t j = 0; j < full[i].objects.size(); ++j) {
+        EXPECT_EQ(full[i].objects[j].label, half[i].objects[j].label) << what;
+        EXPECT_EQ(attr_values(full[i].objects[j]), attr_values(half[i].objects[j]))
+            << what << " layout " << i << " object " << j;
+      }
+    }
   }
 }
 
