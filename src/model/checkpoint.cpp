@@ -131,24 +131,58 @@ ModelMeta ModelMeta::from_json(const std::string& text, const std::string& where
   return m;
 }
 
+namespace {
+
+// Every parameter and buffer of `model` under `prefix` ("model/", "live/"), in binary16
+// when `half`.
+void write_tensors(torch::serialize::OutputArchive& ar, CofsModel& model, const std::string& prefix,
+                   bool half) {
+  auto store = [&](const std::string& name, const torch::Tensor& t, bool is_buffer) {
+    auto cpu = t.detach().to(torch::kCPU);
+    if (half && cpu.is_floating_point()) cpu = cpu.to(torch::kHalf);
+    ar.write(prefix + name, cpu, is_buffer);
+  };
+  for (const auto& p : model->named_parameters()) store(p.key(), p.value(), false);
+  for (const auto& b : model->named_buffers()) store(b.key(), b.value(), true);
+}
+
+// Every parameter and buffer of `model` from `prefix`, checked against its shape. A missing
+// tensor is an InputError naming it (a model tensor by its own name, another set with its
+// prefix), except that with `optional` a file without the first
+// one returns false (it has no such set) and leaves the model as it was.
+bool read_tensors(torch::serialize::InputArchive& ar, CofsModel& model, const std::string& prefix,
+                  const std::string& where, bool optional) {
+  bool first = true;
+  auto restore = [&](const std::string& name, torch::Tensor& dst, bool is_buffer) {
+    torch::Tensor t;
+    const std::string shown = prefix == "model/" ? name : prefix + name;
+    if (!ar.try_read(prefix + name, t, is_buffer)) {
+      if (optional && first) return false;
+      throw InputError(where + ": checkpoint has no tensor '" + shown + "'");
+    }
+    check_tensor(t, dst, shown, where);
+    dst.copy_(t.to(dst.device(), dst.dtype()));
+    first = false;
+    return true;
+  };
+  for (auto& p : model->named_parameters()) {
+    if (!restore(p.key(), p.value(), false)) return false;
+  }
+  for (auto& b : model->named_buffers()) {
+    if (!restore(b.key(), b.value(), true)) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
 void save_checkpoint(const std::filesystem::path& path, CofsModel& model, const ModelMeta& meta,
                      torch::optim::Optimizer* optimizer, bool half, CofsModel* live) {
   torch::NoGradGuard no_grad;
   torch::serialize::OutputArchive ar;
   ar.write("meta", c10::IValue(meta.to_json()));
-  auto store = [&](const std::string& name, const torch::Tensor& t, bool is_buffer) {
-    auto cpu = t.detach().to(torch::kCPU);
-    if (half && cpu.is_floating_point()) cpu = cpu.to(torch::kHalf);
-    ar.write("model/" + name, cpu, is_buffer);
-  };
-  for (const auto& p : model->named_parameters()) store(p.key(), p.value(), false);
-  for (const auto& b : model->named_buffers()) store(b.key(), b.value(), true);
-  if (live != nullptr) {
-    for (const auto& p : (*live)->named_parameters())
-      ar.write("live/" + p.key(), p.value().detach().to(torch::kCPU), false);
-    for (const auto& b : (*live)->named_buffers())
-      ar.write("live/" + b.key(), b.value().detach().to(torch::kCPU), true);
-  }
+  write_tensors(ar, model, "model/", half);
+  if (live != nullptr) write_tensors(ar, *live, "live/", false);
   if (optimizer != nullptr) {
     torch::serialize::OutputArchive opt;
     optimizer->save(opt);
@@ -170,18 +204,7 @@ LoadedModel load_checkpoint(const std::filesystem::path& path, const torch::Devi
   out.meta = read_meta(ar, path.string());
   out.model = CofsModel(out.meta.config);
   torch::NoGradGuard no_grad;
-  auto restore = [&](const std::string& name, torch::Tensor& dst, bool is_buffer) {
-    torch::Tensor t;
-    try {
-      ar.read("model/" + name, t, is_buffer);
-    } catch (const std::exception&) {
-      throw InputError(path.string() + ": checkpoint has no tensor '" + name + "'");
-    }
-    check_tensor(t, dst, name, path.string());
-    dst.copy_(t.to(dst.dtype()));
-  };
-  for (auto& p : out.model->named_parameters()) restore(p.key(), p.value(), false);
-  for (auto& b : out.model->named_buffers()) restore(b.key(), b.value(), true);
+  read_tensors(ar, out.model, "model/", path.string(), false);
   out.model->to(device);
   out.model->eval();
   return out;
@@ -190,23 +213,7 @@ LoadedModel load_checkpoint(const std::filesystem::path& path, const torch::Devi
 bool load_live_weights(const std::filesystem::path& path, CofsModel& model) {
   auto ar = open_archive(path);
   torch::NoGradGuard no_grad;
-  bool any = false;
-  auto restore = [&](const std::string& name, torch::Tensor& dst, bool is_buffer) {
-    torch::Tensor t;
-    if (!ar.try_read("live/" + name, t, is_buffer)) {
-      if (any) throw InputError(path.string() + ": checkpoint has no tensor 'live/" + name + "'");
-      return false;
-    }
-    check_tensor(t, dst, "live/" + name, path.string());
-    dst.copy_(t.to(dst.device(), dst.dtype()));
-    any = true;
-    return true;
-  };
-  for (auto& p : model->named_parameters()) {
-    if (!restore(p.key(), p.value(), false)) return false;
-  }
-  for (auto& b : model->named_buffers()) restore(b.key(), b.value(), true);
-  return true;
+  return read_tensors(ar, model, "live/", path.string(), true);
 }
 
 bool load_optimizer_state(const std::filesystem::path& path, torch::optim::Optimizer& optimizer) {
