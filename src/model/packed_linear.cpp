@@ -131,6 +131,49 @@ __attribute__((target("avx2,fma,f16c"))) void block_avx2(const float* x, int64_t
     }
   }
 }
+
+// One row of x against 4 consecutive full panels (64 output columns): y[c] = bias[c] +
+// sum_k x[k] panel_q[k][c]. With one row, block_avx2<1> has two accumulator chains, so
+// each FMA waits for the one before it (latency bound: about 19 GB/s of half panels); four
+// panels give eight independent chains. Each column still sums k in order: the results
+// equal block_avx2<1>'s bit for bit.
+template <typename T>
+__attribute__((target("avx2,fma,f16c"))) void row_avx2_x4(const float* x, int64_t in,
+                                                          const T* panel, const float* bias,
+                                                          float* y) {
+  const T* p0 = panel;
+  const T* p1 = panel + in * kP;
+  const T* p2 = panel + 2 * in * kP;
+  const T* p3 = panel + 3 * in * kP;
+  __m256 a00 = _mm256_loadu_ps(bias), a01 = _mm256_loadu_ps(bias + 8);
+  __m256 a10 = _mm256_loadu_ps(bias + 16), a11 = _mm256_loadu_ps(bias + 24);
+  __m256 a20 = _mm256_loadu_ps(bias + 32), a21 = _mm256_loadu_ps(bias + 40);
+  __m256 a30 = _mm256_loadu_ps(bias + 48), a31 = _mm256_loadu_ps(bias + 56);
+  for (int64_t k = 0; k < in; ++k) {
+    const __m256 xr = _mm256_broadcast_ss(x + k);
+    __m256 w0, w1;
+    load_row(p0, k, w0, w1);
+    a00 = _mm256_fmadd_ps(xr, w0, a00);
+    a01 = _mm256_fmadd_ps(xr, w1, a01);
+    load_row(p1, k, w0, w1);
+    a10 = _mm256_fmadd_ps(xr, w0, a10);
+    a11 = _mm256_fmadd_ps(xr, w1, a11);
+    load_row(p2, k, w0, w1);
+    a20 = _mm256_fmadd_ps(xr, w0, a20);
+    a21 = _mm256_fmadd_ps(xr, w1, a21);
+    load_row(p3, k, w0, w1);
+    a30 = _mm256_fmadd_ps(xr, w0, a30);
+    a31 = _mm256_fmadd_ps(xr, w1, a31);
+  }
+  _mm256_storeu_ps(y, a00);
+  _mm256_storeu_ps(y + 8, a01);
+  _mm256_storeu_ps(y + 16, a10);
+  _mm256_storeu_ps(y + 24, a11);
+  _mm256_storeu_ps(y + 32, a20);
+  _mm256_storeu_ps(y + 40, a21);
+  _mm256_storeu_ps(y + 48, a30);
+  _mm256_storeu_ps(y + 56, a31);
+}
 #endif
 
 template <typename T>
@@ -141,6 +184,9 @@ struct Kernels {
   BlockFn<float> fn[kRowBlock + 1] = {};
   BlockFn<uint16_t> fn_half[kRowBlock + 1] = {};
   void (*widen)(const uint16_t*, size_t, float*) = nullptr;  // binary16 -> float, n values
+  // One row against 4 full panels (row_avx2_x4); nullptr for the portable loop.
+  void (*row4)(const float*, int64_t, const float*, const float*, float*) = nullptr;
+  void (*row4_half)(const float*, int64_t, const uint16_t*, const float*, float*) = nullptr;
   bool avx2 = false;
 };
 
@@ -193,6 +239,8 @@ Kernels make_kernels(bool portable) {
       fill_avx2<float>(k.fn);
       fill_avx2<uint16_t>(k.fn_half);
       k.widen = widen_f16c;
+      k.row4 = row_avx2_x4<float>;
+      k.row4_half = row_avx2_x4<uint16_t>;
       return k;
     }
   }
@@ -311,7 +359,19 @@ void panels_range(const Kernels& kern, const float* x, int64_t ldx, int64_t m,
     kern.widen(pw.panels_half.data() + p * pw.in * kP, widened.size(), widened.data());
     return widened.data();
   };
-  for (int64_t p = p0; p < p1; ++p) {
+  int64_t p = p0;
+  if (m == 1 && kern.row4 != nullptr) {  // four full panels at a time
+    const int64_t full_end = std::min(p1, w.out / kP);
+    for (; p + 4 <= full_end; p += 4) {
+      if (w.half()) {
+        kern.row4_half(x, w.in, w.panels_half.data() + p * w.in * kP, w.bias.data() + p * kP,
+                       y + p * kP);
+      } else {
+        kern.row4(x, w.in, w.panels.data() + p * w.in * kP, w.bias.data() + p * kP, y + p * kP);
+      }
+    }
+  }
+  for (; p < p1; ++p) {
     const float* bias = w.bias.data() + p * kP;
     const int64_t cols = std::min(kP, w.out - p * kP);
     const float* panel = half ? nullptr : panel_of(w, p);

@@ -44,7 +44,7 @@ std::vector<float> random_values(size_t n, std::mt19937& rng) {
 TEST(PackedLinear, MatchesADoubleLoopForEveryRowCountAndWidth) {
   std::mt19937 rng(7);
   for (bool portable : {false, true}) {
-    for (int64_t out : {1, 16, 37, 768}) {
+    for (int64_t out : {1, 16, 37, 100, 768}) {
       for (int64_t in : {1, 5, 256}) {
         for (int64_t m : {1, 2, 3, 4, 5, 6, 7, 13, 65}) {
           const auto x = random_values(static_cast<size_t>(m * in), rng);
@@ -126,6 +126,32 @@ TEST(PackedLinear, HalfPanelsGiveBitIdenticalProductsInHalfTheBytes) {
               << "m " << m << ", out " << out << ", in " << in << ", portable " << portable;
         }
       }
+    }
+  }
+}
+
+// One row runs four panels at a time (more FMA chains in flight); each column still sums
+// in order, so the row equals the same row inside a block of two, bit for bit, on float
+// and on half panels.
+TEST(PackedLinear, OneRowEqualsTheSameRowInABlockBitForBit) {
+  HalfSetting restore;
+  std::mt19937 rng(13);
+  for (bool half : {false, true}) {
+    set_packed_half(half);
+    for (int64_t out : {64, 100, 768}) {
+      const int64_t in = 256;
+      const auto w = rounded_to_half(random_values(static_cast<size_t>(out * in), rng));
+      const auto b = random_values(static_cast<size_t>(out), rng);
+      PackedWeight pw;
+      pw.pack(w.data(), b.data(), out, in);
+      const auto x = random_values(static_cast<size_t>(in), rng);
+      std::vector<float> x2(x);
+      x2.insert(x2.end(), x.begin(), x.end());
+      std::vector<float> y1(static_cast<size_t>(out)), y2(static_cast<size_t>(2 * out));
+      packed_linear(x.data(), 1, pw, y1.data());
+      packed_linear(x2.data(), 2, pw, y2.data());
+      EXPECT_EQ(std::memcmp(y1.data(), y2.data(), y1.size() * sizeof(float)), 0)
+          << "out " << out << ", half panels " << pw.half();
     }
   }
 }
