@@ -43,6 +43,16 @@ Json mean_std_json(const std::vector<double>& v, double scale = 1.0) {
 }
 
 Json physical_json(const PhysicalStats& s, const PhysicalOptions& o) {
+  Json by_class = Json::object();
+  for (const auto& [label, c] : s.by_class) {
+    by_class[label] = {{"objects", c.objects},
+                       {"colliding", c.colliding},
+                       {"outside", c.outside},
+                       {"wall", c.wall},
+                       {"facing", c.facing}};
+  }
+  Json pairs = Json::object();
+  for (const auto& [names, n] : s.colliding_pairs_by_classes) pairs[names] = n;
   return Json{{"scenes", s.scenes},
               {"objects", s.objects},
               {"floor_objects", s.floor_objects},
@@ -59,7 +69,9 @@ Json physical_json(const PhysicalStats& s, const PhysicalOptions& o) {
               {"outside_object_rate", s.outside_object_rate()},
               {"wall_objects", s.wall_objects},
               {"wall_objects_facing", s.wall_objects_facing},
-              {"orientation_rate", s.orientation_rate()}};
+              {"orientation_rate", s.orientation_rate()},
+              {"by_class", by_class},
+              {"colliding_class_pairs", pairs}};
 }
 
 // Copy test, yaw and floor dependence and the fixed key piece (behaviour.h) on the

@@ -348,27 +348,41 @@ PhysicalStats physical_stats(const std::vector<Layout>& layouts, const PhysicalO
     }
     bool scene_collides = false, scene_outside = false;
     for (size_t i = 0; i < n; ++i) {
+      const std::string& label = l.objects[i].label;
+      ClassPlausibility& c = s.by_class[label];
       s.objects += 1;
+      c.objects += 1;
       if (floor_obj[i]) s.floor_objects += 1;
       if (!l.floor.empty() && outside_distance(l.objects[i], l.floor) > opts.outside_margin) {
         s.outside_objects += 1;
+        c.outside += 1;
         scene_outside = true;
       }
-      if (is_wall_standing(l.objects[i].label)) {
+      if (is_wall_standing(label)) {
         s.wall_objects += 1;
-        if (back_faces_nearest_wall(l.objects[i], l.floor)) s.wall_objects_facing += 1;
+        c.wall += 1;
+        if (back_faces_nearest_wall(l.objects[i], l.floor)) {
+          s.wall_objects_facing += 1;
+          c.facing += 1;
+        }
       }
       if (!floor_obj[i]) continue;
       for (size_t j = i + 1; j < n; ++j) {
         if (!floor_obj[j]) continue;
         if (overlap_area(fp[i], fp[j]) > opts.collision_area) {
           s.colliding_pairs += 1;
+          const std::string& other = l.objects[j].label;
+          s.colliding_pairs_by_classes[std::min(label, other) + " / " + std::max(label, other)] +=
+              1;
           colliding[i] = colliding[j] = true;
           scene_collides = true;
         }
       }
     }
-    for (size_t i = 0; i < n; ++i) s.colliding_objects += colliding[i] ? 1 : 0;
+    for (size_t i = 0; i < n; ++i) {
+      s.colliding_objects += colliding[i] ? 1 : 0;
+      s.by_class[l.objects[i].label].colliding += colliding[i] ? 1 : 0;
+    }
     s.colliding_scenes += scene_collides ? 1 : 0;
     s.outside_scenes += scene_outside ? 1 : 0;
   }

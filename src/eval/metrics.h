@@ -11,6 +11,7 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -88,6 +89,15 @@ inline double share(int64_t part, int64_t whole, double empty = 0.0) {
   return whole > 0 ? static_cast<double>(part) / static_cast<double>(whole) : empty;
 }
 
+// One class's share of the physical plausibility numbers (PhysicalStats::by_class).
+struct ClassPlausibility {
+  int64_t objects = 0;
+  int64_t colliding = 0;  // floor objects of the class in at least one colliding pair
+  int64_t outside = 0;    // objects of the class outside the floor plan
+  int64_t wall = 0;       // wall-standing objects of the class
+  int64_t facing = 0;     // ... with their back to the nearest wall
+};
+
 struct PhysicalStats {
   int64_t scenes = 0;
   int64_t floor_objects = 0;      // objects that are not ceiling objects
@@ -99,6 +109,10 @@ struct PhysicalStats {
   int64_t outside_objects = 0;      // objects (ceiling objects too) outside the floor plan
   int64_t wall_objects = 0;         // is_wall_standing() objects
   int64_t wall_objects_facing = 0;  // ... of them with their back to the nearest wall
+  // The same counts by class label, and the colliding pairs by their two labels ("a / b",
+  // the names in alphabetical order): which furniture the failures come from.
+  std::map<std::string, ClassPlausibility> by_class;
+  std::map<std::string, int64_t> colliding_pairs_by_classes;
   double collision_scene_rate() const;
   double collision_object_rate() const;
   double outside_scene_rate() const;

@@ -317,6 +317,49 @@ std::string str(const Json& j, const char* key) {
   return j[key].dump();
 }
 
+// Plausibility by class, one table per system: which furniture the collisions, the objects
+// out of the floor and the wrongly turned wall objects come from, and the class pairs that
+// collide most ("" for reports written before these counts existed).
+std::string by_class_section(const Json& gt, const Json& sys) {
+  std::ostringstream md;
+  auto count = [](const Json& c, const char* key) { return c.value(key, int64_t{0}); };
+  auto part = [](int64_t n, int64_t of) {
+    if (of == 0) return std::string("-");
+    return std::to_string(n) + " (" + fmt(100.0 * static_cast<double>(n) / of, 0) + "%)";
+  };
+  for (const auto& s : sys) {
+    if (!s.contains("physical") || !s["physical"].contains("by_class")) continue;
+    const Json& by = s["physical"]["by_class"];
+    const Json gt_by =
+        gt.contains("physical") ? gt["physical"].value("by_class", Json::object()) : Json::object();
+    md << "\n## Plausibility by class: " << s["name"].get<std::string>() << "\n\n"
+       << "| class | objects (ground truth) | objects | in a collision | out of the floor | "
+          "back to the nearest wall (wall objects) |\n|---|---|---|---|---|---|\n";
+    std::vector<std::pair<int64_t, std::string>> order;
+    for (const auto& [label, c] : by.items()) order.emplace_back(-count(c, "objects"), label);
+    std::sort(order.begin(), order.end());
+    for (const auto& [neg, label] : order) {
+      const Json& c = by[label];
+      const int64_t n = -neg;
+      md << "| " << label << " | "
+         << (gt_by.contains(label) ? std::to_string(count(gt_by[label], "objects")) : "0") << " | "
+         << n << " | " << part(count(c, "colliding"), n) << " | " << part(count(c, "outside"), n)
+         << " | " << part(count(c, "facing"), count(c, "wall")) << " |\n";
+    }
+    const Json pairs = s["physical"].value("colliding_class_pairs", Json::object());
+    if (!pairs.empty()) {
+      std::vector<std::pair<int64_t, std::string>> top;
+      for (const auto& [names, n] : pairs.items()) top.emplace_back(-n.get<int64_t>(), names);
+      std::sort(top.begin(), top.end());
+      md << "\nColliding pairs, most frequent first:";
+      for (size_t i = 0; i < std::min<size_t>(top.size(), 10); ++i)
+        md << (i == 0 ? " " : ", ") << top[i].second << " " << -top[i].first;
+      md << " (" << s["physical"].value("colliding_pairs", int64_t{0}) << " in all).\n";
+    }
+  }
+  return md.str();
+}
+
 }  // namespace
 
 std::string format_report_markdown(const Json& r) {
@@ -554,6 +597,7 @@ std::string format_report_markdown(const Json& r) {
     for (const auto& s : sys) md << " " << cnt(s["rules"]) << " |";
     md << "\n";
   }
+  md << by_class_section(gt, sys);
   md << "\n## Models\n\n";
   for (const auto& s : sys) {
     md << "- " << s["name"].get<std::string>() << ": `" << s["model"].get<std::string>()

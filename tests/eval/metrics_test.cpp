@@ -169,6 +169,26 @@ TEST(Physical, CollisionAndOutOfBoundaryRatesOnConstructedLayouts) {
   EXPECT_DOUBLE_EQ(s.collision_object_rate(), 2.0 / 7.0);
   EXPECT_DOUBLE_EQ(s.outside_scene_rate(), 1.0);
   EXPECT_DOUBLE_EQ(s.outside_object_rate(), 2.0 / 9.0);
+  // The same counts by class, and the colliding pair by its two labels.
+  ASSERT_EQ(s.by_class.size(), 8u);
+  EXPECT_EQ(s.by_class.at("double_bed").objects, 2);
+  EXPECT_EQ(s.by_class.at("double_bed").colliding, 1);
+  EXPECT_EQ(s.by_class.at("nightstand").colliding, 1);
+  EXPECT_EQ(s.by_class.at("stool").colliding, 0);
+  EXPECT_EQ(s.by_class.at("wardrobe").outside, 1);
+  EXPECT_EQ(s.by_class.at("ceiling_lamp").outside, 1);
+  EXPECT_EQ(s.by_class.at("chair").outside, 0);
+  ASSERT_EQ(s.colliding_pairs_by_classes.size(), 1u);
+  EXPECT_EQ(s.colliding_pairs_by_classes.at("double_bed / nightstand"), 1);
+  int64_t objects = 0, colliding = 0, outside = 0;
+  for (const auto& [label, c] : s.by_class) {
+    objects += c.objects;
+    colliding += c.colliding;
+    outside += c.outside;
+  }
+  EXPECT_EQ(objects, s.objects);
+  EXPECT_EQ(colliding, s.colliding_objects);
+  EXPECT_EQ(outside, s.outside_objects);
 
   // Thresholds are options: a stricter collision area catches the stool and table, a
   // tighter margin the chair.
@@ -196,6 +216,9 @@ TEST(Physical, OrientationOfWallObjects) {
   EXPECT_EQ(s.wall_objects, 2);
   EXPECT_EQ(s.wall_objects_facing, 1);
   EXPECT_DOUBLE_EQ(s.orientation_rate(), 0.5);
+  EXPECT_EQ(s.by_class.at("wardrobe").wall, 2);
+  EXPECT_EQ(s.by_class.at("wardrobe").facing, 1);
+  EXPECT_EQ(s.by_class.at("nightstand").wall, 0);
   EXPECT_NEAR(implausibility(s), (0.0 + 0.0 + 0.5) / 3.0, 1e-12);
   // The synthetic generator's rooms: every wall object faces away from its nearest wall.
   const PhysicalStats gt = physical_stats(synth_rooms(room_type("bedroom"), 5, 50));

@@ -101,6 +101,17 @@ TEST(Pipeline, EndToEndWithCustomFeaturesAndTwoRefreshModes) {
     EXPECT_EQ(sys["rules"]["layouts"].get<int>(), n);
     // The ground-truth object count is kept.
     EXPECT_EQ(sys["objects"], j["ground_truth"]["objects"]);
+    // The plausibility by class adds up to the totals.
+    int64_t objects = 0, colliding = 0, pairs = 0;
+    for (const auto& [label, c] : sys["physical"]["by_class"].items()) {
+      objects += c["objects"].get<int64_t>();
+      colliding += c["colliding"].get<int64_t>();
+    }
+    for (const auto& [names, count] : sys["physical"]["colliding_class_pairs"].items())
+      pairs += count.get<int64_t>();
+    EXPECT_EQ(objects, sys["physical"]["objects"].get<int64_t>());
+    EXPECT_EQ(colliding, sys["physical"]["colliding_objects"].get<int64_t>());
+    EXPECT_EQ(pairs, sys["physical"]["colliding_pairs"].get<int64_t>());
   }
   // The CAS sanity check ran once, with the CAS options (1 epoch: whatever it gives).
   ASSERT_TRUE(j["cas_sanity"].is_object());
@@ -117,6 +128,8 @@ TEST(Pipeline, EndToEndWithCustomFeaturesAndTwoRefreshModes) {
   EXPECT_NE(md.find("trained from scratch"), std::string::npos);
   EXPECT_NE(md.find("tiny.pt / once"), std::string::npos);
   EXPECT_NE(md.find("CAS sanity"), std::string::npos);
+  EXPECT_NE(md.find("## Plausibility by class: tiny.pt / token"), std::string::npos);
+  EXPECT_NE(md.find("## Plausibility by class: tiny.pt / once"), std::string::npos);
 
   // The folder exists now: without overwrite it is an error, with it a replacement.
   EXPECT_THROW(run_evaluation(o), InputError);
