@@ -32,10 +32,10 @@ float half_to_float(uint16_t h) {
   return f;
 }
 
-inline float widen(float w) {
+inline float to_float(float w) {
   return w;
 }
-inline float widen(uint16_t w) {
+inline float to_float(uint16_t w) {
   return half_to_float(w);
 }
 
@@ -49,7 +49,7 @@ void block_portable(const float* x, int64_t ldx, int64_t in, const T* panel, con
   float w[kP];
   for (int r = 0; r < R; ++r) std::memcpy(acc[r], bias, sizeof(float) * kP);
   for (int64_t k = 0; k < in; ++k) {
-    for (int64_t c = 0; c < kP; ++c) w[c] = widen(panel[k * kP + c]);
+    for (int64_t c = 0; c < kP; ++c) w[c] = to_float(panel[k * kP + c]);
     for (int r = 0; r < R; ++r) {
       const float xr = x[r * ldx + k];
       for (int64_t c = 0; c < kP; ++c) acc[r][c] += xr * w[c];
@@ -75,8 +75,9 @@ __attribute__((target("avx2,fma,f16c"))) inline void load_row(const uint16_t* pa
 }
 
 // Accumulators are named variables, not arrays: GCC keeps an array of __m256 in memory
-// and stores it back on every iteration (half the FMA rate). The float instantiation runs
-// where the CPU has AVX2 and FMA only; the half one also needs F16C.
+// and stores it back on every iteration (half the FMA rate). Both instantiations are
+// compiled for AVX2 + FMA + F16C, and make_kernels picks them only where the CPU has all
+// three.
 template <int R, typename T>
 __attribute__((target("avx2,fma,f16c"))) void block_avx2(const float* x, int64_t ldx, int64_t in,
                                                          const T* panel, const float* bias,
@@ -134,9 +135,10 @@ __attribute__((target("avx2,fma,f16c"))) void block_avx2(const float* x, int64_t
 
 // One row of x against 4 consecutive full panels (64 output columns): y[c] = bias[c] +
 // sum_k x[k] panel_q[k][c]. With one row, block_avx2<1> has two accumulator chains, so
-// each FMA waits for the one before it (latency bound: about 19 GB/s of half panels); four
-// panels give eight independent chains. Each column still sums k in order: the results
-// equal block_avx2<1>'s bit for bit.
+// each FMA waits for the one before it; four panels give eight independent chains (float
+// panels, `once` at batch 1: 57.6 / 59.1 ms against the old kernel's 62.7 / 90.2 ms in the
+// runs around them; half panels stay near 20 GB/s, bound by the widening). Each column
+// still sums k in order: the results equal block_avx2<1>'s bit for bit.
 template <typename T>
 __attribute__((target("avx2,fma,f16c"))) void row_avx2_x4(const float* x, int64_t in,
                                                           const T* panel, const float* bias,
