@@ -148,8 +148,8 @@ void write_tensors(torch::serialize::OutputArchive& ar, CofsModel& model, const 
 
 // Every parameter and buffer of `model` from `prefix`, checked against its shape. A missing
 // tensor is an InputError naming it (a model tensor by its own name, another set with its
-// prefix), except that with `optional` a file without the first
-// one returns false (it has no such set) and leaves the model as it was.
+// prefix), except that with `optional` a file without the first one returns false (it has
+// no such set) and leaves the model as it was.
 bool read_tensors(torch::serialize::InputArchive& ar, CofsModel& model, const std::string& prefix,
                   const std::string& where, bool optional) {
   bool first = true;

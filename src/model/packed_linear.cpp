@@ -353,12 +353,12 @@ void panels_range(const Kernels& kern, const float* x, int64_t ldx, int64_t m,
   // Half panels: widened in registers for one row block (a decoding step, bound by reading
   // the weights), widened once into a float panel for more (bound by the FMAs: widening
   // again for every block of 6 rows cost 40% at 64 rows).
-  const bool half = w.half() && m <= kRowBlock;
+  const bool widen_in_registers = w.half() && m <= kRowBlock;
   thread_local std::vector<float> widened;
-  auto panel_of = [&](const PackedWeight& pw, int64_t p) -> const float* {
-    if (!pw.half()) return pw.panels.data() + p * pw.in * kP;
-    widened.resize(static_cast<size_t>(pw.in * kP));
-    kern.widen(pw.panels_half.data() + p * pw.in * kP, widened.size(), widened.data());
+  auto float_panel = [&](int64_t p) -> const float* {  // panel p in float
+    if (!w.half()) return w.panels.data() + p * w.in * kP;
+    widened.resize(static_cast<size_t>(w.in * kP));
+    kern.widen(w.panels_half.data() + p * w.in * kP, widened.size(), widened.data());
     return widened.data();
   };
   int64_t p = p0;
@@ -376,11 +376,11 @@ void panels_range(const Kernels& kern, const float* x, int64_t ldx, int64_t m,
   for (; p < p1; ++p) {
     const float* bias = w.bias.data() + p * kP;
     const int64_t cols = std::min(kP, w.out - p * kP);
-    const float* panel = half ? nullptr : panel_of(w, p);
+    const float* panel = widen_in_registers ? nullptr : float_panel(p);
     for (int64_t r = 0; r < m; r += kRowBlock) {
       const int64_t rows = std::min<int64_t>(kRowBlock, m - r);
       float* yr = y + r * ldy + p * kP;
-      if (half) {
+      if (widen_in_registers) {
         kern.fn_half[rows](x + r * ldx, ldx, w.in, w.panels_half.data() + p * w.in * kP, bias, yr,
                            ldy, cols);
       } else {
