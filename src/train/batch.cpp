@@ -74,6 +74,22 @@ double draw_rotation(const std::string& mode, std::mt19937_64& rng) {
   return std::uniform_real_distribution<double>(0.0, 2.0 * M_PI)(rng);
 }
 
+std::vector<int> draw_object_order(const Layout& room, double size_order_share,
+                                   std::mt19937_64& rng) {
+  std::vector<int> order(room.objects.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::shuffle(order.begin(), order.end(), rng);
+  if (size_order_share > 0 &&
+      std::uniform_real_distribution<double>(0.0, 1.0)(rng) < size_order_share) {
+    auto area = [&](int i) {
+      const Vec3& h = room.objects[static_cast<size_t>(i)].half_size;
+      return static_cast<double>(h.x) * static_cast<double>(h.z);
+    };
+    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return area(a) > area(b); });
+  }
+  return order;
+}
+
 std::vector<RoomTokens> encode_for_scoring(const Tokenizer& tok, const std::vector<Layout>& rooms,
                                            const std::string& augment_rotation, uint64_t seed) {
   std::vector<RoomTokens> out;
@@ -81,10 +97,7 @@ std::vector<RoomTokens> encode_for_scoring(const Tokenizer& tok, const std::vect
   for (size_t i = 0; i < rooms.size(); ++i) {
     std::mt19937_64 rng(seed_mix(seed, 0x5c0e, i));
     const double angle = draw_rotation(augment_rotation, rng);
-    std::vector<int> order(rooms[i].objects.size());
-    std::iota(order.begin(), order.end(), 0);
-    std::shuffle(order.begin(), order.end(), rng);
-    out.push_back(tok.encode(rooms[i], angle, order));
+    out.push_back(tok.encode(rooms[i], angle, draw_object_order(rooms[i], 0.0, rng)));
   }
   return out;
 }

@@ -44,6 +44,12 @@ void dequantize(RoomTokens& room, double bins, double angle_bins, std::mt19937_6
 // seed_mix(seed, 0x5c0e, room index), so every validation scores the same sequences.
 std::vector<RoomTokens> encode_for_scoring(const Tokenizer& tok, const std::vector<Layout>& rooms,
                                            const std::string& augment_rotation, uint64_t seed);
+// The object order of one training sequence: a random permutation (the paper); with
+// probability size_order_share (0 = never, and then no extra number is drawn, so the
+// stream of a run without it is unchanged) the objects sorted by floor footprint
+// (half_size x * z), largest first, ties in the random order.
+std::vector<int> draw_object_order(const Layout& room, double size_order_share,
+                                   std::mt19937_64& rng);
 // A rotation in radians for the augmentation mode (any: U(0, 2 pi); quarter: k pi / 2).
 double draw_rotation(const std::string& augment_rotation, std::mt19937_64& rng);
 

@@ -81,6 +81,7 @@ const std::map<std::string, Key>& keys() {
       {"data.augment_rotation", str(&TrainConfig::augment_rotation)},
       {"data.max_objects", num(&TrainConfig::max_objects)},
       {"data.dequantize_bins", num(&TrainConfig::dequantize_bins)},
+      {"data.size_order_share", num(&TrainConfig::size_order_share)},
       {"data.dequantize_angle_bins", num(&TrainConfig::dequantize_angle_bins)},
       {"data.dequantize_angle_bins_final", num(&TrainConfig::dequantize_angle_bins_final)},
       {"data.dequantize_anneal_start", num(&TrainConfig::dequantize_anneal_start)},
@@ -161,6 +162,8 @@ void TrainConfig::validate() const {
   require(max_steps >= 0, "training.max_steps must be >= 0");
   require(mask_min >= 0 && mask_max <= 1 && mask_min <= mask_max,
           "training.mask_min/mask_max must satisfy 0 <= min <= max <= 1");
+  require(std::isfinite(size_order_share) && size_order_share >= 0 && size_order_share <= 1,
+          "data.size_order_share must be in [0, 1], got " + std::to_string(size_order_share));
   require(std::isfinite(mask_prefix_share) && mask_prefix_share >= 0 && mask_prefix_share <= 1,
           "training.mask_prefix_share must be in [0, 1], got " + std::to_string(mask_prefix_share));
   require(std::isfinite(ema_decay) && ema_decay >= 0 && ema_decay < 1,

@@ -4,7 +4,7 @@
 //   data:       dataset, train_splits, val_splits, augment_rotation (any|quarter|none),
 //               dequantize_bins, dequantize_angle_bins, dequantize_angle_bins_final,
 //               dequantize_anneal_start, dequantize_anneal_steps, max_objects (0 = the room type's
-//               limit)
+//               limit), size_order_share
 //   network:    every ModelConfig field (n_classes / max_objects come from the data)
 //   training:   batch_size, lr, weight_decay, warmup_steps, lr_schedule, lr_final_ratio, grad_clip,
 //   epochs, max_steps,
@@ -48,6 +48,13 @@ struct TrainConfig {
   int64_t dequantize_anneal_steps = 0;
   // The yaw noise in bins at a training step (counted from this run's step 0).
   double dequantize_angle_bins_at(int64_t step) const;
+  // Share of training sequences whose objects come largest floor footprint first (ties in
+  // random order) instead of in a random permutation. Beyond the paper (0 = the paper,
+  // every order random): the paper notes that a consistent order makes generation easier,
+  // and the raw sampler then tends to draw the bed (sofa, table) before the objects that
+  // stand beside it. The other sequences keep random orders, so any object can still come
+  // first in a condition (draw_object_order in batch.h).
+  double size_order_share = 0.0;
   // network
   ModelConfig network;
   // training (the paper's values)

@@ -415,10 +415,7 @@ Trainer::StepBatch Trainer::batch_for_step(int64_t step) {
     std::mt19937_64 rng(seed_mix(cfg_.seed, static_cast<uint64_t>(step), static_cast<uint64_t>(i)));
     const Layout& room = train_rooms_[static_cast<size_t>(rooms[i])];
     const double angle = draw_rotation(cfg_.augment_rotation, rng);
-    std::vector<int> order(room.objects.size());
-    std::iota(order.begin(), order.end(), 0);
-    std::shuffle(order.begin(), order.end(), rng);
-    tokens.push_back(tok.encode(room, angle, order));
+    tokens.push_back(tok.encode(room, angle, draw_object_order(room, cfg_.size_order_share, rng)));
     dequantize(tokens.back(), cfg_.dequantize_bins, angle_bins, rng);
   }
   std::vector<const RoomTokens*> ptrs;

@@ -2,7 +2,9 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <algorithm>
 #include <cmath>
+#include <numeric>
 #include <random>
 
 #include "train/batch.h"
@@ -114,6 +116,52 @@ TEST(Batch, DequantizeMovesValuesByAtMostTheGivenBins) {
   RoomTokens u = before;
   dequantize(u, 0.0, 0.0, rng);  // 0: the paper, untouched
   EXPECT_EQ(u.val, before.val);
+}
+
+// Object orders: share 0 is the paper's random permutation (and draws exactly what a
+// plain shuffle draws); share 1 always puts the largest footprint first; 0.5 about half.
+TEST(Batch, SizeOrderShareSortsThatShareOfSequencesLargestFirst) {
+  Layout l;
+  const float halves[5][2] = {
+      {0.2f, 0.2f}, {1.0f, 1.1f}, {0.3f, 0.25f}, {0.6f, 0.3f}, {0.2f, 0.2f}};
+  for (const auto& h : halves) {
+    Object o;
+    o.label = "x";
+    o.half_size = {h[0], 0.4f, h[1]};
+    l.objects.push_back(o);
+  }
+  auto sorted = [&](const std::vector<int>& order) {
+    for (size_t i = 1; i < order.size(); ++i) {
+      const auto& a = l.objects[static_cast<size_t>(order[i - 1])].half_size;
+      const auto& b = l.objects[static_cast<size_t>(order[i])].half_size;
+      if (a.x * a.z < b.x * b.z) return false;
+    }
+    return true;
+  };
+  std::mt19937_64 r0(9), ref(9);
+  std::vector<int> plain(5);
+  std::iota(plain.begin(), plain.end(), 0);
+  std::shuffle(plain.begin(), plain.end(), ref);
+  EXPECT_EQ(draw_object_order(l, 0.0, r0), plain);
+  EXPECT_EQ(r0(), ref());  // no extra draw: runs without the option keep their stream
+
+  std::mt19937_64 rng(4);
+  int n_sorted = 0, first_is_small_a = 0, first_is_small_b = 0;
+  for (int i = 0; i < 400; ++i) {
+    const auto order = draw_object_order(l, 1.0, rng);
+    ASSERT_TRUE(sorted(order));
+    EXPECT_EQ(order[0], 1);
+    EXPECT_EQ(order[1], 3);
+    // The two equal footprints (objects 0 and 4) keep a random order between them.
+    (order[3] == 0 ? first_is_small_a : first_is_small_b) += 1;
+    n_sorted += sorted(draw_object_order(l, 0.5, rng)) ? 1 : 0;
+  }
+  EXPECT_GT(first_is_small_a, 120);
+  EXPECT_GT(first_is_small_b, 120);
+  // Share 0.5: 200 sorted by the option, plus random orders that happen to be sorted
+  // (2 of the 120 permutations: about 3 more).
+  EXPECT_GT(n_sorted, 160);
+  EXPECT_LT(n_sorted, 245);
 }
 
 }  // namespace
