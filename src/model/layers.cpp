@@ -457,8 +457,7 @@ void attend_rows(const float* q, int64_t ldq, const torch::Tensor& k, const torc
       const float* vh = vp + bi * v.stride(0) + h * v.stride(1);
       float top = -std::numeric_limits<float>::infinity();
       for (int64_t j = 0; j < t; ++j) {
-        float dot = 0;
-        for (int64_t i = 0; i < dh; ++i) dot += qh[i] * kh[j * dh + i];
+        const float dot = dot_product(qh, kh + j * dh, dh);
         p[static_cast<size_t>(j)] = dot * scale + (mask ? mask[bi * t + j] : 0.0f);
         top = std::max(top, p[static_cast<size_t>(j)]);
       }

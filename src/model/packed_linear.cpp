@@ -228,6 +228,43 @@ void fill_avx2(BlockFn<T>* fn) {
 }
 #endif
 
+// dot_product's lanes: 16 partial sums, lane l over the indices i = l (mod 16) below the
+// last multiple of 16, then the tail in order, then the lanes pairwise.
+constexpr int64_t kDotLanes = 16;
+
+float sum_lanes(float* lane) {
+  for (int64_t w = kDotLanes / 2; w >= 1; w /= 2)
+    for (int64_t l = 0; l < w; ++l) lane[l] += lane[l + w];
+  return lane[0];
+}
+
+float dot_portable(const float* a, const float* b, int64_t n) {
+  float lane[kDotLanes] = {};
+  int64_t i = 0;
+  for (; i + kDotLanes <= n; i += kDotLanes)
+    for (int64_t l = 0; l < kDotLanes; ++l) lane[l] += a[i + l] * b[i + l];
+  float tail = 0;
+  for (; i < n; ++i) tail += a[i] * b[i];
+  return sum_lanes(lane) + tail;
+}
+
+#ifdef COFS_PACKED_AVX2
+__attribute__((target("avx2,fma"))) float dot_avx2(const float* a, const float* b, int64_t n) {
+  __m256 s0 = _mm256_setzero_ps(), s1 = _mm256_setzero_ps();
+  int64_t i = 0;
+  for (; i + kDotLanes <= n; i += kDotLanes) {
+    s0 = _mm256_fmadd_ps(_mm256_loadu_ps(a + i), _mm256_loadu_ps(b + i), s0);
+    s1 = _mm256_fmadd_ps(_mm256_loadu_ps(a + i + 8), _mm256_loadu_ps(b + i + 8), s1);
+  }
+  alignas(32) float lane[kDotLanes];
+  _mm256_store_ps(lane, s0);
+  _mm256_store_ps(lane + 8, s1);
+  float tail = 0;
+  for (; i < n; ++i) tail += a[i] * b[i];
+  return sum_lanes(lane) + tail;
+}
+#endif
+
 Kernels make_kernels(bool portable) {
   Kernels k;
 #ifdef COFS_PACKED_AVX2
@@ -287,6 +324,14 @@ __attribute__((target("avx2,fma,f16c"))) bool to_half_exact(const float* src, si
 #endif
 
 }  // namespace
+
+float dot_product(const float* a, const float* b, int64_t n, bool portable) {
+#ifdef COFS_PACKED_AVX2
+  if (!portable && kernels(false).avx2) return dot_avx2(a, b, n);
+#endif
+  (void)portable;
+  return dot_portable(a, b, n);
+}
 
 bool packed_half_enabled() {
   return half_enabled().load() && kernels(false).avx2;

@@ -64,6 +64,12 @@ void packed_linear_serial(const float* x, int64_t ldx, int64_t m, const PackedWe
 // Whether the AVX2 + FMA kernel runs on this CPU (else the portable loop).
 bool packed_linear_uses_avx2();
 
+// sum_i a[i] b[i] in 16 float lanes (AVX2 + FMA where packed_linear_uses_avx2(), else a
+// portable loop with the same lanes, each a multiply then an add), the lanes summed
+// pairwise at the end: the one-row attention's q . k (layers.cpp), whose single-chain
+// scalar loop was 5% of a `--refresh once` profile. `portable` forces the loop (tests).
+float dot_product(const float* a, const float* b, int64_t n, bool portable = false);
+
 // Whether PackedWeight::pack may keep half panels: true by default where the CPU has F16C
 // (and the AVX2 kernel runs); set_packed_half(false) keeps every panel in float (the
 // bench's baseline, tests). Weights packed before a change keep their form.

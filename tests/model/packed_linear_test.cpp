@@ -81,6 +81,27 @@ struct HalfSetting {
   ~HalfSetting() { set_packed_half(true); }
 };
 
+// dot_product: both kernels within float rounding of a double loop for lengths around
+// the 16 lanes (0, tails, several blocks), and equal to a scalar product at length 1.
+TEST(PackedLinear, DotProductMatchesADoubleLoopOnBothKernels) {
+  std::mt19937 rng(11);
+  for (int64_t n : {0, 1, 7, 15, 16, 17, 31, 32, 33, 64, 100}) {
+    const auto a = random_values(static_cast<size_t>(n), rng);
+    const auto b = random_values(static_cast<size_t>(n), rng);
+    double ref = 0, mag = 0;
+    for (int64_t i = 0; i < n; ++i) {
+      ref += static_cast<double>(a[static_cast<size_t>(i)]) * b[static_cast<size_t>(i)];
+      mag += std::abs(static_cast<double>(a[static_cast<size_t>(i)]) * b[static_cast<size_t>(i)]);
+    }
+    for (bool portable : {false, true}) {
+      const float got = dot_product(a.data(), b.data(), n, portable);
+      EXPECT_NEAR(got, ref, 1e-6 * mag + 1e-7) << "n " << n << " portable " << portable;
+    }
+  }
+  const float x = 0.3f, y = -1.7f;
+  EXPECT_EQ(dot_product(&x, &y, 1), x * y);
+}
+
 TEST(PackedLinear, HalfPanelsGiveBitIdenticalProductsInHalfTheBytes) {
   HalfSetting restore;
   std::mt19937 rng(11);
