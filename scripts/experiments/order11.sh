@@ -5,7 +5,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 exec nice -n 10 "${COFS:-build/cofs}" --threads "${THREADS:-1}" train --config configs/embedded.yaml --data data/bedroom \
-  --out runs/bedroom-s11-order --max-steps 3000 --init-from models/bedroom.pt \
+  --out runs/bedroom-s11-order --max-steps 2000 --init-from models/bedroom.pt \
   --set network.d_model=192 --set network.value_encoding_dims=192 --set network.d_ff=768 \
   --set network.n_heads=6 --set network.n_encoder_layers=3 --set network.n_decoder_layers=4 \
   --set training.lr_schedule=cosine --set training.lr=1.0e-4 --set training.warmup_steps=200 \
