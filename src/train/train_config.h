@@ -53,7 +53,8 @@ struct TrainConfig {
   // every order random): the paper notes that a consistent order makes generation easier,
   // and the raw sampler then tends to draw the bed (sofa, table) before the objects that
   // stand beside it. The other sequences keep random orders, so any object can still come
-  // first in a condition (draw_object_order in batch.h).
+  // first in a condition (draw_object_order in batch.h). Measured in session 11: a bedroom
+  // fine-tune with 0.5 learnt the order and collided as often (docs/quality.md).
   double size_order_share = 0.0;
   // network
   ModelConfig network;
