@@ -20,21 +20,19 @@ COLLISION_AREA = 0.05
 
 
 def footprint(o):
-    """The object's footprint corners in (x, z), counter-clockwise."""
+    """The object's footprint corners in (x, z), counter-clockwise (the yaw is a rotation,
+    so the local corners' order keeps its orientation)."""
     hx, _, hz = o["half_size"]
     x, _, z = o["position"]
     c, s = math.cos(o["yaw"]), math.sin(o["yaw"])
-    pts = []
-    for lx, lz in ((-hx, -hz), (hx, -hz), (hx, hz), (-hx, hz)):
-        pts.append((x + c * lx + s * lz, z - s * lx + c * lz))
-    if area(pts) < 0:
-        pts.reverse()
-    return pts
+    return [(x + c * lx + s * lz, z - s * lx + c * lz)
+            for lx, lz in ((-hx, -hz), (hx, -hz), (hx, hz), (-hx, hz))]
 
 
 def area(poly):
-    return 0.5 * sum(poly[i][0] * poly[i - 1][1] - poly[i - 1][0] * poly[i][1]
-                     for i in range(len(poly))) * -1.0
+    """Signed shoelace area: positive for a counter-clockwise ring."""
+    return 0.5 * sum(poly[i - 1][0] * poly[i][1] - poly[i][0] * poly[i - 1][1]
+                     for i in range(len(poly)))
 
 
 def clip(subject, clipper):
