@@ -17,6 +17,20 @@ nn::Sequential make_head(const ModelConfig& c) {
                         nn::Linear(c.head_hidden2, 3 * c.n_mixtures));
 }
 
+// Slots of x along `dim` reordered: slot r of the result is slot from[r] of x (runs of
+// consecutive slots as one narrow).
+torch::Tensor reorder_slots(const torch::Tensor& x, int64_t dim,
+                            const std::array<int, kTokensPerObject>& from) {
+  std::vector<torch::Tensor> parts;
+  for (size_t r = 0; r < from.size();) {
+    size_t e = r + 1;
+    while (e < from.size() && from[e] == from[e - 1] + 1) ++e;
+    parts.push_back(x.narrow(dim, from[r], static_cast<int64_t>(e - r)));
+    r = e;
+  }
+  return parts.size() == 1 ? parts[0] : torch::cat(parts, dim);
+}
+
 }  // namespace
 
 torch::Tensor TokenNll::sum() const {
@@ -29,6 +43,10 @@ torch::Tensor TokenNll::count() const {
 
 CofsModelImpl::CofsModelImpl(const ModelConfig& cfg) : cfg_(cfg) {
   cfg_.validate();
+  decoder_tokens_ = cfg_.decoder_tokens();
+  decoder_slots_ = cfg_.decoder_slots();
+  for (int r = 0; r < kTokensPerObject; ++r)
+    paper_order_ = paper_order_ && decoder_tokens_[static_cast<size_t>(r)] == r;
   const int64_t d = cfg_.d_model;
   boundary_encoder = register_module("boundary_encoder", ResNet18(1, cfg_.resnet_width, d));
   class_embedding = register_module("class_embedding", nn::Embedding(cfg_.n_classes + 3, d));
@@ -142,8 +160,10 @@ torch::Tensor CofsModelImpl::decoder_inputs(const torch::Tensor& seq_cls,
   if (t1 > t0) {
     const int64_t j0 = t0 / kTokensPerObject, j1 = (t1 - 1) / kTokensPerObject;
     auto emb = embed_tokens(seq_cls.narrow(1, j0, j1 - j0 + 1), seq_val.narrow(1, j0, j1 - j0 + 1),
-                            torch::Tensor());                          // (B, objects, 8, D)
-    auto tok = emb.reshape({b, (j1 - j0 + 1) * kTokensPerObject, d});  // (B, objects * 8, D)
+                            torch::Tensor());  // (B, objects, 8, D), tokens in the fixed order
+    // In the decoder's order (cfg.attribute_order); the summary reads the fixed order.
+    auto dec = paper_order_ ? emb : reorder_slots(emb, 2, decoder_tokens_);  // (B, objects, 8, D)
+    auto tok = dec.reshape({b, (j1 - j0 + 1) * kTokensPerObject, d});        // (B, objects * 8, D)
     parts.push_back(tok.narrow(1, t0 - j0 * kTokensPerObject, t1 - t0));
     if (cfg_.object_summary) {
       // Objects whose summary position 8 (j + 1) lies in [a, b): all their tokens are read
@@ -275,6 +295,8 @@ ModelOutput CofsModelImpl::heads(const torch::Tensor& h, int64_t k) {
   const int64_t b = h.size(0), d = cfg_.d_model;
   auto slots =
       h.narrow(1, 0, k * kTokensPerObject).view({b, k, kTokensPerObject, d});  // (B, K, 8, D)
+  // Decoder slots back to the fixed token order (cfg.attribute_order).
+  if (!paper_order_) slots = reorder_slots(slots, 2, decoder_slots_);  // (B, K, 8, D)
   auto cls_h =
       torch::cat({slots.select(2, 0), h.narrow(1, k * kTokensPerObject, 1)}, 1);  // (B, K + 1, D)
   ModelOutput out;

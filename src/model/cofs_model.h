@@ -111,9 +111,10 @@ class CofsModelImpl : public torch::nn::Module {
   torch::Tensor decode_step(DecoderCache& cache, const torch::Tensor& seq_cls,
                             const torch::Tensor& seq_val, int64_t position);
   // Decoder inputs (B, b - a, D) of positions [a, b): SOS, then the tokens of S shifted
-  // by one, plus E_p (decode() builds them through it). With cfg.object_summary, position
-  // 8 (j + 1), which reads object j's yaw, also gets object_summary(object j's 8 token
-  // embeddings).
+  // by one, plus E_p (decode() builds them through it). Each object's tokens come in the
+  // decoder's order (cfg.attribute_order; seq_val stays in the fixed order). With
+  // cfg.object_summary, position 8 (j + 1), which reads object j's last token, also gets
+  // object_summary(object j's 8 token embeddings).
   torch::Tensor decoder_inputs(const torch::Tensor& seq_cls, const torch::Tensor& seq_val,
                                int64_t a, int64_t b);
 
@@ -137,11 +138,14 @@ class CofsModelImpl : public torch::nn::Module {
                              const torch::Tensor& masked);
 
   ModelConfig cfg_;
-  ResNet18 boundary_encoder{nullptr};                 // "boundary_encoder"
-  torch::nn::Embedding class_embedding{nullptr};      // "class_embedding" (C + 3, D)
-  torch::nn::Embedding attribute_embedding{nullptr};  // "attribute_embedding" E_r (8, D)
-  torch::nn::Embedding object_embedding{nullptr};     // "object_embedding" E_o (k_max, D)
-  torch::nn::Embedding position_embedding{nullptr};   // "position_embedding" E_p (8 k_max + 1, D)
+  std::array<int, kTokensPerObject> decoder_tokens_{};  // cfg_.decoder_tokens()
+  std::array<int, kTokensPerObject> decoder_slots_{};   // cfg_.decoder_slots()
+  bool paper_order_ = true;                             // decoder_tokens_ is the identity
+  ResNet18 boundary_encoder{nullptr};                   // "boundary_encoder"
+  torch::nn::Embedding class_embedding{nullptr};        // "class_embedding" (C + 3, D)
+  torch::nn::Embedding attribute_embedding{nullptr};    // "attribute_embedding" E_r (8, D)
+  torch::nn::Embedding object_embedding{nullptr};       // "object_embedding" E_o (k_max, D)
+  torch::nn::Embedding position_embedding{nullptr};     // "position_embedding" E_p (8 k_max + 1, D)
   torch::nn::Linear object_summary{nullptr};  // "object_summary" (D, 8 D), cfg.object_summary only
   torch::nn::ModuleList encoder_layers{nullptr};    // "encoder_layers.<i>"
   torch::nn::ModuleList decoder_layers{nullptr};    // "decoder_layers.<i>"

@@ -44,12 +44,49 @@ const std::map<std::string, Field>& fields() {
       {"value_encoding_dims", field(&ModelConfig::value_encoding_dims)},
       {"value_encoding_min_freq", field(&ModelConfig::value_encoding_min_freq)},
       {"object_summary", field(&ModelConfig::object_summary)},
+      {"attribute_order", field(&ModelConfig::attribute_order)},
   };
   return f;
 }
 
 void require(bool ok, const std::string& what) {
   if (!ok) throw InputError("model config: " + what);
+}
+
+// The attribute groups of attribute_order: name, first attribute, attributes.
+struct Group {
+  const char* name;
+  int first, count;
+};
+constexpr std::array<Group, 3> kGroups = {{{"translation", 0, 3}, {"size", 3, 3}, {"angle", 6, 1}}};
+
+// attribute_order as group indices into kGroups; throws InputError unless it names each
+// group exactly once.
+std::array<int, 3> parse_attribute_order(const std::string& text) {
+  const std::string what =
+      "attribute_order must be a comma-separated permutation of "
+      "translation, size and angle, got '" +
+      text + "'";
+  std::array<int, 3> order{};
+  std::array<bool, 3> seen{};
+  size_t start = 0;
+  for (size_t n = 0;; ++n) {
+    const size_t comma = text.find(',', start);
+    const std::string name =
+        text.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+    int g = -1;
+    for (int i = 0; i < 3; ++i) {
+      if (name == kGroups[static_cast<size_t>(i)].name) g = i;
+    }
+    require(g >= 0 && n < 3 && !seen[static_cast<size_t>(g)], what);
+    seen[static_cast<size_t>(g)] = true;
+    order[n] = g;
+    if (comma == std::string::npos) {
+      require(n == 2, what);
+      return order;
+    }
+    start = comma + 1;
+  }
 }
 
 }  // namespace
@@ -79,6 +116,25 @@ void ModelConfig::validate() const {
               std::to_string(value_encoding_min_freq));
   require(value_encoding_dims == d_model,
           "value_encoding_dims must equal d_model (" + std::to_string(d_model) + ")");
+  parse_attribute_order(attribute_order);
+}
+
+std::array<int, kTokensPerObject> ModelConfig::decoder_tokens() const {
+  std::array<int, kTokensPerObject> tokens{};
+  size_t slot = 1;
+  for (int g : parse_attribute_order(attribute_order)) {
+    const Group& group = kGroups[static_cast<size_t>(g)];
+    for (int i = 0; i < group.count; ++i) tokens[slot++] = 1 + group.first + i;
+  }
+  return tokens;
+}
+
+std::array<int, kTokensPerObject> ModelConfig::decoder_slots() const {
+  const auto tokens = decoder_tokens();
+  std::array<int, kTokensPerObject> slots{};
+  for (int r = 0; r < kTokensPerObject; ++r)
+    slots[static_cast<size_t>(tokens[static_cast<size_t>(r)])] = r;
+  return slots;
 }
 
 std::string ModelConfig::to_json() const {

@@ -10,6 +10,7 @@
 //   D  d_model;  C  object classes (without start/end);  M  mixture components
 #pragma once
 
+#include <array>
 #include <string>
 
 namespace cofs {
@@ -47,6 +48,20 @@ struct ModelConfig {
   // token of the object has been fed by then) and cache-compatible. The projection starts at
   // zero, so a model with it equals the model without it until it trains (--init-from).
   bool object_summary = false;
+  // The order of an object's attribute groups in the decoder, after its class: a
+  // permutation of "translation", "size" and "angle", comma-separated (within a group
+  // x, y, z). The paper's order is the default; its method is order-free ("any order of
+  // the attributes"), and e.g. "size,angle,translation" draws an object's footprint before
+  // where it goes (docs/quality.md, session 12). The encoder's condition C, the tensors
+  // (B, K, 7) and every API keep the order tx ty tz sx sy sz yaw; only the decoder's
+  // sequence (teacher forcing, sampling, prefix masking) follows this.
+  std::string attribute_order = "translation,size,angle";
+
+  // Decoder slot r of an object (0 = its class) -> the token it carries in the fixed order
+  // (0 = class, 1 + a = attribute a). The identity for the paper's order.
+  std::array<int, kTokensPerObject> decoder_tokens() const;
+  // The inverse: token (0 = class, 1 + a) -> its decoder slot.
+  std::array<int, kTokensPerObject> decoder_slots() const;
 
   int n_positions() const { return kTokensPerObject * max_objects + 1; }
   int mask_token() const { return n_classes + 2; }  // class_embedding rows: C, end, sos, mask

@@ -196,6 +196,7 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
   const ModelConfig& mc = model_.meta.config;
   Prepared p = prepare(requests, counts, tok_, mc, device_);
   const int64_t b = p.b, k = p.k, n_cls = mc.n_classes;
+  const auto decoder_tokens = mc.decoder_tokens();  // decoder slot -> token
   auto gen = at::detail::createCPUGenerator(cfg.seed);
 
   ModelInput in;
@@ -299,7 +300,10 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
     }
     for (int attempt = 0;; ++attempt) {
       bool object_start = true;
+      // r: the decoder slot (position j * kT + r); tr: the token it carries (0 = class,
+      // 1 + a = attribute a), by mc.attribute_order.
       for (int64_t r = 0; r < kT; ++r) {
+        const int64_t tr = decoder_tokens[static_cast<size_t>(r)];
         std::vector<uint8_t> act(static_cast<size_t>(b));
         bool any = false;
         for (int64_t bi = 0; bi < b; ++bi) {
@@ -307,10 +311,10 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
           // only where the object goes (resampling the class as well skews the class
           // histogram towards what fits anywhere); the later ones redraw the class too.
           const bool keep_class =
-              r == 0 && attempt > 0 &&
+              tr == 0 && attempt > 0 &&
               (attempt <= keep_class_attempts || keep_key[static_cast<size_t>(bi)] != 0);
           act[static_cast<size_t>(bi)] =
-              redo[static_cast<size_t>(bi)] && !p.is_fixed(bi, j, r) && !keep_class;
+              redo[static_cast<size_t>(bi)] && !p.is_fixed(bi, j, tr) && !keep_class;
           any |= act[static_cast<size_t>(bi)] != 0;
         }
         if (!any) continue;
@@ -322,7 +326,7 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
         auto h = decode_at(t);  // (B, D)
         ++st.decoder_runs;
         auto act_t = torch::from_blob(act.data(), {b}, torch::kUInt8).to(torch::kBool).to(device_);
-        if (r == 0) {
+        if (tr == 0) {
           auto all_logits = use_cache ? model_.model->class_logits_step(h)
                                       : model_.model->class_logits(h);  // (B, C + 1)
           auto logits = all_logits.narrow(-1, 0, n_cls).to(torch::kCPU).to(torch::kFloat);
@@ -333,15 +337,15 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
           auto ccol = in.cond_cls.select(1, j);
           ccol.copy_(torch::where(act_t, c, ccol));
         } else {
-          const int attr = static_cast<int>(r - 1);
+          const int attr = static_cast<int>(tr - 1);
           auto params = (use_cache ? model_.model->mixture_params_step(h, attr)
                                    : model_.model->mixture_params(h, attr))
                             .to(torch::kCPU)
                             .to(torch::kFloat);                               // (B, 3M)
           auto v = mixture_sample(params, cfg.temperature, gen).to(device_);  // (B)
-          auto col = in.seq_val.select(1, j).select(1, r - 1);
+          auto col = in.seq_val.select(1, j).select(1, attr);
           col.copy_(torch::where(act_t, v, col));
-          auto mcol = in.cond_masked.select(1, j).select(1, r - 1);
+          auto mcol = in.cond_masked.select(1, j).select(1, attr);
           mcol.copy_(torch::where(act_t, torch::zeros_like(mcol), mcol));
         }
         dirty = true;

@@ -33,6 +33,7 @@ ModelInput make_batch(const std::vector<const RoomTokens*>& rooms, const ModelCo
   auto* cm = cond_masked.data_ptr<bool>();
   auto* no = n_objects.data_ptr<int64_t>();
   std::uniform_real_distribution<double> unit(0.0, 1.0);
+  const auto slots = cfg.decoder_slots();  // token -> decoder slot
   for (int64_t i = 0; i < b; ++i) {
     const RoomTokens& r = *rooms[static_cast<size_t>(i)];
     TORCH_CHECK(static_cast<int64_t>(r.floor.size()) == m * m, "make_batch: floor mask of ",
@@ -41,8 +42,8 @@ ModelInput make_batch(const std::vector<const RoomTokens*>& rooms, const ModelCo
     const int64_t n = r.n_objects();
     no[i] = n;
     const double ratio = masking.min_ratio + (masking.max_ratio - masking.min_ratio) * unit(rng);
-    // Prefix masking: token t (object j's class at 8 j, its attribute a at 8 j + 1 + a) is
-    // masked iff t >= cut.
+    // Prefix masking: a token is masked iff its decoder position is >= cut (object j's
+    // class at 8 j, its attribute a at 8 j + slots[1 + a]: cfg.attribute_order).
     int64_t cut = -1;
     if (masking.prefix_share > 0 && unit(rng) < masking.prefix_share)
       cut = std::uniform_int_distribution<int64_t>(0, n * (1 + kNumAttrs))(rng);
@@ -53,7 +54,8 @@ ModelInput make_batch(const std::vector<const RoomTokens*>& rooms, const ModelCo
       cc[i * k + j] = cls_masked ? cfg.mask_token() : r.cls[static_cast<size_t>(j)];
       for (int64_t a = 0; a < kNumAttrs; ++a) {
         sv[(i * k + j) * kNumAttrs + a] = r.val[static_cast<size_t>(j * kNumAttrs + a)];
-        cm[(i * k + j) * kNumAttrs + a] = cut >= 0 ? t0 + 1 + a >= cut : unit(rng) < ratio;
+        cm[(i * k + j) * kNumAttrs + a] =
+            cut >= 0 ? t0 + slots[static_cast<size_t>(1 + a)] >= cut : unit(rng) < ratio;
       }
     }
   }

@@ -8,12 +8,14 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include "layout/layout.h"
 #include "model/cofs_model.h"
 
 namespace cofs {
 namespace {
 
-ModelConfig cache_config(bool norm_first, int decoder_layers, bool summary = false) {
+ModelConfig cache_config(bool norm_first, int decoder_layers, bool summary = false,
+                         const std::string& order = "translation,size,angle") {
   ModelConfig c;
   c.n_classes = 6;
   c.max_objects = 5;
@@ -30,6 +32,7 @@ ModelConfig cache_config(bool norm_first, int decoder_layers, bool summary = fal
   c.dropout = 0.1;  // eval mode: off
   c.norm_first = norm_first;
   c.object_summary = summary;
+  c.attribute_order = order;
   return c;
 }
 
@@ -76,9 +79,10 @@ void expect_same_at(CofsModel& m, const torch::Tensor& cached_h, const torch::Te
 }
 
 // b = 1 exercises the matrix-vector path (one row per step), b = 3 the GEMM path.
-void run_all_modes(bool norm_first, int layers, int64_t b, bool summary = false) {
+void run_all_modes(bool norm_first, int layers, int64_t b, bool summary = false,
+                   const std::string& order = "translation,size,angle") {
   torch::NoGradGuard no_grad;
-  const ModelConfig c = cache_config(norm_first, layers, summary);
+  const ModelConfig c = cache_config(norm_first, layers, summary, order);
   torch::manual_seed(3);
   CofsModel m(c);
   randomise_summary(m);
@@ -86,7 +90,7 @@ void run_all_modes(bool norm_first, int layers, int64_t b, bool summary = false)
   const int64_t k = 4, s = k * kTokensPerObject + 1;
   const std::string what = std::string(norm_first ? "pre-norm" : "post-norm") + ", " +
                            std::to_string(layers) + " layers, batch " + std::to_string(b) +
-                           (summary ? ", object summary" : "");
+                           (summary ? ", object summary" : "") + ", " + order;
   const ModelInput in = random_input(c, b, k, 11);
   auto [memory, memory_mask] = m->encode(in);
 
@@ -165,6 +169,45 @@ TEST(DecoderCache, MatchesUncachedDecoderPreNorm) {
 
 TEST(DecoderCache, MatchesUncachedDecoderWithObjectSummary) {
   for (int64_t b : {3, 1}) run_all_modes(false, 2, b, true);
+}
+
+TEST(DecoderCache, MatchesUncachedDecoderInAnotherAttributeOrder) {
+  for (int64_t b : {3, 1}) {
+    run_all_modes(false, 2, b, false, "size,angle,translation");
+    run_all_modes(true, 2, b, true, "angle,translation,size");
+  }
+}
+
+// The decoder follows attribute_order and stays causal in it: with sizes first, an
+// object's translation mixtures read its sizes, and its size mixtures do not read its
+// translation; in the paper's order the other way round. The outputs stay in the fixed
+// order (mix_params[..., a] is attribute a's).
+TEST(DecoderCache, AttributeOrderDecidesWhatEachTokenReads) {
+  torch::NoGradGuard no_grad;
+  for (const std::string order : {"translation,size,angle", "size,angle,translation"}) {
+    const ModelConfig c = cache_config(false, 2, false, order);
+    torch::manual_seed(5);
+    CofsModel m(c);
+    m->eval();
+    const ModelInput in = random_input(c, 2, 3, 21);
+    const ModelOutput base = m->forward(in);
+    auto changed = [&](int attr) {  // object 1's attribute `attr` moved
+      ModelInput x = in;
+      x.seq_val = in.seq_val.clone();
+      x.seq_val.select(1, 1).select(1, attr).mul_(-0.7).add_(0.1);
+      return m->forward(x).mix_params.select(1, 1);  // (B, 7, 3M)
+    };
+    auto moved = [&](const torch::Tensor& mix, int attr) {
+      return max_diff(mix.select(1, attr), base.mix_params.select(1, 1).select(1, attr)) > 1e-6;
+    };
+    const bool sizes_first = order[0] == 's';
+    const torch::Tensor after_sx = changed(kSx), after_tx = changed(kTx);
+    EXPECT_EQ(moved(after_sx, kTz), sizes_first) << order << ": tz reads sx";
+    EXPECT_EQ(moved(after_tx, kSz), !sizes_first) << order << ": sz reads tx";
+    EXPECT_EQ(moved(after_tx, kYaw), !sizes_first) << order << ": yaw reads tx";
+    EXPECT_TRUE(moved(after_sx, kSy)) << order << ": sy reads sx";
+    EXPECT_FALSE(moved(after_sx, kSx)) << order << ": a token never reads itself";
+  }
 }
 
 TEST(DecoderCache, SplitEncoderIsBitIdentical) {

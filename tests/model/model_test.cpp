@@ -193,6 +193,32 @@ TEST(ModelConfigTest, JsonRoundTripAndValidation) {
   EXPECT_THROW(c.set("object_summary", "maybe"), InputError);
 }
 
+TEST(ModelConfigTest, AttributeOrderIsAPermutationOfTheThreeGroups) {
+  ModelConfig c = test::tiny_model_config();
+  using Slots = std::array<int, kTokensPerObject>;
+  EXPECT_EQ(c.decoder_tokens(), (Slots{0, 1, 2, 3, 4, 5, 6, 7}));  // the paper's order
+  EXPECT_EQ(ModelConfig::from_json("{}", "x").attribute_order, "translation,size,angle");
+  c.set("attribute_order", "size,angle,translation");
+  EXPECT_EQ(c.decoder_tokens(), (Slots{0, 4, 5, 6, 7, 1, 2, 3}));
+  EXPECT_EQ(c.decoder_slots(), (Slots{0, 5, 6, 7, 1, 2, 3, 4}));
+  EXPECT_EQ(ModelConfig::from_json(c.to_json(), "x").decoder_tokens(), c.decoder_tokens());
+  c.set("attribute_order", "angle,translation,size");
+  EXPECT_EQ(c.decoder_tokens(), (Slots{0, 7, 1, 2, 3, 4, 5, 6}));
+  for (const char* bad :
+       {"size,angle", "size,size,angle", "position,size,angle", "", "translation,size,angle,",
+        "translation, size, angle", "translation,size,angle,size"}) {
+    c.attribute_order = bad;
+    try {
+      c.validate();
+      ADD_FAILURE() << "'" << bad << "' accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(std::string("'") + bad + "'"), std::string::npos)
+          << e.what();
+    }
+  }
+  EXPECT_THROW(ModelConfig::from_json("{\"attribute_order\": \"size\"}", "x"), InputError);
+}
+
 // Direct computation of the discretised logistic mixture likelihood of one value.
 double direct_nll(const std::vector<double>& logits, const std::vector<double>& mu,
                   const std::vector<double>& log_s, double x) {

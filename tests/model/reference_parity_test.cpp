@@ -385,5 +385,15 @@ TEST(ReferenceParity, ObjectSummaryMatchesPlainPyTorch) {
   expect_reference_agrees(c, 20240603, "summary");
 }
 
+// Another decoder order of the attributes (sizes and yaw before the position), with the
+// object summary: teacher forcing, loss, gradients and the sampler's runs.
+TEST(ReferenceParity, AnotherAttributeOrderMatchesPlainPyTorch) {
+  if (!reference_available()) GTEST_SKIP() << kSkipMessage;
+  ModelConfig c = parity_config(false);
+  c.object_summary = true;
+  c.attribute_order = "size,angle,translation";
+  expect_reference_agrees(c, 20240604, "order");
+}
+
 }  // namespace
 }  // namespace cofs

@@ -90,6 +90,13 @@ class ModelConfig:
     value_encoding_dims: int = 256
     value_encoding_min_freq: float = math.pi / 2
     object_summary: bool = False
+    attribute_order: str = "translation,size,angle"
+
+    @property
+    def decoder_tokens(self):
+        """Decoder slot r of an object -> the token it carries (0 class, 1 + a attribute a)."""
+        groups = {"translation": [1, 2, 3], "size": [4, 5, 6], "angle": [7]}
+        return [0] + [t for g in self.attribute_order.split(",") for t in groups[g]]
 
     @property
     def end_token(self):
@@ -385,13 +392,14 @@ class Cofs(nn.Module):
         """f_theta over positions [0, length): SOS, then tokens of S shifted by one, + E_p."""
         c = self.c
         B, K = seq_cls.shape
-        tok = self.gamma(seq_cls, seq_val).reshape(B, K * TOKENS_PER_OBJECT, -1)
+        emb = self.gamma(seq_cls, seq_val)  # (B, K, 8, D), the fixed token order
+        tok = emb[:, :, c.decoder_tokens].reshape(B, K * TOKENS_PER_OBJECT, -1)  # decoder order
         sos = self.class_embedding.weight[c.sos_token].expand(B, 1, -1)
         x = torch.cat([sos, tok[:, :length - 1]], dim=1) + self.position_embedding.weight[:length]
         if c.object_summary:
-            # Position 8 (j + 1) reads object j's yaw, its last token: it also gets a
+            # Position 8 (j + 1) reads object j's last token: it also gets a
             # projection of the object's 8 token embeddings.
-            summary = self.object_summary(tok.reshape(B, K, -1))  # (B, K, D)
+            summary = self.object_summary(emb.reshape(B, K, -1))  # (B, K, D)
             add = torch.zeros_like(x)
             for j in range(K):
                 p = TOKENS_PER_OBJECT * (j + 1)
@@ -408,9 +416,12 @@ class Cofs(nn.Module):
 
     def heads(self, h, K):
         """h (B, 8K + 1, D) -> class logits (B, K + 1, C + 1), mixture params (B, K, 7, 3M).
-        Position 8j predicts object j's class, 8j + 1 + a its attribute a, 8K the EOS."""
+        Position 8j predicts object j's class, 8j + r the token decoder_tokens[r] (in the
+        paper's order attribute r - 1), 8K the EOS."""
         B = h.shape[0]
         slots = h[:, :K * TOKENS_PER_OBJECT].reshape(B, K, TOKENS_PER_OBJECT, -1)
+        order = self.c.decoder_tokens  # decoder slot r predicts token order[r]
+        slots = slots[:, :, [order.index(t) for t in range(TOKENS_PER_OBJECT)]]  # fixed order
         cls_logits = self.class_head(torch.cat([slots[:, :, 0], h[:, K * TOKENS_PER_OBJECT:]], dim=1))
         mix = torch.cat([self.translation_head(slots[:, :, 1:4]), self.size_head(slots[:, :, 4:7]),
                          self.angle_head(slots[:, :, 7:8])], dim=2)
@@ -489,8 +500,9 @@ def sample(model, floor, counts, fixed=None, cls=None, val=None, refresh="token"
     dirty = True
     for j in range(K):
         object_start = True
-        for r in range(TOKENS_PER_OBJECT):
-            act = free[:, j, r]  # (B)
+        for r in range(TOKENS_PER_OBJECT):  # decoder slot r carries token t
+            t_r = c.decoder_tokens[r]
+            act = free[:, j, t_r]  # (B)
             if not act.any():
                 continue
             if memory is None or (dirty and (refresh == "token" or (refresh == "object" and object_start))):
@@ -500,15 +512,16 @@ def sample(model, floor, counts, fixed=None, cls=None, val=None, refresh="token"
             object_start = False
             t = j * TOKENS_PER_OBJECT + r
             h = model.decode(memory, pad, seq_cls, seq_val, t + 1)[:, t]  # (B, D)
-            if r == 0:
+            if t_r == 0:
                 probs = torch.softmax(model.class_head(h)[:, :c.n_classes] / temperature, dim=-1)
                 drawn = torch.multinomial(probs, 1, replacement=False, generator=generator).squeeze(-1)
                 seq_cls[:, j] = torch.where(act, drawn, seq_cls[:, j])
                 cond_cls[:, j] = torch.where(act, drawn, cond_cls[:, j])
             else:
-                drawn = mixture_sample(model.head_for(r - 1)(h), temperature, generator)
-                seq_val[:, j, r - 1] = torch.where(act, drawn, seq_val[:, j, r - 1])
-                cond_masked[:, j, r - 1] &= ~act
+                a = t_r - 1
+                drawn = mixture_sample(model.head_for(a)(h), temperature, generator)
+                seq_val[:, j, a] = torch.where(act, drawn, seq_val[:, j, a])
+                cond_masked[:, j, a] &= ~act
             dirty = True
     return seq_cls, seq_val
 

@@ -19,11 +19,13 @@ namespace {
 
 // The tiny test model with more decoder layers (the cache keeps layer 0 across memory
 // refreshes and recomputes the others, so one layer would not exercise it).
-LoadedModel deeper_tiny_model(bool norm_first) {
+LoadedModel deeper_tiny_model(bool norm_first,
+                              const std::string& attribute_order = "translation,size,angle") {
   LoadedModel m = test::tiny_model();
   m.meta.config.n_decoder_layers = 3;
   m.meta.config.n_encoder_layers = 2;
   m.meta.config.norm_first = norm_first;
+  m.meta.config.attribute_order = attribute_order;
   torch::manual_seed(17);
   m.model = CofsModel(m.meta.config);
   m.model->eval();
@@ -129,6 +131,27 @@ TEST(SamplerCache, SameLayoutsWithAndWithoutCacheWithRetries) {
   LoadedModel model = deeper_tiny_model(false);
   std::vector<SampleRequest> reqs = mixed_requests(model.meta);
   check_cache_on_off(model, reqs, 3, "max-retries 3");
+}
+
+// Another decoder order of the attributes (sizes and yaw before positions), with the
+// scattered fixed tokens of mixed_requests and retries; the given values appear exactly.
+TEST(SamplerCache, SameLayoutsWithAndWithoutCacheInAnotherAttributeOrder) {
+  LoadedModel model = deeper_tiny_model(false, "size,angle,translation");
+  const std::vector<SampleRequest> reqs = mixed_requests(model.meta);
+  check_cache_on_off(model, reqs, 0, "size,angle,translation");
+  check_cache_on_off(model, reqs, 3, "size,angle,translation, max-retries 3");
+  Sampler sampler(model, torch::kCPU);
+  SamplingConfig cfg;
+  cfg.seed = 4;
+  const auto out = sampler.sample(reqs, cfg);
+  const Layout& partial = out.back();
+  ASSERT_EQ(partial.objects.size(), 3u);
+  EXPECT_FLOAT_EQ(attr_values(partial.objects[0])[0], 0.7f);
+  EXPECT_FLOAT_EQ(attr_values(partial.objects[0])[4], 0.2f);
+  const Layout& tail = out[3];
+  ASSERT_EQ(tail.objects.size(), 5u);
+  EXPECT_EQ(tail.objects[1].label, model.meta.object_types[2]);
+  EXPECT_FLOAT_EQ(attr_values(tail.objects[1])[6], -1.0f);
 }
 
 TEST(SamplerCache, SingleLayoutAndSameSeedRepeats) {

@@ -95,6 +95,35 @@ TEST(Batch, PrefixMaskingShowsATokenPrefixAndMasksTheRest) {
   EXPECT_TRUE(torch::equal(p.cond_cls, q.cond_cls));
 }
 
+// With another attribute order the prefix is one in the decoder's order (the order the
+// sampler fills C in): sizes and yaw come before the translation.
+TEST(Batch, PrefixMaskingFollowsTheDecoderAttributeOrder) {
+  ModelConfig c;
+  c.max_objects = 6;
+  c.attribute_order = "size,angle,translation";
+  const auto tokens = c.decoder_tokens();
+  const RoomTokens r = room(5, c.mask_size);
+  std::vector<const RoomTokens*> rooms(300, &r);
+  std::mt19937_64 rng(11);
+  const ModelInput in = make_batch(rooms, c, {0.0, 1.0, 1.0}, rng, torch::kCPU);
+  auto fixed_order = masked_flags(in, c).view({300, 5, 8});  // (B, 5, 8), tokens in the fixed order
+  auto decoder_order =
+      fixed_order.index_select(2, torch::tensor(std::vector<int64_t>(tokens.begin(), tokens.end())))
+          .reshape({300, 40});  // (B, 5 x 8) in the decoder's order
+  int64_t size_shown_position_hidden = 0;
+  for (int64_t i = 0; i < 300; ++i) {
+    auto row = decoder_order[i];
+    const int64_t visible = (~row).sum().item<int64_t>();
+    EXPECT_FALSE(row.narrow(0, 0, visible).any().item<bool>()) << "sequence " << i;
+    EXPECT_TRUE(row.narrow(0, visible, 40 - visible).all().item<bool>()) << "sequence " << i;
+    for (int64_t j = 0; j < 5; ++j) {
+      const auto o = fixed_order[i][j];
+      if (!o[1 + kSx].item<bool>() && o[1 + kTx].item<bool>()) ++size_shown_position_hidden;
+    }
+  }
+  EXPECT_GT(size_shown_position_hidden, 0);
+}
+
 TEST(Batch, DequantizeMovesValuesByAtMostTheGivenBins) {
   RoomTokens t = room(4, 8);
   t.val[0] = 1.0f;
