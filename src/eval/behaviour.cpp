@@ -214,6 +214,70 @@ KeyPieceStats key_piece_respect(LoadedModel& lm, const std::vector<Layout>& room
   return st;
 }
 
+double CollisionFlagStats::rate() const {
+  return rooms > 0 ? static_cast<double>(flagged) / static_cast<double>(rooms) : 0.0;
+}
+
+double CollisionFlagStats::mirror_rate() const {
+  return mirror_rooms > 0 ? static_cast<double>(flagged_mirror) / static_cast<double>(mirror_rooms)
+                          : 0.0;
+}
+
+CollisionFlagStats collision_flagging(LoadedModel& lm, const std::vector<Layout>& rooms,
+                                      double collision_area, double outside_margin,
+                                      const torch::Device& device) {
+  Sampler sampler(lm, device);
+  // Whether object `i` of `l` has the lowest log-likelihood of the layout's objects.
+  auto ranked_lowest = [&](const Layout& l, int i) {
+    const std::vector<ObjectScore> scores = sampler.object_scores(l);
+    double own = 0;
+    for (const ObjectScore& s : scores) {
+      if (s.index == i) own = s.log_likelihood;
+    }
+    return std::none_of(scores.begin(), scores.end(), [&](const ObjectScore& s) {
+      return s.index != i && s.log_likelihood < own;
+    });
+  };
+  CollisionFlagStats st;
+  for (const Layout& room : rooms) {
+    if (static_cast<int>(room.objects.size()) > lm.meta.config.max_objects) continue;
+    std::vector<int> floor_objects;
+    for (size_t i = 0; i < room.objects.size(); ++i) {
+      if (!is_ceiling_object(room.objects[i].label)) floor_objects.push_back(static_cast<int>(i));
+    }
+    if (floor_objects.size() < 3) continue;
+    auto area = [&](int i) { return footprint_area(room.objects[static_cast<size_t>(i)]); };
+    const int big = *std::max_element(floor_objects.begin(), floor_objects.end(),
+                                      [&](int a, int b) { return area(a) < area(b); });
+    int small = -1;
+    for (int i : floor_objects) {
+      if (i != big && (small < 0 || area(i) < area(small))) small = i;
+    }
+    const Object& piece = room.objects[static_cast<size_t>(big)];
+    Layout on = room;
+    Object& moved = on.objects[static_cast<size_t>(small)];
+    moved.position.x = piece.position.x;
+    moved.position.z = piece.position.z;
+    if (overlap_area(moved, piece) <= collision_area) continue;
+    ++st.rooms;
+    st.flagged += ranked_lowest(on, small) ? 1 : 0;
+
+    Layout mirror = room;
+    Object& away = mirror.objects[static_cast<size_t>(small)];
+    away.position.x = -piece.position.x;
+    away.position.z = -piece.position.z;
+    bool free = outside_distance(away, mirror.floor) <= outside_margin;
+    for (int i : floor_objects) {
+      free = free && (i == small ||
+                      overlap_area(away, mirror.objects[static_cast<size_t>(i)]) <= collision_area);
+    }
+    if (!free) continue;
+    ++st.mirror_rooms;
+    st.flagged_mirror += ranked_lowest(mirror, small) ? 1 : 0;
+  }
+  return st;
+}
+
 double total_variation(const std::vector<double>& p, const std::vector<double>& q) {
   if (p.size() != q.size()) throw InputError("total_variation: sizes differ");
   double s = 0;

@@ -15,6 +15,11 @@
 //                      (ground truth: never), next to how often one lands on the piece's
 //                      mirror image, where nothing stands (a model that placed objects
 //                      without looking at the piece would hit both about as often).
+//   collision_flagging the room's smallest floor object moved onto the centre of its
+//                      largest one, and (the control) onto that centre's mirror image,
+//                      where nothing stands: how often the outlier score (each object given
+//                      the rest of the room) ranks the moved object lowest. A model that
+//                      knew objects do not overlap would flag the first far more often.
 #pragma once
 
 #include <array>
@@ -81,6 +86,26 @@ struct KeyPieceStats {
 // -z), counted only where it lies on the floor (outside_distance <= cfg.outside_margin).
 KeyPieceStats key_piece_respect(LoadedModel& lm, const std::vector<Layout>& rooms,
                                 const SamplingConfig& cfg, const torch::Device& device);
+
+struct CollisionFlagStats {
+  int64_t rooms = 0;           // rooms with at least 3 floor objects, the moved one overlapping
+  int64_t flagged = 0;         // ... where the object moved onto the largest is ranked lowest
+  int64_t mirror_rooms = 0;    // ... where the mirror spot lies on the floor and overlaps nothing
+  int64_t flagged_mirror = 0;  // ... of them where the object moved there is ranked lowest
+  double rate() const;
+  double mirror_rate() const;
+};
+
+// For each room (at most the model's max_objects objects): its largest floor object by
+// footprint and its smallest other floor object, moved (x and z; its size and yaw kept)
+// onto the largest's centre, where it must overlap it by more than `collision_area`; and
+// moved onto the mirror image of that centre about the floor's centre (-x, -z), counted
+// where it lies on the floor there (outside_distance <= outside_margin) and overlaps no
+// object by more than `collision_area`. Each moved layout is scored by
+// Sampler::object_scores; "ranked lowest" = no other object has a lower log-likelihood.
+CollisionFlagStats collision_flagging(LoadedModel& lm, const std::vector<Layout>& rooms,
+                                      double collision_area, double outside_margin,
+                                      const torch::Device& device);
 
 // 0.5 * sum |p - q|.
 double total_variation(const std::vector<double>& p, const std::vector<double>& q);

@@ -89,6 +89,8 @@ Json behaviour_json(LoadedModel& lm, const std::vector<Layout>& rooms,
   SamplingConfig raw;  // the paper's sampler: no guard, temperature 1
   raw.refresh = Refresh::kObject;
   const KeyPieceStats key = key_piece_respect(lm, some, raw, device);
+  const CollisionFlagStats flag =
+      collision_flagging(lm, some, raw.collision_area, raw.outside_margin, device);
   Json copy = {{"objects", c.objects}, {"tolerance_bins", 3.0}, {"class", c.class_rate()}};
   for (int a = 0; a < kNumAttrs; ++a) copy[attr_name(a)] = c.value_rate(a);
   return Json{{"copy", copy},
@@ -101,7 +103,12 @@ Json behaviour_json(LoadedModel& lm, const std::vector<Layout>& rooms,
                 {"overlapped", key.rate()},
                 {"mirror_rooms", key.mirror_rooms},
                 {"mirror_overlapped", key.mirror_rate()},
-                {"refresh", "object"}}}};
+                {"refresh", "object"}}},
+              {"collision_flagging",
+               {{"rooms", flag.rooms},
+                {"flagged", flag.rate()},
+                {"mirror_rooms", flag.mirror_rooms},
+                {"mirror_flagged", flag.mirror_rate()}}}};
 }
 
 Json rules_json(const RuleStats& r) {

@@ -506,6 +506,16 @@ std::string format_report_markdown(const Json& r) {
         const Json& k = s["nll"]["behaviour"]["key_piece"];
         return rate(k, "overlapped") + " / " + rate(k, "mirror_overlapped");
       });
+  row("collision flagging: the smallest floor object moved onto the largest / onto its mirror "
+      "image, ranked least likely",
+      "- / -", [&](const Json& s) {
+        if (!s["nll"].is_object() || !s["nll"].contains("behaviour") ||
+            !s["nll"]["behaviour"].contains("collision_flagging") ||
+            s["nll"]["behaviour"]["collision_flagging"]["rooms"].get<int64_t>() == 0)
+          return std::string("-");
+        const Json& k = s["nll"]["behaviour"]["collision_flagging"];
+        return rate(k, "flagged") + " / " + rate(k, "mirror_flagged");
+      });
   row("synthesis ms / layout, batched", "-",
       [](const Json& s) { return num(s["time"], "batched_ms_per_layout", 1); });
   row("synthesis ms / layout, batch 1", "-",
