@@ -215,30 +215,18 @@ KeyPieceStats key_piece_respect(LoadedModel& lm, const std::vector<Layout>& room
 }
 
 double CollisionFlagStats::rate() const {
-  return rooms > 0 ? static_cast<double>(flagged) / static_cast<double>(rooms) : 0.0;
-}
-
-double CollisionFlagStats::mirror_rate() const {
-  return mirror_rooms > 0 ? static_cast<double>(flagged_mirror) / static_cast<double>(mirror_rooms)
-                          : 0.0;
+  return rooms > 0 ? static_cast<double>(lower_on) / static_cast<double>(rooms) : 0.0;
 }
 
 CollisionFlagStats collision_flagging(LoadedModel& lm, const std::vector<Layout>& rooms,
                                       double collision_area, double outside_margin,
                                       const torch::Device& device) {
   Sampler sampler(lm, device);
-  // Whether object `i` of `l` has the lowest log-likelihood of the layout's objects.
-  auto ranked_lowest = [&](const Layout& l, int i) {
-    const std::vector<ObjectScore> scores = sampler.object_scores(l);
-    double own = 0;
-    for (const ObjectScore& s : scores) {
-      if (s.index == i) own = s.log_likelihood;
-    }
-    return std::none_of(scores.begin(), scores.end(), [&](const ObjectScore& s) {
-      return s.index != i && s.log_likelihood < own;
-    });
+  auto score = [&](const Layout& l, int i) {  // object i's log-likelihood given the rest
+    return sampler.object_scores(l, {i}).at(0).log_likelihood;
   };
   CollisionFlagStats st;
+  double gap_sum = 0;
   for (const Layout& room : rooms) {
     if (static_cast<int>(room.objects.size()) > lm.meta.config.max_objects) continue;
     std::vector<int> floor_objects;
@@ -254,27 +242,27 @@ CollisionFlagStats collision_flagging(LoadedModel& lm, const std::vector<Layout>
       if (i != big && (small < 0 || area(i) < area(small))) small = i;
     }
     const Object& piece = room.objects[static_cast<size_t>(big)];
-    Layout on = room;
+    Layout on = room, mirror = room;
     Object& moved = on.objects[static_cast<size_t>(small)];
     moved.position.x = piece.position.x;
     moved.position.z = piece.position.z;
-    if (overlap_area(moved, piece) <= collision_area) continue;
-    ++st.rooms;
-    st.flagged += ranked_lowest(on, small) ? 1 : 0;
-
-    Layout mirror = room;
     Object& away = mirror.objects[static_cast<size_t>(small)];
     away.position.x = -piece.position.x;
     away.position.z = -piece.position.z;
-    bool free = outside_distance(away, mirror.floor) <= outside_margin;
+    bool usable = overlap_area(moved, piece) > collision_area &&
+                  outside_distance(away, mirror.floor) <= outside_margin;
     for (int i : floor_objects) {
-      free = free && (i == small ||
-                      overlap_area(away, mirror.objects[static_cast<size_t>(i)]) <= collision_area);
+      usable =
+          usable && (i == small ||
+                     overlap_area(away, mirror.objects[static_cast<size_t>(i)]) <= collision_area);
     }
-    if (!free) continue;
-    ++st.mirror_rooms;
-    st.flagged_mirror += ranked_lowest(mirror, small) ? 1 : 0;
+    if (!usable) continue;
+    const double gap = score(mirror, small) - score(on, small);
+    ++st.rooms;
+    st.lower_on += gap > 0 ? 1 : 0;
+    gap_sum += gap;
   }
+  st.mean_gap = st.rooms > 0 ? gap_sum / static_cast<double>(st.rooms) : 0.0;
   return st;
 }
 

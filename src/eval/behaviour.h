@@ -16,10 +16,14 @@
 //                      mirror image, where nothing stands (a model that placed objects
 //                      without looking at the piece would hit both about as often).
 //   collision_flagging the room's smallest floor object moved onto the centre of its
-//                      largest one, and (the control) onto that centre's mirror image,
-//                      where nothing stands: how often the outlier score (each object given
-//                      the rest of the room) ranks the moved object lowest. A model that
-//                      knew objects do not overlap would flag the first far more often.
+//                      largest one, and onto that centre's mirror image about the floor's
+//                      centre (the same distances to the walls of a rectangular room),
+//                      where nothing stands: how often the model finds the moved object
+//                      less likely on the largest object than at the mirror spot (its
+//                      outlier score, given the rest of the room). Training rooms never
+//                      overlap, so a model that learnt that would say so nearly always;
+//                      one blind to overlaps is left with the other cues (a nightstand
+//                      belongs near the bed, so on it can even look better).
 #pragma once
 
 #include <array>
@@ -88,21 +92,19 @@ KeyPieceStats key_piece_respect(LoadedModel& lm, const std::vector<Layout>& room
                                 const SamplingConfig& cfg, const torch::Device& device);
 
 struct CollisionFlagStats {
-  int64_t rooms = 0;           // rooms with at least 3 floor objects, the moved one overlapping
-  int64_t flagged = 0;         // ... where the object moved onto the largest is ranked lowest
-  int64_t mirror_rooms = 0;    // ... where the mirror spot lies on the floor and overlaps nothing
-  int64_t flagged_mirror = 0;  // ... of them where the object moved there is ranked lowest
-  double rate() const;
-  double mirror_rate() const;
+  int64_t rooms = 0;     // rooms with both moves (see collision_flagging)
+  int64_t lower_on = 0;  // ... where the object is less likely on the largest object
+  double mean_gap = 0;   // mean log-likelihood at the mirror spot minus on the object (nats)
+  double rate() const;   // lower_on / rooms
 };
 
-// For each room (at most the model's max_objects objects): its largest floor object by
-// footprint and its smallest other floor object, moved (x and z; its size and yaw kept)
-// onto the largest's centre, where it must overlap it by more than `collision_area`; and
-// moved onto the mirror image of that centre about the floor's centre (-x, -z), counted
-// where it lies on the floor there (outside_distance <= outside_margin) and overlaps no
-// object by more than `collision_area`. Each moved layout is scored by
-// Sampler::object_scores; "ranked lowest" = no other object has a lower log-likelihood.
+// For each room (at most the model's max_objects objects, 3 or more floor objects): its
+// largest floor object by footprint and its smallest other floor object, moved (x and z;
+// its size and yaw kept) onto the largest's centre, where it must overlap it by more than
+// `collision_area`, and onto the mirror image of that centre (-x, -z), where it must lie
+// on the floor (outside_distance <= outside_margin) and overlap no object by more than
+// `collision_area`; rooms without both are skipped. Each moved layout is scored by
+// Sampler::object_scores (the moved object given the rest).
 CollisionFlagStats collision_flagging(LoadedModel& lm, const std::vector<Layout>& rooms,
                                       double collision_area, double outside_margin,
                                       const torch::Device& device);

@@ -106,9 +106,8 @@ Json behaviour_json(LoadedModel& lm, const std::vector<Layout>& rooms,
                 {"refresh", "object"}}},
               {"collision_flagging",
                {{"rooms", flag.rooms},
-                {"flagged", flag.rate()},
-                {"mirror_rooms", flag.mirror_rooms},
-                {"mirror_flagged", flag.mirror_rate()}}}};
+                {"less_likely_on_it", flag.rate()},
+                {"mean_gap_nats", flag.mean_gap}}}};
 }
 
 Json rules_json(const RuleStats& r) {

@@ -506,15 +506,15 @@ std::string format_report_markdown(const Json& r) {
         const Json& k = s["nll"]["behaviour"]["key_piece"];
         return rate(k, "overlapped") + " / " + rate(k, "mirror_overlapped");
       });
-  row("collision flagging: the smallest floor object moved onto the largest / onto its mirror "
-      "image, ranked least likely",
-      "- / -", [&](const Json& s) {
+  row("collision flagging: rooms where the smallest floor object is less likely on the largest "
+      "than at its free mirror spot / mean log-likelihood gap, mirror minus on it (nats)",
+      "100% / > 0", [&](const Json& s) {
         if (!s["nll"].is_object() || !s["nll"].contains("behaviour") ||
             !s["nll"]["behaviour"].contains("collision_flagging") ||
             s["nll"]["behaviour"]["collision_flagging"]["rooms"].get<int64_t>() == 0)
           return std::string("-");
         const Json& k = s["nll"]["behaviour"]["collision_flagging"];
-        return rate(k, "flagged") + " / " + rate(k, "mirror_flagged");
+        return rate(k, "less_likely_on_it") + " / " + num(k, "mean_gap_nats", 2);
       });
   row("synthesis ms / layout, batched", "-",
       [](const Json& s) { return num(s["time"], "batched_ms_per_layout", 1); });
