@@ -70,32 +70,37 @@ def overlap(a, b):
     return abs(area(inter)) if len(inter) >= 3 else 0.0
 
 
-def main(dirs):
-    groups = {True: [0, 0, 0, 0], False: [0, 0, 0, 0]}  # rooms, colliding rooms, pairs, larger later
+def floor_objects(dirs):
+    """Per cofs-scene JSON under `dirs` (recursively, in name order), its floor objects in
+    draw order; other JSON files are skipped."""
     for d in dirs:
         for f in sorted(pathlib.Path(d).rglob("*.json")):
             try:
                 scene = json.loads(f.read_text())
             except (OSError, ValueError):
                 continue
-            if scene.get("format") != "cofs-scene":
-                continue
-            objs = [o for o in scene["objects"] if o["class"] not in CEILING]
-            if not objs:
-                continue
-            polys = [footprint(o) for o in objs]
-            areas = [abs(area(p)) for p in polys]
-            first_largest = areas[0] >= max(areas) - 1e-9
-            g = groups[first_largest]
-            g[0] += 1
-            collided = False
-            for i in range(len(objs)):
-                for j in range(i + 1, len(objs)):
-                    if overlap(polys[i], polys[j]) > COLLISION_AREA:
-                        collided = True
-                        g[2] += 1
-                        g[3] += areas[j] > areas[i]  # j was drawn after i
-            g[1] += collided
+            if scene.get("format") == "cofs-scene":
+                yield [o for o in scene["objects"] if o["class"] not in CEILING]
+
+
+def main(dirs):
+    groups = {True: [0, 0, 0, 0], False: [0, 0, 0, 0]}  # rooms, colliding rooms, pairs, larger later
+    for objs in floor_objects(dirs):
+        if not objs:
+            continue
+        polys = [footprint(o) for o in objs]
+        areas = [abs(area(p)) for p in polys]
+        first_largest = areas[0] >= max(areas) - 1e-9
+        g = groups[first_largest]
+        g[0] += 1
+        collided = False
+        for i in range(len(objs)):
+            for j in range(i + 1, len(objs)):
+                if overlap(polys[i], polys[j]) > COLLISION_AREA:
+                    collided = True
+                    g[2] += 1
+                    g[3] += areas[j] > areas[i]  # j was drawn after i
+        g[1] += collided
     print("| first floor object | rooms | rooms with a collision | colliding pairs | larger one drawn later |")
     print("|---|---|---|---|---|")
     for key, name in ((True, "the largest"), (False, "not the largest")):

@@ -13,14 +13,13 @@ mean the positions, not the sizes, make the collisions.
 Analysis tooling only (Debian's /usr/bin/python3, standard library): nothing in cofs runs it.
 Usage: scripts/experiments/penetration.py DIR [DIR...]
 """
-import json
 import math
 import pathlib
 import statistics
 import sys
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-from draw_order import CEILING, COLLISION_AREA, footprint, overlap  # noqa: E402
+from draw_order import COLLISION_AREA, floor_objects, footprint, overlap  # noqa: E402
 
 
 def extent(o):
@@ -43,15 +42,7 @@ def shrunk(o, cap):
 
 
 def main(dirs):
-    rooms = []
-    for d in dirs:
-        for f in sorted(pathlib.Path(d).rglob("*.json")):
-            try:
-                scene = json.loads(f.read_text())
-            except (OSError, ValueError):
-                continue
-            if scene.get("format") == "cofs-scene":
-                rooms.append([o for o in scene["objects"] if o["class"] not in CEILING])
+    rooms = list(floor_objects(dirs))
     sizes = {}
     for objs in rooms:
         for o in objs:

@@ -496,25 +496,27 @@ std::string format_report_markdown(const Json& r) {
       [&](const Json& s) { return behaviour(s, "yaw_dependence_tv", nullptr); });
   row("position dependence on the floor plan (total variation, 0 = none)", "-",
       [&](const Json& s) { return behaviour(s, "floor_dependence_tv", nullptr); });
+  // A behaviour block with rooms in it, or nullptr ("-").
+  auto rooms_block = [](const Json& s, const char* key) -> const Json* {
+    if (!s["nll"].is_object() || !s["nll"].contains("behaviour") ||
+        !s["nll"]["behaviour"].contains(key) ||
+        s["nll"]["behaviour"][key]["rooms"].get<int64_t>() == 0)
+      return nullptr;
+    return &s["nll"]["behaviour"][key];
+  };
   row("fixed key piece (bed / sofa / table at its true pose): rooms where a drawn object lands "
       "on it / on its mirror image",
       "0.0% / -", [&](const Json& s) {
-        if (!s["nll"].is_object() || !s["nll"].contains("behaviour") ||
-            !s["nll"]["behaviour"].contains("key_piece") ||
-            s["nll"]["behaviour"]["key_piece"]["rooms"].get<int64_t>() == 0)
-          return std::string("-");
-        const Json& k = s["nll"]["behaviour"]["key_piece"];
-        return rate(k, "overlapped") + " / " + rate(k, "mirror_overlapped");
+        const Json* k = rooms_block(s, "key_piece");
+        return k ? rate(*k, "overlapped") + " / " + rate(*k, "mirror_overlapped")
+                 : std::string("-");
       });
   row("collision flagging: rooms where the smallest floor object is less likely on the largest "
       "than at its free mirror spot / mean log-likelihood gap, mirror minus on it (nats)",
       "100% / > 0", [&](const Json& s) {
-        if (!s["nll"].is_object() || !s["nll"].contains("behaviour") ||
-            !s["nll"]["behaviour"].contains("collision_flagging") ||
-            s["nll"]["behaviour"]["collision_flagging"]["rooms"].get<int64_t>() == 0)
-          return std::string("-");
-        const Json& k = s["nll"]["behaviour"]["collision_flagging"];
-        return rate(k, "less_likely_on_it") + " / " + num(k, "mean_gap_nats", 2);
+        const Json* k = rooms_block(s, "collision_flagging");
+        return k ? rate(*k, "less_likely_on_it") + " / " + num(*k, "mean_gap_nats", 2)
+                 : std::string("-");
       });
   row("synthesis ms / layout, batched", "-",
       [](const Json& s) { return num(s["time"], "batched_ms_per_layout", 1); });
