@@ -578,16 +578,22 @@ std::pair<double, int64_t> Sampler::layout_nll(const Layout& layout) {
   c10::InferenceMode inference;  // no autograd, no version counters: cheaper ops at batch 1
   check_room_type(layout, model_.meta);
   const int64_t k = static_cast<int64_t>(layout.objects.size());
-  std::vector<std::vector<uint8_t>> masks;
+  // Decoder position t = 8 j + r carries object j's token tokens[r]; token c of object j
+  // sits at decoder position 8 j + slots[c] (the identity in the paper's attribute order).
+  const auto tokens = model_.meta.config.decoder_tokens();
+  const auto slots = model_.meta.config.decoder_slots();
+  std::vector<std::vector<uint8_t>> masks;  // per decoder position t, (K x 8) in token order
   for (int64_t t = 0; t < k * kT; ++t) {
     std::vector<uint8_t> m(static_cast<size_t>(k * kT), 0);
-    for (int64_t u = t; u < k * kT; ++u)
-      m[static_cast<size_t>(u)] = 1;  // C holds the tokens before t
+    for (int64_t u = 0; u < k * kT; ++u) {  // C holds the tokens before t
+      m[static_cast<size_t>(u)] = (u / kT) * kT + slots[static_cast<size_t>(u % kT)] >= t;
+    }
     masks.push_back(std::move(m));
   }
   auto logp = masked_token_logp(model_.model, tok_, layout, masks, device_);
   double nll = 0;
-  for (int64_t t = 0; t < k * kT; ++t) nll -= logp[t][t / kT][t % kT].item<double>();
+  for (int64_t t = 0; t < k * kT; ++t)
+    nll -= logp[t][t / kT][tokens[static_cast<size_t>(t % kT)]].item<double>();
   return {nll, k * kT};
 }
 

@@ -11,6 +11,7 @@
 #include <cmath>
 
 #include "model/packed_linear.h"
+#include "model/tokenizer.h"
 #include "sample/sampler.h"
 #include "sample_test_util.h"
 
@@ -152,6 +153,58 @@ TEST(SamplerCache, SameLayoutsWithAndWithoutCacheInAnotherAttributeOrder) {
   ASSERT_EQ(tail.objects.size(), 5u);
   EXPECT_EQ(tail.objects[1].label, model.meta.object_types[2]);
   EXPECT_FLOAT_EQ(attr_values(tail.objects[1])[6], -1.0f);
+}
+
+// layout_nll is the refresh-token sampler's NLL with k given: decoder position t's token
+// given C with every token before t in the decoder's order, summed (classes over the C
+// classes, no end token). Computed here from forward() and token_nll() with those masks,
+// in the paper's order and in another one.
+TEST(SamplerCache, LayoutNllConditionsOnTheTokensBeforeEachInTheDecodersOrder) {
+  torch::NoGradGuard no_grad;
+  for (const std::string order : {"translation,size,angle", "angle,size,translation"}) {
+    LoadedModel model = deeper_tiny_model(false, order);
+    Sampler sampler(model, torch::kCPU);
+    SamplingConfig cfg;
+    cfg.seed = 9;
+    SampleRequest r;
+    r.floor = test::test_floor();
+    r.n_objects = 3;
+    const Layout l = sampler.sample({r}, cfg).at(0);
+    const ModelConfig& mc = model.meta.config;
+    const RoomTokens rt = model.meta.tokenizer().encode(l, 0.0, {});
+    const int64_t k = rt.n_objects();
+    const auto slots = mc.decoder_slots();
+    const auto tokens = mc.decoder_tokens();
+    double want = 0;
+    for (int64_t t = 0; t < k * kTokensPerObject; ++t) {
+      auto masked = torch::zeros({1, k, kTokensPerObject}, torch::kBool);  // token order
+      for (int64_t j = 0; j < k; ++j) {
+        for (int c = 0; c < kTokensPerObject; ++c) {
+          masked[0][j][c] = j * kTokensPerObject + slots[static_cast<size_t>(c)] >= t;
+        }
+      }
+      ModelInput in;
+      in.floor = torch::tensor(rt.floor).view({1, 1, mc.mask_size, mc.mask_size});
+      in.seq_cls = torch::tensor(rt.cls, torch::kLong).view({1, k});
+      in.seq_val = torch::tensor(rt.val).view({1, k, 7});
+      in.cond_cls = torch::where(masked.select(2, 0), torch::full_like(in.seq_cls, mc.mask_token()),
+                                 in.seq_cls);
+      in.cond_val = in.seq_val;
+      in.cond_masked = masked.narrow(2, 1, 7);
+      in.n_objects = torch::full({1}, k, torch::kLong);
+      const ModelOutput out = model.model->forward(in);
+      const TokenNll nll = model.model->token_nll(out, in);
+      const int64_t j = t / kTokensPerObject, c = tokens[static_cast<size_t>(t % kTokensPerObject)];
+      // k is given: the class over the C classes only, without the end token.
+      want += c == 0 ? -torch::log_softmax(out.cls_logits[0][j].narrow(0, 0, mc.n_classes),
+                                           0)[in.seq_cls[0][j].item<int64_t>()]
+                            .item<double>()
+                     : nll.cont[0][j][c - 1].item<double>();
+    }
+    const auto [got, n] = sampler.layout_nll(l);
+    EXPECT_EQ(n, k * kTokensPerObject) << order;
+    EXPECT_NEAR(got, want, 1e-4) << order;
+  }
 }
 
 TEST(SamplerCache, SingleLayoutAndSameSeedRepeats) {
