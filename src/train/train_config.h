@@ -98,7 +98,8 @@ struct TrainConfig {
   int val_max_rooms = 0;  // 0 = all
   // Plausibility of sampled layouts on the first `sample_rooms` validation floors (their
   // object counts, raw sampler, temperature 1), every `sample_every` validations: rooms
-  // with a collision, objects out of the floor, orientation (logged). When on, best.pt is
+  // with a collision, objects out of the floor, orientation, and on the same floors the
+  // collision flagging of eval/behaviour.h (logged; main rank). When on, best.pt is
   // the checkpoint with the lowest implausibility() rather than the lowest NLL.
   int val_sample_rooms = 0;
   int val_sample_every = 1;

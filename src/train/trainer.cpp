@@ -18,6 +18,7 @@
 #include "core/progress.h"
 #include "data/dataset.h"
 #include "dist/communicator.h"
+#include "eval/behaviour.h"
 #include "eval/metrics.h"
 #include "layout/room_type.h"
 #include "model/checkpoint.h"
@@ -569,6 +570,22 @@ void Trainer::validate(int64_t step) {
     row["val_outside_objects"] = ps.outside_object_rate();
     row["val_orientation"] = ps.orientation_rate();
     row["val_implausibility"] = imp;
+    if (comm_.is_main()) {
+      // Whether the model finds an object on another one less likely than at a free spot
+      // (behaviour.h; the raw collisions fall as this rises), on the same floors.
+      torch::NoGradGuard ng;
+      LoadedModel lm{meta_, scored()};
+      const SamplingConfig sc;
+      const size_t n = std::min(val_rooms_.size(), static_cast<size_t>(cfg_.val_sample_rooms));
+      const CollisionFlagStats f = collision_flagging(
+          lm,
+          std::vector<Layout>(val_rooms_.begin(),
+                              val_rooms_.begin() + static_cast<std::ptrdiff_t>(n)),
+          sc.collision_area, sc.outside_margin, device_);
+      model_->train();
+      row["val_collision_flagging"] = f.rate();
+      row["val_collision_flagging_rooms"] = f.rooms;
+    }
     better = imp < best_implausible_ || (imp == best_implausible_ && last_val_ < best_val_);
     if (better) best_implausible_ = imp;
   } else if (!sample_val) {
