@@ -60,6 +60,7 @@ CofsModelImpl::CofsModelImpl(const ModelConfig& cfg) : cfg_(cfg) {
     object_summary->weight.zero_();
     object_summary->bias.zero_();
   }
+  if (cfg_.occupancy) occupancy = register_module("occupancy", OccupancyEncoder(cfg_));
   encoder_layers = register_module("encoder_layers", nn::ModuleList());
   for (int i = 0; i < cfg_.n_encoder_layers; ++i) {
     encoder_layers->push_back(
@@ -131,11 +132,11 @@ std::pair<torch::Tensor, torch::Tensor> CofsModelImpl::encode(const ModelInput& 
 
 torch::Tensor CofsModelImpl::decode(const torch::Tensor& memory, const torch::Tensor& memory_mask,
                                     const torch::Tensor& seq_cls, const torch::Tensor& seq_val,
-                                    int64_t length) {
+                                    int64_t length, const torch::Tensor& scene) {
   const int64_t k = seq_cls.size(1);
   TORCH_CHECK(length >= 1 && length <= k * kTokensPerObject + 1, "decode: length ", length,
               " outside [1, ", k * kTokensPerObject + 1, "]");
-  auto x = decoder_inputs(seq_cls, seq_val, 0, length);  // (B, L, D)
+  auto x = decoder_inputs(seq_cls, seq_val, 0, length, scene);  // (B, L, D)
   auto self_mask = causal_mask(length, x.options());
   for (auto& layer : *decoder_layers) {
     x = layer->as<DecoderLayer>()->forward(x, memory, self_mask, memory_mask);
@@ -143,9 +144,30 @@ torch::Tensor CofsModelImpl::decode(const torch::Tensor& memory, const torch::Te
   return x;
 }
 
+torch::Tensor CofsModelImpl::occupancy_scene(const ModelInput& in) const {
+  if (!cfg_.occupancy) return {};
+  return cofs::occupancy_scene(in.floor, in.cond_val, in.cond_masked, in.n_objects, cfg_);
+}
+
+torch::Tensor CofsModelImpl::occupancy_features(const torch::Tensor& seq_val,
+                                                const torch::Tensor& scene, int64_t j0,
+                                                int64_t j1) {
+  TORCH_CHECK(cfg_.occupancy, "occupancy_features: the model has no occupancy input");
+  TORCH_CHECK(
+      scene.defined() && scene.dim() == 4 && scene.size(0) == seq_val.size(0) && scene.size(1) == 2,
+      "occupancy: the scene raster (B, 2, m, m) is needed (occupancy_scene), got ",
+      scene.defined() ? scene.sizes() : torch::IntArrayRef{});
+  const int64_t b = seq_val.size(0), n = j1 - j0 + 1, m = cfg_.mask_size;
+  auto prefix = prefix_occupancy(seq_val, j0, j1, cfg_).unsqueeze(2);  // (B, n, 1, m, m)
+  auto fixed = scene.unsqueeze(1).expand({b, n, 2, m, m});             // (B, n, 2, m, m)
+  auto images = torch::cat({fixed.narrow(2, 0, 1), prefix, fixed.narrow(2, 1, 1)}, 2)
+                    .reshape({b * n, 3, m, m});                  // floor, objects < j, fixed in C
+  return occupancy->forward(images).view({b, n, cfg_.d_model});  // (B, n, D)
+}
+
 torch::Tensor CofsModelImpl::decoder_inputs(const torch::Tensor& seq_cls,
-                                            const torch::Tensor& seq_val, int64_t a,
-                                            int64_t b_end) {
+                                            const torch::Tensor& seq_val, int64_t a, int64_t b_end,
+                                            const torch::Tensor& scene, DecoderCache* cache) {
   const int64_t b = seq_cls.size(0), k = seq_cls.size(1), d = cfg_.d_model;
   TORCH_CHECK(a >= 0 && a < b_end && b_end <= k * kTokensPerObject + 1,
               "decoder_inputs: positions [", a, ", ", b_end, ") outside [0, ",
@@ -185,6 +207,22 @@ torch::Tensor CofsModelImpl::decoder_inputs(const torch::Tensor& seq_cls,
                   .add(kTokensPerObject * (js + 1) - a);  // (n) offsets in [0, b - a)
     x = x.index_add(1, at, summary);
   }
+  if (cfg_.occupancy) {
+    // Position i belongs to object i / 8 (position 8 K, the end, to K).
+    const int64_t j0 = a / kTokensPerObject, j1 = (b_end - 1) / kTokensPerObject;
+    torch::Tensor feat;  // (B, j1 - j0 + 1, D)
+    if (cache && j0 == j1 && cache->occupancy_object == j0) {
+      feat = cache->occupancy_feature.unsqueeze(1);
+    } else {
+      feat = occupancy_features(seq_val, scene, j0, j1);
+      if (cache) {
+        cache->occupancy_object = j1;
+        cache->occupancy_feature = feat.select(1, j1 - j0);
+      }
+    }
+    x = x + feat.repeat_interleave(kTokensPerObject, 1)
+                .narrow(1, a - j0 * kTokensPerObject, b_end - a);  // (B, b - a, D)
+  }
   return x;
 }
 
@@ -193,6 +231,8 @@ void DecoderCache::keep_rows(const torch::Tensor& rows) {
   for (auto& kv : memory_kv) kv.keep_rows(rows);
   if (memory_mask.defined()) memory_mask = memory_mask.index_select(0, rows);
   if (layer0.defined()) layer0 = layer0.index_select(0, rows);
+  if (scene.defined()) scene = scene.index_select(0, rows);
+  if (occupancy_feature.defined()) occupancy_feature = occupancy_feature.index_select(0, rows);
 }
 
 void DecoderCache::truncate(int64_t positions) {
@@ -201,6 +241,11 @@ void DecoderCache::truncate(int64_t positions) {
   for (size_t l = 0; l < self_kv.size(); ++l) self_kv[l].truncate(l == 0 ? length : deep_length);
   if (layer0.defined() && layer0.size(1) > length)
     layer0 = length == 0 ? torch::Tensor() : layer0.narrow(1, 0, length);
+  // Object j's occupancy reads tokens < 8 j, the inputs of positions <= 8 j.
+  if (occupancy_object >= 0 && positions <= kTokensPerObject * occupancy_object) {
+    occupancy_object = -1;
+    occupancy_feature = torch::Tensor();
+  }
 }
 
 void CofsModelImpl::set_memory(DecoderCache& cache, const torch::Tensor& memory,
@@ -240,7 +285,8 @@ torch::Tensor CofsModelImpl::decode_step(DecoderCache& cache, const torch::Tenso
   // Layer 0's self-attention block for the positions not fed yet.
   if (cache.length < end) {
     const int64_t from = cache.length;
-    auto x_new = decoder_inputs(seq_cls, seq_val, from, end);  // (B', end - from, D)
+    auto x_new = decoder_inputs(seq_cls, seq_val, from, end, cache.scene,
+                                &cache);  // (B', end - from, D)
     auto y = layer(0)->self_block(x_new, cache.self_kv[0], rows_mask(from),
                                   end - from);                        // (B', end - from, D)
     cache.layer0 = from == 0 ? y : torch::cat({cache.layer0, y}, 1);  // (B', end, D)
@@ -315,7 +361,8 @@ ModelOutput CofsModelImpl::forward(const ModelInput& in) {
 ModelOutput CofsModelImpl::forward(const ModelInput& in, const torch::Tensor& boundary) {
   auto [memory, memory_mask] = encode(in, boundary);
   const int64_t k = in.seq_cls.size(1);
-  auto h = decode(memory, memory_mask, in.seq_cls, in.seq_val, k * kTokensPerObject + 1);
+  auto h = decode(memory, memory_mask, in.seq_cls, in.seq_val, k * kTokensPerObject + 1,
+                  occupancy_scene(in));
   return heads(h, k);
 }
 

@@ -23,6 +23,7 @@
 
 #include "model/layers.h"
 #include "model/model_config.h"
+#include "model/occupancy.h"
 #include "model/resnet.h"
 
 namespace cofs {
@@ -68,6 +69,12 @@ struct DecoderCache {
   torch::Tensor layer0;                // (B', length, D): layer 0 after its self-attention block
   int64_t length = 0;                  // positions fed through layer 0's self-attention block
   int64_t deep_length = 0;  // positions whose later-layer keys/values match the current memory
+  // cfg.occupancy only: the layouts' rasters (B', 2, m, m) = CofsModelImpl::occupancy_scene,
+  // set by the caller before the first decode_step, and the occupancy feature (B', D) of
+  // object occupancy_object (-1: none), valid while objects < it are unchanged.
+  torch::Tensor scene;
+  torch::Tensor occupancy_feature;
+  int64_t occupancy_object = -1;
 
   // Keeps the rows `rows` (B'') long, in that order.
   void keep_rows(const torch::Tensor& rows);
@@ -95,8 +102,13 @@ class CofsModelImpl : public torch::nn::Module {
   // g_psi: floor masks (B, 1, m, m) -> boundary features (B, D).
   torch::Tensor boundary_feature(const torch::Tensor& floor);
   // Decoder over the first `length` positions (SOS + length - 1 tokens of S): (B, L, D).
+  // With cfg.occupancy, `scene` is occupancy_scene(in) (B, 2, m, m); ignored otherwise.
   torch::Tensor decode(const torch::Tensor& memory, const torch::Tensor& memory_mask,
-                       const torch::Tensor& seq_cls, const torch::Tensor& seq_val, int64_t length);
+                       const torch::Tensor& seq_cls, const torch::Tensor& seq_val, int64_t length,
+                       const torch::Tensor& scene = {});
+  // The per-layout part of the occupancy raster (B, 2, m, m): floor and the footprints C
+  // fixes (model/occupancy.h); undefined without cfg.occupancy.
+  torch::Tensor occupancy_scene(const ModelInput& in) const;
   // Incremental decoding. set_memory: the memory (B', T', D) and its mask (B', 1, 1, T')
   // the decoder attends to from now on (computes every layer's cross-attention keys and
   // values; the later layers' self-attention caches become stale). decode_step: the
@@ -114,9 +126,16 @@ class CofsModelImpl : public torch::nn::Module {
   // by one, plus E_p (decode() builds them through it). Each object's tokens come in the
   // decoder's order (cfg.attribute_order; seq_val stays in the fixed order). With
   // cfg.object_summary, position 8 (j + 1), which reads object j's last token, also gets
-  // object_summary(object j's 8 token embeddings).
+  // object_summary(object j's 8 token embeddings). With cfg.occupancy, positions 8 j ..
+  // 8 j + 7 (and 8 K for j = K) also get occupancy(floor, objects 0..j-1, C's fixed
+  // footprints) from `scene` (occupancy_scene); `cache` (or null) keeps the last object's
+  // feature across calls.
   torch::Tensor decoder_inputs(const torch::Tensor& seq_cls, const torch::Tensor& seq_val,
-                               int64_t a, int64_t b);
+                               int64_t a, int64_t b, const torch::Tensor& scene = {},
+                               DecoderCache* cache = nullptr);
+  // Occupancy features (B, j1 - j0 + 1, D) of objects j0..j1 (cfg.occupancy).
+  torch::Tensor occupancy_features(const torch::Tensor& seq_val, const torch::Tensor& scene,
+                                   int64_t j0, int64_t j1);
 
   // Heads on decoder states h (..., D).
   torch::Tensor class_logits(const torch::Tensor& h);              // (..., C + 1)
@@ -147,6 +166,7 @@ class CofsModelImpl : public torch::nn::Module {
   torch::nn::Embedding object_embedding{nullptr};       // "object_embedding" E_o (k_max, D)
   torch::nn::Embedding position_embedding{nullptr};     // "position_embedding" E_p (8 k_max + 1, D)
   torch::nn::Linear object_summary{nullptr};  // "object_summary" (D, 8 D), cfg.object_summary only
+  OccupancyEncoder occupancy{nullptr};        // "occupancy", cfg.occupancy only
   torch::nn::ModuleList encoder_layers{nullptr};    // "encoder_layers.<i>"
   torch::nn::ModuleList decoder_layers{nullptr};    // "decoder_layers.<i>"
   torch::nn::Linear class_head{nullptr};            // "class_head" (C + 1, D)

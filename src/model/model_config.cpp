@@ -45,6 +45,8 @@ const std::map<std::string, Field>& fields() {
       {"value_encoding_min_freq", field(&ModelConfig::value_encoding_min_freq)},
       {"object_summary", field(&ModelConfig::object_summary)},
       {"attribute_order", field(&ModelConfig::attribute_order)},
+      {"occupancy", field(&ModelConfig::occupancy)},
+      {"occupancy_frame", field(&ModelConfig::occupancy_frame)},
   };
   return f;
 }
@@ -117,6 +119,24 @@ void ModelConfig::validate() const {
   require(value_encoding_dims == d_model,
           "value_encoding_dims must equal d_model (" + std::to_string(d_model) + ")");
   parse_attribute_order(attribute_order);
+  if (occupancy) {
+    require(occupancy_frame.size() == 11,
+            "occupancy needs occupancy_frame: 11 numbers (lo, hi of tx, tz, sx, sz, yaw, then "
+            "the floor-mask half-side), got " +
+                std::to_string(occupancy_frame.size()));
+    for (size_t i = 0; i < 11; ++i) {
+      require(std::isfinite(occupancy_frame[i]),
+              "occupancy_frame[" + std::to_string(i) + "] is not finite");
+    }
+    for (size_t i = 0; i < 10; i += 2) {
+      require(occupancy_frame[i + 1] > occupancy_frame[i],
+              "occupancy_frame: bound " + std::to_string(i / 2) + " has hi " +
+                  std::to_string(occupancy_frame[i + 1]) + " <= lo " +
+                  std::to_string(occupancy_frame[i]));
+    }
+    require(occupancy_frame[10] > 0, "occupancy_frame: floor-mask half-side must be > 0, got " +
+                                         std::to_string(occupancy_frame[10]));
+  }
 }
 
 std::array<int, kTokensPerObject> ModelConfig::decoder_tokens() const {

@@ -12,6 +12,7 @@
 
 #include <array>
 #include <string>
+#include <vector>
 
 namespace cofs {
 
@@ -56,6 +57,14 @@ struct ModelConfig {
   // (B, K, 7) and every API keep the order tx ty tz sx sy sz yaw; only the decoder's
   // sequence (teacher forcing, sampling, prefix masking) follows this.
   std::string attribute_order = "translation,size,angle";
+  // Beyond the paper (docs/quality.md, session 13; model/occupancy.h): every decoder
+  // position of object j also gets a CNN feature of a raster of the floor, the footprints
+  // of objects 0..j-1 and the footprints C fixes. Starts as a no-op (zero last layer).
+  bool occupancy = false;
+  // The raster's frame, written by the trainer (Tokenizer::occupancy_frame): the bounds
+  // lo, hi of tx, tz, sx, sz, yaw, then the floor-mask window half-side (11 numbers).
+  // Required with occupancy.
+  std::vector<double> occupancy_frame;
 
   // Decoder slot r of an object (0 = its class) -> the token it carries in the fixed order
   // (0 = class, 1 + a = attribute a). The identity for the paper's order.

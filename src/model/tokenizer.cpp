@@ -57,6 +57,17 @@ Object Tokenizer::decode_object(int64_t cls, const float* val) const {
   return o;
 }
 
+std::vector<double> Tokenizer::occupancy_frame() const {
+  std::vector<double> f;
+  for (int a : {kTx, kTz, kSx, kSz, kYaw}) {
+    const double lo = bounds.lo[static_cast<size_t>(a)], hi = bounds.hi[static_cast<size_t>(a)];
+    f.push_back(lo);
+    f.push_back(hi > lo ? hi : lo + 1e-6);  // degenerate: every value denormalises to lo
+  }
+  f.push_back(room_side);
+  return f;
+}
+
 AttrBounds rotation_safe_bounds(const AttrBounds& b, bool quarter_turns_only) {
   AttrBounds r = b;
   const double mx = std::max(std::abs(b.lo[kTx]), std::abs(b.hi[kTx]));

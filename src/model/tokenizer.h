@@ -33,6 +33,9 @@ struct Tokenizer {
   std::vector<float> encode_floor(const FloorPlan& floor) const;
   // One object from a class id and 7 normalised values.
   Object decode_object(int64_t cls, const float* val) const;
+  // ModelConfig::occupancy_frame of this tokenizer: lo, hi of tx, tz, sx, sz, yaw, then
+  // room_side.
+  std::vector<double> occupancy_frame() const;
 };
 
 // Bounds that keep every augmented rotation of the dataset inside [-1, 1], yaw in

@@ -212,6 +212,8 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
 
   // g_psi depends on the floor alone: once per layout, not at every encoder refresh.
   const torch::Tensor boundary = model_.model->boundary_feature(p.floor);  // (B, D)
+  // The occupancy input's floor and C-fixed footprints: fixed tokens never change.
+  const torch::Tensor scene = model_.model->occupancy_scene(in);  // (B, 2, m, m) or undefined
 
   // The cache (cfg.use_cache): the decoder is fed only what it has not seen (see
   // CofsModelImpl::decode_step), and works on the live rows only: layouts with a free
@@ -269,6 +271,8 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
       sub.n_objects = live_rows(in.n_objects);                                // (B')
       auto [mem, mem_mask] = model_.model->encode(sub, live_rows(boundary));  // (B', 8K' + 1, D)
       model_.model->set_memory(cache, mem, mem_mask);
+      if (scene.defined() && !cache.scene.defined())
+        cache.scene = live_rows(scene);  // (B', 2, m, m)
     } else {
       std::tie(memory, memory_mask) = model_.model->encode(in, boundary);
     }
@@ -279,7 +283,8 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
   // Decoder state (B, D) at position t.
   auto decode_at = [&](int64_t t) {
     if (!use_cache)
-      return model_.model->decode(memory, memory_mask, in.seq_cls, in.seq_val, t + 1).select(1, t);
+      return model_.model->decode(memory, memory_mask, in.seq_cls, in.seq_val, t + 1, scene)
+          .select(1, t);
     auto h_live = model_.model->decode_step(cache, live_rows(in.seq_cls), live_rows(in.seq_val),
                                             t);  // (B', D)
     if (static_cast<int64_t>(live.size()) == b) return h_live;
@@ -632,7 +637,8 @@ std::vector<std::vector<ClassProbability>> Sampler::class_probabilities(
   auto [memory, memory_mask] = model_.model->encode(in);
   int64_t longest = 0;
   for (int c : counts) longest = std::max<int64_t>(longest, (c - 1) * kT + 1);
-  auto h = model_.model->decode(memory, memory_mask, in.seq_cls, in.seq_val, longest);  // (B, L, D)
+  auto h = model_.model->decode(memory, memory_mask, in.seq_cls, in.seq_val, longest,
+                                model_.model->occupancy_scene(in));  // (B, L, D)
   std::vector<int64_t> pos;
   for (int c : counts) pos.push_back((c - 1) * kT);
   auto idx =

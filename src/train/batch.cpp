@@ -167,14 +167,15 @@ NllBreakdown teacher_forced_nll(CofsModel& model, const std::vector<RoomTokens>&
 }
 
 // Rows [a, b) of a batch, cut to the longest room among them (the rows' results do not
-// depend on the padding). The floor stays whole (the trainer encodes it for all rows).
+// depend on the padding). Its floor rows serve the occupancy input; the boundary feature
+// is computed on the whole batch's floor (the trainer and ParallelGradient pass it in).
 ModelInput batch_rows(const ModelInput& in, int64_t a, int64_t b) {
   ModelInput r;
   const int64_t n = b - a;
   r.n_objects = in.n_objects.narrow(0, a, n);
   const int64_t k = std::max<int64_t>(1, r.n_objects.max().item<int64_t>());
   auto cut = [&](const torch::Tensor& t) { return t.narrow(0, a, n).narrow(1, 0, k); };
-  r.floor = in.floor;
+  r.floor = in.floor.narrow(0, a, n);
   r.cond_cls = cut(in.cond_cls);
   r.cond_val = cut(in.cond_val);
   r.cond_masked = cut(in.cond_masked);

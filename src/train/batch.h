@@ -29,8 +29,9 @@ ModelInput make_batch(const std::vector<const RoomTokens*>& rooms, const ModelCo
                       const torch::Device& device);
 
 // Rows [a, b) of a batch, cut to the longest room among them (the rows' results do not
-// depend on the padding). The floor stays whole: callers that split a batch encode the
-// floor plans of all its rows once (CofsModelImpl::boundary_feature) and narrow the feature.
+// depend on the padding), floor included (the occupancy input reads it). Callers that
+// split a batch encode the floor plans of all its rows once (CofsModelImpl::
+// boundary_feature, BatchNorm over the whole batch) and narrow the feature.
 ModelInput batch_rows(const ModelInput& in, int64_t a, int64_t b);
 
 // Uniform dequantisation noise (a deviation from the paper, see train_config.h): every

@@ -289,13 +289,16 @@ void Trainer::load_data() {
   meta_.config = cfg_.network;
   meta_.config.n_classes = stats.n_object_types();
   meta_.config.max_objects = max_objects;
-  meta_.config.validate();
   meta_.room_type = rt ? rt->name : rt_name;
   meta_.object_types = stats.object_types;
   meta_.bounds = cfg_.augment_rotation == "none"
                      ? stats.bounds()
                      : rotation_safe_bounds(stats.bounds(), cfg_.augment_rotation == "quarter");
   meta_.room_side = rt ? rt->room_side : 3.1f;
+  // The occupancy input's frame is the tokenizer's (written here, so it travels inside
+  // the checkpoint).
+  if (meta_.config.occupancy) meta_.config.occupancy_frame = meta_.tokenizer().occupancy_frame();
+  meta_.config.validate();
   meta_.object_counts.assign(static_cast<size_t>(max_objects) + 1, 0);
   for (const auto& r : train_rooms_) meta_.object_counts[r.objects.size()] += 1;
   meta_.train_config = cfg_.to_json();

@@ -3,7 +3,8 @@
 // parameters agree within 1e-5 at every position, whether positions are fed one at a
 // time or several at once, when the memory changes between steps (the refresh modes),
 // after rows are dropped and after a truncation with changed tokens; post- and pre-norm;
-// batch 1 (matrix-vector products) and 3.
+// batch 1 (matrix-vector products) and 3; with the object summary, another attribute
+// order, and the occupancy input (its per-object feature kept in the cache).
 // Also: the split encoder (boundary feature passed in) is bit-identical to encode().
 #include <gtest/gtest.h>
 #include <torch/torch.h>
@@ -15,7 +16,8 @@ namespace cofs {
 namespace {
 
 ModelConfig cache_config(bool norm_first, int decoder_layers, bool summary = false,
-                         const std::string& order = "translation,size,angle") {
+                         const std::string& order = "translation,size,angle",
+                         bool occupancy = false) {
   ModelConfig c;
   c.n_classes = 6;
   c.max_objects = 5;
@@ -33,15 +35,23 @@ ModelConfig cache_config(bool norm_first, int decoder_layers, bool summary = fal
   c.norm_first = norm_first;
   c.object_summary = summary;
   c.attribute_order = order;
+  c.occupancy = occupancy;
+  if (occupancy) c.occupancy_frame = {-3, 3, -3, 3, 0.1, 1.5, 0.1, 1.5, -M_PI, M_PI, 3.1};
   return c;
 }
 
-// The object summary starts at zero (a no-op): random weights make the tests see it.
+// The object summary and the occupancy feature start at zero (a no-op): random weights
+// make the tests see them.
 void randomise_summary(CofsModel& m) {
-  if (!m->object_summary) return;
   torch::NoGradGuard no_grad;
-  m->object_summary->weight.normal_(0.0, 0.05);
-  m->object_summary->bias.normal_(0.0, 0.05);
+  if (m->object_summary) {
+    m->object_summary->weight.normal_(0.0, 0.05);
+    m->object_summary->bias.normal_(0.0, 0.05);
+  }
+  if (m->occupancy) {
+    m->occupancy->out->weight.normal_(0.0, 0.05);
+    m->occupancy->out->bias.normal_(0.0, 0.05);
+  }
 }
 
 ModelInput random_input(const ModelConfig& c, int64_t b, int64_t k, uint64_t seed) {
@@ -67,8 +77,9 @@ double max_diff(const torch::Tensor& a, const torch::Tensor& b) {
 // sampler's step heads) vs decode() (with the teacher-forcing heads).
 void expect_same_at(CofsModel& m, const torch::Tensor& cached_h, const torch::Tensor& memory,
                     const torch::Tensor& memory_mask, const ModelInput& in, int64_t t,
-                    const std::string& what) {
-  auto ref = m->decode(memory, memory_mask, in.seq_cls, in.seq_val, t + 1).select(1, t);  // (B, D)
+                    const std::string& what, const torch::Tensor& scene) {
+  auto ref =
+      m->decode(memory, memory_mask, in.seq_cls, in.seq_val, t + 1, scene).select(1, t);  // (B, D)
   EXPECT_LT(max_diff(cached_h, ref), 1e-5) << what << " position " << t;
   EXPECT_LT(max_diff(m->class_logits_step(cached_h), m->class_logits(ref)), 1e-5)
       << what << " logits at " << t;
@@ -80,9 +91,9 @@ void expect_same_at(CofsModel& m, const torch::Tensor& cached_h, const torch::Te
 
 // b = 1 exercises the matrix-vector path (one row per step), b = 3 the GEMM path.
 void run_all_modes(bool norm_first, int layers, int64_t b, bool summary = false,
-                   const std::string& order = "translation,size,angle") {
+                   const std::string& order = "translation,size,angle", bool occupancy = false) {
   torch::NoGradGuard no_grad;
-  const ModelConfig c = cache_config(norm_first, layers, summary, order);
+  const ModelConfig c = cache_config(norm_first, layers, summary, order, occupancy);
   torch::manual_seed(3);
   CofsModel m(c);
   randomise_summary(m);
@@ -90,31 +101,53 @@ void run_all_modes(bool norm_first, int layers, int64_t b, bool summary = false,
   const int64_t k = 4, s = k * kTokensPerObject + 1;
   const std::string what = std::string(norm_first ? "pre-norm" : "post-norm") + ", " +
                            std::to_string(layers) + " layers, batch " + std::to_string(b) +
-                           (summary ? ", object summary" : "") + ", " + order;
+                           (summary ? ", object summary" : "") + (occupancy ? ", occupancy" : "") +
+                           ", " + order;
   const ModelInput in = random_input(c, b, k, 11);
   auto [memory, memory_mask] = m->encode(in);
+  const torch::Tensor scene = m->occupancy_scene(in);  // (B, 2, m, m) or undefined
 
   // One memory for the whole sequence (refresh once), one position per step.
   {
     DecoderCache cache;
+    cache.scene = scene;
     m->set_memory(cache, memory, memory_mask);
     for (int64_t t = 0; t < s; ++t) {
       expect_same_at(m, m->decode_step(cache, in.seq_cls, in.seq_val, t), memory, memory_mask, in,
-                     t, what + ", once");
+                     t, what + ", once", scene);
     }
   }
   // Positions skipped (fed several at once), as when tokens are fixed.
   {
     DecoderCache cache;
+    cache.scene = scene;
     m->set_memory(cache, memory, memory_mask);
     for (int64_t t : {2, 3, 9, 10, 11, 20, 32}) {
       expect_same_at(m, m->decode_step(cache, in.seq_cls, in.seq_val, t), memory, memory_mask, in,
-                     t, what + ", jumps");
+                     t, what + ", jumps", scene);
+    }
+  }
+  // Back into the previous object (its last token in the decoder's order redrawn after
+  // the next object began): what depends on it, the next object's occupancy included, is
+  // recomputed.
+  {
+    DecoderCache cache;
+    cache.scene = scene;
+    m->set_memory(cache, memory, memory_mask);
+    ModelInput x = in;
+    x.seq_val = in.seq_val.clone();
+    for (int64_t t = 0; t < 20; ++t) m->decode_step(cache, x.seq_cls, x.seq_val, t);
+    const int last = c.decoder_tokens()[kTokensPerObject - 1] - 1;  // attribute at slot 7
+    x.seq_val.select(1, 1).select(1, last).mul_(-0.5);              // token 15, read at position 16
+    for (int64_t t = 16; t < s; ++t) {
+      expect_same_at(m, m->decode_step(cache, x.seq_cls, x.seq_val, t), memory, memory_mask, x, t,
+                     what + ", back into the previous object", scene);
     }
   }
   // A new memory at every step (refresh token) or at every object start (refresh object).
   for (int every : {1, kTokensPerObject}) {
     DecoderCache cache;
+    cache.scene = scene;
     torch::Tensor mem, mask;
     for (int64_t t = 0; t < s; ++t) {
       if (t % every == 0) {
@@ -125,12 +158,14 @@ void run_all_modes(bool norm_first, int layers, int64_t b, bool summary = false,
         m->set_memory(cache, mem, mask);
       }
       expect_same_at(m, m->decode_step(cache, in.seq_cls, in.seq_val, t), mem, mask, in, t,
-                     what + (every == 1 ? ", new memory per token" : ", new memory per object"));
+                     what + (every == 1 ? ", new memory per token" : ", new memory per object"),
+                     scene);
     }
   }
   // Rows dropped half-way, then a truncation after the tokens of object 2 change (a retry).
   if (b == 3) {
     DecoderCache cache;
+    cache.scene = scene;
     m->set_memory(cache, memory, memory_mask);
     for (int64_t t = 0; t < 12; ++t) m->decode_step(cache, in.seq_cls, in.seq_val, t);
     auto rows = torch::tensor(std::vector<int64_t>{0, 2}, torch::kLong);
@@ -139,16 +174,17 @@ void run_all_modes(bool norm_first, int layers, int64_t b, bool summary = false,
     sub.seq_cls = in.seq_cls.index_select(0, rows).clone();
     sub.seq_val = in.seq_val.index_select(0, rows).clone();
     auto sub_mem = memory.index_select(0, rows), sub_mask = memory_mask.index_select(0, rows);
+    auto sub_scene = scene.defined() ? scene.index_select(0, rows) : scene;
     for (int64_t t = 12; t < 22; ++t) {
       expect_same_at(m, m->decode_step(cache, sub.seq_cls, sub.seq_val, t), sub_mem, sub_mask, sub,
-                     t, what + ", rows dropped");
+                     t, what + ", rows dropped", sub_scene);
     }
     sub.seq_cls.select(1, 2).fill_(1);
     sub.seq_val.select(1, 2).mul_(-0.5);
     cache.truncate(2 * kTokensPerObject + 1);
     for (int64_t t = 2 * kTokensPerObject + 1; t < s; ++t) {
       expect_same_at(m, m->decode_step(cache, sub.seq_cls, sub.seq_val, t), sub_mem, sub_mask, sub,
-                     t, what + ", truncated");
+                     t, what + ", truncated", sub_scene);
     }
   }
 }
@@ -175,6 +211,13 @@ TEST(DecoderCache, MatchesUncachedDecoderInAnotherAttributeOrder) {
   for (int64_t b : {3, 1}) {
     run_all_modes(false, 2, b, false, "size,angle,translation");
     run_all_modes(true, 2, b, true, "angle,translation,size");
+  }
+}
+
+TEST(DecoderCache, MatchesUncachedDecoderWithOccupancy) {
+  for (int64_t b : {3, 1}) {
+    run_all_modes(false, 2, b, false, "translation,size,angle", true);
+    run_all_modes(true, 1, b, true, "size,angle,translation", true);
   }
 }
 

@@ -21,14 +21,21 @@ namespace {
 // The tiny test model with more decoder layers (the cache keeps layer 0 across memory
 // refreshes and recomputes the others, so one layer would not exercise it).
 LoadedModel deeper_tiny_model(bool norm_first,
-                              const std::string& attribute_order = "translation,size,angle") {
+                              const std::string& attribute_order = "translation,size,angle",
+                              bool occupancy = false) {
   LoadedModel m = test::tiny_model();
   m.meta.config.n_decoder_layers = 3;
   m.meta.config.n_encoder_layers = 2;
   m.meta.config.norm_first = norm_first;
   m.meta.config.attribute_order = attribute_order;
+  m.meta.config.occupancy = occupancy;
+  if (occupancy) m.meta.config.occupancy_frame = m.meta.tokenizer().occupancy_frame();
   torch::manual_seed(17);
   m.model = CofsModel(m.meta.config);
+  if (occupancy) {  // it starts at zero: random weights make the test see it
+    torch::NoGradGuard no_grad;
+    m.model->occupancy->out->weight.normal_(0.0, 0.05);
+  }
   m.model->eval();
   return m;
 }
@@ -153,6 +160,30 @@ TEST(SamplerCache, SameLayoutsWithAndWithoutCacheInAnotherAttributeOrder) {
   ASSERT_EQ(tail.objects.size(), 5u);
   EXPECT_EQ(tail.objects[1].label, model.meta.object_types[2]);
   EXPECT_FLOAT_EQ(attr_values(tail.objects[1])[6], -1.0f);
+}
+
+// The occupancy input: the raster of the objects drawn so far and of the condition's
+// fixed footprints, its per-object feature kept in the cache across retries.
+TEST(SamplerCache, SameLayoutsWithAndWithoutCacheWithOccupancy) {
+  LoadedModel model = deeper_tiny_model(false, "translation,size,angle", true);
+  const std::vector<SampleRequest> reqs = mixed_requests(model.meta);
+  check_cache_on_off(model, reqs, 0, "occupancy");
+  check_cache_on_off(model, reqs, 3, "occupancy, max-retries 3");
+  // It reaches the sampler: the same seed gives other layouts with its feature zeroed.
+  SamplingConfig cfg;
+  cfg.seed = 4;
+  const auto a = Sampler(model, torch::kCPU).sample(reqs, cfg);
+  {
+    torch::NoGradGuard no_grad;
+    model.model->occupancy->out->weight.zero_();
+  }
+  const auto b = Sampler(model, torch::kCPU).sample(reqs, cfg);
+  double diff = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    for (size_t j = 0; j < std::min(a[i].objects.size(), b[i].objects.size()); ++j)
+      diff += std::abs(a[i].objects[j].position.x - b[i].objects[j].position.x);
+  }
+  EXPECT_GT(diff, 1e-3);
 }
 
 // layout_nll is the refresh-token sampler's NLL with k given: decoder position t's token

@@ -1,0 +1,106 @@
+#include "model/occupancy.h"
+
+#include <torch/torch.h>
+
+#include "layout/layout.h"
+
+namespace cofs {
+
+namespace nn = torch::nn;
+
+namespace {
+
+// cfg.occupancy_frame: lo / hi of tx, tz, sx, sz, yaw, then the window half-side.
+enum Frame { kTxLo, kTxHi, kTzLo, kTzHi, kSxLo, kSxHi, kSzLo, kSzHi, kYawLo, kYawHi, kSide };
+
+// Normalised value (any shape) back to its unit, as AttrBounds::denormalize.
+torch::Tensor denorm(const torch::Tensor& v, const ModelConfig& c, int lo) {
+  const double l = c.occupancy_frame[static_cast<size_t>(lo)];
+  const double h = c.occupancy_frame[static_cast<size_t>(lo) + 1];
+  return (v.clamp(-1.0, 1.0) + 1.0) * (0.5 * (h - l)) + l;
+}
+
+}  // namespace
+
+torch::Tensor footprint_coverage(const torch::Tensor& val, const ModelConfig& c) {
+  TORCH_CHECK(c.occupancy && c.occupancy_frame.size() == kSide + 1,
+              "footprint_coverage: the model has no occupancy frame");
+  TORCH_CHECK(val.size(-1) == kNumAttrs, "footprint_coverage: values (..., 7), got ",
+              val.sizes());
+  const int64_t m = c.mask_size;
+  const double side = c.occupancy_frame[kSide], pixel = 2.0 * side / static_cast<double>(m);
+  auto centres = torch::arange(m, val.options()).add(0.5).mul(pixel).sub(side);  // (m)
+  auto col = [](const torch::Tensor& x) { return x.unsqueeze(-1).unsqueeze(-1); };
+  auto tx = col(denorm(val.select(-1, kTx), c, kTxLo));  // (..., 1, 1)
+  auto tz = col(denorm(val.select(-1, kTz), c, kTzLo));
+  auto hx = col(denorm(val.select(-1, kSx), c, kSxLo).clamp_min(0.0));
+  auto hz = col(denorm(val.select(-1, kSz), c, kSzLo).clamp_min(0.0));
+  auto yaw = col(denorm(val.select(-1, kYaw), c, kYawLo));
+  auto dx = centres.view({1, m}) - tx;  // (..., 1, m): columns are x
+  auto dz = centres.view({m, 1}) - tz;  // (..., m, 1): rows are z
+  auto cs = yaw.cos(), sn = yaw.sin();
+  // The inverse of rotate_yaw (layout/geometry.cpp): world offset -> local axes.
+  auto lx = cs * dx - sn * dz;  // (..., m, m)
+  auto lz = sn * dx + cs * dz;
+  auto inside = [&](const torch::Tensor& l, const torch::Tensor& h) {
+    return ((h - l.abs()) / pixel + 0.5).clamp(0.0, 1.0);
+  };
+  return inside(lx, hx) * inside(lz, hz);  // (..., m, m)
+}
+
+torch::Tensor occupancy_scene(const torch::Tensor& floor, const torch::Tensor& cond_val,
+                              const torch::Tensor& cond_masked, const torch::Tensor& n_objects,
+                              const ModelConfig& c) {
+  const int64_t b = cond_val.size(0), k = cond_val.size(1), m = c.mask_size;
+  TORCH_CHECK(floor.dim() == 4 && floor.size(0) == b && floor.size(1) == 1 && floor.size(2) == m &&
+                  floor.size(3) == m,
+              "occupancy_scene: floor (", b, ", 1, ", m, ", ", m, "), got ", floor.sizes());
+  if (k == 0) return torch::cat({floor, torch::zeros_like(floor)}, 1);
+  auto footprint_masked = cond_masked.select(-1, kTx) | cond_masked.select(-1, kTz) |
+                          cond_masked.select(-1, kSx) | cond_masked.select(-1, kSz) |
+                          cond_masked.select(-1, kYaw);  // (B, K)
+  auto obj = torch::arange(k, n_objects.options()).unsqueeze(0);
+  auto fixed = footprint_masked.logical_not() & (obj < n_objects.unsqueeze(1));  // (B, K)
+  auto cov = footprint_coverage(cond_val, c) * fixed.to(cond_val.scalar_type()).view({b, k, 1, 1});
+  auto fixed_union = std::get<0>(cov.max(1, /*keepdim=*/true));  // (B, 1, m, m)
+  return torch::cat({floor, fixed_union}, 1);                     // (B, 2, m, m)
+}
+
+torch::Tensor prefix_occupancy(const torch::Tensor& seq_val, int64_t j0, int64_t j1,
+                               const ModelConfig& c) {
+  const int64_t b = seq_val.size(0), m = c.mask_size, n = j1 - j0 + 1;
+  TORCH_CHECK(j0 >= 0 && j1 >= j0 && j1 <= seq_val.size(1), "prefix_occupancy: objects [", j0,
+              ", ", j1, "] of ", seq_val.size(1));
+  auto zeros = torch::zeros({b, 1, m, m}, seq_val.options());
+  if (j1 == 0) return zeros;
+  // Union of objects < j = running max over objects 0..j-1.
+  auto cov = footprint_coverage(seq_val.narrow(1, 0, j1), c);  // (B, j1, m, m)
+  auto running = std::get<0>(cov.cummax(1));                   // (B, j1, m, m): objects <= i
+  if (j0 == 0) return torch::cat({zeros, running}, 1);         // (B, n, m, m)
+  return running.narrow(1, j0 - 1, n);
+}
+
+OccupancyEncoderImpl::OccupancyEncoderImpl(const ModelConfig& c) {
+  auto conv = [](int64_t from, int64_t to) {
+    return nn::Conv2d(nn::Conv2dOptions(from, to, 3).stride(2).padding(1));
+  };
+  conv1 = register_module("conv1", conv(3, 16));
+  conv2 = register_module("conv2", conv(16, 32));
+  conv3 = register_module("conv3", conv(32, 64));
+  conv4 = register_module("conv4", conv(64, 64));
+  const int64_t cells = (c.mask_size / 16) * (c.mask_size / 16);
+  out = register_module("out", nn::Linear(64 * cells, c.d_model));
+  torch::NoGradGuard no_grad;
+  out->weight.zero_();
+  out->bias.zero_();
+}
+
+torch::Tensor OccupancyEncoderImpl::forward(const torch::Tensor& x) {
+  auto h = torch::relu(conv1(x));  // (N, 16, m / 2, m / 2)
+  h = torch::relu(conv2(h));       // (N, 32, m / 4, m / 4)
+  h = torch::relu(conv3(h));       // (N, 64, m / 8, m / 8)
+  h = torch::relu(conv4(h));       // (N, 64, m / 16, m / 16)
+  return out(h.flatten(1));        // (N, D)
+}
+
+}  // namespace cofs

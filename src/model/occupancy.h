@@ -1,0 +1,55 @@
+// Occupancy input (beyond the paper; docs/quality.md, session 13). The decoder of the
+// paper sees the objects placed so far only as tokens, one number each: to keep a new
+// object off them it must rebuild every footprint from (tx, tz, sx, sz, yaw) in its
+// attention, and the shipped models have not learnt to (half their raw rooms collide).
+// With cfg.occupancy, every decoder position of object j also gets a feature of a
+// raster: the floor mask, the union of the footprints of objects 0..j-1 (the tokens the
+// decoder has read before position 8 j), and the union of the footprints that the
+// condition C fixes (tx, tz, sx, sz and yaw unmasked), in the floor mask's frame, through
+// a small CNN whose last layer starts at zero (so --init-from starts as a no-op).
+// Causal (object j-1 is complete when position 8 j is fed) and cache-compatible.
+//
+// The raster needs the tokenizer's affine maps inside the model: cfg.occupancy_frame
+// holds the bounds of tx, tz, sx, sz, yaw and the floor-mask window (Tokenizer::
+// occupancy_frame), written by the trainer, so a checkpoint alone is enough to sample.
+#pragma once
+
+#include <torch/nn/module.h>
+#include <torch/nn/modules/conv.h>
+#include <torch/nn/modules/linear.h>
+#include <torch/nn/pimpl.h>
+
+#include "model/model_config.h"
+
+namespace cofs {
+
+// Soft footprints of objects in the floor mask's frame: values (..., 7) normalised as
+// the tokenizer writes them -> coverage (..., m, m) in [0, 1] (row = z, column = x, as
+// the floor mask). A pixel is covered in proportion to how far its centre lies inside
+// each of the footprint's two axes, over one pixel (sub-pixel positions show).
+torch::Tensor footprint_coverage(const torch::Tensor& val, const ModelConfig& cfg);
+
+// The per-layout part of the raster, (B, 2, m, m): the floor mask (B, 1, m, m) and the
+// union of the footprints that C fixes, of objects j < n_objects.
+torch::Tensor occupancy_scene(const torch::Tensor& floor, const torch::Tensor& cond_val,
+                              const torch::Tensor& cond_masked, const torch::Tensor& n_objects,
+                              const ModelConfig& cfg);
+
+// Union of the footprints of objects 0..j-1 for j in [j0, j1]: seq_val (B, K', 7) with
+// K' >= j1 objects -> (B, j1 - j0 + 1, m, m).
+torch::Tensor prefix_occupancy(const torch::Tensor& seq_val, int64_t j0, int64_t j1,
+                               const ModelConfig& cfg);
+
+// The CNN: (N, 3, m, m) -> (N, D). Four 3x3 stride-2 convolutions (16, 32, 64, 64
+// channels, ReLU) down to m / 16, then a Linear to D that starts at zero.
+class OccupancyEncoderImpl : public torch::nn::Module {
+ public:
+  explicit OccupancyEncoderImpl(const ModelConfig& cfg);
+  torch::Tensor forward(const torch::Tensor& x);
+
+  torch::nn::Conv2d conv1{nullptr}, conv2{nullptr}, conv3{nullptr}, conv4{nullptr};
+  torch::nn::Linear out{nullptr};  // (D, 64 (m / 16)^2), zero at creation
+};
+TORCH_MODULE(OccupancyEncoder);
+
+}  // namespace cofs
