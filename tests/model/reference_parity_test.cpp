@@ -282,6 +282,11 @@ void write_parity_dump(const ModelConfig& c, uint64_t seed, const fs::path& path
     model->object_summary->weight.normal_(0.0, 0.05);
     model->object_summary->bias.normal_(0.0, 0.05);
   }
+  if (c.occupancy) {  // the same
+    torch::NoGradGuard no_grad;
+    model->occupancy->out->weight.normal_(0.0, 0.05);
+    model->occupancy->out->bias.normal_(0.0, 0.05);
+  }
   model->train();
   Npz z;
   z["config_json"] = NpyArray::from_string(c.to_json());
@@ -393,6 +398,17 @@ TEST(ReferenceParity, AnotherAttributeOrderMatchesPlainPyTorch) {
   c.object_summary = true;
   c.attribute_order = "size,angle,translation";
   expect_reference_agrees(c, 20240604, "order");
+}
+
+// The occupancy input (beyond the paper): the footprint raster, its CNN and where its
+// feature lands, in teacher forcing, loss, gradients and the sampler's runs (C's fixed
+// footprints in the scene).
+TEST(ReferenceParity, OccupancyMatchesPlainPyTorch) {
+  if (!reference_available()) GTEST_SKIP() << kSkipMessage;
+  ModelConfig c = parity_config(false);
+  c.occupancy = true;
+  c.occupancy_frame = {-3.0, 3.0, -2.5, 2.5, 0.05, 1.5, 0.05, 1.2, -M_PI, M_PI, 3.1};
+  expect_reference_agrees(c, 20240605, "occupancy");
 }
 
 }  // namespace

@@ -91,6 +91,8 @@ class ModelConfig:
     value_encoding_min_freq: float = math.pi / 2
     object_summary: bool = False
     attribute_order: str = "translation,size,angle"
+    occupancy: bool = False
+    occupancy_frame: list = None  # lo, hi of tx, tz, sx, sz, yaw; the mask's half-side
 
     @property
     def decoder_tokens(self):
@@ -332,6 +334,57 @@ class ModelInput:
     n_objects: torch.Tensor  # (B) long
 
 
+def footprint_raster(val, c):
+    """Beyond the paper (occupancy): soft footprints (..., m, m) of objects (..., 7) in the
+    floor mask's frame (row z, column x). Each axis covers a pixel by how far inside its
+    centre lies, over one pixel."""
+    f = c.occupancy_frame
+
+    def unit(v, i):  # normalised -> metres / radians, as the tokenizer's denormalize
+        return (v.clamp(-1, 1) + 1) * (0.5 * (f[2 * i + 1] - f[2 * i])) + f[2 * i]
+
+    tx, tz, yaw = unit(val[..., 0], 0), unit(val[..., 2], 1), unit(val[..., 6], 4)
+    hx, hz = unit(val[..., 3], 2).clamp(min=0), unit(val[..., 5], 3).clamp(min=0)
+    side, m = f[10], c.mask_size
+    px = 2 * side / m
+    centres = (torch.arange(m, dtype=torch.float32) + 0.5) * px - side
+    dx = centres[None, :] - tx[..., None, None]  # columns are x
+    dz = centres[:, None] - tz[..., None, None]  # rows are z
+    cs, sn = torch.cos(yaw)[..., None, None], torch.sin(yaw)[..., None, None]
+    u, w = cs * dx - sn * dz, sn * dx + cs * dz  # in the object's axes
+    return ((hx[..., None, None] - u.abs()) / px + 0.5).clamp(0, 1) * \
+        ((hz[..., None, None] - w.abs()) / px + 0.5).clamp(0, 1)
+
+
+def occupancy_scene(inp, c):
+    """(B, 2, m, m): the floor mask and the union of the footprints C fixes (tx, tz, sx,
+    sz, yaw all given) of objects j < n."""
+    B, K = inp.cond_cls.shape
+    given = ~inp.cond_masked[:, :, [0, 2, 3, 5, 6]].any(-1) & (torch.arange(K)[None] < inp.n_objects[:, None])
+    union = torch.zeros(B, c.mask_size, c.mask_size)
+    cov = footprint_raster(inp.cond_val, c)
+    for j in range(K):
+        union = torch.where(given[:, j, None, None], torch.maximum(union, cov[:, j]), union)
+    return torch.stack([inp.floor[:, 0], union], dim=1)
+
+
+class OccupancyEncoder(nn.Module):
+    """(N, 3, m, m) -> (N, D): four 3x3 stride-2 convolutions, ReLU, a Linear."""
+
+    def __init__(self, c):
+        super().__init__()
+        self.conv1 = nn.Conv2d(3, 16, 3, 2, 1)
+        self.conv2 = nn.Conv2d(16, 32, 3, 2, 1)
+        self.conv3 = nn.Conv2d(32, 64, 3, 2, 1)
+        self.conv4 = nn.Conv2d(64, 64, 3, 2, 1)
+        self.out = nn.Linear(64 * (c.mask_size // 16) ** 2, c.d_model)
+
+    def forward(self, x):
+        for conv in (self.conv1, self.conv2, self.conv3, self.conv4):
+            x = F.relu(conv(x))
+        return self.out(x.flatten(1))
+
+
 def mlp_head(c):
     return nn.Sequential(nn.Linear(c.d_model, c.head_hidden), nn.ReLU(),
                          nn.Linear(c.head_hidden, c.head_hidden2), nn.ReLU(),
@@ -351,6 +404,8 @@ class Cofs(nn.Module):
         self.position_embedding = nn.Embedding(c.n_positions, d)  # E_p
         if c.object_summary:  # beyond the paper: all of an object's tokens, in one place
             self.object_summary = nn.Linear(TOKENS_PER_OBJECT * d, d)
+        if c.occupancy:  # beyond the paper: a raster of what the room holds so far
+            self.occupancy = OccupancyEncoder(c)
         self.encoder_layers = nn.ModuleList(
             [EncoderLayer(d, c.n_heads, c.d_ff, c.dropout, c.norm_first) for _ in range(c.n_encoder_layers)])
         self.decoder_layers = nn.ModuleList(
@@ -388,8 +443,9 @@ class Cofs(nn.Module):
             x = layer(x, pad)
         return x, pad
 
-    def decode(self, memory, memory_pad, seq_cls, seq_val, length):
-        """f_theta over positions [0, length): SOS, then tokens of S shifted by one, + E_p."""
+    def decode(self, memory, memory_pad, seq_cls, seq_val, length, scene=None):
+        """f_theta over positions [0, length): SOS, then tokens of S shifted by one, + E_p.
+        With occupancy, scene = occupancy_scene(C) (B, 2, m, m)."""
         c = self.c
         B, K = seq_cls.shape
         emb = self.gamma(seq_cls, seq_val)  # (B, K, 8, D), the fixed token order
@@ -406,6 +462,17 @@ class Cofs(nn.Module):
                 if p < length:
                     add[:, p] = summary[:, j]
             x = x + add
+        if c.occupancy:
+            # Object j's positions 8j .. 8j + 7 (the end's, 8K, for j = K) see the floor,
+            # the union of the footprints of objects 0..j-1 and C's fixed footprints.
+            cov = footprint_raster(seq_val, c)  # (B, K, m, m)
+            union = torch.zeros_like(scene[:, 0])
+            feats = []
+            for j in range(K + 1):
+                feats.append(self.occupancy(torch.stack([scene[:, 0], union, scene[:, 1]], dim=1)))
+                if j < K:
+                    union = torch.maximum(union, cov[:, j])
+            x = x + torch.stack(feats, 1).repeat_interleave(TOKENS_PER_OBJECT, 1)[:, :length]
         causal = torch.triu(torch.ones(length, length, dtype=torch.bool), diagonal=1)
         for layer in self.decoder_layers:
             x = layer(x, memory, causal, memory_pad)
@@ -430,7 +497,8 @@ class Cofs(nn.Module):
     def forward(self, inp):
         memory, pad = self.encode(inp)
         K = inp.seq_cls.shape[1]
-        return self.heads(self.decode(memory, pad, inp.seq_cls, inp.seq_val, K * TOKENS_PER_OBJECT + 1), K)
+        scene = occupancy_scene(inp, self.c) if self.c.occupancy else None
+        return self.heads(self.decode(memory, pad, inp.seq_cls, inp.seq_val, K * TOKENS_PER_OBJECT + 1, scene), K)
 
     def token_nll(self, cls_logits, mix, inp):
         """Per-token NLL: class (B, K + 1) with its validity (slot j <= n: object j's class,
@@ -496,6 +564,9 @@ def sample(model, floor, counts, fixed=None, cls=None, val=None, refresh="token"
     cond_masked = ~fixed[:, :, 1:]
     generator = torch.Generator().manual_seed(seed)
     boundary = model.boundary_feature(floor) if floor_once else None
+    # Occupancy: C's fixed footprints are the ones given at the start.
+    scene = occupancy_scene(ModelInput(floor, cond_cls, seq_val, cond_masked.clone(), seq_cls, seq_val, n_objects),
+                            c) if c.occupancy else None
     memory = pad = None
     dirty = True
     for j in range(K):
@@ -511,7 +582,7 @@ def sample(model, floor, counts, fixed=None, cls=None, val=None, refresh="token"
                 dirty = False
             object_start = False
             t = j * TOKENS_PER_OBJECT + r
-            h = model.decode(memory, pad, seq_cls, seq_val, t + 1)[:, t]  # (B, D)
+            h = model.decode(memory, pad, seq_cls, seq_val, t + 1, scene)[:, t]  # (B, D)
             if t_r == 0:
                 probs = torch.softmax(model.class_head(h)[:, :c.n_classes] / temperature, dim=-1)
                 drawn = torch.multinomial(probs, 1, replacement=False, generator=generator).squeeze(-1)
