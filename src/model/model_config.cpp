@@ -199,6 +199,15 @@ void ModelConfig::set(const std::string& key, const std::string& value) {
   } catch (const std::exception&) {
     v = value;
   }
+  // The one list: comma-separated numbers (how a YAML sequence arrives), or empty.
+  if (key == "occupancy_frame" && v.is_string()) {
+    try {
+      v = Json::parse("[" + value + "]");
+    } catch (const std::exception&) {
+      throw InputError("model setting 'occupancy_frame': cannot use value '" + value +
+                       "' (comma-separated numbers)");
+    }
+  }
   try {
     it->second.put(*this, v);
   } catch (const std::exception& e) {

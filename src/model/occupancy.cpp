@@ -25,8 +25,7 @@ torch::Tensor denorm(const torch::Tensor& v, const ModelConfig& c, int lo) {
 torch::Tensor footprint_coverage(const torch::Tensor& val, const ModelConfig& c) {
   TORCH_CHECK(c.occupancy && c.occupancy_frame.size() == kSide + 1,
               "footprint_coverage: the model has no occupancy frame");
-  TORCH_CHECK(val.size(-1) == kNumAttrs, "footprint_coverage: values (..., 7), got ",
-              val.sizes());
+  TORCH_CHECK(val.size(-1) == kNumAttrs, "footprint_coverage: values (..., 7), got ", val.sizes());
   const int64_t m = c.mask_size;
   const double side = c.occupancy_frame[kSide], pixel = 2.0 * side / static_cast<double>(m);
   auto centres = torch::arange(m, val.options()).add(0.5).mul(pixel).sub(side);  // (m)
@@ -63,14 +62,14 @@ torch::Tensor occupancy_scene(const torch::Tensor& floor, const torch::Tensor& c
   auto fixed = footprint_masked.logical_not() & (obj < n_objects.unsqueeze(1));  // (B, K)
   auto cov = footprint_coverage(cond_val, c) * fixed.to(cond_val.scalar_type()).view({b, k, 1, 1});
   auto fixed_union = std::get<0>(cov.max(1, /*keepdim=*/true));  // (B, 1, m, m)
-  return torch::cat({floor, fixed_union}, 1);                     // (B, 2, m, m)
+  return torch::cat({floor, fixed_union}, 1);                    // (B, 2, m, m)
 }
 
 torch::Tensor prefix_occupancy(const torch::Tensor& seq_val, int64_t j0, int64_t j1,
                                const ModelConfig& c) {
   const int64_t b = seq_val.size(0), m = c.mask_size, n = j1 - j0 + 1;
-  TORCH_CHECK(j0 >= 0 && j1 >= j0 && j1 <= seq_val.size(1), "prefix_occupancy: objects [", j0,
-              ", ", j1, "] of ", seq_val.size(1));
+  TORCH_CHECK(j0 >= 0 && j1 >= j0 && j1 <= seq_val.size(1), "prefix_occupancy: objects [", j0, ", ",
+              j1, "] of ", seq_val.size(1));
   auto zeros = torch::zeros({b, 1, m, m}, seq_val.options());
   if (j1 == 0) return zeros;
   // Union of objects < j = running max over objects 0..j-1.

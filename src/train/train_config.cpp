@@ -239,8 +239,10 @@ std::string TrainConfig::to_yaml() const {
     out << YAML::Key << section << YAML::Value << YAML::BeginMap;
     for (const auto& [k, v] : j.at(section).items()) {
       out << YAML::Key << k << YAML::Value;
-      if (v.is_array()) {
-        out << YAML::Flow << v.get<std::vector<std::string>>();
+      if (v.is_array()) {  // strings as they are, numbers as JSON writes them
+        std::vector<std::string> items;
+        for (const auto& e : v) items.push_back(e.is_string() ? e.get<std::string>() : e.dump());
+        out << YAML::Flow << items;
       } else if (v.is_string()) {
         out << v.get<std::string>();
       } else {

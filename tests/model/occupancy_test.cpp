@@ -86,14 +86,14 @@ TEST(Occupancy, CoverageIsTheFootprintInTheFloorMaskFrame) {
 TEST(Occupancy, PrefixIsTheUnionOfTheObjectsBefore) {
   const ModelConfig c = occupancy_config();
   torch::manual_seed(1);
-  auto val = torch::rand({2, 3, 7}) * 1.6 - 0.8;         // (B, K, 7)
-  auto cov = footprint_coverage(val, c);                 // (2, 3, 64, 64)
-  auto pre = prefix_occupancy(val, 0, 3, c);             // (2, 4, 64, 64)
+  auto val = torch::rand({2, 3, 7}) * 1.6 - 0.8;  // (B, K, 7)
+  auto cov = footprint_coverage(val, c);          // (2, 3, 64, 64)
+  auto pre = prefix_occupancy(val, 0, 3, c);      // (2, 4, 64, 64)
   EXPECT_EQ(pre.select(1, 0).abs().max().item<float>(), 0.0f);
   EXPECT_TRUE(torch::equal(pre.select(1, 1), cov.select(1, 0)));
-  EXPECT_TRUE(torch::equal(pre.select(1, 3), torch::maximum(torch::maximum(cov.select(1, 0),
-                                                                           cov.select(1, 1)),
-                                                            cov.select(1, 2))));
+  EXPECT_TRUE(torch::equal(
+      pre.select(1, 3),
+      torch::maximum(torch::maximum(cov.select(1, 0), cov.select(1, 1)), cov.select(1, 2))));
   EXPECT_TRUE(torch::equal(prefix_occupancy(val, 2, 2, c).select(1, 0), pre.select(1, 2)));
 }
 
@@ -105,8 +105,8 @@ TEST(Occupancy, SceneHoldsTheFloorAndTheFootprintsCFixes) {
   auto masked = torch::zeros({2, 3, 7}, torch::kBool);
   masked.select(0, 0).select(0, 1).select(0, kSz).fill_(true);  // row 0, object 1: footprint open
   masked.select(0, 0).select(0, 2).select(0, kTy).fill_(true);  // height open: still fixed
-  auto n = torch::tensor({3, 1}, torch::kLong);                // row 1: objects 1, 2 padding
-  auto scene = occupancy_scene(floor, val, masked, n, c);      // (2, 2, 64, 64)
+  auto n = torch::tensor({3, 1}, torch::kLong);                 // row 1: objects 1, 2 padding
+  auto scene = occupancy_scene(floor, val, masked, n, c);       // (2, 2, 64, 64)
   auto cov = footprint_coverage(val, c);
   EXPECT_TRUE(torch::equal(scene.select(1, 0), floor.select(1, 0)));
   EXPECT_TRUE(torch::equal(scene[0][1], torch::maximum(cov[0][0], cov[0][2])));
@@ -175,7 +175,7 @@ TEST(Occupancy, IsCausalAndReachesTheLaterObjects) {
   ModelInput in = test::random_model_input(c, 2, 3);
   in.n_objects.fill_(3);
   in.cond_masked.fill_(true);
-  for (int64_t j : {0, 1}) {  // two small objects apart: object 1 shows in the union
+  for (int64_t j : {0, 1}) {           // two small objects apart: object 1 shows in the union
     auto v = in.seq_val.select(1, j);  // (B, 7)
     v.select(1, kTx).fill_(j == 0 ? -0.6 : 0.5);
     v.select(1, kTz).fill_(j == 0 ? -0.6 : 0.5);

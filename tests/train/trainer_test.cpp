@@ -51,6 +51,13 @@ TEST(TrainConfigTest, YamlSectionsAndOverrides) {
   // Round trip through the YAML the trainer writes next to its checkpoints.
   const TrainConfig back = TrainConfig::from_yaml_text(c.to_yaml(), "back.yaml");
   EXPECT_EQ(back.to_json(), c.to_json());
+  // The occupancy frame, the one list of numbers, survives it too.
+  c.apply_override("network.occupancy=true");
+  c.apply_override("network.occupancy_frame=-3,3,-3,3,0.05,1.5,0.05,1.5,-3.14,3.14,3.1");
+  ASSERT_EQ(c.network.occupancy_frame.size(), 11u);
+  EXPECT_DOUBLE_EQ(c.network.occupancy_frame[4], 0.05);
+  EXPECT_EQ(TrainConfig::from_yaml_text(c.to_yaml(), "back.yaml").to_json(), c.to_json());
+  EXPECT_THROW(c.apply_override("network.occupancy_frame=1,x"), InputError);
 }
 
 TEST(TrainConfigTest, LearningRateWarmsUpThenStaysOrFollowsACosine) {
