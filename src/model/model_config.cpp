@@ -199,12 +199,13 @@ void ModelConfig::set(const std::string& key, const std::string& value) {
   } catch (const std::exception&) {
     v = value;
   }
-  // The one list: comma-separated numbers (how a YAML sequence arrives), or empty.
-  if (key == "occupancy_frame" && v.is_string()) {
+  // A list field (occupancy_frame) also takes comma-separated items, as a YAML sequence
+  // arrives, or nothing.
+  if (v.is_string() && it->second.get(*this).is_array()) {
     try {
       v = Json::parse("[" + value + "]");
     } catch (const std::exception&) {
-      throw InputError("model setting 'occupancy_frame': cannot use value '" + value +
+      throw InputError("model setting '" + key + "': cannot use value '" + value +
                        "' (comma-separated numbers)");
     }
   }
