@@ -61,6 +61,8 @@ CofsModelImpl::CofsModelImpl(const ModelConfig& cfg) : cfg_(cfg) {
     object_summary->bias.zero_();
   }
   if (cfg_.occupancy) occupancy = register_module("occupancy", OccupancyEncoder(cfg_));
+  if (cfg_.translation_grid > 0)
+    translation_grid = register_module("translation_grid", TranslationGrid(cfg_));
   encoder_layers = register_module("encoder_layers", nn::ModuleList());
   for (int i = 0; i < cfg_.n_encoder_layers; ++i) {
     encoder_layers->push_back(
@@ -132,11 +134,12 @@ std::pair<torch::Tensor, torch::Tensor> CofsModelImpl::encode(const ModelInput& 
 
 torch::Tensor CofsModelImpl::decode(const torch::Tensor& memory, const torch::Tensor& memory_mask,
                                     const torch::Tensor& seq_cls, const torch::Tensor& seq_val,
-                                    int64_t length, const torch::Tensor& scene) {
+                                    int64_t length, const torch::Tensor& scene,
+                                    const OccupancyPass* pass) {
   const int64_t k = seq_cls.size(1);
   TORCH_CHECK(length >= 1 && length <= k * kTokensPerObject + 1, "decode: length ", length,
               " outside [1, ", k * kTokensPerObject + 1, "]");
-  auto x = decoder_inputs(seq_cls, seq_val, 0, length, scene);  // (B, L, D)
+  auto x = decoder_inputs(seq_cls, seq_val, 0, length, scene, nullptr, pass);  // (B, L, D)
   auto self_mask = causal_mask(length, x.options());
   for (auto& layer : *decoder_layers) {
     x = layer->as<DecoderLayer>()->forward(x, memory, self_mask, memory_mask);
@@ -149,10 +152,9 @@ torch::Tensor CofsModelImpl::occupancy_scene(const ModelInput& in) const {
   return cofs::occupancy_scene(in.floor, in.cond_val, in.cond_masked, in.n_objects, cfg_);
 }
 
-torch::Tensor CofsModelImpl::occupancy_features(const torch::Tensor& seq_val,
-                                                const torch::Tensor& scene, int64_t j0,
-                                                int64_t j1) {
-  TORCH_CHECK(cfg_.occupancy, "occupancy_features: the model has no occupancy input");
+OccupancyPass CofsModelImpl::occupancy_pass(const torch::Tensor& seq_val,
+                                            const torch::Tensor& scene, int64_t j0, int64_t j1) {
+  TORCH_CHECK(cfg_.occupancy, "occupancy_pass: the model has no occupancy input");
   TORCH_CHECK(
       scene.defined() && scene.dim() == 4 && scene.size(0) == seq_val.size(0) && scene.size(1) == 2,
       "occupancy: the scene raster (B, 2, m, m) is needed (occupancy_scene), got ",
@@ -161,13 +163,36 @@ torch::Tensor CofsModelImpl::occupancy_features(const torch::Tensor& seq_val,
   auto prefix = prefix_occupancy(seq_val, j0, j1, cfg_).unsqueeze(2);  // (B, n, 1, m, m)
   auto fixed = scene.unsqueeze(1).expand({b, n, 2, m, m});             // (B, n, 2, m, m)
   auto images = torch::cat({fixed.narrow(2, 0, 1), prefix, fixed.narrow(2, 1, 1)}, 2)
-                    .reshape({b * n, 3, m, m});                  // floor, objects < j, fixed in C
-  return occupancy->forward(images).view({b, n, cfg_.d_model});  // (B, n, D)
+                    .reshape({b * n, 3, m, m});  // floor, objects < j, fixed in C
+  OccupancyPass pass;
+  pass.j0 = j0;
+  if (!translation_grid) {
+    pass.feature = occupancy->forward(images).view({b, n, cfg_.d_model});  // (B, n, D)
+    return pass;
+  }
+  OccupancyMaps maps;
+  pass.feature = occupancy->forward(images, &maps).view({b, n, cfg_.d_model});  // (B, n, D)
+  auto cells = translation_grid->cell_features(maps);                           // (B n, C_L, G, G)
+  pass.cells = cells.view({b, n, cells.size(1), cells.size(2), cells.size(3)});
+  return pass;
+}
+
+torch::Tensor CofsModelImpl::grid_cells_step(DecoderCache& cache, const torch::Tensor& seq_val,
+                                             int64_t j) {
+  TORCH_CHECK(translation_grid, "grid_cells_step: the model has no translation grid");
+  if (cache.occupancy_object != j || !cache.occupancy_cells.defined()) {
+    OccupancyPass pass = occupancy_pass(seq_val, cache.scene, j, j);
+    cache.occupancy_object = j;
+    cache.occupancy_feature = pass.feature.select(1, 0);
+    cache.occupancy_cells = pass.cells.select(1, 0);
+  }
+  return cache.occupancy_cells;  // (B', C_L, G, G)
 }
 
 torch::Tensor CofsModelImpl::decoder_inputs(const torch::Tensor& seq_cls,
                                             const torch::Tensor& seq_val, int64_t a, int64_t b_end,
-                                            const torch::Tensor& scene, DecoderCache* cache) {
+                                            const torch::Tensor& scene, DecoderCache* cache,
+                                            const OccupancyPass* pass) {
   const int64_t b = seq_cls.size(0), k = seq_cls.size(1), d = cfg_.d_model;
   TORCH_CHECK(a >= 0 && a < b_end && b_end <= k * kTokensPerObject + 1,
               "decoder_inputs: positions [", a, ", ", b_end, ") outside [0, ",
@@ -211,13 +236,20 @@ torch::Tensor CofsModelImpl::decoder_inputs(const torch::Tensor& seq_cls,
     // Position i belongs to object i / 8 (position 8 K, the end, to K).
     const int64_t j0 = a / kTokensPerObject, j1 = (b_end - 1) / kTokensPerObject;
     torch::Tensor feat;  // (B, j1 - j0 + 1, D)
-    if (cache && j0 == j1 && cache->occupancy_object == j0) {
+    if (pass) {
+      TORCH_CHECK(pass->j0 <= j0 && pass->j0 + pass->feature.size(1) > j1,
+                  "decoder_inputs: the occupancy pass of objects from ", pass->j0, " (",
+                  pass->feature.size(1), ") lacks objects ", j0, "..", j1);
+      feat = pass->feature.narrow(1, j0 - pass->j0, j1 - j0 + 1);
+    } else if (cache && j0 == j1 && cache->occupancy_object == j0) {
       feat = cache->occupancy_feature.unsqueeze(1);
     } else {
-      feat = occupancy_features(seq_val, scene, j0, j1);
+      OccupancyPass p = occupancy_pass(seq_val, scene, j0, j1);
+      feat = p.feature;
       if (cache) {
         cache->occupancy_object = j1;
         cache->occupancy_feature = feat.select(1, j1 - j0);
+        cache->occupancy_cells = p.cells.defined() ? p.cells.select(1, j1 - j0) : torch::Tensor();
       }
     }
     x = x + feat.repeat_interleave(kTokensPerObject, 1)
@@ -233,6 +265,7 @@ void DecoderCache::keep_rows(const torch::Tensor& rows) {
   if (layer0.defined()) layer0 = layer0.index_select(0, rows);
   if (scene.defined()) scene = scene.index_select(0, rows);
   if (occupancy_feature.defined()) occupancy_feature = occupancy_feature.index_select(0, rows);
+  if (occupancy_cells.defined()) occupancy_cells = occupancy_cells.index_select(0, rows);
 }
 
 void DecoderCache::truncate(int64_t positions) {
@@ -245,6 +278,7 @@ void DecoderCache::truncate(int64_t positions) {
   if (occupancy_object >= 0 && positions <= kTokensPerObject * occupancy_object) {
     occupancy_object = -1;
     occupancy_feature = torch::Tensor();
+    occupancy_cells = torch::Tensor();
   }
 }
 
@@ -314,19 +348,42 @@ torch::Tensor CofsModelImpl::class_logits(const torch::Tensor& h) {
   return class_head(h);
 }
 
-torch::Tensor CofsModelImpl::mixture_params(const torch::Tensor& h, int attr) {
+torch::Tensor CofsModelImpl::grid_params(const torch::Tensor& h, int attr,
+                                         const torch::Tensor& cells, const torch::Tensor& tx) {
+  TORCH_CHECK(cells.defined(), "mixture_params: the translation grid needs the object's cells");
+  auto rows = h.reshape({-1, h.size(-1)});  // (N, D)
+  auto c = cells.reshape({rows.size(0), cells.size(-3), cells.size(-2), cells.size(-1)});
+  torch::Tensor p;
+  if (attr == kTx) {
+    p = translation_grid->tx_params(rows, c);
+  } else {
+    TORCH_CHECK(tx.defined(), "mixture_params: tz on the translation grid needs tx");
+    p = translation_grid->tz_params(rows, c, tx.reshape({-1}));
+  }
+  std::vector<int64_t> shape(h.sizes().begin(), h.sizes().end() - 1);
+  shape.push_back(p.size(-1));
+  return pad_mixture(p.view(shape), cfg_.mixture_components());  // (..., 3M)
+}
+
+torch::Tensor CofsModelImpl::mixture_params(const torch::Tensor& h, int attr,
+                                            const torch::Tensor& cells, const torch::Tensor& tx) {
   TORCH_CHECK(attr >= 0 && attr < kTokensPerObject - 1, "mixture_params: attr ", attr);
-  if (attr < 3) return translation_head->forward(h);
-  if (attr < 6) return size_head->forward(h);
-  return angle_head->forward(h);
+  const int64_t m = cfg_.mixture_components();
+  if (translation_grid && (attr == kTx || attr == kTz)) return grid_params(h, attr, cells, tx);
+  if (attr < 3) return pad_mixture(translation_head->forward(h), m);
+  if (attr < 6) return pad_mixture(size_head->forward(h), m);
+  return pad_mixture(angle_head->forward(h), m);
 }
 
 torch::Tensor CofsModelImpl::class_logits_step(const torch::Tensor& h) {
   return linear_rows(h, class_head->weight, class_head->bias, pack_class);
 }
 
-torch::Tensor CofsModelImpl::mixture_params_step(const torch::Tensor& h, int attr) {
+torch::Tensor CofsModelImpl::mixture_params_step(const torch::Tensor& h, int attr,
+                                                 const torch::Tensor& cells,
+                                                 const torch::Tensor& tx) {
   TORCH_CHECK(attr >= 0 && attr < kTokensPerObject - 1, "mixture_params_step: attr ", attr);
+  if (translation_grid && (attr == kTx || attr == kTz)) return grid_params(h, attr, cells, tx);
   const size_t which = attr < 3 ? 0 : attr < 6 ? 1 : 2;
   nn::Sequential& head = which == 0 ? translation_head : which == 1 ? size_head : angle_head;
   // make_head: Linear, ReLU, Linear, ReLU, Linear.
@@ -334,10 +391,12 @@ torch::Tensor CofsModelImpl::mixture_params_step(const torch::Tensor& h, int att
     auto& l = *head[i]->as<nn::Linear>();
     return linear_rows(x, l.weight, l.bias, pack_heads[which][i / 2]);
   };
-  return lin(4, torch::relu(lin(2, torch::relu(lin(0, h)))));  // (..., 3M)
+  return pad_mixture(lin(4, torch::relu(lin(2, torch::relu(lin(0, h))))),
+                     cfg_.mixture_components());  // (..., 3M)
 }
 
-ModelOutput CofsModelImpl::heads(const torch::Tensor& h, int64_t k) {
+ModelOutput CofsModelImpl::heads(const torch::Tensor& h, int64_t k, const torch::Tensor& cells,
+                                 const torch::Tensor& seq_val) {
   const int64_t b = h.size(0), d = cfg_.d_model;
   auto slots =
       h.narrow(1, 0, k * kTokensPerObject).view({b, k, kTokensPerObject, d});  // (B, K, 8, D)
@@ -347,10 +406,22 @@ ModelOutput CofsModelImpl::heads(const torch::Tensor& h, int64_t k) {
       torch::cat({slots.select(2, 0), h.narrow(1, k * kTokensPerObject, 1)}, 1);  // (B, K + 1, D)
   ModelOutput out;
   out.cls_logits = class_head(cls_h);
-  out.mix_params = torch::cat({translation_head->forward(slots.narrow(2, 1 + kTx, 3)),
-                               size_head->forward(slots.narrow(2, 1 + kSx, 3)),
-                               angle_head->forward(slots.narrow(2, 1 + kYaw, 1))},
-                              2);  // (B, K, 7, 3M)
+  const int64_t m = cfg_.mixture_components();
+  auto sizes = pad_mixture(size_head->forward(slots.narrow(2, 1 + kSx, 3)), m);    // (B, K, 3, 3M)
+  auto angle = pad_mixture(angle_head->forward(slots.narrow(2, 1 + kYaw, 1)), m);  // (B, K, 1, 3M)
+  if (!translation_grid) {
+    out.mix_params = torch::cat(
+        {pad_mixture(translation_head->forward(slots.narrow(2, 1 + kTx, 3)), m), sizes, angle},
+        2);  // (B, K, 7, 3M)
+    return out;
+  }
+  TORCH_CHECK(cells.defined() && cells.size(1) >= k && seq_val.defined(),
+              "heads: the translation grid needs the objects' cells and values");
+  auto c = cells.narrow(1, 0, k);  // (B, K, C_L, G, G)
+  auto tx = grid_params(slots.select(2, 1 + kTx), kTx, c);
+  auto tz = grid_params(slots.select(2, 1 + kTz), kTz, c, seq_val.select(2, kTx));
+  auto ty = pad_mixture(translation_head->forward(slots.select(2, 1 + kTy)), m);  // (B, K, 3M)
+  out.mix_params = torch::cat({torch::stack({tx, ty, tz}, 2), sizes, angle}, 2);  // (B, K, 7, 3M)
   return out;
 }
 
@@ -361,9 +432,13 @@ ModelOutput CofsModelImpl::forward(const ModelInput& in) {
 ModelOutput CofsModelImpl::forward(const ModelInput& in, const torch::Tensor& boundary) {
   auto [memory, memory_mask] = encode(in, boundary);
   const int64_t k = in.seq_cls.size(1);
-  auto h = decode(memory, memory_mask, in.seq_cls, in.seq_val, k * kTokensPerObject + 1,
-                  occupancy_scene(in));
-  return heads(h, k);
+  const torch::Tensor scene = occupancy_scene(in);
+  if (!cfg_.occupancy)
+    return heads(decode(memory, memory_mask, in.seq_cls, in.seq_val, k * kTokensPerObject + 1), k);
+  const OccupancyPass pass = occupancy_pass(in.seq_val, scene, 0, k);  // objects 0..K (the end's)
+  auto h =
+      decode(memory, memory_mask, in.seq_cls, in.seq_val, k * kTokensPerObject + 1, scene, &pass);
+  return heads(h, k, pass.cells, in.seq_val);
 }
 
 TokenNll CofsModelImpl::token_nll(const ModelOutput& out, const ModelInput& in) const {

@@ -25,6 +25,7 @@
 #include "model/model_config.h"
 #include "model/occupancy.h"
 #include "model/resnet.h"
+#include "model/translation_grid.h"
 
 namespace cofs {
 
@@ -42,7 +43,7 @@ struct ModelInput {
 
 struct ModelOutput {
   torch::Tensor cls_logits;  // (B, K + 1, C + 1): object j's class (j < K), or end
-  torch::Tensor mix_params;  // (B, K, 7, 3M)
+  torch::Tensor mix_params;  // (B, K, 7, 3M), M = cfg.mixture_components()
 };
 
 // Per-token negative log-likelihood (nats) and which tokens count.
@@ -74,12 +75,20 @@ struct DecoderCache {
   // object occupancy_object (-1: none), valid while objects < it are unchanged.
   torch::Tensor scene;
   torch::Tensor occupancy_feature;
+  torch::Tensor occupancy_cells;  // (B', C_L, G, G): cfg.translation_grid only
   int64_t occupancy_object = -1;
 
   // Keeps the rows `rows` (B'') long, in that order.
   void keep_rows(const torch::Tensor& rows);
   // Forgets every position >= `positions` (their inputs changed).
   void truncate(int64_t positions);
+};
+
+// The occupancy CNN run on the rasters of objects j0 .. j0 + n - 1 (cfg.occupancy).
+struct OccupancyPass {
+  torch::Tensor feature;  // (B, n, D): added to the decoder inputs of each object
+  torch::Tensor cells;    // (B, n, C_L, G, G): the translation grid's cell features, or undefined
+  int64_t j0 = 0;
 };
 
 class CofsModelImpl : public torch::nn::Module {
@@ -103,9 +112,10 @@ class CofsModelImpl : public torch::nn::Module {
   torch::Tensor boundary_feature(const torch::Tensor& floor);
   // Decoder over the first `length` positions (SOS + length - 1 tokens of S): (B, L, D).
   // With cfg.occupancy, `scene` is occupancy_scene(in) (B, 2, m, m); ignored otherwise.
+  // `pass` (or null): the occupancy CNN already run on objects covering the positions.
   torch::Tensor decode(const torch::Tensor& memory, const torch::Tensor& memory_mask,
                        const torch::Tensor& seq_cls, const torch::Tensor& seq_val, int64_t length,
-                       const torch::Tensor& scene = {});
+                       const torch::Tensor& scene = {}, const OccupancyPass* pass = nullptr);
   // The per-layout part of the occupancy raster (B, 2, m, m): floor and the footprints C
   // fixes (model/occupancy.h); undefined without cfg.occupancy.
   torch::Tensor occupancy_scene(const ModelInput& in) const;
@@ -132,20 +142,34 @@ class CofsModelImpl : public torch::nn::Module {
   // feature across calls.
   torch::Tensor decoder_inputs(const torch::Tensor& seq_cls, const torch::Tensor& seq_val,
                                int64_t a, int64_t b, const torch::Tensor& scene = {},
-                               DecoderCache* cache = nullptr);
-  // Occupancy features (B, j1 - j0 + 1, D) of objects j0..j1 (cfg.occupancy).
-  torch::Tensor occupancy_features(const torch::Tensor& seq_val, const torch::Tensor& scene,
-                                   int64_t j0, int64_t j1);
+                               DecoderCache* cache = nullptr, const OccupancyPass* pass = nullptr);
+  // The occupancy CNN on the rasters of objects j0..j1 (cfg.occupancy): their features
+  // (B, n, D) and, with cfg.translation_grid, their cell features (B, n, C_L, G, G).
+  OccupancyPass occupancy_pass(const torch::Tensor& seq_val, const torch::Tensor& scene, int64_t j0,
+                               int64_t j1);
+  // The cell features (B', C_L, G, G) of object j for the cached sampler: the cache's, or
+  // computed (from the cache's scene and seq_val (B', K, 7)) and kept there.
+  torch::Tensor grid_cells_step(DecoderCache& cache, const torch::Tensor& seq_val, int64_t j);
 
-  // Heads on decoder states h (..., D).
-  torch::Tensor class_logits(const torch::Tensor& h);              // (..., C + 1)
-  torch::Tensor mixture_params(const torch::Tensor& h, int attr);  // (..., 3M), attr in 0..6
+  // Heads on decoder states h (..., D); M = cfg.mixture_components().
+  // With cfg.translation_grid, tx and tz (attr 0 and 2) read the object's cell features
+  // `cells` (B, C_L, G, G) for h (B, D), and tz also the object's `tx` (B).
+  torch::Tensor class_logits(const torch::Tensor& h);  // (..., C + 1)
+  torch::Tensor mixture_params(const torch::Tensor& h, int attr, const torch::Tensor& cells = {},
+                               const torch::Tensor& tx = {});  // (..., 3M), attr in 0..6
   // The same heads for the cached sampler, equal up to float rounding (through
   // linear_rows: a single row is a matrix-vector product).
-  torch::Tensor class_logits_step(const torch::Tensor& h);              // (..., C + 1)
-  torch::Tensor mixture_params_step(const torch::Tensor& h, int attr);  // (..., 3M)
-  // Heads for full sequences from decoder states (B, 8K + 1, D).
-  ModelOutput heads(const torch::Tensor& h, int64_t k);
+  torch::Tensor class_logits_step(const torch::Tensor& h);  // (..., C + 1)
+  torch::Tensor mixture_params_step(const torch::Tensor& h, int attr,
+                                    const torch::Tensor& cells = {},
+                                    const torch::Tensor& tx = {});  // (..., 3M)
+  // Heads for full sequences from decoder states (B, 8K + 1, D); with cfg.translation_grid
+  // `cells` (B, K' >= K, C_L, G, G) of the objects and seq_val (B, K, 7) (tz reads tx).
+  ModelOutput heads(const torch::Tensor& h, int64_t k, const torch::Tensor& cells = {},
+                    const torch::Tensor& seq_val = {});
+  // The grid's tx / tz parameters (..., 3M) for h (..., D), cells (..., C_L, G, G), tx (...).
+  torch::Tensor grid_params(const torch::Tensor& h, int attr, const torch::Tensor& cells,
+                            const torch::Tensor& tx = {});
 
   TokenNll token_nll(const ModelOutput& out, const ModelInput& in) const;
 
@@ -167,6 +191,7 @@ class CofsModelImpl : public torch::nn::Module {
   torch::nn::Embedding position_embedding{nullptr};     // "position_embedding" E_p (8 k_max + 1, D)
   torch::nn::Linear object_summary{nullptr};  // "object_summary" (D, 8 D), cfg.object_summary only
   OccupancyEncoder occupancy{nullptr};        // "occupancy", cfg.occupancy only
+  TranslationGrid translation_grid{nullptr};  // "translation_grid", cfg.translation_grid only
   torch::nn::ModuleList encoder_layers{nullptr};    // "encoder_layers.<i>"
   torch::nn::ModuleList decoder_layers{nullptr};    // "decoder_layers.<i>"
   torch::nn::Linear class_head{nullptr};            // "class_head" (C + 1, D)

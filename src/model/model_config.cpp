@@ -47,6 +47,7 @@ const std::map<std::string, Field>& fields() {
       {"attribute_order", field(&ModelConfig::attribute_order)},
       {"occupancy", field(&ModelConfig::occupancy)},
       {"occupancy_frame", field(&ModelConfig::occupancy_frame)},
+      {"translation_grid", field(&ModelConfig::translation_grid)},
   };
   return f;
 }
@@ -137,6 +138,11 @@ void ModelConfig::validate() const {
     require(occupancy_frame[10] > 0, "occupancy_frame: floor-mask half-side must be > 0, got " +
                                          std::to_string(occupancy_frame[10]));
   }
+  require(
+      translation_grid == 0 || (translation_grid >= 2 && translation_grid <= 128),
+      "translation_grid must be 0 (off) or in [2, 128], got " + std::to_string(translation_grid));
+  require(translation_grid == 0 || occupancy,
+          "translation_grid reads the occupancy raster: it needs occupancy: true");
 }
 
 std::array<int, kTokensPerObject> ModelConfig::decoder_tokens() const {

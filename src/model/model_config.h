@@ -65,6 +65,17 @@ struct ModelConfig {
   // lo, hi of tx, tz, sx, sz, yaw, then the floor-mask window half-side (11 numbers).
   // Required with occupancy.
   std::vector<double> occupancy_frame;
+  // Beyond the paper (docs/quality.md, session 14; model/translation_grid.h): 0 = the
+  // paper's MLP mixture head for tx and tz; G > 0 = a spatial head whose G components are
+  // the cells of a G x G grid, weighted by the occupancy raster's features at each cell.
+  // Needs occupancy.
+  int translation_grid = 0;
+
+  // Components of every continuous token's mixture (the heads are padded to it):
+  // n_mixtures, or the grid's G where larger.
+  int mixture_components() const {
+    return translation_grid > n_mixtures ? translation_grid : n_mixtures;
+  }
 
   // Decoder slot r of an object (0 = its class) -> the token it carries in the fixed order
   // (0 = class, 1 + a = attribute a). The identity for the paper's order.

@@ -94,12 +94,13 @@ OccupancyEncoderImpl::OccupancyEncoderImpl(const ModelConfig& c) {
   out->bias.zero_();
 }
 
-torch::Tensor OccupancyEncoderImpl::forward(const torch::Tensor& x) {
-  auto h = torch::relu(conv1(x));  // (N, 16, m / 2, m / 2)
-  h = torch::relu(conv2(h));       // (N, 32, m / 4, m / 4)
-  h = torch::relu(conv3(h));       // (N, 64, m / 8, m / 8)
-  h = torch::relu(conv4(h));       // (N, 64, m / 16, m / 16)
-  return out(h.flatten(1));        // (N, D)
+torch::Tensor OccupancyEncoderImpl::forward(const torch::Tensor& x, OccupancyMaps* maps) {
+  auto h1 = torch::relu(conv1(x));   // (N, 16, m / 2, m / 2)
+  auto h2 = torch::relu(conv2(h1));  // (N, 32, m / 4, m / 4)
+  auto h3 = torch::relu(conv3(h2));  // (N, 64, m / 8, m / 8)
+  auto h = torch::relu(conv4(h3));   // (N, 64, m / 16, m / 16)
+  if (maps) *maps = {x, h1, h2, h3};
+  return out(h.flatten(1));  // (N, D)
 }
 
 }  // namespace cofs

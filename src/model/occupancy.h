@@ -20,6 +20,7 @@
 #include <torch/nn/pimpl.h>
 
 #include "model/model_config.h"
+#include "model/translation_grid.h"
 
 namespace cofs {
 
@@ -41,11 +42,12 @@ torch::Tensor prefix_occupancy(const torch::Tensor& seq_val, int64_t j0, int64_t
                                const ModelConfig& cfg);
 
 // The CNN: (N, 3, m, m) -> (N, D). Four 3x3 stride-2 convolutions (16, 32, 64, 64
-// channels, ReLU) down to m / 16, then a Linear to D that starts at zero.
+// channels, ReLU) down to m / 16, then a Linear to D that starts at zero. `maps` (or
+// null) receives the input and the first three hidden maps (the translation grid's).
 class OccupancyEncoderImpl : public torch::nn::Module {
  public:
   explicit OccupancyEncoderImpl(const ModelConfig& cfg);
-  torch::Tensor forward(const torch::Tensor& x);
+  torch::Tensor forward(const torch::Tensor& x, OccupancyMaps* maps = nullptr);
 
   torch::nn::Conv2d conv1{nullptr}, conv2{nullptr}, conv3{nullptr}, conv4{nullptr};
   torch::nn::Linear out{nullptr};  // (D, 64 (m / 16)^2), zero at creation

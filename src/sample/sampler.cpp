@@ -343,8 +343,24 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
           ccol.copy_(torch::where(act_t, c, ccol));
         } else {
           const int attr = static_cast<int>(tr - 1);
-          auto params = (use_cache ? model_.model->mixture_params_step(h, attr)
-                                   : model_.model->mixture_params(h, attr))
+          // The translation grid's tx and tz read the object's cell features (and tz its tx).
+          torch::Tensor cells, tx;
+          if (mc.translation_grid > 0 && (attr == kTx || attr == kTz)) {
+            if (use_cache) {
+              auto live_cells = model_.model->grid_cells_step(cache, live_rows(in.seq_val), j);
+              cells = static_cast<int64_t>(live.size()) == b
+                          ? live_cells
+                          : torch::zeros(
+                                {b, live_cells.size(1), live_cells.size(2), live_cells.size(3)},
+                                live_cells.options())
+                                .index_copy_(0, live_t, live_cells);  // (B, C_L, G, G)
+            } else {
+              cells = model_.model->occupancy_pass(in.seq_val, scene, j, j).cells.select(1, 0);
+            }
+            tx = in.seq_val.select(1, j).select(1, kTx);  // (B)
+          }
+          auto params = (use_cache ? model_.model->mixture_params_step(h, attr, cells, tx)
+                                   : model_.model->mixture_params(h, attr, cells, tx))
                             .to(torch::kCPU)
                             .to(torch::kFloat);                               // (B, 3M)
           auto v = mixture_sample(params, cfg.temperature, gen).to(device_);  // (B)

@@ -17,7 +17,7 @@ namespace {
 
 ModelConfig cache_config(bool norm_first, int decoder_layers, bool summary = false,
                          const std::string& order = "translation,size,angle",
-                         bool occupancy = false) {
+                         bool occupancy = false, int grid = 0) {
   ModelConfig c;
   c.n_classes = 6;
   c.max_objects = 5;
@@ -37,6 +37,7 @@ ModelConfig cache_config(bool norm_first, int decoder_layers, bool summary = fal
   c.attribute_order = order;
   c.occupancy = occupancy;
   if (occupancy) c.occupancy_frame = {-3, 3, -3, 3, 0.1, 1.5, 0.1, 1.5, -M_PI, M_PI, 3.1};
+  c.translation_grid = grid;
   return c;
 }
 
@@ -73,27 +74,41 @@ double max_diff(const torch::Tensor& a, const torch::Tensor& b) {
   return (a - b).abs().max().item<double>();
 }
 
-// Decoder state, class logits and the three mixture heads at position t: cached (with the
-// sampler's step heads) vs decode() (with the teacher-forcing heads).
+// Decoder state, class logits and the mixture heads at position t: cached (with the
+// sampler's step heads; the translation grid's cells from the cache) vs decode() (with the
+// teacher-forcing heads, the cells from occupancy_pass).
 void expect_same_at(CofsModel& m, const torch::Tensor& cached_h, const torch::Tensor& memory,
                     const torch::Tensor& memory_mask, const ModelInput& in, int64_t t,
-                    const std::string& what, const torch::Tensor& scene) {
+                    const std::string& what, const torch::Tensor& scene, DecoderCache& cache) {
   auto ref =
       m->decode(memory, memory_mask, in.seq_cls, in.seq_val, t + 1, scene).select(1, t);  // (B, D)
   EXPECT_LT(max_diff(cached_h, ref), 1e-5) << what << " position " << t;
   EXPECT_LT(max_diff(m->class_logits_step(cached_h), m->class_logits(ref)), 1e-5)
       << what << " logits at " << t;
-  for (int attr : {0, 3, 6}) {
-    EXPECT_LT(max_diff(m->mixture_params_step(cached_h, attr), m->mixture_params(ref, attr)), 1e-5)
+  const int64_t j = t / kTokensPerObject;
+  const bool grid = m->translation_grid && j < in.seq_val.size(1);
+  torch::Tensor cells, cached_cells, tx;
+  if (grid) {
+    cells = m->occupancy_pass(in.seq_val, scene, j, j).cells.select(1, 0);  // (B, C_L, G, G)
+    cached_cells = m->grid_cells_step(cache, in.seq_val, j);
+    EXPECT_LT(max_diff(cached_cells, cells), 1e-5) << what << " cells at " << t;
+    tx = in.seq_val.select(1, j).select(1, kTx);
+  }
+  for (int attr : {0, 2, 3, 6}) {
+    if ((attr == 0 || attr == 2) && m->translation_grid && !grid) continue;
+    EXPECT_LT(max_diff(m->mixture_params_step(cached_h, attr, cached_cells, tx),
+                       m->mixture_params(ref, attr, cells, tx)),
+              1e-5)
         << what << " mixture " << attr << " at " << t;
   }
 }
 
 // b = 1 exercises the matrix-vector path (one row per step), b = 3 the GEMM path.
 void run_all_modes(bool norm_first, int layers, int64_t b, bool summary = false,
-                   const std::string& order = "translation,size,angle", bool occupancy = false) {
+                   const std::string& order = "translation,size,angle", bool occupancy = false,
+                   int grid = 0) {
   torch::NoGradGuard no_grad;
-  const ModelConfig c = cache_config(norm_first, layers, summary, order, occupancy);
+  const ModelConfig c = cache_config(norm_first, layers, summary, order, occupancy, grid);
   torch::manual_seed(3);
   CofsModel m(c);
   randomise_summary(m);
@@ -102,7 +117,7 @@ void run_all_modes(bool norm_first, int layers, int64_t b, bool summary = false,
   const std::string what = std::string(norm_first ? "pre-norm" : "post-norm") + ", " +
                            std::to_string(layers) + " layers, batch " + std::to_string(b) +
                            (summary ? ", object summary" : "") + (occupancy ? ", occupancy" : "") +
-                           ", " + order;
+                           (grid > 0 ? ", grid " + std::to_string(grid) : "") + ", " + order;
   const ModelInput in = random_input(c, b, k, 11);
   auto [memory, memory_mask] = m->encode(in);
   const torch::Tensor scene = m->occupancy_scene(in);  // (B, 2, m, m) or undefined
@@ -114,7 +129,7 @@ void run_all_modes(bool norm_first, int layers, int64_t b, bool summary = false,
     m->set_memory(cache, memory, memory_mask);
     for (int64_t t = 0; t < s; ++t) {
       expect_same_at(m, m->decode_step(cache, in.seq_cls, in.seq_val, t), memory, memory_mask, in,
-                     t, what + ", once", scene);
+                     t, what + ", once", scene, cache);
     }
   }
   // Positions skipped (fed several at once), as when tokens are fixed.
@@ -124,7 +139,7 @@ void run_all_modes(bool norm_first, int layers, int64_t b, bool summary = false,
     m->set_memory(cache, memory, memory_mask);
     for (int64_t t : {2, 3, 9, 10, 11, 20, 32}) {
       expect_same_at(m, m->decode_step(cache, in.seq_cls, in.seq_val, t), memory, memory_mask, in,
-                     t, what + ", jumps", scene);
+                     t, what + ", jumps", scene, cache);
     }
   }
   // Back into the previous object (its last token in the decoder's order redrawn after
@@ -141,7 +156,7 @@ void run_all_modes(bool norm_first, int layers, int64_t b, bool summary = false,
     x.seq_val.select(1, 1).select(1, last).mul_(-0.5);              // token 15, read at position 16
     for (int64_t t = 16; t < s; ++t) {
       expect_same_at(m, m->decode_step(cache, x.seq_cls, x.seq_val, t), memory, memory_mask, x, t,
-                     what + ", back into the previous object", scene);
+                     what + ", back into the previous object", scene, cache);
     }
   }
   // A new memory at every step (refresh token) or at every object start (refresh object).
@@ -159,7 +174,7 @@ void run_all_modes(bool norm_first, int layers, int64_t b, bool summary = false,
       }
       expect_same_at(m, m->decode_step(cache, in.seq_cls, in.seq_val, t), mem, mask, in, t,
                      what + (every == 1 ? ", new memory per token" : ", new memory per object"),
-                     scene);
+                     scene, cache);
     }
   }
   // Rows dropped half-way, then a truncation after the tokens of object 2 change (a retry).
@@ -177,14 +192,14 @@ void run_all_modes(bool norm_first, int layers, int64_t b, bool summary = false,
     auto sub_scene = scene.defined() ? scene.index_select(0, rows) : scene;
     for (int64_t t = 12; t < 22; ++t) {
       expect_same_at(m, m->decode_step(cache, sub.seq_cls, sub.seq_val, t), sub_mem, sub_mask, sub,
-                     t, what + ", rows dropped", sub_scene);
+                     t, what + ", rows dropped", sub_scene, cache);
     }
     sub.seq_cls.select(1, 2).fill_(1);
     sub.seq_val.select(1, 2).mul_(-0.5);
     cache.truncate(2 * kTokensPerObject + 1);
     for (int64_t t = 2 * kTokensPerObject + 1; t < s; ++t) {
       expect_same_at(m, m->decode_step(cache, sub.seq_cls, sub.seq_val, t), sub_mem, sub_mask, sub,
-                     t, what + ", truncated", sub_scene);
+                     t, what + ", truncated", sub_scene, cache);
     }
   }
 }
@@ -218,6 +233,15 @@ TEST(DecoderCache, MatchesUncachedDecoderWithOccupancy) {
   for (int64_t b : {3, 1}) {
     run_all_modes(false, 2, b, false, "translation,size,angle", true);
     run_all_modes(true, 1, b, true, "size,angle,translation", true);
+  }
+}
+
+// The translation grid: tx and tz read the object's cell features, which the cache keeps
+// with the occupancy feature (and recomputes after a retry reaches back into an object).
+TEST(DecoderCache, MatchesUncachedDecoderWithTranslationGrid) {
+  for (int64_t b : {3, 1}) {
+    run_all_modes(false, 2, b, false, "translation,size,angle", true, 8);
+    run_all_modes(true, 1, b, false, "size,angle,translation", true, 12);
   }
 }
 

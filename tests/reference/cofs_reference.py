@@ -93,6 +93,7 @@ class ModelConfig:
     attribute_order: str = "translation,size,angle"
     occupancy: bool = False
     occupancy_frame: list = None  # lo, hi of tx, tz, sx, sz, yaw; the mask's half-side
+    translation_grid: int = 0  # the spatial translation head's G (0: the paper's MLP head)
 
     @property
     def decoder_tokens(self):

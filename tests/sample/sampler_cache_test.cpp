@@ -22,7 +22,7 @@ namespace {
 // refreshes and recomputes the others, so one layer would not exercise it).
 LoadedModel deeper_tiny_model(bool norm_first,
                               const std::string& attribute_order = "translation,size,angle",
-                              bool occupancy = false) {
+                              bool occupancy = false, int grid = 0) {
   LoadedModel m = test::tiny_model();
   m.meta.config.n_decoder_layers = 3;
   m.meta.config.n_encoder_layers = 2;
@@ -30,6 +30,7 @@ LoadedModel deeper_tiny_model(bool norm_first,
   m.meta.config.attribute_order = attribute_order;
   m.meta.config.occupancy = occupancy;
   if (occupancy) m.meta.config.occupancy_frame = m.meta.tokenizer().occupancy_frame();
+  m.meta.config.translation_grid = grid;
   torch::manual_seed(17);
   m.model = CofsModel(m.meta.config);
   if (occupancy) {  // it starts at zero: random weights make the test see it
@@ -182,6 +183,29 @@ TEST(SamplerCache, SameLayoutsWithAndWithoutCacheWithOccupancy) {
   for (size_t i = 0; i < a.size(); ++i) {
     for (size_t j = 0; j < std::min(a[i].objects.size(), b[i].objects.size()); ++j)
       diff += std::abs(a[i].objects[j].position.x - b[i].objects[j].position.x);
+  }
+  EXPECT_GT(diff, 1e-3);
+}
+
+// The translation grid: tx and tz drawn over the cells of the object's raster, the cells
+// kept in the cache with the occupancy feature; and the grid decides where objects go.
+TEST(SamplerCache, SameLayoutsWithAndWithoutCacheWithTranslationGrid) {
+  LoadedModel model = deeper_tiny_model(false, "translation,size,angle", true, 12);
+  const std::vector<SampleRequest> reqs = mixed_requests(model.meta);
+  check_cache_on_off(model, reqs, 0, "grid");
+  check_cache_on_off(model, reqs, 3, "grid, max-retries 3");
+  SamplingConfig cfg;
+  cfg.seed = 4;
+  const auto a = Sampler(model, torch::kCPU).sample(reqs, cfg);
+  {
+    torch::NoGradGuard no_grad;
+    model.model->translation_grid->mix->weight.zero_();  // the cells' learnt features
+  }
+  const auto b = Sampler(model, torch::kCPU).sample(reqs, cfg);
+  double diff = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    for (size_t j = 0; j < std::min(a[i].objects.size(), b[i].objects.size()); ++j)
+      diff += std::abs(a[i].objects[j].position.z - b[i].objects[j].position.z);
   }
   EXPECT_GT(diff, 1e-3);
 }

@@ -1,0 +1,201 @@
+// The spatial translation head (model/translation_grid.h): its config, that its tx and tz
+// are proper mixtures with one component per cell (the other heads padded without
+// mass), that a cell's weight reads the occupancy raster at that cell in the right frame
+// (an object's footprint makes exactly its cells unlikely for tz at its column), that tz
+// reads the column at tx, and that the loss reaches the CNN through it.
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include <cmath>
+
+#include "core/error.h"
+#include "layout/layout.h"
+#include "model/cofs_model.h"
+#include "model/mixture.h"
+#include "model/occupancy.h"
+#include "model/translation_grid.h"
+#include "model_fixtures.h"
+
+namespace cofs {
+namespace {
+
+constexpr int kGrid = 16;
+
+ModelConfig grid_config() {
+  ModelConfig c = test::tiny_model_config();
+  c.mask_size = 64;
+  c.occupancy = true;
+  // tx, tz in [-3, 3] m, the mask window +-3 m: the grid's cells are the mask's 4 x 4 blocks.
+  c.occupancy_frame = {-3, 3, -3, 3, 0.1, 1.5, 0.1, 1.5, -M_PI, M_PI, 3.0};
+  c.translation_grid = kGrid;
+  return c;
+}
+
+TEST(TranslationGrid, ConfigNeedsOccupancyAndRoundTrips) {
+  ModelConfig c = grid_config();
+  c.validate();
+  EXPECT_EQ(c.mixture_components(), std::max(kGrid, c.n_mixtures));
+  const ModelConfig back = ModelConfig::from_json(c.to_json(), "x");
+  EXPECT_EQ(back.translation_grid, kGrid);
+  ModelConfig plain;
+  EXPECT_EQ(plain.translation_grid, 0);  // the paper's head by default
+  EXPECT_EQ(plain.mixture_components(), plain.n_mixtures);
+  c.occupancy = false;
+  c.occupancy_frame.clear();
+  try {
+    c.validate();
+    FAIL() << "a grid without occupancy validated";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("occupancy"), std::string::npos) << e.what();
+  }
+  c = grid_config();
+  c.translation_grid = 1;
+  EXPECT_THROW(c.validate(), InputError);
+  c.set("translation_grid", "8");
+  EXPECT_EQ(c.translation_grid, 8);
+}
+
+TEST(TranslationGrid, PadsTheOtherHeadsWithoutMass) {
+  torch::manual_seed(1);
+  auto p = torch::randn({2, 3, 12});  // 4 components
+  auto q = pad_mixture(p, 9);          // (2, 3, 27)
+  ASSERT_EQ(q.size(-1), 27);
+  auto x = torch::rand({2, 3}) * 2 - 1;
+  EXPECT_TRUE(torch::allclose(mixture_nll(p, x), mixture_nll(q, x), 1e-5, 1e-6));
+  EXPECT_TRUE(torch::allclose(mixture_bin_probs(p), mixture_bin_probs(q), 1e-6, 1e-7));
+  EXPECT_TRUE(torch::equal(pad_mixture(p, 4), p));
+}
+
+// tx and tz: G components, one per cell (means inside their cells), proper distributions;
+// the other attributes are their MLP heads' mixtures, padded.
+TEST(TranslationGrid, TxAndTzAreMixturesOverTheCells) {
+  torch::NoGradGuard no_grad;
+  torch::manual_seed(2);
+  const ModelConfig c = grid_config();
+  CofsModel m(c);
+  m->eval();
+  ModelInput in = test::random_model_input(c, 2, 3);
+  const ModelOutput out = m->forward(in);
+  const int64_t mc = c.mixture_components();
+  ASSERT_EQ(out.mix_params.sizes(), torch::IntArrayRef({2, 3, 7, 3 * mc}));
+  const double w = 2.0 / kGrid;
+  for (int attr : {kTx, kTz}) {
+    auto p = out.mix_params.select(2, attr);  // (B, K, 3M)
+    auto means = p.narrow(-1, mc, kGrid);     // (B, K, G)
+    auto centres = torch::linspace(-1 + w / 2, 1 - w / 2, kGrid);
+    EXPECT_LE((means - centres).abs().max().item<double>(), w / 2 + 1e-6) << attr;
+    EXPECT_LE(p.narrow(-1, 2 * mc, kGrid).max().item<double>(), std::log(w) + 1e-6) << attr;
+    auto probs = mixture_bin_probs(p);  // (B, K, 256)
+    EXPECT_TRUE(torch::allclose(probs.sum(-1), torch::ones({2, 3}), 1e-4, 1e-4)) << attr;
+  }
+  // ty comes from the MLP head (attributes 0..2 share it in the paper), padded.
+  auto h = torch::randn({4, c.d_model});
+  EXPECT_TRUE(torch::allclose(m->mixture_params(h, kTy),
+                              pad_mixture(m->translation_head->forward(h), mc)));
+  EXPECT_THROW(m->mixture_params(h, kTx), c10::Error);  // the grid needs the object's cells
+}
+
+// The frame: object 0's footprint, a 1.5 x 1.5 m square at x = 1.5, z = -1.5, covers
+// columns 10..13 and rows 2..5 of the 16 x 16 grid (cells of 0.375 m over [-3, 3]); with
+// the cells reading only the raster's channel of the objects before (weights set by hand),
+// object 1's tz given tx = 1.5 has almost no mass on rows 2..5 and the rest spread evenly.
+TEST(TranslationGrid, AFootprintMakesItsCellsUnlikely) {
+  torch::NoGradGuard no_grad;
+  const ModelConfig c = grid_config();
+  CofsModel m(c);
+  m->eval();
+  auto& g = *m->translation_grid;
+  for (auto& p : g.parameters()) p.zero_();
+  g.proj0->weight[0][1][0][0] = 1.0;  // cell channel 0 = objects before, at the cell
+  g.mix->weight[0][0][0][0] = 1.0;
+  g.query_z->bias[0] = -30.0;  // logit = -30 x occupied
+  ModelInput in = test::random_model_input(c, 1, 2);
+  in.n_objects.fill_(2);
+  in.cond_masked.fill_(true);
+  in.floor.fill_(1.0);
+  auto v = in.seq_val.select(1, 0).select(0, 0);  // object 0 (7)
+  v[kTx] = 0.5;                                   // 1.5 m
+  v[kTz] = -0.5;                                  // -1.5 m
+  v[kSx] = (0.75 - 0.1) / 1.4 * 2 - 1;            // half-size 0.75 m
+  v[kSz] = (0.75 - 0.1) / 1.4 * 2 - 1;
+  v[kYaw] = 0.0;
+  auto pass = m->occupancy_pass(in.seq_val, m->occupancy_scene(in), 1, 1);
+  auto cells = pass.cells.select(1, 0);  // (1, C_L, G, G)
+  EXPECT_NEAR(cells[0][0][5][11].item<double>(), 1.0, 1e-5);  // rows z, columns x
+  EXPECT_NEAR(cells[0][0][8][11].item<double>(), 0.0, 1e-5);
+  EXPECT_NEAR(cells[0][0][5][4].item<double>(), 0.0, 1e-5);
+  EXPECT_NEAR(cells.select(1, 0).sum().item<double>(), 16.0, 1e-4);  // 4 x 4 cells
+  auto h = torch::zeros({1, c.d_model});
+  auto tz = m->mixture_params(h, kTz, cells, torch::tensor({0.5f}));  // (1, 3M)
+  auto logits = tz.narrow(-1, 0, kGrid).squeeze(0);
+  for (int r = 0; r < kGrid; ++r) {
+    const bool covered = r >= 2 && r <= 5;
+    EXPECT_NEAR(logits[r].item<double>(), covered ? -30.0 : 0.0, 1e-4) << "row " << r;
+  }
+  // Elsewhere along x the column is free: every row equally likely.
+  auto free_col = m->mixture_params(h, kTz, cells, torch::tensor({-0.5f}));
+  EXPECT_LT(free_col.narrow(-1, 0, kGrid).abs().max().item<double>(), 1e-4);
+  // tx: a column is as likely as its free rows (logsumexp): columns 10..13 lose 4 of 16.
+  g.query_x->bias[0] = -30.0;
+  auto tx = m->mixture_params(h, kTx, cells).narrow(-1, 0, kGrid).squeeze(0);
+  EXPECT_NEAR(tx[11].item<double>() - tx[4].item<double>(), std::log(12.0 / 16.0), 1e-4);
+}
+
+// tz reads tx through the column it picks: at a cell's centre exactly that column's
+// features, between two centres the linear blend.
+TEST(TranslationGrid, TzReadsTheColumnAtTx) {
+  torch::NoGradGuard no_grad;
+  torch::manual_seed(5);
+  const ModelConfig c = grid_config();
+  CofsModel m(c);
+  auto& g = *m->translation_grid;
+  auto cells = torch::randn({1, TranslationGridImpl::kChannels, kGrid, kGrid});
+  auto h = torch::randn({1, c.d_model});
+  const double w = 2.0 / kGrid;
+  auto at = [&](double x) { return m->mixture_params(h, kTz, cells, torch::tensor({float(x)})); };
+  // The logits for column 5 by hand: query_z's first C_L + C_P outputs against the
+  // column's features and the positional features of (x, z_r).
+  const double x5 = -1 + 5.5 * w;
+  auto q = g.query_z->forward(h).view({3, -1});  // (3, C)
+  auto col = cells[0].select(2, 5);              // (C_L, G)
+  std::vector<torch::Tensor> pe;
+  for (int f = 0; f < TranslationGridImpl::kFrequencies; ++f)
+    pe.push_back(torch::full({kGrid}, std::sin(M_PI * 0.5 * std::pow(2.0, f) * x5)));
+  for (int f = 0; f < TranslationGridImpl::kFrequencies; ++f)
+    pe.push_back(torch::full({kGrid}, std::cos(M_PI * 0.5 * std::pow(2.0, f) * x5)));
+  auto z = g.centres;
+  for (int f = 0; f < TranslationGridImpl::kFrequencies; ++f)
+    pe.push_back(torch::sin(M_PI * 0.5 * std::pow(2.0, f) * z));
+  for (int f = 0; f < TranslationGridImpl::kFrequencies; ++f)
+    pe.push_back(torch::cos(M_PI * 0.5 * std::pow(2.0, f) * z));
+  pe.push_back(torch::ones({kGrid}));
+  auto features = torch::cat({col, torch::stack(pe, 0)}, 0);  // (C, G)
+  auto expect = torch::matmul(q[0], features);                // (G)
+  EXPECT_TRUE(torch::allclose(at(x5).narrow(-1, 0, kGrid).squeeze(0), expect, 1e-4, 1e-4));
+  // Halfway between columns 5 and 6, the learnt part is the mean of the two columns'.
+  // Logits: the learnt part only (positional weights and their biases zero).
+  g.query_z->weight.narrow(0, TranslationGridImpl::kChannels, TranslationGridImpl::kPositional)
+      .zero_();
+  g.query_z->bias.narrow(0, TranslationGridImpl::kChannels, TranslationGridImpl::kPositional)
+      .zero_();
+  auto learnt = [&](double x) { return at(x).narrow(-1, 0, kGrid).squeeze(0); };
+  EXPECT_TRUE(torch::allclose(learnt(x5 + w / 2), 0.5 * (learnt(x5) + learnt(x5 + w)), 1e-4, 1e-4));
+}
+
+// The loss reaches the occupancy CNN and the grid's parameters through tx and tz.
+TEST(TranslationGrid, TrainsThroughTheCells) {
+  torch::manual_seed(6);
+  const ModelConfig c = grid_config();
+  CofsModel m(c);
+  m->train();
+  ModelInput in = test::random_model_input(c, 2, 3);
+  auto nll = m->token_nll(m->forward(in), in);
+  nll.cont.select(-1, kTz).sum().backward();
+  EXPECT_GT(m->translation_grid->query_z->weight.grad().abs().sum().item<double>(), 0.0);
+  EXPECT_GT(m->translation_grid->proj1->weight.grad().abs().sum().item<double>(), 0.0);
+  EXPECT_GT(m->occupancy->conv1->weight.grad().abs().sum().item<double>(), 0.0);
+  EXPECT_TRUE(torch::isfinite(nll.sum()).item<bool>());
+}
+
+}  // namespace
+}  // namespace cofs
