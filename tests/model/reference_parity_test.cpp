@@ -329,7 +329,8 @@ void write_parity_dump(const ModelConfig& c, uint64_t seed, const fs::path& path
   const ModelOutput ev = model->forward(in);
   z["eval/cls_logits"] = to_npy(ev.cls_logits);
   z["eval/mix_params"] = to_npy(ev.mix_params);
-  const torch::Tensor params = ev.mix_params.reshape({-1, 3 * c.n_mixtures});  // (B K 7, 3M)
+  const torch::Tensor params =
+      ev.mix_params.reshape({-1, 3 * c.mixture_components()});  // (B K 7, 3M)
   z["mixture/bin_probs"] = to_npy(mixture_bin_probs(params));
   z["mixture/mode"] = to_npy(mixture_mode(params));
   const std::vector<std::pair<double, uint64_t>> draws = {{1.0, 5}, {0.5, 6}};
@@ -409,6 +410,19 @@ TEST(ReferenceParity, OccupancyMatchesPlainPyTorch) {
   c.occupancy = true;
   c.occupancy_frame = {-3.0, 3.0, -2.5, 2.5, 0.05, 1.5, 0.05, 1.2, -M_PI, M_PI, 3.1};
   expect_reference_agrees(c, 20240605, "occupancy");
+}
+
+// The spatial translation head (beyond the paper): the grid's frame (its buffers, computed
+// by the reference and compared before loading), cell features, tx and tz mixtures with
+// the other heads padded, the loss and gradients through grid_sample, and the sampler's
+// runs drawing tx and tz over the cells. G = 12 > n_mixtures pads the MLP heads.
+TEST(ReferenceParity, TranslationGridMatchesPlainPyTorch) {
+  if (!reference_available()) GTEST_SKIP() << kSkipMessage;
+  ModelConfig c = parity_config(false);
+  c.occupancy = true;
+  c.occupancy_frame = {-3.0, 3.0, -2.5, 2.5, 0.05, 1.5, 0.05, 1.2, -M_PI, M_PI, 3.1};
+  c.translation_grid = 12;
+  expect_reference_agrees(c, 20240606, "grid");
 }
 
 }  // namespace

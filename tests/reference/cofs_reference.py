@@ -370,7 +370,8 @@ def occupancy_scene(inp, c):
 
 
 class OccupancyEncoder(nn.Module):
-    """(N, 3, m, m) -> (N, D): four 3x3 stride-2 convolutions, ReLU, a Linear."""
+    """(N, 3, m, m) -> (N, D): four 3x3 stride-2 convolutions, ReLU, a Linear. With
+    maps=True also the input and the first three hidden maps (the translation grid's)."""
 
     def __init__(self, c):
         super().__init__()
@@ -380,10 +381,95 @@ class OccupancyEncoder(nn.Module):
         self.conv4 = nn.Conv2d(64, 64, 3, 2, 1)
         self.out = nn.Linear(64 * (c.mask_size // 16) ** 2, c.d_model)
 
-    def forward(self, x):
+    def forward(self, x, maps=False):
+        hidden = [x]
         for conv in (self.conv1, self.conv2, self.conv3, self.conv4):
-            x = F.relu(conv(x))
-        return self.out(x.flatten(1))
+            hidden.append(F.relu(conv(hidden[-1])))
+        out = self.out(hidden[-1].flatten(1))
+        return (out, hidden[:4]) if maps else out
+
+
+class TranslationGrid(nn.Module):
+    """Beyond the paper (translation_grid = G): tx and tz are mixtures of G logistics, one
+    per cell of a G x G grid over the normalised (tx, tz) square (rows z, columns x). The
+    cells' features come from the occupancy raster and CNN maps, sampled at the cell
+    centres; a component's weight is a bilinear form of the decoder state and its cell's
+    features plus positional features. tx: column i weighs logsumexp over its rows; its
+    mean offset and log-scale are the rows' values weighted by the row posterior. tz given
+    tx: the column at tx (linear between column centres) over the rows."""
+    CHANNELS, FREQS = 32, 5
+
+    def __init__(self, c):
+        super().__init__()
+        G, CL = c.translation_grid, self.CHANNELS
+        self.G = G
+        self.proj0, self.proj1 = nn.Conv2d(3, CL, 1), nn.Conv2d(16, CL, 1)
+        self.proj2, self.proj3 = nn.Conv2d(32, CL, 1), nn.Conv2d(64, CL, 1)
+        self.mix = nn.Conv2d(CL, CL, 1)
+        n_pos = 4 * self.FREQS + 1
+        self.query_x = nn.Linear(c.d_model, 3 * (CL + n_pos))
+        self.query_z = nn.Linear(c.d_model, 3 * (CL + n_pos))
+        f = c.occupancy_frame
+        centres = (torch.arange(G, dtype=torch.float32) + 0.5) * (2.0 / G) - 1.0
+        to_mask = lambda v, lo, hi: ((v + 1) * 0.5 * (hi - lo) + lo) / f[10]
+        zz, xx = torch.meshgrid(to_mask(centres, f[2], f[3]), to_mask(centres, f[0], f[1]), indexing="ij")
+        self.register_buffer("centres", centres)
+        self.register_buffer("sample_points", torch.stack([xx, zz], -1)[None])  # (1, G, G, 2)
+        cz, cx = torch.meshgrid(centres, centres, indexing="ij")
+        self.register_buffer("positional", self.positional_features(cx, cz))  # (C_P, G, G)
+
+    @classmethod
+    def positional_features(cls, x, z):
+        """(...) x and z -> (C_P, ...): sin and cos of x, then of z, at pi/2 .. 8 pi; a 1."""
+        freqs = [math.pi * 0.5 * 2 ** i for i in range(cls.FREQS)]
+        feats = [torch.sin(w * x) for w in freqs] + [torch.cos(w * x) for w in freqs]
+        feats += [torch.sin(w * z) for w in freqs] + [torch.cos(w * z) for w in freqs]
+        return torch.stack(feats + [torch.ones_like(x)], 0)
+
+    def cells(self, maps):
+        """maps: raster (N, 3, m, m) and the CNN's first three maps -> (N, C_L, G, G)."""
+        points = self.sample_points.expand(maps[0].shape[0], -1, -1, -1)
+        at = lambda t: F.grid_sample(t, points, mode="bilinear", padding_mode="zeros", align_corners=False)
+        total = sum(at(proj(t)) for proj, t in zip((self.proj0, self.proj1, self.proj2, self.proj3), maps))
+        return self.mix(F.relu(total))
+
+    def _parts(self, query, h):
+        q = query(h).view(h.shape[0], 3, -1)  # (N, 3, C_L + C_P)
+        return q[:, :, :self.CHANNELS], q[:, :, self.CHANNELS:]
+
+    def _params(self, logits, offset, raw_scale):
+        w = 2.0 / self.G
+        means = self.centres + 0.5 * w * torch.tanh(offset)
+        return torch.cat([logits, means, math.log(w) - F.softplus(raw_scale)], -1)
+
+    def tx(self, h, cells):
+        """h (N, D), cells (N, C_L, G, G) -> tx mixture params (N, 3G)."""
+        ql, qp = self._parts(self.query_x, h)
+        s = torch.einsum("nkc,ncrx->nkrx", ql, cells) + torch.einsum("nkc,crx->nkrx", qp, self.positional)
+        post = torch.softmax(s[:, 0], dim=1)  # over each column's rows
+        return self._params(torch.logsumexp(s[:, 0], dim=1), (post * s[:, 1]).sum(1), (post * s[:, 2]).sum(1))
+
+    def tz(self, h, cells, tx):
+        """h (N, D), cells (N, C_L, G, G), tx (N) -> tz mixture params (N, 3G)."""
+        N, G = h.shape[0], self.G
+        x = tx.clamp(-1, 1)
+        points = torch.stack([x[:, None].expand(N, G), self.centres[None].expand(N, G)], -1)[:, :, None]
+        column = F.grid_sample(cells, points, mode="bilinear", padding_mode="border",
+                               align_corners=False)[..., 0]  # (N, C_L, G)
+        pe = self.positional_features(x[:, None].expand(N, G), self.centres[None].expand(N, G))  # (C_P, N, G)
+        ql, qp = self._parts(self.query_z, h)
+        s = torch.einsum("nkc,ncr->nkr", ql, column) + torch.einsum("nkc,cnr->nkr", qp, pe)
+        return self._params(s[:, 0], s[:, 1], s[:, 2])
+
+
+def pad_mixture(params, m):
+    """(..., 3k) -> (..., 3m): components k..m-1 with logit -1e4 (no mass), mean 0, log-scale 0."""
+    logits, means, log_scales = params.chunk(3, dim=-1)
+    extra = m - logits.shape[-1]
+    if extra == 0:
+        return params
+    pad = lambda t, v: torch.cat([t, torch.full(t.shape[:-1] + (extra,), v)], -1)
+    return torch.cat([pad(logits, -1e4), pad(means, 0.0), pad(log_scales, 0.0)], -1)
 
 
 def mlp_head(c):
@@ -407,6 +493,8 @@ class Cofs(nn.Module):
             self.object_summary = nn.Linear(TOKENS_PER_OBJECT * d, d)
         if c.occupancy:  # beyond the paper: a raster of what the room holds so far
             self.occupancy = OccupancyEncoder(c)
+        if c.translation_grid:  # beyond the paper: tx and tz over the raster's cells
+            self.translation_grid = TranslationGrid(c)
         self.encoder_layers = nn.ModuleList(
             [EncoderLayer(d, c.n_heads, c.d_ff, c.dropout, c.norm_first) for _ in range(c.n_encoder_layers)])
         self.decoder_layers = nn.ModuleList(
@@ -464,25 +552,46 @@ class Cofs(nn.Module):
                     add[:, p] = summary[:, j]
             x = x + add
         if c.occupancy:
-            # Object j's positions 8j .. 8j + 7 (the end's, 8K, for j = K) see the floor,
-            # the union of the footprints of objects 0..j-1 and C's fixed footprints.
-            cov = footprint_raster(seq_val, c)  # (B, K, m, m)
-            union = torch.zeros_like(scene[:, 0])
-            feats = []
-            for j in range(K + 1):
-                feats.append(self.occupancy(torch.stack([scene[:, 0], union, scene[:, 1]], dim=1)))
-                if j < K:
-                    union = torch.maximum(union, cov[:, j])
-            x = x + torch.stack(feats, 1).repeat_interleave(TOKENS_PER_OBJECT, 1)[:, :length]
+            feats, self.last_cells = self.occupancy_features(seq_val, scene)
+            x = x + feats.repeat_interleave(TOKENS_PER_OBJECT, 1)[:, :length]
         causal = torch.triu(torch.ones(length, length, dtype=torch.bool), diagonal=1)
         for layer in self.decoder_layers:
             x = layer(x, memory, causal, memory_pad)
         return x  # (B, length, D)
 
+    def occupancy_features(self, seq_val, scene):
+        """Object j's positions 8j .. 8j + 7 (the end's, 8K, for j = K) see the floor, the
+        union of the footprints of objects 0..j-1 and C's fixed footprints: their features
+        (B, K + 1, D) and, with the grid, the cells (B, K + 1, C_L, G, G) (else None)."""
+        B, K = seq_val.shape[:2]
+        cov = footprint_raster(seq_val, self.c)  # (B, K, m, m)
+        union = torch.zeros_like(scene[:, 0])
+        feats, cells = [], []
+        for j in range(K + 1):
+            raster = torch.stack([scene[:, 0], union, scene[:, 1]], dim=1)
+            if self.c.translation_grid:
+                f, maps = self.occupancy(raster, maps=True)
+                cells.append(self.translation_grid.cells(maps))
+            else:
+                f = self.occupancy(raster)
+            feats.append(f)
+            if j < K:
+                union = torch.maximum(union, cov[:, j])
+        return torch.stack(feats, 1), (torch.stack(cells, 1) if cells else None)
+
+    def mixture(self, attr, h, cells=None, tx=None):
+        """Mixture params (B, 3M) of attribute attr at decoder states h (B, D); the grid's tx
+        and tz read the object's cells (B, C_L, G, G), tz also its tx (B)."""
+        m = max(self.c.n_mixtures, self.c.translation_grid)
+        if self.c.translation_grid and attr in (0, 2):
+            grid = self.translation_grid
+            return pad_mixture(grid.tx(h, cells) if attr == 0 else grid.tz(h, cells, tx), m)
+        return pad_mixture(self.head_for(attr)(h), m)
+
     def head_for(self, attr):
         return self.translation_head if attr < 3 else self.size_head if attr < 6 else self.angle_head
 
-    def heads(self, h, K):
+    def heads(self, h, K, seq_val=None):
         """h (B, 8K + 1, D) -> class logits (B, K + 1, C + 1), mixture params (B, K, 7, 3M).
         Position 8j predicts object j's class, 8j + r the token decoder_tokens[r] (in the
         paper's order attribute r - 1), 8K the EOS."""
@@ -491,15 +600,24 @@ class Cofs(nn.Module):
         order = self.c.decoder_tokens  # decoder slot r predicts token order[r]
         slots = slots[:, :, [order.index(t) for t in range(TOKENS_PER_OBJECT)]]  # fixed order
         cls_logits = self.class_head(torch.cat([slots[:, :, 0], h[:, K * TOKENS_PER_OBJECT:]], dim=1))
-        mix = torch.cat([self.translation_head(slots[:, :, 1:4]), self.size_head(slots[:, :, 4:7]),
-                         self.angle_head(slots[:, :, 7:8])], dim=2)
-        return cls_logits, mix
+        if not self.c.translation_grid:
+            mix = torch.cat([self.translation_head(slots[:, :, 1:4]), self.size_head(slots[:, :, 4:7]),
+                             self.angle_head(slots[:, :, 7:8])], dim=2)
+            return cls_logits, mix
+        # The grid's tx and tz per object (rows b, k flattened), tz given the true tx.
+        mix = []
+        for a in range(7):
+            h_a = slots[:, :, 1 + a].reshape(B * K, -1)
+            cells = self.last_cells[:, :K].reshape(B * K, *self.last_cells.shape[2:])
+            mix.append(self.mixture(a, h_a, cells, seq_val[:, :, 0].reshape(-1)).view(B, K, -1))
+        return cls_logits, torch.stack(mix, 2)
 
     def forward(self, inp):
         memory, pad = self.encode(inp)
         K = inp.seq_cls.shape[1]
         scene = occupancy_scene(inp, self.c) if self.c.occupancy else None
-        return self.heads(self.decode(memory, pad, inp.seq_cls, inp.seq_val, K * TOKENS_PER_OBJECT + 1, scene), K)
+        return self.heads(self.decode(memory, pad, inp.seq_cls, inp.seq_val, K * TOKENS_PER_OBJECT + 1, scene), K,
+                          inp.seq_val)
 
     def token_nll(self, cls_logits, mix, inp):
         """Per-token NLL: class (B, K + 1) with its validity (slot j <= n: object j's class,
@@ -591,7 +709,8 @@ def sample(model, floor, counts, fixed=None, cls=None, val=None, refresh="token"
                 cond_cls[:, j] = torch.where(act, drawn, cond_cls[:, j])
             else:
                 a = t_r - 1
-                drawn = mixture_sample(model.head_for(a)(h), temperature, generator)
+                cells = model.last_cells[:, j] if c.translation_grid else None  # object j's (decode set them)
+                drawn = mixture_sample(model.mixture(a, h, cells, seq_val[:, j, 0]), temperature, generator)
                 seq_val[:, j, a] = torch.where(act, drawn, seq_val[:, j, a])
                 cond_masked[:, j, a] &= ~act
             dirty = True
@@ -686,6 +805,10 @@ def check(path):
     report = Report()
     model = Cofs(cfg)
     model.train()
+    if cfg.translation_grid:  # the grid's frame, computed here, against the C++ buffers
+        for name in ("centres", "sample_points", "positional"):
+            report.compare(f"translation grid {name}", getattr(model.translation_grid, name),
+                           npz["buffer/translation_grid." + name], atol=1e-5, rtol=1e-6)  # float sin of <= 8 pi
 
     # Teacher-forced pass, loss and gradients (train mode: BatchNorm on batch statistics).
     load_state(model, npz, "param/", "buffer/", report)
@@ -729,7 +852,7 @@ def check(path):
         report.compare("eval: encoder memory", memory, npz["eval/memory"])
         report.compare("eval: class logits", cls_logits, npz["eval/cls_logits"])
         report.compare("eval: mixture params", mix, npz["eval/mix_params"])
-        params = tensor(npz, "eval/mix_params").reshape(-1, 3 * cfg.n_mixtures)
+        params = tensor(npz, "eval/mix_params").reshape(-1, 3 * max(cfg.n_mixtures, cfg.translation_grid))
         report.compare("mixture bin probabilities", mixture_bin_probs(params), npz["mixture/bin_probs"],
                        atol=1e-5, rtol=1e-4)
         report.compare("mixture mode", mixture_mode(params), npz["mixture/mode"], atol=1e-5)
