@@ -24,7 +24,9 @@ double to_mask(double v, const ModelConfig& c, int lo) {
   return ((v + 1.0) * 0.5 * (h - l) + l) / c.occupancy_frame[kSide];
 }
 
-double frequency(int i) { return M_PI * 0.5 * std::pow(2.0, i); }  // pi / 2 .. 8 pi
+double frequency(int i) {
+  return M_PI * 0.5 * std::pow(2.0, i);
+}  // pi / 2 .. 8 pi
 
 }  // namespace
 
@@ -51,9 +53,11 @@ TranslationGridImpl::TranslationGridImpl(const ModelConfig& c) : grid(c.translat
   query_z = register_module("query_z", nn::Linear(c.d_model, 3 * (kChannels + kPositional)));
 
   const int64_t g = grid;
-  std::vector<float> cen(static_cast<size_t>(g)), points, pe(static_cast<size_t>(kPositional * g * g));
+  std::vector<float> cen(static_cast<size_t>(g)), points,
+      pe(static_cast<size_t>(kPositional * g * g));
   for (int64_t i = 0; i < g; ++i)
-    cen[static_cast<size_t>(i)] = static_cast<float>(-1.0 + (2.0 * i + 1.0) / static_cast<double>(g));
+    cen[static_cast<size_t>(i)] =
+        static_cast<float>(-1.0 + (2.0 * i + 1.0) / static_cast<double>(g));
   for (int64_t r = 0; r < g; ++r) {    // rows: z
     for (int64_t i = 0; i < g; ++i) {  // columns: x
       const double x = cen[static_cast<size_t>(i)], z = cen[static_cast<size_t>(r)];
@@ -79,7 +83,10 @@ torch::Tensor TranslationGridImpl::cell_features(const OccupancyMaps& maps) {
   auto points = sample_points.expand({n, g, g, 2});
   auto sample = [&](const torch::Tensor& x) {  // (N, C, H, W) -> (N, C, G, G)
     return F::grid_sample(x, points,
-                          F::GridSampleFuncOptions().mode(torch::kBilinear).padding_mode(torch::kZeros).align_corners(false));
+                          F::GridSampleFuncOptions()
+                              .mode(torch::kBilinear)
+                              .padding_mode(torch::kZeros)
+                              .align_corners(false));
   };
   // A 1x1 projection commutes with bilinear sampling (up to its bias off the window):
   // project after sampling where the map is finer than the grid, before where coarser.
@@ -94,15 +101,16 @@ torch::Tensor TranslationGridImpl::cell_features(const OccupancyMaps& maps) {
 torch::Tensor TranslationGridImpl::tx_params(const torch::Tensor& h, const torch::Tensor& cells) {
   const int64_t n = h.size(0), g = grid, cl = kChannels, cp = kPositional;
   TORCH_CHECK(cells.dim() == 4 && cells.size(0) == n && cells.size(1) == cl && cells.size(2) == g,
-              "tx_params: cell features (", n, ", ", cl, ", ", g, ", ", g, "), got ", cells.sizes());
-  auto q = query_x(h).view({n, 3, cl + cp});                      // (N, 3, C)
+              "tx_params: cell features (", n, ", ", cl, ", ", g, ", ", g, "), got ",
+              cells.sizes());
+  auto q = query_x(h).view({n, 3, cl + cp});  // (N, 3, C)
   auto s = torch::bmm(q.narrow(2, 0, cl), cells.reshape({n, cl, g * g})) +
            torch::matmul(q.narrow(2, cl, cp), positional.view({cp, g * g}));  // (N, 3, G G)
   s = s.view({n, 3, g, g});                                                   // rows z, columns x
   auto logits = s.select(1, 0);                                               // (N, G, G)
-  auto post = torch::softmax(logits, 1);                // over the rows of each column
-  auto offset = (post * s.select(1, 1)).sum(1);         // (N, G)
-  auto raw_scale = (post * s.select(1, 2)).sum(1);      // (N, G)
+  auto post = torch::softmax(logits, 1);            // over the rows of each column
+  auto offset = (post * s.select(1, 1)).sum(1);     // (N, G)
+  auto raw_scale = (post * s.select(1, 2)).sum(1);  // (N, G)
   const double w = 2.0 / static_cast<double>(g);
   auto means = centres.unsqueeze(0) + 0.5 * w * torch::tanh(offset);
   auto log_scales = std::log(w) - F::softplus(raw_scale);
@@ -113,12 +121,14 @@ torch::Tensor TranslationGridImpl::tz_params(const torch::Tensor& h, const torch
                                              const torch::Tensor& tx) {
   const int64_t n = h.size(0), g = grid, cl = kChannels, cp = kPositional;
   TORCH_CHECK(cells.dim() == 4 && cells.size(0) == n && cells.size(1) == cl && cells.size(2) == g,
-              "tz_params: cell features (", n, ", ", cl, ", ", g, ", ", g, "), got ", cells.sizes());
+              "tz_params: cell features (", n, ", ", cl, ", ", g, ", ", g, "), got ",
+              cells.sizes());
   TORCH_CHECK(tx.dim() == 1 && tx.size(0) == n, "tz_params: tx (", n, "), got ", tx.sizes());
   auto x = tx.clamp(-1.0, 1.0).to(cells.scalar_type());
   // The column at tx, bilinear between the columns' centres (the cells' own frame).
-  auto points = torch::stack({x.view({n, 1}).expand({n, g}), centres.view({1, g}).expand({n, g})}, -1)
-                    .view({n, g, 1, 2});
+  auto points =
+      torch::stack({x.view({n, 1}).expand({n, g}), centres.view({1, g}).expand({n, g})}, -1)
+          .view({n, g, 1, 2});
   auto column = F::grid_sample(cells, points,
                                F::GridSampleFuncOptions()
                                    .mode(torch::kBilinear)
@@ -133,9 +143,11 @@ torch::Tensor TranslationGridImpl::tz_params(const torch::Tensor& h, const torch
                   .select(2, 0)
                   .unsqueeze(0)
                   .expand({n, 2 * kFrequencies, g});  // (N, 10, G): rows' z
-  auto pe_col = torch::cat({pe_x, pe_z, torch::ones({n, 1, g}, cells.options())}, 1);  // (N, C_P, G)
-  auto q = query_z(h).view({n, 3, cl + cp});  // (N, 3, C)
-  auto s = torch::bmm(q.narrow(2, 0, cl), column) + torch::bmm(q.narrow(2, cl, cp), pe_col);  // (N, 3, G)
+  auto pe_col =
+      torch::cat({pe_x, pe_z, torch::ones({n, 1, g}, cells.options())}, 1);  // (N, C_P, G)
+  auto q = query_z(h).view({n, 3, cl + cp});                                 // (N, 3, C)
+  auto s = torch::bmm(q.narrow(2, 0, cl), column) +
+           torch::bmm(q.narrow(2, cl, cp), pe_col);  // (N, 3, G)
   const double w = 2.0 / static_cast<double>(g);
   auto means = centres.unsqueeze(0) + 0.5 * w * torch::tanh(s.select(1, 1));
   auto log_scales = std::log(w) - F::softplus(s.select(1, 2));

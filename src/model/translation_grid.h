@@ -60,9 +60,10 @@ class TranslationGridImpl : public torch::nn::Module {
   torch::Tensor tz_params(const torch::Tensor& h, const torch::Tensor& cells,
                           const torch::Tensor& tx);
 
-  int64_t grid = 0;             // G
-  torch::nn::Conv2d proj0{nullptr}, proj1{nullptr}, proj2{nullptr}, proj3{nullptr};  // -> C_L
-  torch::nn::Conv2d mix{nullptr};                         // C_L -> C_L, 1x1, on the grid
+  int64_t grid = 0;  // G
+  // 1x1 projections to C_L of the raster and of the CNN's three maps.
+  torch::nn::Conv2d proj0{nullptr}, proj1{nullptr}, proj2{nullptr}, proj3{nullptr};
+  torch::nn::Conv2d mix{nullptr};                        // C_L -> C_L, 1x1, on the grid
   torch::nn::Linear query_x{nullptr}, query_z{nullptr};  // D -> 3 (C_L + C_P)
   torch::Tensor sample_points;  // buffer (1, G, G, 2): cell centres in the mask's [-1, 1]
   torch::Tensor positional;     // buffer (C_P, G, G): features of the cell centres

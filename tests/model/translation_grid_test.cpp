@@ -58,7 +58,7 @@ TEST(TranslationGrid, ConfigNeedsOccupancyAndRoundTrips) {
 TEST(TranslationGrid, PadsTheOtherHeadsWithoutMass) {
   torch::manual_seed(1);
   auto p = torch::randn({2, 3, 12});  // 4 components
-  auto q = pad_mixture(p, 9);          // (2, 3, 27)
+  auto q = pad_mixture(p, 9);         // (2, 3, 27)
   ASSERT_EQ(q.size(-1), 27);
   auto x = torch::rand({2, 3}) * 2 - 1;
   EXPECT_TRUE(torch::allclose(mixture_nll(p, x), mixture_nll(q, x), 1e-5, 1e-6));
@@ -90,8 +90,8 @@ TEST(TranslationGrid, TxAndTzAreMixturesOverTheCells) {
   }
   // ty comes from the MLP head (attributes 0..2 share it in the paper), padded.
   auto h = torch::randn({4, c.d_model});
-  EXPECT_TRUE(torch::allclose(m->mixture_params(h, kTy),
-                              pad_mixture(m->translation_head->forward(h), mc)));
+  EXPECT_TRUE(
+      torch::allclose(m->mixture_params(h, kTy), pad_mixture(m->translation_head->forward(h), mc)));
   EXPECT_THROW(m->mixture_params(h, kTx), c10::Error);  // the grid needs the object's cells
 }
 
@@ -120,7 +120,7 @@ TEST(TranslationGrid, AFootprintMakesItsCellsUnlikely) {
   v[kSz] = (0.75 - 0.1) / 1.4 * 2 - 1;
   v[kYaw] = 0.0;
   auto pass = m->occupancy_pass(in.seq_val, m->occupancy_scene(in), 1, 1);
-  auto cells = pass.cells.select(1, 0);  // (1, C_L, G, G)
+  auto cells = pass.cells.select(1, 0);                       // (1, C_L, G, G)
   EXPECT_NEAR(cells[0][0][5][11].item<double>(), 1.0, 1e-5);  // rows z, columns x
   EXPECT_NEAR(cells[0][0][8][11].item<double>(), 0.0, 1e-5);
   EXPECT_NEAR(cells[0][0][5][4].item<double>(), 0.0, 1e-5);
