@@ -2,9 +2,12 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <cmath>
+
 #include "layout/room_type.h"
 #include "model/checkpoint.h"
 #include "runtime/runtime.h"
+#include "sample/sampler.h"
 #include "train/train_fixtures.h"
 #include "train/trainer.h"
 
@@ -36,6 +39,46 @@ TEST(Trainer, TinyModelOverfitsAHandfulOfRooms) {
   const LoadedModel m = load_checkpoint(opts.out_dir / "best.pt", torch::kCPU);
   EXPECT_EQ(m.meta.room_type, "bedroom");
   EXPECT_EQ(m.meta.object_types, room_type("bedroom").object_types);
+  fs::remove_all(data.parent_path());
+}
+
+// The same with the occupancy input and the spatial translation head: the trainer writes
+// the raster's frame into the model config, the loss falls as far, and the checkpoint
+// alone samples (tx and tz drawn over the cells).
+TEST(Trainer, TinyModelWithTheTranslationGridOverfitsAndSamples) {
+  runtime_init({1, 1, false});
+  const fs::path data = make_dataset("overfit_grid", 6);
+  TrainConfig cfg = tiny_config(data);
+  cfg.max_steps = 800;
+  cfg.lr = 1e-3;
+  cfg.val_every_steps = 100;
+  cfg.mask_min = 0.0;
+  cfg.mask_max = 1.0;
+  cfg.apply_override("network.occupancy=true");
+  cfg.apply_override("network.translation_grid=8");
+  TrainOptions opts;
+  opts.out_dir = data.parent_path() / "run";
+  opts.quiet = true;
+  const TrainResult r = train_model(cfg, opts);
+  EXPECT_EQ(r.steps, 800);
+  EXPECT_LT(r.best_val_nll, 2.6) << "val NLL " << r.best_val_nll;
+  LoadedModel m = load_checkpoint(opts.out_dir / "best.pt", torch::kCPU);
+  EXPECT_EQ(m.meta.config.translation_grid, 8);
+  EXPECT_EQ(m.meta.config.occupancy_frame.size(), 11u);
+  Sampler sampler(m, torch::kCPU);
+  SampleRequest req;
+  req.floor = FloorPlan::from_points({{-2.0, -1.8}, {2.0, -1.8}, {2.0, 1.8}, {-2.0, 1.8}});
+  req.n_objects = 3;
+  SamplingConfig sc;
+  sc.seed = 3;
+  sc.max_retries = 0;
+  const auto layouts = sampler.sample({req, req}, sc);
+  ASSERT_EQ(layouts.size(), 2u);
+  for (const auto& l : layouts) {
+    ASSERT_EQ(l.objects.size(), 3u);
+    for (const auto& o : l.objects)
+      EXPECT_TRUE(std::isfinite(o.position.x) && std::isfinite(o.position.z));
+  }
   fs::remove_all(data.parent_path());
 }
 
