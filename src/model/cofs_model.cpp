@@ -153,7 +153,8 @@ torch::Tensor CofsModelImpl::occupancy_scene(const ModelInput& in) const {
 }
 
 OccupancyPass CofsModelImpl::occupancy_pass(const torch::Tensor& seq_val,
-                                            const torch::Tensor& scene, int64_t j0, int64_t j1) {
+                                            const torch::Tensor& scene, int64_t j0, int64_t j1,
+                                            bool cells_of_last) {
   TORCH_CHECK(cfg_.occupancy, "occupancy_pass: the model has no occupancy input");
   TORCH_CHECK(
       scene.defined() && scene.dim() == 4 && scene.size(0) == seq_val.size(0) && scene.size(1) == 2,
@@ -172,8 +173,26 @@ OccupancyPass CofsModelImpl::occupancy_pass(const torch::Tensor& seq_val,
   }
   OccupancyMaps maps;
   pass.feature = occupancy->forward(images, &maps).view({b, n, cfg_.d_model});  // (B, n, D)
-  auto cells = translation_grid->cell_features(maps);                           // (B n, C_L, G, G)
-  pass.cells = cells.view({b, n, cells.size(1), cells.size(2), cells.size(3)});
+  const int64_t nc = cells_of_last ? n : n - 1;  // rasters that need cell features
+  const int64_t g = cfg_.translation_grid, cl = TranslationGridImpl::kChannels;
+  if (nc == 0) {
+    pass.cells = torch::zeros({b, 0, cl, g, g}, pass.feature.options());
+    return pass;
+  }
+  if (nc < n) {  // the first nc rasters of each row: (B n, ...) -> (B nc, ...)
+    auto first = [&](const torch::Tensor& t) {
+      std::vector<int64_t> shape(t.sizes().begin(), t.sizes().end());
+      shape[0] = n;
+      shape.insert(shape.begin(), b);  // (B, n, ...)
+      auto v = t.view(shape).narrow(1, 0, nc);
+      shape.erase(shape.begin());
+      shape[0] = b * nc;
+      return v.reshape(shape);
+    };
+    maps = {first(maps.raster), first(maps.c1), first(maps.c2), first(maps.c3)};
+  }
+  auto cells = translation_grid->cell_features(maps);  // (B nc, C_L, G, G)
+  pass.cells = cells.view({b, nc, cl, g, g});
   return pass;
 }
 
@@ -435,7 +454,8 @@ ModelOutput CofsModelImpl::forward(const ModelInput& in, const torch::Tensor& bo
   const torch::Tensor scene = occupancy_scene(in);
   if (!cfg_.occupancy)
     return heads(decode(memory, memory_mask, in.seq_cls, in.seq_val, k * kTokensPerObject + 1), k);
-  const OccupancyPass pass = occupancy_pass(in.seq_val, scene, 0, k);  // objects 0..K (the end's)
+  // Objects 0..K (K: the end's position, which draws no translation: no cells for it).
+  const OccupancyPass pass = occupancy_pass(in.seq_val, scene, 0, k, /*cells_of_last=*/false);
   auto h =
       decode(memory, memory_mask, in.seq_cls, in.seq_val, k * kTokensPerObject + 1, scene, &pass);
   return heads(h, k, pass.cells, in.seq_val);

@@ -144,9 +144,11 @@ class CofsModelImpl : public torch::nn::Module {
                                int64_t a, int64_t b, const torch::Tensor& scene = {},
                                DecoderCache* cache = nullptr, const OccupancyPass* pass = nullptr);
   // The occupancy CNN on the rasters of objects j0..j1 (cfg.occupancy): their features
-  // (B, n, D) and, with cfg.translation_grid, their cell features (B, n, C_L, G, G).
+  // (B, n, D) and, with cfg.translation_grid, their cell features (B, n, C_L, G, G), or
+  // without object j1's (B, n - 1, ...) when !cells_of_last (teacher forcing: object K is
+  // the end's, which has no translation).
   OccupancyPass occupancy_pass(const torch::Tensor& seq_val, const torch::Tensor& scene, int64_t j0,
-                               int64_t j1);
+                               int64_t j1, bool cells_of_last = true);
   // The cell features (B', C_L, G, G) of object j for the cached sampler: the cache's, or
   // computed (from the cache's scene and seq_val (B', K, 7)) and kept there.
   torch::Tensor grid_cells_step(DecoderCache& cache, const torch::Tensor& seq_val, int64_t j);
