@@ -163,6 +163,30 @@ TEST(SamplerCache, SameLayoutsWithAndWithoutCacheInAnotherAttributeOrder) {
   EXPECT_FLOAT_EQ(attr_values(tail.objects[1])[6], -1.0f);
 }
 
+// Summed change of the objects' positions along x (axis 0) or z (axis 2), same seed, after
+// `change` edits the model's weights (without autograd): whether a part of the network
+// reaches the sampler.
+template <typename Change>
+double position_change(LoadedModel& model, const std::vector<SampleRequest>& reqs, int axis,
+                       Change change) {
+  SamplingConfig cfg;
+  cfg.seed = 4;
+  const auto a = Sampler(model, torch::kCPU).sample(reqs, cfg);
+  {
+    torch::NoGradGuard no_grad;
+    change();
+  }
+  const auto b = Sampler(model, torch::kCPU).sample(reqs, cfg);
+  double diff = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    for (size_t j = 0; j < std::min(a[i].objects.size(), b[i].objects.size()); ++j) {
+      const Vec3 &p = a[i].objects[j].position, &q = b[i].objects[j].position;
+      diff += axis == 0 ? std::abs(p.x - q.x) : std::abs(p.z - q.z);
+    }
+  }
+  return diff;
+}
+
 // The occupancy input: the raster of the objects drawn so far and of the condition's
 // fixed footprints, its per-object feature kept in the cache across retries.
 TEST(SamplerCache, SameLayoutsWithAndWithoutCacheWithOccupancy) {
@@ -171,20 +195,8 @@ TEST(SamplerCache, SameLayoutsWithAndWithoutCacheWithOccupancy) {
   check_cache_on_off(model, reqs, 0, "occupancy");
   check_cache_on_off(model, reqs, 3, "occupancy, max-retries 3");
   // It reaches the sampler: the same seed gives other layouts with its feature zeroed.
-  SamplingConfig cfg;
-  cfg.seed = 4;
-  const auto a = Sampler(model, torch::kCPU).sample(reqs, cfg);
-  {
-    torch::NoGradGuard no_grad;
-    model.model->occupancy->out->weight.zero_();
-  }
-  const auto b = Sampler(model, torch::kCPU).sample(reqs, cfg);
-  double diff = 0;
-  for (size_t i = 0; i < a.size(); ++i) {
-    for (size_t j = 0; j < std::min(a[i].objects.size(), b[i].objects.size()); ++j)
-      diff += std::abs(a[i].objects[j].position.x - b[i].objects[j].position.x);
-  }
-  EXPECT_GT(diff, 1e-3);
+  EXPECT_GT(position_change(model, reqs, 0, [&] { model.model->occupancy->out->weight.zero_(); }),
+            1e-3);
 }
 
 // The translation grid: tx and tz drawn over the cells of the object's raster, the cells
@@ -194,20 +206,9 @@ TEST(SamplerCache, SameLayoutsWithAndWithoutCacheWithTranslationGrid) {
   const std::vector<SampleRequest> reqs = mixed_requests(model.meta);
   check_cache_on_off(model, reqs, 0, "grid");
   check_cache_on_off(model, reqs, 3, "grid, max-retries 3");
-  SamplingConfig cfg;
-  cfg.seed = 4;
-  const auto a = Sampler(model, torch::kCPU).sample(reqs, cfg);
-  {
-    torch::NoGradGuard no_grad;
-    model.model->translation_grid->mix->weight.zero_();  // the cells' learnt features
-  }
-  const auto b = Sampler(model, torch::kCPU).sample(reqs, cfg);
-  double diff = 0;
-  for (size_t i = 0; i < a.size(); ++i) {
-    for (size_t j = 0; j < std::min(a[i].objects.size(), b[i].objects.size()); ++j)
-      diff += std::abs(a[i].objects[j].position.z - b[i].objects[j].position.z);
-  }
-  EXPECT_GT(diff, 1e-3);
+  EXPECT_GT(
+      position_change(model, reqs, 2, [&] { model.model->translation_grid->mix->weight.zero_(); }),
+      1e-3);  // the cells' learnt features zeroed
 }
 
 // layout_nll is the refresh-token sampler's NLL with k given: decoder position t's token

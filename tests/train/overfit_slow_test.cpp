@@ -16,15 +16,21 @@ namespace {
 
 using namespace test;
 
-TEST(Trainer, TinyModelOverfitsAHandfulOfRooms) {
-  runtime_init({1, 1, false});  // one thread: the same numbers on every run
-  const fs::path data = make_dataset("overfit", 6);
+// 800 steps at lr 1e-3 on the rooms of `data`, validated every 100, C masked 0..100%.
+TrainConfig overfit_config(const fs::path& data) {
   TrainConfig cfg = tiny_config(data);
   cfg.max_steps = 800;
   cfg.lr = 1e-3;
   cfg.val_every_steps = 100;
   cfg.mask_min = 0.0;
   cfg.mask_max = 1.0;
+  return cfg;
+}
+
+TEST(Trainer, TinyModelOverfitsAHandfulOfRooms) {
+  runtime_init({1, 1, false});  // one thread: the same numbers on every run
+  const fs::path data = make_dataset("overfit", 6);
+  TrainConfig cfg = overfit_config(data);
   TrainOptions opts;
   opts.out_dir = data.parent_path() / "run";
   opts.quiet = true;
@@ -48,12 +54,7 @@ TEST(Trainer, TinyModelOverfitsAHandfulOfRooms) {
 TEST(Trainer, TinyModelWithTheTranslationGridOverfitsAndSamples) {
   runtime_init({1, 1, false});
   const fs::path data = make_dataset("overfit_grid", 6);
-  TrainConfig cfg = tiny_config(data);
-  cfg.max_steps = 800;
-  cfg.lr = 1e-3;
-  cfg.val_every_steps = 100;
-  cfg.mask_min = 0.0;
-  cfg.mask_max = 1.0;
+  TrainConfig cfg = overfit_config(data);
   cfg.apply_override("network.occupancy=true");
   cfg.apply_override("network.translation_grid=8");
   TrainOptions opts;
