@@ -182,12 +182,8 @@ OccupancyPass CofsModelImpl::occupancy_pass(const torch::Tensor& seq_val,
   if (nc < n) {  // the first nc rasters of each row: (B n, ...) -> (B nc, ...)
     auto first = [&](const torch::Tensor& t) {
       std::vector<int64_t> shape(t.sizes().begin(), t.sizes().end());
-      shape[0] = n;
-      shape.insert(shape.begin(), b);  // (B, n, ...)
-      auto v = t.view(shape).narrow(1, 0, nc);
-      shape.erase(shape.begin());
       shape[0] = b * nc;
-      return v.reshape(shape);
+      return t.view({b, n, -1}).narrow(1, 0, nc).reshape(shape);  // (B nc, ...)
     };
     maps = {first(maps.raster), first(maps.c1), first(maps.c2), first(maps.c3)};
   }
