@@ -27,22 +27,28 @@ TrainConfig overfit_config(const fs::path& data) {
   return cfg;
 }
 
-TEST(Trainer, TinyModelOverfitsAHandfulOfRooms) {
-  runtime_init({1, 1, false});  // one thread: the same numbers on every run
-  const fs::path data = make_dataset("overfit", 6);
-  TrainConfig cfg = overfit_config(data);
+// Trains cfg into <data's parent>/run (quietly) and checks it ran its 800 steps.
+TrainResult train_overfit(const TrainConfig& cfg, const fs::path& data, fs::path& out_dir) {
   TrainOptions opts;
-  opts.out_dir = data.parent_path() / "run";
+  opts.out_dir = out_dir = data.parent_path() / "run";
   opts.quiet = true;
   const TrainResult r = train_model(cfg, opts);
   EXPECT_EQ(r.steps, 800);
+  return r;
+}
+
+TEST(Trainer, TinyModelOverfitsAHandfulOfRooms) {
+  runtime_init({1, 1, false});  // one thread: the same numbers on every run
+  const fs::path data = make_dataset("overfit", 6);
+  fs::path out_dir;
+  const TrainResult r = train_overfit(overfit_config(data), data, out_dir);
   // Validation NLL per token starts near 4.5 nats (uniform bins and classes) and was
   // 2.15 after 800 steps when this test was written (threshold with a margin).
   EXPECT_LT(r.best_val_nll, 2.6) << "val NLL " << r.best_val_nll;
-  EXPECT_TRUE(fs::exists(opts.out_dir / "best.pt"));
-  EXPECT_TRUE(fs::exists(opts.out_dir / "train_curves.png"));
-  EXPECT_TRUE(fs::exists(opts.out_dir / "train_log.jsonl"));
-  const LoadedModel m = load_checkpoint(opts.out_dir / "best.pt", torch::kCPU);
+  EXPECT_TRUE(fs::exists(out_dir / "best.pt"));
+  EXPECT_TRUE(fs::exists(out_dir / "train_curves.png"));
+  EXPECT_TRUE(fs::exists(out_dir / "train_log.jsonl"));
+  const LoadedModel m = load_checkpoint(out_dir / "best.pt", torch::kCPU);
   EXPECT_EQ(m.meta.room_type, "bedroom");
   EXPECT_EQ(m.meta.object_types, room_type("bedroom").object_types);
   fs::remove_all(data.parent_path());
@@ -57,13 +63,10 @@ TEST(Trainer, TinyModelWithTheTranslationGridOverfitsAndSamples) {
   TrainConfig cfg = overfit_config(data);
   cfg.apply_override("network.occupancy=true");
   cfg.apply_override("network.translation_grid=8");
-  TrainOptions opts;
-  opts.out_dir = data.parent_path() / "run";
-  opts.quiet = true;
-  const TrainResult r = train_model(cfg, opts);
-  EXPECT_EQ(r.steps, 800);
+  fs::path out_dir;
+  const TrainResult r = train_overfit(cfg, data, out_dir);
   EXPECT_LT(r.best_val_nll, 2.6) << "val NLL " << r.best_val_nll;
-  LoadedModel m = load_checkpoint(opts.out_dir / "best.pt", torch::kCPU);
+  LoadedModel m = load_checkpoint(out_dir / "best.pt", torch::kCPU);
   EXPECT_EQ(m.meta.config.translation_grid, 8);
   EXPECT_EQ(m.meta.config.occupancy_frame.size(), 11u);
   Sampler sampler(m, torch::kCPU);
