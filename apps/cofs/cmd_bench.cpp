@@ -90,7 +90,8 @@ COFS_COMMAND(
       app.add_option("--panels", a->opts.panels,
                      "weight panels of the linear layers, comma-separated, one set of sampling "
                      "rows each: auto (binary16 where the weights are exact halves), float, "
-                     "half (weights rounded to binary16 first, as strip --half)")
+                     "half (weights rounded to binary16 first, as strip --half), int8 (8-bit rows, "
+                     "as --int8)")
           ->delimiter(',')
           ->capture_default_str();
       app.add_option("--seed", a->opts.seed, "seed of the weights and the sampler")

@@ -31,7 +31,8 @@ struct Registrar {
 
 // Options shared by every command (set by main before the runner is called).
 struct GlobalOptions {
-  int threads = 0;  // 0 = all cores
+  int threads = 0;    // 0 = all cores
+  bool int8 = false;  // --int8: 8-bit linear layers for sampling (RuntimeConfig::int8)
   std::string log_level = "info";
 };
 GlobalOptions& global_options();

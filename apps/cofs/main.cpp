@@ -47,6 +47,9 @@ int main(int argc, char** argv) {
   auto& g = cli::global_options();
   app.add_option("--threads", g.threads, "CPU threads for torch (0 = all cores)")
       ->capture_default_str();
+  app.add_flag("--int8", g.int8,
+               "sampling: linear layers on 8-bit weights and activations (dynamic quantisation; "
+               "faster one-row decoding on AVX2 CPUs, about 1% error per product)");
   app.add_option("--log-level", g.log_level, "trace, debug, info, warn, error")
       ->capture_default_str();
 
@@ -66,6 +69,7 @@ int main(int argc, char** argv) {
   try {
     RuntimeConfig rc;
     rc.threads = g.threads;
+    rc.int8 = g.int8;
     runtime_init(rc);  // logs the BLAS in use
     for (auto& [sub, run] : runners) {
       if (sub->parsed()) return run();

@@ -159,7 +159,8 @@ std::shared_ptr<const PackedWeight> PackedLinearCache::get(const torch::Tensor& 
   if (!packed_ || w.data_ptr() != w_ptr_ || b_ptr != b_ptr_ ||
       static_cast<int64_t>(w._version()) != w_version_ || b_version != b_version_ ||
       w.size(0) != packed_->out || w.size(1) != packed_->in ||
-      packed_->half_allowed != packed_half_enabled()) {
+      packed_->half_allowed != packed_half_enabled() ||
+      packed_->int8_allowed != packed_int8_enabled()) {
     auto p = std::make_shared<PackedWeight>();
     p->pack(w.data_ptr<float>(), b.defined() ? b.data_ptr<float>() : nullptr, w.size(0), w.size(1));
     packed_ = std::move(p);

@@ -5,8 +5,10 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cfloat>
 #include <cmath>
 #include <cstring>
+#include <limits>
 
 #include "model/flops.h"
 
@@ -189,6 +191,10 @@ struct Kernels {
   // One row against 4 full panels (row_avx2_x4); nullptr for the portable loop.
   void (*row4)(const float*, int64_t, const float*, const float*, float*) = nullptr;
   void (*row4_half)(const float*, int64_t, const uint16_t*, const float*, float*) = nullptr;
+  // 8-bit rows: one row of x quantised (quantise_row_*), four outputs of it (dot4_*).
+  bool (*quantise)(const float*, int64_t, int64_t, int8_t*, float*) = nullptr;
+  void (*dot4)(const int8_t*, const float*, int64_t, const int8_t*, int64_t, const float*,
+               const float*, float*) = nullptr;
   bool avx2 = false;
 };
 
@@ -203,6 +209,147 @@ __attribute__((target("avx2,fma,f16c"))) void widen_f16c(const uint16_t* h, size
     _mm256_storeu_ps(f + i,
                      _mm256_cvtph_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(h + i))));
   for (; i < n; ++i) f[i] = _cvtsh_ss(h[i]);
+}
+#endif
+
+// ---- 8-bit rows ------------------------------------------------------------------------
+// x (in values) quantised per block of 32 for the 8-bit rows: q (in_i8, zero-padded) and
+// one scale per block, t = max |x| / 127 (0 for a block below FLT_MIN, whose values
+// become 0). False when x has a value that is not finite (the caller writes NaN rows).
+// Both versions give the same bytes and scales: the max is exact in any order, and
+// x * (127 / max) is rounded to the nearest integer, ties to even, in both.
+constexpr int64_t kQ = PackedWeight::kInt8Block;
+
+bool quantise_row_portable(const float* x, int64_t in, int64_t in_i8, int8_t* q, float* t) {
+  for (int64_t b = 0; b * kQ < in_i8; ++b) {
+    const int64_t k0 = b * kQ, k1 = std::min(in, k0 + kQ);
+    float mx = 0;
+    for (int64_t k = k0; k < k1; ++k) {
+      if (!std::isfinite(x[k])) return false;
+      mx = std::max(mx, std::fabs(x[k]));
+    }
+    if (mx < std::numeric_limits<float>::min()) {
+      t[b] = 0;
+      std::fill(q + k0, q + k0 + kQ, int8_t{0});
+      continue;
+    }
+    t[b] = mx / 127.0f;
+    const float id = 127.0f / mx;
+    for (int64_t k = k0; k < k0 + kQ; ++k) {
+      const float v = k < k1 ? std::nearbyint(x[k] * id) : 0.0f;
+      q[k] = static_cast<int8_t>(std::max(-127.0f, std::min(127.0f, v)));
+    }
+  }
+  return true;
+}
+
+// Four outputs c..c+3 of one quantised row: lane j of block b sums the integer products
+// of values 4j..4j+3 (exact), acc_j += sum * t_b (a fused multiply-add), and then
+// h = ((a0 + a1) + (a2 + a3)) + ((a4 + a5) + (a6 + a7)) and y_c = fma(s_c, h, bias_c):
+// the AVX2 version's order, so that both give the same floats.
+void dot4_portable(const int8_t* qx, const float* t, int64_t nb, const int8_t* w, int64_t ld,
+                   const float* scale, const float* bias, float* y) {
+  for (int c = 0; c < 4; ++c) {
+    const int8_t* wr = w + c * ld;
+    float a[8] = {};
+    for (int64_t b = 0; b < nb; ++b) {
+      for (int j = 0; j < 8; ++j) {
+        int32_t p = 0;
+        for (int i = 0; i < 4; ++i) {
+          const int64_t k = b * kQ + 4 * j + i;
+          p += static_cast<int32_t>(qx[k]) * static_cast<int32_t>(wr[k]);
+        }
+        a[j] = std::fma(static_cast<float>(p), t[b], a[j]);
+      }
+    }
+    const float h = ((a[0] + a[1]) + (a[2] + a[3])) + ((a[4] + a[5]) + (a[6] + a[7]));
+    y[c] = std::fma(scale[c], h, bias[c]);
+  }
+}
+
+#ifdef COFS_PACKED_AVX2
+__attribute__((target("avx2,fma"))) bool quantise_row_avx2(const float* x, int64_t in,
+                                                           int64_t in_i8, int8_t* q, float* t) {
+  const __m256 sign = _mm256_set1_ps(-0.0f), big = _mm256_set1_ps(FLT_MAX);
+  alignas(32) float buf[kQ];
+  for (int64_t b = 0; b * kQ < in_i8; ++b) {
+    const int64_t k0 = b * kQ, k1 = std::min(in, k0 + kQ);
+    const float* xb = x + k0;
+    if (k1 - k0 < kQ) {  // the last, partial block: through a zero-padded copy
+      std::fill(buf, buf + kQ, 0.0f);
+      std::memcpy(buf, xb, sizeof(float) * static_cast<size_t>(k1 - k0));
+      xb = buf;
+    }
+    __m256 v[4], mx = _mm256_setzero_ps();
+    int finite = 0xff;
+    for (int i = 0; i < 4; ++i) {
+      v[i] = _mm256_loadu_ps(xb + 8 * i);
+      const __m256 a = _mm256_andnot_ps(sign, v[i]);
+      finite &= _mm256_movemask_ps(_mm256_cmp_ps(a, big, _CMP_LE_OQ));
+      mx = _mm256_max_ps(mx, a);
+    }
+    if (finite != 0xff) return false;
+    __m128 m4 = _mm_max_ps(_mm256_castps256_ps128(mx), _mm256_extractf128_ps(mx, 1));
+    m4 = _mm_max_ps(m4, _mm_movehl_ps(m4, m4));
+    m4 = _mm_max_ss(m4, _mm_shuffle_ps(m4, m4, 1));
+    const float m = _mm_cvtss_f32(m4);
+    if (m < std::numeric_limits<float>::min()) {
+      t[b] = 0;
+      std::memset(q + k0, 0, kQ);
+      continue;
+    }
+    t[b] = m / 127.0f;
+    const __m256 id = _mm256_set1_ps(127.0f / m);
+    const __m256i i0 = _mm256_cvtps_epi32(_mm256_mul_ps(v[0], id));
+    const __m256i i1 = _mm256_cvtps_epi32(_mm256_mul_ps(v[1], id));
+    const __m256i i2 = _mm256_cvtps_epi32(_mm256_mul_ps(v[2], id));
+    const __m256i i3 = _mm256_cvtps_epi32(_mm256_mul_ps(v[3], id));
+    // packs work within 128-bit lanes: the dwords come out as 0 2 4 6 1 3 5 7 (in groups
+    // of four values), and the permutation puts them back in order.
+    const __m256i bytes =
+        _mm256_packs_epi16(_mm256_packs_epi32(i0, i1), _mm256_packs_epi32(i2, i3));
+    _mm256_storeu_si256(
+        reinterpret_cast<__m256i*>(q + k0),
+        _mm256_permutevar8x32_epi32(bytes, _mm256_setr_epi32(0, 4, 1, 5, 2, 6, 3, 7)));
+  }
+  return true;
+}
+
+// The 8 lane sums of one block of 32: x (|x| in ax, signs in xb) against the row at wr.
+__attribute__((target("avx2,fma"))) inline __m256 lane_sums_i8(__m256i ax, __m256i xb,
+                                                               const int8_t* wr, __m256i ones) {
+  const __m256i wv = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(wr));
+  return _mm256_cvtepi32_ps(
+      _mm256_madd_epi16(_mm256_maddubs_epi16(ax, _mm256_sign_epi8(wv, xb)), ones));
+}
+
+// dot4_portable's arithmetic: |x| (unsigned) times w with x's sign (vpsignb) in pairs of
+// bytes (vpmaddubsw: at most 2 * 127 * 127, no saturation), pairs of those summed into
+// 32-bit lanes (vpmaddwd), converted exactly (|sum| <= 4 * 127 * 127) and accumulated.
+__attribute__((target("avx2,fma"))) void dot4_avx2(const int8_t* qx, const float* t, int64_t nb,
+                                                   const int8_t* w, int64_t ld, const float* scale,
+                                                   const float* bias, float* y) {
+  const __m256i ones = _mm256_set1_epi16(1);
+  const int8_t* w0 = w;
+  const int8_t* w1 = w + ld;
+  const int8_t* w2 = w + 2 * ld;
+  const int8_t* w3 = w + 3 * ld;
+  __m256 a0 = _mm256_setzero_ps(), a1 = a0, a2 = a0, a3 = a0;
+  for (int64_t b = 0; b < nb; ++b) {
+    const int64_t k = b * kQ;
+    const __m256i xb = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(qx + k));
+    const __m256i ax = _mm256_sign_epi8(xb, xb);
+    const __m256 tb = _mm256_broadcast_ss(t + b);
+    a0 = _mm256_fmadd_ps(lane_sums_i8(ax, xb, w0 + k, ones), tb, a0);
+    a1 = _mm256_fmadd_ps(lane_sums_i8(ax, xb, w1 + k, ones), tb, a1);
+    a2 = _mm256_fmadd_ps(lane_sums_i8(ax, xb, w2 + k, ones), tb, a2);
+    a3 = _mm256_fmadd_ps(lane_sums_i8(ax, xb, w3 + k, ones), tb, a3);
+  }
+  // hadd pairs neighbours: s holds ((a_c0 + a_c1) + (a_c2 + a_c3)) in the low half and the
+  // same of lanes 4..7 in the high half, for c = 0..3.
+  const __m256 s = _mm256_hadd_ps(_mm256_hadd_ps(a0, a1), _mm256_hadd_ps(a2, a3));
+  const __m128 h = _mm_add_ps(_mm256_castps256_ps128(s), _mm256_extractf128_ps(s, 1));
+  _mm_storeu_ps(y, _mm_fmadd_ps(_mm_loadu_ps(scale), h, _mm_loadu_ps(bias)));
 }
 #endif
 
@@ -280,6 +427,8 @@ Kernels make_kernels(bool portable) {
       k.widen = widen_f16c;
       k.row4 = row_avx2_x4<float>;
       k.row4_half = row_avx2_x4<uint16_t>;
+      k.quantise = quantise_row_avx2;
+      k.dot4 = dot4_avx2;
       return k;
     }
   }
@@ -287,6 +436,8 @@ Kernels make_kernels(bool portable) {
   fill_portable<float>(k.fn);
   fill_portable<uint16_t>(k.fn_half);
   k.widen = widen_portable;
+  k.quantise = quantise_row_portable;
+  k.dot4 = dot4_portable;
   return k;
 }
 
@@ -300,7 +451,12 @@ std::atomic<bool>& half_enabled() {
   return enabled;
 }
 
-std::atomic<int64_t> packs_half{0}, packs_full{0};
+std::atomic<bool>& int8_enabled() {
+  static std::atomic<bool> enabled{false};
+  return enabled;
+}
+
+std::atomic<int64_t> packs_half{0}, packs_full{0}, packs_int8{0};
 
 #ifdef COFS_PACKED_AVX2
 // dst = src in binary16 when every value converts exactly (else false; dst partly written).
@@ -341,8 +497,50 @@ void set_packed_half(bool enabled) {
   half_enabled().store(enabled);
 }
 
+bool packed_int8_enabled() {
+  return int8_enabled().load() && kernels(false).avx2;
+}
+
+void set_packed_int8(bool enabled) {
+  int8_enabled().store(enabled);
+}
+
+bool pack_int8(PackedWeight& w, const float* weights, const float* b, int64_t out_features,
+               int64_t in_features) {
+  w.pack_strided(weights, b, out_features, in_features, in_features, 1);  // the float panels
+  const int64_t n = out_features * in_features;
+  for (int64_t i = 0; i < n; ++i) {
+    if (!std::isfinite(weights[i])) return false;
+  }
+  if (b != nullptr) {
+    for (int64_t i = 0; i < out_features; ++i) {
+      if (!std::isfinite(b[i])) return false;
+    }
+  }
+  w.in_i8 = (in_features + kQ - 1) / kQ * kQ;
+  const int64_t out4 = (out_features + 3) / 4 * 4;  // <= the panels' padded bias length
+  w.rows_i8.assign(static_cast<size_t>(out4 * w.in_i8), int8_t{0});
+  w.scale_i8.assign(static_cast<size_t>(out4), 0.0f);
+  for (int64_t o = 0; o < out_features; ++o) {
+    const float* row = weights + o * in_features;
+    float mx = 0;
+    for (int64_t k = 0; k < in_features; ++k) mx = std::max(mx, std::fabs(row[k]));
+    if (mx == 0) continue;  // a zero row: scale 0, values 0
+    w.scale_i8[static_cast<size_t>(o)] = mx / 127.0f;
+    const float id = 127.0f / mx;
+    int8_t* q = w.rows_i8.data() + o * w.in_i8;
+    for (int64_t k = 0; k < in_features; ++k) {
+      q[k] = static_cast<int8_t>(std::max(-127.0f, std::min(127.0f, std::nearbyint(row[k] * id))));
+    }
+  }
+  w.int8_allowed = true;
+  return true;
+}
+
 void PackedWeight::pack(const float* w, const float* b, int64_t out_features, int64_t in_features) {
-  pack_strided(w, b, out_features, in_features, in_features, 1);
+  const bool int8 = packed_int8_enabled() && pack_int8(*this, w, b, out_features, in_features);
+  if (!int8) pack_strided(w, b, out_features, in_features, in_features, 1);
+  int8_allowed = packed_int8_enabled();  // the settings this pack ran under (the cache's key)
   half_allowed = packed_half_enabled();
 #ifdef COFS_PACKED_AVX2
   if (half_allowed) {
@@ -354,11 +552,11 @@ void PackedWeight::pack(const float* w, const float* b, int64_t out_features, in
     }
   }
 #endif
-  ++(half() ? packs_half : packs_full);
+  ++(int8 ? packs_int8 : half() ? packs_half : packs_full);
 }
 
 PackCounts packed_weight_counts() {
-  return {packs_half.load(), packs_full.load()};
+  return {packs_half.load(), packs_full.load(), packs_int8.load()};
 }
 
 void PackedWeight::pack_strided(const float* w, const float* b, int64_t out_features,
@@ -367,6 +565,10 @@ void PackedWeight::pack_strided(const float* w, const float* b, int64_t out_feat
   in = in_features;
   panels_half.clear();
   half_allowed = false;
+  rows_i8.clear();
+  scale_i8.clear();
+  in_i8 = 0;
+  int8_allowed = false;
   const int64_t n_panels = (out + kP - 1) / kP;
   panels.resize(static_cast<size_t>(n_panels * in * kP));
   bias.assign(static_cast<size_t>(n_panels * kP), 0.0f);
@@ -435,6 +637,47 @@ void panels_range(const Kernels& kern, const float* x, int64_t ldx, int64_t m,
   }
 }
 
+// y = x W^T + b on 8-bit rows: the m rows of x quantised (thread-local buffers), then the
+// output groups of four split across torch's threads when `parallel`, each group's rows
+// of W (4 in_i8 bytes, in L1) against every row of x.
+void int8_linear(const Kernels& kern, const float* x, int64_t ldx, int64_t m, const PackedWeight& w,
+                 float* y, int64_t ldy, bool parallel) {
+  const int64_t ld = w.in_i8, nb = ld / kQ, groups = (w.out + 3) / 4;
+  thread_local std::vector<int8_t> qx;
+  thread_local std::vector<float> tx;
+  thread_local std::vector<uint8_t> finite;
+  qx.resize(static_cast<size_t>(m * ld));
+  tx.resize(static_cast<size_t>(m * nb));
+  finite.resize(static_cast<size_t>(m));
+  for (int64_t r = 0; r < m; ++r) {
+    finite[static_cast<size_t>(r)] =
+        kern.quantise(x + r * ldx, w.in, ld, qx.data() + r * ld, tx.data() + r * nb) ? 1 : 0;
+  }
+  const int8_t* q = qx.data();
+  const float* t = tx.data();
+  const uint8_t* ok = finite.data();
+  auto run = [&](int64_t g0, int64_t g1) {
+    float out4[4];
+    for (int64_t g = g0; g < g1; ++g) {
+      const int64_t c = 4 * g, cols = std::min<int64_t>(4, w.out - c);
+      for (int64_t r = 0; r < m; ++r) {
+        float* yr = y + r * ldy + c;
+        if (!ok[r]) {
+          std::fill(yr, yr + cols, std::numeric_limits<float>::quiet_NaN());
+          continue;
+        }
+        kern.dot4(q + r * ld, t + r * nb, nb, w.rows_i8.data() + c * ld, ld, w.scale_i8.data() + c,
+                  w.bias.data() + c, out4);
+        std::memcpy(yr, out4, sizeof(float) * static_cast<size_t>(cols));
+      }
+    }
+  };
+  if (!parallel) return run(0, groups);
+  // Groups per task: at least ~64k multiply-adds, as the panels'.
+  const int64_t grain = std::max<int64_t>(1, (int64_t{1} << 16) / std::max<int64_t>(1, m * ld * 4));
+  at::parallel_for(0, groups, grain, run);
+}
+
 }  // namespace
 
 void packed_linear(const float* x, int64_t m, const PackedWeight& w, float* y, bool portable) {
@@ -442,6 +685,8 @@ void packed_linear(const float* x, int64_t m, const PackedWeight& w, float* y, b
   count_flops(2.0 * static_cast<double>(m) * static_cast<double>(w.in) *
               static_cast<double>(w.out));
   const Kernels& kern = kernels(portable);
+  if (w.int8() && m <= PackedWeight::kInt8MaxRows)
+    return int8_linear(kern, x, w.in, m, w, y, w.out, true);
   const int64_t n_panels = (w.out + kP - 1) / kP, in = w.in;
   // Panels per task: at least ~64k multiply-adds, so that small products stay on one thread.
   const int64_t grain =
@@ -454,6 +699,8 @@ void packed_linear(const float* x, int64_t m, const PackedWeight& w, float* y, b
 void packed_linear_serial(const float* x, int64_t ldx, int64_t m, const PackedWeight& w, float* y,
                           int64_t ldy) {
   if (m <= 0 || w.out == 0) return;
+  if (w.int8() && m <= PackedWeight::kInt8MaxRows)
+    return int8_linear(kernels(false), x, ldx, m, w, y, ldy, false);
   panels_range(kernels(false), x, ldx, m, w, y, ldy, 0, (w.out + kP - 1) / kP);
 }
 

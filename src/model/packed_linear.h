@@ -17,6 +17,18 @@
 // panels are kept in 16 bits and widened in registers. The products are bit-identical to
 // the float panels' (the same values, the same summation order), and a step that is bound
 // by reading the weights (one row: a decoding step) reads half the bytes.
+//
+// 8-bit rows (set_packed_int8, `cofs --int8`): dynamic quantisation, as PyTorch's
+// quantize_dynamic does for linear layers, for the products of one or two rows (a decoding
+// step of one or two layouts, bound by reading the weights). W is also stored per output
+// row in int8 with one float scale (max |w| / 127); each row of x is quantised when it
+// comes, per block of 32 values with one scale each; the int8 products are summed exactly
+// in 32-bit integers (AVX2: vpmaddubsw + vpmaddwd) and each block's sum is scaled into a
+// float accumulator. A quarter of the float panels' bytes and no widening. Products of
+// more rows (the encoder, a refresh, batches) are bound by the multiply-adds and stay on
+// the exact panels. Not exact: an output is off by at most sum_k (|w_k| t/2 + |x_k| s/2 +
+// s t/4) for W's row scale s and x's block scale t (about 1% relative on random data); the
+// AVX2 and portable kernels agree bit for bit.
 #pragma once
 
 #include <cstdint>
@@ -33,6 +45,16 @@ struct PackedWeight {
                                       // `panels` (then empty) when the weights allow it
   std::vector<float> bias;            // (out); zeros when the layer has none
   bool half_allowed = false;          // packed_half_enabled() when pack() ran
+  // 8-bit rows, beside the panels, when packed_int8_enabled() at pack() and every weight
+  // is finite: W[o][k] ~ scale_i8[o] * rows_i8[o * in_i8 + k], (ceil(out / 4) * 4, in_i8)
+  // with in_i8 = in rounded up to 32, zero-padded. Used for products of at most
+  // kInt8MaxRows rows.
+  static constexpr int64_t kInt8Block = 32;   // values of x per quantisation scale
+  static constexpr int64_t kInt8MaxRows = 2;  // more rows run on the panels
+  std::vector<int8_t> rows_i8;
+  std::vector<float> scale_i8;  // (ceil(out / 4) * 4); 0 for a zero row and the padding
+  int64_t in_i8 = 0;
+  bool int8_allowed = false;  // packed_int8_enabled() when pack() ran
 
   // Packs W (out, in) row-major and its bias (out, or nullptr); in half panels when
   // packed_half_enabled() and every weight is exactly a binary16 value.
@@ -44,9 +66,10 @@ struct PackedWeight {
                     int64_t stride_out, int64_t stride_in);
   bool empty() const { return panels.empty() && panels_half.empty(); }
   bool half() const { return !panels_half.empty(); }
+  bool int8() const { return !rows_i8.empty(); }
   size_t bytes() const {
-    return panels.size() * sizeof(float) + panels_half.size() * sizeof(uint16_t) +
-           bias.size() * sizeof(float);
+    return panels.size() * sizeof(float) + panels_half.size() * sizeof(uint16_t) + rows_i8.size() +
+           scale_i8.size() * sizeof(float) + bias.size() * sizeof(float);
   }
 };
 
@@ -76,10 +99,22 @@ float dot_product(const float* a, const float* b, int64_t n, bool portable = fal
 bool packed_half_enabled();
 void set_packed_half(bool enabled);
 
-// How many PackedWeight::pack calls of this process kept half panels and how many float
-// ones (pack_strided is not counted): the bench reports which form its layers got.
+// Whether PackedWeight::pack adds 8-bit rows (above): false by default; true only where
+// the AVX2 kernel runs (the portable loop is there for tests). Weights packed before a
+// change keep their form (PackedLinearCache packs them again).
+bool packed_int8_enabled();
+void set_packed_int8(bool enabled);
+
+// Packs W into float panels and 8-bit rows, whatever the global settings and the CPU (the
+// 8-bit path on its own, for tests; pack() with int8 on). False when a weight is not
+// finite: `w` then has the float panels only.
+bool pack_int8(PackedWeight& w, const float* weights, const float* b, int64_t out_features,
+               int64_t in_features);
+
+// How many PackedWeight::pack calls of this process kept half panels, float ones and 8-bit
+// rows (pack_strided is not counted): the bench reports which form its layers got.
 struct PackCounts {
-  int64_t half = 0, full = 0;
+  int64_t half = 0, full = 0, int8 = 0;
 };
 PackCounts packed_weight_counts();
 

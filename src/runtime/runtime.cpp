@@ -7,6 +7,8 @@
 
 #include <thread>
 
+#include "model/packed_linear.h"
+
 namespace cofs {
 
 std::string blas_library_path() {
@@ -50,11 +52,14 @@ std::string runtime_init(const RuntimeConfig& cfg) {
       blas += std::string(" [") + get() + "]";
     }
   }
+  set_packed_int8(cfg.int8);
+  if (cfg.int8 && !packed_int8_enabled())
+    spdlog::warn("runtime: --int8 needs a CPU with AVX2 and FMA; the layers stay in float");
   const std::string path = blas_library_path();
   std::string desc = "torch threads " + std::to_string(threads) + ", BLAS " + blas + " (" +
                      (path.empty() ? "sgemm_ not found" : path) + "), " +
                      std::to_string(std::max(1, cfg.blas_threads)) + " BLAS thread(s), malloc " +
-                     malloc_name();
+                     malloc_name() + (packed_int8_enabled() ? ", 8-bit linear layers" : "");
   if (cfg.log) {
     if (blas_is_openblas()) {
       spdlog::info("runtime: {}", desc);

@@ -11,6 +11,9 @@ struct RuntimeConfig {
   int threads = 0;  // torch intra-op threads; 0 = all cores (std::thread::hardware_concurrency)
   int blas_threads = 1;  // OpenBLAS threads; torch already parallelises around its calls
   bool log = true;       // log the BLAS line at info level
+  // The sampler's linear layers on 8-bit rows (model/packed_linear.h: set_packed_int8):
+  // faster decoding, not bit-identical. Off by default.
+  bool int8 = false;
 };
 
 // Applies the config (idempotent enough to call from tests) and returns a description

@@ -106,6 +106,12 @@ void round_weights_to_half(CofsModel& model) {
 // binary16)".
 std::string panels_packed(const PackCounts& before, const PackCounts& after) {
   const int64_t half = after.half - before.half, full = after.full - before.full;
+  const int64_t int8 = after.int8 - before.int8;
+  if (int8 > 0) {
+    return int8 == int8 + half + full ? "int8"
+                                      : "mixed (" + std::to_string(int8) + " of " +
+                                            std::to_string(int8 + half + full) + " int8)";
+  }
   if (half == 0 && full == 0) return "unchanged";
   if (full == 0) return "binary16";
   if (half == 0) return "float";
@@ -243,8 +249,8 @@ void BenchOptions::validate() const {
   if (train_batch > 0 && train_workers.empty()) throw InputError("bench: no training workers");
   if (panels.empty()) throw InputError("bench: no panel forms");
   for (const auto& p : panels) {
-    if (p != "auto" && p != "float" && p != "half")
-      throw InputError("bench: panels '" + p + "' is not auto, float or half");
+    if (p != "auto" && p != "float" && p != "half" && p != "int8")
+      throw InputError("bench: panels '" + p + "' is not auto, float, half or int8");
   }
   for (const int w : train_workers) {
     if (w < 1 || w > 64)
@@ -308,8 +314,12 @@ Json run_bench(const BenchOptions& opts, std::ostream* log) {
                       {"network_from", network},
                       {"config", Json::parse(lm->meta.config.to_json())}});
     Sampler sampler(*lm, torch::kCPU);
+    const bool int8_before = packed_int8_enabled();
     for (const std::string& panels : opts.panels) {
       set_packed_half(panels != "float");
+      set_packed_int8(panels == "int8");
+      if (panels == "int8" && !packed_int8_enabled())
+        throw InputError("bench: panels int8 needs a CPU with AVX2 and FMA");
       if (panels == "half") round_weights_to_half(lm->model);
       const PackCounts packs_before = packed_weight_counts();
       time_sampling(sampler, rt, std::min(3, lm->meta.config.max_objects), 1, Refresh::kOnce,
@@ -363,6 +373,7 @@ Json run_bench(const BenchOptions& opts, std::ostream* log) {
       }
     }
     set_packed_half(true);
+    set_packed_int8(int8_before);
     out["peak_rss_mb"]["after_sampling_" + rt.name] = peak_rss_mib();
   }
   out["model"] = models;

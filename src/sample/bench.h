@@ -49,7 +49,8 @@ struct BenchOptions {
   // sampling rows each, in this order: "auto" (what users get: binary16 panels where every
   // weight of a layer is exactly a half, as in a checkpoint from `cofs strip --half`),
   // "float" (float panels whatever the weights), "half" (the weights rounded to binary16 in
-  // place first, as `cofs strip --half` stores them, then binary16 panels).
+  // place first, as `cofs strip --half` stores them, then binary16 panels), "int8" (8-bit
+  // rows, as `cofs --int8`: quantised weights and activations, not bit-identical).
   std::vector<std::string> panels = {"auto"};
   // The short version: bedroom k = 8 only, batch 8 instead of 64, one repeat, one
   // training step.

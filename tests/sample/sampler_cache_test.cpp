@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "model/packed_linear.h"
@@ -280,6 +281,50 @@ TEST(SamplerCache, SingleLayoutAndSameSeedRepeats) {
     expect_same_layouts(a, sampler.sample({r}, cfg),
                         std::string("batch 1, refresh ") + refresh_name(mode));
   }
+}
+
+// 8-bit rows (cofs --int8): the layers get 8-bit rows, the same seed gives the same
+// layouts, and near-greedy layouts (temperature 0.05, one layout at a time: one-row steps,
+// the 8-bit path) keep the float network's classes with values close to its, though not
+// all equal to them (it does quantise).
+TEST(SamplerCache, Int8RowsAreDeterministicAndCloseToTheFloatNetwork) {
+  if (!packed_linear_uses_avx2()) GTEST_SKIP() << "8-bit rows need the AVX2 kernel";
+  struct Restore {
+    ~Restore() { set_packed_int8(false); }
+  } restore;
+  LoadedModel model = deeper_tiny_model(false);
+  Sampler sampler(model, torch::kCPU);
+  const auto reqs = mixed_requests(model.meta);
+  SamplingConfig cfg;
+  cfg.refresh = Refresh::kOnce;
+  cfg.seed = 3;
+  cfg.temperature = 0.05;
+  std::vector<Layout> exact;
+  for (const auto& r : reqs) exact.push_back(sampler.sample({r}, cfg)[0]);
+  set_packed_int8(true);
+  const PackCounts c0 = packed_weight_counts();
+  std::vector<Layout> quantised;
+  for (const auto& r : reqs) quantised.push_back(sampler.sample({r}, cfg)[0]);
+  EXPECT_GT(packed_weight_counts().int8, c0.int8) << "no layer was packed in 8 bits";
+  const auto batch = sampler.sample(reqs, cfg);
+  expect_same_layouts(batch, sampler.sample(reqs, cfg), "int8, the same seed twice");
+  std::vector<double> diffs;
+  ASSERT_EQ(exact.size(), quantised.size());
+  for (size_t i = 0; i < exact.size(); ++i) {
+    ASSERT_EQ(exact[i].objects.size(), quantised[i].objects.size()) << "layout " << i;
+    for (size_t j = 0; j < exact[i].objects.size(); ++j) {
+      EXPECT_EQ(exact[i].objects[j].label, quantised[i].objects[j].label)
+          << "layout " << i << " object " << j;
+      const auto a = attr_values(exact[i].objects[j]), b = attr_values(quantised[i].objects[j]);
+      for (size_t v = 0; v < a.size(); ++v) diffs.push_back(std::abs(double(a[v]) - b[v]));
+    }
+  }
+  // A component choice can flip (a yaw lands on its neighbouring spike), the rest moves by
+  // the quantisation error: nine in ten values within 2 cm (or 0.02 rad).
+  std::sort(diffs.begin(), diffs.end());
+  ASSERT_FALSE(diffs.empty());
+  EXPECT_LT(diffs[diffs.size() * 9 / 10], 0.02);
+  EXPECT_GT(diffs.back(), 0.0) << "the 8-bit network sampled the float network's values exactly";
 }
 
 TEST(SamplerCache, HalfWeightsSampleTheSameBytesOnHalfAndFloatPanels) {
