@@ -2,6 +2,9 @@
 
 #include <torch/torch.h>
 
+#include <cmath>
+#include <cstring>
+
 #include "layout/layout.h"
 #include "model/mixture.h"
 
@@ -48,6 +51,9 @@ CofsModelImpl::CofsModelImpl(const ModelConfig& cfg) : cfg_(cfg) {
   for (int r = 0; r < kTokensPerObject; ++r)
     paper_order_ = paper_order_ && decoder_tokens_[static_cast<size_t>(r)] == r;
   const int64_t d = cfg_.d_model;
+  const auto sigma = value_encoding_frequencies(cfg_.value_encoding_dims,
+                                                cfg_.value_encoding_min_freq);  // (dims/2)
+  value_sigma_.assign(sigma.data_ptr<float>(), sigma.data_ptr<float>() + sigma.numel());
   boundary_encoder = register_module("boundary_encoder", ResNet18(1, cfg_.resnet_width, d));
   class_embedding = register_module("class_embedding", nn::Embedding(cfg_.n_classes + 3, d));
   attribute_embedding = register_module("attribute_embedding", nn::Embedding(kTokensPerObject, d));
@@ -204,6 +210,57 @@ torch::Tensor CofsModelImpl::grid_cells_step(DecoderCache& cache, const torch::T
   return cache.occupancy_cells;  // (B', C_L, G, G)
 }
 
+torch::Tensor CofsModelImpl::one_position_input(const torch::Tensor& seq_cls,
+                                                const torch::Tensor& seq_val, int64_t a,
+                                                const DecoderCache* cache,
+                                                const OccupancyPass* pass) {
+  const auto& pe = position_embedding->weight;  // (P, D)
+  const auto& ce = class_embedding->weight;     // (C + 3, D)
+  const bool applies =
+      a > 0 && !cfg_.object_summary && seq_val.device().is_cpu() &&
+      seq_val.scalar_type() == torch::kFloat && seq_cls.scalar_type() == torch::kLong &&
+      pe.scalar_type() == torch::kFloat && ce.scalar_type() == torch::kFloat &&
+      pe.is_contiguous() && ce.is_contiguous() &&
+      !(torch::GradMode::is_enabled() && (pe.requires_grad() || ce.requires_grad())) &&
+      static_cast<int64_t>(value_sigma_.size()) * 2 == cfg_.d_model &&
+      (!cfg_.occupancy ||
+       (cache != nullptr && pass == nullptr && cache->occupancy_object == a / kTokensPerObject &&
+        cache->occupancy_feature.scalar_type() == torch::kFloat));
+  if (!applies) return {};
+  const int64_t b = seq_cls.size(0), d = cfg_.d_model, half = d / 2, t = a - 1;
+  const int64_t j = t / kTokensPerObject;
+  const int slot = decoder_tokens_[static_cast<size_t>(t % kTokensPerObject)];  // fixed order
+  const auto cls = seq_cls.accessor<int64_t, 2>();                              // (B, K)
+  const auto val = seq_val.accessor<float, 3>();                                // (B, K, 7)
+  torch::Tensor occ;                                                            // (B, D)
+  if (cfg_.occupancy) occ = cache->occupancy_feature.contiguous();
+  auto out = torch::empty({b, 1, d}, seq_val.options());  // (B, 1, D)
+  float* y = out.data_ptr<float>();
+  const float* pos = pe.data_ptr<float>() + a * d;
+  for (int64_t r = 0; r < b; ++r) {
+    float* yr = y + r * d;
+    if (slot == 0) {  // a class token: its embedding row
+      const int64_t c = cls[r][j];
+      TORCH_CHECK(c >= 0 && c < ce.size(0), "decoder_inputs: class index ", c, " outside [0, ",
+                  ce.size(0), ")");
+      std::memcpy(yr, ce.data_ptr<float>() + c * d, sizeof(float) * static_cast<size_t>(d));
+    } else {  // a value token: [sin(sigma_i v), cos(sigma_i v)]
+      const float v = val[r][j][slot - 1];
+      for (int64_t i = 0; i < half; ++i) {
+        const float arg = v * value_sigma_[static_cast<size_t>(i)];
+        yr[i] = std::sin(arg);
+        yr[half + i] = std::cos(arg);
+      }
+    }
+    for (int64_t i = 0; i < d; ++i) yr[i] += pos[i];
+    if (occ.defined()) {
+      const float* o = occ.data_ptr<float>() + r * d;
+      for (int64_t i = 0; i < d; ++i) yr[i] += o[i];
+    }
+  }
+  return out;
+}
+
 torch::Tensor CofsModelImpl::decoder_inputs(const torch::Tensor& seq_cls,
                                             const torch::Tensor& seq_val, int64_t a, int64_t b_end,
                                             const torch::Tensor& scene, DecoderCache* cache,
@@ -212,6 +269,13 @@ torch::Tensor CofsModelImpl::decoder_inputs(const torch::Tensor& seq_cls,
   TORCH_CHECK(a >= 0 && a < b_end && b_end <= k * kTokensPerObject + 1,
               "decoder_inputs: positions [", a, ", ", b_end, ") outside [0, ",
               k * kTokensPerObject + 1, ")");
+  // A decoding step (one position): on raw floats, not the twenty small ATen ops below,
+  // which cost more than the arithmetic at batch 1. The same values up to the rounding of
+  // sin and cos.
+  if (b_end - a == 1) {
+    auto x = one_position_input(seq_cls, seq_val, a, cache, pass);
+    if (x.defined()) return x;
+  }
   std::vector<torch::Tensor> parts;
   if (a == 0)
     parts.push_back(class_embedding->weight[cfg_.sos_token()].view({1, 1, d}).expand({b, 1, d}));

@@ -182,7 +182,13 @@ class CofsModelImpl : public torch::nn::Module {
   torch::Tensor embed_tokens(const torch::Tensor& cls, const torch::Tensor& val,
                              const torch::Tensor& masked);
 
+  // decoder_inputs for one position a > 0 on raw floats (a decoding step on the CPU; the
+  // occupancy feature, if any, from `cache`), or an undefined tensor where it does not apply.
+  torch::Tensor one_position_input(const torch::Tensor& seq_cls, const torch::Tensor& seq_val,
+                                   int64_t a, const DecoderCache* cache, const OccupancyPass* pass);
+
   ModelConfig cfg_;
+  std::vector<float> value_sigma_;                      // value_encoding's frequencies
   std::array<int, kTokensPerObject> decoder_tokens_{};  // cfg_.decoder_tokens()
   std::array<int, kTokensPerObject> decoder_slots_{};   // cfg_.decoder_slots()
   bool paper_order_ = true;                             // decoder_tokens_ is the identity

@@ -74,22 +74,32 @@ DropoutGeneratorScope::~DropoutGeneratorScope() {
   t_dropout_generator = impl_->previous;
 }
 
-torch::Tensor value_encoding(const torch::Tensor& x, int64_t dims, double min_freq) {
+namespace {
+
+torch::Tensor frequencies(int64_t dims, double min_freq, const torch::TensorOptions& opts) {
   TORCH_CHECK(dims % 2 == 0, "value_encoding: dims must be even, got ", dims);
   TORCH_CHECK(min_freq > 0, "value_encoding: min_freq must be > 0, got ", min_freq);
   const int64_t half = dims / 2;
-  auto i = torch::arange(half, x.options().dtype(torch::kFloat));
-  torch::Tensor sigma;  // (dims/2)
+  auto i = torch::arange(half, opts.dtype(torch::kFloat));
   if (min_freq == 2.0 * M_PI || half < 2) {
     // sigma_i = 2 pi / 0.1^(2 i / dims) = 2 pi * 10^(2 i / dims)
-    sigma = 2.0 * M_PI * torch::pow(10.0, 2.0 * i / static_cast<double>(dims));
-  } else {
-    const double top =
-        2.0 * M_PI * std::pow(10.0, static_cast<double>(dims - 2) / static_cast<double>(dims));
-    sigma = min_freq * torch::pow(top / min_freq, i / static_cast<double>(half - 1));
+    return 2.0 * M_PI * torch::pow(10.0, 2.0 * i / static_cast<double>(dims));
   }
-  auto arg = x.to(torch::kFloat).unsqueeze(-1) * sigma;       // (..., dims/2)
-  return torch::cat({torch::sin(arg), torch::cos(arg)}, -1);  // (..., dims)
+  const double top =
+      2.0 * M_PI * std::pow(10.0, static_cast<double>(dims - 2) / static_cast<double>(dims));
+  return min_freq * torch::pow(top / min_freq, i / static_cast<double>(half - 1));
+}
+
+}  // namespace
+
+torch::Tensor value_encoding_frequencies(int64_t dims, double min_freq) {
+  return frequencies(dims, min_freq, torch::TensorOptions());
+}
+
+torch::Tensor value_encoding(const torch::Tensor& x, int64_t dims, double min_freq) {
+  const auto sigma = frequencies(dims, min_freq, x.options());  // (dims/2)
+  auto arg = x.to(torch::kFloat).unsqueeze(-1) * sigma;         // (..., dims/2)
+  return torch::cat({torch::sin(arg), torch::cos(arg)}, -1);    // (..., dims)
 }
 
 MultiheadAttentionImpl::MultiheadAttentionImpl(int64_t d, int64_t h, double p)

@@ -56,6 +56,8 @@ class DropoutGeneratorScope {
 // x: (...) -> (..., dims)
 torch::Tensor value_encoding(const torch::Tensor& x, int64_t dims,
                              double min_freq = 6.283185307179586);
+// The frequencies sigma_i (dims/2) value_encoding uses, float, on the CPU.
+torch::Tensor value_encoding_frequencies(int64_t dims, double min_freq = 6.283185307179586);
 
 // x (..., in) W^T + b for W (out, in) -> (..., out), what Linear computes up to float
 // rounding; a single row is a matrix-vector product (a GEMM would pack all of W to

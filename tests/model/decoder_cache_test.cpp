@@ -303,11 +303,17 @@ TEST(DecoderCache, DecoderInputsMatchDecode) {
   auto sos = m->class_embedding->weight[c.sos_token()].view({1, 1, d}).expand({2, 1, d});
   auto all = torch::cat({sos, tok.narrow(1, 0, s - 1)}, 1) +
              m->position_embedding->weight.narrow(0, 0, s).unsqueeze(0);
-  for (auto [a, e] :
-       {std::pair<int64_t, int64_t>{0, 1}, {0, s}, {1, 2}, {5, 17}, {8, 9}, {9, 10}, {16, s}}) {
+  for (auto [a, e] : {std::pair<int64_t, int64_t>{0, 1}, {0, s}, {5, 17}, {16, s}}) {
     EXPECT_TRUE(
         torch::equal(m->decoder_inputs(in.seq_cls, in.seq_val, a, e), all.narrow(1, a, e - a)))
         << "positions [" << a << ", " << e << ")";
+  }
+  // One position a > 0 (a decoding step) is built on raw floats: every class and value
+  // slot, equal up to the rounding of sin and cos.
+  for (int64_t a = 1; a < s; ++a) {
+    EXPECT_LT(max_diff(m->decoder_inputs(in.seq_cls, in.seq_val, a, a + 1), all.narrow(1, a, 1)),
+              1e-5)
+        << "position " << a;
   }
 }
 
