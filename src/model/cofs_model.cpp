@@ -2,6 +2,7 @@
 
 #include <torch/torch.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 
@@ -158,6 +159,26 @@ torch::Tensor CofsModelImpl::occupancy_scene(const ModelInput& in) const {
   return cofs::occupancy_scene(in.floor, in.cond_val, in.cond_masked, in.n_objects, cfg_);
 }
 
+namespace {
+
+// cfg.translation_fit: log(fit) (B n, 1, G, G) of objects j0 .. j0 + n - 1 (their values in
+// seq_val (B, K', 7); objects from K' on, which draw no translation, get zeros) over the
+// free floor (B, n, 1, m, m) each sees.
+torch::Tensor object_fit(const torch::Tensor& seq_val, const torch::Tensor& free, int64_t j0,
+                         const ModelConfig& c) {
+  const int64_t b = free.size(0), n = free.size(1), m = c.mask_size;
+  const int64_t have = std::clamp<int64_t>(seq_val.size(1) - j0, 0, n);
+  torch::Tensor val = have > 0 ? seq_val.narrow(1, j0, have) : torch::Tensor();  // (B, have, 7)
+  if (have < n) {
+    auto rest = torch::zeros({b, n - have, kNumAttrs}, seq_val.options());
+    val = have > 0 ? torch::cat({val, rest}, 1) : rest;
+  }
+  return footprint_fit(free.reshape({b * n, 1, m, m}), val.reshape({b * n, kNumAttrs}),
+                       c.translation_grid, c);
+}
+
+}  // namespace
+
 OccupancyPass CofsModelImpl::occupancy_pass(const torch::Tensor& seq_val,
                                             const torch::Tensor& scene, int64_t j0, int64_t j1,
                                             bool cells_of_last) {
@@ -180,7 +201,8 @@ OccupancyPass CofsModelImpl::occupancy_pass(const torch::Tensor& seq_val,
   OccupancyMaps maps;
   pass.feature = occupancy->forward(images, &maps).view({b, n, cfg_.d_model});  // (B, n, D)
   const int64_t nc = cells_of_last ? n : n - 1;  // rasters that need cell features
-  const int64_t g = cfg_.translation_grid, cl = TranslationGridImpl::kChannels;
+  const int64_t g = cfg_.translation_grid,
+                cl = TranslationGridImpl::kChannels + (cfg_.translation_fit ? 1 : 0);
   if (nc == 0) {
     pass.cells = torch::zeros({b, 0, cl, g, g}, pass.feature.options());
     return pass;
@@ -194,6 +216,12 @@ OccupancyPass CofsModelImpl::occupancy_pass(const torch::Tensor& seq_val,
     maps = {first(maps.raster), first(maps.c1), first(maps.c2), first(maps.c3)};
   }
   auto cells = translation_grid->cell_features(maps);  // (B nc, C_L, G, G)
+  if (cfg_.translation_fit) {
+    // Free floor: the floor minus objects < j (the raster's channels 0 and 1).
+    auto free =
+        maps.raster.narrow(1, 0, 1) * (1.0 - maps.raster.narrow(1, 1, 1));  // (B nc, 1, m, m)
+    cells = torch::cat({cells, object_fit(seq_val, free.view({b, nc, 1, m, m}), j0, cfg_)}, 1);
+  }
   pass.cells = cells.view({b, nc, cl, g, g});
   return pass;
 }
@@ -207,7 +235,14 @@ torch::Tensor CofsModelImpl::grid_cells_step(DecoderCache& cache, const torch::T
     cache.occupancy_feature = pass.feature.select(1, 0);
     cache.occupancy_cells = pass.cells.select(1, 0);
   }
-  return cache.occupancy_cells;  // (B', C_L, G, G)
+  if (!cfg_.translation_fit) return cache.occupancy_cells;  // (B', C_L, G, G)
+  // The fit reads object j's sizes and yaw, drawn after the cells were cached at its first
+  // position: computed from seq_val now.
+  const int64_t b = seq_val.size(0), m = cfg_.mask_size;
+  auto free = cache.scene.narrow(1, 0, 1) * (1.0 - prefix_occupancy(seq_val, j, j, cfg_));
+  auto fit = object_fit(seq_val, free.view({b, 1, 1, m, m}), j, cfg_);  // (B', 1, G, G)
+  return torch::cat({cache.occupancy_cells.narrow(1, 0, TranslationGridImpl::kChannels), fit},
+                    1);  // (B', C_L + 1, G, G)
 }
 
 torch::Tensor CofsModelImpl::one_position_input(const torch::Tensor& seq_cls,

@@ -7,6 +7,7 @@
 #include <map>
 
 #include "core/error.h"
+#include "layout/layout.h"
 
 namespace cofs {
 
@@ -48,6 +49,7 @@ const std::map<std::string, Field>& fields() {
       {"occupancy", field(&ModelConfig::occupancy)},
       {"occupancy_frame", field(&ModelConfig::occupancy_frame)},
       {"translation_grid", field(&ModelConfig::translation_grid)},
+      {"translation_fit", field(&ModelConfig::translation_fit)},
   };
   return f;
 }
@@ -143,6 +145,17 @@ void ModelConfig::validate() const {
       "translation_grid must be 0 (off) or in [2, 128], got " + std::to_string(translation_grid));
   require(translation_grid == 0 || occupancy,
           "translation_grid reads the occupancy raster: it needs occupancy: true");
+  if (translation_fit) {
+    require(translation_grid > 0,
+            "translation_fit weights the grid's cells: it needs "
+            "translation_grid > 0");
+    const auto slots = decoder_slots();
+    const int tx = slots[1 + kTx];
+    require(slots[1 + kSx] < tx && slots[1 + kSz] < tx && slots[1 + kYaw] < tx,
+            "translation_fit reads the object's sizes and yaw when it draws tx: attribute_order "
+            "must put size and angle before translation (e.g. size,angle,translation), got '" +
+                attribute_order + "'");
+  }
 }
 
 std::array<int, kTokensPerObject> ModelConfig::decoder_tokens() const {

@@ -70,6 +70,12 @@ struct ModelConfig {
   // the cells of a G x G grid, weighted by the occupancy raster's features at each cell.
   // Needs occupancy.
   int translation_grid = 0;
+  // Beyond the paper (docs/quality.md, session 15): with the grid, each cell's tx / tz
+  // logit also gets fit_scale * log(fit), fit = the share of the object's own footprint
+  // (its sizes and yaw, which attribute_order must put before translation) that lies on
+  // free floor (the floor minus objects 0..j-1) with its centre at the cell: an object
+  // that does not fit there is unlikely there, whatever the features learnt.
+  bool translation_fit = false;
 
   // Components of every continuous token's mixture (the heads are padded to it):
   // n_mixtures, or the grid's G where larger.

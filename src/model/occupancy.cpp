@@ -47,6 +47,43 @@ torch::Tensor footprint_coverage(const torch::Tensor& val, const ModelConfig& c)
   return inside(lx, hx) * inside(lz, hz);  // (..., m, m)
 }
 
+torch::Tensor footprint_fit(const torch::Tensor& free, const torch::Tensor& val, int64_t grid,
+                            const ModelConfig& c) {
+  TORCH_CHECK(c.occupancy && c.occupancy_frame.size() == kSide + 1,
+              "footprint_fit: the model has no occupancy frame");
+  const int64_t n = val.size(0), m = c.mask_size, g = grid;
+  TORCH_CHECK(val.dim() == 2 && val.size(1) == kNumAttrs, "footprint_fit: values (N, 7), got ",
+              val.sizes());
+  TORCH_CHECK(free.dim() == 4 && free.size(0) == n && free.size(1) == 1 && free.size(2) == m &&
+                  free.size(3) == m,
+              "footprint_fit: free floor (", n, ", 1, ", m, ", ", m, "), got ", free.sizes());
+  constexpr int64_t kS = 4;  // points per footprint axis
+  const double side = c.occupancy_frame[kSide];
+  auto opts = val.options();
+  auto cen = torch::arange(g, opts).mul(2.0).add(1.0).div(static_cast<double>(g)).sub(1.0);  // (G)
+  auto cx = denorm(cen, c, kTxLo).view({1, 1, g, 1, 1});  // (1, 1, G, 1, 1): columns x
+  auto cz = denorm(cen, c, kTzLo).view({1, g, 1, 1, 1});  // (1, G, 1, 1, 1): rows z
+  auto u = torch::arange(kS, opts).add(0.5).mul(2.0 / static_cast<double>(kS)).sub(1.0);  // (S)
+  auto hx = denorm(val.select(1, kSx), c, kSxLo).clamp_min(0.0).view({n, 1, 1, 1, 1});
+  auto hz = denorm(val.select(1, kSz), c, kSzLo).clamp_min(0.0).view({n, 1, 1, 1, 1});
+  auto yaw = denorm(val.select(1, kYaw), c, kYawLo).view({n, 1, 1, 1, 1});
+  auto lx = hx * u.view({1, 1, 1, kS, 1});  // (N, 1, 1, S, 1): local x of the points
+  auto lz = hz * u.view({1, 1, 1, 1, kS});  // (N, 1, 1, 1, S)
+  auto cs = yaw.cos(), sn = yaw.sin();
+  // rotate_yaw (layout/geometry.cpp): local -> world offset, the inverse of
+  // footprint_coverage's world -> local.
+  auto wx = (cx + cs * lx + sn * lz) / side;  // (N, G, G, S, S) in the mask's [-1, 1]
+  auto wz = (cz - sn * lx + cs * lz) / side;
+  auto points = torch::stack({wx.expand({n, g, g, kS, kS}), wz.expand({n, g, g, kS, kS})}, -1)
+                    .view({n, g * g, kS * kS, 2});
+  auto samples = torch::nn::functional::grid_sample(free, points,
+                                                    torch::nn::functional::GridSampleFuncOptions()
+                                                        .mode(torch::kBilinear)
+                                                        .padding_mode(torch::kZeros)
+                                                        .align_corners(false));  // (N, 1, G G, S S)
+  return samples.mean(-1).view({n, 1, g, g}).add(1e-3).log();                    // (N, 1, G, G)
+}
+
 torch::Tensor occupancy_scene(const torch::Tensor& floor, const torch::Tensor& cond_val,
                               const torch::Tensor& cond_masked, const torch::Tensor& n_objects,
                               const ModelConfig& c) {

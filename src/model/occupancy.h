@@ -36,6 +36,15 @@ torch::Tensor occupancy_scene(const torch::Tensor& floor, const torch::Tensor& c
                               const torch::Tensor& cond_masked, const torch::Tensor& n_objects,
                               const ModelConfig& cfg);
 
+// cfg.translation_fit: log(fit + 1e-3) (N, 1, G, G) for N objects with values val (N, 7)
+// over free (N, 1, m, m) (1 = free floor, the floor mask's frame): fit(r, i) = the share of
+// the object's footprint (its half sizes sx, sz and yaw) on free floor with its centre at
+// cell (r, i) of the G x G grid over the normalised (tx, tz) square (rows z, columns x, as
+// model/translation_grid.h), from 4 x 4 points spread over the footprint and bilinear
+// samples of `free` (zero outside the window).
+torch::Tensor footprint_fit(const torch::Tensor& free, const torch::Tensor& val, int64_t grid,
+                            const ModelConfig& cfg);
+
 // Union of the footprints of objects 0..j-1 for j in [j0, j1]: seq_val (B, K', 7) with
 // K' >= j1 objects -> (B, j1 - j0 + 1, m, m).
 torch::Tensor prefix_occupancy(const torch::Tensor& seq_val, int64_t j0, int64_t j1,

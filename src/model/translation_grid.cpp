@@ -41,8 +41,10 @@ torch::Tensor pad_mixture(const torch::Tensor& params, int64_t to) {
   return torch::cat({parts[0], fill(kPadLogit), parts[1], fill(0.0), parts[2], fill(0.0)}, -1);
 }
 
-TranslationGridImpl::TranslationGridImpl(const ModelConfig& c) : grid(c.translation_grid) {
+TranslationGridImpl::TranslationGridImpl(const ModelConfig& c)
+    : grid(c.translation_grid), fit(c.translation_fit) {
   TORCH_CHECK(grid > 0 && c.occupancy, "TranslationGrid: needs translation_grid > 0 and occupancy");
+  if (fit) fit_scale = register_parameter("fit_scale", torch::ones({1}));
   auto one = [](int64_t from, int64_t to) { return nn::Conv2d(nn::Conv2dOptions(from, to, 1)); };
   proj0 = register_module("proj0", one(3, kChannels));
   proj1 = register_module("proj1", one(16, kChannels));
@@ -100,17 +102,19 @@ torch::Tensor TranslationGridImpl::cell_features(const OccupancyMaps& maps) {
 
 torch::Tensor TranslationGridImpl::tx_params(const torch::Tensor& h, const torch::Tensor& cells) {
   const int64_t n = h.size(0), g = grid, cl = kChannels, cp = kPositional;
-  TORCH_CHECK(cells.dim() == 4 && cells.size(0) == n && cells.size(1) == cl && cells.size(2) == g,
-              "tx_params: cell features (", n, ", ", cl, ", ", g, ", ", g, "), got ",
-              cells.sizes());
+  TORCH_CHECK(cells.dim() == 4 && cells.size(0) == n && cells.size(1) == cl + (fit ? 1 : 0) &&
+                  cells.size(2) == g,
+              "tx_params: cell features (", n, ", ", cl + (fit ? 1 : 0), ", ", g, ", ", g,
+              "), got ", cells.sizes());
   auto q = query_x(h).view({n, 3, cl + cp});  // (N, 3, C)
-  auto s = torch::bmm(q.narrow(2, 0, cl), cells.reshape({n, cl, g * g})) +
+  auto s = torch::bmm(q.narrow(2, 0, cl), cells.narrow(1, 0, cl).reshape({n, cl, g * g})) +
            torch::matmul(q.narrow(2, cl, cp), positional.view({cp, g * g}));  // (N, 3, G G)
   s = s.view({n, 3, g, g});                                                   // rows z, columns x
   auto logits = s.select(1, 0);                                               // (N, G, G)
-  auto post = torch::softmax(logits, 1);            // over the rows of each column
-  auto offset = (post * s.select(1, 1)).sum(1);     // (N, G)
-  auto raw_scale = (post * s.select(1, 2)).sum(1);  // (N, G)
+  if (fit) logits = logits + fit_scale * cells.select(1, cl);  // + fit_scale log(fit)
+  auto post = torch::softmax(logits, 1);                       // over the rows of each column
+  auto offset = (post * s.select(1, 1)).sum(1);                // (N, G)
+  auto raw_scale = (post * s.select(1, 2)).sum(1);             // (N, G)
   const double w = 2.0 / static_cast<double>(g);
   auto means = centres.unsqueeze(0) + 0.5 * w * torch::tanh(offset);
   auto log_scales = std::log(w) - F::softplus(raw_scale);
@@ -120,8 +124,9 @@ torch::Tensor TranslationGridImpl::tx_params(const torch::Tensor& h, const torch
 torch::Tensor TranslationGridImpl::tz_params(const torch::Tensor& h, const torch::Tensor& cells,
                                              const torch::Tensor& tx) {
   const int64_t n = h.size(0), g = grid, cl = kChannels, cp = kPositional;
-  TORCH_CHECK(cells.dim() == 4 && cells.size(0) == n && cells.size(1) == cl && cells.size(2) == g,
-              "tz_params: cell features (", n, ", ", cl, ", ", g, ", ", g, "), got ",
+  const int64_t ch = cl + (fit ? 1 : 0);
+  TORCH_CHECK(cells.dim() == 4 && cells.size(0) == n && cells.size(1) == ch && cells.size(2) == g,
+              "tz_params: cell features (", n, ", ", ch, ", ", g, ", ", g, "), got ",
               cells.sizes());
   TORCH_CHECK(tx.dim() == 1 && tx.size(0) == n, "tz_params: tx (", n, "), got ", tx.sizes());
   auto x = tx.clamp(-1.0, 1.0).to(cells.scalar_type());
@@ -134,7 +139,7 @@ torch::Tensor TranslationGridImpl::tz_params(const torch::Tensor& h, const torch
                                    .mode(torch::kBilinear)
                                    .padding_mode(torch::kBorder)
                                    .align_corners(false))
-                    .view({n, cl, g});  // (N, C_L, G)
+                    .view({n, ch, g});  // (N, C_L + fit, G)
   std::vector<torch::Tensor> pe;
   for (int f = 0; f < kFrequencies; ++f) pe.push_back(torch::sin(frequency(f) * x));
   for (int f = 0; f < kFrequencies; ++f) pe.push_back(torch::cos(frequency(f) * x));
@@ -146,12 +151,14 @@ torch::Tensor TranslationGridImpl::tz_params(const torch::Tensor& h, const torch
   auto pe_col =
       torch::cat({pe_x, pe_z, torch::ones({n, 1, g}, cells.options())}, 1);  // (N, C_P, G)
   auto q = query_z(h).view({n, 3, cl + cp});                                 // (N, 3, C)
-  auto s = torch::bmm(q.narrow(2, 0, cl), column) +
+  auto s = torch::bmm(q.narrow(2, 0, cl), column.narrow(1, 0, cl)) +
            torch::bmm(q.narrow(2, cl, cp), pe_col);  // (N, 3, G)
   const double w = 2.0 / static_cast<double>(g);
   auto means = centres.unsqueeze(0) + 0.5 * w * torch::tanh(s.select(1, 1));
   auto log_scales = std::log(w) - F::softplus(s.select(1, 2));
-  return torch::cat({s.select(1, 0), means, log_scales}, -1);  // (N, 3G)
+  auto logits = s.select(1, 0);                                 // (N, G)
+  if (fit) logits = logits + fit_scale * column.select(1, cl);  // + fit_scale log(fit)
+  return torch::cat({logits, means, log_scales}, -1);           // (N, 3G)
 }
 
 }  // namespace cofs

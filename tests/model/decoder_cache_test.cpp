@@ -17,7 +17,7 @@ namespace {
 
 ModelConfig cache_config(bool norm_first, int decoder_layers, bool summary = false,
                          const std::string& order = "translation,size,angle",
-                         bool occupancy = false, int grid = 0) {
+                         bool occupancy = false, int grid = 0, bool fit = false) {
   ModelConfig c;
   c.n_classes = 6;
   c.max_objects = 5;
@@ -38,6 +38,7 @@ ModelConfig cache_config(bool norm_first, int decoder_layers, bool summary = fal
   c.occupancy = occupancy;
   if (occupancy) c.occupancy_frame = {-3, 3, -3, 3, 0.1, 1.5, 0.1, 1.5, -M_PI, M_PI, 3.1};
   c.translation_grid = grid;
+  c.translation_fit = fit;
   return c;
 }
 
@@ -106,9 +107,9 @@ void expect_same_at(CofsModel& m, const torch::Tensor& cached_h, const torch::Te
 // b = 1 exercises the matrix-vector path (one row per step), b = 3 the GEMM path.
 void run_all_modes(bool norm_first, int layers, int64_t b, bool summary = false,
                    const std::string& order = "translation,size,angle", bool occupancy = false,
-                   int grid = 0) {
+                   int grid = 0, bool fit = false) {
   torch::NoGradGuard no_grad;
-  const ModelConfig c = cache_config(norm_first, layers, summary, order, occupancy, grid);
+  const ModelConfig c = cache_config(norm_first, layers, summary, order, occupancy, grid, fit);
   torch::manual_seed(3);
   CofsModel m(c);
   randomise_summary(m);
@@ -117,7 +118,8 @@ void run_all_modes(bool norm_first, int layers, int64_t b, bool summary = false,
   const std::string what = std::string(norm_first ? "pre-norm" : "post-norm") + ", " +
                            std::to_string(layers) + " layers, batch " + std::to_string(b) +
                            (summary ? ", object summary" : "") + (occupancy ? ", occupancy" : "") +
-                           (grid > 0 ? ", grid " + std::to_string(grid) : "") + ", " + order;
+                           (grid > 0 ? ", grid " + std::to_string(grid) : "") +
+                           (fit ? ", fit" : "") + ", " + order;
   const ModelInput in = random_input(c, b, k, 11);
   auto [memory, memory_mask] = m->encode(in);
   const torch::Tensor scene = m->occupancy_scene(in);  // (B, 2, m, m) or undefined
@@ -242,6 +244,9 @@ TEST(DecoderCache, MatchesUncachedDecoderWithTranslationGrid) {
   for (int64_t b : {3, 1}) {
     run_all_modes(false, 2, b, false, "translation,size,angle", true, 8);
     run_all_modes(true, 1, b, false, "size,angle,translation", true, 12);
+    // The footprint fit reads the object's own sizes and yaw: the cached sampler computes
+    // it when tx is drawn, not with the cells at the object's first position.
+    run_all_modes(false, 2, b, false, "size,angle,translation", true, 8, true);
   }
 }
 

@@ -2,7 +2,9 @@
 // are proper mixtures with one component per cell (the other heads padded without
 // mass), that a cell's weight reads the occupancy raster at that cell in the right frame
 // (an object's footprint makes exactly its cells unlikely for tz at its column), that tz
-// reads the column at tx, and that the loss reaches the CNN through it.
+// reads the column at tx, and that the loss reaches the CNN through it. The footprint fit
+// (cfg.translation_fit): its config, its geometry (inside, outside, turned by the yaw)
+// and that it moves tx's column weights.
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
@@ -195,6 +197,91 @@ TEST(TranslationGrid, TrainsThroughTheCells) {
   EXPECT_GT(m->translation_grid->proj1->weight.grad().abs().sum().item<double>(), 0.0);
   EXPECT_GT(m->occupancy->conv1->weight.grad().abs().sum().item<double>(), 0.0);
   EXPECT_TRUE(torch::isfinite(nll.sum()).item<bool>());
+}
+
+// ---- footprint fit ----------------------------------------------------------------------
+
+TEST(TranslationGrid, FitNeedsTheGridAndSizesBeforeTranslation) {
+  ModelConfig c = grid_config();
+  c.translation_fit = true;
+  try {
+    c.validate();
+    FAIL() << "the fit validated in the paper's order (translation before size)";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("attribute_order"), std::string::npos) << e.what();
+  }
+  c.attribute_order = "size,angle,translation";
+  c.validate();
+  EXPECT_TRUE(ModelConfig::from_json(c.to_json(), "x").translation_fit);
+  c.translation_grid = 0;
+  EXPECT_THROW(c.validate(), InputError);
+  EXPECT_FALSE(ModelConfig().translation_fit);  // off by default
+}
+
+// Normalised values of one object (the frame of grid_config) with half sizes hx, hz (m)
+// and yaw (rad).
+torch::Tensor object_values(double hx, double hz, double yaw) {
+  auto v = torch::zeros({1, kNumAttrs});
+  v[0][kSx] = (hx - 0.1) / 0.7 - 1.0;
+  v[0][kSz] = (hz - 0.1) / 0.7 - 1.0;
+  v[0][kYaw] = yaw / M_PI;
+  return v;
+}
+
+// Free floor x in [-2, 2], z in [-1, 1] on the 64 x 64 mask of the +-3 m window.
+torch::Tensor free_floor(const ModelConfig& c) {
+  const int64_t m = c.mask_size;
+  auto centres = torch::arange(m).to(torch::kFloat).add(0.5).mul(6.0 / m).sub(3.0);  // (m)
+  auto x = centres.view({1, m}).abs() <= 2.0, z = centres.view({m, 1}).abs() <= 1.0;
+  return (x & z).to(torch::kFloat).view({1, 1, m, m});
+}
+
+TEST(TranslationGrid, FitIsOneInsideZeroOutsideAndTurnsWithTheYaw) {
+  ModelConfig c = grid_config();
+  const auto free = free_floor(c);
+  // Cell centres (16 cells over +-3 m): x_i = -3 + (2 i + 1) 3 / 16; cell 8 at 0.1875 m,
+  // cell 15 at 2.8125 m, row 11 at 1.3125 m... row 10 at 0.9375 m, row 9 at 0.5625 m.
+  auto at = [](const torch::Tensor& f, int r, int i) { return f[0][0][r][i].item<double>(); };
+  const auto small = footprint_fit(free, object_values(0.5, 0.25, 0.0), kGrid, c);
+  EXPECT_EQ(small.sizes(), (std::vector<int64_t>{1, 1, kGrid, kGrid}));
+  EXPECT_GT(at(small, 8, 8), std::log(0.99)) << "a small object in the middle of the floor";
+  EXPECT_LT(at(small, 8, 15), std::log(0.01)) << "its centre 0.8 m beyond the wall";
+  EXPECT_LT(at(small, 12, 8), std::log(0.01)) << "beyond the z wall";
+  // A long object (2 m along its local x, 0.2 m deep) at z = 0.5625 m, 0.44 m from the z
+  // wall: fits lying along x, does not fit turned a quarter (then 1 m of it either side).
+  const auto along = footprint_fit(free, object_values(1.0, 0.1, 0.0), kGrid, c);
+  const auto across = footprint_fit(free, object_values(1.0, 0.1, M_PI / 2), kGrid, c);
+  EXPECT_GT(at(along, 9, 8), std::log(0.99));
+  EXPECT_LT(at(across, 9, 8), std::log(0.85));
+  EXPECT_GT(at(across, 9, 8), std::log(0.4));
+  // Turned a quarter it fits in the middle row again, and the x wall matters less: at
+  // x = 1.6875 m (cell 12) lying along x it sticks out, across it fits.
+  EXPECT_GT(at(across, 8, 8), std::log(0.99));
+  EXPECT_LT(at(along, 8, 12), std::log(0.9));
+  EXPECT_GT(at(across, 8, 12), std::log(0.99));
+}
+
+// With the fit and every learnt logit zero, tx's column weights are the log of the summed
+// fit over each column's cells: columns where the object cannot stand get no mass.
+TEST(TranslationGrid, FitMovesTxsColumnWeights) {
+  ModelConfig c = grid_config();
+  c.attribute_order = "size,angle,translation";
+  c.translation_fit = true;
+  torch::NoGradGuard no_grad;
+  TranslationGrid grid(c);
+  grid->query_x->weight.zero_();
+  grid->query_x->bias.zero_();
+  const auto log_fit = footprint_fit(free_floor(c), object_values(0.5, 0.25, 0.0), kGrid, c);
+  auto cells =
+      torch::cat({torch::randn({1, TranslationGridImpl::kChannels, kGrid, kGrid}), log_fit}, 1);
+  const auto p = grid->tx_params(torch::randn({1, c.d_model}), cells);  // (1, 3G)
+  const auto weights = p.narrow(1, 0, kGrid)[0];
+  const auto want = torch::logsumexp(log_fit[0][0], 0);  // over the rows of each column
+  EXPECT_LT((weights - want).abs().max().item<double>(), 1e-5);
+  EXPECT_GT(weights[8].item<double>() - weights[15].item<double>(), 5.0);
+  EXPECT_THROW(grid->tx_params(torch::randn({1, c.d_model}),
+                               cells.narrow(1, 0, TranslationGridImpl::kChannels)),
+               c10::Error);  // the fit channel is required
 }
 
 }  // namespace

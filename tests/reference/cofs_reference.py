@@ -94,6 +94,7 @@ class ModelConfig:
     occupancy: bool = False
     occupancy_frame: list = None  # lo, hi of tx, tz, sx, sz, yaw; the mask's half-side
     translation_grid: int = 0  # the spatial translation head's G (0: the paper's MLP head)
+    translation_fit: bool = False  # the grid's footprint-fit term (not in this reference)
 
     @property
     def decoder_tokens(self):
@@ -495,6 +496,8 @@ class Cofs(nn.Module):
             self.occupancy = OccupancyEncoder(c)
         if c.translation_grid:  # beyond the paper: tx and tz over the raster's cells
             self.translation_grid = TranslationGrid(c)
+        if c.translation_fit:
+            raise NotImplementedError("translation_fit: this reference has no footprint-fit term")
         self.encoder_layers = nn.ModuleList(
             [EncoderLayer(d, c.n_heads, c.d_ff, c.dropout, c.norm_first) for _ in range(c.n_encoder_layers)])
         self.decoder_layers = nn.ModuleList(

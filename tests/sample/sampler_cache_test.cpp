@@ -23,7 +23,7 @@ namespace {
 // refreshes and recomputes the others, so one layer would not exercise it).
 LoadedModel deeper_tiny_model(bool norm_first,
                               const std::string& attribute_order = "translation,size,angle",
-                              bool occupancy = false, int grid = 0) {
+                              bool occupancy = false, int grid = 0, bool fit = false) {
   LoadedModel m = test::tiny_model();
   m.meta.config.n_decoder_layers = 3;
   m.meta.config.n_encoder_layers = 2;
@@ -32,6 +32,7 @@ LoadedModel deeper_tiny_model(bool norm_first,
   m.meta.config.occupancy = occupancy;
   if (occupancy) m.meta.config.occupancy_frame = m.meta.tokenizer().occupancy_frame();
   m.meta.config.translation_grid = grid;
+  m.meta.config.translation_fit = fit;
   torch::manual_seed(17);
   m.model = CofsModel(m.meta.config);
   if (occupancy) {  // it starts at zero: random weights make the test see it
@@ -210,6 +211,15 @@ TEST(SamplerCache, SameLayoutsWithAndWithoutCacheWithTranslationGrid) {
   EXPECT_GT(
       position_change(model, reqs, 2, [&] { model.model->translation_grid->mix->weight.zero_(); }),
       1e-3);  // the cells' learnt features zeroed
+  // With the footprint fit (sizes and yaw before translation): the fit computed when tx is
+  // drawn, the same with and without the cache, and its weight moves the objects.
+  LoadedModel fitted = deeper_tiny_model(false, "size,angle,translation", true, 12, true);
+  const std::vector<SampleRequest> fit_reqs = mixed_requests(fitted.meta);
+  check_cache_on_off(fitted, fit_reqs, 0, "grid with fit");
+  check_cache_on_off(fitted, fit_reqs, 3, "grid with fit, max-retries 3");
+  EXPECT_GT(position_change(fitted, fit_reqs, 2,
+                            [&] { fitted.model->translation_grid->fit_scale.fill_(8.0); }),
+            1e-3);
 }
 
 // layout_nll is the refresh-token sampler's NLL with k given: decoder position t's token
