@@ -425,5 +425,18 @@ TEST(ReferenceParity, TranslationGridMatchesPlainPyTorch) {
   expect_reference_agrees(c, 20240606, "grid");
 }
 
+// The footprint fit (sizes and yaw drawn first): log(fit) on every cell's tx / tz logit,
+// the reference computing it point by point.
+TEST(ReferenceParity, TranslationFitMatchesPlainPyTorch) {
+  if (!reference_available()) GTEST_SKIP() << kSkipMessage;
+  ModelConfig c = parity_config(false);
+  c.occupancy = true;
+  c.occupancy_frame = {-3.0, 3.0, -2.5, 2.5, 0.05, 1.5, 0.05, 1.2, -M_PI, M_PI, 3.1};
+  c.translation_grid = 12;
+  c.attribute_order = "size,angle,translation";
+  c.translation_fit = true;
+  expect_reference_agrees(c, 20240607, "fit");
+}
+
 }  // namespace
 }  // namespace cofs

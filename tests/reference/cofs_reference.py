@@ -94,7 +94,7 @@ class ModelConfig:
     occupancy: bool = False
     occupancy_frame: list = None  # lo, hi of tx, tz, sx, sz, yaw; the mask's half-side
     translation_grid: int = 0  # the spatial translation head's G (0: the paper's MLP head)
-    translation_fit: bool = False  # the grid's footprint-fit term (not in this reference)
+    translation_fit: bool = False  # the grid's footprint-fit term (needs sizes before translation)
 
     @property
     def decoder_tokens(self):
@@ -358,6 +358,31 @@ def footprint_raster(val, c):
         ((hz[..., None, None] - w.abs()) / px + 0.5).clamp(0, 1)
 
 
+def footprint_fit(free, val, G, c):
+    """Beyond the paper (translation_fit): log(fit + 1e-3) (N, 1, G, G) for objects (N, 7)
+    on free floor (N, 1, m, m): fit(r, i) = the mean of bilinear samples of `free` at 4 x 4
+    points spread over the object's footprint (half sizes, yaw) centred at grid cell (r, i)
+    of the normalised (tx, tz) square (rows z, columns x)."""
+    f = c.occupancy_frame
+
+    def unit(v, i):
+        return (v.clamp(-1, 1) + 1) * (0.5 * (f[2 * i + 1] - f[2 * i])) + f[2 * i]
+
+    N, S = val.shape[0], 4
+    centres = (torch.arange(G, dtype=torch.float32) + 0.5) * (2.0 / G) - 1.0
+    cx, cz = unit(centres, 0), unit(centres, 1)  # metres
+    u = (torch.arange(S, dtype=torch.float32) + 0.5) * (2.0 / S) - 1.0
+    hx, hz = unit(val[:, 3], 2).clamp(min=0), unit(val[:, 5], 3).clamp(min=0)
+    yaw = unit(val[:, 6], 4)
+    zr, xi, ua, ub = torch.meshgrid(cz, cx, u, u, indexing="ij")  # (G, G, S, S): row r, column i
+    lx, lz = hx[:, None, None, None, None] * ua, hz[:, None, None, None, None] * ub  # (N, G, G, S, S)
+    cs, sn = torch.cos(yaw)[:, None, None, None, None], torch.sin(yaw)[:, None, None, None, None]
+    wx, wz = xi + cs * lx + sn * lz, zr - sn * lx + cs * lz  # the footprint's points in metres
+    grid = torch.stack([wx, wz], -1).view(N, G * G, S * S, 2) / f[10]
+    samples = F.grid_sample(free, grid, mode="bilinear", padding_mode="zeros", align_corners=False)
+    return (samples.mean(-1).view(N, 1, G, G) + 1e-3).log()
+
+
 def occupancy_scene(inp, c):
     """(B, 2, m, m): the floor mask and the union of the footprints C fixes (tx, tz, sx,
     sz, yaw all given) of objects j < n."""
@@ -404,6 +429,9 @@ class TranslationGrid(nn.Module):
         super().__init__()
         G, CL = c.translation_grid, self.CHANNELS
         self.G = G
+        self.fit = c.translation_fit
+        if self.fit:  # the weight of log(fit) in every cell's logit
+            self.fit_scale = nn.Parameter(torch.ones(1))
         self.proj0, self.proj1 = nn.Conv2d(3, CL, 1), nn.Conv2d(16, CL, 1)
         self.proj2, self.proj3 = nn.Conv2d(32, CL, 1), nn.Conv2d(64, CL, 1)
         self.mix = nn.Conv2d(CL, CL, 1)
@@ -444,11 +472,13 @@ class TranslationGrid(nn.Module):
         return torch.cat([logits, means, math.log(w) - F.softplus(raw_scale)], -1)
 
     def tx(self, h, cells):
-        """h (N, D), cells (N, C_L, G, G) -> tx mixture params (N, 3G)."""
+        """h (N, D), cells (N, C_L [+ log fit], G, G) -> tx mixture params (N, 3G)."""
         ql, qp = self._parts(self.query_x, h)
-        s = torch.einsum("nkc,ncrx->nkrx", ql, cells) + torch.einsum("nkc,crx->nkrx", qp, self.positional)
-        post = torch.softmax(s[:, 0], dim=1)  # over each column's rows
-        return self._params(torch.logsumexp(s[:, 0], dim=1), (post * s[:, 1]).sum(1), (post * s[:, 2]).sum(1))
+        s = torch.einsum("nkc,ncrx->nkrx", ql, cells[:, :self.CHANNELS]) + \
+            torch.einsum("nkc,crx->nkrx", qp, self.positional)
+        logits = s[:, 0] + self.fit_scale * cells[:, self.CHANNELS] if self.fit else s[:, 0]
+        post = torch.softmax(logits, dim=1)  # over each column's rows
+        return self._params(torch.logsumexp(logits, dim=1), (post * s[:, 1]).sum(1), (post * s[:, 2]).sum(1))
 
     def tz(self, h, cells, tx):
         """h (N, D), cells (N, C_L, G, G), tx (N) -> tz mixture params (N, 3G)."""
@@ -459,8 +489,9 @@ class TranslationGrid(nn.Module):
                                align_corners=False)[..., 0]  # (N, C_L, G)
         pe = self.positional_features(x[:, None].expand(N, G), self.centres[None].expand(N, G))  # (C_P, N, G)
         ql, qp = self._parts(self.query_z, h)
-        s = torch.einsum("nkc,ncr->nkr", ql, column) + torch.einsum("nkc,cnr->nkr", qp, pe)
-        return self._params(s[:, 0], s[:, 1], s[:, 2])
+        s = torch.einsum("nkc,ncr->nkr", ql, column[:, :self.CHANNELS]) + torch.einsum("nkc,cnr->nkr", qp, pe)
+        logits = s[:, 0] + self.fit_scale * column[:, self.CHANNELS] if self.fit else s[:, 0]
+        return self._params(logits, s[:, 1], s[:, 2])
 
 
 def pad_mixture(params, m):
@@ -496,8 +527,7 @@ class Cofs(nn.Module):
             self.occupancy = OccupancyEncoder(c)
         if c.translation_grid:  # beyond the paper: tx and tz over the raster's cells
             self.translation_grid = TranslationGrid(c)
-        if c.translation_fit:
-            raise NotImplementedError("translation_fit: this reference has no footprint-fit term")
+
         self.encoder_layers = nn.ModuleList(
             [EncoderLayer(d, c.n_heads, c.d_ff, c.dropout, c.norm_first) for _ in range(c.n_encoder_layers)])
         self.decoder_layers = nn.ModuleList(
@@ -574,7 +604,12 @@ class Cofs(nn.Module):
             raster = torch.stack([scene[:, 0], union, scene[:, 1]], dim=1)
             if self.c.translation_grid:
                 f, maps = self.occupancy(raster, maps=True)
-                cells.append(self.translation_grid.cells(maps))
+                cl = self.translation_grid.cells(maps)
+                if self.c.translation_fit:  # object j's footprint on the floor minus objects < j
+                    val = seq_val[:, j] if j < K else torch.zeros_like(seq_val[:, 0])
+                    free = (scene[:, 0] * (1 - union))[:, None]
+                    cl = torch.cat([cl, footprint_fit(free, val, self.c.translation_grid, self.c)], 1)
+                cells.append(cl)
             else:
                 f = self.occupancy(raster)
             feats.append(f)
