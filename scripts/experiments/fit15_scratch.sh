@@ -8,14 +8,5 @@
 # and models/bedroom.train_log.jsonl at equal steps.
 # Usage: THREADS=2 fit15_scratch.sh [--resume]
 set -euo pipefail
-cd "$(dirname "$0")/../.."
-exec nice -n 10 "${COFS:-build/cofs}" --threads "${THREADS:-1}" train --config configs/embedded.yaml --data data/bedroom \
-  --out runs/bedroom-s15-fit --max-steps 20000 --set network.d_model=192 \
-  --set network.value_encoding_dims=192 --set network.d_ff=768 --set network.n_heads=6 \
-  --set network.n_encoder_layers=3 --set network.n_decoder_layers=4 \
-  --set network.occupancy=true --set network.translation_grid=32 \
-  --set network.attribute_order=size,angle,translation --set network.translation_fit=true \
-  --set training.lr_schedule=cosine --set data.dequantize_anneal_start=10000 \
-  --set data.dequantize_anneal_steps=6000 --set data.dequantize_angle_bins_final=1 \
-  --set training.mask_prefix_share=0.5 --set validation.every_epochs=4 \
-  --set training.workers=2 "$@"
+OUT="${OUT:-runs/bedroom-s15-fit}" exec "$(dirname "$0")/grid14_scratch.sh" \
+  --set network.attribute_order=size,angle,translation --set network.translation_fit=true "$@"

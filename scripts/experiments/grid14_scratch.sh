@@ -6,11 +6,11 @@
 # occupancy raster; model/translation_grid.h), two workers. Controls at equal steps: the
 # shipped model's log models/bedroom.train_log.jsonl and session 13's occupancy-only run
 # runs/bedroom-s13-occupancy-scratch/train_log.jsonl.
-# Usage: THREADS=2 grid14_scratch.sh [--resume]
+# Usage: THREADS=2 [OUT=runs/...] grid14_scratch.sh [--resume] [more cofs train options]
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 exec nice -n 10 "${COFS:-build/cofs}" --threads "${THREADS:-1}" train --config configs/embedded.yaml --data data/bedroom \
-  --out runs/bedroom-s14-grid --max-steps 20000 --set network.d_model=192 \
+  --out "${OUT:-runs/bedroom-s14-grid}" --max-steps 20000 --set network.d_model=192 \
   --set network.value_encoding_dims=192 --set network.d_ff=768 --set network.n_heads=6 \
   --set network.n_encoder_layers=3 --set network.n_decoder_layers=4 \
   --set network.occupancy=true --set network.translation_grid=32 \
