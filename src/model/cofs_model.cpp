@@ -163,10 +163,12 @@ namespace {
 
 // cfg.translation_fit: log(fit) (B n, 1, G, G) of objects j0 .. j0 + n - 1 (their values in
 // seq_val (B, K', 7); objects from K' on, which draw no translation, get zeros) over the
-// free floor (B, n, 1, m, m) each sees.
-torch::Tensor object_fit(const torch::Tensor& seq_val, const torch::Tensor& free, int64_t j0,
-                         const ModelConfig& c) {
-  const int64_t b = free.size(0), n = free.size(1), m = c.mask_size;
+// free floor each sees: floor * (1 - occupied), both (B n, 1, m, m) (occupied: the objects
+// before it).
+torch::Tensor object_fit(const torch::Tensor& seq_val, const torch::Tensor& floor,
+                         const torch::Tensor& occupied, int64_t j0, const ModelConfig& c) {
+  const int64_t b = seq_val.size(0), n = floor.size(0) / b, m = c.mask_size;
+  const auto free = floor * (1.0 - occupied);  // (B n, 1, m, m)
   const int64_t have = std::clamp<int64_t>(seq_val.size(1) - j0, 0, n);
   torch::Tensor val = have > 0 ? seq_val.narrow(1, j0, have) : torch::Tensor();  // (B, have, 7)
   if (have < n) {
@@ -174,7 +176,7 @@ torch::Tensor object_fit(const torch::Tensor& seq_val, const torch::Tensor& free
     val = have > 0 ? torch::cat({val, rest}, 1) : rest;
   }
   return footprint_fit(free.reshape({b * n, 1, m, m}), val.reshape({b * n, kNumAttrs}),
-                       c.translation_grid, c);
+                       c.translation_grid, c);  // (B n, 1, G, G)
 }
 
 }  // namespace
@@ -216,11 +218,10 @@ OccupancyPass CofsModelImpl::occupancy_pass(const torch::Tensor& seq_val,
     maps = {first(maps.raster), first(maps.c1), first(maps.c2), first(maps.c3)};
   }
   auto cells = translation_grid->cell_features(maps);  // (B nc, C_L, G, G)
-  if (cfg_.translation_fit) {
-    // Free floor: the floor minus objects < j (the raster's channels 0 and 1).
-    auto free =
-        maps.raster.narrow(1, 0, 1) * (1.0 - maps.raster.narrow(1, 1, 1));  // (B nc, 1, m, m)
-    cells = torch::cat({cells, object_fit(seq_val, free.view({b, nc, 1, m, m}), j0, cfg_)}, 1);
+  if (cfg_.translation_fit) {  // the raster's channels 0 and 1: the floor, objects < j
+    cells = torch::cat({cells, object_fit(seq_val, maps.raster.narrow(1, 0, 1),
+                                          maps.raster.narrow(1, 1, 1), j0, cfg_)},
+                       1);
   }
   pass.cells = cells.view({b, nc, cl, g, g});
   return pass;
@@ -238,9 +239,8 @@ torch::Tensor CofsModelImpl::grid_cells_step(DecoderCache& cache, const torch::T
   if (!cfg_.translation_fit) return cache.occupancy_cells;  // (B', C_L, G, G)
   // The fit reads object j's sizes and yaw, drawn after the cells were cached at its first
   // position: computed from seq_val now.
-  const int64_t b = seq_val.size(0), m = cfg_.mask_size;
-  auto free = cache.scene.narrow(1, 0, 1) * (1.0 - prefix_occupancy(seq_val, j, j, cfg_));
-  auto fit = object_fit(seq_val, free.view({b, 1, 1, m, m}), j, cfg_);  // (B', 1, G, G)
+  auto fit = object_fit(seq_val, cache.scene.narrow(1, 0, 1), prefix_occupancy(seq_val, j, j, cfg_),
+                        j, cfg_);  // (B', 1, G, G)
   return torch::cat({cache.occupancy_cells.narrow(1, 0, TranslationGridImpl::kChannels), fit},
                     1);  // (B', C_L + 1, G, G)
 }

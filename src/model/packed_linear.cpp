@@ -220,6 +220,12 @@ __attribute__((target("avx2,fma,f16c"))) void widen_f16c(const uint16_t* h, size
 // x * (127 / max) is rounded to the nearest integer, ties to even, in both.
 constexpr int64_t kQ = PackedWeight::kInt8Block;
 
+// v * (127 / max |v|) (id) to the nearest integer, ties to even, in [-127, 127]: the
+// weights' and the portable activations' rounding.
+int8_t quantise_value(float v, float id) {
+  return static_cast<int8_t>(std::max(-127.0f, std::min(127.0f, std::nearbyint(v * id))));
+}
+
 bool quantise_row_portable(const float* x, int64_t in, int64_t in_i8, int8_t* q, float* t) {
   for (int64_t b = 0; b * kQ < in_i8; ++b) {
     const int64_t k0 = b * kQ, k1 = std::min(in, k0 + kQ);
@@ -235,10 +241,7 @@ bool quantise_row_portable(const float* x, int64_t in, int64_t in_i8, int8_t* q,
     }
     t[b] = mx / 127.0f;
     const float id = 127.0f / mx;
-    for (int64_t k = k0; k < k0 + kQ; ++k) {
-      const float v = k < k1 ? std::nearbyint(x[k] * id) : 0.0f;
-      q[k] = static_cast<int8_t>(std::max(-127.0f, std::min(127.0f, v)));
-    }
+    for (int64_t k = k0; k < k0 + kQ; ++k) q[k] = k < k1 ? quantise_value(x[k], id) : int8_t{0};
   }
   return true;
 }
@@ -529,17 +532,19 @@ bool pack_int8(PackedWeight& w, const float* weights, const float* b, int64_t ou
     w.scale_i8[static_cast<size_t>(o)] = mx / 127.0f;
     const float id = 127.0f / mx;
     int8_t* q = w.rows_i8.data() + o * w.in_i8;
-    for (int64_t k = 0; k < in_features; ++k) {
-      q[k] = static_cast<int8_t>(std::max(-127.0f, std::min(127.0f, std::nearbyint(row[k] * id))));
-    }
+    for (int64_t k = 0; k < in_features; ++k) q[k] = quantise_value(row[k], id);
   }
   w.int8_allowed = true;
   return true;
 }
 
 void PackedWeight::pack(const float* w, const float* b, int64_t out_features, int64_t in_features) {
-  const bool int8 = packed_int8_enabled() && pack_int8(*this, w, b, out_features, in_features);
-  if (!int8) pack_strided(w, b, out_features, in_features, in_features, 1);
+  bool int8 = false;  // pack_int8 leaves the float panels packed either way
+  if (packed_int8_enabled()) {
+    int8 = pack_int8(*this, w, b, out_features, in_features);
+  } else {
+    pack_strided(w, b, out_features, in_features, in_features, 1);
+  }
   int8_allowed = packed_int8_enabled();  // the settings this pack ran under (the cache's key)
   half_allowed = packed_half_enabled();
 #ifdef COFS_PACKED_AVX2

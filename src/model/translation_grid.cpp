@@ -102,10 +102,10 @@ torch::Tensor TranslationGridImpl::cell_features(const OccupancyMaps& maps) {
 
 torch::Tensor TranslationGridImpl::tx_params(const torch::Tensor& h, const torch::Tensor& cells) {
   const int64_t n = h.size(0), g = grid, cl = kChannels, cp = kPositional;
-  TORCH_CHECK(cells.dim() == 4 && cells.size(0) == n && cells.size(1) == cl + (fit ? 1 : 0) &&
-                  cells.size(2) == g,
-              "tx_params: cell features (", n, ", ", cl + (fit ? 1 : 0), ", ", g, ", ", g,
-              "), got ", cells.sizes());
+  const int64_t ch = cl + (fit ? 1 : 0);
+  TORCH_CHECK(cells.dim() == 4 && cells.size(0) == n && cells.size(1) == ch && cells.size(2) == g,
+              "tx_params: cell features (", n, ", ", ch, ", ", g, ", ", g, "), got ",
+              cells.sizes());
   auto q = query_x(h).view({n, 3, cl + cp});  // (N, 3, C)
   auto s = torch::bmm(q.narrow(2, 0, cl), cells.narrow(1, 0, cl).reshape({n, cl, g * g})) +
            torch::matmul(q.narrow(2, cl, cp), positional.view({cp, g * g}));  // (N, 3, G G)

@@ -18,6 +18,7 @@
 #include "export/gltf.h"
 #include "export/obj_mesh.h"
 #include "layout/geometry.h"
+#include "test_util.h"
 
 namespace cofs {
 namespace {
@@ -38,16 +39,7 @@ void write_text(const fs::path& p, const std::string& text) {
   std::ofstream(p, std::ios::binary) << text;
 }
 
-// Expects an InputError whose message contains `needle`.
-template <class F>
-void expect_input_error(F&& f, const std::string& needle) {
-  try {
-    f();
-    ADD_FAILURE() << "no InputError (expected '" << needle << "')";
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
-  }
-}
+using test::expect_input_error;
 
 FurnitureCatalogOptions fixture_options(const fs::path& cache = {}) {
   FurnitureCatalogOptions o;

@@ -13,6 +13,7 @@
 #include "model/occupancy.h"
 #include "model/tokenizer.h"
 #include "model_fixtures.h"
+#include "test_util.h"
 
 namespace cofs {
 namespace {
@@ -115,13 +116,8 @@ TEST(Occupancy, SceneHoldsTheFloorAndTheFootprintsCFixes) {
 
 TEST(Occupancy, ConfigNeedsAFrameAndKeepsIt) {
   ModelConfig c = test::tiny_model_config();
-  c.occupancy = true;
-  try {
-    c.validate();
-    FAIL() << "occupancy without a frame validated";
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("occupancy_frame"), std::string::npos) << e.what();
-  }
+  c.occupancy = true;  // without a frame
+  test::expect_input_error([&] { c.validate(); }, "occupancy_frame");
   c.occupancy_frame = frame_tokenizer().occupancy_frame();
   c.validate();
   const ModelConfig back = ModelConfig::from_json(c.to_json(), "x");

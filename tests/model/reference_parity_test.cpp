@@ -416,23 +416,25 @@ TEST(ReferenceParity, OccupancyMatchesPlainPyTorch) {
 // by the reference and compared before loading), cell features, tx and tz mixtures with
 // the other heads padded, the loss and gradients through grid_sample, and the sampler's
 // runs drawing tx and tz over the cells. G = 12 > n_mixtures pads the MLP heads.
-TEST(ReferenceParity, TranslationGridMatchesPlainPyTorch) {
-  if (!reference_available()) GTEST_SKIP() << kSkipMessage;
+// The parity case of the translation grid (12 cells, occupancy in a 6 x 5 m frame).
+ModelConfig grid_parity_config() {
   ModelConfig c = parity_config(false);
   c.occupancy = true;
   c.occupancy_frame = {-3.0, 3.0, -2.5, 2.5, 0.05, 1.5, 0.05, 1.2, -M_PI, M_PI, 3.1};
   c.translation_grid = 12;
-  expect_reference_agrees(c, 20240606, "grid");
+  return c;
+}
+
+TEST(ReferenceParity, TranslationGridMatchesPlainPyTorch) {
+  if (!reference_available()) GTEST_SKIP() << kSkipMessage;
+  expect_reference_agrees(grid_parity_config(), 20240606, "grid");
 }
 
 // The footprint fit (sizes and yaw drawn first): log(fit) on every cell's tx / tz logit,
 // the reference computing it point by point.
 TEST(ReferenceParity, TranslationFitMatchesPlainPyTorch) {
   if (!reference_available()) GTEST_SKIP() << kSkipMessage;
-  ModelConfig c = parity_config(false);
-  c.occupancy = true;
-  c.occupancy_frame = {-3.0, 3.0, -2.5, 2.5, 0.05, 1.5, 0.05, 1.2, -M_PI, M_PI, 3.1};
-  c.translation_grid = 12;
+  ModelConfig c = grid_parity_config();
   c.attribute_order = "size,angle,translation";
   c.translation_fit = true;
   expect_reference_agrees(c, 20240607, "fit");

@@ -17,6 +17,7 @@
 #include "model/occupancy.h"
 #include "model/translation_grid.h"
 #include "model_fixtures.h"
+#include "test_util.h"
 
 namespace cofs {
 namespace {
@@ -44,12 +45,7 @@ TEST(TranslationGrid, ConfigNeedsOccupancyAndRoundTrips) {
   EXPECT_EQ(plain.mixture_components(), plain.n_mixtures);
   c.occupancy = false;
   c.occupancy_frame.clear();
-  try {
-    c.validate();
-    FAIL() << "a grid without occupancy validated";
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("occupancy"), std::string::npos) << e.what();
-  }
+  test::expect_input_error([&] { c.validate(); }, "occupancy");  // a grid without occupancy
   c = grid_config();
   c.translation_grid = 1;
   EXPECT_THROW(c.validate(), InputError);
@@ -203,13 +199,8 @@ TEST(TranslationGrid, TrainsThroughTheCells) {
 
 TEST(TranslationGrid, FitNeedsTheGridAndSizesBeforeTranslation) {
   ModelConfig c = grid_config();
-  c.translation_fit = true;
-  try {
-    c.validate();
-    FAIL() << "the fit validated in the paper's order (translation before size)";
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("attribute_order"), std::string::npos) << e.what();
-  }
+  c.translation_fit = true;  // in the paper's order: translation before size
+  test::expect_input_error([&] { c.validate(); }, "attribute_order");
   c.attribute_order = "size,angle,translation";
   c.validate();
   EXPECT_TRUE(ModelConfig::from_json(c.to_json(), "x").translation_fit);

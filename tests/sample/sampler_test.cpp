@@ -17,6 +17,7 @@
 #include "layout/scene_json.h"
 #include "sample/sampler.h"
 #include "sample_test_util.h"
+#include "test_util.h"
 
 namespace cofs {
 namespace {
@@ -24,16 +25,7 @@ namespace {
 namespace fs = std::filesystem;
 using Json = nlohmann::json;
 
-// Expects `f` to throw an InputError whose message contains `needle`.
-template <typename F>
-void expect_input_error(F&& f, const std::string& needle) {
-  try {
-    f();
-    ADD_FAILURE() << "no InputError (expected one mentioning '" << needle << "')";
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << "message: " << e.what();
-  }
-}
+using test::expect_input_error;
 
 class SamplerTest : public ::testing::Test {
  protected:
