@@ -536,6 +536,36 @@ TestRooms load_test_rooms(const EvalOptions& opts, const std::vector<LoadedModel
   return t;
 }
 
+// The KL sampling floor (metrics.h kl_sampling_floor): real rooms of the dataset's other
+// splits, as many as evaluated, drawn 20 times. Null when no other split has rooms.
+Json kl_floor_json(const EvalOptions& opts, const std::vector<double>& gt_hist,
+                   const std::vector<std::string>& classes, size_t n_rooms) {
+  DatasetOptions popt;
+  popt.splits.clear();
+  for (const char* sp : {"train", "val", "test"})
+    if (opts.split != sp) popt.splits.push_back(sp);
+  std::optional<Dataset> ds;
+  try {
+    ds = Dataset::open(opts.data, popt);
+  } catch (const InputError& e) {
+    spdlog::info("KL sampling floor skipped: {}", e.what());
+    return nullptr;
+  }
+  // Enough rooms that draws differ; bounded so a large dataset loads in seconds.
+  const size_t n_pool = std::min(ds->size(), std::max<size_t>(2000, 10 * n_rooms));
+  std::vector<std::vector<double>> pool;
+  for (size_t i = 0; i < n_pool; ++i) pool.push_back(class_histogram({ds->load(i)}, classes));
+  constexpr int kRepeats = 20;
+  Json j = mean_std_json(kl_sampling_floor(gt_hist, pool, static_cast<int64_t>(n_rooms), kRepeats,
+                                           seed_mix(opts.seed, 0x4b1)),
+                         1e3);
+  j["pool_rooms"] = n_pool;
+  j["pool_splits"] = popt.splits;
+  j["drawn_rooms"] = n_rooms;
+  j["with_replacement"] = n_pool < n_rooms;
+  return j;
+}
+
 // Systems: each model x each refresh mode.
 std::vector<System> make_systems(const EvalOptions& opts) {
   std::vector<System> systems;
@@ -783,7 +813,9 @@ Json protocol_json(const EvalOptions& opts, const FeatureExtractor* fx,
   protocol["kl"] =
       "KL(gt || gen) = sum_i gt_i log((gt_i + 1e-6) / (gen_i + 1e-6)) over normalised class "
       "histograms "
-      "of all objects (COFS supplement), reported x1e3";
+      "of all objects (COFS supplement), reported x1e3; the ground truth's sampling floor: the "
+      "KL of as many real rooms of the other splits (20 random draws, mean +- std), what a "
+      "sampler of the data distribution itself would score at this sample size";
   if (fx != nullptr) {
     protocol["features"] = fx->description();
     protocol["features_are_inception"] = fx->is_inception();
@@ -970,6 +1002,7 @@ EvalSummary run_evaluation(const EvalOptions& opts) {
         {"objects", n_obj},
         {"objects_per_room", static_cast<double>(n_obj) / static_cast<double>(gt.size())},
         {"class_histogram", gt_hist},
+        {"kl_x1e3_sampling_floor", kl_floor_json(opts, gt_hist, classes, gt.size())},
         {"physical", physical_json(physical_stats(gt, opts.physical), opts.physical)},
         {"rules", rules_json(rule_stats(gt))}};
   }

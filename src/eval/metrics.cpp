@@ -122,6 +122,42 @@ double category_kl(const std::vector<double>& gt_counts, const std::vector<doubl
   return kl;
 }
 
+std::vector<double> kl_sampling_floor(const std::vector<double>& gt_counts,
+                                      const std::vector<std::vector<double>>& pool, int64_t n_rooms,
+                                      int repeats, uint64_t seed) {
+  if (pool.empty()) throw InputError("KL sampling floor: no rooms to draw from");
+  if (n_rooms < 1) throw InputError("KL sampling floor: n_rooms " + std::to_string(n_rooms));
+  if (repeats < 1) throw InputError("KL sampling floor: repeats " + std::to_string(repeats));
+  for (const auto& r : pool) {
+    if (r.size() != gt_counts.size()) {
+      throw InputError("KL sampling floor: a room of " + std::to_string(r.size()) +
+                       " classes for a histogram of " + std::to_string(gt_counts.size()));
+    }
+  }
+  std::mt19937_64 rng(seed);
+  const bool replace = static_cast<int64_t>(pool.size()) < n_rooms;
+  std::vector<size_t> idx(pool.size());
+  std::vector<double> out;
+  for (int r = 0; r < repeats; ++r) {
+    std::vector<double> h(gt_counts.size(), 0.0);
+    std::iota(idx.begin(), idx.end(), size_t{0});
+    for (int64_t k = 0; k < n_rooms; ++k) {
+      size_t pick;
+      if (replace) {
+        pick = std::uniform_int_distribution<size_t>(0, pool.size() - 1)(rng);
+      } else {  // partial Fisher-Yates
+        const size_t j =
+            std::uniform_int_distribution<size_t>(static_cast<size_t>(k), pool.size() - 1)(rng);
+        std::swap(idx[static_cast<size_t>(k)], idx[j]);
+        pick = idx[static_cast<size_t>(k)];
+      }
+      for (size_t c = 0; c < h.size(); ++c) h[c] += pool[pick][c];
+    }
+    out.push_back(category_kl(gt_counts, h));
+  }
+  return out;
+}
+
 namespace {
 
 // The Frechet distance with sqrt(S1) given (reused when S1 is fixed across repeats).

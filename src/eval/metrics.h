@@ -51,6 +51,18 @@ std::vector<double> normalize_histogram(const std::vector<double>& counts);
 double category_kl(const std::vector<double>& gt_counts, const std::vector<double>& gen_counts,
                    double eps = 1e-6);
 
+// The KL a sampler that reproduces the data distribution exactly would still score
+// against `gt_counts` at this sample size: KL(gt || histogram of n_rooms rooms drawn from
+// `pool`, one class-count vector per real room of other splits), once per repeat. Drawn
+// without replacement when the pool holds n_rooms rooms, else with replacement. With
+// K classes and N objects on each side the value is about (K - 1) / 2 * (1 / N_gt +
+// 1 / N_gen) (second-order expansion), e.g. 36e-3 for 21 classes and 551 objects: a KL
+// target below that floor cannot be measured on the split. Throws InputError on an
+// empty pool, n_rooms < 1, or class counts of another length.
+std::vector<double> kl_sampling_floor(const std::vector<double>& gt_counts,
+                                      const std::vector<std::vector<double>>& pool, int64_t n_rooms,
+                                      int repeats, uint64_t seed);
+
 // Frechet distance between N(mu1, sigma1) and N(mu2, sigma2), in double precision:
 // |mu1 - mu2|^2 + tr(S1) + tr(S2) - 2 tr sqrt(sqrt(S1) S2 sqrt(S1)), the symmetric form
 // of tr sqrtm(S1 S2) (both square roots by eigendecomposition, negative eigenvalues of

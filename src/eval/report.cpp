@@ -442,6 +442,11 @@ std::string format_report_markdown(const Json& r) {
   const std::string feat = inception || pr["features"].is_null() ? "" : " (not Inception)";
   row("KL divergence x1e3 (lower is better)", "0",
       [](const Json& s) { return num(s, "kl_x1e3", 2); });
+  if (gt.contains("kl_x1e3_sampling_floor") && gt["kl_x1e3_sampling_floor"].is_object()) {
+    row("KL x1e3 of real rooms of the other splits, as many as generated (the sampling floor: "
+        "a lower KL cannot be told from noise here)",
+        ms(gt["kl_x1e3_sampling_floor"], 2), [](const Json&) { return std::string("-"); });
+  }
   row("FID" + feat + " (mean ± std)", "-", [](const Json& s) { return ms(s["fid"], 2); });
   row("KID x1e3" + feat + " (mean ± std)", "-", [](const Json& s) { return ms(s["kid_x1e3"], 2); });
   row("CAS % (50 is ideal)", "-", [](const Json& s) {

@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include <cmath>
+#include <random>
 
 #include "core/error.h"
 #include "core/file_io.h"
@@ -64,6 +65,47 @@ TEST(CategoryKl, ClassHistogramCountsLabels) {
   EXPECT_EQ(unknown, 1);
   EXPECT_EQ(normalize_histogram(h), (std::vector<double>{0.5, 0.25, 0.25, 0}));
   EXPECT_EQ(normalize_histogram({0, 0}), (std::vector<double>{0, 0}));
+}
+
+// The sampling floor: zero when the draw is the ground truth itself, near the
+// second-order value (K - 1) / 2 * (1 / N_gt + 1 / N_gen) for rooms of one object drawn
+// from the same distribution, and errors on bad input.
+TEST(CategoryKl, SamplingFloorIsZeroForTheSameRoomsAndNearTheory) {
+  const std::vector<std::vector<double>> same = {{1, 0, 2}, {0, 3, 0}, {2, 1, 1}};
+  const std::vector<double> gt = {3, 4, 3};
+  for (double v : kl_sampling_floor(gt, same, 3, 5, 7)) EXPECT_NEAR(v, 0.0, 1e-12);
+
+  constexpr int kClasses = 6;
+  std::mt19937_64 rng(11);
+  std::uniform_int_distribution<int> cls(0, kClasses - 1);
+  auto room = [&] {
+    std::vector<double> r(kClasses, 0.0);
+    r[static_cast<size_t>(cls(rng))] = 1;
+    return r;
+  };
+  std::vector<double> gt_counts(kClasses, 0.0);
+  for (int i = 0; i < 400; ++i) {
+    const auto r = room();
+    for (int c = 0; c < kClasses; ++c)
+      gt_counts[static_cast<size_t>(c)] += r[static_cast<size_t>(c)];
+  }
+  std::vector<std::vector<double>> pool;
+  for (int i = 0; i < 8000; ++i) pool.push_back(room());
+  const auto floor = kl_sampling_floor(gt_counts, pool, 400, 200, 3);
+  ASSERT_EQ(floor.size(), 200u);
+  double mean = 0;
+  for (double v : floor) mean += v / 200.0;
+  // The gt side is one draw, so its share of the expectation scatters: a wide band.
+  const double theory = (kClasses - 1) / 2.0 * (1.0 / 400 + 1.0 / 400);
+  EXPECT_GT(mean, 0.4 * theory);
+  EXPECT_LT(mean, 1.8 * theory);
+  // Draws differ; a pool smaller than the draw is sampled with replacement.
+  EXPECT_NE(floor[0], floor[1]);
+  EXPECT_EQ(kl_sampling_floor(gt, same, 10, 2, 1).size(), 2u);
+
+  EXPECT_THROW(kl_sampling_floor(gt, {}, 3, 1, 1), InputError);
+  EXPECT_THROW(kl_sampling_floor(gt, same, 0, 1, 1), InputError);
+  EXPECT_THROW(kl_sampling_floor(gt, {{1, 2}}, 3, 1, 1), InputError);
 }
 
 TEST(Frechet, MatchesScipyOnFixedFeatures) {

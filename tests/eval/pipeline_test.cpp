@@ -123,7 +123,15 @@ TEST(Pipeline, EndToEndWithCustomFeaturesAndTwoRefreshModes) {
   // Same model: the teacher-forced NLL is shared.
   EXPECT_EQ(j["systems"][0]["nll"], j["systems"][1]["nll"]);
   EXPECT_DOUBLE_EQ(j["ground_truth"]["rules"]["pass_rate"].get<double>(), 1.0);
+  // The KL sampling floor: 20 draws of as many real rooms of the other splits.
+  const auto& floor = j["ground_truth"]["kl_x1e3_sampling_floor"];
+  ASSERT_TRUE(floor.is_object());
+  EXPECT_EQ(floor["values"].size(), 20u);
+  EXPECT_GT(floor["mean"].get<double>(), 0.0);
+  EXPECT_EQ(floor["drawn_rooms"].get<int>(), n);
+  EXPECT_EQ(floor["pool_splits"], nlohmann::json({"train", "val"}));
   const std::string md = read_file(o.out / "report.md");
+  EXPECT_NE(md.find("the sampling floor"), std::string::npos);
   EXPECT_NE(md.find("NOT Inception"), std::string::npos);
   EXPECT_NE(md.find("trained from scratch"), std::string::npos);
   EXPECT_NE(md.find("tiny.pt / once"), std::string::npos);
