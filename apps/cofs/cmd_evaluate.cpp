@@ -76,6 +76,10 @@ COFS_COMMAND(
           "--keep-unresolved", [a] { a->opts.drop_unresolved = false; },
           "with --max-retries: keep objects still implausible after the last retry (generate "
           "leaves them out)");
+      app.add_flag_callback(
+          "--no-rules-guard", [a] { a->opts.guard_rules = false; },
+          "with --max-retries: the guard without the rules checker's overlap / outside-floor / "
+          "below-floor tests (as generate --no-rules-guard)");
       app.add_option("--device", o.device, "torch device (cpu, cuda, cuda:N)")
           ->capture_default_str();
       app.add_option("--refresh", a->refresh,

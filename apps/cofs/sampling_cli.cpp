@@ -43,6 +43,11 @@ void add_sampling_options(CLI::App& app, SamplingArgs& a) {
   app.add_flag(
       "--no-orientation-guard", a.no_orientation_guard,
       "the guard checks collisions and the floor only, not which way wall furniture faces");
+  app.add_flag(
+      "--no-rules-guard", a.no_rules_guard,
+      "the guard checks footprint overlaps above 0.05 m^2 and corners 0.1 m out of the floor "
+      "only, "
+      "not the rules checker's stricter overlap, outside-floor and below-floor tests");
   app.add_flag("--keep-unresolved", a.keep_unresolved,
                "keep an object that is still implausible after the last retry (by default it is "
                "left out, unless the condition fixed it or it is the room's only bed, sofa or "
@@ -80,6 +85,7 @@ SamplingConfig sampling_config(const SamplingArgs& a) {
   c.refresh = parse_refresh(a.refresh);
   c.max_retries = a.max_retries;
   c.guard_orientation = !a.no_orientation_guard;
+  c.guard_rules = !a.no_rules_guard;
   c.drop_unresolved = !a.keep_unresolved;
   c.validate();
   return c;

@@ -31,6 +31,7 @@ struct SamplingArgs {
   int max_retries =
       kDefaultGuardRetries;  // the plausibility guard, on by default; 0 = the paper's raw sampler
   bool no_orientation_guard = false;  // the guard checks collisions and the floor only
+  bool no_rules_guard = false;        // ... nor the rules checker's overlap / floor tests
   bool keep_unresolved = false;       // keep objects still implausible after the retries
 };
 

@@ -271,6 +271,7 @@ Json shard_key(const EvalOptions& opts, const std::vector<System>& systems, cons
               {"temperature", opts.temperature},
               {"max_retries", opts.max_retries},
               {"drop_unresolved", opts.drop_unresolved},
+              {"guard_rules", opts.guard_rules},
               {"nll", opts.nll}};
 }
 
@@ -301,6 +302,7 @@ EvalSummary write_shard(const EvalOptions& opts, std::vector<LoadedModel>& model
     cfg.temperature = opts.temperature;
     cfg.max_retries = opts.max_retries;
     cfg.drop_unresolved = opts.drop_unresolved;
+    cfg.guard_rules = opts.guard_rules;
     SampleStats guard;
     const auto t0 = Clock::now();
     const auto layouts = generate_system(sampler, cfg, gt, opts, &guard, refresh_name(s.refresh));
@@ -671,6 +673,7 @@ Json evaluate_system(const EvalContext& c, size_t k, System& s, LoadedModel& lm,
   cfg.temperature = c.opts.temperature;
   cfg.max_retries = c.opts.max_retries;
   cfg.drop_unresolved = c.opts.drop_unresolved;
+  cfg.guard_rules = c.opts.guard_rules;
   Json sj;
   sj["name"] = s.name;
   sj["model"] = c.opts.models[s.model_index].string();
@@ -703,10 +706,10 @@ Json evaluate_system(const EvalContext& c, size_t k, System& s, LoadedModel& lm,
     sj["time"] = {{"batch_size", c.opts.batch_size},
                   {"generation_seconds", gen_s},
                   {"batched_ms_per_layout", 1000.0 * gen_s / static_cast<double>(c.gt.size())}};
-    sj["guard"] = {
-        {"max_retries", c.opts.max_retries}, {"objects", guard_stats.objects},
-        {"resampled", guard_stats.retries},  {"unresolved", guard_stats.unresolved},
-        {"dropped", guard_stats.dropped},    {"drop_unresolved", c.opts.drop_unresolved}};
+    sj["guard"] = {{"max_retries", c.opts.max_retries}, {"objects", guard_stats.objects},
+                   {"resampled", guard_stats.retries},  {"unresolved", guard_stats.unresolved},
+                   {"dropped", guard_stats.dropped},    {"drop_unresolved", c.opts.drop_unresolved},
+                   {"rules", c.opts.guard_rules}};
   }
   // Batch-1 synthesis time: the first timing_rooms floor plans one at a time.
   if (c.opts.timing_rooms > 0) {
@@ -803,7 +806,8 @@ Json protocol_json(const EvalOptions& opts, const FeatureExtractor* fx,
       (opts.max_retries == 0
            ? std::string(", raw sampler (no max-retries)")
            : ", plausibility guard --max-retries " + std::to_string(opts.max_retries) +
-                 " (collisions, floor, orientation)" +
+                 " (collisions, floor, orientation, the rules' overlap / outside_floor / "
+                 "below_floor tests)" +
                  (opts.drop_unresolved ? "; objects still implausible after the last retry left out"
                                        : "; objects still implausible after the last retry kept"));
   protocol["renders"] =

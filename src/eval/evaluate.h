@@ -48,6 +48,7 @@ struct EvalOptions {
   // orientation rule): 0 = the paper's raw sampler, the default of an evaluation.
   int max_retries = 0;
   bool drop_unresolved = true;  // SamplingConfig::drop_unresolved (with max_retries > 0)
+  bool guard_rules = true;      // SamplingConfig::guard_rules (with max_retries > 0)
   std::string device = "cpu";
   // FID / KID
   std::filesystem::path inception;    // clean-fid's inception-2015-12-05.pt

@@ -7,6 +7,7 @@
 
 #include "core/error.h"
 #include "layout/geometry.h"
+#include "layout/plausibility.h"
 #include "layout/room_type.h"
 #include "model/mixture.h"
 
@@ -162,21 +163,30 @@ torch::Tensor fixed_tensor(const Prepared& p, const torch::Device& device) {
   return f.to(torch::kBool).to(device);
 }
 
-// Does object j of layout b collide with an earlier object or leave the floor? The rules
-// of the evaluation's physical_stats (eval/metrics.h): footprints of floor objects that
-// overlap by more than collision_area collide whatever their heights (a check in 3D let
-// objects sampled at a wrong height through: dining rooms kept 12% colliding rooms with
-// nothing reported unresolved).
+// Do two objects collide? The rule of the evaluation's physical_stats (eval/metrics.h):
+// footprints of floor objects that overlap by more than collision_area collide whatever
+// their heights (a check in 3D let objects sampled at a wrong height through: dining
+// rooms kept 12% colliding rooms with nothing reported unresolved); with guard_rules
+// also above the rules checker's overlap_limit (layout/plausibility.h).
+bool collides(const Object& a, const Object& b, const SamplingConfig& cfg) {
+  if (is_ceiling_object(a.label) || is_ceiling_object(b.label)) return false;
+  const double area = overlap_area(a, b);
+  return area > cfg.collision_area || (cfg.guard_rules && area > overlap_limit(a, b));
+}
+
+// Does object j collide with an earlier object, leave the floor, sink below it or (a
+// wall-standing object) turn its back away from the nearest wall? See SamplingConfig.
 bool object_is_bad(const std::vector<Object>& objs, size_t j, const FloorPlan& floor,
                    const SamplingConfig& cfg) {
   const Object& o = objs[j];
-  if (!is_ceiling_object(o.label)) {
-    for (size_t i = 0; i < j; ++i) {
-      if (is_ceiling_object(objs[i].label)) continue;
-      if (overlap_area(o, objs[i]) > cfg.collision_area) return true;
-    }
+  for (size_t i = 0; i < j; ++i) {
+    if (collides(o, objs[i], cfg)) return true;
   }
   if (outside_distance(o, floor) > cfg.outside_margin) return true;
+  if (cfg.guard_rules) {
+    if (!on_floor(o, floor)) return true;
+    if (!is_ceiling_object(o.label) && bottom_height(o) < -kBelowFloor) return true;
+  }
   return cfg.guard_orientation && is_wall_standing(o.label) && !back_faces_nearest_wall(o, floor);
 }
 
@@ -427,10 +437,7 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
               // it collides with make room (a nightstand where the bed must go).
               const Object& piece = objs.back();
               for (size_t q = 0; q + 1 < objs.size(); ++q) {
-                if (has_fixed(index[q]) || is_ceiling_object(objs[q].label) ||
-                    is_ceiling_object(piece.label) ||
-                    overlap_area(piece, objs[q]) <= cfg.collision_area)
-                  continue;
+                if (has_fixed(index[q]) || !collides(piece, objs[q], cfg)) continue;
                 dropped[static_cast<size_t>(bi * k + index[q])] = 1;
                 ++st.dropped;
               }

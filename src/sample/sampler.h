@@ -48,6 +48,15 @@ struct SamplingConfig {
   // With max_retries > 0, also resample a wall-standing object (bed, wardrobe, shelf, ...:
   // is_wall_standing) whose back does not face its nearest wall (back_faces_nearest_wall).
   bool guard_orientation = true;
+  // With max_retries > 0, also resample an object that breaks the rules checker's
+  // footprint and height tests (layout/plausibility.h): a footprint overlap above
+  // max(0.01 m^2, 5% of the smaller footprint) (whatever the heights), more than 10% of
+  // the footprint outside the floor, a floor object's bottom more than 0.05 m below the
+  // floor. collision_area and outside_margin alone let nightstands 9 cm into the wall
+  // and chairs into tables: guarded rooms broke the rules' overlap / outside_floor test
+  // in 24-69 / 17-42 of 100 (docs/quality.md, session 17). The floating test is not
+  // applied: 3D-FRONT has wall-hung cabinets and shelves.
+  bool guard_rules = true;
   // With max_retries > 0: an object still implausible after the last retry is left out
   // of the layout (SampleStats::dropped), unless one of its tokens was fixed by the
   // condition, no object is kept before it (a room is never left empty), or it is the

@@ -24,6 +24,7 @@
 #include <cstdio>
 
 #include "layout/geometry.h"
+#include "layout/plausibility.h"
 #include "layout/room_type.h"
 
 namespace cofs {
@@ -31,19 +32,14 @@ namespace cofs {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-constexpr double kOverlapArea = 0.01;     // m^2
-constexpr double kOverlapShare = 0.05;    // of the smaller footprint
+// The overlap, outside-floor and height thresholds: layout/plausibility.h.
 constexpr double kOverlapHeight = 0.05;   // m of shared height range
-constexpr double kOutsideDistance = 0.1;  // m
-constexpr double kOutsideShare = 0.1;     // of the footprint
 constexpr double kWallDistance = 0.15;    // m
 constexpr double kBehindProbe = 0.3;      // m behind the back edge
 constexpr double kNightstandReach = 0.6;  // m from the bed's footprint
 constexpr double kChairReach = 0.5;       // m from the chair centre to the table footprint
 constexpr double kChairAngle = 60.0;      // degrees
 constexpr double kTvAngle = 45.0;         // degrees
-constexpr double kFloating = 0.1;         // m of bottom above the floor
-constexpr double kBelowFloor = 0.05;      // m of bottom below the floor
 constexpr double kLampTopLo = 2.0, kLampTopHi = 4.0;              // m
 constexpr double kCeilingLampBottom = 1.8, kPendantBottom = 1.2;  // m
 
@@ -204,10 +200,8 @@ RuleReport Checker::run() {
     const Object& o = obj(i);
     const bool ceiling = is_ceiling_object(o.label);
     if (floor_ok) {
-      const double dist = outside_distance(o, l_.floor);
-      const double area = outside_area(o, l_.floor);
-      check(dist <= kOutsideDistance && area <= kOutsideShare * footprint_area(o), "outside_floor",
-            {i},
+      double dist = 0, area = 0;
+      check(on_floor(o, l_.floor, &dist, &area), "outside_floor", {i},
             name(l_, i) + " is outside the floor by " + fmt(dist) + " m (" + fmt(area) + " m^2)");
     }
     if (!ceiling) {
@@ -217,9 +211,7 @@ RuleReport Checker::run() {
         if (j == i || !good(j) || is_ceiling_object(obj(j).label)) continue;
         if (vertical_overlap(o, obj(j)) <= kOverlapHeight) continue;
         const double a = overlap_area(o, obj(j));
-        const double limit = std::max(
-            kOverlapArea, kOverlapShare * std::min(footprint_area(o), footprint_area(obj(j))));
-        if (a > limit) {
+        if (a > overlap_limit(o, obj(j))) {
           partners.push_back(j);
           worst = std::max(worst, a);
         }
@@ -229,7 +221,7 @@ RuleReport Checker::run() {
         with += (k > 1 ? ", " : "") + name(l_, partners[k]);
       check(partners.size() == 1, "overlap", partners,
             name(l_, i) + " overlaps " + with + " (up to " + fmt(worst, 3) + " m^2)");
-      const double bottom = o.position.y - o.half_size.y;
+      const double bottom = bottom_height(o);
       check(bottom <= kFloating, "floating", {i},
             name(l_, i) + " floats " + fmt(bottom) + " m above the floor");
       check(bottom >= -kBelowFloor, "below_floor", {i},

@@ -17,6 +17,7 @@
 #include "layout/scene_json.h"
 #include "sample/sampler.h"
 #include "sample_test_util.h"
+#include "synth/rules.h"
 #include "test_util.h"
 
 namespace cofs {
@@ -497,6 +498,46 @@ TEST(SamplerTrained, GuardTurnsWallFurnitureToFaceTheRoom) {
   EXPECT_GT(st_on.retries, st_off.retries);
   EXPECT_GE(on, 0.9);
   EXPECT_GT(on, off);
+}
+
+// Objects of the layouts that the rules checker finds overlapping another, outside the
+// floor or sunk below it (the tests SamplingConfig::guard_rules enforces).
+int rule_breaks(const std::vector<Layout>& layouts) {
+  int n = 0;
+  for (const auto& l : layouts) {
+    for (const auto& v : check_layout(l).violations) {
+      n += v.rule == "overlap" || v.rule == "outside_floor" || v.rule == "below_floor";
+    }
+  }
+  return n;
+}
+
+TEST(SamplerTrained, GuardRulesLeaveNoOverlapOrObjectOutsideTheFloor) {
+  const fs::path path = test::shipped_bedroom_model();
+  if (!fs::exists(path))
+    GTEST_SKIP() << "needs the shipped model " << path << " (see OutlierTest for the failure)";
+  LoadedModel m = load_checkpoint(path, torch::kCPU);
+  Sampler s(m, torch::kCPU);
+  const std::vector<SampleRequest> reqs = test_floor_requests(16, 7);
+  SamplingConfig cfg;
+  cfg.seed = 9;
+  cfg.refresh = Refresh::kOnce;
+  cfg.max_retries = 16;
+  cfg.guard_rules = false;
+  SampleStats st_off, st_on;
+  const int off = rule_breaks(s.sample(reqs, cfg, &st_off));
+  cfg.guard_rules = true;
+  const int on = rule_breaks(s.sample(reqs, cfg, &st_on));
+  std::cout << "rules' overlap / outside_floor / below_floor violations: guard without the rules "
+            << off << " (" << st_off.retries << " resampled, " << st_off.dropped
+            << " dropped), with them " << on << " (" << st_on.retries << " resampled, "
+            << st_on.dropped << " dropped, " << st_on.unresolved << " unresolved)\n";
+  EXPECT_GT(off, 0);  // the case the option is for
+  EXPECT_GT(st_on.retries, st_off.retries);
+  // What is left comes from objects the guard kept unresolved (a lone bed), each in at
+  // most a few violations.
+  EXPECT_LE(on, 4 * st_on.unresolved);
+  EXPECT_LT(on, off);
 }
 
 }  // namespace

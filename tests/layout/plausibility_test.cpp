@@ -1,0 +1,89 @@
+// The shared plausibility tests (layout/plausibility.h) on hand-made boxes, and that the
+// rules checker reports exactly what they decide.
+#include "layout/plausibility.h"
+
+#include <gtest/gtest.h>
+
+#include "layout/geometry.h"
+#include "synth/rules.h"
+
+namespace cofs {
+namespace {
+
+// A box with its bottom `bottom` metres above the floor, 1 m tall.
+Object box(double x, double z, double hx, double hz, double bottom = 0.0,
+           const char* label = "cabinet") {
+  Object o;
+  o.label = label;
+  o.position = {static_cast<float>(x), static_cast<float>(bottom + 0.5), static_cast<float>(z)};
+  o.half_size = {static_cast<float>(hx), 0.5f, static_cast<float>(hz)};
+  o.yaw = 0.0f;
+  return o;
+}
+
+const FloorPlan& room() {  // 4 x 4 m
+  static const FloorPlan f = FloorPlan::from_points({{-2, -2}, {2, -2}, {2, 2}, {-2, 2}});
+  return f;
+}
+
+TEST(Plausibility, OverlapLimitIsFivePercentOfTheSmallerFootprintOrOneSquareDecimetre) {
+  // 2 x 2 m and 1 x 1 m footprints: 5% of 1 m^2.
+  EXPECT_NEAR(overlap_limit(box(0, 0, 1, 1), box(0, 0, 0.5, 0.5)), 0.05, 1e-6);
+  // 0.2 x 0.2 m: 5% is 0.002 m^2, under the 0.01 m^2 floor.
+  EXPECT_NEAR(overlap_limit(box(0, 0, 1, 1), box(0, 0, 0.1, 0.1)), kOverlapArea, 1e-9);
+  // Symmetric.
+  EXPECT_DOUBLE_EQ(overlap_limit(box(0, 0, 0.5, 0.5), box(0, 0, 1, 1)),
+                   overlap_limit(box(0, 0, 1, 1), box(0, 0, 0.5, 0.5)));
+}
+
+TEST(Plausibility, OnFloorTestsCornerDistanceAndOutsideShare) {
+  double d = -1, a = -1;
+  EXPECT_TRUE(on_floor(box(0, 0, 0.5, 0.5), room(), &d, &a));
+  EXPECT_NEAR(d, 0.0, 1e-9);
+  EXPECT_NEAR(a, 0.0, 1e-9);
+  // A 0.4 m deep nightstand 0.09 m into the wall: the corners are within 0.1 m, but 22%
+  // of the footprint is outside.
+  const Object into_wall = box(0, 2.0 - 0.2 + 0.09, 0.25, 0.2);
+  EXPECT_FALSE(on_floor(into_wall, room(), &d, &a));
+  EXPECT_NEAR(d, 0.09, 1e-5);
+  EXPECT_NEAR(a / footprint_area(into_wall), 0.09 / 0.4, 1e-4);
+  // A 2 m long sofa 0.05 m out: 2.5% of its footprint, corners within 0.1 m.
+  EXPECT_TRUE(on_floor(box(0, 2.0 - 1.0 + 0.05, 1.0, 1.0), room()));
+  // A corner 0.15 m out fails whatever the share.
+  EXPECT_FALSE(on_floor(box(0, 2.0 - 1.5 + 0.15, 1.9, 1.5), room()));
+}
+
+TEST(Plausibility, BottomHeight) {
+  EXPECT_NEAR(bottom_height(box(0, 0, 1, 1, 0.0)), 0.0, 1e-6);
+  EXPECT_NEAR(bottom_height(box(0, 0, 1, 1, -0.2)), -0.2, 1e-6);
+}
+
+// check_layout's overlap, outside_floor and below_floor rules follow the same tests.
+TEST(Plausibility, RulesCheckerAgreesWithTheTests) {
+  auto broken = [](const Layout& l, const std::string& rule) {
+    for (const auto& v : check_layout(l).violations) {
+      if (v.rule == rule) return true;
+    }
+    return false;
+  };
+  Layout l;
+  l.room_type = "bedroom";
+  l.floor = room();
+  const Object a = box(-1, 0, 0.5, 0.5);
+  const double limit = overlap_limit(a, box(0, 0, 0.5, 0.5));
+  // Overlap just under / just over the limit: the second box slides along x.
+  const double under = 1.0 - 0.9 * limit, over = 1.0 - 1.1 * limit;  // overlap = 1 - dx
+  l.objects = {a, box(-1 + under, 0, 0.5, 0.5)};
+  EXPECT_FALSE(broken(l, "overlap"));
+  l.objects = {a, box(-1 + over, 0, 0.5, 0.5)};
+  EXPECT_TRUE(broken(l, "overlap"));
+  l.objects = {box(0, 2.0 - 0.2 + 0.09, 0.25, 0.2)};
+  EXPECT_TRUE(broken(l, "outside_floor"));
+  l.objects = {box(0, 0, 0.5, 0.5, -0.04)};
+  EXPECT_FALSE(broken(l, "below_floor"));
+  l.objects = {box(0, 0, 0.5, 0.5, -0.06)};
+  EXPECT_TRUE(broken(l, "below_floor"));
+}
+
+}  // namespace
+}  // namespace cofs
