@@ -104,6 +104,29 @@ TEST_F(ServeApi, GenerateVariants) {
   EXPECT_EQ(j["layouts"], j2["layouts"]);
 }
 
+// The guard's switches: guard_rules (the rules checker's overlap / floor tests) is on
+// unless the request turns it off, and must be a boolean.
+TEST_F(ServeApi, GenerateGuardRulesSwitch) {
+  Json req = {{"room_type", "bedroom"},
+              {"floor", test_floor_json()},
+              {"n", 2},
+              {"seed", 3},
+              {"max_retries", 4},
+              {"n_objects", 5}};
+  auto [s_on, on] = post("/api/generate", req);
+  ASSERT_EQ(s_on, 200) << on.dump();
+  req["guard_rules"] = true;
+  auto [s_true, explicit_on] = post("/api/generate", req);
+  ASSERT_EQ(s_true, 200);
+  EXPECT_EQ(on["layouts"], explicit_on["layouts"]);  // on by default
+  req["guard_rules"] = false;
+  auto [s_off, off] = post("/api/generate", req);
+  ASSERT_EQ(s_off, 200) << off.dump();
+  EXPECT_EQ(off["layouts"].size(), 2u);
+  req["guard_rules"] = "yes";
+  expect_error(post("/api/generate", req), 400, {"guard_rules", "true or false"});
+}
+
 TEST_F(ServeApi, GenerateWithAttributeCondition) {
   Json req = {{"room_type", "bedroom"},
               {"floor", test_floor_json()},
