@@ -77,6 +77,10 @@ COFS_COMMAND(
           "with --max-retries: keep objects still implausible after the last retry (generate "
           "leaves them out)");
       app.add_flag_callback(
+          "--exact-retries", [a] { a->opts.exact_retries = true; },
+          "with --max-retries and token refresh: the guard's retries re-run the encoder before "
+          "every token (as generate --exact-retries)");
+      app.add_flag_callback(
           "--no-rules-guard", [a] { a->opts.guard_rules = false; },
           "with --max-retries: the guard without the rules checker's overlap / outside-floor / "
           "below-floor tests (as generate --no-rules-guard)");

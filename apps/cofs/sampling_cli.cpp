@@ -48,6 +48,9 @@ void add_sampling_options(CLI::App& app, SamplingArgs& a) {
       "the guard checks footprint overlaps above 0.05 m^2 and corners 0.1 m out of the floor "
       "only, "
       "not the rules checker's stricter overlap, outside-floor and below-floor tests");
+  app.add_flag("--exact-retries", a.exact_retries,
+               "with --refresh token: the guard's retries re-run the encoder before every token, "
+               "as the first draw does (by default once per retry, as --refresh object)");
   app.add_flag("--keep-unresolved", a.keep_unresolved,
                "keep an object that is still implausible after the last retry (by default it is "
                "left out, unless the condition fixed it or it is the room's only bed, sofa or "
@@ -86,6 +89,7 @@ SamplingConfig sampling_config(const SamplingArgs& a) {
   c.max_retries = a.max_retries;
   c.guard_orientation = !a.no_orientation_guard;
   c.guard_rules = !a.no_rules_guard;
+  c.exact_retries = a.exact_retries;
   c.drop_unresolved = !a.keep_unresolved;
   c.validate();
   return c;

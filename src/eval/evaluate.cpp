@@ -272,6 +272,7 @@ Json shard_key(const EvalOptions& opts, const std::vector<System>& systems, cons
               {"max_retries", opts.max_retries},
               {"drop_unresolved", opts.drop_unresolved},
               {"guard_rules", opts.guard_rules},
+              {"exact_retries", opts.exact_retries},
               {"nll", opts.nll}};
 }
 
@@ -303,6 +304,7 @@ EvalSummary write_shard(const EvalOptions& opts, std::vector<LoadedModel>& model
     cfg.max_retries = opts.max_retries;
     cfg.drop_unresolved = opts.drop_unresolved;
     cfg.guard_rules = opts.guard_rules;
+    cfg.exact_retries = opts.exact_retries;
     SampleStats guard;
     const auto t0 = Clock::now();
     const auto layouts = generate_system(sampler, cfg, gt, opts, &guard, refresh_name(s.refresh));
@@ -674,6 +676,7 @@ Json evaluate_system(const EvalContext& c, size_t k, System& s, LoadedModel& lm,
   cfg.max_retries = c.opts.max_retries;
   cfg.drop_unresolved = c.opts.drop_unresolved;
   cfg.guard_rules = c.opts.guard_rules;
+  cfg.exact_retries = c.opts.exact_retries;
   Json sj;
   sj["name"] = s.name;
   sj["model"] = c.opts.models[s.model_index].string();
@@ -709,7 +712,7 @@ Json evaluate_system(const EvalContext& c, size_t k, System& s, LoadedModel& lm,
     sj["guard"] = {{"max_retries", c.opts.max_retries}, {"objects", guard_stats.objects},
                    {"resampled", guard_stats.retries},  {"unresolved", guard_stats.unresolved},
                    {"dropped", guard_stats.dropped},    {"drop_unresolved", c.opts.drop_unresolved},
-                   {"rules", c.opts.guard_rules}};
+                   {"rules", c.opts.guard_rules},       {"exact_retries", c.opts.exact_retries}};
   }
   // Batch-1 synthesis time: the first timing_rooms floor plans one at a time.
   if (c.opts.timing_rooms > 0) {
@@ -806,8 +809,12 @@ Json protocol_json(const EvalOptions& opts, const FeatureExtractor* fx,
       (opts.max_retries == 0
            ? std::string(", raw sampler (no max-retries)")
            : ", plausibility guard --max-retries " + std::to_string(opts.max_retries) +
-                 " (collisions, floor, orientation, the rules' overlap / outside_floor / "
-                 "below_floor tests)" +
+                 " (collisions, floor, orientation" +
+                 (opts.guard_rules ? ", the rules' overlap / outside_floor / below_floor tests"
+                                   : "") +
+                 (opts.exact_retries ? "; retries re-encode at every token"
+                                     : "; a retry re-encodes once, at its object's start") +
+                 ")" +
                  (opts.drop_unresolved ? "; objects still implausible after the last retry left out"
                                        : "; objects still implausible after the last retry kept"));
   protocol["renders"] =

@@ -269,9 +269,14 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
   torch::Tensor memory, memory_mask;
   bool dirty = true, encoded = false;
   SampleStats st;
-  auto encode_if_needed = [&](bool object_start) {
-    const bool need = !encoded || (dirty && (cfg.refresh == Refresh::kToken ||
-                                             (cfg.refresh == Refresh::kObject && object_start)));
+  // `retry`: a retry of the guard (SamplingConfig::exact_retries).
+  auto encode_if_needed = [&](bool object_start, bool retry) {
+    const Refresh mode = retry && !cfg.exact_retries && cfg.refresh == Refresh::kToken
+                             ? Refresh::kObject
+                             : cfg.refresh;
+    const bool need =
+        !encoded ||
+        (dirty && (mode == Refresh::kToken || (mode == Refresh::kObject && object_start)));
     if (!need) return;
     if (use_cache) {
       ModelInput sub;
@@ -335,7 +340,7 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
         if (!any) continue;
         cfg.deadline.check("sampling");  // between steps: the server's request timeout
         if (use_cache) update_live(j);
-        encode_if_needed(object_start);
+        encode_if_needed(object_start, attempt > 0);
         object_start = false;
         const int64_t t = j * kT + r;
         auto h = decode_at(t);  // (B, D)

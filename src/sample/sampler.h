@@ -57,6 +57,10 @@ struct SamplingConfig {
   // in 24-69 / 17-42 of 100 (docs/quality.md, session 17). The floating test is not
   // applied: 3D-FRONT has wall-hung cabinets and shelves.
   bool guard_rules = true;
+  // With max_retries > 0 and refresh kToken: a retry of the guard re-runs the encoder once,
+  // at the start of the object, as kObject does, instead of before every token (the
+  // object's first draw stays exact). false: every retry as exact as the first draw.
+  bool exact_retries = false;
   // With max_retries > 0: an object still implausible after the last retry is left out
   // of the layout (SampleStats::dropped), unless one of its tokens was fixed by the
   // condition, no object is kept before it (a room is never left empty), or it is the

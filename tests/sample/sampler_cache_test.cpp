@@ -110,11 +110,13 @@ void check_cache_on_off(LoadedModel& model, const std::vector<SampleRequest>& re
       cfg.temperature = 0.9;
       cfg.use_cache = false;
       SampleStats off_stats, on_stats;
+      // Seed 2 of the token sampler: the guard's retries as exact as the first draw.
+      cfg.exact_retries = mode == Refresh::kToken && seed == 2;
       const auto off = sampler.sample(reqs, cfg, &off_stats);
       cfg.use_cache = true;
       const auto on = sampler.sample(reqs, cfg, &on_stats);
-      const std::string w =
-          what + ", refresh " + refresh_name(mode) + ", seed " + std::to_string(seed);
+      const std::string w = what + ", refresh " + refresh_name(mode) + ", seed " +
+                            std::to_string(seed) + (cfg.exact_retries ? ", exact retries" : "");
       expect_same_layouts(off, on, w);
       EXPECT_EQ(off_stats.encoder_runs, on_stats.encoder_runs) << w;
       EXPECT_EQ(off_stats.decoder_runs, on_stats.decoder_runs) << w;

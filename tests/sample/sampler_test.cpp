@@ -540,5 +540,53 @@ TEST(SamplerTrained, GuardRulesLeaveNoOverlapOrObjectOutsideTheFloor) {
   EXPECT_LT(on, off);
 }
 
+// SamplingConfig::exact_retries: by default a retry of the token sampler encodes once
+// (as --refresh object), not before each of its tokens; the first draw of every object
+// is the paper's either way, so without retries the switch changes nothing.
+TEST(SamplerTrained, GuardRetriesEncodeOncePerRetryUnlessExact) {
+  const fs::path path = test::shipped_bedroom_model();
+  if (!fs::exists(path))
+    GTEST_SKIP() << "needs the shipped model " << path << " (see OutlierTest for the failure)";
+  LoadedModel m = load_checkpoint(path, torch::kCPU);
+  Sampler s(m, torch::kCPU);
+  const std::vector<SampleRequest> reqs = test_floor_requests(8, 7);
+  SamplingConfig cfg;
+  cfg.seed = 13;
+  cfg.max_retries = 16;
+  SampleStats fast, exact;
+  const auto a = s.sample(reqs, cfg, &fast);
+  cfg.exact_retries = true;
+  const auto b = s.sample(reqs, cfg, &exact);
+  std::cout << "encoder / decoder runs: retries once per retry " << fast.encoder_runs << " / "
+            << fast.decoder_runs << " (" << fast.retries << " resampled, " << fast.seconds
+            << " s), exact " << exact.encoder_runs << " / " << exact.decoder_runs << " ("
+            << exact.retries << " resampled, " << exact.seconds << " s)\n";
+  ASSERT_GT(fast.retries, 0);
+  ASSERT_GT(exact.retries, 0);
+  // The exact sampler encodes before every token step; the retries here do not.
+  EXPECT_EQ(exact.encoder_runs, exact.decoder_runs);
+  EXPECT_LT(fast.encoder_runs, fast.decoder_runs);
+  EXPECT_LT(static_cast<double>(fast.encoder_runs) / static_cast<double>(fast.decoder_runs),
+            static_cast<double>(exact.encoder_runs) / static_cast<double>(exact.decoder_runs));
+  // Both are guarded as well.
+  EXPECT_LE(rule_breaks(a), 4 * fast.unresolved);
+  EXPECT_LE(rule_breaks(b), 4 * exact.unresolved);
+  // No retries: the same layouts with the switch on or off.
+  cfg.max_retries = 0;
+  cfg.exact_retries = false;
+  const auto c = s.sample(reqs, cfg);
+  cfg.exact_retries = true;
+  const auto d = s.sample(reqs, cfg);
+  ASSERT_EQ(c.size(), d.size());
+  for (size_t i = 0; i < c.size(); ++i) {
+    ASSERT_EQ(c[i].objects.size(), d[i].objects.size());
+    for (size_t j = 0; j < c[i].objects.size(); ++j) {
+      EXPECT_EQ(c[i].objects[j].label, d[i].objects[j].label);
+      EXPECT_EQ(c[i].objects[j].position.x, d[i].objects[j].position.x);
+      EXPECT_EQ(c[i].objects[j].yaw, d[i].objects[j].yaw);
+    }
+  }
+}
+
 }  // namespace
 }  // namespace cofs
