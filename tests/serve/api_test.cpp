@@ -123,6 +123,10 @@ TEST_F(ServeApi, GenerateGuardRulesSwitch) {
   auto [s_off, off] = post("/api/generate", req);
   ASSERT_EQ(s_off, 200) << off.dump();
   EXPECT_EQ(off["layouts"].size(), 2u);
+  req["exact_retries"] = true;  // the guard's retries re-encoding at every token
+  auto [s_exact, exact] = post("/api/generate", req);
+  ASSERT_EQ(s_exact, 200) << exact.dump();
+  EXPECT_EQ(exact["layouts"].size(), 2u);
   req["guard_rules"] = "yes";
   expect_error(post("/api/generate", req), 400, {"guard_rules", "true or false"});
 }
