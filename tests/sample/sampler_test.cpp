@@ -8,6 +8,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <memory>
 #include <random>
 
 #include "core/error.h"
@@ -436,12 +437,28 @@ std::vector<SampleRequest> test_floor_requests(size_t n, int k) {
   return reqs;
 }
 
-TEST(SamplerTrained, MaxRetriesReducesCollisionsOnAverage) {
-  const fs::path path = test::shipped_bedroom_model();
-  if (!fs::exists(path))
-    GTEST_SKIP() << "needs the shipped model " << path << " (see OutlierTest for the failure)";
-  LoadedModel m = load_checkpoint(path, torch::kCPU);
-  Sampler s(m, torch::kCPU);
+// The shipped bedroom model, loaded once for the suite; its tests skip without it.
+class SamplerTrained : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    const fs::path path = test::shipped_bedroom_model();
+    if (fs::exists(path))
+      model_ = std::make_unique<LoadedModel>(load_checkpoint(path, torch::kCPU));
+  }
+  static void TearDownTestSuite() { model_.reset(); }
+  void SetUp() override {
+    if (!model_)
+      GTEST_SKIP() << "needs the shipped model " << test::shipped_bedroom_model()
+                   << " (see OutlierTest for the failure)";
+    sampler_ = std::make_unique<Sampler>(*model_, torch::kCPU);
+  }
+  static std::unique_ptr<LoadedModel> model_;
+  std::unique_ptr<Sampler> sampler_;
+};
+std::unique_ptr<LoadedModel> SamplerTrained::model_;
+
+TEST_F(SamplerTrained, MaxRetriesReducesCollisionsOnAverage) {
+  Sampler& s = *sampler_;
   const std::vector<SampleRequest> reqs = test_floor_requests(16, 7);
   SamplingConfig cfg;
   cfg.seed = 21;
@@ -474,12 +491,8 @@ double orientation_share(const std::vector<Layout>& layouts) {
   return n > 0 ? static_cast<double>(ok) / n : 1.0;
 }
 
-TEST(SamplerTrained, GuardTurnsWallFurnitureToFaceTheRoom) {
-  const fs::path path = test::shipped_bedroom_model();
-  if (!fs::exists(path))
-    GTEST_SKIP() << "needs the shipped model " << path << " (see OutlierTest for the failure)";
-  LoadedModel m = load_checkpoint(path, torch::kCPU);
-  Sampler s(m, torch::kCPU);
+TEST_F(SamplerTrained, GuardTurnsWallFurnitureToFaceTheRoom) {
+  Sampler& s = *sampler_;
   const std::vector<SampleRequest> reqs = test_floor_requests(16, 6);
   SamplingConfig cfg;
   cfg.seed = 5;
@@ -512,12 +525,8 @@ int rule_breaks(const std::vector<Layout>& layouts) {
   return n;
 }
 
-TEST(SamplerTrained, GuardRulesLeaveNoOverlapOrObjectOutsideTheFloor) {
-  const fs::path path = test::shipped_bedroom_model();
-  if (!fs::exists(path))
-    GTEST_SKIP() << "needs the shipped model " << path << " (see OutlierTest for the failure)";
-  LoadedModel m = load_checkpoint(path, torch::kCPU);
-  Sampler s(m, torch::kCPU);
+TEST_F(SamplerTrained, GuardRulesLeaveNoOverlapOrObjectOutsideTheFloor) {
+  Sampler& s = *sampler_;
   const std::vector<SampleRequest> reqs = test_floor_requests(16, 7);
   SamplingConfig cfg;
   cfg.seed = 9;
@@ -543,12 +552,8 @@ TEST(SamplerTrained, GuardRulesLeaveNoOverlapOrObjectOutsideTheFloor) {
 // SamplingConfig::exact_retries: by default a retry of the token sampler encodes once
 // (as --refresh object), not before each of its tokens; the first draw of every object
 // is the paper's either way, so without retries the switch changes nothing.
-TEST(SamplerTrained, GuardRetriesEncodeOncePerRetryUnlessExact) {
-  const fs::path path = test::shipped_bedroom_model();
-  if (!fs::exists(path))
-    GTEST_SKIP() << "needs the shipped model " << path << " (see OutlierTest for the failure)";
-  LoadedModel m = load_checkpoint(path, torch::kCPU);
-  Sampler s(m, torch::kCPU);
+TEST_F(SamplerTrained, GuardRetriesEncodeOncePerRetryUnlessExact) {
+  Sampler& s = *sampler_;
   const std::vector<SampleRequest> reqs = test_floor_requests(8, 7);
   SamplingConfig cfg;
   cfg.seed = 13;
