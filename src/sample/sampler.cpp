@@ -182,11 +182,14 @@ bool object_is_bad(const std::vector<Object>& objs, size_t j, const FloorPlan& f
   for (size_t i = 0; i < j; ++i) {
     if (collides(o, objs[i], cfg)) return true;
   }
-  if (outside_distance(o, floor) > cfg.outside_margin) return true;
+  double outside = 0;  // largest corner distance outside the floor, metres
   if (cfg.guard_rules) {
-    if (!on_floor(o, floor)) return true;
+    if (!on_floor(o, floor, &outside)) return true;
     if (!is_ceiling_object(o.label) && bottom_height(o) < -kBelowFloor) return true;
+  } else {
+    outside = outside_distance(o, floor);
   }
+  if (outside > cfg.outside_margin) return true;
   return cfg.guard_orientation && is_wall_standing(o.label) && !back_faces_nearest_wall(o, floor);
 }
 
