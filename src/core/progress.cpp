@@ -23,16 +23,18 @@ std::string format_duration(double s) {
 
 }  // namespace
 
-Progress::Progress(std::string label, int64_t total, double plain_interval_s)
+Progress::Progress(std::string label, int64_t total, double plain_interval_s, int64_t start)
     : label_(std::move(label)),
       total_(total),
+      start_count_(start),
+      done_(start),
       plain_interval_s_(plain_interval_s),
       tty_(stderr_is_tty()),
       start_(std::chrono::steady_clock::now()),
       last_draw_(start_) {}
 
 Progress::~Progress() {
-  if (!finished_ && tty_ && done_ > 0) std::fputc('\n', stderr);
+  if (!finished_ && tty_ && done_ > start_count_) std::fputc('\n', stderr);
 }
 
 bool Progress::stderr_is_tty() {
@@ -45,7 +47,7 @@ double Progress::elapsed_s() const {
 
 double Progress::rate() const {
   const double e = elapsed_s();
-  return e > 0 ? static_cast<double>(done_) / e : 0.0;
+  return e > 0 ? static_cast<double>(done_ - start_count_) / e : 0.0;
 }
 
 void Progress::update(int64_t n, const std::string& info) {

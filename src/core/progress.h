@@ -13,7 +13,9 @@ namespace cofs {
 
 class Progress {
  public:
-  Progress(std::string label, int64_t total, double plain_interval_s = 10.0);
+  // `start` is the count already done when this run began (a resumed training run): the
+  // rate and ETA count only the units done since.
+  Progress(std::string label, int64_t total, double plain_interval_s = 10.0, int64_t start = 0);
   ~Progress();
 
   // Advances by n units; `info` is appended (e.g. "loss 1.234").
@@ -21,7 +23,7 @@ class Progress {
   void set(int64_t done, const std::string& info = "");
   void finish(const std::string& info = "");
   double elapsed_s() const;
-  double rate() const;  // units per second
+  double rate() const;  // units per second since construction
 
   static bool stderr_is_tty();
 
@@ -30,7 +32,8 @@ class Progress {
 
   std::string label_;
   int64_t total_;
-  int64_t done_ = 0;
+  int64_t start_count_;
+  int64_t done_;
   std::string info_;
   double plain_interval_s_;
   bool tty_;

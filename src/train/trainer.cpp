@@ -630,7 +630,7 @@ TrainResult Trainer::run() {
                steps_per_epoch, total_steps_,
                comm_.distributed() ? ", " + std::to_string(comm_.world_size()) + " processes" : "");
   SignalScope signals;
-  Progress progress("train", total_steps_);
+  Progress progress("train", total_steps_, 10.0, step_);
   TrainResult result;
   model_->train();
   double window_loss = 0;
