@@ -84,6 +84,10 @@ COFS_COMMAND(
           "--no-rules-guard", [a] { a->opts.guard_rules = false; },
           "with --max-retries: the guard without the rules checker's overlap / outside-floor / "
           "below-floor tests (as generate --no-rules-guard)");
+      app.add_flag_callback(
+          "--no-relations-guard", [a] { a->opts.guard_relations = false; },
+          "with --max-retries: the guard without the rules checker's relation tests (as "
+          "generate --no-relations-guard)");
       app.add_option("--device", o.device, "torch device (cpu, cuda, cuda:N)")
           ->capture_default_str();
       app.add_option("--refresh", a->refresh,

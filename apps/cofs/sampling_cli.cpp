@@ -48,6 +48,10 @@ void add_sampling_options(CLI::App& app, SamplingArgs& a) {
       "the guard checks footprint overlaps above 0.05 m^2 and corners 0.1 m out of the floor "
       "only, "
       "not the rules checker's stricter overlap, outside-floor and below-floor tests");
+  app.add_flag("--no-relations-guard", a.no_relations_guard,
+               "the guard does not resample an object that breaks the rules checker's relations "
+               "(wall furniture and beds with the back against a wall, chairs facing their "
+               "table, nightstands beside the bed's head)");
   app.add_flag("--exact-retries", a.exact_retries,
                "with --refresh token: the guard's retries re-run the encoder before every token, "
                "as the first draw does (by default once per retry, as --refresh object)");
@@ -89,6 +93,7 @@ SamplingConfig sampling_config(const SamplingArgs& a) {
   c.max_retries = a.max_retries;
   c.guard_orientation = !a.no_orientation_guard;
   c.guard_rules = !a.no_rules_guard;
+  c.guard_relations = !a.no_relations_guard;
   c.exact_retries = a.exact_retries;
   c.drop_unresolved = !a.keep_unresolved;
   c.validate();

@@ -32,6 +32,7 @@ struct SamplingArgs {
       kDefaultGuardRetries;  // the plausibility guard, on by default; 0 = the paper's raw sampler
   bool no_orientation_guard = false;  // the guard checks collisions and the floor only
   bool no_rules_guard = false;        // ... nor the rules checker's overlap / floor tests
+  bool no_relations_guard = false;    // ... nor its wall / chair / nightstand relations
   bool exact_retries = false;         // the guard's retries at --refresh token, every token
   bool keep_unresolved = false;       // keep objects still implausible after the retries
 };

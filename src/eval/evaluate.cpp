@@ -272,8 +272,22 @@ Json shard_key(const EvalOptions& opts, const std::vector<System>& systems, cons
               {"max_retries", opts.max_retries},
               {"drop_unresolved", opts.drop_unresolved},
               {"guard_rules", opts.guard_rules},
+              {"guard_relations", opts.guard_relations},
               {"exact_retries", opts.exact_retries},
               {"nll", opts.nll}};
+}
+
+// The sampling settings of a system's generation.
+SamplingConfig system_sampling(const EvalOptions& opts, Refresh refresh) {
+  SamplingConfig cfg;
+  cfg.refresh = refresh;
+  cfg.temperature = opts.temperature;
+  cfg.max_retries = opts.max_retries;
+  cfg.drop_unresolved = opts.drop_unresolved;
+  cfg.guard_rules = opts.guard_rules;
+  cfg.guard_relations = opts.guard_relations;
+  cfg.exact_retries = opts.exact_retries;
+  return cfg;
 }
 
 const char* kShardManifest = "shard.json";
@@ -298,13 +312,7 @@ EvalSummary write_shard(const EvalOptions& opts, std::vector<LoadedModel>& model
   for (size_t k = 0; k < systems.size(); ++k) {
     const System& s = systems[k];
     Sampler sampler(models[s.model_index], device);
-    SamplingConfig cfg;
-    cfg.refresh = s.refresh;
-    cfg.temperature = opts.temperature;
-    cfg.max_retries = opts.max_retries;
-    cfg.drop_unresolved = opts.drop_unresolved;
-    cfg.guard_rules = opts.guard_rules;
-    cfg.exact_retries = opts.exact_retries;
+    const SamplingConfig cfg = system_sampling(opts, s.refresh);
     SampleStats guard;
     const auto t0 = Clock::now();
     const auto layouts = generate_system(sampler, cfg, gt, opts, &guard, refresh_name(s.refresh));
@@ -670,13 +678,7 @@ struct EvalContext {
 Json evaluate_system(const EvalContext& c, size_t k, System& s, LoadedModel& lm,
                      std::vector<Json>& nll_by_model, PhaseSeconds& t) {
   Sampler sampler(lm, c.device);
-  SamplingConfig cfg;
-  cfg.refresh = s.refresh;
-  cfg.temperature = c.opts.temperature;
-  cfg.max_retries = c.opts.max_retries;
-  cfg.drop_unresolved = c.opts.drop_unresolved;
-  cfg.guard_rules = c.opts.guard_rules;
-  cfg.exact_retries = c.opts.exact_retries;
+  SamplingConfig cfg = system_sampling(c.opts, s.refresh);
   Json sj;
   sj["name"] = s.name;
   sj["model"] = c.opts.models[s.model_index].string();
@@ -709,10 +711,12 @@ Json evaluate_system(const EvalContext& c, size_t k, System& s, LoadedModel& lm,
     sj["time"] = {{"batch_size", c.opts.batch_size},
                   {"generation_seconds", gen_s},
                   {"batched_ms_per_layout", 1000.0 * gen_s / static_cast<double>(c.gt.size())}};
-    sj["guard"] = {{"max_retries", c.opts.max_retries}, {"objects", guard_stats.objects},
-                   {"resampled", guard_stats.retries},  {"unresolved", guard_stats.unresolved},
-                   {"dropped", guard_stats.dropped},    {"drop_unresolved", c.opts.drop_unresolved},
-                   {"rules", c.opts.guard_rules},       {"exact_retries", c.opts.exact_retries}};
+    sj["guard"] = {
+        {"max_retries", c.opts.max_retries},    {"objects", guard_stats.objects},
+        {"resampled", guard_stats.retries},     {"unresolved", guard_stats.unresolved},
+        {"dropped", guard_stats.dropped},       {"drop_unresolved", c.opts.drop_unresolved},
+        {"rules", c.opts.guard_rules},          {"relations", c.opts.guard_relations},
+        {"exact_retries", c.opts.exact_retries}};
   }
   // Batch-1 synthesis time: the first timing_rooms floor plans one at a time.
   if (c.opts.timing_rooms > 0) {
@@ -812,6 +816,7 @@ Json protocol_json(const EvalOptions& opts, const FeatureExtractor* fx,
                  " (collisions, floor, orientation" +
                  (opts.guard_rules ? ", the rules' overlap / outside_floor / below_floor tests"
                                    : "") +
+                 (opts.guard_relations ? ", the rules' wall / chair / nightstand relations" : "") +
                  (opts.exact_retries ? "; retries re-encode at every token"
                                      : "; a retry re-encodes once, at its object's start") +
                  ")" +

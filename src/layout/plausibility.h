@@ -9,9 +9,18 @@
 //   below_floor    a floor object's bottom more than 0.05 m below the floor
 //   floating       a floor object's bottom more than 0.1 m above the floor
 // Ceiling objects (layout/room_type.h: is_ceiling_object) take part in none of the
-// overlap and height tests.
+// overlap and height tests. And the relation tests of the synthetic rules:
+//   against a wall   three points of the back edge (at -70%, 0, +70% of its width) within
+//                    0.15 m of the floor boundary, and the point 0.3 m behind the back
+//                    outside the floor (so the back, not the front, is at the wall)
+//   chair at table   a chair whose centre is within 0.5 m of a table's footprint faces
+//                    the table's nearest point within 60 degrees
+//   nightstand       within 0.6 m of a bed's footprint, beside its head half
 #pragma once
 
+#include <vector>
+
+#include "layout/geometry.h"
 #include "layout/layout.h"
 
 namespace cofs {
@@ -33,5 +42,31 @@ bool on_floor(const Object& o, const FloorPlan& floor, double* distance = nullpt
               double* area = nullptr);
 // Bottom height (position.y - half_size.y), metres above the floor.
 double bottom_height(const Object& o);
+
+inline constexpr double kWallDistance = 0.15;    // m from the back edge to the wall
+inline constexpr double kBehindProbe = 0.3;      // m behind the back edge, outside the floor
+inline constexpr double kChairReach = 0.5;       // m from a chair's centre to a table
+inline constexpr double kChairAngle = 60.0;      // degrees a chair may face off its table
+inline constexpr double kNightstandReach = 0.6;  // m from a nightstand's centre to the bed
+
+// Distance from p to the footprint rectangle of o (0 inside), metres.
+double distance_to_box(const Object& o, Vec2 p);
+// The point of o's footprint nearest to p (p itself when inside).
+Vec2 nearest_on_box(const Object& o, Vec2 p);
+// Angle in degrees between the front of o and the direction from `from` to `to` (0 when
+// they coincide).
+double facing_angle(const Object& o, Vec2 from, Vec2 to);
+// The against-a-wall test; `worst` (optional) gets the largest back-point distance to
+// the floor boundary.
+bool against_wall(const Object& o, const FloorPlan& floor, double* worst = nullptr);
+// Among objs, the table (is_table) nearest to the chair's centre within kChairReach (an
+// index into objs, the chair itself skipped by identity), or -1.
+int table_of_chair(const Object& chair, const std::vector<Object>& objs);
+// How many degrees the chair faces away from its table (towards the table's nearest
+// point, or its centre when the chair stands inside it); the test: <= kChairAngle.
+double chair_table_angle(const Object& chair, const Object& table);
+// The nightstand test against one bed: within kNightstandReach of its footprint, on the
+// head half (local z <= 0).
+bool nightstand_beside(const Object& nightstand, const Object& bed);
 
 }  // namespace cofs

@@ -133,6 +133,14 @@ bool is_wall_furniture(std::string_view label) {
                            "tv_stand", "wine_cabinet", "dressing_table", "console_table"});
 }
 
+bool is_chair(std::string_view label) {
+  return is_one_of(label, {"dining_chair", "chair", "chinese_chair", "dressing_chair"});
+}
+
+bool is_table(std::string_view label) {
+  return is_one_of(label, {"dining_table", "table", "desk", "dressing_table", "coffee_table"});
+}
+
 bool is_wall_standing(std::string_view label) {
   return is_bed(label) || is_wall_furniture(label);
 }

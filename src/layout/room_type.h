@@ -46,6 +46,10 @@ bool is_bed(std::string_view label);
 bool is_wall_furniture(std::string_view label);
 // is_bed or is_wall_furniture: the objects of the orientation metric.
 bool is_wall_standing(std::string_view label);
+// Chairs of the chair-faces-table rule: dining, plain, Chinese and dressing chairs.
+bool is_chair(std::string_view label);
+// Tables of that rule: dining, plain, coffee and dressing tables, desks.
+bool is_table(std::string_view label);
 // Sofas: multi-seat, loveseat, L-shaped, chaise longue, lazy sofas.
 bool is_sofa(std::string_view label);
 // The piece a room of the type must have (the synthetic rules bed_present, sofa_present,

@@ -174,8 +174,37 @@ bool collides(const Object& a, const Object& b, const SamplingConfig& cfg) {
   return area > cfg.collision_area || (cfg.guard_rules && area > overlap_limit(a, b));
 }
 
-// Does object j collide with an earlier object, leave the floor, sink below it or (a
-// wall-standing object) turn its back away from the nearest wall? See SamplingConfig.
+// Does object j, the last of objs, break a relation test with the objects before it
+// (SamplingConfig::guard_relations)?
+bool breaks_relation(const std::vector<Object>& objs, size_t j, const FloorPlan& floor) {
+  const Object& o = objs[j];
+  if (!floor.empty() && is_wall_standing(o.label) && !against_wall(o, floor)) return true;
+  if (is_chair(o.label)) {
+    const int t = table_of_chair(o, objs);
+    if (t >= 0 && chair_table_angle(o, objs[static_cast<size_t>(t)]) > kChairAngle) return true;
+  }
+  if (is_table(o.label)) {
+    for (size_t i = 0; i < j; ++i) {
+      if (!is_chair(objs[i].label) || table_of_chair(objs[i], objs) != static_cast<int>(j))
+        continue;
+      if (chair_table_angle(objs[i], o) > kChairAngle) return true;
+    }
+  }
+  if (o.label == "nightstand") {
+    bool bed = false;
+    for (size_t i = 0; i < j; ++i) {
+      if (!is_bed(objs[i].label)) continue;
+      if (nightstand_beside(o, objs[i])) return false;
+      bed = true;
+    }
+    return bed;
+  }
+  return false;
+}
+
+// Does object j (the last of objs) collide with an earlier object, leave the floor, sink
+// below it, (a wall-standing object) turn its back away from the nearest wall or break a
+// relation with the objects before it? See SamplingConfig.
 bool object_is_bad(const std::vector<Object>& objs, size_t j, const FloorPlan& floor,
                    const SamplingConfig& cfg) {
   const Object& o = objs[j];
@@ -190,7 +219,9 @@ bool object_is_bad(const std::vector<Object>& objs, size_t j, const FloorPlan& f
     outside = outside_distance(o, floor);
   }
   if (outside > cfg.outside_margin) return true;
-  return cfg.guard_orientation && is_wall_standing(o.label) && !back_faces_nearest_wall(o, floor);
+  if (cfg.guard_orientation && is_wall_standing(o.label) && !back_faces_nearest_wall(o, floor))
+    return true;
+  return cfg.guard_relations && breaks_relation(objs, j, floor);
 }
 
 }  // namespace

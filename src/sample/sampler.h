@@ -57,6 +57,14 @@ struct SamplingConfig {
   // in 24-69 / 17-42 of 100 (docs/quality.md, session 17). The floating test is not
   // applied: 3D-FRONT has wall-hung cabinets and shelves.
   bool guard_rules = true;
+  // With max_retries > 0, also resample an object that breaks a relation test of the
+  // rules checker (layout/plausibility.h) against the objects kept before it: a bed or
+  // wall furniture (is_wall_standing) without its back against a wall, a chair within
+  // 0.5 m of a table that faces more than 60 degrees away from it (or a table whose
+  // nearest kept chair does), a nightstand not beside the head of a kept bed. With
+  // guard_rules alone, guarded dining rooms had chairs facing away in 45 of 100 and wall
+  // furniture off the wall in 21 (docs/quality.md, session 18).
+  bool guard_relations = true;
   // With max_retries > 0 and refresh kToken: a retry of the guard re-runs the encoder once,
   // at the start of the object, as kObject does, instead of before every token (the
   // object's first draw stays exact). false: every retry as exact as the first draw.

@@ -31,31 +31,12 @@ namespace cofs {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-// The overlap, outside-floor and height thresholds: layout/plausibility.h.
-constexpr double kOverlapHeight = 0.05;   // m of shared height range
-constexpr double kWallDistance = 0.15;    // m
-constexpr double kBehindProbe = 0.3;      // m behind the back edge
-constexpr double kNightstandReach = 0.6;  // m from the bed's footprint
-constexpr double kChairReach = 0.5;       // m from the chair centre to the table footprint
-constexpr double kChairAngle = 60.0;      // degrees
-constexpr double kTvAngle = 45.0;         // degrees
+// The overlap, outside-floor, height, wall, chair and nightstand thresholds:
+// layout/plausibility.h.
+constexpr double kOverlapHeight = 0.05;                           // m of shared height range
+constexpr double kTvAngle = 45.0;                                 // degrees
 constexpr double kLampTopLo = 2.0, kLampTopHi = 4.0;              // m
 constexpr double kCeilingLampBottom = 1.8, kPendantBottom = 1.2;  // m
-
-bool in(const std::string& s, std::initializer_list<const char*> list) {
-  for (const char* x : list) {
-    if (s == x) return true;
-  }
-  return false;
-}
-
-bool is_chair(const std::string& l) {
-  return in(l, {"dining_chair", "chair", "chinese_chair", "dressing_chair"});
-}
-bool is_table(const std::string& l) {
-  return in(l, {"dining_table", "table", "desk", "dressing_table", "coffee_table"});
-}
 
 bool valid(const Object& o) {
   const float v[7] = {o.position.x,  o.position.y,  o.position.z, o.half_size.x,
@@ -78,53 +59,6 @@ std::string name(const Layout& l, int i) {
 
 Vec2 centre(const Object& o) {
   return {o.position.x, o.position.z};
-}
-
-// p in the local (x, z) frame of o.
-Vec2 to_local(const Object& o, Vec2 p) {
-  return rotate_yaw({p.x - o.position.x, p.z - o.position.z}, -o.yaw);
-}
-
-// Distance from p to the footprint rectangle of o (0 inside).
-double distance_to_box(const Object& o, Vec2 p) {
-  const Vec2 l = to_local(o, p);
-  const double dx = std::max(0.0, std::abs(l.x) - o.half_size.x);
-  const double dz = std::max(0.0, std::abs(l.z) - o.half_size.z);
-  return std::hypot(dx, dz);
-}
-
-// The point of o's footprint nearest to p (p itself when inside).
-Vec2 nearest_on_box(const Object& o, Vec2 p) {
-  const Vec2 l = to_local(o, p);
-  const Vec2 c = {
-      std::clamp(l.x, -static_cast<double>(o.half_size.x), static_cast<double>(o.half_size.x)),
-      std::clamp(l.z, -static_cast<double>(o.half_size.z), static_cast<double>(o.half_size.z))};
-  const Vec2 w = rotate_yaw(c, o.yaw);
-  return {o.position.x + w.x, o.position.z + w.z};
-}
-
-// Angle in degrees between the front of o and the direction from `from` to `to`.
-double facing_angle(const Object& o, Vec2 from, Vec2 to) {
-  const Vec2 f = front_direction(o.yaw);
-  const double dx = to.x - from.x, dz = to.z - from.z;
-  const double len = std::hypot(dx, dz);
-  if (len < 1e-9) return 0.0;
-  const double c = std::clamp((f.x * dx + f.z * dz) / len, -1.0, 1.0);
-  return std::acos(c) * 180.0 / kPi;
-}
-
-// Back against a wall (see the header comment); `worst` gets the largest back-point
-// distance to the boundary.
-bool against_wall(const Object& o, const FloorPlan& floor, double* worst) {
-  double w = 0;
-  for (double s : {-0.7, 0.0, 0.7}) {
-    const Vec2 l = rotate_yaw({s * o.half_size.x, -static_cast<double>(o.half_size.z)}, o.yaw);
-    w = std::max(w, distance_to_boundary(floor, {o.position.x + l.x, o.position.z + l.z}));
-  }
-  if (worst) *worst = w;
-  if (w > kWallDistance) return false;
-  const Vec2 b = rotate_yaw({0.0, -(o.half_size.z + kBehindProbe)}, o.yaw);
-  return !floor.contains({o.position.x + b.x, o.position.z + b.z});
 }
 
 class Checker {
@@ -254,8 +188,7 @@ RuleReport Checker::run() {
       for (int j = 0; j < n && !near; ++j) {
         if (!good(j) || !is_bed(obj(j).label)) continue;
         nearest = j;
-        const Object& b = obj(j);
-        near = distance_to_box(b, centre(o)) <= kNightstandReach && to_local(b, centre(o)).z <= 0.0;
+        near = nightstand_beside(o, obj(j));
       }
       std::vector<int> involved = {i};
       if (nearest >= 0) involved.push_back(nearest);
@@ -263,21 +196,9 @@ RuleReport Checker::run() {
             name(l_, i) + " is not beside the head of a bed");
     }
     if (is_chair(o.label)) {
-      int table = -1;
-      double best = kChairReach;
-      for (int j = 0; j < n; ++j) {
-        if (!good(j) || !is_table(obj(j).label)) continue;
-        const double d = distance_to_box(obj(j), centre(o));
-        if (d <= best) {
-          best = d;
-          table = j;
-        }
-      }
+      const int table = table_of_chair(o, objs);
       if (table >= 0) {
-        const Object& t = obj(table);
-        Vec2 target = nearest_on_box(t, centre(o));
-        if (distance_to_box(t, centre(o)) < 1e-6) target = centre(t);
-        const double ang = facing_angle(o, centre(o), target);
+        const double ang = chair_table_angle(o, obj(table));
         check(ang <= kChairAngle, "chair_faces_table", {i, table},
               name(l_, i) + " faces " + fmt(ang, 0) + " degrees away from " + name(l_, table));
       }

@@ -58,7 +58,54 @@ TEST(Plausibility, BottomHeight) {
   EXPECT_NEAR(bottom_height(box(0, 0, 1, 1, -0.2)), -0.2, 1e-6);
 }
 
-// check_layout's overlap, outside_floor and below_floor rules follow the same tests.
+constexpr double kPi = 3.14159265358979323846;
+
+Object turned(Object o, double yaw) {
+  o.yaw = static_cast<float>(yaw);
+  return o;
+}
+
+TEST(Plausibility, AgainstAWallNeedsTheBackAtTheWall) {
+  // A 0.4 m deep cabinet with its back (local -z; yaw 0 faces +z) on the wall z = -2.
+  double worst = -1;
+  EXPECT_TRUE(against_wall(box(0, -1.8, 0.5, 0.2), room(), &worst));
+  EXPECT_NEAR(worst, 0.0, 1e-5);
+  // Turned round: the front is at the wall, the back 0.4 m into the room.
+  EXPECT_FALSE(against_wall(turned(box(0, -1.8, 0.5, 0.2), kPi), room(), &worst));
+  EXPECT_NEAR(worst, 0.4, 1e-5);
+  // 0.1 m off the wall passes, 0.2 m does not.
+  EXPECT_TRUE(against_wall(box(0, -1.7, 0.5, 0.2), room()));
+  EXPECT_FALSE(against_wall(box(0, -1.6, 0.5, 0.2), room(), &worst));
+  EXPECT_NEAR(worst, 0.2, 1e-5);
+  // Along the wall x = 2, facing -x (yaw -pi/2).
+  EXPECT_TRUE(against_wall(turned(box(1.8, 0, 0.5, 0.2), -kPi / 2), room()));
+  EXPECT_FALSE(against_wall(turned(box(1.8, 0, 0.5, 0.2), kPi / 2), room()));
+}
+
+TEST(Plausibility, AChairFacesItsTable) {
+  // A 1.2 x 0.8 m table at the origin; a 0.4 x 0.4 m chair 0.3 m from its +z edge.
+  const std::vector<Object> objs = {box(0, 0, 0.6, 0.4, 0.0, "dining_table"),
+                                    turned(box(0, 0.7, 0.2, 0.2, 0.0, "dining_chair"), kPi),
+                                    box(1.5, 1.5, 0.2, 0.2, 0.0, "dining_chair")};
+  EXPECT_EQ(table_of_chair(objs[1], objs), 0);
+  EXPECT_NEAR(chair_table_angle(objs[1], objs[0]), 0.0, 1e-3);
+  // Turned a quarter: 90 degrees away, past the 60 allowed; turned round: 180.
+  EXPECT_NEAR(chair_table_angle(turned(objs[1], kPi / 2), objs[0]), 90.0, 1e-3);
+  EXPECT_NEAR(chair_table_angle(turned(objs[1], 0.0), objs[0]), 180.0, 1e-3);
+  // 0.9 m from the table (more than 0.5 m): no table of its own.
+  EXPECT_EQ(table_of_chair(objs[2], objs), -1);
+}
+
+TEST(Plausibility, ANightstandStandsBesideTheHeadOfTheBed) {
+  // A 1.6 x 2 m bed against the wall z = -2 (head at -z); nightstands 0.1 m beside it.
+  const Object bed = box(0, -1.0, 0.8, 1.0, 0.0, "double_bed");
+  EXPECT_TRUE(nightstand_beside(box(1.1, -1.7, 0.2, 0.2, 0.0, "nightstand"), bed));
+  // At the foot of the bed, or 1 m away from its side: not beside the head.
+  EXPECT_FALSE(nightstand_beside(box(1.1, -0.3, 0.2, 0.2, 0.0, "nightstand"), bed));
+  EXPECT_FALSE(nightstand_beside(box(1.8, -1.7, 0.2, 0.2, 0.0, "nightstand"), bed));
+}
+
+// check_layout's overlap, outside_floor, below_floor and relation rules follow the same tests.
 TEST(Plausibility, RulesCheckerAgreesWithTheTests) {
   auto broken = [](const Layout& l, const std::string& rule) {
     for (const auto& v : check_layout(l).violations) {
@@ -83,6 +130,21 @@ TEST(Plausibility, RulesCheckerAgreesWithTheTests) {
   EXPECT_FALSE(broken(l, "below_floor"));
   l.objects = {box(0, 0, 0.5, 0.5, -0.06)};
   EXPECT_TRUE(broken(l, "below_floor"));
+  // The relation rules.
+  l.objects = {box(0, -1.8, 0.5, 0.2, 0.0, "wardrobe")};
+  EXPECT_FALSE(broken(l, "wall_objects_against_wall"));
+  l.objects = {turned(box(0, -1.8, 0.5, 0.2, 0.0, "wardrobe"), kPi)};
+  EXPECT_TRUE(broken(l, "wall_objects_against_wall"));
+  l.objects = {box(0, 0, 0.6, 0.4, 0.0, "dining_table"),
+               turned(box(0, 0.7, 0.2, 0.2, 0.0, "dining_chair"), kPi)};
+  EXPECT_FALSE(broken(l, "chair_faces_table"));
+  l.objects[1].yaw = static_cast<float>(kPi / 2);
+  EXPECT_TRUE(broken(l, "chair_faces_table"));
+  l.objects = {box(0, -1.0, 0.8, 1.0, 0.0, "double_bed"),
+               box(1.1, -1.7, 0.2, 0.2, 0.0, "nightstand")};
+  EXPECT_FALSE(broken(l, "nightstand_near_bed"));
+  l.objects[1].position.z = -0.3f;
+  EXPECT_TRUE(broken(l, "nightstand_near_bed"));
 }
 
 }  // namespace

@@ -532,6 +532,7 @@ TEST_F(SamplerTrained, GuardRulesLeaveNoOverlapOrObjectOutsideTheFloor) {
   cfg.seed = 9;
   cfg.refresh = Refresh::kOnce;
   cfg.max_retries = 16;
+  cfg.guard_relations = false;  // the rules' physical tests alone (their own test below)
   cfg.guard_rules = false;
   SampleStats st_off, st_on;
   const int off = rule_breaks(s.sample(reqs, cfg, &st_off));
@@ -546,6 +547,41 @@ TEST_F(SamplerTrained, GuardRulesLeaveNoOverlapOrObjectOutsideTheFloor) {
   // What is left comes from objects the guard kept unresolved (a lone bed), each in at
   // most a few violations.
   EXPECT_LE(on, 4 * st_on.unresolved);
+  EXPECT_LT(on, off);
+}
+
+// Objects of the layouts that break the rules checker's relations (the tests
+// SamplingConfig::guard_relations enforces).
+int relation_breaks(const std::vector<Layout>& layouts) {
+  int n = 0;
+  for (const auto& l : layouts) {
+    for (const auto& v : check_layout(l).violations) {
+      n += v.rule == "wall_objects_against_wall" || v.rule == "bed_against_wall" ||
+           v.rule == "nightstand_near_bed" || v.rule == "chair_faces_table";
+    }
+  }
+  return n;
+}
+
+TEST_F(SamplerTrained, GuardRelationsPutWallFurnitureAtTheWallAndNightstandsByTheBed) {
+  Sampler& s = *sampler_;
+  const std::vector<SampleRequest> reqs = test_floor_requests(16, 11);
+  SamplingConfig cfg;
+  cfg.seed = 21;
+  cfg.refresh = Refresh::kOnce;
+  cfg.max_retries = 16;
+  cfg.guard_relations = false;
+  SampleStats st_off, st_on;
+  const int off = relation_breaks(s.sample(reqs, cfg, &st_off));
+  cfg.guard_relations = true;
+  const int on = relation_breaks(s.sample(reqs, cfg, &st_on));
+  std::cout << "relation violations: guard without the relations " << off << " (" << st_off.retries
+            << " resampled, " << st_off.dropped << " dropped), with them " << on << " ("
+            << st_on.retries << " resampled, " << st_on.dropped << " dropped, " << st_on.unresolved
+            << " unresolved)\n";
+  EXPECT_GT(off, 0);  // the case the option is for
+  EXPECT_GT(st_on.retries, st_off.retries);
+  // Left: objects the guard kept unresolved, and nightstands drawn before any bed.
   EXPECT_LT(on, off);
 }
 

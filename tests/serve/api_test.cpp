@@ -127,6 +127,13 @@ TEST_F(ServeApi, GenerateGuardRulesSwitch) {
   auto [s_exact, exact] = post("/api/generate", req);
   ASSERT_EQ(s_exact, 200) << exact.dump();
   EXPECT_EQ(exact["layouts"].size(), 2u);
+  req["guard_relations"] = false;  // nor the relation tests (wall, chairs, nightstands)
+  auto [s_norel, norel] = post("/api/generate", req);
+  ASSERT_EQ(s_norel, 200) << norel.dump();
+  EXPECT_EQ(norel["layouts"].size(), 2u);
+  req["guard_relations"] = "no";
+  expect_error(post("/api/generate", req), 400, {"guard_relations", "true or false"});
+  req.erase("guard_relations");
   req["guard_rules"] = "yes";
   expect_error(post("/api/generate", req), 400, {"guard_rules", "true or false"});
 }
