@@ -101,4 +101,8 @@ bool nightstand_beside(const Object& nightstand, const Object& bed) {
   return distance_to_box(bed, c) <= kNightstandReach && to_local(bed, c).z <= 0.0;
 }
 
+bool seat_faces_tv(const Object& seat, const Object& tv) {
+  return facing_angle(seat, centre(seat), centre(tv)) <= kTvAngle;
+}
+
 }  // namespace cofs

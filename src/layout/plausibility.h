@@ -16,6 +16,8 @@
 //   chair at table   a chair whose centre is within 0.5 m of a table's footprint faces
 //                    the table's nearest point within 60 degrees
 //   nightstand       within 0.6 m of a bed's footprint, beside its head half
+//   TV watched       a TV stand is faced within 45 degrees by a sofa or bed (where the
+//                    room has one)
 #pragma once
 
 #include <vector>
@@ -48,6 +50,7 @@ inline constexpr double kBehindProbe = 0.3;      // m behind the back edge, outs
 inline constexpr double kChairReach = 0.5;       // m from a chair's centre to a table
 inline constexpr double kChairAngle = 60.0;      // degrees a chair may face off its table
 inline constexpr double kNightstandReach = 0.6;  // m from a nightstand's centre to the bed
+inline constexpr double kTvAngle = 45.0;         // degrees a sofa or bed may face off a TV
 
 // Distance from p to the footprint rectangle of o (0 inside), metres.
 double distance_to_box(const Object& o, Vec2 p);
@@ -68,5 +71,8 @@ double chair_table_angle(const Object& chair, const Object& table);
 // The nightstand test against one bed: within kNightstandReach of its footprint, on the
 // head half (local z <= 0).
 bool nightstand_beside(const Object& nightstand, const Object& bed);
+// The TV test against one seat (a sofa or bed): its front faces the TV stand's centre
+// within kTvAngle.
+bool seat_faces_tv(const Object& seat, const Object& tv);
 
 }  // namespace cofs

@@ -174,8 +174,47 @@ bool collides(const Object& a, const Object& b, const SamplingConfig& cfg) {
   return area > cfg.collision_area || (cfg.guard_rules && area > overlap_limit(a, b));
 }
 
+bool is_seat(const std::string& label) {
+  return is_sofa(label) || is_bed(label);
+}
+
+// The earlier objects of objs (indices) whose relation test object j, the last, fails: a
+// chair near the table j that faces away from it; a nightstand drawn before any bed that
+// is beside neither an earlier bed nor the bed j; a TV stand drawn before any seat that
+// neither an earlier seat nor the seat j faces. The guard resamples j for them; a room's
+// lone key piece (its bed, sofa or table) that fails them after the retries makes them
+// leave instead, as it does with the free objects it collides with.
+std::vector<size_t> relation_partners_failed(const std::vector<Object>& objs, size_t j) {
+  const Object& o = objs[j];
+  std::vector<size_t> failed;
+  for (size_t i = 0; i < j; ++i) {
+    const Object& e = objs[i];
+    if (is_table(o.label) && is_chair(e.label)) {
+      if (table_of_chair(e, objs) == static_cast<int>(j) && chair_table_angle(e, o) > kChairAngle)
+        failed.push_back(i);
+    } else if (is_bed(o.label) && e.label == "nightstand") {
+      if (nightstand_beside(e, o)) continue;
+      bool beside = false;
+      for (size_t q = 0; q < j && !beside; ++q) {
+        beside = q != i && is_bed(objs[q].label) && nightstand_beside(e, objs[q]);
+      }
+      if (!beside) failed.push_back(i);
+    } else if (is_seat(o.label) && e.label == "tv_stand") {
+      if (seat_faces_tv(o, e)) continue;
+      bool faced = false;
+      for (size_t q = 0; q < j && !faced; ++q) {
+        faced = q != i && is_seat(objs[q].label) && seat_faces_tv(objs[q], e);
+      }
+      if (!faced) failed.push_back(i);
+    }
+  }
+  return failed;
+}
+
 // Does object j, the last of objs, break a relation test with the objects before it
-// (SamplingConfig::guard_relations)?
+// (SamplingConfig::guard_relations)? Its own (a wall-standing object off the wall, a chair
+// facing away from its table, a nightstand beside no earlier bed, a TV stand no earlier
+// seat faces), or one of the earlier objects' (relation_partners_failed).
 bool breaks_relation(const std::vector<Object>& objs, size_t j, const FloorPlan& floor) {
   const Object& o = objs[j];
   if (!floor.empty() && is_wall_standing(o.label) && !against_wall(o, floor)) return true;
@@ -183,23 +222,25 @@ bool breaks_relation(const std::vector<Object>& objs, size_t j, const FloorPlan&
     const int t = table_of_chair(o, objs);
     if (t >= 0 && chair_table_angle(o, objs[static_cast<size_t>(t)]) > kChairAngle) return true;
   }
-  if (is_table(o.label)) {
+  // A nightstand (TV stand) with a bed (seat) kept before it must stand by (be faced by) one.
+  auto partnered = [&](auto is_partner, auto related) {
+    bool partner = false;
     for (size_t i = 0; i < j; ++i) {
-      if (!is_chair(objs[i].label) || table_of_chair(objs[i], objs) != static_cast<int>(j))
-        continue;
-      if (chair_table_angle(objs[i], o) > kChairAngle) return true;
+      if (!is_partner(objs[i].label)) continue;
+      if (related(objs[i])) return true;
+      partner = true;
     }
-  }
-  if (o.label == "nightstand") {
-    bool bed = false;
-    for (size_t i = 0; i < j; ++i) {
-      if (!is_bed(objs[i].label)) continue;
-      if (nightstand_beside(o, objs[i])) return false;
-      bed = true;
-    }
-    return bed;
-  }
-  return false;
+    return !partner;
+  };
+  if (o.label == "nightstand" &&
+      !partnered([](const std::string& l) { return is_bed(l); },
+                 [&](const Object& bed) { return nightstand_beside(o, bed); }))
+    return true;
+  if (o.label == "tv_stand" &&
+      !partnered([](const std::string& l) { return is_seat(l); },
+                 [&](const Object& seat) { return seat_faces_tv(seat, o); }))
+    return true;
+  return !relation_partners_failed(objs, j).empty();
 }
 
 // Does object j (the last of objs) collide with an earlier object, leave the floor, sink
@@ -473,10 +514,16 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
           } else {
             if (cfg.drop_unresolved && key) {
               // The room's bed (sofa, table) stays: the free objects drawn before it that
-              // it collides with make room (a nightstand where the bed must go).
+              // it collides with make room (a nightstand where the bed must go), and so do
+              // those whose relation it fails (a nightstand it does not stand beside).
               const Object& piece = objs.back();
+              std::vector<uint8_t> leave(objs.size(), 0);
+              for (size_t q = 0; q + 1 < objs.size(); ++q) leave[q] = collides(piece, objs[q], cfg);
+              if (cfg.guard_relations) {
+                for (size_t q : relation_partners_failed(objs, objs.size() - 1)) leave[q] = 1;
+              }
               for (size_t q = 0; q + 1 < objs.size(); ++q) {
-                if (has_fixed(index[q]) || !collides(piece, objs[q], cfg)) continue;
+                if (leave[q] == 0 || has_fixed(index[q])) continue;
                 dropped[static_cast<size_t>(bi * k + index[q])] = 1;
                 ++st.dropped;
               }

@@ -60,10 +60,13 @@ struct SamplingConfig {
   // With max_retries > 0, also resample an object that breaks a relation test of the
   // rules checker (layout/plausibility.h) against the objects kept before it: a bed or
   // wall furniture (is_wall_standing) without its back against a wall, a chair within
-  // 0.5 m of a table that faces more than 60 degrees away from it (or a table whose
-  // nearest kept chair does), a nightstand not beside the head of a kept bed. With
-  // guard_rules alone, guarded dining rooms had chairs facing away in 45 of 100 and wall
-  // furniture off the wall in 21 (docs/quality.md, session 18).
+  // 0.5 m of a table that faces more than 60 degrees away from it, a nightstand not
+  // beside the head of a kept bed, a TV stand that no kept sofa or bed faces within 45
+  // degrees; and the other way round, a table that a kept chair near it faces away from, a
+  // bed that a nightstand drawn before any bed is not beside, a seat that does not face a
+  // TV stand drawn before any seat. With guard_rules alone, guarded dining rooms had
+  // chairs facing away in 45 of 100 and wall furniture off the wall in 21, living rooms
+  // TV stands unwatched in 25 (docs/quality.md, session 19).
   bool guard_relations = true;
   // With max_retries > 0 and refresh kToken: a retry of the guard re-runs the encoder once,
   // at the start of the object, as kObject does, instead of before every token (the
@@ -74,7 +77,8 @@ struct SamplingConfig {
   // condition, no object is kept before it (a room is never left empty), or it is the
   // room's lone key piece (a bed, a sofa: a room without one is
   // worse than one with a collision); such a key piece instead has the free objects drawn
-  // before it that it collides with left out. Later objects are checked against the
+  // before it that it collides with, or whose relation it fails, left out. Later objects
+  // are checked against the
   // objects kept. false keeps them all (SampleStats::unresolved).
   bool drop_unresolved = true;
   // Incremental decoding (decoder K/V cache, finished layouts dropped, encoder at the

@@ -31,10 +31,9 @@ namespace cofs {
 
 namespace {
 
-// The overlap, outside-floor, height, wall, chair and nightstand thresholds:
+// The overlap, outside-floor, height, wall, chair, nightstand and TV thresholds:
 // layout/plausibility.h.
 constexpr double kOverlapHeight = 0.05;                           // m of shared height range
-constexpr double kTvAngle = 45.0;                                 // degrees
 constexpr double kLampTopLo = 2.0, kLampTopHi = 4.0;              // m
 constexpr double kCeilingLampBottom = 1.8, kPendantBottom = 1.2;  // m
 
@@ -214,7 +213,7 @@ RuleReport Checker::run() {
       if (!good(j) || !(is_sofa(obj(j).label) || is_bed(obj(j).label))) continue;
       seats = true;
       nearest = j;
-      faced = facing_angle(obj(j), centre(obj(j)), centre(obj(i))) <= kTvAngle;
+      faced = seat_faces_tv(obj(j), obj(i));
     }
     if (!seats) continue;
     check(faced, "sofa_faces_tv", {i, nearest}, name(l_, i) + " is not faced by a sofa or bed");

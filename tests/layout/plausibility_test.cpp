@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "layout/geometry.h"
 #include "synth/rules.h"
 
@@ -105,6 +107,21 @@ TEST(Plausibility, ANightstandStandsBesideTheHeadOfTheBed) {
   EXPECT_FALSE(nightstand_beside(box(1.8, -1.7, 0.2, 0.2, 0.0, "nightstand"), bed));
 }
 
+TEST(Plausibility, ASofaFacesTheTv) {
+  // A sofa at z = -1.5 facing +z (yaw 0), a TV stand 3 m in front of it.
+  const Object sofa = box(0, -1.5, 1.0, 0.4, 0.0, "multi_seat_sofa");
+  EXPECT_TRUE(seat_faces_tv(sofa, box(0, 1.5, 0.6, 0.2, 0.0, "tv_stand")));
+  // 40 degrees off its front passes, 50 does not (kTvAngle = 45).
+  const double d = 3.0;
+  auto tv_at = [&](double deg) {
+    const double a = deg * kPi / 180.0;
+    return box(d * std::sin(a), -1.5 + d * std::cos(a), 0.6, 0.2, 0.0, "tv_stand");
+  };
+  EXPECT_TRUE(seat_faces_tv(sofa, tv_at(40)));
+  EXPECT_FALSE(seat_faces_tv(sofa, tv_at(50)));
+  EXPECT_FALSE(seat_faces_tv(turned(sofa, kPi), tv_at(0)));
+}
+
 // check_layout's overlap, outside_floor, below_floor and relation rules follow the same tests.
 TEST(Plausibility, RulesCheckerAgreesWithTheTests) {
   auto broken = [](const Layout& l, const std::string& rule) {
@@ -145,6 +162,11 @@ TEST(Plausibility, RulesCheckerAgreesWithTheTests) {
   EXPECT_FALSE(broken(l, "nightstand_near_bed"));
   l.objects[1].position.z = -0.3f;
   EXPECT_TRUE(broken(l, "nightstand_near_bed"));
+  l.objects = {box(0, -1.5, 1.0, 0.4, 0.0, "multi_seat_sofa"),
+               turned(box(0, 1.8, 0.6, 0.2, 0.0, "tv_stand"), kPi)};
+  EXPECT_FALSE(broken(l, "sofa_faces_tv"));
+  l.objects[0].yaw = static_cast<float>(kPi / 2);
+  EXPECT_TRUE(broken(l, "sofa_faces_tv"));
 }
 
 }  // namespace

@@ -499,6 +499,7 @@ TEST_F(SamplerTrained, GuardTurnsWallFurnitureToFaceTheRoom) {
   cfg.refresh = Refresh::kOnce;
   const double raw = orientation_share(s.sample(reqs, cfg));
   cfg.max_retries = 8;
+  cfg.guard_relations = false;  // its against-a-wall test also turns wall furniture round
   cfg.guard_orientation = false;
   SampleStats st_off, st_on;
   const double off = orientation_share(s.sample(reqs, cfg, &st_off));
@@ -557,7 +558,8 @@ int relation_breaks(const std::vector<Layout>& layouts) {
   for (const auto& l : layouts) {
     for (const auto& v : check_layout(l).violations) {
       n += v.rule == "wall_objects_against_wall" || v.rule == "bed_against_wall" ||
-           v.rule == "nightstand_near_bed" || v.rule == "chair_faces_table";
+           v.rule == "nightstand_near_bed" || v.rule == "chair_faces_table" ||
+           v.rule == "sofa_faces_tv";
     }
   }
   return n;
