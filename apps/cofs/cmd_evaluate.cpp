@@ -88,6 +88,10 @@ COFS_COMMAND(
           "--no-relations-guard", [a] { a->opts.guard_relations = false; },
           "with --max-retries: the guard without the rules checker's relation tests (as "
           "generate --no-relations-guard)");
+      app.add_flag_callback(
+          "--no-key-piece", [a] { a->opts.key_piece_first = false; },
+          "with --max-retries: the first object's class is not drawn among the room's key "
+          "pieces (as generate --no-key-piece)");
       app.add_option("--device", o.device, "torch device (cpu, cuda, cuda:N)")
           ->capture_default_str();
       app.add_option("--refresh", a->refresh,

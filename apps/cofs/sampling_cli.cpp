@@ -51,7 +51,10 @@ void add_sampling_options(CLI::App& app, SamplingArgs& a) {
   app.add_flag("--no-relations-guard", a.no_relations_guard,
                "the guard does not resample an object that breaks the rules checker's relations "
                "(wall furniture and beds with the back against a wall, chairs facing their "
-               "table, nightstands beside the bed's head)");
+               "table, nightstands beside the bed's head, TV stands faced by a sofa or bed)");
+  app.add_flag("--no-key-piece", a.no_key_piece,
+               "with the guard and no --condition: the first object's class is not drawn among "
+               "the room's key pieces (bed, sofa, dining table), so a room may come without one");
   app.add_flag("--exact-retries", a.exact_retries,
                "with --refresh token: the guard's retries re-run the encoder before every token, "
                "as the first draw does (by default once per retry, as --refresh object)");
@@ -94,6 +97,7 @@ SamplingConfig sampling_config(const SamplingArgs& a) {
   c.guard_orientation = !a.no_orientation_guard;
   c.guard_rules = !a.no_rules_guard;
   c.guard_relations = !a.no_relations_guard;
+  c.key_piece_first = !a.no_key_piece;
   c.exact_retries = a.exact_retries;
   c.drop_unresolved = !a.keep_unresolved;
   c.validate();

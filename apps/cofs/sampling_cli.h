@@ -33,6 +33,7 @@ struct SamplingArgs {
   bool no_orientation_guard = false;  // the guard checks collisions and the floor only
   bool no_rules_guard = false;        // ... nor the rules checker's overlap / floor tests
   bool no_relations_guard = false;    // ... nor its wall / chair / nightstand relations
+  bool no_key_piece = false;          // the first object's class is not made a key piece
   bool exact_retries = false;         // the guard's retries at --refresh token, every token
   bool keep_unresolved = false;       // keep objects still implausible after the retries
 };

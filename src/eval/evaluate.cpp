@@ -273,6 +273,7 @@ Json shard_key(const EvalOptions& opts, const std::vector<System>& systems, cons
               {"drop_unresolved", opts.drop_unresolved},
               {"guard_rules", opts.guard_rules},
               {"guard_relations", opts.guard_relations},
+              {"key_piece_first", opts.key_piece_first},
               {"exact_retries", opts.exact_retries},
               {"nll", opts.nll}};
 }
@@ -286,6 +287,7 @@ SamplingConfig system_sampling(const EvalOptions& opts, Refresh refresh) {
   cfg.drop_unresolved = opts.drop_unresolved;
   cfg.guard_rules = opts.guard_rules;
   cfg.guard_relations = opts.guard_relations;
+  cfg.key_piece_first = opts.key_piece_first;
   cfg.exact_retries = opts.exact_retries;
   return cfg;
 }
@@ -711,12 +713,16 @@ Json evaluate_system(const EvalContext& c, size_t k, System& s, LoadedModel& lm,
     sj["time"] = {{"batch_size", c.opts.batch_size},
                   {"generation_seconds", gen_s},
                   {"batched_ms_per_layout", 1000.0 * gen_s / static_cast<double>(c.gt.size())}};
-    sj["guard"] = {
-        {"max_retries", c.opts.max_retries},    {"objects", guard_stats.objects},
-        {"resampled", guard_stats.retries},     {"unresolved", guard_stats.unresolved},
-        {"dropped", guard_stats.dropped},       {"drop_unresolved", c.opts.drop_unresolved},
-        {"rules", c.opts.guard_rules},          {"relations", c.opts.guard_relations},
-        {"exact_retries", c.opts.exact_retries}};
+    sj["guard"] = {{"max_retries", c.opts.max_retries},
+                   {"objects", guard_stats.objects},
+                   {"resampled", guard_stats.retries},
+                   {"unresolved", guard_stats.unresolved},
+                   {"dropped", guard_stats.dropped},
+                   {"drop_unresolved", c.opts.drop_unresolved},
+                   {"rules", c.opts.guard_rules},
+                   {"relations", c.opts.guard_relations},
+                   {"key_piece_first", c.opts.key_piece_first},
+                   {"exact_retries", c.opts.exact_retries}};
   }
   // Batch-1 synthesis time: the first timing_rooms floor plans one at a time.
   if (c.opts.timing_rooms > 0) {
@@ -816,7 +822,9 @@ Json protocol_json(const EvalOptions& opts, const FeatureExtractor* fx,
                  " (collisions, floor, orientation" +
                  (opts.guard_rules ? ", the rules' overlap / outside_floor / below_floor tests"
                                    : "") +
-                 (opts.guard_relations ? ", the rules' wall / chair / nightstand relations" : "") +
+                 (opts.guard_relations ? ", the rules' wall / chair / nightstand / TV relations"
+                                       : "") +
+                 (opts.key_piece_first ? "; the first object of a layout is a key piece" : "") +
                  (opts.exact_retries ? "; retries re-encode at every token"
                                      : "; a retry re-encodes once, at its object's start") +
                  ")" +

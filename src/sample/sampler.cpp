@@ -4,6 +4,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <limits>
 
 #include "core/error.h"
 #include "layout/geometry.h"
@@ -386,6 +387,31 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
   std::vector<uint8_t> dropped(static_cast<size_t>(b * k), 0);
   std::vector<uint8_t> keep_key(static_cast<size_t>(b));  // object j is the room's lone key piece
   const int keep_class_attempts = cfg.max_retries / 2;
+  // SamplingConfig::key_piece_first: the room type's key-piece classes (C) and the layouts
+  // (no fixed token) whose first object is drawn among them.
+  torch::Tensor not_key;  // (C) bool: true for the classes that are not key pieces
+  std::vector<uint8_t> key_first(static_cast<size_t>(b), 0);
+  if (cfg.key_piece_first && cfg.max_retries > 0) {
+    std::vector<uint8_t> nk(static_cast<size_t>(n_cls));
+    bool any_key = false;
+    for (int64_t c = 0; c < n_cls; ++c) {
+      const bool key =
+          is_key_piece(model_.meta.room_type, model_.meta.object_types[static_cast<size_t>(c)]);
+      nk[static_cast<size_t>(c)] = !key;
+      any_key |= key;
+    }
+    if (any_key) {
+      not_key =
+          torch::tensor(std::vector<int64_t>(nk.begin(), nk.end()), torch::kLong).to(torch::kBool);
+      for (int64_t bi = 0; bi < b && k > 0; ++bi) {
+        bool any_fixed = false;
+        for (int64_t i = 0; i < k && !any_fixed; ++i) {
+          for (int64_t r = 0; r < kT && !any_fixed; ++r) any_fixed = p.is_fixed(bi, i, r);
+        }
+        key_first[static_cast<size_t>(bi)] = !any_fixed;
+      }
+    }
+  }
   for (int64_t j = 0; j < k; ++j) {
     std::fill(keep_key.begin(), keep_key.end(), 0);
     for (int64_t bi = 0; bi < b; ++bi) {
@@ -425,7 +451,13 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
           auto all_logits = use_cache ? model_.model->class_logits_step(h)
                                       : model_.model->class_logits(h);  // (B, C + 1)
           auto logits = all_logits.narrow(-1, 0, n_cls).to(torch::kCPU).to(torch::kFloat);
-          auto probs = torch::softmax(logits / cfg.temperature, -1);
+          if (j == 0 && not_key.defined()) {
+            for (int64_t bi = 0; bi < b; ++bi) {
+              if (key_first[static_cast<size_t>(bi)] != 0)
+                logits[bi].masked_fill_(not_key, -std::numeric_limits<float>::infinity());
+            }
+          }
+          auto probs = torch::softmax(logits / cfg.temperature, -1);                  // (B, C)
           auto c = torch::multinomial(probs, 1, false, gen).squeeze(-1).to(device_);  // (B)
           auto col = in.seq_cls.select(1, j);
           col.copy_(torch::where(act_t, c, col));

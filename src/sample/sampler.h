@@ -68,6 +68,14 @@ struct SamplingConfig {
   // chairs facing away in 45 of 100 and wall furniture off the wall in 21, living rooms
   // TV stands unwatched in 25 (docs/quality.md, session 19).
   bool guard_relations = true;
+  // With max_retries > 0: a layout with no fixed token (generate without a condition) draws
+  // its first object's class among the room type's key pieces (is_key_piece: a bed, a
+  // sofa, a dining table), so it is sampled from the model given that it has one. The
+  // models are trained on random object orders, so the first object is any of the room's
+  // with equal chance. Without it, 15 / 16 of 100 guarded living / dining rooms had no
+  // sofa / table (docs/quality.md, session 19). Room types without a key piece (library)
+  // are unaffected.
+  bool key_piece_first = true;
   // With max_retries > 0 and refresh kToken: a retry of the guard re-runs the encoder once,
   // at the start of the object, as kObject does, instead of before every token (the
   // object's first draw stays exact). false: every retry as exact as the first draw.

@@ -219,6 +219,7 @@ SamplingConfig sampling_config(const Fields& f, const Deadline& deadline) {
   c.guard_orientation = f.boolean("guard_orientation", true);
   c.guard_rules = f.boolean("guard_rules", true);
   c.guard_relations = f.boolean("guard_relations", true);
+  c.key_piece_first = f.boolean("key_piece_first", true);
   c.exact_retries = f.boolean("exact_retries", false);
   c.drop_unresolved = f.boolean("drop_unresolved", true);
   c.validate();
@@ -394,7 +395,7 @@ Json Api::generate(const Json& req, const Deadline& deadline) {
   const Fields f(req, "",
                  {"room_type", "floor", "scene", "n", "seed", "temperature", "refresh",
                   "max_retries", "guard_orientation", "guard_rules", "guard_relations",
-                  "exact_retries", "drop_unresolved", "n_objects", "condition"});
+                  "key_piece_first", "exact_retries", "drop_unresolved", "n_objects", "condition"});
   if (f.has("floor") == f.has("scene"))
     throw InputError("floor: give a floor plan as \"floor\" or \"scene\" (one of them)");
   Layout base;
@@ -444,7 +445,7 @@ Json Api::complete(const Json& req, const Deadline& deadline) {
   const Fields f(req, "",
                  {"room_type", "scene", "resample", "condition", "add", "n", "seed", "temperature",
                   "refresh", "max_retries", "guard_orientation", "guard_rules", "guard_relations",
-                  "exact_retries", "drop_unresolved"});
+                  "key_piece_first", "exact_retries", "drop_unresolved"});
   if (!f.has("scene")) throw InputError("scene: missing");
   const Layout scene = parse_scene(f.at("scene"), "scene");
   if (scene.floor.empty()) throw InputError("scene.floor: the floor plan is empty");
@@ -535,7 +536,7 @@ Json Api::outliers(const Json& req, const Deadline& deadline) {
   const Fields f(req, "",
                  {"room_type", "scene", "fix", "fix_attributes", "candidates", "seed",
                   "temperature", "refresh", "max_retries", "guard_orientation", "guard_rules",
-                  "guard_relations", "exact_retries", "drop_unresolved"});
+                  "guard_relations", "key_piece_first", "exact_retries", "drop_unresolved"});
   if (!f.has("scene")) throw InputError("scene: missing");
   const Layout scene = parse_scene(f.at("scene"), "scene");
   if (scene.floor.empty()) throw InputError("scene.floor: the floor plan is empty");

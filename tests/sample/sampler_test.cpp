@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <memory>
@@ -587,6 +588,65 @@ TEST_F(SamplerTrained, GuardRelationsPutWallFurnitureAtTheWallAndNightstandsByTh
   EXPECT_LT(on, off);
 }
 
+// Same classes, positions and yaws, object by object.
+bool same_layouts(const std::vector<Layout>& a, const std::vector<Layout>& b) {
+  if (a.size() != b.size()) return false;
+  for (size_t i = 0; i < a.size(); ++i) {
+    if (a[i].objects.size() != b[i].objects.size()) return false;
+    for (size_t j = 0; j < a[i].objects.size(); ++j) {
+      const Object &x = a[i].objects[j], &y = b[i].objects[j];
+      if (x.label != y.label || x.position.x != y.position.x || x.position.z != y.position.z ||
+          x.yaw != y.yaw)
+        return false;
+    }
+  }
+  return true;
+}
+
+// SamplingConfig::key_piece_first: with the guard, an unconditioned layout's first object
+// is a bed; a layout with a fixed token, and the raw sampler, are left as they were.
+TEST_F(SamplerTrained, KeyPieceFirstStartsEveryUnconditionedBedroomWithABed) {
+  Sampler& s = *sampler_;
+  std::vector<SampleRequest> reqs = test_floor_requests(16, 6);
+  SamplingConfig cfg;
+  cfg.seed = 13;
+  cfg.refresh = Refresh::kOnce;
+  cfg.max_retries = 4;
+  cfg.key_piece_first = false;
+  const auto off = s.sample(reqs, cfg);
+  cfg.key_piece_first = true;
+  const auto on = s.sample(reqs, cfg);
+  int off_first = 0, on_first = 0, on_bed = 0;
+  for (size_t i = 0; i < reqs.size(); ++i) {
+    ASSERT_FALSE(off[i].objects.empty());
+    ASSERT_FALSE(on[i].objects.empty());
+    off_first += is_bed(off[i].objects[0].label);
+    on_first += is_bed(on[i].objects[0].label);
+    on_bed += std::any_of(on[i].objects.begin(), on[i].objects.end(),
+                          [](const Object& o) { return is_bed(o.label); });
+  }
+  std::cout << "layouts starting with a bed: " << off_first << " of 16 without, " << on_first
+            << " with key_piece_first (" << on_bed << " with a bed at all)\n";
+  EXPECT_LT(off_first, 16);  // the model starts with other objects too
+  EXPECT_EQ(on_first, 16);
+  EXPECT_EQ(on_bed, 16);
+  // A fixed token (a nightstand's size, its class free): no class is forced.
+  ObjectCondition oc;
+  oc.values[kSx] = 0.25f;  // half sizes, metres
+  oc.values[kSy] = 0.25f;
+  oc.values[kSz] = 0.2f;
+  for (auto& r : reqs) r.condition.objects = {oc};
+  const auto cond_on = s.sample(reqs, cfg);
+  cfg.key_piece_first = false;
+  EXPECT_TRUE(same_layouts(cond_on, s.sample(reqs, cfg)));
+  // The raw sampler is the paper's whatever the switch.
+  reqs = test_floor_requests(4, 6);
+  cfg.max_retries = 0;
+  const auto raw_off = s.sample(reqs, cfg);
+  cfg.key_piece_first = true;
+  EXPECT_TRUE(same_layouts(raw_off, s.sample(reqs, cfg)));
+}
+
 // SamplingConfig::exact_retries: by default a retry of the token sampler encodes once
 // (as --refresh object), not before each of its tokens; the first draw of every object
 // is the paper's either way, so without retries the switch changes nothing.
@@ -619,16 +679,7 @@ TEST_F(SamplerTrained, GuardRetriesEncodeOncePerRetryUnlessExact) {
   cfg.exact_retries = false;
   const auto c = s.sample(reqs, cfg);
   cfg.exact_retries = true;
-  const auto d = s.sample(reqs, cfg);
-  ASSERT_EQ(c.size(), d.size());
-  for (size_t i = 0; i < c.size(); ++i) {
-    ASSERT_EQ(c[i].objects.size(), d[i].objects.size());
-    for (size_t j = 0; j < c[i].objects.size(); ++j) {
-      EXPECT_EQ(c[i].objects[j].label, d[i].objects[j].label);
-      EXPECT_EQ(c[i].objects[j].position.x, d[i].objects[j].position.x);
-      EXPECT_EQ(c[i].objects[j].yaw, d[i].objects[j].yaw);
-    }
-  }
+  EXPECT_TRUE(same_layouts(c, s.sample(reqs, cfg)));
 }
 
 }  // namespace

@@ -73,6 +73,7 @@ TEST(ShippedBehaviour, GuardKeepsTheBedsTheModelDrewAndLocksInNoOthers) {
     cfg.seed = 5;
     cfg.max_retries = retries;
     cfg.drop_unresolved = false;  // every room keeps its one object: the rule under test
+    cfg.key_piece_first = false;  // which would make every one-object room's object a bed
     int n = 0;
     for (const Layout& l : sampler.sample(reqs, cfg, st))
       n += is_bed(l.objects.at(0).label) ? 1 : 0;

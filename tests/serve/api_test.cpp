@@ -134,6 +134,9 @@ TEST_F(ServeApi, GenerateGuardRulesSwitch) {
   req["guard_relations"] = "no";
   expect_error(post("/api/generate", req), 400, {"guard_relations", "true or false"});
   req.erase("guard_relations");
+  req["key_piece_first"] = 1;
+  expect_error(post("/api/generate", req), 400, {"key_piece_first", "true or false"});
+  req.erase("key_piece_first");
   req["guard_rules"] = "yes";
   expect_error(post("/api/generate", req), 400, {"guard_rules", "true or false"});
 }
