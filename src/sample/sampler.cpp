@@ -405,7 +405,8 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
           torch::tensor(std::vector<int64_t>(nk.begin(), nk.end()), torch::kLong).to(torch::kBool);
       for (int64_t bi = 0; bi < b && k > 0; ++bi) {
         bool any_fixed = false;
-        for (int64_t i = 0; i < k && !any_fixed; ++i) {
+        // (the slots past a layout's own object count are padding, marked fixed)
+        for (int64_t i = 0; i < p.counts[static_cast<size_t>(bi)] && !any_fixed; ++i) {
           for (int64_t r = 0; r < kT && !any_fixed; ++r) any_fixed = p.is_fixed(bi, i, r);
         }
         key_first[static_cast<size_t>(bi)] = !any_fixed;

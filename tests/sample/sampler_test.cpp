@@ -608,6 +608,7 @@ bool same_layouts(const std::vector<Layout>& a, const std::vector<Layout>& b) {
 TEST_F(SamplerTrained, KeyPieceFirstStartsEveryUnconditionedBedroomWithABed) {
   Sampler& s = *sampler_;
   std::vector<SampleRequest> reqs = test_floor_requests(16, 6);
+  for (size_t i = 0; i < reqs.size(); ++i) reqs[i].n_objects = 3 + static_cast<int>(i % 5);
   SamplingConfig cfg;
   cfg.seed = 13;
   cfg.refresh = Refresh::kOnce;
