@@ -89,6 +89,10 @@ COFS_COMMAND(
           "with --max-retries: the guard without the rules checker's relation tests (as "
           "generate --no-relations-guard)");
       app.add_flag_callback(
+          "--no-heights-guard", [a] { a->opts.guard_heights = false; },
+          "with --max-retries: the guard does not test floating objects and lamp heights (as "
+          "generate --no-heights-guard)");
+      app.add_flag_callback(
           "--no-key-piece", [a] { a->opts.key_piece_first = false; },
           "with --max-retries: the first object's class is not drawn among the room's key "
           "pieces (as generate --no-key-piece)");

@@ -52,6 +52,9 @@ void add_sampling_options(CLI::App& app, SamplingArgs& a) {
                "the guard does not resample an object that breaks the rules checker's relations "
                "(wall furniture and beds with the back against a wall, chairs facing their "
                "table, nightstands beside the bed's head, TV stands faced by a sofa or bed)");
+  app.add_flag("--no-heights-guard", a.no_heights_guard,
+               "the guard does not resample a floor object floating above the floor (cabinets, "
+               "shelves and TV stands may hang on a wall anyway) or a lamp at a wrong height");
   app.add_flag("--no-key-piece", a.no_key_piece,
                "with the guard and no --condition: the first object's class is not drawn among "
                "the room's key pieces (bed, sofa, dining table), so a room may come without one");
@@ -98,6 +101,7 @@ SamplingConfig sampling_config(const SamplingArgs& a) {
   c.guard_rules = !a.no_rules_guard;
   c.guard_relations = !a.no_relations_guard;
   c.key_piece_first = !a.no_key_piece;
+  c.guard_heights = !a.no_heights_guard;
   c.exact_retries = a.exact_retries;
   c.drop_unresolved = !a.keep_unresolved;
   c.validate();

@@ -274,6 +274,7 @@ Json shard_key(const EvalOptions& opts, const std::vector<System>& systems, cons
               {"guard_rules", opts.guard_rules},
               {"guard_relations", opts.guard_relations},
               {"key_piece_first", opts.key_piece_first},
+              {"guard_heights", opts.guard_heights},
               {"exact_retries", opts.exact_retries},
               {"nll", opts.nll}};
 }
@@ -288,6 +289,7 @@ SamplingConfig system_sampling(const EvalOptions& opts, Refresh refresh) {
   cfg.guard_rules = opts.guard_rules;
   cfg.guard_relations = opts.guard_relations;
   cfg.key_piece_first = opts.key_piece_first;
+  cfg.guard_heights = opts.guard_heights;
   cfg.exact_retries = opts.exact_retries;
   return cfg;
 }
@@ -722,6 +724,7 @@ Json evaluate_system(const EvalContext& c, size_t k, System& s, LoadedModel& lm,
                    {"rules", c.opts.guard_rules},
                    {"relations", c.opts.guard_relations},
                    {"key_piece_first", c.opts.key_piece_first},
+                   {"heights", c.opts.guard_heights},
                    {"exact_retries", c.opts.exact_retries}};
   }
   // Batch-1 synthesis time: the first timing_rooms floor plans one at a time.
@@ -824,6 +827,7 @@ Json protocol_json(const EvalOptions& opts, const FeatureExtractor* fx,
                                    : "") +
                  (opts.guard_relations ? ", the rules' wall / chair / nightstand / TV relations"
                                        : "") +
+                 (opts.guard_heights ? ", floating floor objects and lamp heights" : "") +
                  (opts.key_piece_first ? "; the first object of a layout is a key piece" : "") +
                  (opts.exact_retries ? "; retries re-encode at every token"
                                      : "; a retry re-encodes once, at its object's start") +

@@ -51,6 +51,7 @@ struct EvalOptions {
   bool guard_rules = true;      // SamplingConfig::guard_rules (with max_retries > 0)
   bool guard_relations = true;  // SamplingConfig::guard_relations (with max_retries > 0)
   bool key_piece_first = true;  // SamplingConfig::key_piece_first (with max_retries > 0)
+  bool guard_heights = true;    // SamplingConfig::guard_heights (with max_retries > 0)
   bool exact_retries = false;   // SamplingConfig::exact_retries (with max_retries > 0)
   std::string device = "cpu";
   // FID / KID

@@ -101,6 +101,13 @@ bool nightstand_beside(const Object& nightstand, const Object& bed) {
   return distance_to_box(bed, c) <= kNightstandReach && to_local(bed, c).z <= 0.0;
 }
 
+bool lamp_height_ok(const Object& o) {
+  if (!is_ceiling_object(o.label)) return true;
+  const double top = o.position.y + o.half_size.y, bottom = o.position.y - o.half_size.y;
+  const double min_bottom = o.label == "ceiling_lamp" ? kCeilingLampBottom : kPendantBottom;
+  return top >= kLampTopLo && top <= kLampTopHi && bottom >= min_bottom;
+}
+
 bool seat_faces_tv(const Object& seat, const Object& tv) {
   return facing_angle(seat, centre(seat), centre(tv)) <= kTvAngle;
 }

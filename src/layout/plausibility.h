@@ -8,6 +8,8 @@
 //                  than 10% of the footprint outside it
 //   below_floor    a floor object's bottom more than 0.05 m below the floor
 //   floating       a floor object's bottom more than 0.1 m above the floor
+//   lamp_height    a ceiling or pendant lamp's top outside 2..4 m, or its bottom below
+//                  1.8 m (ceiling lamp) / 1.2 m (pendant lamp)
 // Ceiling objects (layout/room_type.h: is_ceiling_object) take part in none of the
 // overlap and height tests. And the relation tests of the synthetic rules:
 //   against a wall   three points of the back edge (at -70%, 0, +70% of its width) within
@@ -33,6 +35,8 @@ inline constexpr double kOutsideDistance = 0.1;  // m a footprint corner may lea
 inline constexpr double kOutsideShare = 0.1;     // of the footprint
 inline constexpr double kFloating = 0.1;         // m of bottom above the floor
 inline constexpr double kBelowFloor = 0.05;      // m of bottom below the floor
+inline constexpr double kLampTopLo = 2.0, kLampTopHi = 4.0;              // m
+inline constexpr double kCeilingLampBottom = 1.8, kPendantBottom = 1.2;  // m
 
 // The footprint overlap above which two floor objects overlap: max(kOverlapArea,
 // kOverlapShare * the smaller footprint area), m^2.
@@ -44,6 +48,8 @@ bool on_floor(const Object& o, const FloorPlan& floor, double* distance = nullpt
               double* area = nullptr);
 // Bottom height (position.y - half_size.y), metres above the floor.
 double bottom_height(const Object& o);
+// The lamp_height test of a ceiling object (is_ceiling_object); true for any other object.
+bool lamp_height_ok(const Object& o);
 
 inline constexpr double kWallDistance = 0.15;    // m from the back edge to the wall
 inline constexpr double kBehindProbe = 0.3;      // m behind the back edge, outside the floor

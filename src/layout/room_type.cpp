@@ -141,6 +141,11 @@ bool is_table(std::string_view label) {
   return is_one_of(label, {"dining_table", "table", "desk", "dressing_table", "coffee_table"});
 }
 
+bool may_hang_on_wall(std::string_view label) {
+  return is_one_of(
+      label, {"cabinet", "shelf", "bookshelf", "children_cabinet", "wine_cabinet", "tv_stand"});
+}
+
 bool is_wall_standing(std::string_view label) {
   return is_bed(label) || is_wall_furniture(label);
 }

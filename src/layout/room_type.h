@@ -52,6 +52,10 @@ bool is_chair(std::string_view label);
 bool is_table(std::string_view label);
 // Sofas: multi-seat, loveseat, L-shaped, chaise longue, lazy sofas.
 bool is_sofa(std::string_view label);
+// Furniture that may hang on a wall above the floor: cabinets, shelves, bookshelves, wine
+// and children's cabinets, TV stands (3D-FRONT has wall-hung ones); every other floor
+// object stands on the floor.
+bool may_hang_on_wall(std::string_view label);
 // The piece a room of the type must have (the synthetic rules bed_present, sofa_present,
 // dining_table_present): a bed in a bedroom, a sofa in a living room, the dining table in
 // a dining room; none for other types.

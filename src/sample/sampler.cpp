@@ -245,8 +245,9 @@ bool breaks_relation(const std::vector<Object>& objs, size_t j, const FloorPlan&
 }
 
 // Does object j (the last of objs) collide with an earlier object, leave the floor, sink
-// below it, (a wall-standing object) turn its back away from the nearest wall or break a
-// relation with the objects before it? See SamplingConfig.
+// below it, float above it or hang at a lamp's wrong height, (a wall-standing object) turn
+// its back away from the nearest wall or break a relation with the objects before it? See
+// SamplingConfig.
 bool object_is_bad(const std::vector<Object>& objs, size_t j, const FloorPlan& floor,
                    const SamplingConfig& cfg) {
   const Object& o = objs[j];
@@ -263,6 +264,11 @@ bool object_is_bad(const std::vector<Object>& objs, size_t j, const FloorPlan& f
   if (outside > cfg.outside_margin) return true;
   if (cfg.guard_orientation && is_wall_standing(o.label) && !back_faces_nearest_wall(o, floor))
     return true;
+  if (cfg.guard_heights) {
+    if (!lamp_height_ok(o)) return true;
+    if (!is_ceiling_object(o.label) && !may_hang_on_wall(o.label) && bottom_height(o) > kFloating)
+      return true;
+  }
   return cfg.guard_relations && breaks_relation(objs, j, floor);
 }
 

@@ -54,9 +54,15 @@ struct SamplingConfig {
   // the footprint outside the floor, a floor object's bottom more than 0.05 m below the
   // floor. collision_area and outside_margin alone let nightstands 9 cm into the wall
   // and chairs into tables: guarded rooms broke the rules' overlap / outside_floor test
-  // in 24-69 / 17-42 of 100 (docs/quality.md, session 17). The floating test is not
-  // applied: 3D-FRONT has wall-hung cabinets and shelves.
+  // in 24-69 / 17-42 of 100 (docs/quality.md, session 17).
   bool guard_rules = true;
+  // With max_retries > 0, also resample a floor object that floats more than kFloating
+  // above the floor, unless its class may hang on a wall (may_hang_on_wall: cabinets,
+  // shelves, TV stands; 3D-FRONT has wall-hung ones), and a ceiling or pendant lamp at a
+  // wrong height (lamp_height_ok) -- the rules checker's floating and lamp_height tests.
+  // Without it 10-13 of 100 guarded living and dining rooms had a chair or table floating
+  // and 5-12 a lamp too low (docs/quality.md, session 19).
+  bool guard_heights = true;
   // With max_retries > 0, also resample an object that breaks a relation test of the
   // rules checker (layout/plausibility.h) against the objects kept before it: a bed or
   // wall furniture (is_wall_standing) without its back against a wall, a chair within

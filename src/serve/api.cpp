@@ -220,6 +220,7 @@ SamplingConfig sampling_config(const Fields& f, const Deadline& deadline) {
   c.guard_rules = f.boolean("guard_rules", true);
   c.guard_relations = f.boolean("guard_relations", true);
   c.key_piece_first = f.boolean("key_piece_first", true);
+  c.guard_heights = f.boolean("guard_heights", true);
   c.exact_retries = f.boolean("exact_retries", false);
   c.drop_unresolved = f.boolean("drop_unresolved", true);
   c.validate();
@@ -392,10 +393,11 @@ Json Api::floors(const std::map<std::string, std::string>& params) {
 }
 
 Json Api::generate(const Json& req, const Deadline& deadline) {
-  const Fields f(req, "",
-                 {"room_type", "floor", "scene", "n", "seed", "temperature", "refresh",
-                  "max_retries", "guard_orientation", "guard_rules", "guard_relations",
-                  "key_piece_first", "exact_retries", "drop_unresolved", "n_objects", "condition"});
+  const Fields f(
+      req, "",
+      {"room_type", "floor", "scene", "n", "seed", "temperature", "refresh", "max_retries",
+       "guard_orientation", "guard_rules", "guard_relations", "key_piece_first", "guard_heights",
+       "exact_retries", "drop_unresolved", "n_objects", "condition"});
   if (f.has("floor") == f.has("scene"))
     throw InputError("floor: give a floor plan as \"floor\" or \"scene\" (one of them)");
   Layout base;
@@ -445,7 +447,7 @@ Json Api::complete(const Json& req, const Deadline& deadline) {
   const Fields f(req, "",
                  {"room_type", "scene", "resample", "condition", "add", "n", "seed", "temperature",
                   "refresh", "max_retries", "guard_orientation", "guard_rules", "guard_relations",
-                  "key_piece_first", "exact_retries", "drop_unresolved"});
+                  "key_piece_first", "guard_heights", "exact_retries", "drop_unresolved"});
   if (!f.has("scene")) throw InputError("scene: missing");
   const Layout scene = parse_scene(f.at("scene"), "scene");
   if (scene.floor.empty()) throw InputError("scene.floor: the floor plan is empty");
@@ -533,10 +535,11 @@ Json Api::query(const Json& req, const Deadline& deadline) {
 }
 
 Json Api::outliers(const Json& req, const Deadline& deadline) {
-  const Fields f(req, "",
-                 {"room_type", "scene", "fix", "fix_attributes", "candidates", "seed",
-                  "temperature", "refresh", "max_retries", "guard_orientation", "guard_rules",
-                  "guard_relations", "key_piece_first", "exact_retries", "drop_unresolved"});
+  const Fields f(
+      req, "",
+      {"room_type", "scene", "fix", "fix_attributes", "candidates", "seed", "temperature",
+       "refresh", "max_retries", "guard_orientation", "guard_rules", "guard_relations",
+       "key_piece_first", "guard_heights", "exact_retries", "drop_unresolved"});
   if (!f.has("scene")) throw InputError("scene: missing");
   const Layout scene = parse_scene(f.at("scene"), "scene");
   if (scene.floor.empty()) throw InputError("scene.floor: the floor plan is empty");

@@ -33,9 +33,7 @@ namespace {
 
 // The overlap, outside-floor, height, wall, chair, nightstand and TV thresholds:
 // layout/plausibility.h.
-constexpr double kOverlapHeight = 0.05;                           // m of shared height range
-constexpr double kLampTopLo = 2.0, kLampTopHi = 4.0;              // m
-constexpr double kCeilingLampBottom = 1.8, kPendantBottom = 1.2;  // m
+constexpr double kOverlapHeight = 0.05;  // m of shared height range
 
 bool valid(const Object& o) {
   const float v[7] = {o.position.x,  o.position.y,  o.position.z, o.half_size.x,
@@ -54,10 +52,6 @@ std::string fmt(double v, int digits = 2) {
 
 std::string name(const Layout& l, int i) {
   return l.objects[static_cast<size_t>(i)].label + " #" + std::to_string(i);
-}
-
-Vec2 centre(const Object& o) {
-  return {o.position.x, o.position.z};
 }
 
 class Checker {
@@ -162,7 +156,7 @@ RuleReport Checker::run() {
     } else {
       const double top = o.position.y + o.half_size.y, bottom = o.position.y - o.half_size.y;
       const double min_bottom = o.label == "ceiling_lamp" ? kCeilingLampBottom : kPendantBottom;
-      check(top >= kLampTopLo && top <= kLampTopHi && bottom >= min_bottom, "lamp_height", {i},
+      check(lamp_height_ok(o), "lamp_height", {i},
             name(l_, i) + " spans " + fmt(bottom) + ".." + fmt(top) + " m (top must be in " +
                 fmt(kLampTopLo, 1) + ".." + fmt(kLampTopHi, 1) +
                 ", bottom >= " + fmt(min_bottom, 1) + ")");

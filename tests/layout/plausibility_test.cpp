@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "layout/geometry.h"
+#include "layout/room_type.h"
 #include "synth/rules.h"
 
 namespace cofs {
@@ -122,6 +123,26 @@ TEST(Plausibility, ASofaFacesTheTv) {
   EXPECT_FALSE(seat_faces_tv(turned(sofa, kPi), tv_at(0)));
 }
 
+TEST(Plausibility, LampHeights) {
+  Object lamp = box(0, 0, 0.3, 0.3);
+  lamp.half_size.y = 0.1f;
+  lamp.position.y = 2.7f;  // 2.6 .. 2.8 m
+  lamp.label = "ceiling_lamp";
+  EXPECT_TRUE(lamp_height_ok(lamp));
+  lamp.position.y = 1.7f;  // 1.6 .. 1.8 m: its top under 2 m, its bottom under 1.8 m
+  EXPECT_FALSE(lamp_height_ok(lamp));
+  lamp.label = "pendant_lamp";
+  lamp.half_size.y = 0.5f;
+  lamp.position.y = 2.2f;  // 1.7 .. 2.7 m
+  EXPECT_TRUE(lamp_height_ok(lamp));
+  lamp.position.y = 3.8f;  // top 4.3 m: above the 4 m ceiling
+  EXPECT_FALSE(lamp_height_ok(lamp));
+  // Not a lamp: no lamp test.
+  EXPECT_TRUE(lamp_height_ok(box(0, 0, 0.3, 0.3, 3.0)));
+  EXPECT_TRUE(may_hang_on_wall("shelf"));
+  EXPECT_FALSE(may_hang_on_wall("dining_chair"));
+}
+
 // check_layout's overlap, outside_floor, below_floor and relation rules follow the same tests.
 TEST(Plausibility, RulesCheckerAgreesWithTheTests) {
   auto broken = [](const Layout& l, const std::string& rule) {
@@ -147,6 +168,13 @@ TEST(Plausibility, RulesCheckerAgreesWithTheTests) {
   EXPECT_FALSE(broken(l, "below_floor"));
   l.objects = {box(0, 0, 0.5, 0.5, -0.06)};
   EXPECT_TRUE(broken(l, "below_floor"));
+  Object lamp = box(0, 0, 0.3, 0.3, 0.0, "pendant_lamp");
+  lamp.position.y = 2.2f;
+  lamp.half_size.y = 0.5f;
+  l.objects = {lamp};
+  EXPECT_FALSE(broken(l, "lamp_height"));
+  l.objects[0].position.y = 3.8f;
+  EXPECT_TRUE(broken(l, "lamp_height"));
   // The relation rules.
   l.objects = {box(0, -1.8, 0.5, 0.2, 0.0, "wardrobe")};
   EXPECT_FALSE(broken(l, "wall_objects_against_wall"));

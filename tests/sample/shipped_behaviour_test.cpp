@@ -11,9 +11,11 @@
 
 #include "eval/behaviour.h"
 #include "layout/geometry.h"
+#include "layout/plausibility.h"
 #include "layout/room_type.h"
 #include "sample/sampler.h"
 #include "sample_test_util.h"
+#include "synth/rules.h"
 #include "synth/synth.h"
 
 namespace cofs {
@@ -160,6 +162,52 @@ TEST(ShippedBehaviour, GuardLeavesOutWhatDoesNotFitButNeverAFixedObject) {
   }
   EXPECT_EQ(objects, dropping.objects);
   EXPECT_EQ(objects + dropping.dropped, 12 * 7);
+}
+
+// The guard's height tests (SamplingConfig::guard_heights) with the shipped dining room
+// model, whose guarded rooms had chairs floating and lamps too low in 10-13 of 100 without
+// them: the rules checker's floating (for classes that do not hang on walls) and
+// lamp_height violations go to what the retries could not resolve.
+TEST(ShippedBehaviour, HeightsGuardStandsFurnitureOnTheFloorAndHangsLampsHigh) {
+  const std::filesystem::path path =
+      std::filesystem::path(COFS_SOURCE_DIR) / "models" / "diningroom.pt";
+  ASSERT_TRUE(std::filesystem::exists(path)) << "the shipped model is missing: " << path;
+  LoadedModel m = load_checkpoint(path, torch::kCPU);
+  Sampler sampler(m, torch::kCPU);
+  std::vector<SampleRequest> reqs;
+  for (const Layout& room : synth_rooms(room_type("diningroom"), 777, 32)) {
+    SampleRequest r;
+    r.floor = room.floor;
+    r.n_objects = static_cast<int>(room.objects.size());
+    reqs.push_back(r);
+  }
+  auto height_breaks = [](const std::vector<Layout>& layouts) {
+    int n = 0;
+    for (const Layout& l : layouts) {
+      for (const auto& v : check_layout(l).violations) {
+        if (v.rule == "lamp_height") ++n;
+        if (v.rule == "floating" && !may_hang_on_wall(l.objects.at(v.objects.at(0)).label)) ++n;
+      }
+    }
+    return n;
+  };
+  SamplingConfig cfg;
+  cfg.seed = 3;
+  cfg.refresh = Refresh::kOnce;
+  cfg.max_retries = 16;
+  cfg.guard_heights = false;
+  SampleStats st_off, st_on;
+  const int off = height_breaks(sampler.sample(reqs, cfg, &st_off));
+  cfg.guard_heights = true;
+  const int on = height_breaks(sampler.sample(reqs, cfg, &st_on));
+  std::printf(
+      "floating / lamp height violations: %d without the heights (%lld resampled), %d "
+      "with them (%lld resampled, %lld unresolved)\n",
+      off, static_cast<long long>(st_off.retries), on, static_cast<long long>(st_on.retries),
+      static_cast<long long>(st_on.unresolved));
+  EXPECT_GT(off, 0);  // the case the option is for
+  EXPECT_LE(on, st_on.unresolved);
+  EXPECT_LT(on, off);
 }
 
 }  // namespace

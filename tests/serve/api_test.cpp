@@ -137,6 +137,9 @@ TEST_F(ServeApi, GenerateGuardRulesSwitch) {
   req["key_piece_first"] = 1;
   expect_error(post("/api/generate", req), 400, {"key_piece_first", "true or false"});
   req.erase("key_piece_first");
+  req["guard_heights"] = "off";
+  expect_error(post("/api/generate", req), 400, {"guard_heights", "true or false"});
+  req.erase("guard_heights");
   req["guard_rules"] = "yes";
   expect_error(post("/api/generate", req), 400, {"guard_rules", "true or false"});
 }
