@@ -37,7 +37,8 @@ void report(const std::vector<Layout>& layouts, const std::vector<std::string>& 
       st.encoder_runs, st.decoder_runs);
   spdlog::info(
       "plausibility guard: {} objects resampled; after the last retry {} left out and {} kept "
-      "though still colliding, outside the floor or facing away from their wall",
+      "though still failing a test (a collision, the floor, a height, a wall or another "
+      "relation)",
       st.retries, st.dropped, st.unresolved);
 }
 

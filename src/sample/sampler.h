@@ -116,8 +116,8 @@ struct SampleStats {
   int64_t layouts = 0;
   int64_t objects = 0;
   int64_t retries = 0;     // objects resampled because of --max-retries
-  int64_t unresolved = 0;  // objects still implausible (colliding, outside, facing away) after the
-                           // retries, kept in the layout
+  int64_t unresolved = 0;  // objects still failing a guard test after the retries, kept in
+                           // the layout
   int64_t dropped = 0;     // objects implausible after the retries and left out (drop_unresolved)
   int64_t encoder_runs = 0;
   int64_t decoder_runs = 0;
