@@ -1,17 +1,21 @@
 // Helpers of the sampler tests: a tiny untrained bedroom model built in memory (for the
-// properties that do not depend on the model's quality), a floor plan, and the shipped
-// trained model's path.
+// properties that do not depend on the model's quality), a floor plan, the shipped
+// trained model's path, and a guard switch's effect on the rules checker's violations.
 #pragma once
 
 #include <torch/torch.h>
 
 #include <cstdlib>
 #include <filesystem>
+#include <functional>
 #include <string>
+#include <vector>
 
 #include "layout/layout.h"
 #include "layout/room_type.h"
 #include "model/checkpoint.h"
+#include "sample/sampler.h"
+#include "synth/rules.h"
 
 namespace cofs::test {
 
@@ -63,6 +67,34 @@ inline FloorPlan test_floor() {
 inline std::filesystem::path shipped_bedroom_model() {
   if (const char* env = std::getenv("COFS_TEST_BEDROOM_MODEL")) return env;
   return std::filesystem::path(COFS_SOURCE_DIR) / "models" / "bedroom.pt";
+}
+
+// The rules checker's violations over the layouts that `counts` accepts (by rule and by
+// the layout it is in).
+using ViolationFilter = std::function<bool(const Layout&, const RuleViolation&)>;
+inline int count_violations(const std::vector<Layout>& layouts, const ViolationFilter& counts) {
+  int n = 0;
+  for (const Layout& l : layouts) {
+    for (const auto& v : check_layout(l).violations) n += counts(l, v) ? 1 : 0;
+  }
+  return n;
+}
+
+// A guard switch (a bool member of SamplingConfig) off and on, the rest of cfg as given:
+// the violations counted and the sampler's statistics of each run.
+struct GuardSwitch {
+  int off = 0, on = 0;
+  SampleStats st_off, st_on;
+};
+inline GuardSwitch guard_switch(Sampler& s, const std::vector<SampleRequest>& reqs,
+                                SamplingConfig cfg, bool SamplingConfig::*flag,
+                                const ViolationFilter& counts) {
+  GuardSwitch g;
+  cfg.*flag = false;
+  g.off = count_violations(s.sample(reqs, cfg, &g.st_off), counts);
+  cfg.*flag = true;
+  g.on = count_violations(s.sample(reqs, cfg, &g.st_on), counts);
+  return g;
 }
 
 }  // namespace cofs::test

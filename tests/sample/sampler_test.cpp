@@ -515,31 +515,24 @@ TEST_F(SamplerTrained, GuardTurnsWallFurnitureToFaceTheRoom) {
   EXPECT_GT(on, off);
 }
 
-// Objects of the layouts that the rules checker finds overlapping another, outside the
-// floor or sunk below it (the tests SamplingConfig::guard_rules enforces).
+// Violations of the rules checker's overlap, outside_floor and below_floor rules (the
+// tests SamplingConfig::guard_rules enforces).
+bool physical_rule(const Layout&, const RuleViolation& v) {
+  return v.rule == "overlap" || v.rule == "outside_floor" || v.rule == "below_floor";
+}
+
 int rule_breaks(const std::vector<Layout>& layouts) {
-  int n = 0;
-  for (const auto& l : layouts) {
-    for (const auto& v : check_layout(l).violations) {
-      n += v.rule == "overlap" || v.rule == "outside_floor" || v.rule == "below_floor";
-    }
-  }
-  return n;
+  return test::count_violations(layouts, physical_rule);
 }
 
 TEST_F(SamplerTrained, GuardRulesLeaveNoOverlapOrObjectOutsideTheFloor) {
-  Sampler& s = *sampler_;
-  const std::vector<SampleRequest> reqs = test_floor_requests(16, 7);
   SamplingConfig cfg;
   cfg.seed = 9;
   cfg.refresh = Refresh::kOnce;
   cfg.max_retries = 16;
   cfg.guard_relations = false;  // the rules' physical tests alone (their own test below)
-  cfg.guard_rules = false;
-  SampleStats st_off, st_on;
-  const int off = rule_breaks(s.sample(reqs, cfg, &st_off));
-  cfg.guard_rules = true;
-  const int on = rule_breaks(s.sample(reqs, cfg, &st_on));
+  const auto [off, on, st_off, st_on] = test::guard_switch(
+      *sampler_, test_floor_requests(16, 7), cfg, &SamplingConfig::guard_rules, physical_rule);
   std::cout << "rules' overlap / outside_floor / below_floor violations: guard without the rules "
             << off << " (" << st_off.retries << " resampled, " << st_off.dropped
             << " dropped), with them " << on << " (" << st_on.retries << " resampled, "
@@ -552,32 +545,21 @@ TEST_F(SamplerTrained, GuardRulesLeaveNoOverlapOrObjectOutsideTheFloor) {
   EXPECT_LT(on, off);
 }
 
-// Objects of the layouts that break the rules checker's relations (the tests
-// SamplingConfig::guard_relations enforces).
-int relation_breaks(const std::vector<Layout>& layouts) {
-  int n = 0;
-  for (const auto& l : layouts) {
-    for (const auto& v : check_layout(l).violations) {
-      n += v.rule == "wall_objects_against_wall" || v.rule == "bed_against_wall" ||
-           v.rule == "nightstand_near_bed" || v.rule == "chair_faces_table" ||
-           v.rule == "sofa_faces_tv";
-    }
-  }
-  return n;
+// Violations of the rules checker's relations (the tests SamplingConfig::guard_relations
+// enforces).
+bool relation_rule(const Layout&, const RuleViolation& v) {
+  return v.rule == "wall_objects_against_wall" || v.rule == "bed_against_wall" ||
+         v.rule == "nightstand_near_bed" || v.rule == "chair_faces_table" ||
+         v.rule == "sofa_faces_tv";
 }
 
 TEST_F(SamplerTrained, GuardRelationsPutWallFurnitureAtTheWallAndNightstandsByTheBed) {
-  Sampler& s = *sampler_;
-  const std::vector<SampleRequest> reqs = test_floor_requests(16, 11);
   SamplingConfig cfg;
   cfg.seed = 21;
   cfg.refresh = Refresh::kOnce;
   cfg.max_retries = 16;
-  cfg.guard_relations = false;
-  SampleStats st_off, st_on;
-  const int off = relation_breaks(s.sample(reqs, cfg, &st_off));
-  cfg.guard_relations = true;
-  const int on = relation_breaks(s.sample(reqs, cfg, &st_on));
+  const auto [off, on, st_off, st_on] = test::guard_switch(
+      *sampler_, test_floor_requests(16, 11), cfg, &SamplingConfig::guard_relations, relation_rule);
   std::cout << "relation violations: guard without the relations " << off << " (" << st_off.retries
             << " resampled, " << st_off.dropped << " dropped), with them " << on << " ("
             << st_on.retries << " resampled, " << st_on.dropped << " dropped, " << st_on.unresolved

@@ -181,25 +181,16 @@ TEST(ShippedBehaviour, HeightsGuardStandsFurnitureOnTheFloorAndHangsLampsHigh) {
     r.n_objects = static_cast<int>(room.objects.size());
     reqs.push_back(r);
   }
-  auto height_breaks = [](const std::vector<Layout>& layouts) {
-    int n = 0;
-    for (const Layout& l : layouts) {
-      for (const auto& v : check_layout(l).violations) {
-        if (v.rule == "lamp_height") ++n;
-        if (v.rule == "floating" && !may_hang_on_wall(l.objects.at(v.objects.at(0)).label)) ++n;
-      }
-    }
-    return n;
+  auto height_rule = [](const Layout& l, const RuleViolation& v) {
+    return v.rule == "lamp_height" ||
+           (v.rule == "floating" && !may_hang_on_wall(l.objects.at(v.objects.at(0)).label));
   };
   SamplingConfig cfg;
   cfg.seed = 3;
   cfg.refresh = Refresh::kOnce;
   cfg.max_retries = 16;
-  cfg.guard_heights = false;
-  SampleStats st_off, st_on;
-  const int off = height_breaks(sampler.sample(reqs, cfg, &st_off));
-  cfg.guard_heights = true;
-  const int on = height_breaks(sampler.sample(reqs, cfg, &st_on));
+  const auto [off, on, st_off, st_on] =
+      test::guard_switch(sampler, reqs, cfg, &SamplingConfig::guard_heights, height_rule);
   std::printf(
       "floating / lamp height violations: %d without the heights (%lld resampled), %d "
       "with them (%lld resampled, %lld unresolved)\n",
