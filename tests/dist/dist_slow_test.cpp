@@ -148,9 +148,12 @@ class DistTrain : public ::testing::Test {
 // noise (convolutions before a BatchNorm: the loss does not depend on their scale) that
 // noise becomes steps of +-lr. Hence a tolerance on the whole parameter vector, relative
 // to how far training moved it, and not on the worst single weight. Measured after 30
-// steps: 5.5e-3 over all parameters, 1.0e-4 without the ResNet.
+// steps: 5.5e-3 over all parameters, 1.0e-4 without the ResNet (the VM of sessions 12-17);
+// 9.3e-3 and 2.5e-3 on session 19's fresh VM (AMD EPYC, OpenBLAS 0.3.21 Haswell kernels),
+// for the same code (commit 7a7d811, which passed CI before, and its successors alike):
+// the rounding differs with the machine and AdamW amplifies it.
 constexpr double kTolerance = 2e-2;
-constexpr double kTransformerTolerance = 1e-3;
+constexpr double kTransformerTolerance = 1e-2;
 
 TEST_F(DistTrain, TwoProcessesEndWithTheParametersOfOne) {
   run("one", 1, 30);
