@@ -2,6 +2,7 @@
 
 #include <torch/torch.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -179,6 +180,12 @@ bool is_seat(const std::string& label) {
   return is_sofa(label) || is_bed(label);
 }
 
+// Whether one of objs[0..n) satisfies pred.
+template <class Pred>
+bool any_before(const std::vector<Object>& objs, size_t n, Pred pred) {
+  return std::any_of(objs.begin(), objs.begin() + static_cast<std::ptrdiff_t>(n), pred);
+}
+
 // The earlier objects of objs (indices) whose relation test object j, the last, fails: a
 // chair near the table j that faces away from it; a nightstand drawn before any bed that
 // is beside neither an earlier bed nor the bed j; a TV stand drawn before any seat that
@@ -190,24 +197,20 @@ std::vector<size_t> relation_partners_failed(const std::vector<Object>& objs, si
   std::vector<size_t> failed;
   for (size_t i = 0; i < j; ++i) {
     const Object& e = objs[i];
+    bool fails = false;
     if (is_table(o.label) && is_chair(e.label)) {
-      if (table_of_chair(e, objs) == static_cast<int>(j) && chair_table_angle(e, o) > kChairAngle)
-        failed.push_back(i);
+      fails =
+          table_of_chair(e, objs) == static_cast<int>(j) && chair_table_angle(e, o) > kChairAngle;
     } else if (is_bed(o.label) && e.label == "nightstand") {
-      if (nightstand_beside(e, o)) continue;
-      bool beside = false;
-      for (size_t q = 0; q < j && !beside; ++q) {
-        beside = q != i && is_bed(objs[q].label) && nightstand_beside(e, objs[q]);
-      }
-      if (!beside) failed.push_back(i);
+      fails = !nightstand_beside(e, o) && !any_before(objs, j, [&](const Object& bed) {
+        return is_bed(bed.label) && nightstand_beside(e, bed);
+      });
     } else if (is_seat(o.label) && e.label == "tv_stand") {
-      if (seat_faces_tv(o, e)) continue;
-      bool faced = false;
-      for (size_t q = 0; q < j && !faced; ++q) {
-        faced = q != i && is_seat(objs[q].label) && seat_faces_tv(objs[q], e);
-      }
-      if (!faced) failed.push_back(i);
+      fails = !seat_faces_tv(o, e) && !any_before(objs, j, [&](const Object& seat) {
+        return is_seat(seat.label) && seat_faces_tv(seat, e);
+      });
     }
+    if (fails) failed.push_back(i);
   }
   return failed;
 }
@@ -224,22 +227,15 @@ bool breaks_relation(const std::vector<Object>& objs, size_t j, const FloorPlan&
     if (t >= 0 && chair_table_angle(o, objs[static_cast<size_t>(t)]) > kChairAngle) return true;
   }
   // A nightstand (TV stand) with a bed (seat) kept before it must stand by (be faced by) one.
-  auto partnered = [&](auto is_partner, auto related) {
-    bool partner = false;
-    for (size_t i = 0; i < j; ++i) {
-      if (!is_partner(objs[i].label)) continue;
-      if (related(objs[i])) return true;
-      partner = true;
-    }
-    return !partner;
-  };
   if (o.label == "nightstand" &&
-      !partnered([](const std::string& l) { return is_bed(l); },
-                 [&](const Object& bed) { return nightstand_beside(o, bed); }))
+      any_before(objs, j, [](const Object& b) { return is_bed(b.label); }) &&
+      !any_before(objs, j,
+                  [&](const Object& b) { return is_bed(b.label) && nightstand_beside(o, b); }))
     return true;
   if (o.label == "tv_stand" &&
-      !partnered([](const std::string& l) { return is_seat(l); },
-                 [&](const Object& seat) { return seat_faces_tv(seat, o); }))
+      any_before(objs, j, [](const Object& s) { return is_seat(s.label); }) &&
+      !any_before(objs, j,
+                  [&](const Object& s) { return is_seat(s.label) && seat_faces_tv(s, o); }))
     return true;
   return !relation_partners_failed(objs, j).empty();
 }
@@ -409,7 +405,7 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
     if (any_key) {
       not_key =
           torch::tensor(std::vector<int64_t>(nk.begin(), nk.end()), torch::kLong).to(torch::kBool);
-      for (int64_t bi = 0; bi < b && k > 0; ++bi) {
+      for (int64_t bi = 0; bi < b; ++bi) {
         bool any_fixed = false;
         // (the slots past a layout's own object count are padding, marked fixed)
         for (int64_t i = 0; i < p.counts[static_cast<size_t>(bi)] && !any_fixed; ++i) {
