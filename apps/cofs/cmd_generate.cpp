@@ -38,8 +38,8 @@ void report(const std::vector<Layout>& layouts, const std::vector<std::string>& 
   spdlog::info(
       "plausibility guard: {} objects resampled; after the last retry {} left out and {} kept "
       "though still failing a test (a collision, the floor, a height, a wall or another "
-      "relation)",
-      st.retries, st.dropped, st.unresolved);
+      "relation); {} layouts drawn again for having several key pieces",
+      st.retries, st.dropped, st.unresolved, st.redrawn);
 }
 
 // The layouts of `reqs`, kDefaultSampleChunk requests per batched pass (time linear in

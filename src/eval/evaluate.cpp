@@ -239,10 +239,7 @@ std::vector<std::pair<size_t, Layout>> generate_system(Sampler& sampler, Samplin
     cfg.seed = seed_mix(opts.seed, 0xe7a1, bi);
     SampleStats st;
     auto layouts = sampler.sample(reqs, cfg, &st);
-    guard->objects += st.objects;
-    guard->retries += st.retries;
-    guard->unresolved += st.unresolved;
-    guard->dropped += st.dropped;
+    accumulate_stats(*guard, st);
     for (size_t k = 0; k < layouts.size(); ++k) {
       layouts[k].scene_id = gt[start + k].scene_id;
       layouts[k].floor.centroid = gt[start + k].floor.centroid;
@@ -334,7 +331,8 @@ EvalSummary write_shard(const EvalOptions& opts, std::vector<LoadedModel>& model
                     {{"objects", guard.objects},
                      {"resampled", guard.retries},
                      {"unresolved", guard.unresolved},
-                     {"dropped", guard.dropped}}}});
+                     {"dropped", guard.dropped},
+                     {"redrawn", guard.redrawn}}}});
   }
   manifest["systems"] = sys;
   Json nll = Json::array();
@@ -417,6 +415,7 @@ MergedShards read_shards(const EvalOptions& opts, const std::vector<System>& sys
         m.guard[k].retries += sj.at("guard").at("resampled").get<int64_t>();
         m.guard[k].unresolved += sj.at("guard").at("unresolved").get<int64_t>();
         m.guard[k].dropped += sj.at("guard").value("dropped", int64_t{0});
+        m.guard[k].redrawn += sj.at("guard").value("redrawn", int64_t{0});
         m.generation_seconds[k] += sj.at("generation_seconds").get<double>();
       }
       const Json& nll = j.at("nll");
@@ -720,6 +719,7 @@ Json evaluate_system(const EvalContext& c, size_t k, System& s, LoadedModel& lm,
                    {"resampled", guard_stats.retries},
                    {"unresolved", guard_stats.unresolved},
                    {"dropped", guard_stats.dropped},
+                   {"redrawn", guard_stats.redrawn},
                    {"drop_unresolved", c.opts.drop_unresolved},
                    {"rules", c.opts.guard_rules},
                    {"relations", c.opts.guard_relations},

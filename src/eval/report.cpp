@@ -534,6 +534,12 @@ std::string format_report_markdown(const Json& r) {
     if (!g.is_object() || g.value("max_retries", 0) == 0) return std::string("-");
     return str(g, "resampled") + " / " + str(g, "dropped") + " / " + str(g, "unresolved");
   });
+  row("guard: rooms drawn again (several key pieces)", "-", [](const Json& s) {
+    const Json& g = s.contains("guard") ? s["guard"] : Json();
+    if (!g.is_object() || g.value("max_retries", 0) == 0 || !g.contains("redrawn"))
+      return std::string("-");
+    return str(g, "redrawn");
+  });
   md << "\n";
 
   md << "Plots: `class_histograms.png` (class frequencies), `renders_grid.png` (ground truth and "

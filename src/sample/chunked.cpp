@@ -39,6 +39,7 @@ void accumulate_stats(SampleStats& sum, const SampleStats& add) {
   sum.retries += add.retries;
   sum.unresolved += add.unresolved;
   sum.dropped += add.dropped;
+  sum.redrawn += add.redrawn;
   sum.encoder_runs += add.encoder_runs;
   sum.decoder_runs += add.decoder_runs;
   sum.seconds += add.seconds;

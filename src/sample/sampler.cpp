@@ -281,11 +281,65 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
   for (size_t i = 0; i < requests.size(); ++i) {
     counts.push_back(resolve_count(requests[i], count_rng, "request " + std::to_string(i)));
   }
+  SampleStats st;
+  std::vector<Layout> out = sample_pass(requests, counts, cfg, cfg.seed, st);
+
+  // SamplingConfig::key_piece_first draws the first object among the key pieces. The
+  // models are trained on random orders, so a room with s key pieces has one of them first
+  // with chance s / n (n given): drawn that way, it is s times as likely as the model makes
+  // it (guarded living rooms had 29% more sofas than the ground truth, 32% fewer dining
+  // tables). Keeping such a room with chance 1 / s, else drawing it again from another
+  // seed, is rejection sampling of the model's rooms given that they have a key piece.
+  if (cfg.key_piece_first && cfg.max_retries > 0) {
+    auto key_pieces = [&](const Layout& l) {
+      return std::count_if(l.objects.begin(), l.objects.end(), [&](const Object& o) {
+        return is_key_piece(model_.meta.room_type, o.label);
+      });
+    };
+    std::vector<size_t> open;  // requests drawn with a key piece first, not yet kept
+    for (size_t i = 0; i < requests.size(); ++i) {
+      const auto& objs = requests[i].condition.objects;
+      if (std::all_of(objs.begin(), objs.end(), [](const ObjectCondition& o) { return o.empty(); }))
+        open.push_back(i);
+    }
+    std::mt19937_64 keep_rng(cfg.seed ^ 0x6b657931ULL);
+    std::uniform_real_distribution<double> u01(0.0, 1.0);
+    for (int round = 1; round <= kKeyPieceRedraws && !open.empty(); ++round) {
+      std::vector<size_t> redo;
+      for (size_t i : open) {
+        const auto s = key_pieces(out[i]);
+        if (s > 1 && u01(keep_rng) * static_cast<double>(s) >= 1.0) redo.push_back(i);
+      }
+      if (redo.empty()) break;
+      std::vector<SampleRequest> sub;
+      std::vector<int> sub_counts;
+      for (size_t i : redo) {
+        sub.push_back(requests[i]);
+        sub_counts.push_back(counts[i]);
+      }
+      std::vector<Layout> again =
+          sample_pass(sub, sub_counts, cfg,
+                      cfg.seed + 0x9e3779b97f4a7c15ULL * static_cast<uint64_t>(round), st);
+      for (size_t q = 0; q < redo.size(); ++q) out[redo[q]] = std::move(again[q]);
+      st.redrawn += static_cast<int64_t>(redo.size());
+      open = std::move(redo);
+    }
+  }
+  st.layouts = static_cast<int64_t>(out.size());
+  for (const Layout& l : out) st.objects += static_cast<int64_t>(l.objects.size());
+  st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (stats != nullptr) *stats = st;
+  return out;
+}
+
+std::vector<Layout> Sampler::sample_pass(const std::vector<SampleRequest>& requests,
+                                         const std::vector<int>& counts, const SamplingConfig& cfg,
+                                         uint64_t seed, SampleStats& st) {
   const ModelConfig& mc = model_.meta.config;
   Prepared p = prepare(requests, counts, tok_, mc, device_);
   const int64_t b = p.b, k = p.k, n_cls = mc.n_classes;
   const auto decoder_tokens = mc.decoder_tokens();  // decoder slot -> token
-  auto gen = at::detail::createCPUGenerator(cfg.seed);
+  auto gen = at::detail::createCPUGenerator(seed);
 
   ModelInput in;
   in.floor = p.floor;
@@ -346,7 +400,6 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
 
   torch::Tensor memory, memory_mask;
   bool dirty = true, encoded = false;
-  SampleStats st;
   // `retry`: a retry of the guard (SamplingConfig::exact_retries).
   auto encode_if_needed = [&](bool object_start, bool retry) {
     const Refresh mode = retry && !cfg.exact_retries && cfg.refresh == Refresh::kToken
@@ -387,8 +440,6 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
   std::vector<uint8_t> redo(static_cast<size_t>(b));
   // Objects left out of the layout (drop_unresolved), (B, K) host.
   std::vector<uint8_t> dropped(static_cast<size_t>(b * k), 0);
-  std::vector<uint8_t> keep_key(static_cast<size_t>(b));  // object j is the room's lone key piece
-  const int keep_class_attempts = cfg.max_retries / 2;
   // SamplingConfig::key_piece_first: the room type's key-piece classes (C) and the layouts
   // (no fixed token) whose first object is drawn among them.
   torch::Tensor not_key;  // (C) bool: true for the classes that are not key pieces
@@ -416,7 +467,6 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
     }
   }
   for (int64_t j = 0; j < k; ++j) {
-    std::fill(keep_key.begin(), keep_key.end(), 0);
     for (int64_t bi = 0; bi < b; ++bi) {
       bool any_free = false;
       for (int64_t r = 0; r < kT; ++r) any_free |= !p.is_fixed(bi, j, r);
@@ -431,12 +481,13 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
         std::vector<uint8_t> act(static_cast<size_t>(b));
         bool any = false;
         for (int64_t bi = 0; bi < b; ++bi) {
-          // The guard's first max_retries / 2 retries keep the sampled class and redraw
-          // only where the object goes (resampling the class as well skews the class
-          // histogram towards what fits anywhere); the later ones redraw the class too.
-          const bool keep_class =
-              tr == 0 && attempt > 0 &&
-              (attempt <= keep_class_attempts || keep_key[static_cast<size_t>(bi)] != 0);
+          // The guard's retries keep the sampled class and redraw only where the object
+          // goes, its size and yaw. Redrawing the class as well (the last half of the
+          // retries until session 20) swapped what must stand by something or fits in few
+          // places (TV stands, dining tables) for what fits anywhere (chairs, small sofas):
+          // 200 guarded living rooms, KL x1e3 23.2 -> 15.7 (raw 11.9); an object that
+          // fits nowhere is left out instead (docs/quality.md, session 20).
+          const bool keep_class = tr == 0 && attempt > 0;
           act[static_cast<size_t>(bi)] =
               redo[static_cast<size_t>(bi)] && !p.is_fixed(bi, j, tr) && !keep_class;
           any |= act[static_cast<size_t>(bi)] != 0;
@@ -500,9 +551,9 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
       // Check the objects just sampled; resample the ones that collide or leave the floor.
       auto cls_cpu = in.seq_cls.to(torch::kCPU);
       auto val_cpu = in.seq_val.to(torch::kCPU).contiguous();
-      // The room's key piece (a bed in a bedroom, a sofa, the dining table) keeps its
-      // class through every retry while no earlier object is one: redrawing it traded
-      // beds that did not fit for nightstands (bedrooms without a bed 3% raw, 9% guarded).
+      // Object j is the room's key piece (a bed in a bedroom, a sofa, the dining table) and
+      // no earlier object is one: after the last retry it stays, and the free objects before
+      // it that are in its way leave (a room without its bed is worse).
       auto lone_key_piece = [&](int64_t bi) {
         auto key = [&](int64_t i) {
           const int64_t c = cls_cpu[bi][i].item<int64_t>();
@@ -572,19 +623,10 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
         any_bad |= bad;
       }
       if (!any_bad || attempt >= cfg.max_retries) break;
-      // Reset the free tokens of the bad objects to MASK in C.
+      // Reset the free attribute tokens of the bad objects to MASK in C (the class stays).
       for (int64_t bi = 0; bi < b; ++bi) {
         if (!redo[static_cast<size_t>(bi)]) continue;
         ++st.retries;
-        // Only a key piece the model drew first is kept: one that a later retry drew in
-        // place of another class (a nightstand that did not fit) may be redrawn again;
-        // locking it left beds that fit nowhere (1-object rooms of 1.5 x 2 m: 27 of 64
-        // unresolved, now 10; ShippedBehaviour.GuardKeepsTheBeds...).
-        if (attempt == 0) keep_key[static_cast<size_t>(bi)] = lone_key_piece(bi);
-        if (!p.is_fixed(bi, j, 0) && attempt + 1 > keep_class_attempts &&
-            keep_key[static_cast<size_t>(bi)] == 0) {
-          in.cond_cls.index_put_({bi, j}, mc.mask_token());
-        }
         for (int64_t r = 1; r < kT; ++r) {
           if (!p.is_fixed(bi, j, r)) in.cond_masked.index_put_({bi, j, r - 1}, true);
         }
@@ -622,10 +664,6 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
     }
     out.push_back(std::move(l));
   }
-  st.layouts = b;
-  for (const Layout& l : out) st.objects += static_cast<int64_t>(l.objects.size());
-  st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  if (stats != nullptr) *stats = st;
   return out;
 }
 

@@ -36,13 +36,16 @@ const char* refresh_name(Refresh r);
 // sampler). 32: on 100 synthetic test bedrooms the shipped model's rooms with a
 // collision went 8% -> 4% -> 1% for 8 / 16 / 32 retries (session 4, docs/quality.md).
 inline constexpr int kDefaultGuardRetries = 32;
+// How many times key_piece_first draws a room again for having several key pieces (each
+// time with chance 1 - 1 / s; the last draw stays).
+inline constexpr int kKeyPieceRedraws = 4;
 
 struct SamplingConfig {
   Refresh refresh = Refresh::kToken;
   double temperature = 1.0;  // class logits / T; mixture weights / T, scales * T
   uint64_t seed = 1;
-  int max_retries = 0;           // resample an object that collides or leaves the floor (the
-                                 // first max_retries / 2 times keeping its class, then all of it)
+  int max_retries = 0;           // resample an object that collides or leaves the floor (its
+                                 // class stays; where it goes, its size and yaw are redrawn)
   double collision_area = 0.05;  // m^2 of footprint overlap that counts as a collision
   double outside_margin = 0.1;   // m a footprint may leave the floor plan
   // With max_retries > 0, also resample a wall-standing object (bed, wardrobe, shelf, ...:
@@ -80,7 +83,9 @@ struct SamplingConfig {
   // models are trained on random object orders, so the first object is any of the room's
   // with equal chance. Without it, 15 / 16 of 100 guarded living / dining rooms had no
   // sofa / table (docs/quality.md, session 19). Room types without a key piece (library)
-  // are unaffected.
+  // are unaffected. As a room with s key pieces is then s times as likely as the model
+  // makes it, it is kept with chance 1 / s and otherwise drawn again (up to
+  // kKeyPieceRedraws times; SampleStats::redrawn).
   bool key_piece_first = true;
   // With max_retries > 0 and refresh kToken: a retry of the guard re-runs the encoder once,
   // at the start of the object, as kObject does, instead of before every token (the
@@ -119,6 +124,7 @@ struct SampleStats {
   int64_t unresolved = 0;  // objects still failing a guard test after the retries, kept in
                            // the layout
   int64_t dropped = 0;     // objects implausible after the retries and left out (drop_unresolved)
+  int64_t redrawn = 0;     // layouts drawn again for having several key pieces (key_piece_first)
   int64_t encoder_runs = 0;
   int64_t decoder_runs = 0;
   double seconds = 0;
@@ -166,6 +172,12 @@ class Sampler {
   int resolve_count(const SampleRequest& r, std::mt19937_64& rng, const std::string& where) const;
 
  private:
+  // One batched pass of `sample` with the counts resolved and the generator seeded with
+  // `seed`; adds its guard and pass counts to `st`.
+  std::vector<Layout> sample_pass(const std::vector<SampleRequest>& requests,
+                                  const std::vector<int>& counts, const SamplingConfig& cfg,
+                                  uint64_t seed, SampleStats& st);
+
   LoadedModel& model_;
   torch::Device device_;
   Tokenizer tok_;

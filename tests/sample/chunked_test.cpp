@@ -37,6 +37,8 @@ class ChunkedTest : public ::testing::Test {
     cfg.refresh = Refresh::kOnce;  // chunking does not depend on the refresh mode; this is fast
     cfg.max_retries = 2;           // the untrained model collides: retries to sum
     cfg.drop_unresolved = false;   // every layout keeps its k objects
+    // One sampler pass per chunk: the rooms key_piece_first draws again are passes of their own.
+    cfg.key_piece_first = false;
     return cfg;
   }
   LoadedModel model = test::tiny_model();
@@ -100,6 +102,7 @@ TEST_F(ChunkedTest, ReturnsEveryLayoutValidSameSeedSameBytesStatsSummed) {
   EXPECT_EQ(a.stats.retries, sum.retries);
   EXPECT_GT(a.stats.retries, 0);
   EXPECT_EQ(a.stats.unresolved, sum.unresolved);
+  EXPECT_EQ(a.stats.redrawn, sum.redrawn);
   EXPECT_EQ(a.stats.encoder_runs, sum.encoder_runs);
   EXPECT_EQ(a.stats.encoder_runs, 3);  // refresh once: one encoder pass per chunk
   EXPECT_EQ(a.stats.decoder_runs, sum.decoder_runs);

@@ -7,6 +7,8 @@
 // total variation 0.479 over 24 rooms for that model.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cstdio>
 #include <filesystem>
 
 #include "eval/behaviour.h"
@@ -199,6 +201,55 @@ TEST(ShippedBehaviour, HeightsGuardStandsFurnitureOnTheFloorAndHangsLampsHigh) {
   EXPECT_GT(off, 0);  // the case the option is for
   EXPECT_LE(on, st_on.unresolved);
   EXPECT_LT(on, off);
+}
+
+// SamplingConfig::key_piece_first with the shipped living room model: drawing the first
+// object among the sofas makes a room with s sofas s times as likely (random-order
+// training: any of its objects comes first alike), and guarded living rooms had 29% more
+// sofas than the ground truth (docs/quality.md, session 20). The sampler keeps such a room
+// with chance 1 / s and draws it again otherwise, so the share of rooms with several
+// sofas stays the model's own (the guard without key_piece_first), not about twice it.
+TEST(ShippedBehaviour, KeyPieceFirstKeepsTheModelsShareOfRoomsWithSeveralSofas) {
+  const std::filesystem::path path =
+      std::filesystem::path(COFS_SOURCE_DIR) / "models" / "livingroom.pt";
+  ASSERT_TRUE(std::filesystem::exists(path)) << "the shipped model is missing: " << path;
+  LoadedModel m = load_checkpoint(path, torch::kCPU);
+  Sampler sampler(m, torch::kCPU);
+  std::vector<SampleRequest> reqs;
+  for (const Layout& room : synth_rooms(room_type("livingroom"), 778, 96)) {
+    SampleRequest r;
+    r.floor = room.floor;
+    r.n_objects = static_cast<int>(room.objects.size());
+    reqs.push_back(r);
+  }
+  auto count = [](const std::vector<Layout>& layouts, int* with_sofa, int* several) {
+    *with_sofa = *several = 0;
+    for (const Layout& l : layouts) {
+      const auto n = std::count_if(l.objects.begin(), l.objects.end(),
+                                   [](const Object& o) { return is_sofa(o.label); });
+      *with_sofa += n > 0;
+      *several += n > 1;
+    }
+  };
+  SamplingConfig cfg;
+  cfg.seed = 5;
+  cfg.refresh = Refresh::kOnce;
+  cfg.max_retries = 2;
+  cfg.key_piece_first = false;
+  int off_sofa = 0, off_several = 0, on_sofa = 0, on_several = 0;
+  count(sampler.sample(reqs, cfg), &off_sofa, &off_several);
+  cfg.key_piece_first = true;
+  SampleStats st;
+  count(sampler.sample(reqs, cfg, &st), &on_sofa, &on_several);
+  std::printf(
+      "rooms with a sofa / with several: %d / %d without key_piece_first, %d / %d with it "
+      "(%lld rooms drawn again)\n",
+      off_sofa, off_several, on_sofa, on_several, static_cast<long long>(st.redrawn));
+  EXPECT_EQ(on_sofa, 96);
+  EXPECT_GT(off_several, 0);  // the case the redraw is for
+  EXPECT_GT(st.redrawn, 0);
+  // Without the redraw: about 2 x off_several / (1 + off_several / off_sofa) rooms.
+  EXPECT_LE(on_several, off_several * 3 / 2 + 2);
 }
 
 }  // namespace
