@@ -440,6 +440,8 @@ std::vector<Layout> Sampler::sample_pass(const std::vector<SampleRequest>& reque
   std::vector<uint8_t> redo(static_cast<size_t>(b));
   // Objects left out of the layout (drop_unresolved), (B, K) host.
   std::vector<uint8_t> dropped(static_cast<size_t>(b * k), 0);
+  std::vector<uint8_t> keep_key(static_cast<size_t>(b));  // object j is the room's lone key piece
+  const int keep_class_attempts = cfg.max_retries / 2;
   // SamplingConfig::key_piece_first: the room type's key-piece classes (C) and the layouts
   // (no fixed token) whose first object is drawn among them.
   torch::Tensor not_key;  // (C) bool: true for the classes that are not key pieces
@@ -467,6 +469,7 @@ std::vector<Layout> Sampler::sample_pass(const std::vector<SampleRequest>& reque
     }
   }
   for (int64_t j = 0; j < k; ++j) {
+    std::fill(keep_key.begin(), keep_key.end(), 0);
     for (int64_t bi = 0; bi < b; ++bi) {
       bool any_free = false;
       for (int64_t r = 0; r < kT; ++r) any_free |= !p.is_fixed(bi, j, r);
@@ -481,13 +484,15 @@ std::vector<Layout> Sampler::sample_pass(const std::vector<SampleRequest>& reque
         std::vector<uint8_t> act(static_cast<size_t>(b));
         bool any = false;
         for (int64_t bi = 0; bi < b; ++bi) {
-          // The guard's retries keep the sampled class and redraw only where the object
-          // goes, its size and yaw. Redrawing the class as well (the last half of the
-          // retries until session 20) swapped what must stand by something or fits in few
-          // places (TV stands, dining tables) for what fits anywhere (chairs, small sofas):
-          // 200 guarded living rooms, KL x1e3 23.2 -> 15.7 (raw 11.9); an object that
-          // fits nowhere is left out instead (docs/quality.md, session 20).
-          const bool keep_class = tr == 0 && attempt > 0;
+          // The guard's first max_retries / 2 retries keep the sampled class and redraw
+          // only where the object goes (resampling the class as well skews the class
+          // histogram towards what fits anywhere); the later ones redraw the class too.
+          // (Keeping it through all the retries, session 20, left out 2.5-3% of the
+          // objects and did not bring the class histograms closer on 200 test rooms of
+          // three room types: docs/quality.md.)
+          const bool keep_class =
+              tr == 0 && attempt > 0 &&
+              (attempt <= keep_class_attempts || keep_key[static_cast<size_t>(bi)] != 0);
           act[static_cast<size_t>(bi)] =
               redo[static_cast<size_t>(bi)] && !p.is_fixed(bi, j, tr) && !keep_class;
           any |= act[static_cast<size_t>(bi)] != 0;
@@ -551,9 +556,9 @@ std::vector<Layout> Sampler::sample_pass(const std::vector<SampleRequest>& reque
       // Check the objects just sampled; resample the ones that collide or leave the floor.
       auto cls_cpu = in.seq_cls.to(torch::kCPU);
       auto val_cpu = in.seq_val.to(torch::kCPU).contiguous();
-      // Object j is the room's key piece (a bed in a bedroom, a sofa, the dining table) and
-      // no earlier object is one: after the last retry it stays, and the free objects before
-      // it that are in its way leave (a room without its bed is worse).
+      // The room's key piece (a bed in a bedroom, a sofa, the dining table) keeps its
+      // class through every retry while no earlier object is one: redrawing it traded
+      // beds that did not fit for nightstands (bedrooms without a bed 3% raw, 9% guarded).
       auto lone_key_piece = [&](int64_t bi) {
         auto key = [&](int64_t i) {
           const int64_t c = cls_cpu[bi][i].item<int64_t>();
@@ -623,10 +628,19 @@ std::vector<Layout> Sampler::sample_pass(const std::vector<SampleRequest>& reque
         any_bad |= bad;
       }
       if (!any_bad || attempt >= cfg.max_retries) break;
-      // Reset the free attribute tokens of the bad objects to MASK in C (the class stays).
+      // Reset the free tokens of the bad objects to MASK in C.
       for (int64_t bi = 0; bi < b; ++bi) {
         if (!redo[static_cast<size_t>(bi)]) continue;
         ++st.retries;
+        // Only a key piece the model drew first is kept: one that a later retry drew in
+        // place of another class (a nightstand that did not fit) may be redrawn again;
+        // locking it left beds that fit nowhere (1-object rooms of 1.5 x 2 m: 27 of 64
+        // unresolved, now 10; ShippedBehaviour.GuardKeepsTheBeds...).
+        if (attempt == 0) keep_key[static_cast<size_t>(bi)] = lone_key_piece(bi);
+        if (!p.is_fixed(bi, j, 0) && attempt + 1 > keep_class_attempts &&
+            keep_key[static_cast<size_t>(bi)] == 0) {
+          in.cond_cls.index_put_({bi, j}, mc.mask_token());
+        }
         for (int64_t r = 1; r < kT; ++r) {
           if (!p.is_fixed(bi, j, r)) in.cond_masked.index_put_({bi, j, r - 1}, true);
         }

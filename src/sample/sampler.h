@@ -44,8 +44,8 @@ struct SamplingConfig {
   Refresh refresh = Refresh::kToken;
   double temperature = 1.0;  // class logits / T; mixture weights / T, scales * T
   uint64_t seed = 1;
-  int max_retries = 0;           // resample an object that collides or leaves the floor (its
-                                 // class stays; where it goes, its size and yaw are redrawn)
+  int max_retries = 0;           // resample an object that collides or leaves the floor (the
+                                 // first max_retries / 2 times keeping its class, then all of it)
   double collision_area = 0.05;  // m^2 of footprint overlap that counts as a collision
   double outside_margin = 0.1;   // m a footprint may leave the floor plan
   // With max_retries > 0, also resample a wall-standing object (bed, wardrobe, shelf, ...:

@@ -501,6 +501,7 @@ TEST_F(SamplerTrained, GuardTurnsWallFurnitureToFaceTheRoom) {
   const double raw = orientation_share(s.sample(reqs, cfg));
   cfg.max_retries = 8;
   cfg.guard_relations = false;  // its against-a-wall test also turns wall furniture round
+  cfg.key_piece_first = false;  // the rooms it draws again are other rooms for each arm
   cfg.guard_orientation = false;
   SampleStats st_off, st_on;
   const double off = orientation_share(s.sample(reqs, cfg, &st_off));
@@ -510,7 +511,7 @@ TEST_F(SamplerTrained, GuardTurnsWallFurnitureToFaceTheRoom) {
             << ", guard without orientation " << off << " (" << st_off.retries
             << " resampled), guard " << on << " (" << st_on.retries << " resampled, "
             << st_on.unresolved << " unresolved)\n";
-  EXPECT_GT(st_on.retries, 0);
+  EXPECT_GT(st_on.retries, st_off.retries);
   EXPECT_GE(on, 0.9);
   EXPECT_GT(on, off);
 }
