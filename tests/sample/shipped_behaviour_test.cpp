@@ -23,6 +23,18 @@
 namespace cofs {
 namespace {
 
+// One request per synthetic room of `room` (its floor plan and object count, no condition).
+std::vector<SampleRequest> synth_requests(const char* room, uint64_t seed, size_t n) {
+  std::vector<SampleRequest> reqs;
+  for (const Layout& l : synth_rooms(room_type(room), seed, n)) {
+    SampleRequest r;
+    r.floor = l.floor;
+    r.n_objects = static_cast<int>(l.objects.size());
+    reqs.push_back(r);
+  }
+  return reqs;
+}
+
 TEST(ShippedBehaviour, BedroomModelCopiesLayoutsAndItsYawDependsOnPosition) {
   const std::filesystem::path path = test::shipped_bedroom_model();
   ASSERT_TRUE(std::filesystem::exists(path)) << "the shipped model is missing: " << path;
@@ -176,13 +188,7 @@ TEST(ShippedBehaviour, HeightsGuardStandsFurnitureOnTheFloorAndHangsLampsHigh) {
   ASSERT_TRUE(std::filesystem::exists(path)) << "the shipped model is missing: " << path;
   LoadedModel m = load_checkpoint(path, torch::kCPU);
   Sampler sampler(m, torch::kCPU);
-  std::vector<SampleRequest> reqs;
-  for (const Layout& room : synth_rooms(room_type("diningroom"), 777, 32)) {
-    SampleRequest r;
-    r.floor = room.floor;
-    r.n_objects = static_cast<int>(room.objects.size());
-    reqs.push_back(r);
-  }
+  const std::vector<SampleRequest> reqs = synth_requests("diningroom", 777, 32);
   auto height_rule = [](const Layout& l, const RuleViolation& v) {
     return v.rule == "lamp_height" ||
            (v.rule == "floating" && !may_hang_on_wall(l.objects.at(v.objects.at(0)).label));
@@ -215,13 +221,7 @@ TEST(ShippedBehaviour, KeyPieceFirstKeepsTheModelsShareOfRoomsWithSeveralSofas) 
   ASSERT_TRUE(std::filesystem::exists(path)) << "the shipped model is missing: " << path;
   LoadedModel m = load_checkpoint(path, torch::kCPU);
   Sampler sampler(m, torch::kCPU);
-  std::vector<SampleRequest> reqs;
-  for (const Layout& room : synth_rooms(room_type("livingroom"), 778, 96)) {
-    SampleRequest r;
-    r.floor = room.floor;
-    r.n_objects = static_cast<int>(room.objects.size());
-    reqs.push_back(r);
-  }
+  const std::vector<SampleRequest> reqs = synth_requests("livingroom", 778, 96);
   auto count = [](const std::vector<Layout>& layouts, int* with_sofa, int* several) {
     *with_sofa = *several = 0;
     for (const Layout& l : layouts) {
