@@ -10,8 +10,10 @@
 #include <cmath>
 #include <cstdio>
 #include <initializer_list>
+#include <iterator>
 #include <memory>
 #include <set>
+#include <vector>
 
 #include "core/error.h"
 #include "core/parse.h"
@@ -48,7 +50,7 @@ std::string type_of(const Json& v) {
 // type and bounds and names the field in its error.
 class Fields {
  public:
-  Fields(const Json& j, const std::string& where, std::initializer_list<const char*> known)
+  Fields(const Json& j, const std::string& where, const std::vector<const char*>& known)
       : j_(j), where_(where) {
     if (!j.is_object()) throw InputError(name("") + "expected a JSON object, got " + type_of(j));
     for (const auto& [k, v] : j.items()) {
@@ -202,6 +204,19 @@ std::string request_room_type(const Fields& f, const Layout* scene) {
   }
   if (scene) return scene->room_type;
   throw InputError(f.name("room_type") + "missing (bedroom, livingroom, diningroom, library)");
+}
+
+// The request fields sampling_config reads: generate, complete and outliers take them all.
+constexpr const char* kSamplingFields[] = {
+    "seed",           "temperature",     "refresh",         "max_retries",   "guard_orientation",
+    "guard_rules",    "guard_relations", "key_piece_first", "guard_heights", "exact_retries",
+    "drop_unresolved"};
+
+// An endpoint's own fields followed by the sampling ones.
+std::vector<const char*> with_sampling_fields(std::initializer_list<const char*> own) {
+  std::vector<const char*> known(own);
+  known.insert(known.end(), std::begin(kSamplingFields), std::end(kSamplingFields));
+  return known;
 }
 
 SamplingConfig sampling_config(const Fields& f, const Deadline& deadline) {
@@ -395,9 +410,7 @@ Json Api::floors(const std::map<std::string, std::string>& params) {
 Json Api::generate(const Json& req, const Deadline& deadline) {
   const Fields f(
       req, "",
-      {"room_type", "floor", "scene", "n", "seed", "temperature", "refresh", "max_retries",
-       "guard_orientation", "guard_rules", "guard_relations", "key_piece_first", "guard_heights",
-       "exact_retries", "drop_unresolved", "n_objects", "condition"});
+      with_sampling_fields({"room_type", "floor", "scene", "n", "n_objects", "condition"}));
   if (f.has("floor") == f.has("scene"))
     throw InputError("floor: give a floor plan as \"floor\" or \"scene\" (one of them)");
   Layout base;
@@ -445,9 +458,7 @@ Json Api::generate(const Json& req, const Deadline& deadline) {
 
 Json Api::complete(const Json& req, const Deadline& deadline) {
   const Fields f(req, "",
-                 {"room_type", "scene", "resample", "condition", "add", "n", "seed", "temperature",
-                  "refresh", "max_retries", "guard_orientation", "guard_rules", "guard_relations",
-                  "key_piece_first", "guard_heights", "exact_retries", "drop_unresolved"});
+                 with_sampling_fields({"room_type", "scene", "resample", "condition", "add", "n"}));
   if (!f.has("scene")) throw InputError("scene: missing");
   const Layout scene = parse_scene(f.at("scene"), "scene");
   if (scene.floor.empty()) throw InputError("scene.floor: the floor plan is empty");
@@ -536,10 +547,7 @@ Json Api::query(const Json& req, const Deadline& deadline) {
 
 Json Api::outliers(const Json& req, const Deadline& deadline) {
   const Fields f(
-      req, "",
-      {"room_type", "scene", "fix", "fix_attributes", "candidates", "seed", "temperature",
-       "refresh", "max_retries", "guard_orientation", "guard_rules", "guard_relations",
-       "key_piece_first", "guard_heights", "exact_retries", "drop_unresolved"});
+      req, "", with_sampling_fields({"room_type", "scene", "fix", "fix_attributes", "candidates"}));
   if (!f.has("scene")) throw InputError("scene: missing");
   const Layout scene = parse_scene(f.at("scene"), "scene");
   if (scene.floor.empty()) throw InputError("scene.floor: the floor plan is empty");
