@@ -67,33 +67,34 @@ COFS_COMMAND(
       app.add_option("--seed", o.seed, "sampling seed")
           ->check(cofs::cli::non_negative())
           ->capture_default_str();
-      app.add_option("--temperature", o.temperature, "sampling temperature")->capture_default_str();
+      app.add_option("--temperature", o.sampling.temperature, "sampling temperature")
+          ->capture_default_str();
       app.add_option(
-             "--max-retries", o.max_retries,
+             "--max-retries", o.sampling.max_retries,
              "plausibility guard as in generate (0 = the paper's raw sampler, the default here)")
           ->capture_default_str();
       app.add_flag_callback(
-          "--keep-unresolved", [a] { a->opts.drop_unresolved = false; },
+          "--keep-unresolved", [a] { a->opts.sampling.drop_unresolved = false; },
           "with --max-retries: keep objects still implausible after the last retry (generate "
           "leaves them out)");
       app.add_flag_callback(
-          "--exact-retries", [a] { a->opts.exact_retries = true; },
+          "--exact-retries", [a] { a->opts.sampling.exact_retries = true; },
           "with --max-retries and token refresh: the guard's retries re-run the encoder before "
           "every token (as generate --exact-retries)");
       app.add_flag_callback(
-          "--no-rules-guard", [a] { a->opts.guard_rules = false; },
+          "--no-rules-guard", [a] { a->opts.sampling.guard_rules = false; },
           "with --max-retries: the guard without the rules checker's overlap / outside-floor / "
           "below-floor tests (as generate --no-rules-guard)");
       app.add_flag_callback(
-          "--no-relations-guard", [a] { a->opts.guard_relations = false; },
+          "--no-relations-guard", [a] { a->opts.sampling.guard_relations = false; },
           "with --max-retries: the guard without the rules checker's relation tests (as "
           "generate --no-relations-guard)");
       app.add_flag_callback(
-          "--no-heights-guard", [a] { a->opts.guard_heights = false; },
+          "--no-heights-guard", [a] { a->opts.sampling.guard_heights = false; },
           "with --max-retries: the guard does not test floating objects and lamp heights (as "
           "generate --no-heights-guard)");
       app.add_flag_callback(
-          "--no-key-piece", [a] { a->opts.key_piece_first = false; },
+          "--no-key-piece", [a] { a->opts.sampling.key_piece_first = false; },
           "with --max-retries: the first object's class is not drawn among the room's key "
           "pieces (as generate --no-key-piece)");
       app.add_option("--device", o.device, "torch device (cpu, cuda, cuda:N)")

@@ -265,29 +265,21 @@ Json shard_key(const EvalOptions& opts, const std::vector<System>& systems, cons
               {"room_type", dataset["room_type"]},
               {"batch_size", opts.batch_size},
               {"seed", opts.seed},
-              {"temperature", opts.temperature},
-              {"max_retries", opts.max_retries},
-              {"drop_unresolved", opts.drop_unresolved},
-              {"guard_rules", opts.guard_rules},
-              {"guard_relations", opts.guard_relations},
-              {"key_piece_first", opts.key_piece_first},
-              {"guard_heights", opts.guard_heights},
-              {"exact_retries", opts.exact_retries},
+              {"temperature", opts.sampling.temperature},
+              {"max_retries", opts.sampling.max_retries},
+              {"drop_unresolved", opts.sampling.drop_unresolved},
+              {"guard_rules", opts.sampling.guard_rules},
+              {"guard_relations", opts.sampling.guard_relations},
+              {"key_piece_first", opts.sampling.key_piece_first},
+              {"guard_heights", opts.sampling.guard_heights},
+              {"exact_retries", opts.sampling.exact_retries},
               {"nll", opts.nll}};
 }
 
 // The sampling settings of a system's generation.
 SamplingConfig system_sampling(const EvalOptions& opts, Refresh refresh) {
-  SamplingConfig cfg;
+  SamplingConfig cfg = opts.sampling;
   cfg.refresh = refresh;
-  cfg.temperature = opts.temperature;
-  cfg.max_retries = opts.max_retries;
-  cfg.drop_unresolved = opts.drop_unresolved;
-  cfg.guard_rules = opts.guard_rules;
-  cfg.guard_relations = opts.guard_relations;
-  cfg.key_piece_first = opts.key_piece_first;
-  cfg.guard_heights = opts.guard_heights;
-  cfg.exact_retries = opts.exact_retries;
   return cfg;
 }
 
@@ -714,18 +706,18 @@ Json evaluate_system(const EvalContext& c, size_t k, System& s, LoadedModel& lm,
     sj["time"] = {{"batch_size", c.opts.batch_size},
                   {"generation_seconds", gen_s},
                   {"batched_ms_per_layout", 1000.0 * gen_s / static_cast<double>(c.gt.size())}};
-    sj["guard"] = {{"max_retries", c.opts.max_retries},
+    sj["guard"] = {{"max_retries", c.opts.sampling.max_retries},
                    {"objects", guard_stats.objects},
                    {"resampled", guard_stats.retries},
                    {"unresolved", guard_stats.unresolved},
                    {"dropped", guard_stats.dropped},
                    {"redrawn", guard_stats.redrawn},
-                   {"drop_unresolved", c.opts.drop_unresolved},
-                   {"rules", c.opts.guard_rules},
-                   {"relations", c.opts.guard_relations},
-                   {"key_piece_first", c.opts.key_piece_first},
-                   {"heights", c.opts.guard_heights},
-                   {"exact_retries", c.opts.exact_retries}};
+                   {"drop_unresolved", c.opts.sampling.drop_unresolved},
+                   {"rules", c.opts.sampling.guard_rules},
+                   {"relations", c.opts.sampling.guard_relations},
+                   {"key_piece_first", c.opts.sampling.key_piece_first},
+                   {"heights", c.opts.sampling.guard_heights},
+                   {"exact_retries", c.opts.sampling.exact_retries}};
   }
   // Batch-1 synthesis time: the first timing_rooms floor plans one at a time.
   if (c.opts.timing_rooms > 0) {
@@ -818,22 +810,30 @@ Json protocol_json(const EvalOptions& opts, const FeatureExtractor* fx,
   protocol["generation"] =
       "one layout per " + opts.split + " floor plan with its ground-truth object count; " +
       std::to_string(opts.batch_size) + " requests per Sampler::sample call; seed " +
-      std::to_string(opts.seed) + ", temperature " + std::to_string(opts.temperature).substr(0, 5) +
-      (opts.max_retries == 0
+      std::to_string(opts.seed) + ", temperature " +
+      std::to_string(opts.sampling.temperature).substr(0, 5) +
+      (opts.sampling.max_retries == 0
            ? std::string(", raw sampler (no max-retries)")
-           : ", plausibility guard --max-retries " + std::to_string(opts.max_retries) +
+           : ", plausibility guard --max-retries " + std::to_string(opts.sampling.max_retries) +
                  " (collisions, floor, orientation" +
-                 (opts.guard_rules ? ", the rules' overlap / outside_floor / below_floor tests"
-                                   : "") +
-                 (opts.guard_relations ? ", the rules' wall / chair / nightstand / TV relations"
-                                       : "") +
-                 (opts.guard_heights ? ", floating floor objects and lamp heights" : "") +
-                 (opts.key_piece_first ? "; the first object of a layout is a key piece" : "") +
-                 (opts.exact_retries ? "; retries re-encode at every token"
-                                     : "; a retry re-encodes once, at its object's start") +
+                 (opts.sampling.guard_rules
+                      ? ", the rules' overlap / outside_floor / below_floor tests"
+                      : "") +
+                 (opts.sampling.guard_relations
+                      ? ", the rules' wall / chair / nightstand / TV relations"
+                      : "") +
+                 (opts.sampling.guard_heights ? ", floating floor objects and lamp heights" : "") +
+                 (opts.sampling.key_piece_first
+                      ? "; the first object of a layout is a key piece (a room ending with s of "
+                        "them kept with chance 1 / s, else drawn again)"
+                      : "") +
+                 (opts.sampling.exact_retries
+                      ? "; retries re-encode at every token"
+                      : "; a retry re-encodes once, at its object's start") +
                  ")" +
-                 (opts.drop_unresolved ? "; objects still implausible after the last retry left out"
-                                       : "; objects still implausible after the last retry kept"));
+                 (opts.sampling.drop_unresolved
+                      ? "; objects still implausible after the last retry left out"
+                      : "; objects still implausible after the last retry kept"));
   protocol["renders"] =
       "top-down 256x256 renders of ground truth and generated rooms with the same renderer "
       "(fid_render_options: black background, white floor, class-coloured boxes, ATISS window of "
@@ -956,10 +956,12 @@ void EvalOptions::validate() const {
   if (max_rooms < 0) throw InputError("--max-rooms must be >= 0, got " + std::to_string(max_rooms));
   if (batch_size < 1 || batch_size > 4096)
     throw InputError("--batch-size must be in [1, 4096], got " + std::to_string(batch_size));
-  if (!(temperature > 0)) throw InputError("--temperature must be > 0");
-  if (max_retries < 0 || max_retries > 100) {
-    throw InputError("--max-retries must be in [0, 100], got " + std::to_string(max_retries));
+  if (!(sampling.temperature > 0)) throw InputError("--temperature must be > 0");
+  if (sampling.max_retries < 0 || sampling.max_retries > 100) {
+    throw InputError("--max-retries must be in [0, 100], got " +
+                     std::to_string(sampling.max_retries));
   }
+  sampling.validate();
   if (fid_repeats < 1)
     throw InputError("--fid-repeats must be >= 1, got " + std::to_string(fid_repeats));
   if (kid_subsets < 1 || kid_subset_size < 2)

@@ -43,16 +43,11 @@ struct EvalOptions {
   int max_rooms = 0;          // 0 = every room of the split
   int batch_size = 32;        // requests per Sampler::sample call
   uint64_t seed = 1;
-  double temperature = 1.0;
-  // The plausibility guard of `generate` (SamplingConfig::max_retries, with the
-  // orientation rule): 0 = the paper's raw sampler, the default of an evaluation.
-  int max_retries = 0;
-  bool drop_unresolved = true;  // SamplingConfig::drop_unresolved (with max_retries > 0)
-  bool guard_rules = true;      // SamplingConfig::guard_rules (with max_retries > 0)
-  bool guard_relations = true;  // SamplingConfig::guard_relations (with max_retries > 0)
-  bool key_piece_first = true;  // SamplingConfig::key_piece_first (with max_retries > 0)
-  bool guard_heights = true;    // SamplingConfig::guard_heights (with max_retries > 0)
-  bool exact_retries = false;   // SamplingConfig::exact_retries (with max_retries > 0)
+  // How every system samples: the temperature and the plausibility guard of `generate`
+  // (max_retries 0, SamplingConfig's default, is the paper's raw sampler, the default of
+  // an evaluation). Its refresh is each system's and its seed is mixed from `seed` per
+  // generation batch.
+  SamplingConfig sampling;
   std::string device = "cpu";
   // FID / KID
   std::filesystem::path inception;    // clean-fid's inception-2015-12-05.pt
