@@ -69,6 +69,11 @@ inline std::filesystem::path shipped_bedroom_model() {
   return std::filesystem::path(COFS_SOURCE_DIR) / "models" / "bedroom.pt";
 }
 
+// Another shipped model: <source>/models/<room>.pt.
+inline std::filesystem::path shipped_model(const std::string& room) {
+  return std::filesystem::path(COFS_SOURCE_DIR) / "models" / (room + ".pt");
+}
+
 // The rules checker's violations over the layouts that `counts` accepts (by rule and by
 // the layout it is in).
 using ViolationFilter = std::function<bool(const Layout&, const RuleViolation&)>;

@@ -183,8 +183,7 @@ TEST(ShippedBehaviour, GuardLeavesOutWhatDoesNotFitButNeverAFixedObject) {
 // them: the rules checker's floating (for classes that do not hang on walls) and
 // lamp_height violations go to what the retries could not resolve.
 TEST(ShippedBehaviour, HeightsGuardStandsFurnitureOnTheFloorAndHangsLampsHigh) {
-  const std::filesystem::path path =
-      std::filesystem::path(COFS_SOURCE_DIR) / "models" / "diningroom.pt";
+  const std::filesystem::path path = test::shipped_model("diningroom");
   ASSERT_TRUE(std::filesystem::exists(path)) << "the shipped model is missing: " << path;
   LoadedModel m = load_checkpoint(path, torch::kCPU);
   Sampler sampler(m, torch::kCPU);
@@ -216,8 +215,7 @@ TEST(ShippedBehaviour, HeightsGuardStandsFurnitureOnTheFloorAndHangsLampsHigh) {
 // with chance 1 / s and draws it again otherwise, so the share of rooms with several
 // sofas stays the model's own (the guard without key_piece_first), not about twice it.
 TEST(ShippedBehaviour, KeyPieceFirstKeepsTheModelsShareOfRoomsWithSeveralSofas) {
-  const std::filesystem::path path =
-      std::filesystem::path(COFS_SOURCE_DIR) / "models" / "livingroom.pt";
+  const std::filesystem::path path = test::shipped_model("livingroom");
   ASSERT_TRUE(std::filesystem::exists(path)) << "the shipped model is missing: " << path;
   LoadedModel m = load_checkpoint(path, torch::kCPU);
   Sampler sampler(m, torch::kCPU);
