@@ -90,6 +90,10 @@ int table_of_chair(const Object& chair, const std::vector<Object>& objs) {
   return table;
 }
 
+bool chair_at(const Object& chair, const Object& table) {
+  return is_chair_table(table.label) && distance_to_box(table, centre(chair)) <= kChairReach;
+}
+
 double chair_table_angle(const Object& chair, const Object& table) {
   const Vec2 c = centre(chair);
   const Vec2 target = distance_to_box(table, c) < 1e-6 ? centre(table) : nearest_on_box(table, c);

@@ -15,7 +15,9 @@
 //   against a wall   three points of the back edge (at -70%, 0, +70% of its width) within
 //                    0.15 m of the floor boundary, and the point 0.3 m behind the back
 //                    outside the floor (so the back, not the front, is at the wall)
-//   chair at table   a chair whose centre is within 0.5 m of a table's footprint faces
+//   chair at table   a dining, plain or dressing chair has its centre within 0.5 m of the
+//                    footprint of a table it is pulled up to (is_chair_table)
+//   chair faces      a chair whose centre is within 0.5 m of a table's footprint faces
 //                    the table's nearest point within 60 degrees
 //   nightstand       within 0.6 m of a bed's footprint, beside its head half
 //   TV watched       a TV stand is faced within 45 degrees by a sofa or bed (where the
@@ -71,6 +73,9 @@ bool against_wall(const Object& o, const FloorPlan& floor, double* worst = nullp
 // Among objs, the table (is_table) nearest to the chair's centre within kChairReach (an
 // index into objs, the chair itself skipped by identity), or -1.
 int table_of_chair(const Object& chair, const std::vector<Object>& objs);
+// The chair-at-table test against one table: `table` is a table chairs are pulled up to
+// (is_chair_table) and the chair's centre is within kChairReach of its footprint.
+bool chair_at(const Object& chair, const Object& table);
 // How many degrees the chair faces away from its table (towards the table's nearest
 // point, or its centre when the chair stands inside it); the test: <= kChairAngle.
 double chair_table_angle(const Object& chair, const Object& table);

@@ -137,6 +137,14 @@ bool is_chair(std::string_view label) {
   return is_one_of(label, {"dining_chair", "chair", "chinese_chair", "dressing_chair"});
 }
 
+bool is_table_chair(std::string_view label) {
+  return is_one_of(label, {"dining_chair", "chair", "dressing_chair"});
+}
+
+bool is_chair_table(std::string_view label) {
+  return is_one_of(label, {"dining_table", "table", "desk", "dressing_table"});
+}
+
 bool is_table(std::string_view label) {
   return is_one_of(label, {"dining_table", "table", "desk", "dressing_table", "coffee_table"});
 }

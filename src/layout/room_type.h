@@ -48,6 +48,12 @@ bool is_wall_furniture(std::string_view label);
 bool is_wall_standing(std::string_view label);
 // Chairs of the chair-faces-table rule: dining, plain, Chinese and dressing chairs.
 bool is_chair(std::string_view label);
+// Chairs that come with a table (the chair_at_table rule): dining, plain and dressing
+// chairs. Chinese chairs also stand alone as loose seats.
+bool is_table_chair(std::string_view label);
+// Tables such a chair is pulled up to: dining, plain and dressing tables, desks (is_table
+// without the coffee table, which no chair of the generator stands at).
+bool is_chair_table(std::string_view label);
 // Tables of that rule: dining, plain, coffee and dressing tables, desks.
 bool is_table(std::string_view label);
 // Sofas: multi-seat, loveseat, L-shaped, chaise longue, lazy sofas.

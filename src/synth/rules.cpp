@@ -12,6 +12,9 @@
 //   against a wall   three points of the back edge (at -70%, 0, +70% of its width) within
 //                    0.15 m of the floor boundary, and the point 0.3 m behind the back
 //                    outside the floor (so the back, not the front, is at the wall)
+//   chair at table   every dining, plain or dressing chair has its centre within 0.5 m of
+//                    the footprint of a dining, plain or dressing table or a desk (the
+//                    generator places none alone; Chinese chairs also stand as loose seats)
 //   chair near table a chair whose centre is within 0.5 m of a table's footprint
 //   faces            the front direction within 60 degrees (chair -> table) or 45
 //                    degrees (sofa/bed -> TV) of the direction to the target
@@ -190,6 +193,13 @@ RuleReport Checker::run() {
     }
     if (is_chair(o.label)) {
       const int table = table_of_chair(o, objs);
+      if (is_table_chair(o.label)) {
+        bool at = false;
+        for (int j = 0; j < n && !at; ++j) at = j != i && good(j) && chair_at(o, obj(j));
+        check(at, "chair_at_table", {i},
+              name(l_, i) + " has no dining table, table, desk or dressing table within " +
+                  fmt(kChairReach, 1) + " m");
+      }
       if (table >= 0) {
         const double ang = chair_table_angle(o, obj(table));
         check(ang <= kChairAngle, "chair_faces_table", {i, table},
@@ -252,6 +262,9 @@ std::vector<std::pair<std::string, std::string>> rule_descriptions() {
        "wardrobes, shelves, bookshelves, cabinets, TV stands, wine cabinets, dressing "
        "and console tables stand with their back within 0.15 m of a wall"},
       {"nightstand_near_bed", "a nightstand stands within 0.6 m of a bed, beside its head half"},
+      {"chair_at_table",
+       "every dining, plain or dressing chair stands within 0.5 m of a dining, plain or dressing "
+       "table or a desk (Chinese chairs may stand alone)"},
       {"chair_faces_table", "a chair within 0.5 m of a table faces it (within 60 degrees)"},
       {"sofa_faces_tv",
        "a TV stand is faced (within 45 degrees) by a sofa or bed, where the room has one"},

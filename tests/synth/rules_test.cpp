@@ -139,10 +139,34 @@ TEST(Rules, ChairFacingAwayFromItsTable) {
   l = dining();
   l.objects[1].yaw = 0.4f;  // 23 degrees off: still facing it
   EXPECT_TRUE(check_layout(l).ok());
-  // A chair far from any table is not checked against one.
+  // A chair far from any table is not checked against one; it breaks chair_at_table.
   l = dining();
   l.objects[1].position = {-2.0f, 0.45f, -2.0f};
-  EXPECT_FALSE(breaks(check_layout(l), "chair_faces_table"));
+  const RuleReport far = check_layout(l);
+  EXPECT_FALSE(breaks(far, "chair_faces_table"));
+  EXPECT_TRUE(breaks(far, "chair_at_table", 1)) << list(far);
+  EXPECT_EQ(far.violations.size(), 1u) << list(far);
+}
+
+TEST(Rules, ChairsWithoutATable) {
+  Layout l = dining();
+  l.objects.erase(l.objects.begin());  // the table goes, the four chairs stay
+  const RuleReport r = check_layout(l);
+  EXPECT_EQ(std::count_if(r.violations.begin(), r.violations.end(),
+                          [](const RuleViolation& v) { return v.rule == "chair_at_table"; }),
+            4)
+      << list(r);
+  // A desk is a table too: a chair pulled up to it passes.
+  l.objects = {box("desk", 0, -2.5f + 0.3f, 0.6f, 0.38f, 0.3f, 0.0f),
+               box("chair", 0, -2.5f + 0.6f + 0.3f, 0.25f, 0.45f, 0.25f, kPi)};
+  EXPECT_FALSE(breaks(check_layout(l), "chair_at_table")) << list(check_layout(l));
+  // ... a coffee table is not.
+  l.objects[0].label = "coffee_table";
+  EXPECT_TRUE(breaks(check_layout(l), "chair_at_table", 1)) << list(check_layout(l));
+  // Stools and Chinese chairs are also loose seats, not only chairs of a table.
+  l.objects = {box("stool", 0, 0, 0.2f, 0.25f, 0.2f, 0.0f),
+               box("chinese_chair", 1, 1, 0.25f, 0.5f, 0.25f, 0.0f)};
+  EXPECT_FALSE(breaks(check_layout(l), "chair_at_table"));
 }
 
 TEST(Rules, RoomLevelRules) {
@@ -210,9 +234,10 @@ TEST(Rules, BadValuesAndMissingFloorDoNotCrash) {
 TEST(Rules, DescriptionsCoverEveryRuleId) {
   const auto d = rule_descriptions();
   EXPECT_GE(d.size(), 15u);
-  for (const char* id : {"overlap", "outside_floor", "bed_present", "bed_against_wall",
-                         "nightstand_near_bed", "wall_objects_against_wall", "chair_faces_table",
-                         "sofa_faces_tv", "object_count", "floating", "lamp_height"}) {
+  for (const char* id :
+       {"overlap", "outside_floor", "bed_present", "bed_against_wall", "nightstand_near_bed",
+        "wall_objects_against_wall", "chair_at_table", "chair_faces_table", "sofa_faces_tv",
+        "object_count", "floating", "lamp_height"}) {
     EXPECT_TRUE(std::any_of(d.begin(), d.end(), [&](const auto& p) { return p.first == id; }))
         << id;
   }
