@@ -50,9 +50,8 @@ void add_sampling_options(CLI::App& app, SamplingArgs& a) {
       "not the rules checker's stricter overlap, outside-floor and below-floor tests");
   app.add_flag("--no-relations-guard", a.no_relations_guard,
                "the guard does not resample an object that breaks the rules checker's relations "
-               "(wall furniture and beds with the back against a wall, chairs at a table and "
-               "facing it, nightstands beside the bed's head, TV stands faced by a sofa or "
-               "bed); chairs that no table came to are not left out");
+               "(wall furniture and beds with the back against a wall, chairs facing their "
+               "table, nightstands beside the bed's head, TV stands faced by a sofa or bed)");
   app.add_flag("--no-heights-guard", a.no_heights_guard,
                "the guard does not resample a floor object floating above the floor (cabinets, "
                "shelves and TV stands may hang on a wall anyway) or a lamp at a wrong height");

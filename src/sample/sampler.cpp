@@ -189,11 +189,9 @@ bool any_before(const std::vector<Object>& objs, size_t n, Pred pred) {
 // The earlier objects of objs (indices) whose relation test object j, the last, fails: a
 // chair near the table j that faces away from it; a nightstand drawn before any bed that
 // is beside neither an earlier bed nor the bed j; a TV stand drawn before any seat that
-// neither an earlier seat nor the seat j faces. (A table is not made to reach the chairs
-// drawn before it: the shipped living room model's tables then failed their retries and
-// turned into other classes, 112 of 200 rooms' dining tables became 19; session 21.) The guard
-// resamples j for them; a room's lone key piece (its bed, sofa or table) that fails them after the
-// retries makes them leave instead, as it does with the free objects it collides with.
+// neither an earlier seat nor the seat j faces. The guard resamples j for them; a room's
+// lone key piece (its bed, sofa or table) that fails them after the retries makes them
+// leave instead, as it does with the free objects it collides with.
 std::vector<size_t> relation_partners_failed(const std::vector<Object>& objs, size_t j) {
   const Object& o = objs[j];
   std::vector<size_t> failed;
@@ -219,9 +217,8 @@ std::vector<size_t> relation_partners_failed(const std::vector<Object>& objs, si
 
 // Does object j, the last of objs, break a relation test with the objects before it
 // (SamplingConfig::guard_relations)? Its own (a wall-standing object off the wall, a chair
-// facing away from its table or at none of the earlier tables, a nightstand beside no
-// earlier bed, a TV stand no earlier seat faces), or one of the earlier objects'
-// (relation_partners_failed).
+// facing away from its table, a nightstand beside no earlier bed, a TV stand no earlier
+// seat faces), or one of the earlier objects' (relation_partners_failed).
 bool breaks_relation(const std::vector<Object>& objs, size_t j, const FloorPlan& floor) {
   const Object& o = objs[j];
   if (!floor.empty() && is_wall_standing(o.label) && !against_wall(o, floor)) return true;
@@ -229,12 +226,7 @@ bool breaks_relation(const std::vector<Object>& objs, size_t j, const FloorPlan&
     const int t = table_of_chair(o, objs);
     if (t >= 0 && chair_table_angle(o, objs[static_cast<size_t>(t)]) > kChairAngle) return true;
   }
-  // A chair (nightstand, TV stand) with a table (bed, seat) kept before it must stand at
-  // (by, be faced by) one.
-  if (is_table_chair(o.label) &&
-      any_before(objs, j, [](const Object& t) { return is_chair_table(t.label); }) &&
-      !any_before(objs, j, [&](const Object& t) { return chair_at(o, t); }))
-    return true;
+  // A nightstand (TV stand) with a bed (seat) kept before it must stand by (be faced by) one.
   if (o.label == "nightstand" &&
       any_before(objs, j, [](const Object& b) { return is_bed(b.label); }) &&
       !any_before(objs, j,
@@ -661,34 +653,6 @@ std::vector<Layout> Sampler::sample_pass(const std::vector<SampleRequest>& reque
 
   auto cls_cpu = in.seq_cls.to(torch::kCPU);
   auto val_cpu = in.seq_val.to(torch::kCPU).contiguous();
-  // The chair-at-table relation, at the end of the layout: a free dining, plain or dressing
-  // chair that no table came to (drawn before any, and no later table stands within its
-  // reach) is left out, as an object still implausible after its last retry is. The raw
-  // living-room model leaves such chairs in 60% of its rooms (docs/quality.md, session 21).
-  if (cfg.max_retries > 0 && cfg.guard_relations && cfg.drop_unresolved) {
-    for (int64_t bi = 0; bi < b; ++bi) {
-      std::vector<Object> objs;
-      std::vector<int64_t> index;
-      for (int64_t j = 0; j < counts[static_cast<size_t>(bi)]; ++j) {
-        if (dropped[static_cast<size_t>(bi * k + j)] != 0) continue;
-        objs.push_back(tok_.decode_object(cls_cpu[bi][j].item<int64_t>(),
-                                          val_cpu.data_ptr<float>() + (bi * k + j) * kNumAttrs));
-        index.push_back(j);
-      }
-      size_t kept = objs.size();
-      for (size_t q = 0; q < objs.size() && kept > 1; ++q) {
-        if (!is_table_chair(objs[q].label)) continue;
-        bool any_fixed = false;
-        for (int64_t r = 0; r < kT; ++r) any_fixed |= p.is_fixed(bi, index[q], r);
-        if (any_fixed || std::any_of(objs.begin(), objs.end(),
-                                     [&](const Object& t) { return chair_at(objs[q], t); }))
-          continue;
-        dropped[static_cast<size_t>(bi * k + index[q])] = 1;
-        ++st.dropped;
-        --kept;
-      }
-    }
-  }
   std::vector<Layout> out;
   out.reserve(static_cast<size_t>(b));
   for (int64_t bi = 0; bi < b; ++bi) {

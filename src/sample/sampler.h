@@ -69,17 +69,13 @@ struct SamplingConfig {
   // With max_retries > 0, also resample an object that breaks a relation test of the
   // rules checker (layout/plausibility.h) against the objects kept before it: a bed or
   // wall furniture (is_wall_standing) without its back against a wall, a chair within
-  // 0.5 m of a table that faces more than 60 degrees away from it, a dining, plain or
-  // dressing chair at none of the kept tables (is_chair_table), a nightstand not beside
-  // the head of a kept bed, a TV stand that no kept sofa or bed faces within 45 degrees;
-  // and the other way round, a table that a kept chair near it faces away from, a bed
-  // that a nightstand drawn before any bed is not beside, a seat that does not face a TV
-  // stand drawn before any seat. At the end of the layout, a free chair that no table
-  // came to is left out (with drop_unresolved). With guard_rules alone, guarded dining
-  // rooms had chairs facing away in 45 of 100 and wall furniture off the wall in 21,
-  // living rooms TV stands unwatched in 25 (docs/quality.md, session 19); without the
-  // chair-at-table tests 62% of 200 guarded living rooms had a chair at no table, and
-  // with them the shipped living model's rooms keep few dining chairs (session 21).
+  // 0.5 m of a table that faces more than 60 degrees away from it, a nightstand not
+  // beside the head of a kept bed, a TV stand that no kept sofa or bed faces within 45
+  // degrees; and the other way round, a table that a kept chair near it faces away from, a
+  // bed that a nightstand drawn before any bed is not beside, a seat that does not face a
+  // TV stand drawn before any seat. With guard_rules alone, guarded dining rooms had
+  // chairs facing away in 45 of 100 and wall furniture off the wall in 21, living rooms
+  // TV stands unwatched in 25 (docs/quality.md, session 19).
   bool guard_relations = true;
   // With max_retries > 0: a layout with no fixed token (generate without a condition) draws
   // its first object's class among the room type's key pieces (is_key_piece: a bed, a

@@ -250,34 +250,5 @@ TEST(ShippedBehaviour, KeyPieceFirstKeepsTheModelsShareOfRoomsWithSeveralSofas) 
   EXPECT_LE(on_several, off_several * 3 / 2 + 2);
 }
 
-// The chair-at-table relation with the shipped living room model, whose raw and guarded
-// rooms had a dining chair at no table in 60% of 200 test rooms (it draws the dining set
-// loosely; docs/quality.md, session 21): with the relations, a chair drawn after a table
-// must stand at one, a table drawn after chairs must reach them, and a chair that no table
-// came to is left out, so no room keeps one.
-TEST(ShippedBehaviour, RelationsGuardLeavesNoChairWithoutATable) {
-  const std::filesystem::path path = test::shipped_model("livingroom");
-  ASSERT_TRUE(std::filesystem::exists(path)) << "the shipped model is missing: " << path;
-  LoadedModel m = load_checkpoint(path, torch::kCPU);
-  Sampler sampler(m, torch::kCPU);
-  const std::vector<SampleRequest> reqs = synth_requests("livingroom", 779, 32);
-  auto chair_rule = [](const Layout&, const RuleViolation& v) {
-    return v.rule == "chair_at_table";
-  };
-  SamplingConfig cfg;
-  cfg.seed = 4;
-  cfg.refresh = Refresh::kOnce;
-  cfg.max_retries = 8;
-  const auto [off, on, st_off, st_on] =
-      test::guard_switch(sampler, reqs, cfg, &SamplingConfig::guard_relations, chair_rule);
-  std::printf(
-      "chairs at no table: %d without the relations (%lld left out), %d with them (%lld "
-      "resampled, %lld left out)\n",
-      off, static_cast<long long>(st_off.dropped), on, static_cast<long long>(st_on.retries),
-      static_cast<long long>(st_on.dropped));
-  EXPECT_GT(off, 0);  // the case the tests are for
-  EXPECT_EQ(on, 0);
-}
-
 }  // namespace
 }  // namespace cofs
