@@ -956,12 +956,7 @@ void EvalOptions::validate() const {
   if (max_rooms < 0) throw InputError("--max-rooms must be >= 0, got " + std::to_string(max_rooms));
   if (batch_size < 1 || batch_size > 4096)
     throw InputError("--batch-size must be in [1, 4096], got " + std::to_string(batch_size));
-  if (!(sampling.temperature > 0)) throw InputError("--temperature must be > 0");
-  if (sampling.max_retries < 0 || sampling.max_retries > 100) {
-    throw InputError("--max-retries must be in [0, 100], got " +
-                     std::to_string(sampling.max_retries));
-  }
-  sampling.validate();
+  sampling.validate();  // temperature in (0, 10], max-retries in [0, 100]
   if (fid_repeats < 1)
     throw InputError("--fid-repeats must be >= 1, got " + std::to_string(fid_repeats));
   if (kid_subsets < 1 || kid_subset_size < 2)
