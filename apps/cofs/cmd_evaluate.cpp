@@ -21,6 +21,7 @@ struct EvaluateArgs {
   std::vector<std::string> compare;
   std::vector<std::string> refresh;
   std::string refresh_modes;
+  std::string guard_chairs = "model";
   std::string data, split = "test", out;
   std::string inception, feature_net, alexnet;
   bool no_cas = false, no_nll = false, no_cas_sanity = false;
@@ -93,6 +94,10 @@ COFS_COMMAND(
           "--no-heights-guard", [a] { a->opts.sampling.guard_heights = false; },
           "with --max-retries: the guard does not test floating objects and lamp heights (as "
           "generate --no-heights-guard)");
+      app.add_option("--guard-chairs", a->guard_chairs,
+                     "with --max-retries: the chair-at-table test, model (as the checkpoint "
+                     "records), on or off (as generate --guard-chairs)")
+          ->capture_default_str();
       app.add_flag_callback(
           "--no-key-piece", [a] { a->opts.sampling.key_piece_first = false; },
           "with --max-retries: the first object's class is not drawn among the room's key "
@@ -187,6 +192,7 @@ COFS_COMMAND(
             if (seen.insert(m).second) opts.refresh_modes.push_back(parse_refresh(m));
           }
         }
+        opts.sampling.guard_chairs = parse_guard_choice(a->guard_chairs, "--guard-chairs");
         opts.data = a->data;
         opts.split = a->split;
         opts.out = a->out;

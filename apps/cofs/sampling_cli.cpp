@@ -52,6 +52,11 @@ void add_sampling_options(CLI::App& app, SamplingArgs& a) {
                "the guard does not resample an object that breaks the rules checker's relations "
                "(wall furniture and beds with the back against a wall, chairs facing their "
                "table, nightstands beside the bed's head, TV stands faced by a sofa or bed)");
+  app.add_option("--guard-chairs", a.guard_chairs,
+                 "with the guard: resample a dining, plain or dressing chair drawn after a table "
+                 "that stands at none, and leave out one that no table came to: model (as the "
+                 "checkpoint records; on for the shipped dining model), on, off")
+      ->capture_default_str();
   app.add_flag("--no-heights-guard", a.no_heights_guard,
                "the guard does not resample a floor object floating above the floor (cabinets, "
                "shelves and TV stands may hang on a wall anyway) or a lamp at a wrong height");
@@ -104,6 +109,7 @@ SamplingConfig sampling_config(const SamplingArgs& a) {
   c.guard_heights = !a.no_heights_guard;
   c.exact_retries = a.exact_retries;
   c.drop_unresolved = !a.keep_unresolved;
+  c.guard_chairs = parse_guard_choice(a.guard_chairs, "--guard-chairs");
   c.validate();
   return c;
 }

@@ -30,13 +30,14 @@ struct SamplingArgs {
   std::string refresh = "token";
   int max_retries =
       kDefaultGuardRetries;  // the plausibility guard, on by default; 0 = the paper's raw sampler
-  bool no_orientation_guard = false;  // the guard checks collisions and the floor only
-  bool no_rules_guard = false;        // ... nor the rules checker's overlap / floor tests
-  bool no_relations_guard = false;    // ... nor its wall / chair / nightstand relations
-  bool no_key_piece = false;          // the first object's class is not made a key piece
-  bool no_heights_guard = false;      // ... nor floating objects and lamp heights
-  bool exact_retries = false;         // the guard's retries at --refresh token, every token
-  bool keep_unresolved = false;       // keep objects still implausible after the retries
+  bool no_orientation_guard = false;   // the guard checks collisions and the floor only
+  bool no_rules_guard = false;         // ... nor the rules checker's overlap / floor tests
+  bool no_relations_guard = false;     // ... nor its wall / chair / nightstand relations
+  bool no_key_piece = false;           // the first object's class is not made a key piece
+  bool no_heights_guard = false;       // ... nor floating objects and lamp heights
+  bool exact_retries = false;          // the guard's retries at --refresh token, every token
+  bool keep_unresolved = false;        // keep objects still implausible after the retries
+  std::string guard_chairs = "model";  // the chair-at-table test: model (its checkpoint), on, off
 };
 
 struct OutputArgs {

@@ -273,6 +273,7 @@ Json shard_key(const EvalOptions& opts, const std::vector<System>& systems, cons
               {"key_piece_first", opts.sampling.key_piece_first},
               {"guard_heights", opts.sampling.guard_heights},
               {"exact_retries", opts.sampling.exact_retries},
+              {"guard_chairs", guard_choice_name(opts.sampling.guard_chairs)},
               {"nll", opts.nll}};
 }
 
@@ -717,7 +718,8 @@ Json evaluate_system(const EvalContext& c, size_t k, System& s, LoadedModel& lm,
                    {"relations", c.opts.sampling.guard_relations},
                    {"key_piece_first", c.opts.sampling.key_piece_first},
                    {"heights", c.opts.sampling.guard_heights},
-                   {"exact_retries", c.opts.sampling.exact_retries}};
+                   {"exact_retries", c.opts.sampling.exact_retries},
+                   {"chairs", sampler.resolved(cfg).guard_chairs.value_or(false)}};
   }
   // Batch-1 synthesis time: the first timing_rooms floor plans one at a time.
   if (c.opts.timing_rooms > 0) {
@@ -822,6 +824,12 @@ Json protocol_json(const EvalOptions& opts, const FeatureExtractor* fx,
                  (opts.sampling.guard_relations
                       ? ", the rules' wall / chair / nightstand / TV relations"
                       : "") +
+                 (opts.sampling.guard_relations
+                      ? std::string(", the chair-at-table test ") +
+                            (opts.sampling.guard_chairs
+                                 ? (*opts.sampling.guard_chairs ? "on" : "off")
+                                 : "as the checkpoint records (guard.chairs)")
+                      : std::string()) +
                  (opts.sampling.guard_heights ? ", floating floor objects and lamp heights" : "") +
                  (opts.sampling.key_piece_first
                       ? "; the first object of a layout is a key piece (a room ending with s of "

@@ -540,6 +540,12 @@ std::string format_report_markdown(const Json& r) {
       return std::string("-");
     return str(g, "redrawn");
   });
+  row("guard: chair-at-table test (SamplingConfig::guard_chairs)", "-", [](const Json& s) {
+    const Json& g = s.contains("guard") ? s["guard"] : Json();
+    if (!g.is_object() || g.value("max_retries", 0) == 0 || !g.contains("chairs"))
+      return std::string("-");
+    return std::string(g.value("chairs", false) ? "on" : "off");
+  });
   md << "\n";
 
   md << "Plots: `class_histograms.png` (class frequencies), `renders_grid.png` (ground truth and "

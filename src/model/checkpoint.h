@@ -32,6 +32,14 @@ struct ModelMeta {
   std::string train_state;                // JSON: step, epoch, best validation NLL, ...
   std::string train_config;               // JSON of the training config that made it
   std::string command;                    // command line that trained it
+  // Sampling defaults measured for this model and recorded with it (`cofs strip
+  // --guard-chairs on|off`), used where a SamplingConfig leaves them open. Metadata key
+  // "sampling_defaults"; a checkpoint without it gets these values.
+  // guard_chairs: the guard's chair-at-table test (SamplingConfig::guard_chairs). On 1000
+  // test dining rooms it took the shipped dining model's rooms with a dining chair at no
+  // table from most to none (KL x1e3 16.4 -> 10.5); the living and bedroom models cannot
+  // place their chairs at a table, and with it lost 93% / 68% of them (session 21).
+  bool guard_chairs = false;
 
   // The tokenizer of this model (its classes, bounds, floor window and mask size).
   Tokenizer tokenizer() const {

@@ -54,6 +54,18 @@ const char* refresh_name(Refresh r) {
   return "?";
 }
 
+std::optional<bool> parse_guard_choice(const std::string& s, const std::string& what) {
+  if (s == "model") return std::nullopt;
+  if (s == "on") return true;
+  if (s == "off") return false;
+  throw InputError(what + ": expected model, on or off, got '" + s + "'");
+}
+
+const char* guard_choice_name(const std::optional<bool>& c) {
+  if (!c) return "model";
+  return *c ? "on" : "off";
+}
+
 void SamplingConfig::validate() const {
   if (!(temperature > 0.0 && temperature <= 10.0)) {
     throw InputError("temperature must be in (0, 10], got " + std::to_string(temperature));
@@ -217,15 +229,22 @@ std::vector<size_t> relation_partners_failed(const std::vector<Object>& objs, si
 
 // Does object j, the last of objs, break a relation test with the objects before it
 // (SamplingConfig::guard_relations)? Its own (a wall-standing object off the wall, a chair
-// facing away from its table, a nightstand beside no earlier bed, a TV stand no earlier
-// seat faces), or one of the earlier objects' (relation_partners_failed).
-bool breaks_relation(const std::vector<Object>& objs, size_t j, const FloorPlan& floor) {
+// facing away from its table or, with `chairs` (SamplingConfig::guard_chairs), at none of
+// the earlier tables, a nightstand beside no earlier bed, a TV stand no earlier seat
+// faces), or one of the earlier objects' (relation_partners_failed).
+bool breaks_relation(const std::vector<Object>& objs, size_t j, const FloorPlan& floor,
+                     bool chairs) {
   const Object& o = objs[j];
   if (!floor.empty() && is_wall_standing(o.label) && !against_wall(o, floor)) return true;
   if (is_chair(o.label)) {
     const int t = table_of_chair(o, objs);
     if (t >= 0 && chair_table_angle(o, objs[static_cast<size_t>(t)]) > kChairAngle) return true;
   }
+  // A chair with a table kept before it must stand at one.
+  if (chairs && is_table_chair(o.label) &&
+      any_before(objs, j, [](const Object& t) { return is_chair_table(t.label); }) &&
+      !any_before(objs, j, [&](const Object& t) { return chair_at(o, t); }))
+    return true;
   // A nightstand (TV stand) with a bed (seat) kept before it must stand by (be faced by) one.
   if (o.label == "nightstand" &&
       any_before(objs, j, [](const Object& b) { return is_bed(b.label); }) &&
@@ -265,14 +284,20 @@ bool object_is_bad(const std::vector<Object>& objs, size_t j, const FloorPlan& f
     if (!is_ceiling_object(o.label) && !may_hang_on_wall(o.label) && bottom_height(o) > kFloating)
       return true;
   }
-  return cfg.guard_relations && breaks_relation(objs, j, floor);
+  return cfg.guard_relations && breaks_relation(objs, j, floor, cfg.guard_chairs.value_or(false));
 }
 
 }  // namespace
 
+SamplingConfig Sampler::resolved(SamplingConfig cfg) const {
+  if (!cfg.guard_chairs) cfg.guard_chairs = model_.meta.guard_chairs;
+  return cfg;
+}
+
 std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
-                                    const SamplingConfig& cfg, SampleStats* stats) {
-  cfg.validate();
+                                    const SamplingConfig& given, SampleStats* stats) {
+  given.validate();
+  const SamplingConfig cfg = resolved(given);
   if (requests.empty()) return {};
   const auto t0 = std::chrono::steady_clock::now();
   c10::InferenceMode inference;  // no autograd, no version counters: cheaper ops at batch 1
@@ -653,6 +678,34 @@ std::vector<Layout> Sampler::sample_pass(const std::vector<SampleRequest>& reque
 
   auto cls_cpu = in.seq_cls.to(torch::kCPU);
   auto val_cpu = in.seq_val.to(torch::kCPU).contiguous();
+  // The chair-at-table test at the end of the layout (guard_chairs): a free dining, plain
+  // or dressing chair that no table came to (drawn before any, and no later table stands
+  // within its reach) is left out, as an object still implausible after its last retry is.
+  if (cfg.max_retries > 0 && cfg.guard_relations && cfg.guard_chairs.value_or(false) &&
+      cfg.drop_unresolved) {
+    for (int64_t bi = 0; bi < b; ++bi) {
+      std::vector<Object> objs;    // the objects kept
+      std::vector<int64_t> index;  // their positions in the sequence
+      for (int64_t j = 0; j < counts[static_cast<size_t>(bi)]; ++j) {
+        if (dropped[static_cast<size_t>(bi * k + j)] != 0) continue;
+        objs.push_back(tok_.decode_object(cls_cpu[bi][j].item<int64_t>(),
+                                          val_cpu.data_ptr<float>() + (bi * k + j) * kNumAttrs));
+        index.push_back(j);
+      }
+      size_t kept = objs.size();
+      for (size_t q = 0; q < objs.size() && kept > 1; ++q) {
+        if (!is_table_chair(objs[q].label)) continue;
+        bool any_fixed = false;
+        for (int64_t r = 0; r < kT; ++r) any_fixed |= p.is_fixed(bi, index[q], r);
+        if (any_fixed || std::any_of(objs.begin(), objs.end(),
+                                     [&](const Object& t) { return chair_at(objs[q], t); }))
+          continue;
+        dropped[static_cast<size_t>(bi * k + index[q])] = 1;
+        ++st.dropped;
+        --kept;
+      }
+    }
+  }
   std::vector<Layout> out;
   out.reserve(static_cast<size_t>(b));
   for (int64_t bi = 0; bi < b; ++bi) {

@@ -15,6 +15,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <random>
 #include <string>
 #include <vector>
@@ -30,6 +31,10 @@ namespace cofs {
 enum class Refresh { kToken, kObject, kOnce };
 Refresh parse_refresh(const std::string& s);  // "token", "object", "once"
 const char* refresh_name(Refresh r);
+// A guard test whose default comes with the model (SamplingConfig::guard_chairs): "model"
+// (unset: the checkpoint's choice), "on", "off"; anything else is an InputError.
+std::optional<bool> parse_guard_choice(const std::string& s, const std::string& what);
+const char* guard_choice_name(const std::optional<bool>& c);  // "model", "on", "off"
 
 // The plausibility guard's retries that `generate`, `complete`, the editor and the other
 // applications use by default (SamplingConfig itself defaults to the paper's raw
@@ -77,6 +82,17 @@ struct SamplingConfig {
   // chairs facing away in 45 of 100 and wall furniture off the wall in 21, living rooms
   // TV stands unwatched in 25 (docs/quality.md, session 19).
   bool guard_relations = true;
+  // With max_retries > 0 and guard_relations: also resample a dining, plain or dressing
+  // chair (is_table_chair) drawn after a table or desk (is_chair_table) that stands at none
+  // of the kept ones (chair_at: centre within 0.5 m), and, at the end of the layout, leave
+  // out (with drop_unresolved) a free such chair that no table came to. Unset: the
+  // checkpoint's choice (ModelMeta::guard_chairs; Sampler::resolved). It suits a model
+  // that can place a chair at its table: 1000 test rooms, shipped models (session 21):
+  // dining rooms with a chair at no table from most to none, dining chairs 5400 -> 4698
+  // (ground truth 4993), KL x1e3 16.4 -> 10.5, 0.9% of objects left out; but living rooms
+  // kept 201 of 2970 dining chairs (gt 2638; 25% of all objects left out) and bedrooms 42
+  // of 133 desk chairs (gt 138).
+  std::optional<bool> guard_chairs;
   // With max_retries > 0: a layout with no fixed token (generate without a condition) draws
   // its first object's class among the room type's key pieces (is_key_piece: a bed, a
   // sofa, a dining table), so it is sampled from the model given that it has one. The
@@ -147,6 +163,9 @@ class Sampler {
   Sampler(LoadedModel& model, torch::Device device);
 
   const ModelMeta& meta() const { return model_.meta; }
+  // `cfg` with the choices it leaves to the checkpoint filled in from meta()
+  // (SamplingConfig::guard_chairs). sample() samples with resolved(cfg).
+  SamplingConfig resolved(SamplingConfig cfg) const;
   const Tokenizer& tokenizer() const { return tok_; }
 
   // Generates one layout per request, all in one batched pass. Fixed values appear

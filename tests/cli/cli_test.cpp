@@ -257,6 +257,17 @@ TEST_F(Cli, StripWritesAWeightsOnlyCopyThatSamplesTheSame) {
   EXPECT_EQ(live.rc, 2) << live.output;
   EXPECT_NE(live.output.find("has no live weights"), std::string::npos) << live.output;
   EXPECT_FALSE(fs::exists(path("live.pt")));
+  // --guard-chairs records the model's default of the chair-at-table test in the copy.
+  ASSERT_EQ(cofs("strip --half --guard-chairs on " + model + " -o " + path("chairs.pt")).rc, 0);
+  const CliRun info = cofs("inspect --json " + path("chairs.pt"));
+  ASSERT_EQ(info.rc, 0) << info.output;
+  EXPECT_NE(info.output.find("\"guard_chairs\":true"), std::string::npos) << info.output;
+  const CliRun bad = cofs("strip --guard-chairs yes " + model + " -o " + path("y.pt"));
+  EXPECT_EQ(bad.rc, 2) << bad.output;
+  EXPECT_NE(bad.output.find("model, on or off"), std::string::npos) << bad.output;
+  const CliRun bad_gen = cofs("generate --model " + model + " --guard-chairs 1" + gen + path("c"));
+  EXPECT_EQ(bad_gen.rc, 2) << bad_gen.output;
+  EXPECT_NE(bad_gen.output.find("--guard-chairs"), std::string::npos) << bad_gen.output;
 }
 
 }  // namespace

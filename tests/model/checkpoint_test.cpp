@@ -1,8 +1,10 @@
 // Checkpoints: a round trip keeps every tensor and the metadata; corrupt, truncated,
 // foreign and incompatible files are InputErrors naming the file.
 #include <gtest/gtest.h>
+
 #include <torch/torch.h>
 #include <unistd.h>
+#include <nlohmann/json.hpp>
 
 #include <filesystem>
 #include <fstream>
@@ -221,6 +223,27 @@ TEST(Checkpoint, IncompatibleMetaIsAClearError) {
                InputError);
   meta.object_types.pop_back();  // 20 names for a 21-class model
   EXPECT_THROW(ModelMeta::from_json(meta.to_json(), "x.pt"), InputError);
+}
+
+// The sampling defaults recorded with a model (ModelMeta::guard_chairs): kept through the
+// JSON, off for a checkpoint written before they existed, and a wrong type is an error.
+TEST(Checkpoint, SamplingDefaultsTravelInTheMeta) {
+  ModelMeta meta = tiny_meta();
+  EXPECT_FALSE(meta.guard_chairs);
+  meta.guard_chairs = true;
+  EXPECT_TRUE(ModelMeta::from_json(meta.to_json(), "x.pt").guard_chairs);
+  nlohmann::json j = nlohmann::json::parse(meta.to_json());
+  j.erase("sampling_defaults");  // a checkpoint of before session 22
+  EXPECT_FALSE(ModelMeta::from_json(j.dump(), "x.pt").guard_chairs);
+  j["sampling_defaults"] = {{"guard_chairs", "yes"}};
+  EXPECT_THROW(ModelMeta::from_json(j.dump(), "x.pt"), InputError);
+  j["sampling_defaults"] = 3;
+  try {
+    ModelMeta::from_json(j.dump(), "x.pt");
+    ADD_FAILURE() << "sampling_defaults 3 was accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("sampling_defaults"), std::string::npos) << e.what();
+  }
 }
 
 TEST(TokenizerTest, EncodeDecodeRoundTripAndRotation) {

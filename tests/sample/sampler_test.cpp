@@ -408,6 +408,15 @@ TEST_F(SamplerTest, BadSamplingConfigIsAnInputError) {
   cfg.max_retries = -1;
   expect_input_error([&] { sampler.sample({r}, cfg); }, "max-retries");
   expect_input_error([] { parse_refresh("always"); }, "token, object or once");
+  expect_input_error([] { parse_guard_choice("yes", "--guard-chairs"); }, "model, on or off");
+  EXPECT_FALSE(parse_guard_choice("model", "x").has_value());
+  EXPECT_TRUE(*parse_guard_choice("on", "x"));
+  EXPECT_FALSE(*parse_guard_choice("off", "x"));
+  EXPECT_STREQ(guard_choice_name(parse_guard_choice("model", "x")), "model");
+  // Unset, the choice is the checkpoint's (ModelMeta::guard_chairs; off for this model).
+  EXPECT_FALSE(*sampler.resolved(cfg).guard_chairs);
+  cfg.guard_chairs = true;
+  EXPECT_TRUE(*sampler.resolved(cfg).guard_chairs);
 }
 
 // --- with the trained model -----------------------------------------------------------

@@ -250,5 +250,39 @@ TEST(ShippedBehaviour, KeyPieceFirstKeepsTheModelsShareOfRoomsWithSeveralSofas) 
   EXPECT_LE(on_several, off_several * 3 / 2 + 2);
 }
 
+// The chair-at-table test (SamplingConfig::guard_chairs) with the shipped dining model,
+// whose checkpoint records it on: 161 of 200 guarded test rooms had a dining chair at no
+// table without it (session 21). Unset, the sampler takes the checkpoint's choice; with
+// it no room keeps such a chair, without it some do.
+TEST(ShippedBehaviour, DiningModelRecordsTheChairTestAndItLeavesNoChairWithoutATable) {
+  const std::filesystem::path path = test::shipped_model("diningroom");
+  ASSERT_TRUE(std::filesystem::exists(path)) << "the shipped model is missing: " << path;
+  LoadedModel m = load_checkpoint(path, torch::kCPU);
+  EXPECT_TRUE(m.meta.guard_chairs);
+  Sampler sampler(m, torch::kCPU);
+  const std::vector<SampleRequest> reqs = synth_requests("diningroom", 779, 32);
+  auto chair_rule = [](const Layout&, const RuleViolation& v) {
+    return v.rule == "chair_at_table";
+  };
+  SamplingConfig cfg;
+  cfg.seed = 4;
+  cfg.refresh = Refresh::kOnce;
+  cfg.max_retries = 8;
+  ASSERT_FALSE(cfg.guard_chairs.has_value());
+  EXPECT_TRUE(sampler.resolved(cfg).guard_chairs.value_or(false));
+  SampleStats st_model, st_off;
+  const int by_model = test::count_violations(sampler.sample(reqs, cfg, &st_model), chair_rule);
+  cfg.guard_chairs = false;
+  EXPECT_FALSE(*sampler.resolved(cfg).guard_chairs);
+  const int off = test::count_violations(sampler.sample(reqs, cfg, &st_off), chair_rule);
+  std::printf(
+      "dining chairs at no table: %d with the test off (%lld left out), %d as the model "
+      "records it (%lld left out)\n",
+      off, static_cast<long long>(st_off.dropped), by_model,
+      static_cast<long long>(st_model.dropped));
+  EXPECT_GT(off, 0);  // the case the test is for
+  EXPECT_EQ(by_model, 0);
+}
+
 }  // namespace
 }  // namespace cofs

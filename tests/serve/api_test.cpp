@@ -142,6 +142,15 @@ TEST_F(ServeApi, GenerateGuardRulesSwitch) {
   req.erase("guard_heights");
   req["guard_rules"] = "yes";
   expect_error(post("/api/generate", req), 400, {"guard_rules", "true or false"});
+  req.erase("guard_rules");
+  req["guard_chairs"] = true;  // the chair-at-table test; absent or null: the model's choice
+  auto [s_chairs, chairs] = post("/api/generate", req);
+  ASSERT_EQ(s_chairs, 200) << chairs.dump();
+  EXPECT_EQ(chairs["layouts"].size(), 2u);
+  req["guard_chairs"] = nullptr;
+  EXPECT_EQ(post("/api/generate", req).first, 200);
+  req["guard_chairs"] = "model";
+  expect_error(post("/api/generate", req), 400, {"guard_chairs", "true or false"});
 }
 
 TEST_F(ServeApi, GenerateWithAttributeCondition) {
