@@ -16,9 +16,8 @@
 //                    0.15 m of the floor boundary, and the point 0.3 m behind the back
 //                    outside the floor (so the back, not the front, is at the wall)
 //   chair at table   a dining, plain or dressing chair has its centre within 0.5 m of the
-//                    footprint of a table it is pulled up to (is_chair_table); the checker's
-//                    alone: as a guard test it left out a quarter of the shipped living
-//                    model's objects (docs/quality.md, session 21)
+//                    footprint of a table it is pulled up to (is_chair_table); a guard
+//                    test only where the model can meet it (SamplingConfig::guard_chairs)
 //   chair faces      a chair whose centre is within 0.5 m of a table's footprint faces
 //                    the table's nearest point within 60 degrees
 //   nightstand       within 0.6 m of a bed's footprint, beside its head half

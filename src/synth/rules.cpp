@@ -2,22 +2,12 @@
 // layout (generated, synthetic or from 3D-FRONT).
 //
 // Every check is one (rule, object) or (rule, room) test; a failed test is one
-// violation, and RuleReport::score() is the share of tests that passed. Thresholds:
-//   overlap          two floor objects (not ceiling/pendant lamps) whose footprints
-//                    overlap by more than max(0.01 m^2, 5% of the smaller footprint) and
-//                    whose height ranges overlap by more than 5 cm; one test per floor
-//                    object (a violation lists the object, then those it overlaps)
-//   outside_floor    a footprint corner more than 0.1 m outside the floor, or more than
-//                    10% of the footprint outside it
-//   against a wall   three points of the back edge (at -70%, 0, +70% of its width) within
-//                    0.15 m of the floor boundary, and the point 0.3 m behind the back
-//                    outside the floor (so the back, not the front, is at the wall)
-//   chair at table   every dining, plain or dressing chair has its centre within 0.5 m of
-//                    the footprint of a dining, plain or dressing table or a desk (the
-//                    generator places none alone; Chinese chairs also stand as loose seats)
-//   chair near table a chair whose centre is within 0.5 m of a table's footprint
-//   faces            the front direction within 60 degrees (chair -> table) or 45
-//                    degrees (sofa/bed -> TV) of the direction to the target
+// violation, and RuleReport::score() is the share of tests that passed. What each rule
+// tests: rule_descriptions() below (listed by `cofs check --help`); the thresholds of
+// the footprint, height and relation tests, shared with the sampler's guard:
+// layout/plausibility.h. The overlap test also needs the two height ranges to overlap by
+// more than 5 cm (kOverlapHeight); one test per floor object (a violation lists the
+// object, then those it overlaps).
 // Objects with non-finite or non-positive values fail "valid_values" and skip the
 // geometric tests; a layout without a floor fails "floor_plan" and skips the floor tests.
 #include "synth/rules.h"
