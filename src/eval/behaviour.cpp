@@ -10,6 +10,7 @@
 #include "core/error.h"
 #include "eval/metrics.h"
 #include "layout/geometry.h"
+#include "layout/plausibility.h"
 #include "layout/room_type.h"
 #include "model/mixture.h"
 #include "model/tokenizer.h"
@@ -210,6 +211,63 @@ KeyPieceStats key_piece_respect(LoadedModel& lm, const std::vector<Layout>& room
     st.overlapping += hit ? 1 : 0;
     st.mirror_rooms += k.mirror_on_floor ? 1 : 0;
     st.overlapping_mirror += hit_mirror ? 1 : 0;
+  }
+  return st;
+}
+
+double ChairPlacementStats::rate() const {
+  return rooms > 0 ? static_cast<double>(at_table) / static_cast<double>(rooms) : 0.0;
+}
+
+double ChairPlacementStats::colliding_rate() const {
+  return rooms > 0 ? static_cast<double>(colliding) / static_cast<double>(rooms) : 0.0;
+}
+
+ChairPlacementStats chair_placement(LoadedModel& lm, const std::vector<Layout>& rooms,
+                                    const SamplingConfig& cfg, const torch::Device& device) {
+  std::vector<SampleRequest> requests;
+  for (const Layout& room : rooms) {
+    if (room.objects.empty() || static_cast<int>(room.objects.size()) > lm.meta.config.max_objects)
+      continue;
+    auto at_a_table = [&](const Object& c) {
+      return std::any_of(room.objects.begin(), room.objects.end(),
+                         [&](const Object& t) { return chair_at(c, t); });
+    };
+    const auto chair = std::find_if(room.objects.begin(), room.objects.end(), [&](const Object& o) {
+      return is_table_chair(o.label) && at_a_table(o);
+    });
+    if (chair == room.objects.end()) continue;
+    SampleRequest q;
+    q.floor = room.floor;
+    q.n_objects = static_cast<int>(room.objects.size());
+    bool in_range = true;
+    for (auto o = room.objects.begin(); o != room.objects.end(); ++o) {
+      if (o == chair) continue;
+      const ObjectCondition fixed = ObjectCondition::from_object(*o);
+      for (int a = 0; a < kNumAttrs; ++a)
+        in_range = in_range && lm.meta.bounds.contains(a, *fixed.values[static_cast<size_t>(a)]);
+      q.condition.objects.push_back(fixed);
+    }
+    if (!in_range) continue;
+    ObjectCondition drawn_chair;
+    drawn_chair.label = chair->label;
+    q.condition.objects.push_back(drawn_chair);
+    requests.push_back(std::move(q));
+  }
+  ChairPlacementStats st;
+  if (requests.empty()) return st;
+  Sampler sampler(lm, device);
+  for (const Layout& l : sample_in_chunks(sampler, requests, cfg).layouts) {
+    const Object& c = l.objects.back();  // the condition's order: the chair is last
+    bool at = false, hit = false;
+    for (size_t i = 0; i + 1 < l.objects.size(); ++i) {
+      const Object& o = l.objects[i];
+      at = at || chair_at(c, o);
+      hit = hit || (!is_ceiling_object(o.label) && overlap_area(c, o) > cfg.collision_area);
+    }
+    ++st.rooms;
+    st.at_table += at ? 1 : 0;
+    st.colliding += hit ? 1 : 0;
   }
   return st;
 }

@@ -523,6 +523,12 @@ std::string format_report_markdown(const Json& r) {
         return k ? rate(*k, "less_likely_on_it") + " / " + num(*k, "mean_gap_nats", 2)
                  : std::string("-");
       });
+  row("chair placement: a chair at a table taken out and drawn again with the rest of the room "
+      "fixed: rooms where it lands at a table / overlaps an object",
+      "100% / 0.0%", [&](const Json& s) {
+        const Json* k = rooms_block(s, "chair_placement");
+        return k ? rate(*k, "at_table") + " / " + rate(*k, "colliding") : std::string("-");
+      });
   row("synthesis ms / layout, batched", "-",
       [](const Json& s) { return num(s["time"], "batched_ms_per_layout", 1); });
   row("synthesis ms / layout, batch 1", "-",
