@@ -215,58 +215,99 @@ KeyPieceStats key_piece_respect(LoadedModel& lm, const std::vector<Layout>& room
   return st;
 }
 
-double ChairPlacementStats::rate() const {
-  return rooms > 0 ? static_cast<double>(at_table) / static_cast<double>(rooms) : 0.0;
+const char* placement_name(Placement p) {
+  switch (p) {
+    case Placement::kChairAtTable:
+      return "chair_at_table";
+    case Placement::kNightstandByBed:
+      return "nightstand_near_bed";
+    case Placement::kTvFacedBySeat:
+      return "sofa_faces_tv";
+  }
+  return "?";
 }
 
-double ChairPlacementStats::colliding_rate() const {
+double PlacementStats::rate() const {
+  return rooms > 0 ? static_cast<double>(met) / static_cast<double>(rooms) : 0.0;
+}
+
+double PlacementStats::colliding_rate() const {
   return rooms > 0 ? static_cast<double>(colliding) / static_cast<double>(rooms) : 0.0;
 }
 
-ChairPlacementStats chair_placement(LoadedModel& lm, const std::vector<Layout>& rooms,
-                                    const SamplingConfig& cfg, const torch::Device& device) {
+namespace {
+
+// Does `o` take part in relation p as the object placed, and does `partner` satisfy it?
+bool placed_by(Placement p, const Object& o) {
+  switch (p) {
+    case Placement::kChairAtTable:
+      return is_table_chair(o.label);
+    case Placement::kNightstandByBed:
+      return o.label == "nightstand";
+    case Placement::kTvFacedBySeat:
+      return o.label == "tv_stand";
+  }
+  return false;
+}
+
+bool meets(Placement p, const Object& o, const Object& partner) {
+  switch (p) {
+    case Placement::kChairAtTable:
+      return chair_at(o, partner);
+    case Placement::kNightstandByBed:
+      return is_bed(partner.label) && nightstand_beside(o, partner);
+    case Placement::kTvFacedBySeat:
+      return (is_sofa(partner.label) || is_bed(partner.label)) && seat_faces_tv(partner, o);
+  }
+  return false;
+}
+
+}  // namespace
+
+PlacementStats relation_placement(LoadedModel& lm, const std::vector<Layout>& rooms, Placement p,
+                                  const SamplingConfig& cfg, const torch::Device& device) {
   std::vector<SampleRequest> requests;
   for (const Layout& room : rooms) {
     if (room.objects.empty() || static_cast<int>(room.objects.size()) > lm.meta.config.max_objects)
       continue;
-    auto at_a_table = [&](const Object& c) {
-      return std::any_of(room.objects.begin(), room.objects.end(),
-                         [&](const Object& t) { return chair_at(c, t); });
+    auto met = [&](const Object& o) {
+      return std::any_of(room.objects.begin(), room.objects.end(), [&](const Object& partner) {
+        return &partner != &o && meets(p, o, partner);
+      });
     };
-    const auto chair = std::find_if(room.objects.begin(), room.objects.end(), [&](const Object& o) {
-      return is_table_chair(o.label) && at_a_table(o);
-    });
-    if (chair == room.objects.end()) continue;
+    const auto placed = std::find_if(room.objects.begin(), room.objects.end(),
+                                     [&](const Object& o) { return placed_by(p, o) && met(o); });
+    if (placed == room.objects.end()) continue;
     SampleRequest q;
     q.floor = room.floor;
     q.n_objects = static_cast<int>(room.objects.size());
     bool in_range = true;
     for (auto o = room.objects.begin(); o != room.objects.end(); ++o) {
-      if (o == chair) continue;
+      if (o == placed) continue;
       const ObjectCondition fixed = ObjectCondition::from_object(*o);
       for (int a = 0; a < kNumAttrs; ++a)
         in_range = in_range && lm.meta.bounds.contains(a, *fixed.values[static_cast<size_t>(a)]);
       q.condition.objects.push_back(fixed);
     }
     if (!in_range) continue;
-    ObjectCondition drawn_chair;
-    drawn_chair.label = chair->label;
-    q.condition.objects.push_back(drawn_chair);
+    ObjectCondition drawn;
+    drawn.label = placed->label;
+    q.condition.objects.push_back(drawn);
     requests.push_back(std::move(q));
   }
-  ChairPlacementStats st;
+  PlacementStats st;
   if (requests.empty()) return st;
   Sampler sampler(lm, device);
   for (const Layout& l : sample_in_chunks(sampler, requests, cfg).layouts) {
-    const Object& c = l.objects.back();  // the condition's order: the chair is last
-    bool at = false, hit = false;
+    const Object& x = l.objects.back();  // the condition's order: the redrawn object is last
+    bool met = false, hit = false;
     for (size_t i = 0; i + 1 < l.objects.size(); ++i) {
       const Object& o = l.objects[i];
-      at = at || chair_at(c, o);
-      hit = hit || (!is_ceiling_object(o.label) && overlap_area(c, o) > cfg.collision_area);
+      met = met || meets(p, x, o);
+      hit = hit || (!is_ceiling_object(o.label) && overlap_area(x, o) > cfg.collision_area);
     }
     ++st.rooms;
-    st.at_table += at ? 1 : 0;
+    st.met += met ? 1 : 0;
     st.colliding += hit ? 1 : 0;
   }
   return st;

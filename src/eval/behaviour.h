@@ -24,12 +24,15 @@
 //                      overlap, so a model that learnt that would say so nearly always;
 //                      one blind to overlaps is left with the other cues (a nightstand
 //                      belongs near the bed, so on it can even look better).
-//   chair_placement    one dining, plain or dressing chair that stands at a table taken
-//                      out of the room, every other object fixed, and drawn again with
-//                      only its class given (the last object of the sequence): how often
-//                      it lands at a table (chair_at; ground truth: always). This is what
-//                      the guard's chair-at-table test asks of a model on every retry: the
-//                      shipped living model failed it, the dining model met it (session 21).
+//   relation_placement one object that meets a relation of the rules checker taken out
+//                      of the room, every other object fixed, and drawn again with only its
+//                      class given (the last object of the sequence): how often it meets the
+//                      relation again (ground truth: always). Chairs: a dining, plain or
+//                      dressing chair at a table (chair_at); nightstands: beside a bed's head
+//                      (nightstand_beside); TV stands: faced by a sofa or bed (seat_faces_tv).
+//                      This is what every retry of the guard's relation tests asks of a
+//                      model: the chair test helped the dining model (66% of chairs redrawn
+//                      at a table) and harmed the living one (18%; session 22).
 #pragma once
 
 #include <array>
@@ -115,20 +118,28 @@ CollisionFlagStats collision_flagging(LoadedModel& lm, const std::vector<Layout>
                                       double collision_area, double outside_margin,
                                       const torch::Device& device);
 
-struct ChairPlacementStats {
-  int64_t rooms = 0;      // rooms with a chair at a table (see chair_placement)
-  int64_t at_table = 0;   // ... where the redrawn chair stands at a table (chair_at)
+// The relations relation_placement redraws an object for.
+enum class Placement { kChairAtTable, kNightstandByBed, kTvFacedBySeat };
+inline constexpr Placement kPlacements[] = {Placement::kChairAtTable, Placement::kNightstandByBed,
+                                            Placement::kTvFacedBySeat};
+// "chair_at_table", "nightstand_near_bed", "sofa_faces_tv" (the rules checker's names).
+const char* placement_name(Placement p);
+
+struct PlacementStats {
+  int64_t rooms = 0;      // rooms with an object meeting the relation (see relation_placement)
+  int64_t met = 0;        // ... where the redrawn object meets it again
   int64_t colliding = 0;  // ... where it overlaps another floor object (> collision_area)
-  double rate() const;    // at_table / rooms
+  double rate() const;    // met / rooms
   double colliding_rate() const;
 };
 
 // For each room (at most the model's max_objects objects, all inside the model's value
-// range): its first dining, plain or dressing chair (is_table_chair) that stands at a
-// table, moved to the end of the sequence with only its class fixed, the other objects
-// fixed with all their attributes, and drawn by `cfg` (sample_in_chunks).
-ChairPlacementStats chair_placement(LoadedModel& lm, const std::vector<Layout>& rooms,
-                                    const SamplingConfig& cfg, const torch::Device& device);
+// range): its first object that meets relation `p` (a dining, plain or dressing chair at
+// a table; a nightstand beside a bed; a TV stand faced by a sofa or bed), moved to the end
+// of the sequence with only its class fixed, the other objects fixed with all their
+// attributes, and drawn by `cfg` (sample_in_chunks).
+PlacementStats relation_placement(LoadedModel& lm, const std::vector<Layout>& rooms, Placement p,
+                                  const SamplingConfig& cfg, const torch::Device& device);
 
 // 0.5 * sum |p - q|.
 double total_variation(const std::vector<double>& p, const std::vector<double>& q);

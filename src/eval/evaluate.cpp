@@ -74,8 +74,8 @@ Json physical_json(const PhysicalStats& s, const PhysicalOptions& o) {
               {"colliding_class_pairs", pairs}};
 }
 
-// Copy test, yaw and floor dependence, the fixed key piece, collision flagging and chair
-// placement (behaviour.h) on the evaluated rooms (the first 100).
+// Copy test, yaw and floor dependence, the fixed key piece, collision flagging and relation
+// placement (behaviour.h; refresh object) on the evaluated rooms (the first 100).
 Json behaviour_json(LoadedModel& lm, const std::vector<Layout>& rooms,
                     const torch::Device& device) {
   const std::vector<Layout> some(
@@ -91,7 +91,12 @@ Json behaviour_json(LoadedModel& lm, const std::vector<Layout>& rooms,
   const KeyPieceStats key = key_piece_respect(lm, some, raw, device);
   const CollisionFlagStats flag =
       collision_flagging(lm, some, raw.collision_area, raw.outside_margin, device);
-  const ChairPlacementStats chairs = chair_placement(lm, some, raw, device);
+  Json placement = Json::object();
+  for (Placement p : kPlacements) {
+    const PlacementStats st = relation_placement(lm, some, p, raw, device);
+    placement[placement_name(p)] = {
+        {"rooms", st.rooms}, {"met", st.rate()}, {"colliding", st.colliding_rate()}};
+  }
   Json copy = {{"objects", c.objects}, {"tolerance_bins", 3.0}, {"class", c.class_rate()}};
   for (int a = 0; a < kNumAttrs; ++a) copy[attr_name(a)] = c.value_rate(a);
   return Json{{"copy", copy},
@@ -109,11 +114,7 @@ Json behaviour_json(LoadedModel& lm, const std::vector<Layout>& rooms,
                {{"rooms", flag.rooms},
                 {"less_likely_on_it", flag.rate()},
                 {"mean_gap_nats", flag.mean_gap}}},
-              {"chair_placement",
-               {{"rooms", chairs.rooms},
-                {"at_table", chairs.rate()},
-                {"colliding", chairs.colliding_rate()},
-                {"refresh", "object"}}}};
+              {"relation_placement", placement}};
 }
 
 Json rules_json(const RuleStats& r) {

@@ -523,12 +523,20 @@ std::string format_report_markdown(const Json& r) {
         return k ? rate(*k, "less_likely_on_it") + " / " + num(*k, "mean_gap_nats", 2)
                  : std::string("-");
       });
-  row("chair placement: a chair at a table taken out and drawn again with the rest of the room "
-      "fixed: rooms where it lands at a table / overlaps an object",
-      "100% / 0.0%", [&](const Json& s) {
-        const Json* k = rooms_block(s, "chair_placement");
-        return k ? rate(*k, "at_table") + " / " + rate(*k, "colliding") : std::string("-");
-      });
+  for (const char* rel : {"chair_at_table", "nightstand_near_bed", "sofa_faces_tv"}) {
+    row(std::string("relation placement, ") + rel +
+            ": the object taken out and drawn again, class given, the rest fixed: rooms where "
+            "it meets the relation / overlaps an object",
+        "100% / 0.0%", [&](const Json& s) {
+          if (!s["nll"].is_object() || !s["nll"].contains("behaviour") ||
+              !s["nll"]["behaviour"].contains("relation_placement"))
+            return std::string("-");
+          const Json& rp = s["nll"]["behaviour"]["relation_placement"];
+          if (!rp.contains(rel) || rp[rel]["rooms"].get<int64_t>() == 0) return std::string("-");
+          return rate(rp[rel], "met") + " / " + rate(rp[rel], "colliding") + " (" +
+                 std::to_string(rp[rel]["rooms"].get<int64_t>()) + " rooms)";
+        });
+  }
   row("synthesis ms / layout, batched", "-",
       [](const Json& s) { return num(s["time"], "batched_ms_per_layout", 1); });
   row("synthesis ms / layout, batch 1", "-",

@@ -580,14 +580,24 @@ void Trainer::validate(int64_t step) {
       LoadedModel lm{meta_, scored()};
       const SamplingConfig sc;
       const size_t n = std::min(val_rooms_.size(), static_cast<size_t>(cfg_.val_sample_rooms));
-      const CollisionFlagStats f = collision_flagging(
-          lm,
-          std::vector<Layout>(val_rooms_.begin(),
-                              val_rooms_.begin() + static_cast<std::ptrdiff_t>(n)),
-          sc.collision_area, sc.outside_margin, device_);
-      model_->train();
+      const std::vector<Layout> rooms(val_rooms_.begin(),
+                                      val_rooms_.begin() + static_cast<std::ptrdiff_t>(n));
+      const CollisionFlagStats f =
+          collision_flagging(lm, rooms, sc.collision_area, sc.outside_margin, device_);
       row["val_collision_flagging"] = f.rate();
       row["val_collision_flagging_rooms"] = f.rooms;
+      // Whether an object taken out and drawn again meets its relation again (a chair at
+      // a table, a nightstand by the bed, a TV stand in a seat's view; behaviour.h).
+      SamplingConfig pc;
+      pc.refresh = Refresh::kObject;
+      pc.seed = seed_mix(cfg_.seed, 0x91ace);  // the same draws at every validation
+      for (Placement p : kPlacements) {
+        const PlacementStats placed = relation_placement(lm, rooms, p, pc, device_);
+        if (placed.rooms == 0) continue;
+        row[std::string("val_place_") + placement_name(p)] = placed.rate();
+        row[std::string("val_place_") + placement_name(p) + "_rooms"] = placed.rooms;
+      }
+      model_->train();
     }
     better = imp < best_implausible_ || (imp == best_implausible_ && last_val_ < best_val_);
     if (better) best_implausible_ = imp;

@@ -255,6 +255,7 @@ TEST(Trainer, ResumesFromACheckpointWrittenBeforeTheFirstValidation) {
   while (std::getline(log, line)) all += line;
   EXPECT_NE(all.find("val_orientation"), std::string::npos);
   EXPECT_NE(all.find("val_collision_flagging_rooms"), std::string::npos);
+  EXPECT_NE(all.find("val_place_nightstand_near_bed_rooms"), std::string::npos);  // seed-7 rooms
   EXPECT_NE(all.find("val_angle"), std::string::npos);
   EXPECT_NE(all.find("train_translation"), std::string::npos);
   const ModelMeta meta = read_checkpoint_meta(o.out_dir / "last.pt");
