@@ -350,11 +350,80 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
       open = std::move(redo);
     }
   }
+  if (cfg.max_retries > 0 && cfg.guard_relations && cfg.guard_chairs.value_or(false) &&
+      cfg.drop_unresolved)
+    reseat_chairs(requests, out, cfg, st);
   st.layouts = static_cast<int64_t>(out.size());
   for (const Layout& l : out) st.objects += static_cast<int64_t>(l.objects.size());
   st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (stats != nullptr) *stats = st;
   return out;
+}
+
+void Sampler::reseat_chairs(const std::vector<SampleRequest>& requests, std::vector<Layout>& out,
+                            const SamplingConfig& cfg, SampleStats& st) {
+  std::vector<SampleRequest> again;          // one per layout with a chair to reseat
+  std::vector<size_t> which;                 // its index in out
+  std::vector<std::vector<Object>> settled;  // the objects it keeps as they are, in order
+  for (size_t i = 0; i < out.size(); ++i) {
+    const std::vector<Object>& objs = out[i].objects;
+    // The condition's objects come first and are never moved (they are fixed).
+    const size_t given = std::min(requests[i].condition.objects.size(), objs.size());
+    std::vector<Object> keep, chairs;
+    for (size_t q = 0; q < objs.size(); ++q) {
+      const bool free_chair = q >= given && is_table_chair(objs[q].label) &&
+                              std::none_of(objs.begin(), objs.end(),
+                                           [&](const Object& t) { return chair_at(objs[q], t); });
+      (free_chair ? chairs : keep).push_back(objs[q]);
+    }
+    if (chairs.empty()) continue;
+    const bool table = std::any_of(keep.begin(), keep.end(),
+                                   [](const Object& t) { return is_chair_table(t.label); });
+    if (!table) {  // nothing to stand at: the chairs leave (a room is never left empty)
+      if (keep.empty()) keep.push_back(chairs.front());
+      st.dropped += static_cast<int64_t>(objs.size() - keep.size());
+      out[i].objects = std::move(keep);
+      continue;
+    }
+    SampleRequest r;
+    r.floor = out[i].floor;
+    r.n_objects = static_cast<int>(objs.size());
+    for (const Object& o : keep) r.condition.objects.push_back(ObjectCondition::from_object(o));
+    for (const Object& c : chairs) {
+      ObjectCondition oc;
+      oc.label = c.label;
+      r.condition.objects.push_back(oc);
+    }
+    again.push_back(std::move(r));
+    which.push_back(i);
+    settled.push_back(std::move(keep));
+  }
+  if (again.empty()) return;
+  std::vector<int> counts;
+  for (const SampleRequest& r : again) counts.push_back(r.n_objects);
+  SampleStats pass;
+  const std::vector<Layout> drawn =
+      sample_pass(again, counts, cfg, cfg.seed ^ 0xc4a125eedULL, pass);
+  st.retries += pass.retries;
+  st.encoder_runs += pass.encoder_runs;
+  st.decoder_runs += pass.decoder_runs;
+  for (size_t q = 0; q < which.size(); ++q) {
+    Layout& l = out[which[q]];
+    std::vector<Object> objs = std::move(settled[q]);
+    const size_t n_chairs = l.objects.size() - objs.size();
+    // Every object was fixed but the chairs' values, so the pass keeps them all, in order:
+    // the chairs are its last ones. Each stays if it passes the guard's tests against the
+    // objects kept before it.
+    const std::vector<Object>& d = drawn[q].objects;
+    if (d.size() == l.objects.size()) {
+      for (size_t c = d.size() - n_chairs; c < d.size(); ++c) {
+        objs.push_back(d[c]);
+        if (object_is_bad(objs, objs.size() - 1, l.floor, cfg)) objs.pop_back();
+      }
+    }
+    st.dropped += static_cast<int64_t>(l.objects.size() - objs.size());
+    l.objects = std::move(objs);
+  }
 }
 
 std::vector<Layout> Sampler::sample_pass(const std::vector<SampleRequest>& requests,
@@ -678,34 +747,6 @@ std::vector<Layout> Sampler::sample_pass(const std::vector<SampleRequest>& reque
 
   auto cls_cpu = in.seq_cls.to(torch::kCPU);
   auto val_cpu = in.seq_val.to(torch::kCPU).contiguous();
-  // The chair-at-table test at the end of the layout (guard_chairs): a free dining, plain
-  // or dressing chair that no table came to (drawn before any, and no later table stands
-  // within its reach) is left out, as an object still implausible after its last retry is.
-  if (cfg.max_retries > 0 && cfg.guard_relations && cfg.guard_chairs.value_or(false) &&
-      cfg.drop_unresolved) {
-    for (int64_t bi = 0; bi < b; ++bi) {
-      std::vector<Object> objs;    // the objects kept
-      std::vector<int64_t> index;  // their positions in the sequence
-      for (int64_t j = 0; j < counts[static_cast<size_t>(bi)]; ++j) {
-        if (dropped[static_cast<size_t>(bi * k + j)] != 0) continue;
-        objs.push_back(tok_.decode_object(cls_cpu[bi][j].item<int64_t>(),
-                                          val_cpu.data_ptr<float>() + (bi * k + j) * kNumAttrs));
-        index.push_back(j);
-      }
-      size_t kept = objs.size();
-      for (size_t q = 0; q < objs.size() && kept > 1; ++q) {
-        if (!is_table_chair(objs[q].label)) continue;
-        bool any_fixed = false;
-        for (int64_t r = 0; r < kT; ++r) any_fixed |= p.is_fixed(bi, index[q], r);
-        if (any_fixed || std::any_of(objs.begin(), objs.end(),
-                                     [&](const Object& t) { return chair_at(objs[q], t); }))
-          continue;
-        dropped[static_cast<size_t>(bi * k + index[q])] = 1;
-        ++st.dropped;
-        --kept;
-      }
-    }
-  }
   std::vector<Layout> out;
   out.reserve(static_cast<size_t>(b));
   for (int64_t bi = 0; bi < b; ++bi) {

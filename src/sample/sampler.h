@@ -84,8 +84,10 @@ struct SamplingConfig {
   bool guard_relations = true;
   // With max_retries > 0 and guard_relations: also resample a dining, plain or dressing
   // chair (is_table_chair) drawn after a table or desk (is_chair_table) that stands at none
-  // of the kept ones (chair_at: centre within 0.5 m), and, at the end of the layout, leave
-  // out (with drop_unresolved) a free such chair that no table came to. Unset: the
+  // of the kept ones (chair_at: centre within 0.5 m), and, at the end of the layout (with
+  // drop_unresolved), draw a drawn chair that no table came to again after the whole
+  // layout (class kept, the rest fixed, the same guard), leaving it out if that fails or
+  // the room has no table (session 22; session 21 left every such chair out). Unset: the
   // checkpoint's choice (ModelMeta::guard_chairs; Sampler::resolved). It suits a model
   // that can place a chair at its table: 1000 test rooms, shipped models (session 21):
   // dining rooms with a chair at no table from most to none, dining chairs 5400 -> 4698
@@ -196,6 +198,12 @@ class Sampler {
   std::vector<Layout> sample_pass(const std::vector<SampleRequest>& requests,
                                   const std::vector<int>& counts, const SamplingConfig& cfg,
                                   uint64_t seed, SampleStats& st);
+  // SamplingConfig::guard_chairs at the end of sample(): the drawn chairs of each layout
+  // that stand at no table (drawn before it) are drawn again after the whole layout, the
+  // rest fixed and their class kept; those still implausible, or in a room without a
+  // table, are left out (SampleStats::dropped).
+  void reseat_chairs(const std::vector<SampleRequest>& requests, std::vector<Layout>& out,
+                     const SamplingConfig& cfg, SampleStats& st);
 
   LoadedModel& model_;
   torch::Device device_;

@@ -284,5 +284,47 @@ TEST(ShippedBehaviour, DiningModelRecordsTheChairTestAndItLeavesNoChairWithoutAT
   EXPECT_EQ(by_model, 0);
 }
 
+// The chair test with the shipped living model, which places few chairs at a table (18%
+// of chairs redrawn with the rest of the room fixed land at one; session 22): the chairs
+// drawn before their table are drawn again after the whole layout, and those that still
+// stand at no table leave, so no room keeps a chair at no table. Some chairs are reseated
+// (7 of 112 here; on 200 test rooms 75 of 521 against 42 when they were all left out):
+// this model cannot seat most, which is why its checkpoint leaves the test off.
+TEST(ShippedBehaviour, ChairTestReseatsTheLivingModelsChairsRatherThanLeavingThemOut) {
+  const std::filesystem::path path = test::shipped_model("livingroom");
+  ASSERT_TRUE(std::filesystem::exists(path)) << "the shipped model is missing: " << path;
+  LoadedModel m = load_checkpoint(path, torch::kCPU);
+  EXPECT_FALSE(m.meta.guard_chairs);
+  Sampler sampler(m, torch::kCPU);
+  const std::vector<SampleRequest> reqs = synth_requests("livingroom", 779, 32);
+  auto chair_rule = [](const Layout&, const RuleViolation& v) {
+    return v.rule == "chair_at_table";
+  };
+  auto chairs = [](const std::vector<Layout>& ls) {
+    int n = 0;
+    for (const Layout& l : ls) {
+      n += static_cast<int>(std::count_if(l.objects.begin(), l.objects.end(),
+                                          [](const Object& o) { return is_table_chair(o.label); }));
+    }
+    return n;
+  };
+  SamplingConfig cfg;
+  cfg.seed = 4;
+  cfg.refresh = Refresh::kOnce;
+  cfg.max_retries = 8;
+  SampleStats st_off, st_on;
+  const std::vector<Layout> off = sampler.sample(reqs, cfg, &st_off);
+  cfg.guard_chairs = true;
+  const std::vector<Layout> on = sampler.sample(reqs, cfg, &st_on);
+  const int bad_off = test::count_violations(off, chair_rule);
+  const int bad_on = test::count_violations(on, chair_rule);
+  std::printf("living: chairs at no table %d -> %d; table chairs %d -> %d; left out %lld -> %lld\n",
+              bad_off, bad_on, chairs(off), chairs(on), static_cast<long long>(st_off.dropped),
+              static_cast<long long>(st_on.dropped));
+  EXPECT_GT(bad_off, 0);  // the case the test is for
+  EXPECT_EQ(bad_on, 0);
+  EXPECT_GT(chairs(on), 0) << "no chair was reseated at a table";
+}
+
 }  // namespace
 }  // namespace cofs
