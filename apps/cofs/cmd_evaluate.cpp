@@ -38,8 +38,7 @@ std::string command_line(const CLI::App& app) {
   for (const CLI::Option* o : app.get_options()) {
     if (o->count() == 0 || o->get_name() == "--help") continue;
     const std::string name = o->get_name(false, true);
-    if (name == "--overwrite" || name == "--no-cas" || name == "--no-nll" ||
-        name == "--no-cas-sanity" || name == "--keep-unresolved") {  // flags
+    if (o->get_expected_max() == 0) {  // a flag: its name alone (no "true")
       c += " " + name;
       continue;
     }

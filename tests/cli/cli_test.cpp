@@ -104,6 +104,34 @@ TEST_F(Cli, BadOptionsAreExit2BeforeAnyWork) {
   EXPECT_EQ(entries(), 1u);  // nothing written
 }
 
+// The command an evaluation report records is one that runs: flags by name alone (it
+// wrote "--no-relations-guard true" before session 22), options with their values.
+TEST_F(Cli, EvaluateRecordsACommandLineThatRuns) {
+  ASSERT_EQ(cofs("synth --room-type bedroom --rooms 12 --seed 5 --out " + path("d")).rc, 0);
+  const std::string args = "evaluate --model " COFS_SOURCE_DIR "/models/bedroom.pt --data " +
+                           path("d") +
+                           " --split train --max-rooms 3 --max-retries 2 --no-relations-guard "
+                           "--keep-unresolved --guard-chairs off --refresh-modes once --no-cas "
+                           "--no-nll --timing-rooms 0 --out ";
+  const CliRun r = cofs(args + path("e"));
+  ASSERT_EQ(r.rc, 0) << r.output;
+  std::ifstream in(path("e/report.json"));
+  const std::string report(std::istreambuf_iterator<char>(in), {});
+  const std::string key = "\"command\": \"cofs ";
+  const size_t at = report.find(key);
+  ASSERT_NE(at, std::string::npos) << report.substr(0, 400);
+  std::string recorded = report.substr(at + key.size());
+  recorded = recorded.substr(0, recorded.find('"'));
+  EXPECT_NE(recorded.find(" --no-relations-guard --"), std::string::npos) << recorded;
+  EXPECT_NE(recorded.find(" --guard-chairs off"), std::string::npos) << recorded;
+  EXPECT_EQ(recorded.find(" true"), std::string::npos) << recorded;
+  // Run again as recorded, into another folder.
+  const std::string again = recorded.replace(recorded.find(path("e")), path("e").size(), path("f"));
+  const CliRun r2 = cofs(again);
+  EXPECT_EQ(r2.rc, 0) << again << "\n" << r2.output;
+  EXPECT_TRUE(fs::exists(path("f/report.json")));
+}
+
 TEST_F(Cli, GenerateWritesTheWholeBatchAndNoLeftovers) {
   std::ofstream(path("file")) << "x";
   fs::create_directories(path("out"));
