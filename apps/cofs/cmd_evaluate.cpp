@@ -11,6 +11,7 @@
 #include "command.h"
 #include "core/error.h"
 #include "eval/evaluate.h"
+#include "sampling_cli.h"
 
 namespace {
 
@@ -21,7 +22,7 @@ struct EvaluateArgs {
   std::vector<std::string> compare;
   std::vector<std::string> refresh;
   std::string refresh_modes;
-  std::string guard_chairs = "model";
+  cofs::cli::GuardArgs guard;  // the guard's switches (with --max-retries)
   std::string data, split = "test", out;
   std::string inception, feature_net, alexnet;
   bool no_cas = false, no_nll = false, no_cas_sanity = false;
@@ -73,34 +74,7 @@ COFS_COMMAND(
              "--max-retries", o.sampling.max_retries,
              "plausibility guard as in generate (0 = the paper's raw sampler, the default here)")
           ->capture_default_str();
-      app.add_flag_callback(
-          "--keep-unresolved", [a] { a->opts.sampling.drop_unresolved = false; },
-          "with --max-retries: keep objects still implausible after the last retry (generate "
-          "leaves them out)");
-      app.add_flag_callback(
-          "--exact-retries", [a] { a->opts.sampling.exact_retries = true; },
-          "with --max-retries and token refresh: the guard's retries re-run the encoder before "
-          "every token (as generate --exact-retries)");
-      app.add_flag_callback(
-          "--no-rules-guard", [a] { a->opts.sampling.guard_rules = false; },
-          "with --max-retries: the guard without the rules checker's overlap / outside-floor / "
-          "below-floor tests (as generate --no-rules-guard)");
-      app.add_flag_callback(
-          "--no-relations-guard", [a] { a->opts.sampling.guard_relations = false; },
-          "with --max-retries: the guard without the rules checker's relation tests (as "
-          "generate --no-relations-guard)");
-      app.add_flag_callback(
-          "--no-heights-guard", [a] { a->opts.sampling.guard_heights = false; },
-          "with --max-retries: the guard does not test floating objects and lamp heights (as "
-          "generate --no-heights-guard)");
-      app.add_option("--guard-chairs", a->guard_chairs,
-                     "with --max-retries: the chair-at-table test, model (as the checkpoint "
-                     "records), on or off (as generate --guard-chairs)")
-          ->capture_default_str();
-      app.add_flag_callback(
-          "--no-key-piece", [a] { a->opts.sampling.key_piece_first = false; },
-          "with --max-retries: the first object's class is not drawn among the room's key "
-          "pieces (as generate --no-key-piece)");
+      cofs::cli::add_guard_options(app, a->guard);  // as generate's
       app.add_option("--device", o.device, "torch device (cpu, cuda, cuda:N)")
           ->capture_default_str();
       app.add_option("--refresh", a->refresh,
@@ -191,7 +165,7 @@ COFS_COMMAND(
             if (seen.insert(m).second) opts.refresh_modes.push_back(parse_refresh(m));
           }
         }
-        opts.sampling.guard_chairs = parse_guard_choice(a->guard_chairs, "--guard-chairs");
+        a->guard.apply(opts.sampling);
         opts.data = a->data;
         opts.split = a->split;
         opts.out = a->out;

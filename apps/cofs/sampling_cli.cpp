@@ -40,6 +40,10 @@ void add_sampling_options(CLI::App& app, SamplingArgs& a) {
                  "the paper's "
                  "raw sampler)")
       ->capture_default_str();
+  add_guard_options(app, a.guard);
+}
+
+void add_guard_options(CLI::App& app, GuardArgs& a) {
   app.add_flag(
       "--no-orientation-guard", a.no_orientation_guard,
       "the guard checks collisions and the floor only, not which way wall furniture faces");
@@ -54,8 +58,9 @@ void add_sampling_options(CLI::App& app, SamplingArgs& a) {
                "table, nightstands beside the bed's head, TV stands faced by a sofa or bed)");
   app.add_option("--guard-chairs", a.guard_chairs,
                  "with the guard: resample a dining, plain or dressing chair drawn after a table "
-                 "that stands at none, and leave out one that no table came to: model (as the "
-                 "checkpoint records; on for the shipped dining model), on, off")
+                 "that stands at none, and draw one that no table came to again at the end "
+                 "(left out if it still stands at none): model (as the checkpoint records; on "
+                 "for the shipped dining model), on, off")
       ->capture_default_str();
   app.add_flag("--no-heights-guard", a.no_heights_guard,
                "the guard does not resample a floor object floating above the floor (cabinets, "
@@ -70,6 +75,17 @@ void add_sampling_options(CLI::App& app, SamplingArgs& a) {
                "keep an object that is still implausible after the last retry (by default it is "
                "left out, unless the condition fixed it or it is the room's only bed, sofa or "
                "table)");
+}
+
+void GuardArgs::apply(SamplingConfig& c) const {
+  c.guard_orientation = !no_orientation_guard;
+  c.guard_rules = !no_rules_guard;
+  c.guard_relations = !no_relations_guard;
+  c.key_piece_first = !no_key_piece;
+  c.guard_heights = !no_heights_guard;
+  c.exact_retries = exact_retries;
+  c.drop_unresolved = !keep_unresolved;
+  c.guard_chairs = parse_guard_choice(guard_chairs, "--guard-chairs");
 }
 
 void add_output_options(CLI::App& app, OutputArgs& a, bool required) {
@@ -102,14 +118,7 @@ SamplingConfig sampling_config(const SamplingArgs& a) {
   c.temperature = a.temperature;
   c.refresh = parse_refresh(a.refresh);
   c.max_retries = a.max_retries;
-  c.guard_orientation = !a.no_orientation_guard;
-  c.guard_rules = !a.no_rules_guard;
-  c.guard_relations = !a.no_relations_guard;
-  c.key_piece_first = !a.no_key_piece;
-  c.guard_heights = !a.no_heights_guard;
-  c.exact_retries = a.exact_retries;
-  c.drop_unresolved = !a.keep_unresolved;
-  c.guard_chairs = parse_guard_choice(a.guard_chairs, "--guard-chairs");
+  a.guard.apply(c);
   c.validate();
   return c;
 }

@@ -24,12 +24,8 @@ struct ModelArgs {
   std::string device = "cpu";
 };
 
-struct SamplingArgs {
-  uint64_t seed = 1;
-  double temperature = 1.0;
-  std::string refresh = "token";
-  int max_retries =
-      kDefaultGuardRetries;  // the plausibility guard, on by default; 0 = the paper's raw sampler
+// The plausibility guard's switches, shared by the sampling commands and evaluate.
+struct GuardArgs {
   bool no_orientation_guard = false;   // the guard checks collisions and the floor only
   bool no_rules_guard = false;         // ... nor the rules checker's overlap / floor tests
   bool no_relations_guard = false;     // ... nor its wall / chair / nightstand relations
@@ -38,6 +34,18 @@ struct SamplingArgs {
   bool exact_retries = false;          // the guard's retries at --refresh token, every token
   bool keep_unresolved = false;        // keep objects still implausible after the retries
   std::string guard_chairs = "model";  // the chair-at-table test: model (its checkpoint), on, off
+
+  // Sets the switches on `c` (InputError for a bad --guard-chairs).
+  void apply(SamplingConfig& c) const;
+};
+
+struct SamplingArgs {
+  uint64_t seed = 1;
+  double temperature = 1.0;
+  std::string refresh = "token";
+  int max_retries =
+      kDefaultGuardRetries;  // the plausibility guard, on by default; 0 = the paper's raw sampler
+  GuardArgs guard;
 };
 
 struct OutputArgs {
@@ -49,7 +57,8 @@ struct OutputArgs {
 };
 
 void add_model_options(CLI::App& app, ModelArgs& a);
-void add_sampling_options(CLI::App& app, SamplingArgs& a);
+void add_sampling_options(CLI::App& app, SamplingArgs& a);  // includes add_guard_options
+void add_guard_options(CLI::App& app, GuardArgs& a);
 void add_output_options(CLI::App& app, OutputArgs& a, bool required);
 
 // Loads the checkpoint named by the args: --model, else the shipped model of --room-type

@@ -275,6 +275,7 @@ Json shard_key(const EvalOptions& opts, const std::vector<System>& systems, cons
               {"temperature", opts.sampling.temperature},
               {"max_retries", opts.sampling.max_retries},
               {"drop_unresolved", opts.sampling.drop_unresolved},
+              {"guard_orientation", opts.sampling.guard_orientation},
               {"guard_rules", opts.sampling.guard_rules},
               {"guard_relations", opts.sampling.guard_relations},
               {"key_piece_first", opts.sampling.key_piece_first},
@@ -721,6 +722,7 @@ Json evaluate_system(const EvalContext& c, size_t k, System& s, LoadedModel& lm,
                    {"dropped", guard_stats.dropped},
                    {"redrawn", guard_stats.redrawn},
                    {"drop_unresolved", c.opts.sampling.drop_unresolved},
+                   {"orientation", c.opts.sampling.guard_orientation},
                    {"rules", c.opts.sampling.guard_rules},
                    {"relations", c.opts.sampling.guard_relations},
                    {"key_piece_first", c.opts.sampling.key_piece_first},
@@ -824,7 +826,8 @@ Json protocol_json(const EvalOptions& opts, const FeatureExtractor* fx,
       (opts.sampling.max_retries == 0
            ? std::string(", raw sampler (no max-retries)")
            : ", plausibility guard --max-retries " + std::to_string(opts.sampling.max_retries) +
-                 " (collisions, floor, orientation" +
+                 " (collisions, floor" +
+                 (opts.sampling.guard_orientation ? std::string(", orientation") : std::string()) +
                  (opts.sampling.guard_rules
                       ? ", the rules' overlap / outside_floor / below_floor tests"
                       : "") +
