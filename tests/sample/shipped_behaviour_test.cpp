@@ -250,6 +250,11 @@ TEST(ShippedBehaviour, KeyPieceFirstKeepsTheModelsShareOfRoomsWithSeveralSofas) 
   EXPECT_LE(on_several, off_several * 3 / 2 + 2);
 }
 
+// Counts the rules checker's chair_at_table violations (test::count_violations).
+bool chair_at_no_table(const Layout&, const RuleViolation& v) {
+  return v.rule == "chair_at_table";
+}
+
 // The chair-at-table test (SamplingConfig::guard_chairs) with the shipped dining model,
 // whose checkpoint records it on: 161 of 200 guarded test rooms had a dining chair at no
 // table without it (session 21). Unset, the sampler takes the checkpoint's choice; with
@@ -261,9 +266,6 @@ TEST(ShippedBehaviour, DiningModelRecordsTheChairTestAndItLeavesNoChairWithoutAT
   EXPECT_TRUE(m.meta.guard_chairs);
   Sampler sampler(m, torch::kCPU);
   const std::vector<SampleRequest> reqs = synth_requests("diningroom", 779, 32);
-  auto chair_rule = [](const Layout&, const RuleViolation& v) {
-    return v.rule == "chair_at_table";
-  };
   SamplingConfig cfg;
   cfg.seed = 4;
   cfg.refresh = Refresh::kOnce;
@@ -271,10 +273,11 @@ TEST(ShippedBehaviour, DiningModelRecordsTheChairTestAndItLeavesNoChairWithoutAT
   ASSERT_FALSE(cfg.guard_chairs.has_value());
   EXPECT_TRUE(sampler.resolved(cfg).guard_chairs.value_or(false));
   SampleStats st_model, st_off;
-  const int by_model = test::count_violations(sampler.sample(reqs, cfg, &st_model), chair_rule);
+  const int by_model =
+      test::count_violations(sampler.sample(reqs, cfg, &st_model), chair_at_no_table);
   cfg.guard_chairs = false;
   EXPECT_FALSE(*sampler.resolved(cfg).guard_chairs);
-  const int off = test::count_violations(sampler.sample(reqs, cfg, &st_off), chair_rule);
+  const int off = test::count_violations(sampler.sample(reqs, cfg, &st_off), chair_at_no_table);
   std::printf(
       "dining chairs at no table: %d with the test off (%lld left out), %d as the model "
       "records it (%lld left out)\n",
@@ -297,9 +300,6 @@ TEST(ShippedBehaviour, ChairTestReseatsTheLivingModelsChairsRatherThanLeavingThe
   EXPECT_FALSE(m.meta.guard_chairs);
   Sampler sampler(m, torch::kCPU);
   const std::vector<SampleRequest> reqs = synth_requests("livingroom", 779, 32);
-  auto chair_rule = [](const Layout&, const RuleViolation& v) {
-    return v.rule == "chair_at_table";
-  };
   auto chairs = [](const std::vector<Layout>& ls) {
     int n = 0;
     for (const Layout& l : ls) {
@@ -316,8 +316,8 @@ TEST(ShippedBehaviour, ChairTestReseatsTheLivingModelsChairsRatherThanLeavingThe
   const std::vector<Layout> off = sampler.sample(reqs, cfg, &st_off);
   cfg.guard_chairs = true;
   const std::vector<Layout> on = sampler.sample(reqs, cfg, &st_on);
-  const int bad_off = test::count_violations(off, chair_rule);
-  const int bad_on = test::count_violations(on, chair_rule);
+  const int bad_off = test::count_violations(off, chair_at_no_table);
+  const int bad_on = test::count_violations(on, chair_at_no_table);
   std::printf("living: chairs at no table %d -> %d; table chairs %d -> %d; left out %lld -> %lld\n",
               bad_off, bad_on, chairs(off), chairs(on), static_cast<long long>(st_off.dropped),
               static_cast<long long>(st_on.dropped));
