@@ -151,6 +151,20 @@ double floor_dependence(LoadedModel& lm, const std::vector<Layout>& rooms,
   return count > 0 ? sum / static_cast<double>(count) : 0.0;
 }
 
+namespace {
+
+// Whether every value of `c` lies in the model's value range (the sampler refuses one
+// outside it as a condition).
+bool fits_bounds(const AttrBounds& bounds, const ObjectCondition& c) {
+  for (int a = 0; a < kNumAttrs; ++a) {
+    const auto& v = c.values[static_cast<size_t>(a)];
+    if (v && !bounds.contains(a, *v)) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
 double KeyPieceStats::rate() const {
   return share(overlapping, rooms);
 }
@@ -179,10 +193,7 @@ KeyPieceStats key_piece_respect(LoadedModel& lm, const std::vector<Layout>& room
       continue;
     // A piece outside the model's value range cannot be fixed (the sampler refuses it).
     const ObjectCondition fixed = ObjectCondition::from_object(*key);
-    bool in_range = true;
-    for (int a = 0; a < kNumAttrs; ++a)
-      in_range = in_range && lm.meta.bounds.contains(a, *fixed.values[static_cast<size_t>(a)]);
-    if (!in_range) continue;
+    if (!fits_bounds(lm.meta.bounds, fixed)) continue;
     Object mirror = *key;
     mirror.position.x = -mirror.position.x;
     mirror.position.z = -mirror.position.z;
@@ -228,11 +239,11 @@ const char* placement_name(Placement p) {
 }
 
 double PlacementStats::rate() const {
-  return rooms > 0 ? static_cast<double>(met) / static_cast<double>(rooms) : 0.0;
+  return share(met, rooms);
 }
 
 double PlacementStats::colliding_rate() const {
-  return rooms > 0 ? static_cast<double>(colliding) / static_cast<double>(rooms) : 0.0;
+  return share(colliding, rooms);
 }
 
 namespace {
@@ -285,8 +296,7 @@ PlacementStats relation_placement(LoadedModel& lm, const std::vector<Layout>& ro
     for (auto o = room.objects.begin(); o != room.objects.end(); ++o) {
       if (o == placed) continue;
       const ObjectCondition fixed = ObjectCondition::from_object(*o);
-      for (int a = 0; a < kNumAttrs; ++a)
-        in_range = in_range && lm.meta.bounds.contains(a, *fixed.values[static_cast<size_t>(a)]);
+      in_range = in_range && fits_bounds(lm.meta.bounds, fixed);
       q.condition.objects.push_back(fixed);
     }
     if (!in_range) continue;
