@@ -68,10 +68,6 @@ void add_guard_options(CLI::App& app, GuardArgs& a) {
   app.add_flag("--no-key-piece", a.no_key_piece,
                "with the guard and no --condition: the first object's class is not drawn among "
                "the room's key pieces (bed, sofa, dining table), so a room may come without one");
-  app.add_flag("--no-chair-redraw", a.no_chair_redraw,
-               "with the guard: a room in which a dining, plain or dressing chair stands at no "
-               "table is kept as drawn (by default it is drawn again, up to 4 times, keeping "
-               "the draw with the fewest such chairs)");
   app.add_flag("--exact-retries", a.exact_retries,
                "with --refresh token: the guard's retries re-run the encoder before every token, "
                "as the first draw does (by default once per retry, as --refresh object)");
@@ -86,7 +82,6 @@ void GuardArgs::apply(SamplingConfig& c) const {
   c.guard_rules = !no_rules_guard;
   c.guard_relations = !no_relations_guard;
   c.key_piece_first = !no_key_piece;
-  c.redraw_chairs = !no_chair_redraw;
   c.guard_heights = !no_heights_guard;
   c.exact_retries = exact_retries;
   c.drop_unresolved = !keep_unresolved;

@@ -30,7 +30,6 @@ struct GuardArgs {
   bool no_rules_guard = false;         // ... nor the rules checker's overlap / floor tests
   bool no_relations_guard = false;     // ... nor its wall / chair / nightstand relations
   bool no_key_piece = false;           // the first object's class is not made a key piece
-  bool no_chair_redraw = false;        // a room with a chair at no table is kept as drawn
   bool no_heights_guard = false;       // ... nor floating objects and lamp heights
   bool exact_retries = false;          // the guard's retries at --refresh token, every token
   bool keep_unresolved = false;        // keep objects still implausible after the retries

@@ -279,7 +279,6 @@ Json shard_key(const EvalOptions& opts, const std::vector<System>& systems, cons
               {"guard_rules", opts.sampling.guard_rules},
               {"guard_relations", opts.sampling.guard_relations},
               {"key_piece_first", opts.sampling.key_piece_first},
-              {"redraw_chairs", opts.sampling.redraw_chairs},
               {"guard_heights", opts.sampling.guard_heights},
               {"exact_retries", opts.sampling.exact_retries},
               {"guard_chairs", guard_choice_name(opts.sampling.guard_chairs)},
@@ -727,7 +726,6 @@ Json evaluate_system(const EvalContext& c, size_t k, System& s, LoadedModel& lm,
                    {"rules", c.opts.sampling.guard_rules},
                    {"relations", c.opts.sampling.guard_relations},
                    {"key_piece_first", c.opts.sampling.key_piece_first},
-                   {"redraw_chairs", c.opts.sampling.redraw_chairs},
                    {"heights", c.opts.sampling.guard_heights},
                    {"exact_retries", c.opts.sampling.exact_retries},
                    {"chairs", sampler.resolved(cfg).guard_chairs.value_or(false)}};
@@ -846,10 +844,6 @@ Json protocol_json(const EvalOptions& opts, const FeatureExtractor* fx,
                  (opts.sampling.key_piece_first
                       ? "; the first object of a layout is a key piece (a room ending with s of "
                         "them kept with chance 1 / s, else drawn again)"
-                      : "") +
-                 (opts.sampling.redraw_chairs
-                      ? "; a room with a dining, plain or dressing chair at no table drawn again "
-                        "(up to 4 times; the draw with the fewest such chairs stays)"
                       : "") +
                  (opts.sampling.exact_retries
                       ? "; retries re-encode at every token"

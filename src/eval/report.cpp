@@ -548,7 +548,7 @@ std::string format_report_markdown(const Json& r) {
     if (!g.is_object() || g.value("max_retries", 0) == 0) return std::string("-");
     return str(g, "resampled") + " / " + str(g, "dropped") + " / " + str(g, "unresolved");
   });
-  row("guard: rooms drawn again (several key pieces, a chair at no table)", "-", [](const Json& s) {
+  row("guard: rooms drawn again (several key pieces)", "-", [](const Json& s) {
     const Json& g = s.contains("guard") ? s["guard"] : Json();
     if (!g.is_object() || g.value("max_retries", 0) == 0 || !g.contains("redrawn"))
       return std::string("-");
@@ -559,12 +559,6 @@ std::string format_report_markdown(const Json& r) {
     if (!g.is_object() || g.value("max_retries", 0) == 0 || !g.contains("chairs"))
       return std::string("-");
     return std::string(g.value("chairs", false) ? "on" : "off");
-  });
-  row("guard: rooms with a chair at no table drawn again (redraw_chairs)", "-", [](const Json& s) {
-    const Json& g = s.contains("guard") ? s["guard"] : Json();
-    if (!g.is_object() || g.value("max_retries", 0) == 0 || !g.contains("redraw_chairs"))
-      return std::string("-");
-    return std::string(g.value("redraw_chairs", false) ? "on" : "off");
   });
   md << "\n";
 

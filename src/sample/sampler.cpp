@@ -287,26 +287,6 @@ bool object_is_bad(const std::vector<Object>& objs, size_t j, const FloorPlan& f
   return cfg.guard_relations && breaks_relation(objs, j, floor, cfg.guard_chairs.value_or(false));
 }
 
-// Is object q of objs a dining, plain or dressing chair (is_table_chair) that stands at no
-// table of the layout (chair_at: the rules' chair_at_table)?
-bool free_chair(const std::vector<Object>& objs, size_t q) {
-  return is_table_chair(objs[q].label) &&
-         std::none_of(objs.begin(), objs.end(),
-                      [&](const Object& t) { return chair_at(objs[q], t); });
-}
-
-// The chairs of a layout standing at no table, but those its condition placed (class and
-// floor position fixed: the user's choice). A condition's objects come first, in order.
-int64_t free_chairs(const std::vector<Object>& objs, const LayoutCondition& c) {
-  int64_t n = 0;
-  for (size_t q = 0; q < objs.size(); ++q) {
-    const bool placed = q < c.objects.size() && c.objects[q].label && c.objects[q].values[0] &&
-                        c.objects[q].values[2];
-    n += !placed && free_chair(objs, q) ? 1 : 0;
-  }
-  return n;
-}
-
 }  // namespace
 
 SamplingConfig Sampler::resolved(SamplingConfig cfg) const {
@@ -335,44 +315,25 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
   // it (guarded living rooms had 29% more sofas than the ground truth, 32% fewer dining
   // tables). Keeping such a room with chance 1 / s, else drawing it again from another
   // seed, is rejection sampling of the model's rooms given that they have a key piece.
-  // SamplingConfig::redraw_chairs rejects the same way a room with a chair at no table;
-  // a room is kept when it passes both.
-  const bool key_redraw = cfg.key_piece_first && cfg.max_retries > 0;
-  const bool chair_redraw = cfg.redraw_chairs && cfg.max_retries > 0;
-  if (key_redraw || chair_redraw) {
+  if (cfg.key_piece_first && cfg.max_retries > 0) {
     auto key_pieces = [&](const Layout& l) {
       return std::count_if(l.objects.begin(), l.objects.end(), [&](const Object& o) {
         return is_key_piece(model_.meta.room_type, o.label);
       });
     };
-    std::vector<char> key_first(requests.size(), 0);  // drawn with a key piece first
-    std::vector<size_t> open;  // requests whose draw may be rejected, not yet kept
+    std::vector<size_t> open;  // requests drawn with a key piece first, not yet kept
     for (size_t i = 0; i < requests.size(); ++i) {
       const auto& objs = requests[i].condition.objects;
-      key_first[i] = key_redraw && std::all_of(objs.begin(), objs.end(),
-                                               [](const ObjectCondition& o) { return o.empty(); });
-      if (key_first[i] || chair_redraw) open.push_back(i);
-    }
-    // redraw_chairs: the draw with the fewest free chairs so far, kept if the last has more.
-    std::vector<int64_t> fewest(requests.size(), 0);
-    std::vector<Layout> best;
-    if (chair_redraw) {
-      best = out;
-      for (size_t i = 0; i < out.size(); ++i)
-        fewest[i] = free_chairs(out[i].objects, requests[i].condition);
+      if (std::all_of(objs.begin(), objs.end(), [](const ObjectCondition& o) { return o.empty(); }))
+        open.push_back(i);
     }
     std::mt19937_64 keep_rng(cfg.seed ^ 0x6b657931ULL);
     std::uniform_real_distribution<double> u01(0.0, 1.0);
-    for (int round = 1; round <= kRoomRedraws && !open.empty(); ++round) {
+    for (int round = 1; round <= kKeyPieceRedraws && !open.empty(); ++round) {
       std::vector<size_t> redo;
       for (size_t i : open) {
-        bool again = false;
-        if (key_first[i]) {
-          const auto s = key_pieces(out[i]);
-          again = s > 1 && u01(keep_rng) * static_cast<double>(s) >= 1.0;
-        }
-        if (!again && chair_redraw) again = free_chairs(out[i].objects, requests[i].condition) > 0;
-        if (again) redo.push_back(i);
+        const auto s = key_pieces(out[i]);
+        if (s > 1 && u01(keep_rng) * static_cast<double>(s) >= 1.0) redo.push_back(i);
       }
       if (redo.empty()) break;
       std::vector<SampleRequest> sub;
@@ -384,24 +345,10 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
       std::vector<Layout> again =
           sample_pass(sub, sub_counts, cfg,
                       cfg.seed + 0x9e3779b97f4a7c15ULL * static_cast<uint64_t>(round), st);
-      for (size_t q = 0; q < redo.size(); ++q) {
-        const size_t i = redo[q];
-        if (chair_redraw) {
-          const int64_t now = free_chairs(again[q].objects, requests[i].condition);
-          if (now < fewest[i]) {
-            fewest[i] = now;
-            best[i] = again[q];
-          }
-        }
-        out[i] = std::move(again[q]);
-      }
+      for (size_t q = 0; q < redo.size(); ++q) out[redo[q]] = std::move(again[q]);
       st.redrawn += static_cast<int64_t>(redo.size());
       open = std::move(redo);
     }
-    if (chair_redraw)
-      for (size_t i = 0; i < out.size(); ++i)
-        if (free_chairs(out[i].objects, requests[i].condition) > fewest[i])
-          out[i] = std::move(best[i]);
   }
   if (cfg.max_retries > 0 && cfg.guard_relations && cfg.guard_chairs.value_or(false) &&
       cfg.drop_unresolved)
@@ -424,7 +371,10 @@ void Sampler::reseat_chairs(const std::vector<SampleRequest>& requests, std::vec
     const size_t given = std::min(requests[i].condition.objects.size(), objs.size());
     std::vector<Object> keep, chairs;
     for (size_t q = 0; q < objs.size(); ++q) {
-      (q >= given && free_chair(objs, q) ? chairs : keep).push_back(objs[q]);
+      const bool free_chair = q >= given && is_table_chair(objs[q].label) &&
+                              std::none_of(objs.begin(), objs.end(),
+                                           [&](const Object& t) { return chair_at(objs[q], t); });
+      (free_chair ? chairs : keep).push_back(objs[q]);
     }
     if (chairs.empty()) continue;
     const bool table = std::any_of(keep.begin(), keep.end(),

@@ -41,10 +41,9 @@ const char* guard_choice_name(const std::optional<bool>& c);  // "model", "on", 
 // sampler). 32: on 100 synthetic test bedrooms the shipped model's rooms with a
 // collision went 8% -> 4% -> 1% for 8 / 16 / 32 retries (session 4, docs/quality.md).
 inline constexpr int kDefaultGuardRetries = 32;
-// How many times a room is drawn again for having several key pieces (key_piece_first:
-// each time with chance 1 - 1 / s; the last draw stays) or a chair at no table
-// (redraw_chairs: the draw with the fewest such chairs stays).
-inline constexpr int kRoomRedraws = 4;
+// How many times key_piece_first draws a room again for having several key pieces (each
+// time with chance 1 - 1 / s; the last draw stays).
+inline constexpr int kKeyPieceRedraws = 4;
 
 struct SamplingConfig {
   Refresh refresh = Refresh::kToken;
@@ -104,20 +103,8 @@ struct SamplingConfig {
   // sofa / table (docs/quality.md, session 19). Room types without a key piece (library)
   // are unaffected. As a room with s key pieces is then s times as likely as the model
   // makes it, it is kept with chance 1 / s and otherwise drawn again (up to
-  // kRoomRedraws times; SampleStats::redrawn).
+  // kKeyPieceRedraws times; SampleStats::redrawn).
   bool key_piece_first = true;
-  // With max_retries > 0: a layout in which a dining, plain or dressing chair that the
-  // condition did not fix (is_table_chair) stands at no table or desk (chair_at: the
-  // rules' chair_at_table) is drawn again from another seed, up to kRoomRedraws times
-  // (SampleStats::redrawn); if every draw has such a chair, the one with the fewest stays.
-  // Rejection sampling of the model's rooms given the rule, which every ground-truth room
-  // passes: for an event A with p(A) = 1 under the data, KL(p || q given A) = KL(p || q) +
-  // log q(A) <= KL(p || q), so it can only bring the model's rooms nearer to the data's.
-  // The object-level chair test (guard_chairs) instead moves or removes single chairs:
-  // right for a model that seats a chair at its table when asked again (dining), wrong
-  // for one that draws chairs in rooms it gives no table (living: docs/quality.md,
-  // session 23).
-  bool redraw_chairs = true;
   // With max_retries > 0 and refresh kToken: a retry of the guard re-runs the encoder once,
   // at the start of the object, as kObject does, instead of before every token (the
   // object's first draw stays exact). false: every retry as exact as the first draw.
@@ -156,7 +143,6 @@ struct SampleStats {
                            // the layout
   int64_t dropped = 0;     // objects implausible after the retries and left out (drop_unresolved)
   int64_t redrawn = 0;     // layouts drawn again for having several key pieces (key_piece_first)
-                           // or a chair at no table (redraw_chairs)
   int64_t encoder_runs = 0;
   int64_t decoder_runs = 0;
   double seconds = 0;

@@ -207,10 +207,18 @@ std::string request_room_type(const Fields& f, const Layout* scene) {
 }
 
 // The request fields sampling_config reads: generate, complete and outliers take them all.
-constexpr const char* kSamplingFields[] = {
-    "seed",          "temperature",     "refresh",         "max_retries",   "guard_orientation",
-    "guard_rules",   "guard_relations", "key_piece_first", "redraw_chairs", "guard_heights",
-    "exact_retries", "drop_unresolved", "guard_chairs"};
+constexpr const char* kSamplingFields[] = {"seed",
+                                           "temperature",
+                                           "refresh",
+                                           "max_retries",
+                                           "guard_orientation",
+                                           "guard_rules",
+                                           "guard_relations",
+                                           "key_piece_first",
+                                           "guard_heights",
+                                           "exact_retries",
+                                           "drop_unresolved",
+                                           "guard_chairs"};
 
 // An endpoint's own fields followed by the sampling ones.
 std::vector<const char*> with_sampling_fields(std::initializer_list<const char*> own) {
@@ -235,7 +243,6 @@ SamplingConfig sampling_config(const Fields& f, const Deadline& deadline) {
   c.guard_rules = f.boolean("guard_rules", true);
   c.guard_relations = f.boolean("guard_relations", true);
   c.key_piece_first = f.boolean("key_piece_first", true);
-  c.redraw_chairs = f.boolean("redraw_chairs", true);
   c.guard_heights = f.boolean("guard_heights", true);
   c.exact_retries = f.boolean("exact_retries", false);
   c.drop_unresolved = f.boolean("drop_unresolved", true);

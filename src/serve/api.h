@@ -9,8 +9,8 @@
 //   GET  /api/floors      ?room_type=&n=&seed=  preset synthetic floor plans (scenes)
 //   POST /api/generate    {room_type, floor | scene, n, seed, temperature, refresh,
 //                          max_retries, guard_orientation, guard_rules, guard_relations,
-//                          key_piece_first, redraw_chairs, guard_heights, exact_retries,
-//                          drop_unresolved, guard_chairs (absent: the model's choice), n_objects,
+//                          key_piece_first, guard_heights, exact_retries, drop_unresolved,
+//                          guard_chairs (absent: the model's choice), n_objects,
 //                          condition} -> {layouts, stats: {..., retries, dropped,
 //                          unresolved}}
 //   POST /api/complete    {scene, resample: [{index, lock: [attr]}], condition, add,

@@ -15,7 +15,6 @@
 #include "core/error.h"
 #include "layout/condition.h"
 #include "layout/geometry.h"
-#include "layout/plausibility.h"
 #include "layout/room_type.h"
 #include "layout/scene_json.h"
 #include "sample/sampler.h"
@@ -639,62 +638,6 @@ TEST_F(SamplerTrained, KeyPieceFirstStartsEveryUnconditionedBedroomWithABed) {
   const auto raw_off = s.sample(reqs, cfg);
   cfg.key_piece_first = true;
   EXPECT_TRUE(same_layouts(raw_off, s.sample(reqs, cfg)));
-}
-
-// SamplingConfig::redraw_chairs: a room whose free chair stands at no table is drawn
-// again kRoomRedraws times, and the draw with the fewest such chairs stays; a chair the
-// condition placed (class and position fixed) is the user's and draws nothing again.
-// A one-object room of a chair can have no table, so every redraw is spent.
-TEST_F(SamplerTrained, ARoomWithAChairAtNoTableIsDrawnAgain) {
-  Sampler& s = *sampler_;
-  std::vector<SampleRequest> reqs = test_floor_requests(3, 1);
-  ObjectCondition chair;
-  chair.label = "chair";
-  for (auto& r : reqs) r.condition.objects = {chair};
-  SamplingConfig cfg;
-  cfg.seed = 5;
-  cfg.refresh = Refresh::kOnce;
-  cfg.max_retries = 4;
-  SampleStats on, off;
-  const auto drawn = s.sample(reqs, cfg, &on);
-  EXPECT_EQ(on.redrawn, 3 * kRoomRedraws);
-  for (const Layout& l : drawn) {
-    ASSERT_EQ(l.objects.size(), 1u);
-    EXPECT_EQ(l.objects[0].label, "chair");
-  }
-  cfg.redraw_chairs = false;
-  s.sample(reqs, cfg, &off);
-  EXPECT_EQ(off.redrawn, 0);
-  // Placed by the condition: kept as the user put it.
-  chair.values[kTx] = 0.5f;
-  chair.values[kTz] = -0.5f;
-  for (auto& r : reqs) r.condition.objects = {chair};
-  cfg.redraw_chairs = true;
-  SampleStats placed;
-  s.sample(reqs, cfg, &placed);
-  EXPECT_EQ(placed.redrawn, 0);
-  // A desk fixed at the wall and a chair of free position: the redraws seat the chair at
-  // the desk in more rooms than one draw does.
-  const ObjectCondition desk =
-      ObjectCondition::from_object(Object{"desk", {0.5f, 0.38f, 1.7f}, {0.6f, 0.38f, 0.3f}, 0.0f});
-  ObjectCondition loose;
-  loose.label = "chair";
-  reqs = test_floor_requests(16, 2);
-  for (auto& r : reqs) r.condition.objects = {desk, loose};
-  auto seated = [](const std::vector<Layout>& ls) {
-    int n = 0;
-    for (const Layout& l : ls) n += l.objects.size() == 2 && chair_at(l.objects[1], l.objects[0]);
-    return n;
-  };
-  cfg.redraw_chairs = false;
-  const int once = seated(s.sample(reqs, cfg));
-  cfg.redraw_chairs = true;
-  SampleStats st;
-  const int redrawn = seated(s.sample(reqs, cfg, &st));
-  std::cout << "chairs at the fixed desk, of 16 rooms: " << once << " drawn once, " << redrawn
-            << " with the redraws (" << st.redrawn << " rooms drawn again)\n";
-  EXPECT_GT(st.redrawn, 0);
-  EXPECT_GT(redrawn, once);
 }
 
 // SamplingConfig::exact_retries: by default a retry of the token sampler encodes once

@@ -270,7 +270,6 @@ TEST(ShippedBehaviour, DiningModelRecordsTheChairTestAndItLeavesNoChairWithoutAT
   cfg.seed = 4;
   cfg.refresh = Refresh::kOnce;
   cfg.max_retries = 8;
-  cfg.redraw_chairs = false;  // the object-level test alone
   ASSERT_FALSE(cfg.guard_chairs.has_value());
   EXPECT_TRUE(sampler.resolved(cfg).guard_chairs.value_or(false));
   SampleStats st_model, st_off;
@@ -313,7 +312,6 @@ TEST(ShippedBehaviour, ChairTestReseatsTheLivingModelsChairsRatherThanLeavingThe
   cfg.seed = 4;
   cfg.refresh = Refresh::kOnce;
   cfg.max_retries = 8;
-  cfg.redraw_chairs = false;  // the object-level test alone
   SampleStats st_off, st_on;
   const std::vector<Layout> off = sampler.sample(reqs, cfg, &st_off);
   cfg.guard_chairs = true;
@@ -326,33 +324,6 @@ TEST(ShippedBehaviour, ChairTestReseatsTheLivingModelsChairsRatherThanLeavingThe
   EXPECT_GT(bad_off, 0);  // the case the test is for
   EXPECT_EQ(bad_on, 0);
   EXPECT_GT(chairs(on), 0) << "no chair was reseated at a table";
-}
-
-// SamplingConfig::redraw_chairs (the default) with the shipped living model, which draws
-// dining chairs in rooms it gives no table and away from the table it gives (session
-// 22): a room with a chair at no table is drawn again, so far fewer keep one, without
-// leaving an object out for it.
-TEST(ShippedBehaviour, LivingRoomsWithAChairAtNoTableAreDrawnAgain) {
-  const std::filesystem::path path = test::shipped_model("livingroom");
-  ASSERT_TRUE(std::filesystem::exists(path)) << "the shipped model is missing: " << path;
-  LoadedModel m = load_checkpoint(path, torch::kCPU);
-  Sampler sampler(m, torch::kCPU);
-  const std::vector<SampleRequest> reqs = synth_requests("livingroom", 779, 32);
-  SamplingConfig cfg;
-  cfg.seed = 4;
-  cfg.refresh = Refresh::kOnce;
-  cfg.max_retries = 8;
-  const test::GuardSwitch g =
-      test::guard_switch(sampler, reqs, cfg, &SamplingConfig::redraw_chairs, chair_at_no_table);
-  std::printf(
-      "living: chairs at no table %d -> %d with the redraw (%lld -> %lld rooms drawn "
-      "again, %lld -> %lld left out)\n",
-      g.off, g.on, static_cast<long long>(g.st_off.redrawn),
-      static_cast<long long>(g.st_on.redrawn), static_cast<long long>(g.st_off.dropped),
-      static_cast<long long>(g.st_on.dropped));
-  EXPECT_GT(g.off, 0);  // the case the option is for
-  EXPECT_LT(g.on, g.off / 2);
-  EXPECT_GT(g.st_on.redrawn, g.st_off.redrawn);
 }
 
 }  // namespace
