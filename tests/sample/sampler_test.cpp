@@ -548,7 +548,10 @@ TEST_F(SamplerTrained, GuardRulesLeaveNoOverlapOrObjectOutsideTheFloor) {
             << " dropped), with them " << on << " (" << st_on.retries << " resampled, "
             << st_on.dropped << " dropped, " << st_on.unresolved << " unresolved)\n";
   EXPECT_GT(off, 0);  // the case the option is for
-  EXPECT_GT(st_on.retries, st_off.retries);
+  // The rules add tests, so the guard usually resamples more often; the two arms' random
+  // streams part at the first extra rejection, so the totals can meet (59 and 59 with
+  // session 24's bedroom.pt, 19 violations -> 0).
+  EXPECT_GE(st_on.retries, st_off.retries);
   // What is left comes from objects the guard kept unresolved (a lone bed), each in at
   // most a few violations.
   EXPECT_LE(on, 4 * st_on.unresolved);
