@@ -49,7 +49,8 @@ Json physical_json(const PhysicalStats& s, const PhysicalOptions& o) {
                        {"colliding", c.colliding},
                        {"outside", c.outside},
                        {"wall", c.wall},
-                       {"facing", c.facing}};
+                       {"facing", c.facing},
+                       {"back_at_wall", c.back_at_wall}};
   }
   Json pairs = Json::object();
   for (const auto& [names, n] : s.colliding_pairs_by_classes) pairs[names] = n;
@@ -70,6 +71,9 @@ Json physical_json(const PhysicalStats& s, const PhysicalOptions& o) {
               {"wall_objects", s.wall_objects},
               {"wall_objects_facing", s.wall_objects_facing},
               {"orientation_rate", s.orientation_rate()},
+              {"back_at_wall_m", kBackAtWall},
+              {"wall_objects_back_at_wall", s.wall_objects_back_at_wall},
+              {"back_at_wall_rate", s.back_at_wall_rate()},
               {"by_class", by_class},
               {"colliding_class_pairs", pairs}};
 }

@@ -370,6 +370,20 @@ double PhysicalStats::outside_object_rate() const {
 double PhysicalStats::orientation_rate() const {
   return share(wall_objects_facing, wall_objects, 1.0);
 }
+double PhysicalStats::back_at_wall_rate() const {
+  return share(wall_objects_facing + wall_objects_back_at_wall, wall_objects, 1.0);
+}
+
+namespace {
+// |gap| (m) between an object's back and the floor's boundary behind it (infinity when
+// nothing is behind it).
+double back_gap(const Object& o, const FloorPlan& floor) {
+  const Vec2 front = front_direction(o.yaw);
+  return std::abs(ray_distance_to_boundary(floor, {o.position.x, o.position.z},
+                                           {-front.x, -front.z}) -
+                  o.half_size.z);
+}
+}  // namespace
 
 PhysicalStats physical_stats(const std::vector<Layout>& layouts, const PhysicalOptions& opts) {
   PhysicalStats s;
@@ -400,6 +414,9 @@ PhysicalStats physical_stats(const std::vector<Layout>& layouts, const PhysicalO
         if (back_faces_nearest_wall(l.objects[i], l.floor)) {
           s.wall_objects_facing += 1;
           c.facing += 1;
+        } else if (!l.floor.empty() && back_gap(l.objects[i], l.floor) <= kBackAtWall) {
+          s.wall_objects_back_at_wall += 1;
+          c.back_at_wall += 1;
         }
       }
       if (!floor_obj[i]) continue;

@@ -108,6 +108,7 @@ struct ClassPlausibility {
   int64_t outside = 0;    // objects of the class outside the floor plan
   int64_t wall = 0;       // wall-standing objects of the class
   int64_t facing = 0;     // ... with their back to the nearest wall
+  int64_t back_at_wall = 0;  // ... not facing, yet their back within kBackAtWall of a wall
 };
 
 struct PhysicalStats {
@@ -121,6 +122,10 @@ struct PhysicalStats {
   int64_t outside_objects = 0;      // objects (ceiling objects too) outside the floor plan
   int64_t wall_objects = 0;         // is_wall_standing() objects
   int64_t wall_objects_facing = 0;  // ... of them with their back to the nearest wall
+  // ... of the others, those whose back is within kBackAtWall of the floor's boundary: turned
+  // the right way, but a side is nearer to a wall than the back (in a corner, a few
+  // centimetres off): a position error, not a yaw one (docs/quality.md, session 25).
+  int64_t wall_objects_back_at_wall = 0;
   // The same counts by class label, and the colliding pairs by their two labels ("a / b",
   // the names in alphabetical order): which furniture the failures come from.
   std::map<std::string, ClassPlausibility> by_class;
@@ -131,11 +136,18 @@ struct PhysicalStats {
   double outside_object_rate() const;
   // Share of wall-standing objects whose back faces the nearest wall (1 when none).
   double orientation_rate() const;
+  // Share of wall-standing objects facing or with their back at a wall (1 when none): how
+  // often the yaw is right, whatever the position's precision.
+  double back_at_wall_rate() const;
 };
+// How near a wall (m, |gap| between the back and the floor's boundary) an object's back must
+// be to count in wall_objects_back_at_wall.
+inline constexpr double kBackAtWall = 0.15;
 // Collisions: pairs of floor objects (is_ceiling_object excluded) whose footprints
 // overlap by more than `collision_area`. Out of boundary: outside_distance() above
 // `outside_margin` (every object: a lamp hanging outside the room is wrong too).
-// Orientation: back_faces_nearest_wall() over the is_wall_standing() objects.
+// Orientation: back_faces_nearest_wall() over the is_wall_standing() objects; of those
+// that fail it, the ones whose back is within kBackAtWall of the boundary are counted apart.
 PhysicalStats physical_stats(const std::vector<Layout>& layouts, const PhysicalOptions& opts = {});
 // One number for checkpoint choice (lower is better, 0 for the synthetic ground truth):
 // the mean of the share of rooms with a collision, the share of objects out of the floor

@@ -475,6 +475,10 @@ std::string format_report_markdown(const Json& r) {
       [](const Json& s) { return rate(s["physical"], "outside_object_rate"); });
   row("wall objects with their back to the nearest wall", rate(gp, "orientation_rate"),
       [](const Json& s) { return rate(s["physical"], "orientation_rate"); });
+  row("... facing, or with the back within 0.15 m of a wall (the yaw right; the rest of these in "
+      "a corner, a side nearer)",
+      rate(gp, "back_at_wall_rate"),
+      [](const Json& s) { return rate(s["physical"], "back_at_wall_rate"); });
   row("rule score (mean)", num(gt["rules"], "mean_score", 3),
       [](const Json& s) { return num(s["rules"], "mean_score", 3); });
   row("rooms passing every rule", rate(gt["rules"], "pass_rate"),

@@ -137,7 +137,7 @@ void truncate_log(const fs::path& path, int64_t step) {
 }
 
 // Plain sums of a PhysicalStats, for reducing it across ranks.
-constexpr int kPhysicalFields = 10;
+constexpr int kPhysicalFields = 11;
 void physical_to(const PhysicalStats& s, double* v) {
   const int64_t f[kPhysicalFields] = {s.scenes,
                                       s.floor_objects,
@@ -148,7 +148,8 @@ void physical_to(const PhysicalStats& s, double* v) {
                                       s.outside_scenes,
                                       s.outside_objects,
                                       s.wall_objects,
-                                      s.wall_objects_facing};
+                                      s.wall_objects_facing,
+                                      s.wall_objects_back_at_wall};
   for (int i = 0; i < kPhysicalFields; ++i) v[i] = static_cast<double>(f[i]);
 }
 PhysicalStats physical_from(const double* v) {
@@ -158,7 +159,7 @@ PhysicalStats physical_from(const double* v) {
   s.colliding_objects = n(4);
   s.colliding_pairs = n(5), s.outside_scenes = n(6), s.outside_objects = n(7),
   s.wall_objects = n(8);
-  s.wall_objects_facing = n(9);
+  s.wall_objects_facing = n(9), s.wall_objects_back_at_wall = n(10);
   return s;
 }
 
@@ -572,6 +573,7 @@ void Trainer::validate(int64_t step) {
     row["val_collision_rooms"] = ps.collision_scene_rate();
     row["val_outside_objects"] = ps.outside_object_rate();
     row["val_orientation"] = ps.orientation_rate();
+    row["val_back_at_wall"] = ps.back_at_wall_rate();
     row["val_implausibility"] = imp;
     if (comm_.is_main()) {
       // Whether the model finds an object on another one less likely than at a free spot

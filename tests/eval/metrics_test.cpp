@@ -266,6 +266,36 @@ TEST(Physical, OrientationOfWallObjects) {
   const PhysicalStats gt = physical_stats(synth_rooms(room_type("bedroom"), 5, 50));
   EXPECT_GT(gt.wall_objects, 50);
   EXPECT_GE(gt.orientation_rate(), 0.97);
+  EXPECT_EQ(gt.wall_objects_back_at_wall, 0);
+}
+
+// A wall object turned the right way but a few centimetres off its wall in a corner fails
+// the orientation test (a side is nearer than the back) and counts as back at the wall; one
+// turned with its front to the wall does not.
+TEST(Physical, BackAtWallSeparatesACornerFromAWrongYaw) {
+  Layout l;
+  l.floor = FloorPlan::from_points({{-2, -2}, {2, -2}, {2, 2}, {-2, 2}});
+  l.objects = {
+      // Back (+z, yaw pi) 0.08 m from z = 2, left side flush with x = -2.
+      box("wardrobe", -1.0f, 1, 1.62f, 1, 1, 0.3f),
+      // Front (yaw 0, +z) against z = 2, back 3.4 m from z = -2.
+      box("wardrobe", 1.0f, 1, -0.3f, 0.5f, 1, 0.3f),
+  };
+  l.objects[0].yaw = 3.14159265f;
+  l.objects[1].position.z = 1.7f;
+  const PhysicalStats s = physical_stats({l});
+  EXPECT_EQ(s.wall_objects, 2);
+  EXPECT_EQ(s.wall_objects_facing, 0);
+  EXPECT_EQ(s.wall_objects_back_at_wall, 1);
+  EXPECT_EQ(s.by_class.at("wardrobe").back_at_wall, 1);
+  EXPECT_DOUBLE_EQ(s.orientation_rate(), 0.0);
+  EXPECT_DOUBLE_EQ(s.back_at_wall_rate(), 0.5);
+  // Flush with its wall as well, the first faces its nearest wall (within the tolerance).
+  l.objects[0].position.z = 1.7f;
+  const PhysicalStats t = physical_stats({l});
+  EXPECT_EQ(t.wall_objects_facing, 1);
+  EXPECT_EQ(t.wall_objects_back_at_wall, 0);
+  EXPECT_DOUBLE_EQ(t.back_at_wall_rate(), 0.5);
 }
 
 TEST(Rules, SynthRoomsPassAndBrokenRoomsDoNot) {
