@@ -45,12 +45,9 @@ Json mean_std_json(const std::vector<double>& v, double scale = 1.0) {
 Json physical_json(const PhysicalStats& s, const PhysicalOptions& o) {
   Json by_class = Json::object();
   for (const auto& [label, c] : s.by_class) {
-    by_class[label] = {{"objects", c.objects},
-                       {"colliding", c.colliding},
-                       {"outside", c.outside},
-                       {"wall", c.wall},
-                       {"facing", c.facing},
-                       {"back_at_wall", c.back_at_wall}};
+    by_class[label] = {{"objects", c.objects}, {"colliding", c.colliding},
+                       {"outside", c.outside}, {"wall", c.wall},
+                       {"facing", c.facing},   {"back_at_wall", c.back_at_wall}};
   }
   Json pairs = Json::object();
   for (const auto& [names, n] : s.colliding_pairs_by_classes) pairs[names] = n;

@@ -379,9 +379,9 @@ namespace {
 // nothing is behind it).
 double back_gap(const Object& o, const FloorPlan& floor) {
   const Vec2 front = front_direction(o.yaw);
-  return std::abs(ray_distance_to_boundary(floor, {o.position.x, o.position.z},
-                                           {-front.x, -front.z}) -
-                  o.half_size.z);
+  return std::abs(
+      ray_distance_to_boundary(floor, {o.position.x, o.position.z}, {-front.x, -front.z}) -
+      o.half_size.z);
 }
 }  // namespace
 

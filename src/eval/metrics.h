@@ -104,10 +104,10 @@ inline double share(int64_t part, int64_t whole, double empty = 0.0) {
 // One class's share of the physical plausibility numbers (PhysicalStats::by_class).
 struct ClassPlausibility {
   int64_t objects = 0;
-  int64_t colliding = 0;  // floor objects of the class in at least one colliding pair
-  int64_t outside = 0;    // objects of the class outside the floor plan
-  int64_t wall = 0;       // wall-standing objects of the class
-  int64_t facing = 0;     // ... with their back to the nearest wall
+  int64_t colliding = 0;     // floor objects of the class in at least one colliding pair
+  int64_t outside = 0;       // objects of the class outside the floor plan
+  int64_t wall = 0;          // wall-standing objects of the class
+  int64_t facing = 0;        // ... with their back to the nearest wall
   int64_t back_at_wall = 0;  // ... not facing, yet their back within kBackAtWall of a wall
 };
 
