@@ -35,11 +35,16 @@ void report(const std::vector<Layout>& layouts, const std::vector<std::string>& 
       "{} layouts, {} objects in {:.2f} s ({:.1f} ms per layout; {} encoder and {} decoder passes)",
       st.layouts, st.objects, st.seconds, 1000.0 * st.seconds / std::max<int64_t>(1, st.layouts),
       st.encoder_runs, st.decoder_runs);
+  std::string by_test;
+  for (int t = 0; t < kGuardTests; ++t) {
+    by_test += fmt::format("{}{} {}", t > 0 ? ", " : "", guard_test_name(static_cast<GuardTest>(t)),
+                           st.retries_by_test[static_cast<size_t>(t)]);
+  }
   spdlog::info(
-      "plausibility guard: {} objects resampled; after the last retry {} left out and {} kept "
-      "though still failing a test (a collision, the floor, a height, a wall or another "
-      "relation); {} layouts drawn again for having several key pieces",
-      st.retries, st.dropped, st.unresolved, st.redrawn);
+      "plausibility guard: {} objects resampled (by the test failed: {}); after the last retry "
+      "{} left out and {} kept though still failing a test (a collision, the floor, a height, a "
+      "wall or another relation); {} layouts drawn again for having several key pieces",
+      st.retries, by_test, st.dropped, st.unresolved, st.redrawn);
 }
 
 // The layouts of `reqs`, kDefaultSampleChunk requests per batched pass (time linear in

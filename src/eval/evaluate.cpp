@@ -42,6 +42,21 @@ Json mean_std_json(const std::vector<double>& v, double scale = 1.0) {
   return Json{{"mean", m.mean}, {"std", m.std}, {"n", m.n}, {"values", s}};
 }
 
+// SampleStats::retries_by_test as {"collision": n, ...}, and back.
+Json retries_by_test_json(const SampleStats& st) {
+  Json j = Json::object();
+  for (int t = 0; t < kGuardTests; ++t)
+    j[guard_test_name(static_cast<GuardTest>(t))] = st.retries_by_test[static_cast<size_t>(t)];
+  return j;
+}
+void add_retries_by_test(const Json& j, SampleStats& st) {
+  if (!j.is_object()) return;  // a shard written before the counts existed
+  for (int t = 0; t < kGuardTests; ++t) {
+    st.retries_by_test[static_cast<size_t>(t)] +=
+        j.value(guard_test_name(static_cast<GuardTest>(t)), int64_t{0});
+  }
+}
+
 Json physical_json(const PhysicalStats& s, const PhysicalOptions& o) {
   Json by_class = Json::object();
   for (const auto& [label, c] : s.by_class) {
@@ -332,6 +347,7 @@ EvalSummary write_shard(const EvalOptions& opts, std::vector<LoadedModel>& model
                    {"guard",
                     {{"objects", guard.objects},
                      {"resampled", guard.retries},
+                     {"resampled_by_test", retries_by_test_json(guard)},
                      {"unresolved", guard.unresolved},
                      {"dropped", guard.dropped},
                      {"redrawn", guard.redrawn}}}});
@@ -415,6 +431,7 @@ MergedShards read_shards(const EvalOptions& opts, const std::vector<System>& sys
         }
         m.guard[k].objects += sj.at("guard").at("objects").get<int64_t>();
         m.guard[k].retries += sj.at("guard").at("resampled").get<int64_t>();
+        add_retries_by_test(sj.at("guard").value("resampled_by_test", Json()), m.guard[k]);
         m.guard[k].unresolved += sj.at("guard").at("unresolved").get<int64_t>();
         m.guard[k].dropped += sj.at("guard").value("dropped", int64_t{0});
         m.guard[k].redrawn += sj.at("guard").value("redrawn", int64_t{0});
@@ -719,6 +736,7 @@ Json evaluate_system(const EvalContext& c, size_t k, System& s, LoadedModel& lm,
     sj["guard"] = {{"max_retries", c.opts.sampling.max_retries},
                    {"objects", guard_stats.objects},
                    {"resampled", guard_stats.retries},
+                   {"resampled_by_test", retries_by_test_json(guard_stats)},
                    {"unresolved", guard_stats.unresolved},
                    {"dropped", guard_stats.dropped},
                    {"redrawn", guard_stats.redrawn},

@@ -552,6 +552,16 @@ std::string format_report_markdown(const Json& r) {
     if (!g.is_object() || g.value("max_retries", 0) == 0) return std::string("-");
     return str(g, "resampled") + " / " + str(g, "dropped") + " / " + str(g, "unresolved");
   });
+  row("guard: objects resampled by the test they failed first (collision / floor / orientation / "
+      "height / relation)",
+      "-", [](const Json& s) {
+        const Json& g = s.contains("guard") ? s["guard"] : Json();
+        if (!g.is_object() || g.value("max_retries", 0) == 0 || !g.contains("resampled_by_test"))
+          return std::string("-");
+        const Json& b = g["resampled_by_test"];
+        return str(b, "collision") + " / " + str(b, "floor") + " / " + str(b, "orientation") +
+               " / " + str(b, "height") + " / " + str(b, "relation");
+      });
   row("guard: rooms drawn again (several key pieces)", "-", [](const Json& s) {
     const Json& g = s.contains("guard") ? s["guard"] : Json();
     if (!g.is_object() || g.value("max_retries", 0) == 0 || !g.contains("redrawn"))

@@ -37,6 +37,7 @@ void accumulate_stats(SampleStats& sum, const SampleStats& add) {
   sum.layouts += add.layouts;
   sum.objects += add.objects;
   sum.retries += add.retries;
+  for (int t = 0; t < kGuardTests; ++t) sum.retries_by_test[t] += add.retries_by_test[t];
   sum.unresolved += add.unresolved;
   sum.dropped += add.dropped;
   sum.redrawn += add.redrawn;

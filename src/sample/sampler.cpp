@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <optional>
 
 #include "core/error.h"
 #include "layout/geometry.h"
@@ -263,31 +264,54 @@ bool breaks_relation(const std::vector<Object>& objs, size_t j, const FloorPlan&
 // below it, float above it or hang at a lamp's wrong height, (a wall-standing object) turn
 // its back away from the nearest wall or break a relation with the objects before it? See
 // SamplingConfig.
-bool object_is_bad(const std::vector<Object>& objs, size_t j, const FloorPlan& floor,
-                   const SamplingConfig& cfg) {
+std::optional<GuardTest> failed_test(const std::vector<Object>& objs, size_t j,
+                                     const FloorPlan& floor, const SamplingConfig& cfg) {
   const Object& o = objs[j];
   for (size_t i = 0; i < j; ++i) {
-    if (collides(o, objs[i], cfg)) return true;
+    if (collides(o, objs[i], cfg)) return GuardTest::kCollision;
   }
   double outside = 0;  // largest corner distance outside the floor, metres
   if (cfg.guard_rules) {
-    if (!on_floor(o, floor, &outside)) return true;
-    if (!is_ceiling_object(o.label) && bottom_height(o) < -kBelowFloor) return true;
+    if (!on_floor(o, floor, &outside)) return GuardTest::kFloor;
+    if (!is_ceiling_object(o.label) && bottom_height(o) < -kBelowFloor) return GuardTest::kFloor;
   } else {
     outside = outside_distance(o, floor);
   }
-  if (outside > cfg.outside_margin) return true;
+  if (outside > cfg.outside_margin) return GuardTest::kFloor;
   if (cfg.guard_orientation && is_wall_standing(o.label) && !back_faces_nearest_wall(o, floor))
-    return true;
+    return GuardTest::kOrientation;
   if (cfg.guard_heights) {
-    if (!lamp_height_ok(o)) return true;
+    if (!lamp_height_ok(o)) return GuardTest::kHeight;
     if (!is_ceiling_object(o.label) && !may_hang_on_wall(o.label) && bottom_height(o) > kFloating)
-      return true;
+      return GuardTest::kHeight;
   }
-  return cfg.guard_relations && breaks_relation(objs, j, floor, cfg.guard_chairs.value_or(false));
+  if (cfg.guard_relations && breaks_relation(objs, j, floor, cfg.guard_chairs.value_or(false)))
+    return GuardTest::kRelation;
+  return std::nullopt;
+}
+
+bool object_is_bad(const std::vector<Object>& objs, size_t j, const FloorPlan& floor,
+                   const SamplingConfig& cfg) {
+  return failed_test(objs, j, floor, cfg).has_value();
 }
 
 }  // namespace
+
+const char* guard_test_name(GuardTest t) {
+  switch (t) {
+    case GuardTest::kCollision:
+      return "collision";
+    case GuardTest::kFloor:
+      return "floor";
+    case GuardTest::kOrientation:
+      return "orientation";
+    case GuardTest::kHeight:
+      return "height";
+    case GuardTest::kRelation:
+      return "relation";
+  }
+  return "?";
+}
 
 SamplingConfig Sampler::resolved(SamplingConfig cfg) const {
   if (!cfg.guard_chairs) cfg.guard_chairs = model_.meta.guard_chairs;
@@ -405,6 +429,7 @@ void Sampler::reseat_chairs(const std::vector<SampleRequest>& requests, std::vec
   const std::vector<Layout> drawn =
       sample_pass(again, counts, cfg, cfg.seed ^ 0xc4a125eedULL, pass);
   st.retries += pass.retries;
+  for (int t = 0; t < kGuardTests; ++t) st.retries_by_test[t] += pass.retries_by_test[t];
   st.encoder_runs += pass.encoder_runs;
   st.decoder_runs += pass.decoder_runs;
   for (size_t q = 0; q < which.size(); ++q) {
@@ -532,6 +557,7 @@ std::vector<Layout> Sampler::sample_pass(const std::vector<SampleRequest>& reque
   };
 
   std::vector<uint8_t> redo(static_cast<size_t>(b));
+  std::vector<GuardTest> why(static_cast<size_t>(b), GuardTest::kCollision);  // a redo's test
   // Objects left out of the layout (drop_unresolved), (B, K) host.
   std::vector<uint8_t> dropped(static_cast<size_t>(b * k), 0);
   std::vector<uint8_t> keep_key(static_cast<size_t>(b));  // object j is the room's lone key piece
@@ -689,7 +715,9 @@ std::vector<Layout> Sampler::sample_pass(const std::vector<SampleRequest>& reque
           return any;
         };
         gather();
-        bool bad = object_is_bad(objs, objs.size() - 1, floor, cfg);
+        const std::optional<GuardTest> failed = failed_test(objs, objs.size() - 1, floor, cfg);
+        bool bad = failed.has_value();
+        if (bad) why[static_cast<size_t>(bi)] = *failed;
         if (bad && attempt >= cfg.max_retries) {
           const bool key = lone_key_piece(bi);
           // A room is never left empty: an object with none kept before it stays.
@@ -726,6 +754,7 @@ std::vector<Layout> Sampler::sample_pass(const std::vector<SampleRequest>& reque
       for (int64_t bi = 0; bi < b; ++bi) {
         if (!redo[static_cast<size_t>(bi)]) continue;
         ++st.retries;
+        ++st.retries_by_test[static_cast<size_t>(why[static_cast<size_t>(bi)])];
         // Only a key piece the model drew first is kept: one that a later retry drew in
         // place of another class (a nightstand that did not fit) may be redrawn again;
         // locking it left beds that fit nowhere (1-object rooms of 1.5 x 2 m: 27 of 64

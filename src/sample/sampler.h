@@ -14,6 +14,7 @@
 // distribution of a partially specified object (object queries, heatmaps).
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <optional>
 #include <random>
@@ -135,10 +136,19 @@ struct SampleRequest {
   LayoutCondition condition;
 };
 
+// The plausibility guard's tests, in the order it applies them to a drawn object: overlap
+// with an object before it, the floor (corners outside it, or sunk below it), a wall
+// object's orientation, heights (floating, lamps), a relation with the objects before it.
+enum class GuardTest : int { kCollision = 0, kFloor, kOrientation, kHeight, kRelation };
+inline constexpr int kGuardTests = 5;
+const char* guard_test_name(GuardTest t);  // "collision", "floor", ...
+
 struct SampleStats {
   int64_t layouts = 0;
   int64_t objects = 0;
-  int64_t retries = 0;     // objects resampled because of --max-retries
+  int64_t retries = 0;  // objects resampled because of --max-retries
+  // The same by the first test each failed (index GuardTest; they sum to retries).
+  std::array<int64_t, kGuardTests> retries_by_test{};
   int64_t unresolved = 0;  // objects still failing a guard test after the retries, kept in
                            // the layout
   int64_t dropped = 0;     // objects implausible after the retries and left out (drop_unresolved)

@@ -519,8 +519,17 @@ TEST_F(SamplerTrained, GuardTurnsWallFurnitureToFaceTheRoom) {
   std::cout << "wall objects with their back to the nearest wall: raw " << raw
             << ", guard without orientation " << off << " (" << st_off.retries
             << " resampled), guard " << on << " (" << st_on.retries << " resampled, "
-            << st_on.unresolved << " unresolved)\n";
-  EXPECT_GT(st_on.retries, st_off.retries);
+            << st_on.unresolved << " unresolved; "
+            << st_on.retries_by_test[static_cast<size_t>(GuardTest::kOrientation)]
+            << " of them by the orientation test)\n";
+  // The orientation test's own rejections (the totals of the two arms part with their random
+  // streams at the first extra rejection, so they are not compared).
+  const auto orientation = static_cast<size_t>(GuardTest::kOrientation);
+  EXPECT_EQ(st_off.retries_by_test[orientation], 0);
+  EXPECT_GT(st_on.retries_by_test[orientation], 0);
+  int64_t by_test = 0;
+  for (int64_t n : st_on.retries_by_test) by_test += n;
+  EXPECT_EQ(by_test, st_on.retries);
   EXPECT_GE(on, 0.9);
   EXPECT_GT(on, off);
 }
@@ -578,7 +587,9 @@ TEST_F(SamplerTrained, GuardRelationsPutWallFurnitureAtTheWallAndNightstandsByTh
             << st_on.retries << " resampled, " << st_on.dropped << " dropped, " << st_on.unresolved
             << " unresolved)\n";
   EXPECT_GT(off, 0);  // the case the option is for
-  EXPECT_GT(st_on.retries, st_off.retries);
+  const auto relation = static_cast<size_t>(GuardTest::kRelation);
+  EXPECT_EQ(st_off.retries_by_test[relation], 0);
+  EXPECT_GT(st_on.retries_by_test[relation], 0);
   // Left: objects the guard kept unresolved, and nightstands drawn before any bed.
   EXPECT_LT(on, off);
 }
