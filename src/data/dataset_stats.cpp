@@ -333,4 +333,32 @@ void DatasetStats::write(const std::filesystem::path& path) const {
   write_file_atomic(path, to_json());
 }
 
+std::vector<double> median_class_footprints(const std::vector<Layout>& rooms,
+                                            const std::vector<std::string>& object_types) {
+  std::map<std::string, size_t> index;
+  for (size_t i = 0; i < object_types.size(); ++i) index.emplace(object_types[i], i);
+  std::vector<std::vector<float>> hx(object_types.size()), hz(object_types.size());
+  for (const auto& room : rooms) {
+    for (const auto& o : room.objects) {
+      auto it = index.find(o.label);
+      if (it == index.end()) continue;
+      hx[it->second].push_back(o.half_size.x);
+      hz[it->second].push_back(o.half_size.z);
+    }
+  }
+  auto median = [](std::vector<float>& v) -> double {
+    if (v.empty()) return 0.0;
+    const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+    std::nth_element(v.begin(), mid, v.end());
+    return *mid;
+  };
+  std::vector<double> out;
+  out.reserve(2 * object_types.size());
+  for (size_t i = 0; i < object_types.size(); ++i) {
+    out.push_back(median(hx[i]));
+    out.push_back(median(hz[i]));
+  }
+  return out;
+}
+
 }  // namespace cofs

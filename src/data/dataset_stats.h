@@ -50,4 +50,10 @@ struct DatasetStats {
   void write(const std::filesystem::path& path) const;  // atomic
 };
 
+// The median half sizes x, z (metres, local axes) of each object type's objects in
+// `rooms`, 2 numbers per entry of object_types in its order (0, 0 for a type no room has;
+// objects of other labels are ignored). ModelConfig::class_footprints.
+std::vector<double> median_class_footprints(const std::vector<Layout>& rooms,
+                                            const std::vector<std::string>& object_types);
+
 }  // namespace cofs

@@ -162,28 +162,40 @@ torch::Tensor CofsModelImpl::occupancy_scene(const ModelInput& in) const {
 namespace {
 
 // cfg.translation_fit: log(fit) (B n, 1, G, G) of objects j0 .. j0 + n - 1 (their values in
-// seq_val (B, K', 7); objects from K' on, which draw no translation, get zeros) over the
-// free floor each sees: floor * (1 - occupied), both (B n, 1, m, m) (occupied: the objects
-// before it).
-torch::Tensor object_fit(const torch::Tensor& seq_val, const torch::Tensor& floor,
-                         const torch::Tensor& occupied, int64_t j0, const ModelConfig& c) {
+// seq_val (B, K', 7), their classes in seq_cls (B, K'') for the "class" footprint; objects
+// past either, which draw no translation, get zeros / a point) over the free floor each
+// sees: floor * (1 - occupied), both (B n, 1, m, m) (occupied: the objects before it).
+torch::Tensor object_fit(const torch::Tensor& seq_cls, const torch::Tensor& seq_val,
+                         const torch::Tensor& floor, const torch::Tensor& occupied, int64_t j0,
+                         const ModelConfig& c) {
   const int64_t b = seq_val.size(0), n = floor.size(0) / b, m = c.mask_size;
-  const auto free = floor * (1.0 - occupied);  // (B n, 1, m, m)
-  const int64_t have = std::clamp<int64_t>(seq_val.size(1) - j0, 0, n);
-  torch::Tensor val = have > 0 ? seq_val.narrow(1, j0, have) : torch::Tensor();  // (B, have, 7)
-  if (have < n) {
-    auto rest = torch::zeros({b, n - have, kNumAttrs}, seq_val.options());
-    val = have > 0 ? torch::cat({val, rest}, 1) : rest;
+  const auto free = (floor * (1.0 - occupied)).reshape({b * n, 1, m, m});
+  // Rows j0 .. j0 + n - 1 of x (B, K', ...), padded with `fill` past K'.
+  auto objects = [&](const torch::Tensor& x, double fill) {
+    const int64_t have = std::clamp<int64_t>(x.size(1) - j0, 0, n);
+    std::vector<int64_t> shape(x.sizes().begin(), x.sizes().end());
+    shape[1] = n - have;
+    auto rest = torch::full(shape, fill, x.options());
+    if (have == 0) return rest;
+    auto got = x.narrow(1, j0, have);
+    return have < n ? torch::cat({got, rest}, 1) : got;  // (B, n, ...)
+  };
+  if (c.translation_fit_footprint == "class") {
+    TORCH_CHECK(seq_cls.defined() && seq_cls.size(0) == b,
+                "object_fit: the class footprint needs the classes (B, K), got ",
+                seq_cls.defined() ? seq_cls.sizes() : torch::IntArrayRef{});
+    return class_footprint_fit(free, objects(seq_cls, -1.0).reshape({b * n}), c.translation_grid,
+                               c);  // (B n, 1, G, G)
   }
-  return footprint_fit(free.reshape({b * n, 1, m, m}), val.reshape({b * n, kNumAttrs}),
-                       c.translation_grid, c);  // (B n, 1, G, G)
+  return footprint_fit(free, objects(seq_val, 0.0).reshape({b * n, kNumAttrs}), c.translation_grid,
+                       c);  // (B n, 1, G, G)
 }
 
 }  // namespace
 
 OccupancyPass CofsModelImpl::occupancy_pass(const torch::Tensor& seq_val,
                                             const torch::Tensor& scene, int64_t j0, int64_t j1,
-                                            bool cells_of_last) {
+                                            bool cells_of_last, const torch::Tensor& seq_cls) {
   TORCH_CHECK(cfg_.occupancy, "occupancy_pass: the model has no occupancy input");
   TORCH_CHECK(
       scene.defined() && scene.dim() == 4 && scene.size(0) == seq_val.size(0) && scene.size(1) == 2,
@@ -219,7 +231,7 @@ OccupancyPass CofsModelImpl::occupancy_pass(const torch::Tensor& seq_val,
   }
   auto cells = translation_grid->cell_features(maps);  // (B nc, C_L, G, G)
   if (cfg_.translation_fit) {  // the raster's channels 0 and 1: the floor, objects < j
-    cells = torch::cat({cells, object_fit(seq_val, maps.raster.narrow(1, 0, 1),
+    cells = torch::cat({cells, object_fit(seq_cls, seq_val, maps.raster.narrow(1, 0, 1),
                                           maps.raster.narrow(1, 1, 1), j0, cfg_)},
                        1);
   }
@@ -228,7 +240,7 @@ OccupancyPass CofsModelImpl::occupancy_pass(const torch::Tensor& seq_val,
 }
 
 torch::Tensor CofsModelImpl::grid_cells_step(DecoderCache& cache, const torch::Tensor& seq_val,
-                                             int64_t j) {
+                                             int64_t j, const torch::Tensor& seq_cls) {
   TORCH_CHECK(translation_grid, "grid_cells_step: the model has no translation grid");
   if (cache.occupancy_object != j || !cache.occupancy_cells.defined()) {
     OccupancyPass pass = occupancy_pass(seq_val, cache.scene, j, j);
@@ -237,10 +249,10 @@ torch::Tensor CofsModelImpl::grid_cells_step(DecoderCache& cache, const torch::T
     cache.occupancy_cells = pass.cells.select(1, 0);
   }
   if (!cfg_.translation_fit) return cache.occupancy_cells;  // (B', C_L, G, G)
-  // The fit reads object j's sizes and yaw, drawn after the cells were cached at its first
-  // position: computed from seq_val now.
-  auto fit = object_fit(seq_val, cache.scene.narrow(1, 0, 1), prefix_occupancy(seq_val, j, j, cfg_),
-                        j, cfg_);  // (B', 1, G, G)
+  // The fit reads object j's sizes and yaw (or its class), drawn after the cells were cached
+  // at its first position: computed from seq_val (seq_cls) now.
+  auto fit = object_fit(seq_cls, seq_val, cache.scene.narrow(1, 0, 1),
+                        prefix_occupancy(seq_val, j, j, cfg_), j, cfg_);  // (B', 1, G, G)
   return torch::cat({cache.occupancy_cells.narrow(1, 0, TranslationGridImpl::kChannels), fit},
                     1);  // (B', C_L + 1, G, G)
 }
@@ -358,7 +370,7 @@ torch::Tensor CofsModelImpl::decoder_inputs(const torch::Tensor& seq_cls,
     } else if (cache && j0 == j1 && cache->occupancy_object == j0) {
       feat = cache->occupancy_feature.unsqueeze(1);
     } else {
-      OccupancyPass p = occupancy_pass(seq_val, scene, j0, j1);
+      OccupancyPass p = occupancy_pass(seq_val, scene, j0, j1, true, seq_cls);
       feat = p.feature;
       if (cache) {
         cache->occupancy_object = j1;
@@ -550,7 +562,8 @@ ModelOutput CofsModelImpl::forward(const ModelInput& in, const torch::Tensor& bo
   if (!cfg_.occupancy)
     return heads(decode(memory, memory_mask, in.seq_cls, in.seq_val, k * kTokensPerObject + 1), k);
   // Objects 0..K (K: the end's position, which draws no translation: no cells for it).
-  const OccupancyPass pass = occupancy_pass(in.seq_val, scene, 0, k, /*cells_of_last=*/false);
+  const OccupancyPass pass =
+      occupancy_pass(in.seq_val, scene, 0, k, /*cells_of_last=*/false, in.seq_cls);
   auto h =
       decode(memory, memory_mask, in.seq_cls, in.seq_val, k * kTokensPerObject + 1, scene, &pass);
   return heads(h, k, pass.cells, in.seq_val);

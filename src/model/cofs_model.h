@@ -146,12 +146,16 @@ class CofsModelImpl : public torch::nn::Module {
   // The occupancy CNN on the rasters of objects j0..j1 (cfg.occupancy): their features
   // (B, n, D) and, with cfg.translation_grid, their cell features (B, n, C_L, G, G), or
   // without object j1's (B, n - 1, ...) when !cells_of_last (teacher forcing: object K is
-  // the end's, which has no translation).
+  // the end's, which has no translation). The fit channel of the "class" footprint
+  // (cfg.translation_fit_footprint) reads the objects' classes seq_cls (B, K).
   OccupancyPass occupancy_pass(const torch::Tensor& seq_val, const torch::Tensor& scene, int64_t j0,
-                               int64_t j1, bool cells_of_last = true);
+                               int64_t j1, bool cells_of_last = true,
+                               const torch::Tensor& seq_cls = {});
   // The cell features (B', C_L, G, G) of object j for the cached sampler: the cache's, or
-  // computed (from the cache's scene and seq_val (B', K, 7)) and kept there.
-  torch::Tensor grid_cells_step(DecoderCache& cache, const torch::Tensor& seq_val, int64_t j);
+  // computed (from the cache's scene and seq_val (B', K, 7)) and kept there; the fit channel
+  // from seq_val or seq_cls (B', K) now.
+  torch::Tensor grid_cells_step(DecoderCache& cache, const torch::Tensor& seq_val, int64_t j,
+                                const torch::Tensor& seq_cls = {});
 
   // Heads on decoder states h (..., D); M = cfg.mixture_components().
   // With cfg.translation_grid, tx and tz (attr 0 and 2) read the object's cell features

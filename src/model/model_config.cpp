@@ -50,6 +50,8 @@ const std::map<std::string, Field>& fields() {
       {"occupancy_frame", field(&ModelConfig::occupancy_frame)},
       {"translation_grid", field(&ModelConfig::translation_grid)},
       {"translation_fit", field(&ModelConfig::translation_fit)},
+      {"translation_fit_footprint", field(&ModelConfig::translation_fit_footprint)},
+      {"class_footprints", field(&ModelConfig::class_footprints)},
   };
   return f;
 }
@@ -149,12 +151,31 @@ void ModelConfig::validate() const {
     require(translation_grid > 0,
             "translation_fit weights the grid's cells: it needs "
             "translation_grid > 0");
-    const auto slots = decoder_slots();
-    const int tx = slots[1 + kTx];
-    require(slots[1 + kSx] < tx && slots[1 + kSz] < tx && slots[1 + kYaw] < tx,
-            "translation_fit reads the object's sizes and yaw when it draws tx: attribute_order "
-            "must put size and angle before translation (e.g. size,angle,translation), got '" +
-                attribute_order + "'");
+    require(translation_fit_footprint == "own" || translation_fit_footprint == "class",
+            "translation_fit_footprint must be 'own' or 'class', got '" +
+                translation_fit_footprint + "'");
+    if (translation_fit_footprint == "own") {
+      const auto slots = decoder_slots();
+      const int tx = slots[1 + kTx];
+      require(slots[1 + kSx] < tx && slots[1 + kSz] < tx && slots[1 + kYaw] < tx,
+              "translation_fit reads the object's sizes and yaw when it draws tx: attribute_order "
+              "must put size and angle before translation (e.g. size,angle,translation), or "
+              "translation_fit_footprint be 'class', got '" +
+                  attribute_order + "'");
+    } else {
+      require(class_footprints.size() == 2 * static_cast<size_t>(n_classes),
+              "translation_fit_footprint 'class' needs class_footprints: 2 numbers (half sizes "
+              "x, z) per class, " +
+                  std::to_string(2 * n_classes) + ", got " +
+                  std::to_string(class_footprints.size()));
+      for (size_t i = 0; i < class_footprints.size(); ++i) {
+        require(std::isfinite(class_footprints[i]) && class_footprints[i] >= 0.0 &&
+                    class_footprints[i] < 100.0,
+                "class_footprints[" + std::to_string(i) +
+                    "] must be a half size in [0, 100) m, got " +
+                    std::to_string(class_footprints[i]));
+      }
+    }
   }
 }
 

@@ -76,6 +76,14 @@ struct ModelConfig {
   // free floor (the floor minus objects 0..j-1) with its centre at the cell: an object
   // that does not fit there is unlikely there, whatever the features learnt.
   bool translation_fit = false;
+  // Whose footprint the fit measures (docs/quality.md, session 26): "own" = the object's
+  // sizes and yaw (attribute_order must put size and angle before translation); "class" =
+  // its class's median footprint (class_footprints) at both quarter turns, the better of
+  // the two fits, so the paper's order (translation before size and angle) keeps the term.
+  std::string translation_fit_footprint = "own";
+  // translation_fit_footprint "class": the median half sizes x, z (metres) of each class's
+  // objects in the training rooms, 2 n_classes numbers, written by the trainer.
+  std::vector<double> class_footprints;
 
   // Components of every continuous token's mixture (the heads are padded to it):
   // n_mixtures, or the grid's G where larger.

@@ -51,22 +51,36 @@ torch::Tensor footprint_fit(const torch::Tensor& free, const torch::Tensor& val,
                             const ModelConfig& c) {
   TORCH_CHECK(c.occupancy && c.occupancy_frame.size() == kSide + 1,
               "footprint_fit: the model has no occupancy frame");
-  const int64_t n = val.size(0), m = c.mask_size, g = grid;
   TORCH_CHECK(val.dim() == 2 && val.size(1) == kNumAttrs, "footprint_fit: values (N, 7), got ",
               val.sizes());
+  return footprint_fit_sizes(free, denorm(val.select(1, kSx), c, kSxLo).clamp_min(0.0),
+                             denorm(val.select(1, kSz), c, kSzLo).clamp_min(0.0),
+                             denorm(val.select(1, kYaw), c, kYawLo), grid, c);
+}
+
+torch::Tensor footprint_fit_sizes(const torch::Tensor& free, const torch::Tensor& half_x,
+                                  const torch::Tensor& half_z, const torch::Tensor& yaw_rad,
+                                  int64_t grid, const ModelConfig& c) {
+  TORCH_CHECK(c.occupancy && c.occupancy_frame.size() == kSide + 1,
+              "footprint_fit: the model has no occupancy frame");
+  const int64_t n = half_x.size(0), m = c.mask_size, g = grid;
+  TORCH_CHECK(
+      half_x.dim() == 1 && half_z.sizes() == half_x.sizes() && yaw_rad.sizes() == half_x.sizes(),
+      "footprint_fit: half sizes and yaw (N), got ", half_x.sizes(), ", ", half_z.sizes(), ", ",
+      yaw_rad.sizes());
   TORCH_CHECK(free.dim() == 4 && free.size(0) == n && free.size(1) == 1 && free.size(2) == m &&
                   free.size(3) == m,
               "footprint_fit: free floor (", n, ", 1, ", m, ", ", m, "), got ", free.sizes());
   constexpr int64_t kS = 4;  // points per footprint axis
   const double side = c.occupancy_frame[kSide];
-  auto opts = val.options();
+  auto opts = free.options();
   auto cen = torch::arange(g, opts).mul(2.0).add(1.0).div(static_cast<double>(g)).sub(1.0);  // (G)
   auto cx = denorm(cen, c, kTxLo).view({1, 1, g, 1, 1});  // (1, 1, G, 1, 1): columns x
   auto cz = denorm(cen, c, kTzLo).view({1, g, 1, 1, 1});  // (1, G, 1, 1, 1): rows z
   auto u = torch::arange(kS, opts).add(0.5).mul(2.0 / static_cast<double>(kS)).sub(1.0);  // (S)
-  auto hx = denorm(val.select(1, kSx), c, kSxLo).clamp_min(0.0).view({n, 1, 1, 1, 1});
-  auto hz = denorm(val.select(1, kSz), c, kSzLo).clamp_min(0.0).view({n, 1, 1, 1, 1});
-  auto yaw = denorm(val.select(1, kYaw), c, kYawLo).view({n, 1, 1, 1, 1});
+  auto hx = half_x.to(opts.dtype()).view({n, 1, 1, 1, 1});
+  auto hz = half_z.to(opts.dtype()).view({n, 1, 1, 1, 1});
+  auto yaw = yaw_rad.to(opts.dtype()).view({n, 1, 1, 1, 1});
   auto lx = hx * u.view({1, 1, 1, kS, 1});  // (N, 1, 1, S, 1): local x of the points
   auto lz = hz * u.view({1, 1, 1, 1, kS});  // (N, 1, 1, 1, S)
   auto cs = yaw.cos(), sn = yaw.sin();
@@ -82,6 +96,28 @@ torch::Tensor footprint_fit(const torch::Tensor& free, const torch::Tensor& val,
                                                         .padding_mode(torch::kZeros)
                                                         .align_corners(false));  // (N, 1, G G, S S)
   return samples.mean(-1).view({n, 1, g, g}).add(1e-3).log();                    // (N, 1, G, G)
+}
+
+torch::Tensor class_footprint_fit(const torch::Tensor& free, const torch::Tensor& cls, int64_t grid,
+                                  const ModelConfig& c) {
+  const int64_t n = cls.size(0), k = c.n_classes;
+  TORCH_CHECK(cls.dim() == 1, "class_footprint_fit: classes (N), got ", cls.sizes());
+  TORCH_CHECK(c.class_footprints.size() == 2 * static_cast<size_t>(k),
+              "class_footprint_fit: the model has no class footprints (", 2 * k, " numbers), got ",
+              c.class_footprints.size());
+  std::vector<float> flat(c.class_footprints.begin(), c.class_footprints.end());
+  flat.push_back(0.0f);  // row k: a point, for classes outside [0, k)
+  flat.push_back(0.0f);
+  auto table = torch::tensor(flat, free.options()).view({k + 1, 2});  // (C + 1, 2)
+  auto index = cls.to(torch::kLong).to(free.device());
+  index = torch::where((index >= 0) & (index < k), index, torch::full_like(index, k));
+  auto half = table.index_select(0, index);  // (N, 2)
+  auto hx = half.select(1, 0), hz = half.select(1, 1);
+  // Both quarter turns in one pass: rows 0..N-1 at yaw 0, N..2N-1 turned (hz along x).
+  auto both =
+      footprint_fit_sizes(torch::cat({free, free}, 0), torch::cat({hx, hz}), torch::cat({hz, hx}),
+                          torch::zeros({2 * n}, free.options()), grid, c);  // (2N, 1, G, G)
+  return torch::maximum(both.narrow(0, 0, n), both.narrow(0, n, n));        // (N, 1, G, G)
 }
 
 torch::Tensor occupancy_scene(const torch::Tensor& floor, const torch::Tensor& cond_val,

@@ -45,6 +45,18 @@ torch::Tensor occupancy_scene(const torch::Tensor& floor, const torch::Tensor& c
 torch::Tensor footprint_fit(const torch::Tensor& free, const torch::Tensor& val, int64_t grid,
                             const ModelConfig& cfg);
 
+// The same for footprints given in metres: half sizes hx, hz (N) and yaw (N, radians).
+torch::Tensor footprint_fit_sizes(const torch::Tensor& free, const torch::Tensor& hx,
+                                  const torch::Tensor& hz, const torch::Tensor& yaw, int64_t grid,
+                                  const ModelConfig& cfg);
+
+// cfg.translation_fit_footprint "class": log(fit + 1e-3) (N, 1, G, G) of the class
+// footprints (cfg.class_footprints) of classes cls (N, long; one outside [0, n_classes),
+// e.g. the end token, gets a point footprint) over free (N, 1, m, m), at yaw 0 and at a
+// quarter turn, the better of the two at each cell.
+torch::Tensor class_footprint_fit(const torch::Tensor& free, const torch::Tensor& cls, int64_t grid,
+                                  const ModelConfig& cfg);
+
 // Union of the footprints of objects 0..j-1 for j in [j0, j1]: seq_val (B, K', 7) with
 // K' >= j1 objects -> (B, j1 - j0 + 1, m, m).
 torch::Tensor prefix_occupancy(const torch::Tensor& seq_val, int64_t j0, int64_t j1,

@@ -648,7 +648,8 @@ std::vector<Layout> Sampler::sample_pass(const std::vector<SampleRequest>& reque
           torch::Tensor cells, tx;
           if (mc.translation_grid > 0 && (attr == kTx || attr == kTz)) {
             if (use_cache) {
-              auto live_cells = model_.model->grid_cells_step(cache, live_rows(in.seq_val), j);
+              auto live_cells = model_.model->grid_cells_step(cache, live_rows(in.seq_val), j,
+                                                              live_rows(in.seq_cls));
               cells = static_cast<int64_t>(live.size()) == b
                           ? live_cells
                           : torch::zeros(
@@ -656,7 +657,8 @@ std::vector<Layout> Sampler::sample_pass(const std::vector<SampleRequest>& reque
                                 live_cells.options())
                                 .index_copy_(0, live_t, live_cells);  // (B, C_L, G, G)
             } else {
-              cells = model_.model->occupancy_pass(in.seq_val, scene, j, j).cells.select(1, 0);
+              cells = model_.model->occupancy_pass(in.seq_val, scene, j, j, true, in.seq_cls)
+                          .cells.select(1, 0);
             }
             tx = in.seq_val.select(1, j).select(1, kTx);  // (B)
           }

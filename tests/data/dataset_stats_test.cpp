@@ -74,6 +74,24 @@ TEST(DatasetStats, ComputeMatchesAtissDefinitions) {
   EXPECT_INPUT_ERROR(DatasetStats::compute({room({})}, rt.object_types, "bedroom"), "no objects");
 }
 
+// The class footprints of translation_fit_footprint "class": per class, the median of its
+// objects' half sizes x and z; a class no room has gets zeros.
+TEST(DatasetStats, MedianClassFootprints) {
+  const std::vector<Layout> rooms = {
+      room({{"double_bed", {0, 0.5f, 0}, {1, 0.5f, 1.1f}, 0.0f},
+            {"nightstand", {-1.2f, 0.3f, -1}, {0.2f, 0.3f, 0.2f}, 1.5f}}),
+      room({{"nightstand", {1, 0.3f, 1}, {0.25f, 0.3f, 0.3f}, -3.0f},
+            {"nightstand", {1, 0.3f, -1}, {0.3f, 0.3f, 0.25f}, 0.0f}})};
+  const auto f = median_class_footprints(rooms, {"double_bed", "nightstand", "sofa"});
+  ASSERT_EQ(f.size(), 6u);
+  EXPECT_FLOAT_EQ(static_cast<float>(f[0]), 1.0f);
+  EXPECT_FLOAT_EQ(static_cast<float>(f[1]), 1.1f);
+  EXPECT_FLOAT_EQ(static_cast<float>(f[2]), 0.25f);  // x of 0.2, 0.25, 0.3
+  EXPECT_FLOAT_EQ(static_cast<float>(f[3]), 0.25f);  // z of 0.2, 0.3, 0.25
+  EXPECT_EQ(f[4], 0.0);
+  EXPECT_EQ(f[5], 0.0);
+}
+
 TEST(DatasetStats, WritesAtissKeysInOrderAndRoundTrips) {
   const auto& rt = room_type("bedroom");
   const DatasetStats s =

@@ -17,7 +17,8 @@ namespace {
 
 ModelConfig cache_config(bool norm_first, int decoder_layers, bool summary = false,
                          const std::string& order = "translation,size,angle",
-                         bool occupancy = false, int grid = 0, bool fit = false) {
+                         bool occupancy = false, int grid = 0, bool fit = false,
+                         bool class_fit = false) {
   ModelConfig c;
   c.n_classes = 6;
   c.max_objects = 5;
@@ -39,6 +40,12 @@ ModelConfig cache_config(bool norm_first, int decoder_layers, bool summary = fal
   if (occupancy) c.occupancy_frame = {-3, 3, -3, 3, 0.1, 1.5, 0.1, 1.5, -M_PI, M_PI, 3.1};
   c.translation_grid = grid;
   c.translation_fit = fit;
+  if (class_fit) {  // the class's footprint, both quarter turns (any attribute order)
+    c.translation_fit_footprint = "class";
+    for (int i = 0; i < c.n_classes; ++i) {
+      c.class_footprints.insert(c.class_footprints.end(), {0.3 + 0.1 * i, 0.6 - 0.05 * i});
+    }
+  }
   return c;
 }
 
@@ -90,8 +97,9 @@ void expect_same_at(CofsModel& m, const torch::Tensor& cached_h, const torch::Te
   const bool grid = m->translation_grid && j < in.seq_val.size(1);
   torch::Tensor cells, cached_cells, tx;
   if (grid) {
-    cells = m->occupancy_pass(in.seq_val, scene, j, j).cells.select(1, 0);  // (B, C_L, G, G)
-    cached_cells = m->grid_cells_step(cache, in.seq_val, j);
+    cells = m->occupancy_pass(in.seq_val, scene, j, j, true, in.seq_cls)
+                .cells.select(1, 0);  // (B, C_L, G, G)
+    cached_cells = m->grid_cells_step(cache, in.seq_val, j, in.seq_cls);
     EXPECT_LT(max_diff(cached_cells, cells), 1e-5) << what << " cells at " << t;
     tx = in.seq_val.select(1, j).select(1, kTx);
   }
@@ -107,9 +115,10 @@ void expect_same_at(CofsModel& m, const torch::Tensor& cached_h, const torch::Te
 // b = 1 exercises the matrix-vector path (one row per step), b = 3 the GEMM path.
 void run_all_modes(bool norm_first, int layers, int64_t b, bool summary = false,
                    const std::string& order = "translation,size,angle", bool occupancy = false,
-                   int grid = 0, bool fit = false) {
+                   int grid = 0, bool fit = false, bool class_fit = false) {
   torch::NoGradGuard no_grad;
-  const ModelConfig c = cache_config(norm_first, layers, summary, order, occupancy, grid, fit);
+  const ModelConfig c =
+      cache_config(norm_first, layers, summary, order, occupancy, grid, fit, class_fit);
   torch::manual_seed(3);
   CofsModel m(c);
   randomise_summary(m);
@@ -119,7 +128,7 @@ void run_all_modes(bool norm_first, int layers, int64_t b, bool summary = false,
                            std::to_string(layers) + " layers, batch " + std::to_string(b) +
                            (summary ? ", object summary" : "") + (occupancy ? ", occupancy" : "") +
                            (grid > 0 ? ", grid " + std::to_string(grid) : "") +
-                           (fit ? ", fit" : "") + ", " + order;
+                           (fit ? (class_fit ? ", class fit" : ", fit") : "") + ", " + order;
   const ModelInput in = random_input(c, b, k, 11);
   auto [memory, memory_mask] = m->encode(in);
   const torch::Tensor scene = m->occupancy_scene(in);  // (B, 2, m, m) or undefined
@@ -247,6 +256,9 @@ TEST(DecoderCache, MatchesUncachedDecoderWithTranslationGrid) {
     // The footprint fit reads the object's own sizes and yaw: the cached sampler computes
     // it when tx is drawn, not with the cells at the object's first position.
     run_all_modes(false, 2, b, false, "size,angle,translation", true, 8, true);
+    // The class footprint reads the object's class, drawn at its first position: in the
+    // paper's order, computed when tx is drawn too.
+    run_all_modes(false, 2, b, false, "translation,size,angle", true, 8, true, true);
   }
 }
 

@@ -440,5 +440,18 @@ TEST(ReferenceParity, TranslationFitMatchesPlainPyTorch) {
   expect_reference_agrees(c, 20240607, "fit");
 }
 
+// The class footprint fit in the paper's order: each object's class's footprint at both
+// quarter turns, the better fit at each cell.
+TEST(ReferenceParity, ClassFootprintFitMatchesPlainPyTorch) {
+  if (!reference_available()) GTEST_SKIP() << kSkipMessage;
+  ModelConfig c = grid_parity_config();
+  c.translation_fit = true;
+  c.translation_fit_footprint = "class";
+  for (int i = 0; i < c.n_classes; ++i) {
+    c.class_footprints.insert(c.class_footprints.end(), {0.25 + 0.15 * i, 0.7 - 0.1 * i});
+  }
+  expect_reference_agrees(c, 20240608, "class fit");
+}
+
 }  // namespace
 }  // namespace cofs

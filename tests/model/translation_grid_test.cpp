@@ -275,5 +275,49 @@ TEST(TranslationGrid, FitMovesTxsColumnWeights) {
                c10::Error);  // the fit channel is required
 }
 
+// ---- the class footprint (translation_fit_footprint "class") --------------------------
+
+TEST(TranslationGrid, ClassFootprintFitKeepsThePapersOrder) {
+  ModelConfig c = grid_config();
+  c.translation_fit = true;
+  c.translation_fit_footprint = "class";  // in the paper's order: translation before size
+  test::expect_input_error([&] { c.validate(); }, "class_footprints");
+  c.class_footprints.assign(2 * static_cast<size_t>(c.n_classes), 0.4);
+  c.validate();
+  const ModelConfig back = ModelConfig::from_json(c.to_json(), "x");
+  EXPECT_EQ(back.translation_fit_footprint, "class");
+  EXPECT_EQ(back.class_footprints, c.class_footprints);
+  c.class_footprints[1] = std::nan("");
+  test::expect_input_error([&] { c.validate(); }, "class_footprints[1]");
+  c.class_footprints[1] = 0.4;
+  c.translation_fit_footprint = "drawn";
+  test::expect_input_error([&] { c.validate(); }, "translation_fit_footprint");
+  EXPECT_EQ(ModelConfig().translation_fit_footprint, "own");  // the session-15 fit by default
+}
+
+// A class 2 m long and 0.2 m deep: its fit is the better of lying along x and turned a
+// quarter at every cell; classes outside [0, C) (the end token) are points.
+TEST(TranslationGrid, ClassFitIsTheBetterQuarterTurnOfTheClassFootprint) {
+  ModelConfig c = grid_config();
+  c.class_footprints.assign(2 * static_cast<size_t>(c.n_classes), 0.25);
+  c.class_footprints[0] = 1.0;
+  c.class_footprints[1] = 0.1;
+  const auto free = free_floor(c);
+  const auto fit = class_footprint_fit(torch::cat({free, free}, 0),
+                                       torch::tensor({int64_t{0}, int64_t{c.n_classes}}), kGrid, c);
+  ASSERT_EQ(fit.sizes(), (std::vector<int64_t>{2, 1, kGrid, kGrid}));
+  const auto along = footprint_fit(free, object_values(1.0, 0.1, 0.0), kGrid, c);
+  const auto across = footprint_fit(free, object_values(1.0, 0.1, M_PI / 2), kGrid, c);
+  EXPECT_LT((fit[0] - torch::maximum(along, across)[0]).abs().max().item<double>(), 1e-5);
+  auto at = [](const torch::Tensor& f, int r, int i) { return f[0][r][i].item<double>(); };
+  EXPECT_GT(at(fit[0], 9, 8), std::log(0.99)) << "near the z wall: lying along x";
+  EXPECT_GT(at(fit[0], 8, 12), std::log(0.99)) << "near the x wall: turned";
+  EXPECT_LT(at(fit[0], 8, 15), std::log(0.01)) << "beyond the wall";
+  EXPECT_LT(at(fit[1], 8, 15), std::log(0.01)) << "a point beyond the wall";
+  EXPECT_GT(at(fit[1], 8, 12), std::log(0.99)) << "a point 0.31 m inside the wall fits";
+  EXPECT_THROW(class_footprint_fit(free, torch::tensor({int64_t{0}}), kGrid, grid_config()),
+               c10::Error);  // no class footprints in the config
+}
+
 }  // namespace
 }  // namespace cofs

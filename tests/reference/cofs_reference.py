@@ -95,6 +95,8 @@ class ModelConfig:
     occupancy_frame: list = None  # lo, hi of tx, tz, sx, sz, yaw; the mask's half-side
     translation_grid: int = 0  # the spatial translation head's G (0: the paper's MLP head)
     translation_fit: bool = False  # the grid's footprint-fit term (needs sizes before translation)
+    translation_fit_footprint: str = "own"  # "class": the class's median footprint, both quarter turns
+    class_footprints: list = None  # "class": half sizes x, z (metres) per class
 
     @property
     def decoder_tokens(self):
@@ -368,12 +370,31 @@ def footprint_fit(free, val, G, c):
     def unit(v, i):
         return (v.clamp(-1, 1) + 1) * (0.5 * (f[2 * i + 1] - f[2 * i])) + f[2 * i]
 
-    N, S = val.shape[0], 4
+    hx, hz = unit(val[:, 3], 2).clamp(min=0), unit(val[:, 5], 3).clamp(min=0)
+    return footprint_fit_metres(free, hx, hz, unit(val[:, 6], 4), G, c)
+
+
+def class_footprint_fit(free, cls, G, c):
+    """translation_fit_footprint "class": the fit of each class's median footprint (N) at
+    yaw 0 and turned a quarter, the better of the two; classes outside [0, C) are points."""
+    table = torch.tensor(c.class_footprints + [0.0, 0.0], dtype=torch.float32).view(-1, 2)
+    cls = torch.where((cls >= 0) & (cls < c.n_classes), cls, torch.full_like(cls, c.n_classes))
+    hx, hz = table[cls, 0], table[cls, 1]
+    zero = torch.zeros_like(hx)
+    return torch.maximum(footprint_fit_metres(free, hx, hz, zero, G, c),
+                         footprint_fit_metres(free, hz, hx, zero, G, c))
+
+
+def footprint_fit_metres(free, hx, hz, yaw, G, c):
+    f = c.occupancy_frame
+
+    def unit(v, i):
+        return (v.clamp(-1, 1) + 1) * (0.5 * (f[2 * i + 1] - f[2 * i])) + f[2 * i]
+
+    N, S = hx.shape[0], 4
     centres = (torch.arange(G, dtype=torch.float32) + 0.5) * (2.0 / G) - 1.0
     cx, cz = unit(centres, 0), unit(centres, 1)  # metres
     u = (torch.arange(S, dtype=torch.float32) + 0.5) * (2.0 / S) - 1.0
-    hx, hz = unit(val[:, 3], 2).clamp(min=0), unit(val[:, 5], 3).clamp(min=0)
-    yaw = unit(val[:, 6], 4)
     zr, xi, ua, ub = torch.meshgrid(cz, cx, u, u, indexing="ij")  # (G, G, S, S): row r, column i
     lx, lz = hx[:, None, None, None, None] * ua, hz[:, None, None, None, None] * ub  # (N, G, G, S, S)
     cs, sn = torch.cos(yaw)[:, None, None, None, None], torch.sin(yaw)[:, None, None, None, None]
@@ -585,14 +606,14 @@ class Cofs(nn.Module):
                     add[:, p] = summary[:, j]
             x = x + add
         if c.occupancy:
-            feats, self.last_cells = self.occupancy_features(seq_val, scene)
+            feats, self.last_cells = self.occupancy_features(seq_cls, seq_val, scene)
             x = x + feats.repeat_interleave(TOKENS_PER_OBJECT, 1)[:, :length]
         causal = torch.triu(torch.ones(length, length, dtype=torch.bool), diagonal=1)
         for layer in self.decoder_layers:
             x = layer(x, memory, causal, memory_pad)
         return x  # (B, length, D)
 
-    def occupancy_features(self, seq_val, scene):
+    def occupancy_features(self, seq_cls, seq_val, scene):
         """Object j's positions 8j .. 8j + 7 (the end's, 8K, for j = K) see the floor, the
         union of the footprints of objects 0..j-1 and C's fixed footprints: their features
         (B, K + 1, D) and, with the grid, the cells (B, K + 1, C_L, G, G) (else None)."""
@@ -606,9 +627,14 @@ class Cofs(nn.Module):
                 f, maps = self.occupancy(raster, maps=True)
                 cl = self.translation_grid.cells(maps)
                 if self.c.translation_fit:  # object j's footprint on the floor minus objects < j
-                    val = seq_val[:, j] if j < K else torch.zeros_like(seq_val[:, 0])
                     free = (scene[:, 0] * (1 - union))[:, None]
-                    cl = torch.cat([cl, footprint_fit(free, val, self.c.translation_grid, self.c)], 1)
+                    if self.c.translation_fit_footprint == "class":
+                        cls = seq_cls[:, j] if j < K else torch.full_like(seq_cls[:, 0], -1)
+                        fit = class_footprint_fit(free, cls, self.c.translation_grid, self.c)
+                    else:
+                        val = seq_val[:, j] if j < K else torch.zeros_like(seq_val[:, 0])
+                        fit = footprint_fit(free, val, self.c.translation_grid, self.c)
+                    cl = torch.cat([cl, fit], 1)
                 cells.append(cl)
             else:
                 f = self.occupancy(raster)

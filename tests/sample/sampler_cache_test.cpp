@@ -23,7 +23,8 @@ namespace {
 // refreshes and recomputes the others, so one layer would not exercise it).
 LoadedModel deeper_tiny_model(bool norm_first,
                               const std::string& attribute_order = "translation,size,angle",
-                              bool occupancy = false, int grid = 0, bool fit = false) {
+                              bool occupancy = false, int grid = 0, bool fit = false,
+                              bool class_fit = false) {
   LoadedModel m = test::tiny_model();
   m.meta.config.n_decoder_layers = 3;
   m.meta.config.n_encoder_layers = 2;
@@ -33,6 +34,13 @@ LoadedModel deeper_tiny_model(bool norm_first,
   if (occupancy) m.meta.config.occupancy_frame = m.meta.tokenizer().occupancy_frame();
   m.meta.config.translation_grid = grid;
   m.meta.config.translation_fit = fit;
+  if (class_fit) {  // the class's footprint, both quarter turns (any attribute order)
+    m.meta.config.translation_fit_footprint = "class";
+    for (int i = 0; i < m.meta.config.n_classes; ++i) {
+      m.meta.config.class_footprints.insert(m.meta.config.class_footprints.end(),
+                                            {0.3 + 0.05 * i, 0.5 - 0.02 * i});
+    }
+  }
   torch::manual_seed(17);
   m.model = CofsModel(m.meta.config);
   if (occupancy) {  // it starts at zero: random weights make the test see it
@@ -221,6 +229,15 @@ TEST(SamplerCache, SameLayoutsWithAndWithoutCacheWithTranslationGrid) {
   check_cache_on_off(fitted, fit_reqs, 3, "grid with fit, max-retries 3");
   EXPECT_GT(position_change(fitted, fit_reqs, 2,
                             [&] { fitted.model->translation_grid->fit_scale.fill_(8.0); }),
+            1e-3);
+
+  // The class's footprint in the paper's order: the class drawn before tx decides the fit.
+  LoadedModel by_class = deeper_tiny_model(false, "translation,size,angle", true, 12, true, true);
+  const std::vector<SampleRequest> class_reqs = mixed_requests(by_class.meta);
+  check_cache_on_off(by_class, class_reqs, 0, "grid with class fit");
+  check_cache_on_off(by_class, class_reqs, 3, "grid with class fit, max-retries 3");
+  EXPECT_GT(position_change(by_class, class_reqs, 2,
+                            [&] { by_class.model->translation_grid->fit_scale.fill_(8.0); }),
             1e-3);
 }
 

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "layout/room_type.h"
@@ -54,15 +55,17 @@ TEST(Trainer, TinyModelOverfitsAHandfulOfRooms) {
   fs::remove_all(data.parent_path());
 }
 
-// The same with the occupancy input and the spatial translation head: the trainer writes
-// the raster's frame into the model config, the loss falls as far, and the checkpoint
-// alone samples (tx and tz drawn over the cells).
-TEST(Trainer, TinyModelWithTheTranslationGridOverfitsAndSamples) {
+// Trains the tiny model with the occupancy input, the spatial translation head and
+// `overrides`: the loss falls as far, and the checkpoint alone samples (tx and tz drawn
+// over the cells). Returns the checkpoint.
+LoadedModel overfit_with_the_grid(const std::string& name,
+                                  const std::vector<std::string>& overrides) {
   runtime_init({1, 1, false});
-  const fs::path data = make_dataset("overfit_grid", 6);
+  const fs::path data = make_dataset(name, 6);
   TrainConfig cfg = overfit_config(data);
   cfg.apply_override("network.occupancy=true");
   cfg.apply_override("network.translation_grid=8");
+  for (const auto& o : overrides) cfg.apply_override(o);
   fs::path out_dir;
   const TrainResult r = train_overfit(cfg, data, out_dir);
   EXPECT_LT(r.best_val_nll, 2.6) << "val NLL " << r.best_val_nll;
@@ -77,13 +80,40 @@ TEST(Trainer, TinyModelWithTheTranslationGridOverfitsAndSamples) {
   sc.seed = 3;
   sc.max_retries = 0;
   const auto layouts = sampler.sample({req, req}, sc);
-  ASSERT_EQ(layouts.size(), 2u);
+  EXPECT_EQ(layouts.size(), 2u);
   for (const auto& l : layouts) {
-    ASSERT_EQ(l.objects.size(), 3u);
+    EXPECT_EQ(l.objects.size(), 3u);
     for (const auto& o : l.objects)
       EXPECT_TRUE(std::isfinite(o.position.x) && std::isfinite(o.position.z));
   }
   fs::remove_all(data.parent_path());
+  return m;
+}
+
+// The trainer writes the raster's frame into the model config.
+TEST(Trainer, TinyModelWithTheTranslationGridOverfitsAndSamples) {
+  const LoadedModel m = overfit_with_the_grid("overfit_grid", {});
+  EXPECT_FALSE(m.meta.config.translation_fit);
+}
+
+// The class footprint fit in the paper's order: the trainer writes each class's median
+// footprint into the model config (a double bed's larger than a nightstand's).
+TEST(Trainer, TinyModelWithTheClassFootprintFitOverfitsAndSamples) {
+  const LoadedModel m = overfit_with_the_grid(
+      "overfit_class_fit",
+      {"network.translation_fit=true", "network.translation_fit_footprint=class"});
+  const auto& c = m.meta.config;
+  EXPECT_EQ(c.attribute_order, "translation,size,angle");
+  ASSERT_EQ(c.class_footprints.size(), 2 * static_cast<size_t>(c.n_classes));
+  const auto& types = m.meta.object_types;
+  auto index = [&](const std::string& label) {
+    return static_cast<size_t>(std::find(types.begin(), types.end(), label) - types.begin());
+  };
+  const size_t bed = index("double_bed"), stand = index("nightstand");
+  ASSERT_LT(bed, types.size());
+  ASSERT_LT(stand, types.size());
+  EXPECT_GT(c.class_footprints[2 * bed] * c.class_footprints[2 * bed + 1],
+            2.0 * c.class_footprints[2 * stand] * c.class_footprints[2 * stand + 1]);
 }
 
 }  // namespace
