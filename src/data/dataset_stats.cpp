@@ -333,8 +333,11 @@ void DatasetStats::write(const std::filesystem::path& path) const {
   write_file_atomic(path, to_json());
 }
 
-std::vector<double> median_class_footprints(const std::vector<Layout>& rooms,
-                                            const std::vector<std::string>& object_types) {
+std::vector<double> class_footprint_quantiles(const std::vector<Layout>& rooms,
+                                              const std::vector<std::string>& object_types,
+                                              double q) {
+  if (!(q >= 0.0 && q <= 1.0))
+    throw InputError("class footprint quantile must be in [0, 1], got " + std::to_string(q));
   std::map<std::string, size_t> index;
   for (size_t i = 0; i < object_types.size(); ++i) index.emplace(object_types[i], i);
   std::vector<std::vector<float>> hx(object_types.size()), hz(object_types.size());
@@ -346,17 +349,18 @@ std::vector<double> median_class_footprints(const std::vector<Layout>& rooms,
       hz[it->second].push_back(o.half_size.z);
     }
   }
-  auto median = [](std::vector<float>& v) -> double {
+  auto quantile = [q](std::vector<float>& v) -> double {
     if (v.empty()) return 0.0;
-    const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
-    std::nth_element(v.begin(), mid, v.end());
-    return *mid;
+    const auto at =
+        v.begin() + static_cast<std::ptrdiff_t>(std::floor(q * static_cast<double>(v.size() - 1)));
+    std::nth_element(v.begin(), at, v.end());
+    return *at;
   };
   std::vector<double> out;
   out.reserve(2 * object_types.size());
   for (size_t i = 0; i < object_types.size(); ++i) {
-    out.push_back(median(hx[i]));
-    out.push_back(median(hz[i]));
+    out.push_back(quantile(hx[i]));
+    out.push_back(quantile(hz[i]));
   }
   return out;
 }

@@ -50,10 +50,12 @@ struct DatasetStats {
   void write(const std::filesystem::path& path) const;  // atomic
 };
 
-// The median half sizes x, z (metres, local axes) of each object type's objects in
-// `rooms`, 2 numbers per entry of object_types in its order (0, 0 for a type no room has;
-// objects of other labels are ignored). ModelConfig::class_footprints.
-std::vector<double> median_class_footprints(const std::vector<Layout>& rooms,
-                                            const std::vector<std::string>& object_types);
+// The q-quantile (0 <= q <= 1, the lower of the two at a tie) of the half sizes x and z
+// (metres, local axes) of each object type's objects in `rooms`, 2 numbers per entry of
+// object_types in its order (0, 0 for a type no room has; other labels are ignored).
+// ModelConfig::class_footprints (q = 0.05: a small footprint of the class).
+std::vector<double> class_footprint_quantiles(const std::vector<Layout>& rooms,
+                                              const std::vector<std::string>& object_types,
+                                              double q);
 
 }  // namespace cofs

@@ -77,12 +77,14 @@ struct ModelConfig {
   // that does not fit there is unlikely there, whatever the features learnt.
   bool translation_fit = false;
   // Whose footprint the fit measures (docs/quality.md, session 26): "own" = the object's
-  // sizes and yaw (attribute_order must put size and angle before translation); "class" =
-  // its class's median footprint (class_footprints) at both quarter turns, the better of
-  // the two fits, so the paper's order (translation before size and angle) keeps the term.
+  // sizes and yaw (attribute_order must put size and angle before translation), the term
+  // log(fit); "class" = a small footprint of its class (class_footprints) at the better of
+  // two quarter turns, the term minus its area on occupied or off floor in units of 0.05 m^2
+  // (model/occupancy.h: class_footprint_fit), so the paper's order (translation before size
+  // and angle) keeps it: a bed drawn after a nightstand is unlikely where it would cover it.
   std::string translation_fit_footprint = "own";
-  // translation_fit_footprint "class": the median half sizes x, z (metres) of each class's
-  // objects in the training rooms, 2 n_classes numbers, written by the trainer.
+  // translation_fit_footprint "class": the 5th percentile of each class's half sizes x, z
+  // (metres) in the training rooms, 2 n_classes numbers, written by the trainer.
   std::vector<double> class_footprints;
 
   // Components of every continuous token's mixture (the heads are padded to it):

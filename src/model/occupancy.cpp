@@ -100,24 +100,65 @@ torch::Tensor footprint_fit_sizes(const torch::Tensor& free, const torch::Tensor
 
 torch::Tensor class_footprint_fit(const torch::Tensor& free, const torch::Tensor& cls, int64_t grid,
                                   const ModelConfig& c) {
-  const int64_t n = cls.size(0), k = c.n_classes;
+  TORCH_CHECK(c.occupancy && c.occupancy_frame.size() == kSide + 1,
+              "class_footprint_fit: the model has no occupancy frame");
+  const int64_t n = cls.size(0), k = c.n_classes, m = c.mask_size, g = grid;
   TORCH_CHECK(cls.dim() == 1, "class_footprint_fit: classes (N), got ", cls.sizes());
   TORCH_CHECK(c.class_footprints.size() == 2 * static_cast<size_t>(k),
               "class_footprint_fit: the model has no class footprints (", 2 * k, " numbers), got ",
               c.class_footprints.size());
-  std::vector<float> flat(c.class_footprints.begin(), c.class_footprints.end());
+  TORCH_CHECK(free.dim() == 4 && free.size(0) == n && free.size(1) == 1 && free.size(2) == m &&
+                  free.size(3) == m,
+              "class_footprint_fit: free floor (", n, ", 1, ", m, ", ", m, "), got ", free.sizes());
+  const double side = c.occupancy_frame[kSide], pixel = 2.0 * side / static_cast<double>(m);
+  auto opts = free.options();
+  // Half sizes less half a pixel (the binary floor mask puts a wall up to that far off).
+  std::vector<float> flat;
+  for (double h : c.class_footprints)
+    flat.push_back(static_cast<float>(std::max(0.0, h - 0.5 * pixel)));
   flat.push_back(0.0f);  // row k: a point, for classes outside [0, k)
   flat.push_back(0.0f);
-  auto table = torch::tensor(flat, free.options()).view({k + 1, 2});  // (C + 1, 2)
+  auto table = torch::tensor(flat, opts).view({k + 1, 2});  // (C + 1, 2)
   auto index = cls.to(torch::kLong).to(free.device());
   index = torch::where((index >= 0) & (index < k), index, torch::full_like(index, k));
-  auto half = table.index_select(0, index);  // (N, 2)
+  auto half = table.index_select(0, index);  // (N, 2): metres
+  // Integral image of the occupied area (m^2): s(r, i) = area of occupied pixels in rows
+  // < r and columns < i, (N, 1, m + 1, m + 1); bilinear between pixel corners it is the
+  // occupied area of the rectangle from the window's corner to any point.
+  auto occupied = (1.0 - free).clamp(0.0, 1.0) * (pixel * pixel);
+  auto s = torch::constant_pad_nd(occupied.cumsum(2).cumsum(3), {1, 0, 1, 0}, 0.0);
+  auto cen = torch::arange(g, opts).mul(2.0).add(1.0).div(static_cast<double>(g)).sub(1.0);  // (G)
+  auto cx = denorm(cen, c, kTxLo).view({1, 1, g});  // (1, 1, G): columns x, metres
+  auto cz = denorm(cen, c, kTzLo).view({1, g, 1});  // (1, G, 1): rows z
+  // Overlap (N, G, G) of a box of half sizes (hx, hz) (N) centred at every cell with the
+  // occupied floor plus everything outside the window.
+  auto overlap = [&](const torch::Tensor& hx, const torch::Tensor& hz) {
+    auto x0 = (cx - hx.view({n, 1, 1})).clamp(-side, side),
+         x1 = (cx + hx.view({n, 1, 1})).clamp(-side, side);
+    auto z0 = (cz - hz.view({n, 1, 1})).clamp(-side, side),
+         z1 = (cz + hz.view({n, 1, 1})).clamp(-side, side);
+    x0 = x0.expand({n, g, g});
+    x1 = x1.expand({n, g, g});
+    z0 = z0.expand({n, g, g});
+    z1 = z1.expand({n, g, g});
+    // s at the box's four corners: grid_sample over the corner lattice (align_corners).
+    auto at = [&](const torch::Tensor& x, const torch::Tensor& z) {
+      auto points = torch::stack({x / side, z / side}, -1).view({n, g * g, 1, 2});
+      return torch::nn::functional::grid_sample(s, points,
+                                                torch::nn::functional::GridSampleFuncOptions()
+                                                    .mode(torch::kBilinear)
+                                                    .padding_mode(torch::kBorder)
+                                                    .align_corners(true))
+          .view({n, g, g});
+    };
+    auto inside = at(x1, z1) - at(x0, z1) - at(x1, z0) + at(x0, z0);  // occupied in the window
+    auto window_part = (x1 - x0) * (z1 - z0);
+    auto whole = (4.0 * hx * hz).view({n, 1, 1});
+    return inside.clamp_min(0.0) + (whole - window_part).clamp_min(0.0);  // (N, G, G)
+  };
   auto hx = half.select(1, 0), hz = half.select(1, 1);
-  // Both quarter turns in one pass: rows 0..N-1 at yaw 0, N..2N-1 turned (hz along x).
-  auto both =
-      footprint_fit_sizes(torch::cat({free, free}, 0), torch::cat({hx, hz}), torch::cat({hz, hx}),
-                          torch::zeros({2 * n}, free.options()), grid, c);  // (2N, 1, G, G)
-  return torch::maximum(both.narrow(0, 0, n), both.narrow(0, n, n));        // (N, 1, G, G)
+  auto least = torch::minimum(overlap(hx, hz), overlap(hz, hx));  // the better quarter turn
+  return least.div(-kFitOverlapUnit).view({n, 1, g, g});          // (N, 1, G, G)
 }
 
 torch::Tensor occupancy_scene(const torch::Tensor& floor, const torch::Tensor& cond_val,

@@ -50,10 +50,15 @@ torch::Tensor footprint_fit_sizes(const torch::Tensor& free, const torch::Tensor
                                   const torch::Tensor& hz, const torch::Tensor& yaw, int64_t grid,
                                   const ModelConfig& cfg);
 
-// cfg.translation_fit_footprint "class": log(fit + 1e-3) (N, 1, G, G) of the class
-// footprints (cfg.class_footprints) of classes cls (N, long; one outside [0, n_classes),
-// e.g. the end token, gets a point footprint) over free (N, 1, m, m), at yaw 0 and at a
-// quarter turn, the better of the two at each cell.
+// cfg.translation_fit_footprint "class": the fit term (N, 1, G, G) of the class footprints
+// (cfg.class_footprints, less half a pixel) of classes cls (N, long; one outside
+// [0, n_classes), e.g. the end token, is a point) over free (N, 1, m, m): minus the area
+// (in units of kFitOverlapUnit m^2, the collision metric's overlap) of the footprint centred
+// at each cell that covers occupied floor or lies off the floor, at yaw 0 or turned a
+// quarter, whichever covers less. Exact up to the raster (an integral image of 1 - free
+// read bilinearly at the footprint's corners), so a bed drawn after a nightstand sees the
+// 0.2 m^2 it would cover wherever it covers it (a 4 x 4 point sample of a 2 m bed misses it).
+constexpr double kFitOverlapUnit = 0.05;
 torch::Tensor class_footprint_fit(const torch::Tensor& free, const torch::Tensor& cls, int64_t grid,
                                   const ModelConfig& cfg);
 

@@ -45,6 +45,12 @@ TranslationGridImpl::TranslationGridImpl(const ModelConfig& c)
     : grid(c.translation_grid), fit(c.translation_fit) {
   TORCH_CHECK(grid > 0 && c.occupancy, "TranslationGrid: needs translation_grid > 0 and occupancy");
   if (fit) fit_scale = register_parameter("fit_scale", torch::ones({1}));
+  if (fit && c.translation_fit_footprint == "class") {
+    fit_gate = register_module("fit_gate", nn::Linear(c.d_model, 1));
+    torch::NoGradGuard no_grad;
+    fit_gate->weight.zero_();
+    fit_gate->bias.zero_();
+  }
   auto one = [](int64_t from, int64_t to) { return nn::Conv2d(nn::Conv2dOptions(from, to, 1)); };
   proj0 = register_module("proj0", one(3, kChannels));
   proj1 = register_module("proj1", one(16, kChannels));
@@ -100,6 +106,12 @@ torch::Tensor TranslationGridImpl::cell_features(const OccupancyMaps& maps) {
   return mix(torch::relu(sum));     // (N, C_L, G, G)
 }
 
+torch::Tensor TranslationGridImpl::fit_weight(const torch::Tensor& h) {
+  TORCH_CHECK(fit, "fit_weight: the grid has no fit term");
+  if (!fit_gate) return fit_scale.expand({h.size(0)});     // (N)
+  return fit_scale * torch::exp(fit_gate(h).squeeze(-1));  // (N)
+}
+
 torch::Tensor TranslationGridImpl::tx_params(const torch::Tensor& h, const torch::Tensor& cells) {
   const int64_t n = h.size(0), g = grid, cl = kChannels, cp = kPositional;
   const int64_t ch = cl + (fit ? 1 : 0);
@@ -111,10 +123,10 @@ torch::Tensor TranslationGridImpl::tx_params(const torch::Tensor& h, const torch
            torch::matmul(q.narrow(2, cl, cp), positional.view({cp, g * g}));  // (N, 3, G G)
   s = s.view({n, 3, g, g});                                                   // rows z, columns x
   auto logits = s.select(1, 0);                                               // (N, G, G)
-  if (fit) logits = logits + fit_scale * cells.select(1, cl);  // + fit_scale log(fit)
-  auto post = torch::softmax(logits, 1);                       // over the rows of each column
-  auto offset = (post * s.select(1, 1)).sum(1);                // (N, G)
-  auto raw_scale = (post * s.select(1, 2)).sum(1);             // (N, G)
+  if (fit) logits = logits + fit_weight(h).view({n, 1, 1}) * cells.select(1, cl);  // + w fit
+  auto post = torch::softmax(logits, 1);            // over the rows of each column
+  auto offset = (post * s.select(1, 1)).sum(1);     // (N, G)
+  auto raw_scale = (post * s.select(1, 2)).sum(1);  // (N, G)
   const double w = 2.0 / static_cast<double>(g);
   auto means = centres.unsqueeze(0) + 0.5 * w * torch::tanh(offset);
   auto log_scales = std::log(w) - F::softplus(raw_scale);
@@ -156,9 +168,9 @@ torch::Tensor TranslationGridImpl::tz_params(const torch::Tensor& h, const torch
   const double w = 2.0 / static_cast<double>(g);
   auto means = centres.unsqueeze(0) + 0.5 * w * torch::tanh(s.select(1, 1));
   auto log_scales = std::log(w) - F::softplus(s.select(1, 2));
-  auto logits = s.select(1, 0);                                 // (N, G)
-  if (fit) logits = logits + fit_scale * column.select(1, cl);  // + fit_scale log(fit)
-  return torch::cat({logits, means, log_scales}, -1);           // (N, 3G)
+  auto logits = s.select(1, 0);                                                  // (N, G)
+  if (fit) logits = logits + fit_weight(h).view({n, 1}) * column.select(1, cl);  // + w fit
+  return torch::cat({logits, means, log_scales}, -1);                            // (N, 3G)
 }
 
 }  // namespace cofs

@@ -14,8 +14,9 @@
 //       log-scale read from the cells of the column (weighted by l's posterior over r).
 //   tz: given tx (read before tz in every attribute order), the cells of the column at tx
 //       (bilinear between columns) give the logits, offsets and log-scales over rows.
-// With cfg.translation_fit the cells carry one more channel, log(fit) (model/occupancy.h:
-// footprint_fit), and every cell logit gets fit_scale * log(fit).
+// With cfg.translation_fit the cells carry one more channel, the fit term (model/occupancy.h:
+// log(fit) of footprint_fit, or class_footprint_fit's overlap), and every cell logit gets
+// fit_scale times it (with the class footprint, times exp(fit_gate(h)) too).
 // Components stay logistics over [-1, 1], so the loss, sampling, bin probabilities and
 // queries (model/mixture.h) are unchanged; the other attributes keep their MLP heads, and
 // every head's parameters are padded to cfg.mixture_components() components.
@@ -58,13 +59,20 @@ class TranslationGridImpl : public torch::nn::Module {
   // Mixture parameters (N, 3G) of tx from decoder states h (N, D) at the tx slot and the
   // object's cell features (N, C_L + fit, G, G), the last channel log(fit) with fit.
   torch::Tensor tx_params(const torch::Tensor& h, const torch::Tensor& cells);
+  // The fit term's weight (N) for decoder states h (N, D): fit_scale, times exp(fit_gate(h))
+  // with the class footprint.
+  torch::Tensor fit_weight(const torch::Tensor& h);
   // Mixture parameters (N, 3G) of tz given tx (N) in [-1, 1].
   torch::Tensor tz_params(const torch::Tensor& h, const torch::Tensor& cells,
                           const torch::Tensor& tx);
 
   int64_t grid = 0;         // G
-  bool fit = false;         // cfg.translation_fit: cells carry log(fit) as channel C_L
+  bool fit = false;         // cfg.translation_fit: cells carry the fit term as channel C_L
   torch::Tensor fit_scale;  // "fit_scale" (1), with fit only: starts at 1
+  // With the "class" footprint only: the fit term's weight is fit_scale exp(fit_gate(h)),
+  // so each class (whose decoder state h is at the tx / tz slot) learns its own (a chair
+  // may stand half under its table, a bed over nothing). D -> 1, starts at zero.
+  torch::nn::Linear fit_gate{nullptr};
   // 1x1 projections to C_L of the raster and of the CNN's three maps.
   torch::nn::Conv2d proj0{nullptr}, proj1{nullptr}, proj2{nullptr}, proj3{nullptr};
   torch::nn::Conv2d mix{nullptr};                        // C_L -> C_L, 1x1, on the grid

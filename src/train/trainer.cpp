@@ -299,9 +299,11 @@ void Trainer::load_data() {
   // The occupancy input's frame is the tokenizer's (written here, so it travels inside
   // the checkpoint).
   if (meta_.config.occupancy) meta_.config.occupancy_frame = meta_.tokenizer().occupancy_frame();
-  // The "class" footprint fit's sizes: the training rooms' medians (they travel with it).
+  // The "class" footprint fit's sizes: a small footprint of each class, the 5th percentile
+  // of the training rooms' half sizes (they travel with the checkpoint).
   if (meta_.config.translation_fit && meta_.config.translation_fit_footprint == "class") {
-    meta_.config.class_footprints = median_class_footprints(train_rooms_, stats.object_types);
+    meta_.config.class_footprints =
+        class_footprint_quantiles(train_rooms_, stats.object_types, 0.05);
   }
   meta_.config.validate();
   meta_.object_counts.assign(static_cast<size_t>(max_objects) + 1, 0);

@@ -74,15 +74,16 @@ TEST(DatasetStats, ComputeMatchesAtissDefinitions) {
   EXPECT_INPUT_ERROR(DatasetStats::compute({room({})}, rt.object_types, "bedroom"), "no objects");
 }
 
-// The class footprints of translation_fit_footprint "class": per class, the median of its
+// The class footprints of translation_fit_footprint "class": per class, a quantile of its
 // objects' half sizes x and z; a class no room has gets zeros.
-TEST(DatasetStats, MedianClassFootprints) {
+TEST(DatasetStats, ClassFootprintQuantiles) {
   const std::vector<Layout> rooms = {
       room({{"double_bed", {0, 0.5f, 0}, {1, 0.5f, 1.1f}, 0.0f},
             {"nightstand", {-1.2f, 0.3f, -1}, {0.2f, 0.3f, 0.2f}, 1.5f}}),
       room({{"nightstand", {1, 0.3f, 1}, {0.25f, 0.3f, 0.3f}, -3.0f},
             {"nightstand", {1, 0.3f, -1}, {0.3f, 0.3f, 0.25f}, 0.0f}})};
-  const auto f = median_class_footprints(rooms, {"double_bed", "nightstand", "sofa"});
+  const std::vector<std::string> types = {"double_bed", "nightstand", "sofa"};
+  const auto f = class_footprint_quantiles(rooms, types, 0.5);
   ASSERT_EQ(f.size(), 6u);
   EXPECT_FLOAT_EQ(static_cast<float>(f[0]), 1.0f);
   EXPECT_FLOAT_EQ(static_cast<float>(f[1]), 1.1f);
@@ -90,6 +91,10 @@ TEST(DatasetStats, MedianClassFootprints) {
   EXPECT_FLOAT_EQ(static_cast<float>(f[3]), 0.25f);  // z of 0.2, 0.3, 0.25
   EXPECT_EQ(f[4], 0.0);
   EXPECT_EQ(f[5], 0.0);
+  const auto low = class_footprint_quantiles(rooms, types, 0.0);
+  EXPECT_FLOAT_EQ(static_cast<float>(low[2]), 0.2f);
+  EXPECT_FLOAT_EQ(static_cast<float>(low[3]), 0.2f);
+  EXPECT_INPUT_ERROR(class_footprint_quantiles(rooms, types, 1.5), "quantile");
 }
 
 TEST(DatasetStats, WritesAtissKeysInOrderAndRoundTrips) {

@@ -287,6 +287,11 @@ void write_parity_dump(const ModelConfig& c, uint64_t seed, const fs::path& path
     model->occupancy->out->weight.normal_(0.0, 0.05);
     model->occupancy->out->bias.normal_(0.0, 0.05);
   }
+  if (model->translation_grid && model->translation_grid->fit_gate) {  // zero-initialised too
+    torch::NoGradGuard no_grad;
+    model->translation_grid->fit_gate->weight.normal_(0.0, 0.05);
+    model->translation_grid->fit_gate->bias.normal_(0.0, 0.05);
+  }
   model->train();
   Npz z;
   z["config_json"] = NpyArray::from_string(c.to_json());

@@ -295,26 +295,98 @@ TEST(TranslationGrid, ClassFootprintFitKeepsThePapersOrder) {
   EXPECT_EQ(ModelConfig().translation_fit_footprint, "own");  // the session-15 fit by default
 }
 
-// A class 2 m long and 0.2 m deep: its fit is the better of lying along x and turned a
-// quarter at every cell; classes outside [0, C) (the end token) are points.
-TEST(TranslationGrid, ClassFitIsTheBetterQuarterTurnOfTheClassFootprint) {
+// The class footprint's term has a weight per decoder state, fit_scale exp(fit_gate(h)):
+// 1 at the start (the gate is zero, so --init-from starts from fit_scale), then whatever a
+// class's state makes it; the own footprint keeps the one scalar.
+TEST(TranslationGrid, ClassFitWeightIsGatedByTheDecoderState) {
+  ModelConfig c = grid_config();
+  c.translation_fit = true;
+  c.translation_fit_footprint = "class";
+  c.class_footprints.assign(2 * static_cast<size_t>(c.n_classes), 0.3);
+  torch::NoGradGuard no_grad;
+  TranslationGrid grid(c);
+  ASSERT_TRUE(grid->fit_gate);
+  const auto h = torch::randn({3, c.d_model});
+  EXPECT_LT((grid->fit_weight(h) - 1.0).abs().max().item<double>(), 1e-6);
+  grid->fit_gate->bias.fill_(std::log(3.0));
+  grid->fit_gate->weight.zero_();
+  grid->fit_gate->weight[0][0] = 1.0;
+  const auto w = grid->fit_weight(h);
+  EXPECT_LT((w - 3.0 * torch::exp(h.select(1, 0))).abs().max().item<double>(), 1e-4);
+  // The weight multiplies the term in tx's logits: with every learnt logit zero, the
+  // column weights are logsumexp over rows of w * term.
+  grid->query_x->weight.zero_();
+  grid->query_x->bias.zero_();
+  const auto term = torch::rand({3, 1, kGrid, kGrid}) * -4.0;
+  const auto cells =
+      torch::cat({torch::randn({3, TranslationGridImpl::kChannels, kGrid, kGrid}), term}, 1);
+  const auto p = grid->tx_params(h, cells);
+  const auto want = torch::logsumexp(w.view({3, 1, 1}) * term.select(1, 0), 1);  // (3, G)
+  EXPECT_LT((p.narrow(1, 0, kGrid) - want).abs().max().item<double>(), 1e-4);
+  c.translation_fit_footprint = "own";
+  c.attribute_order = "size,angle,translation";
+  EXPECT_FALSE(TranslationGrid(c)->fit_gate);
+}
+
+// The overlap (m^2) of a box centred at (x, z) with half sizes (hx, hz) with the pixels of
+// 1 - free (m x m over +-side; everything outside the window occupied), by 200 x 200 points.
+double brute_overlap(const torch::Tensor& free, double side, double x, double z, double hx,
+                     double hz) {
+  const int64_t m = free.size(-1);
+  const torch::Tensor flat = free.reshape({m, m}).contiguous();
+  const auto f = flat.accessor<float, 2>();
+  constexpr int kN = 200;
+  double sum = 0.0;
+  for (int a = 0; a < kN; ++a) {
+    for (int b = 0; b < kN; ++b) {
+      const double px = x + hx * (2.0 * (a + 0.5) / kN - 1.0);
+      const double pz = z + hz * (2.0 * (b + 0.5) / kN - 1.0);
+      const auto col = static_cast<int64_t>(std::floor((px + side) / (2.0 * side) * m));
+      const auto row = static_cast<int64_t>(std::floor((pz + side) / (2.0 * side) * m));
+      const bool out = col < 0 || col >= m || row < 0 || row >= m;
+      sum += out ? 1.0 : 1.0 - f[row][col];
+    }
+  }
+  return sum / (kN * kN) * 4.0 * hx * hz;
+}
+
+// A class 2 m long and 0.2 m deep and a 0.5 m square one on the free floor less a 0.5 m
+// block: the term is minus the overlap (in 0.05 m^2) of the footprint, less half a pixel,
+// at the better quarter turn, as a brute-force count of the raster gives it; classes
+// outside [0, C) (the end token) are points, which cover nothing.
+TEST(TranslationGrid, ClassFitIsTheOverlapOfTheBetterQuarterTurnOfTheClassFootprint) {
   ModelConfig c = grid_config();
   c.class_footprints.assign(2 * static_cast<size_t>(c.n_classes), 0.25);
   c.class_footprints[0] = 1.0;
   c.class_footprints[1] = 0.1;
-  const auto free = free_floor(c);
-  const auto fit = class_footprint_fit(torch::cat({free, free}, 0),
-                                       torch::tensor({int64_t{0}, int64_t{c.n_classes}}), kGrid, c);
-  ASSERT_EQ(fit.sizes(), (std::vector<int64_t>{2, 1, kGrid, kGrid}));
-  const auto along = footprint_fit(free, object_values(1.0, 0.1, 0.0), kGrid, c);
-  const auto across = footprint_fit(free, object_values(1.0, 0.1, M_PI / 2), kGrid, c);
-  EXPECT_LT((fit[0] - torch::maximum(along, across)[0]).abs().max().item<double>(), 1e-5);
-  auto at = [](const torch::Tensor& f, int r, int i) { return f[0][r][i].item<double>(); };
-  EXPECT_GT(at(fit[0], 9, 8), std::log(0.99)) << "near the z wall: lying along x";
-  EXPECT_GT(at(fit[0], 8, 12), std::log(0.99)) << "near the x wall: turned";
-  EXPECT_LT(at(fit[0], 8, 15), std::log(0.01)) << "beyond the wall";
-  EXPECT_LT(at(fit[1], 8, 15), std::log(0.01)) << "a point beyond the wall";
-  EXPECT_GT(at(fit[1], 8, 12), std::log(0.99)) << "a point 0.31 m inside the wall fits";
+  auto free = free_floor(c);
+  // Occupied: x in [0.5625, 1.125], z in [-0.5625, 0] (pixels 38..43, rows 26..31).
+  free.narrow(2, 26, 6).narrow(3, 38, 6).zero_();
+  const int64_t k = c.n_classes;
+  const auto fit = class_footprint_fit(torch::cat({free, free, free}, 0),
+                                       torch::tensor({int64_t{0}, int64_t{1}, k}), kGrid, c);
+  ASSERT_EQ(fit.sizes(), (std::vector<int64_t>{3, 1, kGrid, kGrid}));
+  const double side = 3.0, half_pixel = 3.0 / 64.0;
+  auto cell = [](int i) { return -3.0 + (2 * i + 1) * 3.0 / kGrid; };
+  double worst = 0.0;
+  for (int r = 0; r < kGrid; ++r) {
+    for (int i = 0; i < kGrid; ++i) {
+      const double x = cell(i), z = cell(r);
+      const double hx = 1.0 - half_pixel, hz = 0.1 - half_pixel, sq = 0.25 - half_pixel;
+      const double want0 = std::min(brute_overlap(free, side, x, z, hx, hz),
+                                    brute_overlap(free, side, x, z, hz, hx));
+      const double want1 = brute_overlap(free, side, x, z, sq, sq);
+      worst = std::max(worst, std::abs(-fit[0][0][r][i].item<double>() * kFitOverlapUnit - want0));
+      worst = std::max(worst, std::abs(-fit[1][0][r][i].item<double>() * kFitOverlapUnit - want1));
+    }
+  }
+  EXPECT_LT(worst, 2e-3) << "m^2, against the brute-force overlap";
+  auto at = [&](int o, int r, int i) { return fit[o][0][r][i].item<double>(); };
+  EXPECT_GT(at(0, 9, 8), -0.01) << "near the z wall: lying along x, nothing covered";
+  EXPECT_LT(at(0, 8, 15), -2.0) << "beyond the wall";
+  EXPECT_LT(at(1, 7, 10), -2.0) << "the square on the occupied block";
+  EXPECT_GT(at(1, 9, 10), -0.01) << "the square beside it";
+  EXPECT_EQ(fit[2].abs().max().item<double>(), 0.0) << "a point covers nothing";
   EXPECT_THROW(class_footprint_fit(free, torch::tensor({int64_t{0}}), kGrid, grid_config()),
                c10::Error);  // no class footprints in the config
 }

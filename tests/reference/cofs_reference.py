@@ -375,14 +375,46 @@ def footprint_fit(free, val, G, c):
 
 
 def class_footprint_fit(free, cls, G, c):
-    """translation_fit_footprint "class": the fit of each class's median footprint (N) at
-    yaw 0 and turned a quarter, the better of the two; classes outside [0, C) are points."""
-    table = torch.tensor(c.class_footprints + [0.0, 0.0], dtype=torch.float32).view(-1, 2)
+    """translation_fit_footprint "class": minus the area (in 0.05 m^2) that each class's small
+    footprint (class_footprints less half a pixel; classes outside [0, C) are points) centred
+    at each grid cell covers of 1 - free or of the world outside the mask, at yaw 0 or turned
+    a quarter, whichever covers less. The area: an integral image of 1 - free at the
+    footprint's corners, read bilinearly between pixel corners."""
+    f = c.occupancy_frame
+    side, m = f[10], c.mask_size
+    px = 2.0 * side / m
+    table = torch.tensor([max(0.0, h - 0.5 * px) for h in c.class_footprints] + [0.0, 0.0],
+                         dtype=torch.float32).view(-1, 2)
     cls = torch.where((cls >= 0) & (cls < c.n_classes), cls, torch.full_like(cls, c.n_classes))
     hx, hz = table[cls, 0], table[cls, 1]
-    zero = torch.zeros_like(hx)
-    return torch.maximum(footprint_fit_metres(free, hx, hz, zero, G, c),
-                         footprint_fit_metres(free, hz, hx, zero, G, c))
+    N = cls.shape[0]
+    occ = (1 - free[:, 0]).clamp(0, 1) * px * px  # (N, m, m)
+    S = torch.zeros(N, m + 1, m + 1)
+    S[:, 1:, 1:] = occ.cumsum(1).cumsum(2)
+
+    def area_to(x, z):  # S at points x, z (N, G, G) in metres, bilinear over pixel corners
+        u = ((x + side) / px).clamp(0, m)
+        v = ((z + side) / px).clamp(0, m)
+        u0, v0 = u.floor().clamp(max=m - 1).long(), v.floor().clamp(max=m - 1).long()
+        du, dv = u - u0, v - v0
+        n = torch.arange(N)[:, None, None]
+        return (S[n, v0, u0] * (1 - du) * (1 - dv) + S[n, v0, u0 + 1] * du * (1 - dv)
+                + S[n, v0 + 1, u0] * (1 - du) * dv + S[n, v0 + 1, u0 + 1] * du * dv)
+
+    def unit(v, i):
+        return (v.clamp(-1, 1) + 1) * (0.5 * (f[2 * i + 1] - f[2 * i])) + f[2 * i]
+
+    centres = (torch.arange(G, dtype=torch.float32) + 0.5) * (2.0 / G) - 1.0
+    cz, cx = torch.meshgrid(unit(centres, 1), unit(centres, 0), indexing="ij")  # (G, G)
+
+    def overlap(ax, az):
+        ax, az = ax[:, None, None], az[:, None, None]
+        x0, x1 = (cx - ax).clamp(-side, side), (cx + ax).clamp(-side, side)
+        z0, z1 = (cz - az).clamp(-side, side), (cz + az).clamp(-side, side)
+        inside = area_to(x1, z1) - area_to(x0, z1) - area_to(x1, z0) + area_to(x0, z0)
+        return inside.clamp(min=0) + (4 * ax * az - (x1 - x0) * (z1 - z0)).clamp(min=0)
+
+    return (-torch.minimum(overlap(hx, hz), overlap(hz, hx)) / 0.05)[:, None]  # (N, 1, G, G)
 
 
 def footprint_fit_metres(free, hx, hz, yaw, G, c):
@@ -453,6 +485,9 @@ class TranslationGrid(nn.Module):
         self.fit = c.translation_fit
         if self.fit:  # the weight of log(fit) in every cell's logit
             self.fit_scale = nn.Parameter(torch.ones(1))
+            if c.translation_fit_footprint == "class":  # a per-state factor exp(gate(h))
+                self.fit_gate = nn.Linear(c.d_model, 1)
+        self.gated = self.fit and c.translation_fit_footprint == "class"
         self.proj0, self.proj1 = nn.Conv2d(3, CL, 1), nn.Conv2d(16, CL, 1)
         self.proj2, self.proj3 = nn.Conv2d(32, CL, 1), nn.Conv2d(64, CL, 1)
         self.mix = nn.Conv2d(CL, CL, 1)
@@ -492,12 +527,17 @@ class TranslationGrid(nn.Module):
         means = self.centres + 0.5 * w * torch.tanh(offset)
         return torch.cat([logits, means, math.log(w) - F.softplus(raw_scale)], -1)
 
+    def fit_weight(self, h):
+        """The fit term's weight (N): fit_scale, times exp(fit_gate(h)) with the class footprint."""
+        w = self.fit_scale.expand(h.shape[0])
+        return w * torch.exp(self.fit_gate(h)[:, 0]) if self.gated else w
+
     def tx(self, h, cells):
         """h (N, D), cells (N, C_L [+ log fit], G, G) -> tx mixture params (N, 3G)."""
         ql, qp = self._parts(self.query_x, h)
         s = torch.einsum("nkc,ncrx->nkrx", ql, cells[:, :self.CHANNELS]) + \
             torch.einsum("nkc,crx->nkrx", qp, self.positional)
-        logits = s[:, 0] + self.fit_scale * cells[:, self.CHANNELS] if self.fit else s[:, 0]
+        logits = s[:, 0] + self.fit_weight(h)[:, None, None] * cells[:, self.CHANNELS] if self.fit else s[:, 0]
         post = torch.softmax(logits, dim=1)  # over each column's rows
         return self._params(torch.logsumexp(logits, dim=1), (post * s[:, 1]).sum(1), (post * s[:, 2]).sum(1))
 
@@ -511,7 +551,7 @@ class TranslationGrid(nn.Module):
         pe = self.positional_features(x[:, None].expand(N, G), self.centres[None].expand(N, G))  # (C_P, N, G)
         ql, qp = self._parts(self.query_z, h)
         s = torch.einsum("nkc,ncr->nkr", ql, column[:, :self.CHANNELS]) + torch.einsum("nkc,cnr->nkr", qp, pe)
-        logits = s[:, 0] + self.fit_scale * column[:, self.CHANNELS] if self.fit else s[:, 0]
+        logits = s[:, 0] + self.fit_weight(h)[:, None] * column[:, self.CHANNELS] if self.fit else s[:, 0]
         return self._params(logits, s[:, 1], s[:, 2])
 
 
