@@ -66,6 +66,8 @@ Json physical_json(const PhysicalStats& s, const PhysicalOptions& o) {
   }
   Json pairs = Json::object();
   for (const auto& [names, n] : s.colliding_pairs_by_classes) pairs[names] = n;
+  Json later = Json::object();
+  for (const auto& [label, n] : s.colliding_pairs_by_later_class) later[label] = n;
   return Json{{"scenes", s.scenes},
               {"objects", s.objects},
               {"floor_objects", s.floor_objects},
@@ -87,7 +89,8 @@ Json physical_json(const PhysicalStats& s, const PhysicalOptions& o) {
               {"wall_objects_back_at_wall", s.wall_objects_back_at_wall},
               {"back_at_wall_rate", s.back_at_wall_rate()},
               {"by_class", by_class},
-              {"colliding_class_pairs", pairs}};
+              {"colliding_class_pairs", pairs},
+              {"colliding_pairs_by_later_class", later}};
 }
 
 // Copy test, yaw and floor dependence, the fixed key piece, collision flagging and relation

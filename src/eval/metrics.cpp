@@ -427,6 +427,7 @@ PhysicalStats physical_stats(const std::vector<Layout>& layouts, const PhysicalO
           const std::string& other = l.objects[j].label;
           s.colliding_pairs_by_classes[std::min(label, other) + " / " + std::max(label, other)] +=
               1;
+          s.colliding_pairs_by_later_class[other] += 1;
           colliding[i] = colliding[j] = true;
           scene_collides = true;
         }

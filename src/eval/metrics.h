@@ -130,6 +130,10 @@ struct PhysicalStats {
   // the names in alphabetical order): which furniture the failures come from.
   std::map<std::string, ClassPlausibility> by_class;
   std::map<std::string, int64_t> colliding_pairs_by_classes;
+  // The colliding pairs by the label of the pair's later object in the layout's order: for
+  // generated layouts, the one drawn second, whose placement failed (a bed drawn over a
+  // nightstand counts for the bed; docs/quality.md, session 26).
+  std::map<std::string, int64_t> colliding_pairs_by_later_class;
   double collision_scene_rate() const;
   double collision_object_rate() const;
   double outside_scene_rate() const;

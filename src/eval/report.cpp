@@ -320,6 +320,20 @@ std::string str(const Json& j, const char* key) {
 // Plausibility by class, one table per system: which furniture the collisions, the objects
 // out of the floor and the wrongly turned wall objects come from, and the class pairs that
 // collide most ("" for reports written before these counts existed).
+// "<title> a 5, b 3, ...<tail>": the ten largest counts of {name: count}, or "" when empty.
+std::string top_counts(const Json& counts, const std::string& title, const std::string& tail) {
+  if (counts.empty()) return "";
+  std::vector<std::pair<int64_t, std::string>> top;
+  for (const auto& [name, n] : counts.items()) top.emplace_back(-n.get<int64_t>(), name);
+  std::sort(top.begin(), top.end());
+  std::ostringstream md;
+  md << title;
+  for (size_t i = 0; i < std::min<size_t>(top.size(), 10); ++i)
+    md << (i == 0 ? " " : ", ") << top[i].second << " " << -top[i].first;
+  md << tail;
+  return md.str();
+}
+
 std::string by_class_section(const Json& gt, const Json& sys) {
   std::ostringstream md;
   auto count = [](const Json& c, const char* key) { return c.value(key, int64_t{0}); };
@@ -346,16 +360,14 @@ std::string by_class_section(const Json& gt, const Json& sys) {
          << n << " | " << part(count(c, "colliding"), n) << " | " << part(count(c, "outside"), n)
          << " | " << part(count(c, "facing"), count(c, "wall")) << " |\n";
     }
-    const Json pairs = s["physical"].value("colliding_class_pairs", Json::object());
-    if (!pairs.empty()) {
-      std::vector<std::pair<int64_t, std::string>> top;
-      for (const auto& [names, n] : pairs.items()) top.emplace_back(-n.get<int64_t>(), names);
-      std::sort(top.begin(), top.end());
-      md << "\nColliding pairs, most frequent first:";
-      for (size_t i = 0; i < std::min<size_t>(top.size(), 10); ++i)
-        md << (i == 0 ? " " : ", ") << top[i].second << " " << -top[i].first;
-      md << " (" << s["physical"].value("colliding_pairs", int64_t{0}) << " in all).\n";
-    }
+    md << top_counts(s["physical"].value("colliding_class_pairs", Json::object()),
+                     "\nColliding pairs, most frequent first:",
+                     " (" + std::to_string(s["physical"].value("colliding_pairs", int64_t{0})) +
+                         " in all).\n");
+    md << top_counts(s["physical"].value("colliding_pairs_by_later_class", Json::object()),
+                     "Colliding pairs by the class of the object drawn second (whose placement "
+                     "failed):",
+                     ".\n");
   }
   return md.str();
 }

@@ -222,6 +222,9 @@ TEST(Physical, CollisionAndOutOfBoundaryRatesOnConstructedLayouts) {
   EXPECT_EQ(s.by_class.at("chair").outside, 0);
   ASSERT_EQ(s.colliding_pairs_by_classes.size(), 1u);
   EXPECT_EQ(s.colliding_pairs_by_classes.at("double_bed / nightstand"), 1);
+  // ... and by the later object's class: the nightstand came second.
+  ASSERT_EQ(s.colliding_pairs_by_later_class.size(), 1u);
+  EXPECT_EQ(s.colliding_pairs_by_later_class.at("nightstand"), 1);
   int64_t objects = 0, colliding = 0, outside = 0;
   for (const auto& [label, c] : s.by_class) {
     objects += c.objects;

@@ -109,6 +109,10 @@ TEST(Pipeline, EndToEndWithCustomFeaturesAndTwoRefreshModes) {
     }
     for (const auto& [names, count] : sys["physical"]["colliding_class_pairs"].items())
       pairs += count.get<int64_t>();
+    int64_t later = 0;
+    for (const auto& [label, count] : sys["physical"]["colliding_pairs_by_later_class"].items())
+      later += count.get<int64_t>();
+    EXPECT_EQ(later, sys["physical"]["colliding_pairs"].get<int64_t>());
     EXPECT_EQ(objects, sys["physical"]["objects"].get<int64_t>());
     EXPECT_EQ(colliding, sys["physical"]["colliding_objects"].get<int64_t>());
     EXPECT_EQ(pairs, sys["physical"]["colliding_pairs"].get<int64_t>());
