@@ -360,10 +360,10 @@ std::string by_class_section(const Json& gt, const Json& sys) {
          << n << " | " << part(count(c, "colliding"), n) << " | " << part(count(c, "outside"), n)
          << " | " << part(count(c, "facing"), count(c, "wall")) << " |\n";
     }
-    md << top_counts(s["physical"].value("colliding_class_pairs", Json::object()),
-                     "\nColliding pairs, most frequent first:",
-                     " (" + std::to_string(s["physical"].value("colliding_pairs", int64_t{0})) +
-                         " in all).\n");
+    md << top_counts(
+        s["physical"].value("colliding_class_pairs", Json::object()),
+        "\nColliding pairs, most frequent first:",
+        " (" + std::to_string(s["physical"].value("colliding_pairs", int64_t{0})) + " in all).\n");
     md << top_counts(s["physical"].value("colliding_pairs_by_later_class", Json::object()),
                      "Colliding pairs by the class of the object drawn second (whose placement "
                      "failed):",
