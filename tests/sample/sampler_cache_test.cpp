@@ -221,24 +221,22 @@ TEST(SamplerCache, SameLayoutsWithAndWithoutCacheWithTranslationGrid) {
   EXPECT_GT(
       position_change(model, reqs, 2, [&] { model.model->translation_grid->mix->weight.zero_(); }),
       1e-3);  // the cells' learnt features zeroed
-  // With the footprint fit (sizes and yaw before translation): the fit computed when tx is
-  // drawn, the same with and without the cache, and its weight moves the objects.
-  LoadedModel fitted = deeper_tiny_model(false, "size,angle,translation", true, 12, true);
-  const std::vector<SampleRequest> fit_reqs = mixed_requests(fitted.meta);
-  check_cache_on_off(fitted, fit_reqs, 0, "grid with fit");
-  check_cache_on_off(fitted, fit_reqs, 3, "grid with fit, max-retries 3");
-  EXPECT_GT(position_change(fitted, fit_reqs, 2,
-                            [&] { fitted.model->translation_grid->fit_scale.fill_(8.0); }),
-            1e-3);
-
-  // The class's footprint in the paper's order: the class drawn before tx decides the fit.
-  LoadedModel by_class = deeper_tiny_model(false, "translation,size,angle", true, 12, true, true);
-  const std::vector<SampleRequest> class_reqs = mixed_requests(by_class.meta);
-  check_cache_on_off(by_class, class_reqs, 0, "grid with class fit");
-  check_cache_on_off(by_class, class_reqs, 3, "grid with class fit, max-retries 3");
-  EXPECT_GT(position_change(by_class, class_reqs, 2,
-                            [&] { by_class.model->translation_grid->fit_scale.fill_(8.0); }),
-            1e-3);
+  // With the footprint fit: the fit computed when tx is drawn, the same with and without
+  // the cache, and its weight moves the objects; the own footprint (sizes and yaw before
+  // translation) and the class's (in the paper's order: the class drawn before tx decides).
+  for (const bool by_class : {false, true}) {
+    LoadedModel fitted =
+        deeper_tiny_model(false, by_class ? "translation,size,angle" : "size,angle,translation",
+                          true, 12, true, by_class);
+    const std::string what = by_class ? "grid with class fit" : "grid with fit";
+    const std::vector<SampleRequest> fit_reqs = mixed_requests(fitted.meta);
+    check_cache_on_off(fitted, fit_reqs, 0, what);
+    check_cache_on_off(fitted, fit_reqs, 3, what + ", max-retries 3");
+    EXPECT_GT(position_change(fitted, fit_reqs, 2,
+                              [&] { fitted.model->translation_grid->fit_scale.fill_(8.0); }),
+              1e-3)
+        << what;
+  }
 }
 
 // layout_nll is the refresh-token sampler's NLL with k given: decoder position t's token
