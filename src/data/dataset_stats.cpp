@@ -365,4 +365,26 @@ std::vector<double> class_footprint_quantiles(const std::vector<Layout>& rooms,
   return out;
 }
 
+std::vector<int> overhead_classes(const std::vector<Layout>& rooms,
+                                  const std::vector<std::string>& object_types, double height) {
+  std::map<std::string, size_t> index;
+  for (size_t i = 0; i < object_types.size(); ++i) index.emplace(object_types[i], i);
+  std::vector<std::vector<float>> bottoms(object_types.size());
+  for (const auto& room : rooms) {
+    for (const auto& o : room.objects) {
+      auto it = index.find(o.label);
+      if (it != index.end()) bottoms[it->second].push_back(o.position.y - o.half_size.y);
+    }
+  }
+  std::vector<int> out(object_types.size(), 0);
+  for (size_t i = 0; i < object_types.size(); ++i) {
+    auto& v = bottoms[i];
+    if (v.empty()) continue;
+    const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+    std::nth_element(v.begin(), mid, v.end());
+    out[i] = *mid > height ? 1 : 0;
+  }
+  return out;
+}
+
 }  // namespace cofs

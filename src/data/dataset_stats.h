@@ -58,4 +58,10 @@ std::vector<double> class_footprint_quantiles(const std::vector<Layout>& rooms,
                                               const std::vector<std::string>& object_types,
                                               double q);
 
+// 1 for each object type whose objects stand off the floor in `rooms` (the median of their
+// bottoms, position y - half size y, above `height` metres: ceiling and pendant lamps), 0
+// else (and for a type no room has). ModelConfig::class_overhead (height 1.0).
+std::vector<int> overhead_classes(const std::vector<Layout>& rooms,
+                                  const std::vector<std::string>& object_types, double height);
+
 }  // namespace cofs

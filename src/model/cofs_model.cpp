@@ -184,8 +184,20 @@ torch::Tensor object_fit(const torch::Tensor& seq_cls, const torch::Tensor& seq_
     TORCH_CHECK(seq_cls.defined() && seq_cls.size(0) == b,
                 "object_fit: the class footprint needs the classes (B, K), got ",
                 seq_cls.defined() ? seq_cls.sizes() : torch::IntArrayRef{});
-    return class_footprint_fit(free, objects(seq_cls, -1.0).reshape({b * n}), c.translation_grid,
-                               c);  // (B n, 1, G, G)
+    auto floor_free = free;  // the occupied floor of floor objects only (cfg.class_overhead)
+    if (!c.class_overhead.empty()) {
+      const int64_t j1 = std::min<int64_t>(j0 + n - 1, std::min(seq_val.size(1), seq_cls.size(1)));
+      auto occ =
+          prefix_floor_occupancy(seq_cls, seq_val, std::min(j0, j1), j1, c);  // (B, n', m, m)
+      if (occ.size(1) < n) {  // objects past the sequence: the last union again
+        occ = torch::cat(
+            {occ, occ.narrow(1, occ.size(1) - 1, 1).expand({b, n - occ.size(1), m, m})}, 1);
+      }
+      floor_free =
+          (floor.reshape({b, n, m, m}) * (1.0 - occ.narrow(1, 0, n))).reshape({b * n, 1, m, m});
+    }
+    return class_footprint_fit(floor_free, objects(seq_cls, -1.0).reshape({b * n}),
+                               c.translation_grid, c);  // (B n, 1, G, G)
   }
   return footprint_fit(free, objects(seq_val, 0.0).reshape({b * n, kNumAttrs}), c.translation_grid,
                        c);  // (B n, 1, G, G)

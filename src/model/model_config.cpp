@@ -52,6 +52,7 @@ const std::map<std::string, Field>& fields() {
       {"translation_fit", field(&ModelConfig::translation_fit)},
       {"translation_fit_footprint", field(&ModelConfig::translation_fit_footprint)},
       {"class_footprints", field(&ModelConfig::class_footprints)},
+      {"class_overhead", field(&ModelConfig::class_overhead)},
   };
   return f;
 }
@@ -168,6 +169,14 @@ void ModelConfig::validate() const {
               "x, z) per class, " +
                   std::to_string(2 * n_classes) + ", got " +
                   std::to_string(class_footprints.size()));
+      require(class_overhead.empty() || class_overhead.size() == static_cast<size_t>(n_classes),
+              "class_overhead: one 0 / 1 per class (" + std::to_string(n_classes) +
+                  ") or none, got " + std::to_string(class_overhead.size()));
+      for (size_t i = 0; i < class_overhead.size(); ++i) {
+        require(class_overhead[i] == 0 || class_overhead[i] == 1,
+                "class_overhead[" + std::to_string(i) + "] must be 0 or 1, got " +
+                    std::to_string(class_overhead[i]));
+      }
       for (size_t i = 0; i < class_footprints.size(); ++i) {
         require(std::isfinite(class_footprints[i]) && class_footprints[i] >= 0.0 &&
                     class_footprints[i] < 100.0,

@@ -86,6 +86,12 @@ struct ModelConfig {
   // translation_fit_footprint "class": the 5th percentile of each class's half sizes x, z
   // (metres) in the training rooms, 2 n_classes numbers, written by the trainer.
   std::vector<double> class_footprints;
+  // translation_fit_footprint "class": 1 for each class whose objects stand off the floor
+  // (ceiling and pendant lamps: the median bottom above 1 m in the training rooms), 0 else;
+  // written by the trainer, n_classes numbers or none (none: every class on the floor, as
+  // the term was first trained). The term's occupied floor leaves these out, as the
+  // collision metric does, and their own term is zero.
+  std::vector<int> class_overhead;
 
   // Components of every continuous token's mixture (the heads are padded to it):
   // n_mixtures, or the grid's G where larger.

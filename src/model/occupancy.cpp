@@ -113,9 +113,12 @@ torch::Tensor class_footprint_fit(const torch::Tensor& free, const torch::Tensor
   const double side = c.occupancy_frame[kSide], pixel = 2.0 * side / static_cast<double>(m);
   auto opts = free.options();
   // Half sizes less half a pixel (the binary floor mask puts a wall up to that far off).
-  std::vector<float> flat;
-  for (double h : c.class_footprints)
-    flat.push_back(static_cast<float>(std::max(0.0, h - 0.5 * pixel)));
+  std::vector<float> flat;  // an overhead class's is a point: its term is zero
+  for (size_t i = 0; i < c.class_footprints.size(); ++i) {
+    const bool overhead = !c.class_overhead.empty() && c.class_overhead[i / 2] != 0;
+    flat.push_back(
+        overhead ? 0.0f : static_cast<float>(std::max(0.0, c.class_footprints[i] - 0.5 * pixel)));
+  }
   flat.push_back(0.0f);  // row k: a point, for classes outside [0, k)
   flat.push_back(0.0f);
   auto table = torch::tensor(flat, opts).view({k + 1, 2});  // (C + 1, 2)
@@ -177,6 +180,29 @@ torch::Tensor occupancy_scene(const torch::Tensor& floor, const torch::Tensor& c
   auto cov = footprint_coverage(cond_val, c) * fixed.to(cond_val.scalar_type()).view({b, k, 1, 1});
   auto fixed_union = std::get<0>(cov.max(1, /*keepdim=*/true));  // (B, 1, m, m)
   return torch::cat({floor, fixed_union}, 1);                    // (B, 2, m, m)
+}
+
+torch::Tensor prefix_floor_occupancy(const torch::Tensor& seq_cls, const torch::Tensor& seq_val,
+                                     int64_t j0, int64_t j1, const ModelConfig& c) {
+  if (c.class_overhead.empty()) return prefix_occupancy(seq_val, j0, j1, c);
+  const int64_t b = seq_val.size(0), m = c.mask_size, n = j1 - j0 + 1, k = c.n_classes;
+  TORCH_CHECK(
+      j0 >= 0 && j1 >= j0 && j1 <= seq_val.size(1) && seq_cls.size(0) == b && seq_cls.size(1) >= j1,
+      "prefix_floor_occupancy: objects [", j0, ", ", j1, "] of ", seq_val.size(1), " values and ",
+      seq_cls.size(1), " classes");
+  auto zeros = torch::zeros({b, 1, m, m}, seq_val.options());
+  if (j1 == 0) return zeros;
+  std::vector<float> floor_class(static_cast<size_t>(k) + 1, 1.0f);  // row k: not a class
+  for (int64_t i = 0; i < k; ++i)
+    floor_class[static_cast<size_t>(i)] = c.class_overhead[static_cast<size_t>(i)] ? 0.0f : 1.0f;
+  auto table = torch::tensor(floor_class, seq_val.options());  // (C + 1)
+  auto cls = seq_cls.narrow(1, 0, j1).to(torch::kLong);
+  cls = torch::where((cls >= 0) & (cls < k), cls, torch::full_like(cls, k));
+  auto on_floor = table.index_select(0, cls.reshape({-1})).view({b, j1, 1, 1});
+  auto cov = footprint_coverage(seq_val.narrow(1, 0, j1), c) * on_floor;  // (B, j1, m, m)
+  auto running = std::get<0>(cov.cummax(1));  // (B, j1, m, m): objects <= i
+  if (j0 == 0) return torch::cat({zeros, running}, 1);
+  return running.narrow(1, j0 - 1, n);
 }
 
 torch::Tensor prefix_occupancy(const torch::Tensor& seq_val, int64_t j0, int64_t j1,

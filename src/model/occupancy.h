@@ -64,6 +64,11 @@ torch::Tensor class_footprint_fit(const torch::Tensor& free, const torch::Tensor
 
 // Union of the footprints of objects 0..j-1 for j in [j0, j1]: seq_val (B, K', 7) with
 // K' >= j1 objects -> (B, j1 - j0 + 1, m, m).
+// The same union for the class footprint's fit term, of the objects on the floor only
+// (cfg.class_overhead leaves ceiling objects out; classes seq_cls (B, K'')).
+torch::Tensor prefix_floor_occupancy(const torch::Tensor& seq_cls, const torch::Tensor& seq_val,
+                                     int64_t j0, int64_t j1, const ModelConfig& cfg);
+
 torch::Tensor prefix_occupancy(const torch::Tensor& seq_val, int64_t j0, int64_t j1,
                                const ModelConfig& cfg);
 

@@ -304,6 +304,7 @@ void Trainer::load_data() {
   if (meta_.config.translation_fit && meta_.config.translation_fit_footprint == "class") {
     meta_.config.class_footprints =
         class_footprint_quantiles(train_rooms_, stats.object_types, 0.05);
+    meta_.config.class_overhead = overhead_classes(train_rooms_, stats.object_types, 1.0);
   }
   meta_.config.validate();
   meta_.object_counts.assign(static_cast<size_t>(max_objects) + 1, 0);

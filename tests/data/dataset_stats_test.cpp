@@ -97,6 +97,18 @@ TEST(DatasetStats, ClassFootprintQuantiles) {
   EXPECT_INPUT_ERROR(class_footprint_quantiles(rooms, types, 1.5), "quantile");
 }
 
+// Classes whose objects hang above the floor (the median bottom above 1 m): left out of the
+// class footprint's occupied floor.
+TEST(DatasetStats, OverheadClasses) {
+  const std::vector<Layout> rooms = {
+      room({{"double_bed", {0, 0.5f, 0}, {1, 0.5f, 1.1f}, 0.0f},
+            {"pendant_lamp", {0, 2.4f, 0}, {0.3f, 0.3f, 0.3f}, 0.0f}}),
+      room({{"pendant_lamp", {0, 2.2f, 0}, {0.3f, 0.5f, 0.3f}, 0.0f},
+            {"pendant_lamp", {0, 0.3f, 0}, {0.3f, 0.2f, 0.3f}, 0.0f}})};  // one on the floor
+  EXPECT_EQ(overhead_classes(rooms, {"double_bed", "pendant_lamp", "sofa"}, 1.0),
+            (std::vector<int>{0, 1, 0}));
+}
+
 TEST(DatasetStats, WritesAtissKeysInOrderAndRoundTrips) {
   const auto& rt = room_type("bedroom");
   const DatasetStats s =

@@ -42,6 +42,8 @@ ModelConfig cache_config(bool norm_first, int decoder_layers, bool summary = fal
   c.translation_fit = fit;
   if (class_fit) {  // the class's footprint, both quarter turns (any attribute order)
     c.translation_fit_footprint = "class";
+    c.class_overhead.assign(static_cast<size_t>(c.n_classes), 0);
+    c.class_overhead[1] = 1;  // a ceiling class, left out of the occupied floor
     for (int i = 0; i < c.n_classes; ++i) {
       c.class_footprints.insert(c.class_footprints.end(), {0.3 + 0.1 * i, 0.6 - 0.05 * i});
     }

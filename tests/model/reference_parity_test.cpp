@@ -456,6 +456,10 @@ TEST(ReferenceParity, ClassFootprintFitMatchesPlainPyTorch) {
     c.class_footprints.insert(c.class_footprints.end(), {0.25 + 0.15 * i, 0.7 - 0.1 * i});
   }
   expect_reference_agrees(c, 20240608, "class fit");
+  // With a ceiling class: left out of the occupied floor, its own term zero.
+  c.class_overhead.assign(static_cast<size_t>(c.n_classes), 0);
+  c.class_overhead[1] = 1;
+  expect_reference_agrees(c, 20240609, "class fit, a ceiling class");
 }
 
 }  // namespace

@@ -290,6 +290,14 @@ TEST(TranslationGrid, ClassFootprintFitKeepsThePapersOrder) {
   c.class_footprints[1] = std::nan("");
   test::expect_input_error([&] { c.validate(); }, "class_footprints[1]");
   c.class_footprints[1] = 0.4;
+  c.class_overhead = {1};  // one per class or none
+  test::expect_input_error([&] { c.validate(); }, "class_overhead");
+  c.class_overhead.assign(static_cast<size_t>(c.n_classes), 0);
+  c.class_overhead[0] = 2;
+  test::expect_input_error([&] { c.validate(); }, "class_overhead[0]");
+  c.class_overhead[0] = 1;
+  c.validate();
+  EXPECT_EQ(ModelConfig::from_json(c.to_json(), "x").class_overhead, c.class_overhead);
   c.translation_fit_footprint = "drawn";
   test::expect_input_error([&] { c.validate(); }, "translation_fit_footprint");
   EXPECT_EQ(ModelConfig().translation_fit_footprint, "own");  // the session-15 fit by default
@@ -389,6 +397,11 @@ TEST(TranslationGrid, ClassFitIsTheOverlapOfTheBetterQuarterTurnOfTheClassFootpr
   EXPECT_EQ(fit[2].abs().max().item<double>(), 0.0) << "a point covers nothing";
   EXPECT_THROW(class_footprint_fit(free, torch::tensor({int64_t{0}}), kGrid, grid_config()),
                c10::Error);  // no class footprints in the config
+  // A ceiling class (class_overhead) has no term: a point.
+  c.class_overhead.assign(static_cast<size_t>(k), 0);
+  c.class_overhead[1] = 1;
+  const auto lamp = class_footprint_fit(free, torch::tensor({int64_t{1}}), kGrid, c);
+  EXPECT_EQ(lamp.abs().max().item<double>(), 0.0);
 }
 
 }  // namespace

@@ -97,6 +97,7 @@ class ModelConfig:
     translation_fit: bool = False  # the grid's footprint-fit term (needs sizes before translation)
     translation_fit_footprint: str = "own"  # "class": the class's median footprint, both quarter turns
     class_footprints: list = None  # "class": half sizes x, z (metres) per class
+    class_overhead: list = None  # "class": 1 for a ceiling class (left out of the term)
 
     @property
     def decoder_tokens(self):
@@ -383,7 +384,9 @@ def class_footprint_fit(free, cls, G, c):
     f = c.occupancy_frame
     side, m = f[10], c.mask_size
     px = 2.0 * side / m
-    table = torch.tensor([max(0.0, h - 0.5 * px) for h in c.class_footprints] + [0.0, 0.0],
+    over = c.class_overhead or [0] * c.n_classes
+    table = torch.tensor([0.0 if over[i // 2] else max(0.0, h - 0.5 * px)
+                          for i, h in enumerate(c.class_footprints)] + [0.0, 0.0],
                          dtype=torch.float32).view(-1, 2)
     cls = torch.where((cls >= 0) & (cls < c.n_classes), cls, torch.full_like(cls, c.n_classes))
     hx, hz = table[cls, 0], table[cls, 1]
@@ -670,6 +673,16 @@ class Cofs(nn.Module):
                     free = (scene[:, 0] * (1 - union))[:, None]
                     if self.c.translation_fit_footprint == "class":
                         cls = seq_cls[:, j] if j < K else torch.full_like(seq_cls[:, 0], -1)
+                        if self.c.class_overhead:  # only the floor objects before j occupy
+                            C = self.c.n_classes  # index C: not a class, on the floor
+                            over = torch.tensor(self.c.class_overhead + [0], dtype=torch.bool)
+                            on_floor = torch.zeros_like(scene[:, 0])
+                            for i in range(j):
+                                ci = seq_cls[:, i]
+                                keep = ~over[torch.where((ci >= 0) & (ci < C), ci, torch.full_like(ci, C))]
+                                on_floor = torch.where(keep[:, None, None],
+                                                       torch.maximum(on_floor, cov[:, i]), on_floor)
+                            free = (scene[:, 0] * (1 - on_floor))[:, None]
                         fit = class_footprint_fit(free, cls, self.c.translation_grid, self.c)
                     else:
                         val = seq_val[:, j] if j < K else torch.zeros_like(seq_val[:, 0])

@@ -36,6 +36,8 @@ LoadedModel deeper_tiny_model(bool norm_first,
   m.meta.config.translation_fit = fit;
   if (class_fit) {  // the class's footprint, both quarter turns (any attribute order)
     m.meta.config.translation_fit_footprint = "class";
+    m.meta.config.class_overhead.assign(static_cast<size_t>(m.meta.config.n_classes), 0);
+    m.meta.config.class_overhead[1] = 1;  // a ceiling class, left out of the occupied floor
     for (int i = 0; i < m.meta.config.n_classes; ++i) {
       m.meta.config.class_footprints.insert(m.meta.config.class_footprints.end(),
                                             {0.3 + 0.05 * i, 0.5 - 0.02 * i});

@@ -96,7 +96,7 @@ TEST(Trainer, TinyModelWithTheTranslationGridOverfitsAndSamples) {
   EXPECT_FALSE(m.meta.config.translation_fit);
 }
 
-// The class footprint fit in the paper's order: the trainer writes each class's median
+// The class footprint fit in the paper's order: the trainer writes each class's small
 // footprint into the model config (a double bed's larger than a nightstand's).
 TEST(Trainer, TinyModelWithTheClassFootprintFitOverfitsAndSamples) {
   const LoadedModel m = overfit_with_the_grid(
@@ -114,6 +114,12 @@ TEST(Trainer, TinyModelWithTheClassFootprintFitOverfitsAndSamples) {
   ASSERT_LT(stand, types.size());
   EXPECT_GT(c.class_footprints[2 * bed] * c.class_footprints[2 * bed + 1],
             2.0 * c.class_footprints[2 * stand] * c.class_footprints[2 * stand + 1]);
+  // ... and marks the ceiling lamps as off the floor (left out of the term), not the bed.
+  ASSERT_EQ(c.class_overhead.size(), static_cast<size_t>(c.n_classes));
+  EXPECT_EQ(c.class_overhead[bed], 0);
+  const size_t lamp = index("pendant_lamp");
+  ASSERT_LT(lamp, types.size());
+  EXPECT_EQ(c.class_overhead[lamp], 1);
 }
 
 }  // namespace
