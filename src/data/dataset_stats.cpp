@@ -333,54 +333,61 @@ void DatasetStats::write(const std::filesystem::path& path) const {
   write_file_atomic(path, to_json());
 }
 
+namespace {
+
+// f(object) of every object in `rooms`, grouped by its index in object_types (other labels
+// left out).
+template <typename F>
+std::vector<std::vector<float>> values_by_type(const std::vector<Layout>& rooms,
+                                               const std::vector<std::string>& object_types, F f) {
+  std::map<std::string, size_t> index;
+  for (size_t i = 0; i < object_types.size(); ++i) index.emplace(object_types[i], i);
+  std::vector<std::vector<float>> out(object_types.size());
+  for (const auto& room : rooms) {
+    for (const auto& o : room.objects) {
+      auto it = index.find(o.label);
+      if (it != index.end()) out[it->second].push_back(f(o));
+    }
+  }
+  return out;
+}
+
+// The q-quantile of v (the lower of the two at a tie), 0 for none; reorders v.
+double quantile_of(std::vector<float>& v, double q) {
+  if (v.empty()) return 0.0;
+  const auto at =
+      v.begin() + static_cast<std::ptrdiff_t>(std::floor(q * static_cast<double>(v.size() - 1)));
+  std::nth_element(v.begin(), at, v.end());
+  return *at;
+}
+
+}  // namespace
+
 std::vector<double> class_footprint_quantiles(const std::vector<Layout>& rooms,
                                               const std::vector<std::string>& object_types,
                                               double q) {
   if (!(q >= 0.0 && q <= 1.0))
     throw InputError("class footprint quantile must be in [0, 1], got " + std::to_string(q));
-  std::map<std::string, size_t> index;
-  for (size_t i = 0; i < object_types.size(); ++i) index.emplace(object_types[i], i);
-  std::vector<std::vector<float>> hx(object_types.size()), hz(object_types.size());
-  for (const auto& room : rooms) {
-    for (const auto& o : room.objects) {
-      auto it = index.find(o.label);
-      if (it == index.end()) continue;
-      hx[it->second].push_back(o.half_size.x);
-      hz[it->second].push_back(o.half_size.z);
-    }
-  }
-  auto quantile = [q](std::vector<float>& v) -> double {
-    if (v.empty()) return 0.0;
-    const auto at =
-        v.begin() + static_cast<std::ptrdiff_t>(std::floor(q * static_cast<double>(v.size() - 1)));
-    std::nth_element(v.begin(), at, v.end());
-    return *at;
-  };
+  auto hx = values_by_type(rooms, object_types, [](const Object& o) { return o.half_size.x; });
+  auto hz = values_by_type(rooms, object_types, [](const Object& o) { return o.half_size.z; });
   std::vector<double> out;
   out.reserve(2 * object_types.size());
   for (size_t i = 0; i < object_types.size(); ++i) {
-    out.push_back(quantile(hx[i]));
-    out.push_back(quantile(hz[i]));
+    out.push_back(quantile_of(hx[i], q));
+    out.push_back(quantile_of(hz[i], q));
   }
   return out;
 }
 
 std::vector<int> overhead_classes(const std::vector<Layout>& rooms,
                                   const std::vector<std::string>& object_types, double height) {
-  std::map<std::string, size_t> index;
-  for (size_t i = 0; i < object_types.size(); ++i) index.emplace(object_types[i], i);
-  std::vector<std::vector<float>> bottoms(object_types.size());
-  for (const auto& room : rooms) {
-    for (const auto& o : room.objects) {
-      auto it = index.find(o.label);
-      if (it != index.end()) bottoms[it->second].push_back(o.position.y - o.half_size.y);
-    }
-  }
+  auto bottoms = values_by_type(rooms, object_types,
+                                [](const Object& o) { return o.position.y - o.half_size.y; });
   std::vector<int> out(object_types.size(), 0);
   for (size_t i = 0; i < object_types.size(); ++i) {
     auto& v = bottoms[i];
     if (v.empty()) continue;
-    const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+    const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);  // the median
     std::nth_element(v.begin(), mid, v.end());
     out[i] = *mid > height ? 1 : 0;
   }
