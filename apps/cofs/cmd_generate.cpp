@@ -43,8 +43,9 @@ void report(const std::vector<Layout>& layouts, const std::vector<std::string>& 
   spdlog::info(
       "plausibility guard: {} objects resampled (by the test failed: {}); after the last retry "
       "{} left out and {} kept though still failing a test (a collision, the floor, a height, a "
-      "wall or another relation); {} layouts drawn again for having several key pieces",
-      st.retries, by_test, st.dropped, st.unresolved, st.redrawn);
+      "wall or another relation); {} layouts drawn again for having several key pieces; {} "
+      "yaws turned onto the walls' directions",
+      st.retries, by_test, st.dropped, st.unresolved, st.redrawn, st.snapped);
 }
 
 // The layouts of `reqs`, kDefaultSampleChunk requests per batched pass (time linear in
@@ -136,7 +137,8 @@ COFS_COMMAND(
           throw InputError("--floors > 1 needs procedural floors: drop --floorplan");
         if (static_cast<int64_t>(a->floors) * a->num > 4096)
           throw InputError("--floors x --num must be at most 4096");
-        const auto furniture = cli::open_furniture(a->out.furniture);  // before any model work
+        const SamplingConfig cfg = cli::sampling_config(a->sampling);  // before any model work
+        const auto furniture = cli::open_furniture(a->out.furniture);
         const auto batch = cli::open_output(a->out);
         LayoutCondition cond;
         if (!a->condition.empty()) {
@@ -145,7 +147,6 @@ COFS_COMMAND(
             a->model.room_type = cond.room_type;
         }
         auto session = cli::open_model(a->model);
-        const SamplingConfig cfg = cli::sampling_config(a->sampling);
         std::vector<SampleRequest> reqs;
         for (int f = 0; f < a->floors; ++f) {
           const FloorPlan floor = cli::floor_for(a->floorplan, session->model.meta.room_type,
@@ -189,7 +190,8 @@ COFS_COMMAND(
       return [a]() {
         if (a->add < 1) throw InputError("--add must be >= 1, got " + std::to_string(a->add));
         if (a->num < 1 || a->num > 4096) throw InputError("--num must be in [1, 4096]");
-        const auto furniture = cli::open_furniture(a->out.furniture);  // before any model work
+        const SamplingConfig cfg = cli::sampling_config(a->sampling);  // before any model work
+        const auto furniture = cli::open_furniture(a->out.furniture);
         const auto batch = cli::open_output(a->out);
         const Layout scene = read_scene_json(a->scene);
         if (a->model.room_type.empty() && a->model.model.empty())
@@ -201,8 +203,7 @@ COFS_COMMAND(
           r.condition.objects.push_back(ObjectCondition::from_object(o));
         r.n_objects = static_cast<int>(scene.objects.size()) + a->add;
         const std::vector<SampleRequest> reqs(static_cast<size_t>(a->num), r);
-        ChunkedSample s =
-            sample_with_progress(*session->sampler, reqs, cli::sampling_config(a->sampling));
+        ChunkedSample s = sample_with_progress(*session->sampler, reqs, cfg);
         for (auto& l : s.layouts) {
           l.scene_id = scene.scene_id;
           l.floor.centroid = scene.floor.centroid;

@@ -71,6 +71,10 @@ void add_guard_options(CLI::App& app, GuardArgs& a) {
   app.add_flag("--exact-retries", a.exact_retries,
                "with --refresh token: the guard's retries re-run the encoder before every token, "
                "as the first draw does (by default once per retry, as --refresh object)");
+  app.add_option("--snap-yaw", a.snap_yaw_deg,
+                 "with the guard: a drawn yaw within DEG degrees of the floor plan's wall "
+                 "directions is turned onto them (0 = off)")
+      ->capture_default_str();
   app.add_flag("--keep-unresolved", a.keep_unresolved,
                "keep an object that is still implausible after the last retry (by default it is "
                "left out, unless the condition fixed it or it is the room's only bed, sofa or "
@@ -86,6 +90,7 @@ void GuardArgs::apply(SamplingConfig& c) const {
   c.exact_retries = exact_retries;
   c.drop_unresolved = !keep_unresolved;
   c.guard_chairs = parse_guard_choice(guard_chairs, "--guard-chairs");
+  c.snap_yaw_deg = snap_yaw_deg;
 }
 
 void add_output_options(CLI::App& app, OutputArgs& a, bool required) {

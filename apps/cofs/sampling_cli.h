@@ -34,6 +34,7 @@ struct GuardArgs {
   bool exact_retries = false;          // the guard's retries at --refresh token, every token
   bool keep_unresolved = false;        // keep objects still implausible after the retries
   std::string guard_chairs = "model";  // the chair-at-table test: model (its checkpoint), on, off
+  double snap_yaw_deg = kDefaultSnapYawDeg;  // a yaw this close to the walls is put on them
 
   // Sets the switches on `c` (InputError for a bad --guard-chairs).
   void apply(SamplingConfig& c) const;

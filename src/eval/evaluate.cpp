@@ -88,6 +88,8 @@ Json physical_json(const PhysicalStats& s, const PhysicalOptions& o) {
               {"back_at_wall_m", kBackAtWall},
               {"wall_objects_back_at_wall", s.wall_objects_back_at_wall},
               {"back_at_wall_rate", s.back_at_wall_rate()},
+              {"tilted_objects", s.tilted_objects},
+              {"tilted_rate", s.tilted_rate()},
               {"by_class", by_class},
               {"colliding_class_pairs", pairs},
               {"colliding_pairs_by_later_class", later}};
@@ -265,7 +267,7 @@ std::vector<std::pair<size_t, Layout>> generate_system(Sampler& sampler, Samplin
     cfg.seed = seed_mix(opts.seed, 0xe7a1, bi);
     SampleStats st;
     auto layouts = sampler.sample(reqs, cfg, &st);
-    accumulate_stats(*guard, st);
+    *guard += st;
     for (size_t k = 0; k < layouts.size(); ++k) {
       layouts[k].scene_id = gt[start + k].scene_id;
       layouts[k].floor.centroid = gt[start + k].floor.centroid;
@@ -353,7 +355,8 @@ EvalSummary write_shard(const EvalOptions& opts, std::vector<LoadedModel>& model
                      {"resampled_by_test", retries_by_test_json(guard)},
                      {"unresolved", guard.unresolved},
                      {"dropped", guard.dropped},
-                     {"redrawn", guard.redrawn}}}});
+                     {"redrawn", guard.redrawn},
+                     {"snapped", guard.snapped}}}});
   }
   manifest["systems"] = sys;
   Json nll = Json::array();
@@ -438,6 +441,7 @@ MergedShards read_shards(const EvalOptions& opts, const std::vector<System>& sys
         m.guard[k].unresolved += sj.at("guard").at("unresolved").get<int64_t>();
         m.guard[k].dropped += sj.at("guard").value("dropped", int64_t{0});
         m.guard[k].redrawn += sj.at("guard").value("redrawn", int64_t{0});
+        m.guard[k].snapped += sj.at("guard").value("snapped", int64_t{0});
         m.generation_seconds[k] += sj.at("generation_seconds").get<double>();
       }
       const Json& nll = j.at("nll");
@@ -743,6 +747,8 @@ Json evaluate_system(const EvalContext& c, size_t k, System& s, LoadedModel& lm,
                    {"unresolved", guard_stats.unresolved},
                    {"dropped", guard_stats.dropped},
                    {"redrawn", guard_stats.redrawn},
+                   {"snapped", guard_stats.snapped},
+                   {"snap_yaw_deg", c.opts.sampling.snap_yaw_deg},
                    {"drop_unresolved", c.opts.sampling.drop_unresolved},
                    {"orientation", c.opts.sampling.guard_orientation},
                    {"rules", c.opts.sampling.guard_rules},

@@ -373,6 +373,9 @@ double PhysicalStats::orientation_rate() const {
 double PhysicalStats::back_at_wall_rate() const {
   return share(wall_objects_facing + wall_objects_back_at_wall, wall_objects, 1.0);
 }
+double PhysicalStats::tilted_rate() const {
+  return share(tilted_objects, floor_objects);
+}
 
 namespace {
 // |gap| (m) between an object's back and the floor's boundary behind it (infinity when
@@ -402,7 +405,13 @@ PhysicalStats physical_stats(const std::vector<Layout>& layouts, const PhysicalO
       ClassPlausibility& c = s.by_class[label];
       s.objects += 1;
       c.objects += 1;
-      if (floor_obj[i]) s.floor_objects += 1;
+      if (floor_obj[i]) {
+        s.floor_objects += 1;
+        const double tilt = l.floor.empty() || is_angled_seat(label)
+                                ? 0.0
+                                : std::abs(yaw_off_walls(l.objects[i].yaw, l.floor));
+        if (tilt >= kTiltMin && tilt <= kTiltMax) s.tilted_objects += 1;
+      }
       if (!l.floor.empty() && outside_distance(l.objects[i], l.floor) > opts.outside_margin) {
         s.outside_objects += 1;
         c.outside += 1;

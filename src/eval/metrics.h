@@ -126,6 +126,11 @@ struct PhysicalStats {
   // the right way, but a side is nearer to a wall than the back (in a corner, a few
   // centimetres off): a position error, not a yaw one (docs/quality.md, session 25).
   int64_t wall_objects_back_at_wall = 0;
+  // Floor objects but angled seats (is_angled_seat) turned between kTiltMin and kTiltMax off
+  // the floor plan's wall directions (yaw_off_walls): a bed a degree or two askew, which
+  // every render showed and no other number here did (docs/quality.md, session 27). Larger
+  // angles are taken as meant; the synthetic ground truth has none.
+  int64_t tilted_objects = 0;
   // The same counts by class label, and the colliding pairs by their two labels ("a / b",
   // the names in alphabetical order): which furniture the failures come from.
   std::map<std::string, ClassPlausibility> by_class;
@@ -143,7 +148,11 @@ struct PhysicalStats {
   // Share of wall-standing objects facing or with their back at a wall (1 when none): how
   // often the yaw is right, whatever the position's precision.
   double back_at_wall_rate() const;
+  double tilted_rate() const;  // tilted_objects / floor_objects (angled seats in the denominator)
 };
+// The tilt that PhysicalStats::tilted_objects counts, radians: 0.5 to 10 degrees.
+inline constexpr double kTiltMin = 0.5 * 3.14159265358979323846 / 180.0;
+inline constexpr double kTiltMax = 10.0 * 3.14159265358979323846 / 180.0;
 // How near a wall (m, |gap| between the back and the floor's boundary) an object's back must
 // be to count in wall_objects_back_at_wall.
 inline constexpr double kBackAtWall = 0.15;

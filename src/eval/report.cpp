@@ -491,6 +491,9 @@ std::string format_report_markdown(const Json& r) {
       "a corner, a side nearer)",
       rate(gp, "back_at_wall_rate"),
       [](const Json& s) { return rate(s["physical"], "back_at_wall_rate"); });
+  row("floor objects but chairs and armchairs turned 0.5-10 degrees off the walls' directions "
+      "(askew)",
+      rate(gp, "tilted_rate"), [](const Json& s) { return rate(s["physical"], "tilted_rate"); });
   row("rule score (mean)", num(gt["rules"], "mean_score", 3),
       [](const Json& s) { return num(s["rules"], "mean_score", 3); });
   row("rooms passing every rule", rate(gt["rules"], "pass_rate"),
@@ -580,6 +583,13 @@ std::string format_report_markdown(const Json& r) {
       return std::string("-");
     return str(g, "redrawn");
   });
+  row("guard: yaw draws turned onto the walls' directions (SamplingConfig::snap_yaw_deg)", "-",
+      [](const Json& s) {
+        const Json& g = s.contains("guard") ? s["guard"] : Json();
+        if (!g.is_object() || g.value("max_retries", 0) == 0 || !g.contains("snapped"))
+          return std::string("-");
+        return str(g, "snapped") + " (within " + num(g, "snap_yaw_deg", 1) + " degrees)";
+      });
   row("guard: chair-at-table test (SamplingConfig::guard_chairs)", "-", [](const Json& s) {
     const Json& g = s.contains("guard") ? s["guard"] : Json();
     if (!g.is_object() || g.value("max_retries", 0) == 0 || !g.contains("chairs"))

@@ -189,6 +189,27 @@ bool back_faces_nearest_wall(const Object& o, const FloorPlan& floor, double tol
   return back_gap <= std::min({front_gap, right_gap, left_gap}) + tolerance;
 }
 
+double yaw_off_walls(double yaw, const FloorPlan& floor) {
+  constexpr double kQuarter = 0.5 * 3.14159265358979323846;
+  // Into (-pi/4, pi/4]: the offset of an angle from the nearest quarter turn.
+  auto off_quarter = [&](double a) {
+    double r = std::fmod(a, kQuarter);  // (-q, q)
+    if (r > 0.5 * kQuarter) r -= kQuarter;
+    if (r <= -0.5 * kQuarter) r += kQuarter;
+    return r;
+  };
+  const double y = off_quarter(yaw);
+  double best = 0.0, best_abs = std::numeric_limits<double>::infinity();
+  for_each_boundary_edge(floor, [&](Vec2 a, Vec2 b) {
+    const double dx = b.x - a.x, dz = b.z - a.z;
+    if (dx * dx + dz * dz < kWallEdgeMin * kWallEdgeMin) return;
+    // The yaw whose front runs along the edge: front_direction(w) = (sin w, cos w).
+    const double d = off_quarter(y - off_quarter(std::atan2(dx, dz)));
+    if (std::abs(d) < best_abs) best_abs = std::abs(d), best = d;
+  });
+  return best;
+}
+
 double outside_distance(const Object& o, const FloorPlan& floor) {
   double worst = 0.0;
   for (const auto& c : footprint(o)) {

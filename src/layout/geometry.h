@@ -42,6 +42,13 @@ double ray_distance_to_boundary(const FloorPlan& floor, Vec2 p, Vec2 dir);
 // turns its back to its nearest wall. False when the centre is outside the floor.
 bool back_faces_nearest_wall(const Object& o, const FloorPlan& floor, double tolerance = 0.05);
 
+// How far `yaw` is turned off the floor plan's wall directions: the signed angle d in
+// (-pi/4, pi/4] with yaw - d a direction of a boundary edge of at least kWallEdgeMin
+// metres plus a multiple of a quarter turn, the smallest |d| over the edges (an object
+// with its back or a side to a wall has d = 0). 0 for an empty floor.
+inline constexpr double kWallEdgeMin = 0.25;
+double yaw_off_walls(double yaw, const FloorPlan& floor);
+
 // Shoelace area of an open ring: positive when counter-clockwise in (x, z).
 double signed_area(const std::vector<Vec2>& ring);
 // True if no two non-adjacent edges of the open ring intersect.

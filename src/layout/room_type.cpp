@@ -137,6 +137,10 @@ bool is_chair(std::string_view label) {
   return is_one_of(label, {"dining_chair", "chair", "chinese_chair", "dressing_chair"});
 }
 
+bool is_angled_seat(std::string_view label) {
+  return is_chair(label) || is_one_of(label, {"armchair", "lounge_chair"});
+}
+
 bool is_table_chair(std::string_view label) {
   return is_one_of(label, {"dining_chair", "chair", "dressing_chair"});
 }

@@ -58,6 +58,12 @@ bool is_chair_table(std::string_view label);
 bool is_table(std::string_view label);
 // Sofas: multi-seat, loveseat, L-shaped, chaise longue, lazy sofas.
 bool is_sofa(std::string_view label);
+// Seats set at a slight angle on purpose (pulled out from a table, turned to a corner): the
+// chairs of is_chair, armchairs and lounge chairs. The only classes the synthetic rooms
+// turn a few degrees off the walls (0.5-10 degrees: 64-85% of bedroom chairs, 45% of living
+// armchairs, 1% of dining chairs; every other class 0%); the guard's yaw snap and the tilt
+// metric leave them out.
+bool is_angled_seat(std::string_view label);
 // Furniture that may hang on a wall above the floor: cabinets, shelves, bookshelves, wine
 // and children's cabinets, TV stands (3D-FRONT has wall-hung ones); every other floor
 // object stands on the floor.

@@ -33,19 +33,6 @@ Shard parse_shard(const std::string& text) {
   return s;
 }
 
-void accumulate_stats(SampleStats& sum, const SampleStats& add) {
-  sum.layouts += add.layouts;
-  sum.objects += add.objects;
-  sum.retries += add.retries;
-  for (int t = 0; t < kGuardTests; ++t) sum.retries_by_test[t] += add.retries_by_test[t];
-  sum.unresolved += add.unresolved;
-  sum.dropped += add.dropped;
-  sum.redrawn += add.redrawn;
-  sum.encoder_runs += add.encoder_runs;
-  sum.decoder_runs += add.decoder_runs;
-  sum.seconds += add.seconds;
-}
-
 ChunkedSample sample_in_chunks(Sampler& sampler, const std::vector<SampleRequest>& requests,
                                const SamplingConfig& cfg, int chunk, const SampleProgress& progress,
                                const Shard& shard) {
@@ -82,7 +69,7 @@ ChunkedSample sample_in_chunks(Sampler& sampler, const std::vector<SampleRequest
       out.layouts.push_back(std::move(layouts[i]));
       out.indices.push_back(static_cast<int64_t>(start + i));
     }
-    accumulate_stats(out.stats, st);
+    out.stats += st;
     done += static_cast<int64_t>(end - start);
     if (progress) progress(done, total);
   }

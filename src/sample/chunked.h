@@ -62,9 +62,6 @@ Shard parse_shard(const std::string& text);
 // The seed of chunk `index`: `seed` itself for chunk 0, a SplitMix64 mix of both after.
 uint64_t chunk_seed(uint64_t seed, uint64_t index);
 
-// Adds every count of `add` (and its seconds) to `sum`.
-void accumulate_stats(SampleStats& sum, const SampleStats& add);
-
 // One layout per request, sampled `chunk` requests at a time (see the top of the file).
 // InputError for chunk < 1, and the errors of Sampler::sample (a bad request is named by
 // its index among all the requests); every request is validated before any sampling.

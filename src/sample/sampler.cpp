@@ -74,6 +74,24 @@ void SamplingConfig::validate() const {
   if (max_retries < 0 || max_retries > 100) {
     throw InputError("max-retries must be in [0, 100], got " + std::to_string(max_retries));
   }
+  if (!(snap_yaw_deg >= 0.0 && snap_yaw_deg < 45.0)) {
+    throw InputError("snap-yaw must be in [0, 45) degrees, got " + std::to_string(snap_yaw_deg));
+  }
+}
+
+SampleStats& SampleStats::operator+=(const SampleStats& o) {
+  layouts += o.layouts;
+  objects += o.objects;
+  retries += o.retries;
+  for (int t = 0; t < kGuardTests; ++t) retries_by_test[t] += o.retries_by_test[t];
+  unresolved += o.unresolved;
+  dropped += o.dropped;
+  redrawn += o.redrawn;
+  snapped += o.snapped;
+  encoder_runs += o.encoder_runs;
+  decoder_runs += o.decoder_runs;
+  seconds += o.seconds;
+  return *this;
 }
 
 Sampler::Sampler(LoadedModel& model, torch::Device device)
@@ -430,6 +448,7 @@ void Sampler::reseat_chairs(const std::vector<SampleRequest>& requests, std::vec
       sample_pass(again, counts, cfg, cfg.seed ^ 0xc4a125eedULL, pass);
   st.retries += pass.retries;
   for (int t = 0; t < kGuardTests; ++t) st.retries_by_test[t] += pass.retries_by_test[t];
+  st.snapped += pass.snapped;
   st.encoder_runs += pass.encoder_runs;
   st.decoder_runs += pass.decoder_runs;
   for (size_t q = 0; q < which.size(); ++q) {
@@ -562,6 +581,9 @@ std::vector<Layout> Sampler::sample_pass(const std::vector<SampleRequest>& reque
   std::vector<uint8_t> dropped(static_cast<size_t>(b * k), 0);
   std::vector<uint8_t> keep_key(static_cast<size_t>(b));  // object j is the room's lone key piece
   const int keep_class_attempts = cfg.max_retries / 2;
+  // SamplingConfig::snap_yaw_deg: a drawn yaw this close to the walls' directions is put on them.
+  const bool snap_yaw = cfg.max_retries > 0 && cfg.snap_yaw_deg > 0.0;
+  const double snap_rad = cfg.snap_yaw_deg * 3.14159265358979323846 / 180.0;
   // SamplingConfig::key_piece_first: the room type's key-piece classes (C) and the layouts
   // (no fixed token) whose first object is drawn among them.
   torch::Tensor not_key;  // (C) bool: true for the classes that are not key pieces
@@ -665,8 +687,26 @@ std::vector<Layout> Sampler::sample_pass(const std::vector<SampleRequest>& reque
           auto params = (use_cache ? model_.model->mixture_params_step(h, attr, cells, tx)
                                    : model_.model->mixture_params(h, attr, cells, tx))
                             .to(torch::kCPU)
-                            .to(torch::kFloat);                               // (B, 3M)
-          auto v = mixture_sample(params, cfg.temperature, gen).to(device_);  // (B)
+                            .to(torch::kFloat);                                // (B, 3M)
+          auto v = mixture_sample(params, cfg.temperature, gen).contiguous();  // (B) host
+          if (attr == kYaw && snap_yaw) {
+            auto va = v.accessor<float, 1>();
+            const auto cls_j = in.seq_cls.select(1, j).to(torch::kCPU);  // (B), drawn first
+            for (int64_t bi = 0; bi < b; ++bi) {
+              if (act[static_cast<size_t>(bi)] == 0) continue;
+              const int64_t c = cls_j[bi].item<int64_t>();
+              if (c < 0 || c >= n_cls ||
+                  is_angled_seat(model_.meta.object_types[static_cast<size_t>(c)]))
+                continue;
+              const double yaw = tok_.bounds.denormalize(kYaw, va[bi]);
+              const double off = yaw_off_walls(yaw, requests[static_cast<size_t>(bi)].floor);
+              // (float rounding leaves an on-wall yaw up to ~3e-7 off: not a snap)
+              if (std::abs(off) <= 1e-6 || std::abs(off) > snap_rad) continue;
+              va[bi] = tok_.bounds.normalize(kYaw, wrap_angle(static_cast<float>(yaw - off)));
+              ++st.snapped;
+            }
+          }
+          v = v.to(device_);
           auto col = in.seq_val.select(1, j).select(1, attr);
           col.copy_(torch::where(act_t, v, col));
           auto mcol = in.cond_masked.select(1, j).select(1, attr);

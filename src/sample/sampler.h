@@ -45,6 +45,8 @@ inline constexpr int kDefaultGuardRetries = 32;
 // How many times key_piece_first draws a room again for having several key pieces (each
 // time with chance 1 - 1 / s; the last draw stays).
 inline constexpr int kKeyPieceRedraws = 4;
+// SamplingConfig::snap_yaw_deg's default.
+inline constexpr double kDefaultSnapYawDeg = 5.0;
 
 struct SamplingConfig {
   Refresh refresh = Refresh::kToken;
@@ -106,6 +108,14 @@ struct SamplingConfig {
   // makes it, it is kept with chance 1 / s and otherwise drawn again (up to
   // kKeyPieceRedraws times; SampleStats::redrawn).
   bool key_piece_first = true;
+  // With max_retries > 0: a drawn yaw within snap_yaw_deg degrees of the floor plan's wall
+  // directions (yaw_off_walls) is turned onto them before the guard's tests and before the
+  // model sees it (SampleStats::snapped; 0 = off), but a chair's or armchair's
+  // (is_angled_seat: the data turns those a few degrees on purpose). The yaw's one-bin training
+  // noise leaves beds and wardrobes one or two degrees off the walls (1.4 degrees a bin), which
+  // shows in every render (docs/quality.md, session 27); 5 degrees is well below the angles a
+  // designer gives on purpose.
+  double snap_yaw_deg = kDefaultSnapYawDeg;
   // With max_retries > 0 and refresh kToken: a retry of the guard re-runs the encoder once,
   // at the start of the object, as kObject does, instead of before every token (the
   // object's first draw stays exact). false: every retry as exact as the first draw.
@@ -153,9 +163,12 @@ struct SampleStats {
                            // the layout
   int64_t dropped = 0;     // objects implausible after the retries and left out (drop_unresolved)
   int64_t redrawn = 0;     // layouts drawn again for having several key pieces (key_piece_first)
+  int64_t snapped = 0;     // yaw draws turned onto a wall direction (snap_yaw_deg; retries and
+                           // the chairs' second pass each count)
   int64_t encoder_runs = 0;
   int64_t decoder_runs = 0;
   double seconds = 0;
+  SampleStats& operator+=(const SampleStats& o);  // every count and the seconds summed
 };
 
 struct ObjectScore {

@@ -182,10 +182,11 @@ void check_scene_size(const Layout& scene, const ModelSession& s) {
 }
 
 Json stats_json(const SampleStats& s) {
-  return {
-      {"layouts", s.layouts},           {"objects", s.objects},           {"retries", s.retries},
-      {"unresolved", s.unresolved},     {"dropped", s.dropped},           {"redrawn", s.redrawn},
-      {"encoder_runs", s.encoder_runs}, {"decoder_runs", s.decoder_runs}, {"seconds", s.seconds}};
+  return {{"layouts", s.layouts},           {"objects", s.objects},
+          {"retries", s.retries},           {"unresolved", s.unresolved},
+          {"dropped", s.dropped},           {"redrawn", s.redrawn},
+          {"snapped", s.snapped},           {"encoder_runs", s.encoder_runs},
+          {"decoder_runs", s.decoder_runs}, {"seconds", s.seconds}};
 }
 
 // The room type of a request: "room_type" or, when absent, the scene's (both must agree).
@@ -218,7 +219,8 @@ constexpr const char* kSamplingFields[] = {"seed",
                                            "guard_heights",
                                            "exact_retries",
                                            "drop_unresolved",
-                                           "guard_chairs"};
+                                           "guard_chairs",
+                                           "snap_yaw_deg"};
 
 // An endpoint's own fields followed by the sampling ones.
 std::vector<const char*> with_sampling_fields(std::initializer_list<const char*> own) {
@@ -248,6 +250,7 @@ SamplingConfig sampling_config(const Fields& f, const Deadline& deadline) {
   c.drop_unresolved = f.boolean("drop_unresolved", true);
   // Absent or null: the model's own choice (its checkpoint's guard_chairs).
   if (f.has("guard_chairs")) c.guard_chairs = f.boolean("guard_chairs", false);
+  c.snap_yaw_deg = f.number("snap_yaw_deg", kDefaultSnapYawDeg, 0.0, 44.9);
   c.validate();
   return c;
 }

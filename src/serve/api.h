@@ -10,9 +10,9 @@
 //   POST /api/generate    {room_type, floor | scene, n, seed, temperature, refresh,
 //                          max_retries, guard_orientation, guard_rules, guard_relations,
 //                          key_piece_first, guard_heights, exact_retries, drop_unresolved,
-//                          guard_chairs (absent: the model's choice), n_objects,
-//                          condition} -> {layouts, stats: {..., retries, dropped,
-//                          unresolved}}
+//                          guard_chairs (absent: the model's choice), snap_yaw_deg,
+//                          n_objects, condition} -> {layouts, stats: {..., retries,
+//                          dropped, unresolved, snapped}}
 //   POST /api/complete    {scene, resample: [{index, lock: [attr]}], condition, add,
 //                          n, ...sampling} -> {layouts, stats}
 //   POST /api/query       {scene, object, top, heatmap: {grid, chunk}} -> {classes, heatmap}

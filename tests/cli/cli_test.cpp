@@ -78,6 +78,8 @@ TEST_F(Cli, BadOptionsAreExit2BeforeAnyWork) {
       {"--out " + path("file"), "--out: " + path("file") + ": exists and is not a folder"},
       {"--seed -1 --out " + path("o"), "--seed: must be >= 0, got -1"},
       {"--objects 0 --out " + path("o"), "--objects must be >= 1, got 0"},
+      {"--snap-yaw 50 --out " + path("o"), "snap-yaw must be in [0, 45) degrees, got 50"},
+      {"--temperature 0 --out " + path("o"), "temperature must be in (0, 10], got 0"},
   };
   for (const auto& c : cases) {
     const CliRun r = cofs("generate --room-type bedroom " + c.args);

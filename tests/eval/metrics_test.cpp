@@ -178,6 +178,29 @@ Object box(const std::string& label, float x, float y, float z, float hx, float 
   return o;
 }
 
+TEST(Physical, TiltedObjectsAreTheFloorObjectsSlightlyOffTheWalls) {
+  Layout l;
+  l.room_type = "bedroom";
+  l.floor = FloorPlan::from_points({{-2, -2}, {2, -2}, {2, 2}, {-2, 2}});
+  constexpr double kDeg = 3.14159265358979323846 / 180.0;
+  auto turned = [](Object o, double yaw) {
+    o.yaw = static_cast<float>(yaw);
+    return o;
+  };
+  const Object bed = box("double_bed", 0, 0.3f, 0, 0.8f, 0.3f, 1.0f);
+  l.objects = {turned(bed, 0.0),                                                // on the walls
+               turned(bed, 1.5 * kDeg),                                         // askew: counts
+               turned(bed, 90.0 * kDeg - 8.0 * kDeg),                           // askew: counts
+               turned(bed, 0.2 * kDeg),                                         // below 0.5 degrees
+               turned(bed, 30.0 * kDeg),                                        // meant
+               turned(box("chair", 1, 0.4f, 1, 0.2f, 0.4f, 0.2f), 3.0 * kDeg),  // a seat: meant
+               turned(box("pendant_lamp", 0, 2.5f, 0, 0.3f, 0.2f, 0.3f), 2.0 * kDeg)};  // ceiling
+  const PhysicalStats s = physical_stats({l});
+  EXPECT_EQ(s.floor_objects, 6);
+  EXPECT_EQ(s.tilted_objects, 2);
+  EXPECT_DOUBLE_EQ(s.tilted_rate(), 2.0 / 6.0);
+}
+
 TEST(Physical, CollisionAndOutOfBoundaryRatesOnConstructedLayouts) {
   const FloorPlan floor = FloorPlan::from_points({{-2, -2}, {2, -2}, {2, 2}, {-2, 2}});
   Layout l1;

@@ -185,3 +185,36 @@ TEST(Geometry, BackFacesNearestWall) {
 
 }  // namespace
 }  // namespace cofs
+
+namespace cofs {
+namespace {
+
+TEST(Geometry, YawOffWallsIsTheTurnFromTheNearestWallDirection) {
+  const FloorPlan rect = FloorPlan::from_points({{-2, -1.5}, {2, -1.5}, {2, 1.5}, {-2, 1.5}});
+  EXPECT_NEAR(yaw_off_walls(0.0, rect), 0.0, 1e-12);
+  EXPECT_NEAR(yaw_off_walls(0.03, rect), 0.03, 1e-12);
+  EXPECT_NEAR(yaw_off_walls(-0.03, rect), -0.03, 1e-12);
+  EXPECT_NEAR(yaw_off_walls(kPi / 2 + 0.02, rect), 0.02, 1e-12);
+  EXPECT_NEAR(yaw_off_walls(kPi - 0.01, rect), -0.01, 1e-12);
+  EXPECT_NEAR(yaw_off_walls(-kPi + 0.01, rect), 0.01, 1e-12);
+  EXPECT_NEAR(yaw_off_walls(kPi / 4 - 0.01, rect), kPi / 4 - 0.01, 1e-12);
+  EXPECT_NEAR(yaw_off_walls(kPi / 4 + 0.01, rect), -(kPi / 4 - 0.01), 1e-12);
+  // A room turned by 30 degrees: its walls' directions turn with it.
+  const double t = 30.0 * kPi / 180.0;
+  const FloorPlan turned = rect.rotated(t);
+  EXPECT_NEAR(yaw_off_walls(t + 0.02, turned), 0.02, 1e-9);
+  EXPECT_NEAR(yaw_off_walls(t - kPi / 2 - 0.02, turned), -0.02, 1e-9);
+  // A room with a 45-degree wall: either set of directions counts, the nearer wins.
+  const FloorPlan bay =
+      FloorPlan::from_points({{-2, -1.5}, {2, -1.5}, {2, 0.5}, {1, 1.5}, {-2, 1.5}});
+  EXPECT_NEAR(yaw_off_walls(kPi / 4 + 0.02, bay), 0.02, 1e-9);
+  EXPECT_NEAR(yaw_off_walls(0.02, bay), 0.02, 1e-9);
+  // Edges shorter than kWallEdgeMin (a chamfered corner) give no direction.
+  const FloorPlan chamfer =
+      FloorPlan::from_points({{-2, -1.5}, {2, -1.5}, {2, 1.4}, {1.9, 1.5}, {-2, 1.5}});
+  EXPECT_NEAR(yaw_off_walls(kPi / 4, chamfer), kPi / 4, 1e-9);
+  EXPECT_EQ(yaw_off_walls(0.3, FloorPlan{}), 0.0);
+}
+
+}  // namespace
+}  // namespace cofs

@@ -94,7 +94,7 @@ TEST_F(ChunkedTest, ReturnsEveryLayoutValidSameSeedSameBytesStatsSummed) {
     for (size_t i = start; i < end; ++i) {
       EXPECT_EQ(scene_to_json(alone[i - start]), scene_to_json(a.layouts[i])) << "layout " << i;
     }
-    accumulate_stats(sum, st);
+    sum += st;
   }
   EXPECT_EQ(a.stats.layouts, 20);
   EXPECT_EQ(a.stats.objects, objects);

@@ -419,6 +419,56 @@ TEST_F(SamplerTest, BadSamplingConfigIsAnInputError) {
   EXPECT_TRUE(*sampler.resolved(cfg).guard_chairs);
 }
 
+// SamplingConfig::snap_yaw_deg: with the guard, a drawn yaw near the walls' directions is put
+// on them but a chair's (the untrained model's yaws are spread, so some land within 5
+// degrees); the raw
+// sampler is untouched; a fixed yaw near them stays as given (CompletionKeeps... above).
+TEST_F(SamplerTest, GuardTurnsYawsNearTheWallsOntoThem) {
+  std::vector<SampleRequest> reqs(24);
+  for (auto& r : reqs) {
+    r.floor = floor;
+    r.n_objects = 6;
+  }
+  constexpr double kDeg = 3.14159265358979323846 / 180.0;
+  auto near_walls = [&](const std::vector<Layout>& ls, double tol) {
+    int n = 0;  // yaws off the walls by more than tol, up to 5 degrees
+    for (const auto& l : ls) {
+      for (const auto& o : l.objects) {
+        if (is_angled_seat(o.label)) continue;  // chairs are left as drawn
+        const double off = std::abs(yaw_off_walls(o.yaw, l.floor));
+        n += off > tol && off <= 5.0 * kDeg;
+      }
+    }
+    return n;
+  };
+  SamplingConfig cfg;
+  cfg.seed = 3;
+  cfg.refresh = Refresh::kOnce;
+  cfg.max_retries = 1;
+  cfg.drop_unresolved = false;
+  cfg.snap_yaw_deg = 0.0;
+  SampleStats st_off, st_on;
+  const auto off = sampler.sample(reqs, cfg, &st_off);
+  cfg.snap_yaw_deg = 5.0;
+  const auto on = sampler.sample(reqs, cfg, &st_on);
+  const int before = near_walls(off, 1e-5), after = near_walls(on, 1e-5);
+  std::cout << "yaws 0-5 degrees off the walls: " << before << " without snapping, " << after
+            << " with it (" << st_on.snapped << " yaw draws snapped)\n";
+  EXPECT_GT(before, 0);  // the case the option is for
+  EXPECT_EQ(after, 0);
+  EXPECT_EQ(st_off.snapped, 0);
+  EXPECT_GT(st_on.snapped, 0);
+  // The raw sampler (no guard) is the paper's: the option changes nothing there.
+  cfg.max_retries = 0;
+  const auto raw_on = sampler.sample(reqs, cfg);
+  cfg.snap_yaw_deg = 0.0;
+  const auto raw_off = sampler.sample(reqs, cfg);
+  for (size_t i = 0; i < reqs.size(); ++i)
+    EXPECT_EQ(scene_to_json(raw_on[i]), scene_to_json(raw_off[i])) << "layout " << i;
+  cfg.snap_yaw_deg = 45.0;
+  expect_input_error([&] { sampler.sample(reqs, cfg); }, "snap-yaw");
+}
+
 // --- with the trained model -----------------------------------------------------------
 
 int count_problems(const Layout& l, const SamplingConfig& cfg) {
@@ -557,10 +607,11 @@ TEST_F(SamplerTrained, GuardRulesLeaveNoOverlapOrObjectOutsideTheFloor) {
             << " dropped), with them " << on << " (" << st_on.retries << " resampled, "
             << st_on.dropped << " dropped, " << st_on.unresolved << " unresolved)\n";
   EXPECT_GT(off, 0);  // the case the option is for
-  // The rules add tests, so the guard usually resamples more often; the two arms' random
-  // streams part at the first extra rejection, so the totals can meet (59 and 59 with
-  // session 24's bedroom.pt, 19 violations -> 0).
-  EXPECT_GE(st_on.retries, st_off.retries);
+  // The rules add tests, so the guard usually resamples more often, but the two arms'
+  // random streams part at the first extra rejection, so the totals are not ordered (59
+  // and 59 with session 24's bedroom.pt, 19 violations -> 0; 35 without and 31 with them
+  // with session 27's and its yaw snap, 15 -> 0): what the option must do is below.
+  EXPECT_GT(st_on.retries, 0);
   // What is left comes from objects the guard kept unresolved (a lone bed), each in at
   // most a few violations.
   EXPECT_LE(on, 4 * st_on.unresolved);

@@ -151,6 +151,13 @@ TEST_F(ServeApi, GenerateGuardRulesSwitch) {
   EXPECT_EQ(post("/api/generate", req).first, 200);
   req["guard_chairs"] = "model";
   expect_error(post("/api/generate", req), 400, {"guard_chairs", "true or false"});
+  req.erase("guard_chairs");
+  req["snap_yaw_deg"] = 0;  // yaws near the walls' directions are left as drawn
+  auto [s_snap, snap] = post("/api/generate", req);
+  ASSERT_EQ(s_snap, 200) << snap.dump();
+  EXPECT_EQ(snap["stats"]["snapped"], 0);
+  req["snap_yaw_deg"] = 50;
+  expect_error(post("/api/generate", req), 400, {"snap_yaw_deg"});
 }
 
 TEST_F(ServeApi, GenerateWithAttributeCondition) {
