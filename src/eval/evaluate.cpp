@@ -876,6 +876,10 @@ Json protocol_json(const EvalOptions& opts, const FeatureExtractor* fx,
                  (opts.sampling.exact_retries
                       ? "; retries re-encode at every token"
                       : "; a retry re-encodes once, at its object's start") +
+                 (opts.sampling.snap_yaw_deg > 0
+                      ? "; a yaw within " + fmt::format("{:g}", opts.sampling.snap_yaw_deg) +
+                            " degrees of the walls' directions turned onto them (not a seat's)"
+                      : std::string("; yaws as drawn")) +
                  ")" +
                  (opts.sampling.drop_unresolved
                       ? "; objects still implausible after the last retry left out"
