@@ -691,10 +691,11 @@ std::vector<Layout> Sampler::sample_pass(const std::vector<SampleRequest>& reque
           auto v = mixture_sample(params, cfg.temperature, gen).contiguous();  // (B) host
           if (attr == kYaw && snap_yaw) {
             auto va = v.accessor<float, 1>();
-            const auto cls_j = in.seq_cls.select(1, j).to(torch::kCPU);  // (B), drawn first
+            const auto cls_j = in.seq_cls.select(1, j).to(torch::kCPU).contiguous();  // (B)
+            const auto ca = cls_j.accessor<int64_t, 1>();  // the class, drawn before the yaw
             for (int64_t bi = 0; bi < b; ++bi) {
               if (act[static_cast<size_t>(bi)] == 0) continue;
-              const int64_t c = cls_j[bi].item<int64_t>();
+              const int64_t c = ca[bi];
               if (c < 0 || c >= n_cls ||
                   is_angled_seat(model_.meta.object_types[static_cast<size_t>(c)]))
                 continue;
