@@ -13,6 +13,7 @@
 #include <limits>
 #include <unordered_map>
 
+#include "core/constants.h"
 #include "core/error.h"
 #include "data/front_categories.h"
 
@@ -21,7 +22,6 @@ namespace cofs {
 namespace {
 
 using json = nlohmann::json;
-constexpr double kPi = 3.14159265358979323846;
 
 struct Mesh {
   std::string type;

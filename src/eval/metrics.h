@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "core/constants.h"
 #include "layout/layout.h"
 
 namespace cofs {
@@ -151,8 +152,8 @@ struct PhysicalStats {
   double tilted_rate() const;  // tilted_objects / floor_objects (angled seats in the denominator)
 };
 // The tilt that PhysicalStats::tilted_objects counts, radians: 0.5 to 10 degrees.
-inline constexpr double kTiltMin = 0.5 * 3.14159265358979323846 / 180.0;
-inline constexpr double kTiltMax = 10.0 * 3.14159265358979323846 / 180.0;
+inline constexpr double kTiltMin = deg_to_rad(0.5);
+inline constexpr double kTiltMax = deg_to_rad(10.0);
 // How near a wall (m, |gap| between the back and the floor's boundary) an object's back must
 // be to count in wall_objects_back_at_wall.
 inline constexpr double kBackAtWall = 0.15;

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 
+#include "core/constants.h"
 #include "layout/boost_geometry.h"
 
 namespace cofs {
@@ -190,7 +191,7 @@ bool back_faces_nearest_wall(const Object& o, const FloorPlan& floor, double tol
 }
 
 double yaw_off_walls(double yaw, const FloorPlan& floor) {
-  constexpr double kQuarter = 0.5 * 3.14159265358979323846;
+  constexpr double kQuarter = 0.5 * kPi;
   // Into (-pi/4, pi/4]: the offset of an angle from the nearest quarter turn.
   auto off_quarter = [&](double a) {
     double r = std::fmod(a, kQuarter);  // (-q, q)

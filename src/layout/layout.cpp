@@ -5,6 +5,7 @@
 #include <map>
 #include <string>
 
+#include "core/constants.h"
 #include "core/error.h"
 #include "layout/boost_geometry.h"
 #include "layout/geometry.h"
@@ -12,8 +13,6 @@
 namespace cofs {
 
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 bool finite2(Vec2 p) {
   return std::isfinite(p.x) && std::isfinite(p.z);

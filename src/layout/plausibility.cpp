@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "core/constants.h"
 #include "layout/room_type.h"
 
 namespace cofs {
@@ -25,8 +26,6 @@ double bottom_height(const Object& o) {
 }
 
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 // p in the local (x, z) frame of o.
 Vec2 to_local(const Object& o, Vec2 p) {
@@ -61,7 +60,7 @@ double facing_angle(const Object& o, Vec2 from, Vec2 to) {
   const double len = std::hypot(dx, dz);
   if (len < 1e-9) return 0.0;
   const double c = std::clamp((f.x * dx + f.z * dz) / len, -1.0, 1.0);
-  return std::acos(c) * 180.0 / kPi;
+  return rad_to_deg(std::acos(c));
 }
 
 bool against_wall(const Object& o, const FloorPlan& floor, double* worst) {

@@ -182,16 +182,27 @@ torch::Tensor occupancy_scene(const torch::Tensor& floor, const torch::Tensor& c
   return torch::cat({floor, fixed_union}, 1);                    // (B, 2, m, m)
 }
 
+namespace {
+
+// The unions of objects < j for j = j0 .. j1 from per-object coverage cov (B, j1, m, m), j1 >= 1:
+// a running max over the objects, with the empty union (zeros) for j = 0. (B, j1 - j0 + 1, m, m).
+torch::Tensor running_union(const torch::Tensor& cov, int64_t j0) {
+  auto running = std::get<0>(cov.cummax(1));  // (B, j1, m, m): objects <= i
+  if (j0 == 0) return torch::cat({torch::zeros_like(running.narrow(1, 0, 1)), running}, 1);
+  return running.narrow(1, j0 - 1, running.size(1) - j0 + 1);
+}
+
+}  // namespace
+
 torch::Tensor prefix_floor_occupancy(const torch::Tensor& seq_cls, const torch::Tensor& seq_val,
                                      int64_t j0, int64_t j1, const ModelConfig& c) {
   if (c.class_overhead.empty()) return prefix_occupancy(seq_val, j0, j1, c);
-  const int64_t b = seq_val.size(0), m = c.mask_size, n = j1 - j0 + 1, k = c.n_classes;
+  const int64_t b = seq_val.size(0), m = c.mask_size, k = c.n_classes;
   TORCH_CHECK(
       j0 >= 0 && j1 >= j0 && j1 <= seq_val.size(1) && seq_cls.size(0) == b && seq_cls.size(1) >= j1,
       "prefix_floor_occupancy: objects [", j0, ", ", j1, "] of ", seq_val.size(1), " values and ",
       seq_cls.size(1), " classes");
-  auto zeros = torch::zeros({b, 1, m, m}, seq_val.options());
-  if (j1 == 0) return zeros;
+  if (j1 == 0) return torch::zeros({b, 1, m, m}, seq_val.options());
   std::vector<float> floor_class(static_cast<size_t>(k) + 1, 1.0f);  // row k: not a class
   for (int64_t i = 0; i < k; ++i)
     floor_class[static_cast<size_t>(i)] = c.class_overhead[static_cast<size_t>(i)] ? 0.0f : 1.0f;
@@ -199,24 +210,16 @@ torch::Tensor prefix_floor_occupancy(const torch::Tensor& seq_cls, const torch::
   auto cls = seq_cls.narrow(1, 0, j1).to(torch::kLong);
   cls = torch::where((cls >= 0) & (cls < k), cls, torch::full_like(cls, k));
   auto on_floor = table.index_select(0, cls.reshape({-1})).view({b, j1, 1, 1});
-  auto cov = footprint_coverage(seq_val.narrow(1, 0, j1), c) * on_floor;  // (B, j1, m, m)
-  auto running = std::get<0>(cov.cummax(1));  // (B, j1, m, m): objects <= i
-  if (j0 == 0) return torch::cat({zeros, running}, 1);
-  return running.narrow(1, j0 - 1, n);
+  return running_union(footprint_coverage(seq_val.narrow(1, 0, j1), c) * on_floor, j0);
 }
 
 torch::Tensor prefix_occupancy(const torch::Tensor& seq_val, int64_t j0, int64_t j1,
                                const ModelConfig& c) {
-  const int64_t b = seq_val.size(0), m = c.mask_size, n = j1 - j0 + 1;
+  const int64_t b = seq_val.size(0), m = c.mask_size;
   TORCH_CHECK(j0 >= 0 && j1 >= j0 && j1 <= seq_val.size(1), "prefix_occupancy: objects [", j0, ", ",
               j1, "] of ", seq_val.size(1));
-  auto zeros = torch::zeros({b, 1, m, m}, seq_val.options());
-  if (j1 == 0) return zeros;
-  // Union of objects < j = running max over objects 0..j-1.
-  auto cov = footprint_coverage(seq_val.narrow(1, 0, j1), c);  // (B, j1, m, m)
-  auto running = std::get<0>(cov.cummax(1));                   // (B, j1, m, m): objects <= i
-  if (j0 == 0) return torch::cat({zeros, running}, 1);         // (B, n, m, m)
-  return running.narrow(1, j0 - 1, n);
+  if (j1 == 0) return torch::zeros({b, 1, m, m}, seq_val.options());
+  return running_union(footprint_coverage(seq_val.narrow(1, 0, j1), c), j0);
 }
 
 OccupancyEncoderImpl::OccupancyEncoderImpl(const ModelConfig& c) {

@@ -8,6 +8,7 @@
 #include <limits>
 #include <optional>
 
+#include "core/constants.h"
 #include "core/error.h"
 #include "layout/geometry.h"
 #include "layout/plausibility.h"
@@ -583,7 +584,11 @@ std::vector<Layout> Sampler::sample_pass(const std::vector<SampleRequest>& reque
   const int keep_class_attempts = cfg.max_retries / 2;
   // SamplingConfig::snap_yaw_deg: a drawn yaw this close to the walls' directions is put on them.
   const bool snap_yaw = cfg.max_retries > 0 && cfg.snap_yaw_deg > 0.0;
-  const double snap_rad = cfg.snap_yaw_deg * 3.14159265358979323846 / 180.0;
+  const double snap_rad = deg_to_rad(cfg.snap_yaw_deg);
+  std::vector<uint8_t> snap_class(static_cast<size_t>(n_cls), 0);  // (C): not an angled seat
+  for (int64_t c = 0; c < n_cls && snap_yaw; ++c)
+    snap_class[static_cast<size_t>(c)] =
+        !is_angled_seat(model_.meta.object_types[static_cast<size_t>(c)]);
   // SamplingConfig::key_piece_first: the room type's key-piece classes (C) and the layouts
   // (no fixed token) whose first object is drawn among them.
   torch::Tensor not_key;  // (C) bool: true for the classes that are not key pieces
@@ -696,9 +701,7 @@ std::vector<Layout> Sampler::sample_pass(const std::vector<SampleRequest>& reque
             for (int64_t bi = 0; bi < b; ++bi) {
               if (act[static_cast<size_t>(bi)] == 0) continue;
               const int64_t c = ca[bi];
-              if (c < 0 || c >= n_cls ||
-                  is_angled_seat(model_.meta.object_types[static_cast<size_t>(c)]))
-                continue;
+              if (c < 0 || c >= n_cls || snap_class[static_cast<size_t>(c)] == 0) continue;
               const double yaw = tok_.bounds.denormalize(kYaw, va[bi]);
               const double off = yaw_off_walls(yaw, requests[static_cast<size_t>(bi)].floor);
               // (float rounding leaves an on-wall yaw up to ~3e-7 off: not a snap)

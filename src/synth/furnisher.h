@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "core/constants.h"
 #include "layout/geometry.h"
 #include "layout/layout.h"
 #include "layout/room_type.h"
@@ -16,8 +17,6 @@
 #include "synth/room_shape.h"
 
 namespace cofs::synth {
-
-constexpr double kPi = 3.14159265358979323846;
 
 // A local frame: origin and yaw; local (u, v) maps to origin + rotate_yaw((u, v), yaw),
 // so on a wall frame u runs along the wall and v into the room.

@@ -39,7 +39,6 @@ using synth::Candidate;
 using synth::chance;
 using synth::Frame;
 using synth::Furnisher;
-using synth::kPi;
 using synth::pick_weighted;
 using synth::RoomShape;
 using synth::sample_half_size;

@@ -12,6 +12,7 @@
 #include <optional>
 #include <sstream>
 
+#include "core/constants.h"
 #include "core/error.h"
 #include "core/file_io.h"
 #include "core/parse.h"
@@ -191,8 +192,7 @@ double TrainConfig::lr_at(int64_t step, int64_t total_steps) const {
   const double t = std::clamp(
       static_cast<double>(step - warmup_steps) / static_cast<double>(total_steps - warmup_steps),
       0.0, 1.0);
-  const double pi = 3.14159265358979323846;
-  return lr * (lr_final_ratio + (1.0 - lr_final_ratio) * 0.5 * (1.0 + std::cos(pi * t)));
+  return lr * (lr_final_ratio + (1.0 - lr_final_ratio) * 0.5 * (1.0 + std::cos(kPi * t)));
 }
 
 double TrainConfig::dequantize_angle_bins_at(int64_t step) const {

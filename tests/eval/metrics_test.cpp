@@ -8,6 +8,7 @@
 #include <cmath>
 #include <random>
 
+#include "core/constants.h"
 #include "core/error.h"
 #include "core/file_io.h"
 #include "eval/metrics.h"
@@ -182,7 +183,7 @@ TEST(Physical, TiltedObjectsAreTheFloorObjectsSlightlyOffTheWalls) {
   Layout l;
   l.room_type = "bedroom";
   l.floor = FloorPlan::from_points({{-2, -2}, {2, -2}, {2, 2}, {-2, 2}});
-  constexpr double kDeg = 3.14159265358979323846 / 180.0;
+  constexpr double kDeg = deg_to_rad(1.0);
   auto turned = [](Object o, double yaw) {
     o.yaw = static_cast<float>(yaw);
     return o;

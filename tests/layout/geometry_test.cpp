@@ -4,13 +4,12 @@
 
 #include <cmath>
 
+#include "core/constants.h"
 #include "core/error.h"
 #include "layout/room_type.h"
 
 namespace cofs {
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 Object box(double x, double z, double hx, double hz, double yaw, const char* label = "cabinet") {
   Object o;

@@ -6,6 +6,7 @@
 
 #include <cmath>
 
+#include "core/constants.h"
 #include "layout/geometry.h"
 #include "layout/room_type.h"
 #include "synth/rules.h"
@@ -60,8 +61,6 @@ TEST(Plausibility, BottomHeight) {
   EXPECT_NEAR(bottom_height(box(0, 0, 1, 1, 0.0)), 0.0, 1e-6);
   EXPECT_NEAR(bottom_height(box(0, 0, 1, 1, -0.2)), -0.2, 1e-6);
 }
-
-constexpr double kPi = 3.14159265358979323846;
 
 Object turned(Object o, double yaw) {
   o.yaw = static_cast<float>(yaw);

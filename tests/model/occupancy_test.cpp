@@ -98,6 +98,30 @@ TEST(Occupancy, PrefixIsTheUnionOfTheObjectsBefore) {
   EXPECT_TRUE(torch::equal(prefix_occupancy(val, 2, 2, c).select(1, 0), pre.select(1, 2)));
 }
 
+TEST(Occupancy, FloorPrefixLeavesCeilingObjectsOut) {
+  ModelConfig c = occupancy_config();
+  c.class_overhead.assign(static_cast<size_t>(c.n_classes), 0);
+  c.class_overhead[1] = 1;  // class 1 hangs from the ceiling
+  torch::manual_seed(3);
+  auto val = torch::rand({2, 3, 7}) * 1.6 - 0.8;              // (B, K, 7)
+  auto cls = torch::tensor({0, 1, 0, 2, 2, 2}).view({2, 3});  // (B, K)
+  auto cov = footprint_coverage(val, c);                      // (2, 3, 64, 64)
+  auto pre = prefix_floor_occupancy(cls, val, 0, 3, c);       // (2, 4, 64, 64)
+  ASSERT_EQ(pre.sizes(), (std::vector<int64_t>{2, 4, 64, 64}));
+  EXPECT_EQ(pre.select(1, 0).abs().max().item<float>(), 0.0f);
+  // Layout 0: objects 0 and 2 on the floor, object 1 overhead.
+  EXPECT_TRUE(torch::equal(pre[0][2], cov[0][0]));
+  EXPECT_TRUE(torch::equal(pre[0][3], torch::maximum(cov[0][0], cov[0][2])));
+  // Layout 1: every object on the floor, as prefix_occupancy has it.
+  EXPECT_TRUE(torch::equal(pre[1], prefix_occupancy(val, 0, 3, c)[1]));
+  // A window [j0, j1] is the same slice of the whole.
+  EXPECT_TRUE(torch::equal(prefix_floor_occupancy(cls, val, 2, 3, c), pre.narrow(1, 2, 2)));
+  // Without overhead classes it is prefix_occupancy.
+  c.class_overhead.clear();
+  EXPECT_TRUE(
+      torch::equal(prefix_floor_occupancy(cls, val, 0, 3, c), prefix_occupancy(val, 0, 3, c)));
+}
+
 TEST(Occupancy, SceneHoldsTheFloorAndTheFootprintsCFixes) {
   const ModelConfig c = occupancy_config();
   torch::manual_seed(2);

@@ -12,6 +12,7 @@
 #include <memory>
 #include <random>
 
+#include "core/constants.h"
 #include "core/error.h"
 #include "layout/condition.h"
 #include "layout/geometry.h"
@@ -429,7 +430,7 @@ TEST_F(SamplerTest, GuardTurnsYawsNearTheWallsOntoThem) {
     r.floor = floor;
     r.n_objects = 6;
   }
-  constexpr double kDeg = 3.14159265358979323846 / 180.0;
+  constexpr double kDeg = deg_to_rad(1.0);
   auto near_walls = [&](const std::vector<Layout>& ls, double tol) {
     int n = 0;  // yaws off the walls by more than tol, up to 5 degrees
     for (const auto& l : ls) {
