@@ -447,11 +447,11 @@ void Sampler::reseat_chairs(const std::vector<SampleRequest>& requests, std::vec
   SampleStats pass;
   const std::vector<Layout> drawn =
       sample_pass(again, counts, cfg, cfg.seed ^ 0xc4a125eedULL, pass);
-  st.retries += pass.retries;
-  for (int t = 0; t < kGuardTests; ++t) st.retries_by_test[t] += pass.retries_by_test[t];
-  st.snapped += pass.snapped;
-  st.encoder_runs += pass.encoder_runs;
-  st.decoder_runs += pass.decoder_runs;
+  // The pass's work adds to st; its layouts and objects are st's already, and what it left
+  // unresolved or out is settled below, chair by chair.
+  pass.layouts = pass.objects = pass.unresolved = pass.dropped = pass.redrawn = 0;
+  pass.seconds = 0.0;
+  st += pass;
   for (size_t q = 0; q < which.size(); ++q) {
     Layout& l = out[which[q]];
     std::vector<Object> objs = std::move(settled[q]);

@@ -287,12 +287,12 @@ TEST(ShippedBehaviour, DiningModelRecordsTheChairTestAndItLeavesNoChairWithoutAT
   EXPECT_EQ(by_model, 0);
 }
 
-// The chair test with the shipped living model, which places few chairs at a table (18%
-// of chairs redrawn with the rest of the room fixed land at one; session 22): the chairs
-// drawn before their table are drawn again after the whole layout, and those that still
-// stand at no table leave, so no room keeps a chair at no table. Some chairs are reseated
-// (7 of 112 here; on 200 test rooms 75 of 521 against 42 when they were all left out):
-// this model cannot seat most, which is why its checkpoint leaves the test off.
+// The chair test with the shipped living model, which places few chairs at a table (38%
+// of chairs redrawn with the rest of the room fixed land at one, session 28's model; 18%
+// for session 16's): the chairs drawn before their table are drawn again after the whole
+// layout, and those that still stand at no table leave, so no room keeps a chair at no
+// table. Some chairs are reseated (23 of 103 here with session 28's model, 7 of 112 with
+// session 16's): this model cannot seat most, which is why its checkpoint leaves the test off.
 TEST(ShippedBehaviour, ChairTestReseatsTheLivingModelsChairsRatherThanLeavingThemOut) {
   const std::filesystem::path path = test::shipped_model("livingroom");
   ASSERT_TRUE(std::filesystem::exists(path)) << "the shipped model is missing: " << path;
