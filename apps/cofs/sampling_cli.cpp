@@ -59,7 +59,8 @@ void add_guard_options(CLI::App& app, GuardArgs& a) {
   app.add_option("--guard-chairs", a.guard_chairs,
                  "with the guard: resample a dining, plain or dressing chair drawn after a table "
                  "that stands at none, and draw one that no table came to again at the end "
-                 "(left out if it still stands at none): model (as the checkpoint records; on "
+                 "(two or more in a room without a table get one in the first one's place; "
+                 "left out if it still stands at none): model (as the checkpoint records; on "
                  "for the shipped dining model), on, off")
       ->capture_default_str();
   app.add_flag("--no-heights-guard", a.no_heights_guard,

@@ -356,7 +356,8 @@ EvalSummary write_shard(const EvalOptions& opts, std::vector<LoadedModel>& model
                      {"unresolved", guard.unresolved},
                      {"dropped", guard.dropped},
                      {"redrawn", guard.redrawn},
-                     {"snapped", guard.snapped}}}});
+                     {"snapped", guard.snapped},
+                     {"tables_added", guard.tables_added}}}});
   }
   manifest["systems"] = sys;
   Json nll = Json::array();
@@ -442,6 +443,7 @@ MergedShards read_shards(const EvalOptions& opts, const std::vector<System>& sys
         m.guard[k].dropped += sj.at("guard").value("dropped", int64_t{0});
         m.guard[k].redrawn += sj.at("guard").value("redrawn", int64_t{0});
         m.guard[k].snapped += sj.at("guard").value("snapped", int64_t{0});
+        m.guard[k].tables_added += sj.at("guard").value("tables_added", int64_t{0});
         m.generation_seconds[k] += sj.at("generation_seconds").get<double>();
       }
       const Json& nll = j.at("nll");
@@ -748,6 +750,7 @@ Json evaluate_system(const EvalContext& c, size_t k, System& s, LoadedModel& lm,
                    {"dropped", guard_stats.dropped},
                    {"redrawn", guard_stats.redrawn},
                    {"snapped", guard_stats.snapped},
+                   {"tables_added", guard_stats.tables_added},
                    {"snap_yaw_deg", c.opts.sampling.snap_yaw_deg},
                    {"drop_unresolved", c.opts.sampling.drop_unresolved},
                    {"orientation", c.opts.sampling.guard_orientation},

@@ -594,7 +594,9 @@ std::string format_report_markdown(const Json& r) {
     const Json& g = s.contains("guard") ? s["guard"] : Json();
     if (!g.is_object() || g.value("max_retries", 0) == 0 || !g.contains("chairs"))
       return std::string("-");
-    return std::string(g.value("chairs", false) ? "on" : "off");
+    if (!g.value("chairs", false)) return std::string("off");
+    return "on (" + std::to_string(g.value("tables_added", int64_t{0})) +
+           " tables drawn for chair sets that had none)";
   });
   md << "\n";
 

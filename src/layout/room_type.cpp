@@ -149,6 +149,13 @@ bool is_chair_table(std::string_view label) {
   return is_one_of(label, {"dining_table", "table", "desk", "dressing_table"});
 }
 
+std::string_view table_for_chairs(std::string_view chair) {
+  if (chair == "dining_chair") return "dining_table";
+  if (chair == "dressing_chair") return "dressing_table";
+  if (chair == "chair") return "desk";
+  return "";
+}
+
 bool is_table(std::string_view label) {
   return is_one_of(label, {"dining_table", "table", "desk", "dressing_table", "coffee_table"});
 }

@@ -56,6 +56,10 @@ bool is_table_chair(std::string_view label);
 bool is_chair_table(std::string_view label);
 // Tables of that rule: dining, plain, coffee and dressing tables, desks.
 bool is_table(std::string_view label);
+// The table a set of table chairs is drawn around when the set has none (the guard's chairs'
+// pass, Sampler::reseat_chairs): dining_chair -> dining_table, dressing_chair ->
+// dressing_table, chair -> desk, the pairs the synthetic data draws most; "" for other labels.
+std::string_view table_for_chairs(std::string_view chair);
 // Sofas: multi-seat, loveseat, L-shaped, chaise longue, lazy sofas.
 bool is_sofa(std::string_view label);
 // Seats set at a slight angle on purpose (pulled out from a table, turned to a corner): the

@@ -89,6 +89,7 @@ SampleStats& SampleStats::operator+=(const SampleStats& o) {
   dropped += o.dropped;
   redrawn += o.redrawn;
   snapped += o.snapped;
+  tables_added += o.tables_added;
   encoder_runs += o.encoder_runs;
   decoder_runs += o.decoder_runs;
   seconds += o.seconds;
@@ -405,9 +406,14 @@ std::vector<Layout> Sampler::sample(const std::vector<SampleRequest>& requests,
 
 void Sampler::reseat_chairs(const std::vector<SampleRequest>& requests, std::vector<Layout>& out,
                             const SamplingConfig& cfg, SampleStats& st) {
+  auto has_class = [&](std::string_view label) {
+    const auto& t = model_.meta.object_types;
+    return !label.empty() && std::find(t.begin(), t.end(), label) != t.end();
+  };
   std::vector<SampleRequest> again;          // one per layout with a chair to reseat
   std::vector<size_t> which;                 // its index in out
   std::vector<std::vector<Object>> settled;  // the objects it keeps as they are, in order
+  std::vector<size_t> n_free;                // the objects it draws again: the last ones
   for (size_t i = 0; i < out.size(); ++i) {
     const std::vector<Object>& objs = out[i].objects;
     // The condition's objects come first and are never moved (they are fixed).
@@ -422,7 +428,11 @@ void Sampler::reseat_chairs(const std::vector<SampleRequest>& requests, std::vec
     if (chairs.empty()) continue;
     const bool table = std::any_of(keep.begin(), keep.end(),
                                    [](const Object& t) { return is_chair_table(t.label); });
-    if (!table) {  // nothing to stand at: the chairs leave (a room is never left empty)
+    // A set without its table (the model drew none, or the guard resampled it away): the
+    // first chair's slot becomes the table the set goes with, drawn before the others.
+    const std::string_view new_table = table_for_chairs(chairs.front().label);
+    const bool add_table = !table && chairs.size() >= 2 && has_class(new_table);
+    if (!table && !add_table) {  // nothing to stand at: the chairs leave (never an empty room)
       if (keep.empty()) keep.push_back(chairs.front());
       st.dropped += static_cast<int64_t>(objs.size() - keep.size());
       out[i].objects = std::move(keep);
@@ -432,13 +442,14 @@ void Sampler::reseat_chairs(const std::vector<SampleRequest>& requests, std::vec
     r.floor = out[i].floor;
     r.n_objects = static_cast<int>(objs.size());
     for (const Object& o : keep) r.condition.objects.push_back(ObjectCondition::from_object(o));
-    for (const Object& c : chairs) {
+    for (size_t c = 0; c < chairs.size(); ++c) {
       ObjectCondition oc;
-      oc.label = c.label;
+      oc.label = add_table && c == 0 ? std::string(new_table) : chairs[c].label;
       r.condition.objects.push_back(oc);
     }
     again.push_back(std::move(r));
     which.push_back(i);
+    n_free.push_back(chairs.size());
     settled.push_back(std::move(keep));
   }
   if (again.empty()) return;
@@ -448,24 +459,34 @@ void Sampler::reseat_chairs(const std::vector<SampleRequest>& requests, std::vec
   const std::vector<Layout> drawn =
       sample_pass(again, counts, cfg, cfg.seed ^ 0xc4a125eedULL, pass);
   // The pass's work adds to st; its layouts and objects are st's already, and what it left
-  // unresolved or out is settled below, chair by chair.
+  // unresolved or out is settled below, object by object.
   pass.layouts = pass.objects = pass.unresolved = pass.dropped = pass.redrawn = 0;
   pass.seconds = 0.0;
   st += pass;
   for (size_t q = 0; q < which.size(); ++q) {
     Layout& l = out[which[q]];
     std::vector<Object> objs = std::move(settled[q]);
-    const size_t n_chairs = l.objects.size() - objs.size();
-    // Every object was fixed but the chairs' values, so the pass keeps them all, in order:
-    // the chairs are its last ones. Each stays if it passes the guard's tests against the
-    // objects kept before it.
+    // Every object was fixed but the free ones' values, so the pass keeps them all, in
+    // order: the free ones (a new table first, then the chairs) are its last. Each stays if
+    // it passes the guard's tests against the objects kept before it, a chair only at a
+    // table (the guard's relation test spares a chair in a room with none, since during
+    // sampling its table may come later; here nothing comes later).
     const std::vector<Object>& d = drawn[q].objects;
     if (d.size() == l.objects.size()) {
-      for (size_t c = d.size() - n_chairs; c < d.size(); ++c) {
+      for (size_t c = d.size() - n_free[q]; c < d.size(); ++c) {
+        const bool chair = is_table_chair(d[c].label);
         objs.push_back(d[c]);
-        if (object_is_bad(objs, objs.size() - 1, l.floor, cfg)) objs.pop_back();
+        const bool seated =
+            !chair || std::any_of(objs.begin(), objs.end() - 1,
+                                  [&](const Object& t) { return chair_at(objs.back(), t); });
+        if (!seated || object_is_bad(objs, objs.size() - 1, l.floor, cfg)) {
+          objs.pop_back();
+        } else if (!chair) {
+          ++st.tables_added;
+        }
       }
     }
+    if (objs.empty()) objs.push_back(l.objects.front());  // a room is never left empty
     st.dropped += static_cast<int64_t>(l.objects.size() - objs.size());
     l.objects = std::move(objs);
   }

@@ -89,8 +89,10 @@ struct SamplingConfig {
   // chair (is_table_chair) drawn after a table or desk (is_chair_table) that stands at none
   // of the kept ones (chair_at: centre within 0.5 m), and, at the end of the layout (with
   // drop_unresolved), draw a drawn chair that no table came to again after the whole
-  // layout (class kept, the rest fixed, the same guard), leaving it out if that fails or
-  // the room has no table (session 22; session 21 left every such chair out). Unset: the
+  // layout (class kept, the rest fixed, the same guard), leaving it out if that fails
+  // (session 22; session 21 left every such chair out). A room with two or more such chairs
+  // and no table draws the table they go with in the first one's slot (table_for_chairs;
+  // session 28; before, they all left); a lone one leaves. Unset: the
   // checkpoint's choice (ModelMeta::guard_chairs; Sampler::resolved). It suits a model
   // that can place a chair at its table: 1000 test rooms, shipped models (session 21):
   // dining rooms with a chair at no table from most to none, dining chairs 5400 -> 4698
@@ -159,12 +161,13 @@ struct SampleStats {
   int64_t retries = 0;  // objects resampled because of --max-retries
   // The same by the first test each failed (index GuardTest; they sum to retries).
   std::array<int64_t, kGuardTests> retries_by_test{};
-  int64_t unresolved = 0;  // objects still failing a guard test after the retries, kept in
-                           // the layout
-  int64_t dropped = 0;     // objects implausible after the retries and left out (drop_unresolved)
-  int64_t redrawn = 0;     // layouts drawn again for having several key pieces (key_piece_first)
-  int64_t snapped = 0;     // yaw draws turned onto a wall direction (snap_yaw_deg; retries and
-                           // the chairs' second pass each count)
+  int64_t unresolved = 0;    // objects still failing a guard test after the retries, kept in
+                             // the layout
+  int64_t dropped = 0;       // objects implausible after the retries and left out (drop_unresolved)
+  int64_t redrawn = 0;       // layouts drawn again for having several key pieces (key_piece_first)
+  int64_t snapped = 0;       // yaw draws turned onto a wall direction (snap_yaw_deg; retries and
+                             // the chairs' second pass each count)
+  int64_t tables_added = 0;  // tables drawn for a set of chairs that had none (guard_chairs)
   int64_t encoder_runs = 0;
   int64_t decoder_runs = 0;
   double seconds = 0;
@@ -223,8 +226,11 @@ class Sampler {
                                   uint64_t seed, SampleStats& st);
   // SamplingConfig::guard_chairs at the end of sample(): the drawn chairs of each layout
   // that stand at no table (drawn before it) are drawn again after the whole layout, the
-  // rest fixed and their class kept; those still implausible, or in a room without a
-  // table, are left out (SampleStats::dropped).
+  // rest fixed and their class kept. In a room without a table, two or more such chairs
+  // get one back: the first becomes the table the set goes with (table_for_chairs, when the
+  // model has that class), drawn in the same pass before them (SampleStats::tables_added).
+  // Those still implausible, a lone chair without a table, and a table that does not fit
+  // are left out (SampleStats::dropped).
   void reseat_chairs(const std::vector<SampleRequest>& requests, std::vector<Layout>& out,
                      const SamplingConfig& cfg, SampleStats& st);
 

@@ -182,11 +182,17 @@ void check_scene_size(const Layout& scene, const ModelSession& s) {
 }
 
 Json stats_json(const SampleStats& s) {
-  return {{"layouts", s.layouts},           {"objects", s.objects},
-          {"retries", s.retries},           {"unresolved", s.unresolved},
-          {"dropped", s.dropped},           {"redrawn", s.redrawn},
-          {"snapped", s.snapped},           {"encoder_runs", s.encoder_runs},
-          {"decoder_runs", s.decoder_runs}, {"seconds", s.seconds}};
+  return {{"layouts", s.layouts},
+          {"objects", s.objects},
+          {"retries", s.retries},
+          {"unresolved", s.unresolved},
+          {"dropped", s.dropped},
+          {"redrawn", s.redrawn},
+          {"snapped", s.snapped},
+          {"tables_added", s.tables_added},
+          {"encoder_runs", s.encoder_runs},
+          {"decoder_runs", s.decoder_runs},
+          {"seconds", s.seconds}};
 }
 
 // The room type of a request: "room_type" or, when absent, the scene's (both must agree).

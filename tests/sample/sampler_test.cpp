@@ -16,6 +16,7 @@
 #include "core/error.h"
 #include "layout/condition.h"
 #include "layout/geometry.h"
+#include "layout/plausibility.h"
 #include "layout/room_type.h"
 #include "layout/scene_json.h"
 #include "sample/sampler.h"
@@ -418,6 +419,65 @@ TEST_F(SamplerTest, BadSamplingConfigIsAnInputError) {
   EXPECT_FALSE(*sampler.resolved(cfg).guard_chairs);
   cfg.guard_chairs = true;
   EXPECT_TRUE(*sampler.resolved(cfg).guard_chairs);
+}
+
+// SamplingConfig::guard_chairs: a set of two or more chairs drawn without a table gets one
+// (the first chair's slot becomes the table table_for_chairs names, drawn before the other
+// chairs), and no layout keeps a chair at no table. The untrained model draws its classes at
+// random, with the class head's bias turned towards chairs and away from every table they go with.
+TEST_F(SamplerTest, ChairTestDrawsATableForChairsThatHaveNone) {
+  LoadedModel m = test::tiny_model();
+  {
+    torch::NoGradGuard no_grad;
+    auto bias = m.model->class_head->bias;  // (C + 1)
+    for (size_t c = 0; c < m.meta.object_types.size(); ++c) {
+      const std::string& label = m.meta.object_types[c];
+      if (label == "chair") bias[static_cast<int64_t>(c)] += 4.0;
+      if (is_chair_table(label)) bias[static_cast<int64_t>(c)] -= 20.0;
+    }
+  }
+  Sampler chairs_model(m, torch::kCPU);
+  std::vector<SampleRequest> reqs(48);
+  for (auto& r : reqs) {  // a large room: chairs drawn at random mostly fit
+    r.floor = FloorPlan::from_points({{-3, -3}, {3, -3}, {3, 3}, {-3, 3}});
+    r.n_objects = 6;
+  }
+  auto at_no_table = [](const Layout& l, const Object& o) {
+    return is_table_chair(o.label) && std::none_of(l.objects.begin(), l.objects.end(),
+                                                   [&](const Object& t) { return chair_at(o, t); });
+  };
+  // Layouts with two or more chairs at no table and no table a chair goes with.
+  auto tableless_sets = [&](const std::vector<Layout>& ls) {
+    int n = 0;
+    for (const Layout& l : ls) {
+      const auto chairs = std::count_if(l.objects.begin(), l.objects.end(),
+                                        [&](const Object& o) { return at_no_table(l, o); });
+      const bool table = std::any_of(l.objects.begin(), l.objects.end(),
+                                     [](const Object& o) { return is_chair_table(o.label); });
+      n += chairs >= 2 && !table;
+    }
+    return n;
+  };
+  SamplingConfig cfg;
+  cfg.seed = 3;
+  cfg.refresh = Refresh::kOnce;
+  cfg.max_retries = 16;
+  cfg.guard_orientation = false;  // the untrained model's yaws and heights are anything
+  cfg.guard_heights = false;
+  cfg.guard_chairs = false;
+  SampleStats st_off, st_on;
+  const std::vector<Layout> off = chairs_model.sample(reqs, cfg, &st_off);
+  cfg.guard_chairs = true;
+  const std::vector<Layout> on = chairs_model.sample(reqs, cfg, &st_on);
+  EXPECT_GT(tableless_sets(off), 0);  // the case the table is for
+  EXPECT_EQ(st_off.tables_added, 0);
+  EXPECT_GT(st_on.tables_added, 0);
+  int bad = 0;
+  for (const Layout& l : on) {
+    ASSERT_FALSE(l.objects.empty());
+    for (const Object& o : l.objects) bad += at_no_table(l, o);
+  }
+  EXPECT_EQ(bad, 0);
 }
 
 // SamplingConfig::snap_yaw_deg: with the guard, a drawn yaw near the walls' directions is put

@@ -290,9 +290,10 @@ TEST(ShippedBehaviour, DiningModelRecordsTheChairTestAndItLeavesNoChairWithoutAT
 // The chair test with the shipped living model, which places few chairs at a table (38%
 // of chairs redrawn with the rest of the room fixed land at one, session 28's model; 18%
 // for session 16's): the chairs drawn before their table are drawn again after the whole
-// layout, and those that still stand at no table leave, so no room keeps a chair at no
-// table. Some chairs are reseated (23 of 103 here with session 28's model, 7 of 112 with
-// session 16's): this model cannot seat most, which is why its checkpoint leaves the test off.
+// layout, a set of chairs without a table gets one (the first chair's slot), and those that
+// still stand at no table leave, so no room keeps a chair at no table. Some chairs are
+// reseated (35 of 103 here with session 28's model, 34 objects left out; 23 and 52 before
+// the set got its table; 7 of 112 with session 16's model).
 TEST(ShippedBehaviour, ChairTestReseatsTheLivingModelsChairsRatherThanLeavingThemOut) {
   const std::filesystem::path path = test::shipped_model("livingroom");
   ASSERT_TRUE(std::filesystem::exists(path)) << "the shipped model is missing: " << path;
@@ -318,12 +319,16 @@ TEST(ShippedBehaviour, ChairTestReseatsTheLivingModelsChairsRatherThanLeavingThe
   const std::vector<Layout> on = sampler.sample(reqs, cfg, &st_on);
   const int bad_off = test::count_violations(off, chair_at_no_table);
   const int bad_on = test::count_violations(on, chair_at_no_table);
-  std::printf("living: chairs at no table %d -> %d; table chairs %d -> %d; left out %lld -> %lld\n",
-              bad_off, bad_on, chairs(off), chairs(on), static_cast<long long>(st_off.dropped),
-              static_cast<long long>(st_on.dropped));
+  std::printf(
+      "living: chairs at no table %d -> %d; table chairs %d -> %d; left out %lld -> %lld; "
+      "tables drawn for chairs without one %lld\n",
+      bad_off, bad_on, chairs(off), chairs(on), static_cast<long long>(st_off.dropped),
+      static_cast<long long>(st_on.dropped), static_cast<long long>(st_on.tables_added));
   EXPECT_GT(bad_off, 0);  // the case the test is for
   EXPECT_EQ(bad_on, 0);
   EXPECT_GT(chairs(on), 0) << "no chair was reseated at a table";
+  EXPECT_EQ(st_off.tables_added, 0);
+  EXPECT_GT(st_on.tables_added, 0) << "no set of chairs got its table";
 }
 
 }  // namespace
