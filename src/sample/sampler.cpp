@@ -413,7 +413,6 @@ void Sampler::reseat_chairs(const std::vector<SampleRequest>& requests, std::vec
   std::vector<SampleRequest> again;          // one per layout with a chair to reseat
   std::vector<size_t> which;                 // its index in out
   std::vector<std::vector<Object>> settled;  // the objects it keeps as they are, in order
-  std::vector<size_t> n_free;                // the objects it draws again: the last ones
   for (size_t i = 0; i < out.size(); ++i) {
     const std::vector<Object>& objs = out[i].objects;
     // The condition's objects come first and are never moved (they are fixed).
@@ -449,7 +448,6 @@ void Sampler::reseat_chairs(const std::vector<SampleRequest>& requests, std::vec
     }
     again.push_back(std::move(r));
     which.push_back(i);
-    n_free.push_back(chairs.size());
     settled.push_back(std::move(keep));
   }
   if (again.empty()) return;
@@ -466,6 +464,7 @@ void Sampler::reseat_chairs(const std::vector<SampleRequest>& requests, std::vec
   for (size_t q = 0; q < which.size(); ++q) {
     Layout& l = out[which[q]];
     std::vector<Object> objs = std::move(settled[q]);
+    const size_t n_free = l.objects.size() - objs.size();  // a new table's slot was a chair's
     // Every object was fixed but the free ones' values, so the pass keeps them all, in
     // order: the free ones (a new table first, then the chairs) are its last. Each stays if
     // it passes the guard's tests against the objects kept before it, a chair only at a
@@ -473,7 +472,7 @@ void Sampler::reseat_chairs(const std::vector<SampleRequest>& requests, std::vec
     // sampling its table may come later; here nothing comes later).
     const std::vector<Object>& d = drawn[q].objects;
     if (d.size() == l.objects.size()) {
-      for (size_t c = d.size() - n_free[q]; c < d.size(); ++c) {
+      for (size_t c = d.size() - n_free; c < d.size(); ++c) {
         const bool chair = is_table_chair(d[c].label);
         objs.push_back(d[c]);
         const bool seated =
