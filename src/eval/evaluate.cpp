@@ -43,17 +43,32 @@ Json mean_std_json(const std::vector<double>& v, double scale = 1.0) {
 }
 
 // SampleStats::retries_by_test as {"collision": n, ...}, and back.
-Json retries_by_test_json(const SampleStats& st) {
-  Json j = Json::object();
-  for (int t = 0; t < kGuardTests; ++t)
-    j[guard_test_name(static_cast<GuardTest>(t))] = st.retries_by_test[static_cast<size_t>(t)];
-  return j;
+// The guard's counts of one system as report.json and a shard's manifest spell them, and
+// their sum over shards (a count a shard written before it existed reads as 0).
+Json guard_counts_json(const SampleStats& st) {
+  Json by_test = Json::object();
+  for (int t = 0; t < kGuardTests; ++t) {
+    by_test[guard_test_name(static_cast<GuardTest>(t))] =
+        st.retries_by_test[static_cast<size_t>(t)];
+  }
+  return {{"objects", st.objects},        {"resampled", st.retries},
+          {"resampled_by_test", by_test}, {"unresolved", st.unresolved},
+          {"dropped", st.dropped},        {"redrawn", st.redrawn},
+          {"snapped", st.snapped},        {"tables_added", st.tables_added}};
 }
-void add_retries_by_test(const Json& j, SampleStats& st) {
-  if (!j.is_object()) return;  // a shard written before the counts existed
+void add_guard_counts(const Json& j, SampleStats& st) {
+  st.objects += j.at("objects").get<int64_t>();
+  st.retries += j.at("resampled").get<int64_t>();
+  st.unresolved += j.at("unresolved").get<int64_t>();
+  st.dropped += j.value("dropped", int64_t{0});
+  st.redrawn += j.value("redrawn", int64_t{0});
+  st.snapped += j.value("snapped", int64_t{0});
+  st.tables_added += j.value("tables_added", int64_t{0});
+  const Json by_test = j.value("resampled_by_test", Json());
+  if (!by_test.is_object()) return;
   for (int t = 0; t < kGuardTests; ++t) {
     st.retries_by_test[static_cast<size_t>(t)] +=
-        j.value(guard_test_name(static_cast<GuardTest>(t)), int64_t{0});
+        by_test.value(guard_test_name(static_cast<GuardTest>(t)), int64_t{0});
   }
 }
 
@@ -349,15 +364,7 @@ EvalSummary write_shard(const EvalOptions& opts, std::vector<LoadedModel>& model
     sys.push_back({{"name", s.name},
                    {"rooms", rooms},
                    {"generation_seconds", gen_s},
-                   {"guard",
-                    {{"objects", guard.objects},
-                     {"resampled", guard.retries},
-                     {"resampled_by_test", retries_by_test_json(guard)},
-                     {"unresolved", guard.unresolved},
-                     {"dropped", guard.dropped},
-                     {"redrawn", guard.redrawn},
-                     {"snapped", guard.snapped},
-                     {"tables_added", guard.tables_added}}}});
+                   {"guard", guard_counts_json(guard)}});
   }
   manifest["systems"] = sys;
   Json nll = Json::array();
@@ -436,14 +443,7 @@ MergedShards read_shards(const EvalOptions& opts, const std::vector<System>& sys
           m.layouts[k][i] = std::move(l);
           ++seen[k][i];
         }
-        m.guard[k].objects += sj.at("guard").at("objects").get<int64_t>();
-        m.guard[k].retries += sj.at("guard").at("resampled").get<int64_t>();
-        add_retries_by_test(sj.at("guard").value("resampled_by_test", Json()), m.guard[k]);
-        m.guard[k].unresolved += sj.at("guard").at("unresolved").get<int64_t>();
-        m.guard[k].dropped += sj.at("guard").value("dropped", int64_t{0});
-        m.guard[k].redrawn += sj.at("guard").value("redrawn", int64_t{0});
-        m.guard[k].snapped += sj.at("guard").value("snapped", int64_t{0});
-        m.guard[k].tables_added += sj.at("guard").value("tables_added", int64_t{0});
+        add_guard_counts(sj.at("guard"), m.guard[k]);
         m.generation_seconds[k] += sj.at("generation_seconds").get<double>();
       }
       const Json& nll = j.at("nll");
@@ -742,24 +742,17 @@ Json evaluate_system(const EvalContext& c, size_t k, System& s, LoadedModel& lm,
     sj["time"] = {{"batch_size", c.opts.batch_size},
                   {"generation_seconds", gen_s},
                   {"batched_ms_per_layout", 1000.0 * gen_s / static_cast<double>(c.gt.size())}};
-    sj["guard"] = {{"max_retries", c.opts.sampling.max_retries},
-                   {"objects", guard_stats.objects},
-                   {"resampled", guard_stats.retries},
-                   {"resampled_by_test", retries_by_test_json(guard_stats)},
-                   {"unresolved", guard_stats.unresolved},
-                   {"dropped", guard_stats.dropped},
-                   {"redrawn", guard_stats.redrawn},
-                   {"snapped", guard_stats.snapped},
-                   {"tables_added", guard_stats.tables_added},
-                   {"snap_yaw_deg", c.opts.sampling.snap_yaw_deg},
-                   {"drop_unresolved", c.opts.sampling.drop_unresolved},
-                   {"orientation", c.opts.sampling.guard_orientation},
-                   {"rules", c.opts.sampling.guard_rules},
-                   {"relations", c.opts.sampling.guard_relations},
-                   {"key_piece_first", c.opts.sampling.key_piece_first},
-                   {"heights", c.opts.sampling.guard_heights},
-                   {"exact_retries", c.opts.sampling.exact_retries},
-                   {"chairs", sampler.resolved(cfg).guard_chairs.value_or(false)}};
+    sj["guard"] = guard_counts_json(guard_stats);
+    sj["guard"].update(Json{{"max_retries", c.opts.sampling.max_retries},
+                            {"snap_yaw_deg", c.opts.sampling.snap_yaw_deg},
+                            {"drop_unresolved", c.opts.sampling.drop_unresolved},
+                            {"orientation", c.opts.sampling.guard_orientation},
+                            {"rules", c.opts.sampling.guard_rules},
+                            {"relations", c.opts.sampling.guard_relations},
+                            {"key_piece_first", c.opts.sampling.key_piece_first},
+                            {"heights", c.opts.sampling.guard_heights},
+                            {"exact_retries", c.opts.sampling.exact_retries},
+                            {"chairs", sampler.resolved(cfg).guard_chairs.value_or(false)}});
   }
   // Batch-1 synthesis time: the first timing_rooms floor plans one at a time.
   if (c.opts.timing_rooms > 0) {

@@ -157,6 +157,7 @@ TEST(Pipeline, ShardsMergeIntoTheUnshardedReport) {
     o.feature_net = fx.feat;
     o.cas = false;
     o.refresh_modes = {Refresh::kOnce};
+    o.sampling.max_retries = 4;  // the guard's counts are summed over the shards too
     return o;
   };
   const EvalOptions whole = opts("whole");
@@ -182,6 +183,9 @@ TEST(Pipeline, ShardsMergeIntoTheUnshardedReport) {
   EXPECT_NEAR(sa["nll"]["per_token"].get<double>(), sb["nll"]["per_token"].get<double>(), 1e-9);
   EXPECT_EQ(sa["nll"]["tokens"], sb["nll"]["tokens"]);
   EXPECT_EQ(b["merged_shards"], 2);
+  EXPECT_GT(sb["guard"]["objects"].get<int64_t>(), 0);
+  EXPECT_GT(sb["guard"]["resampled"].get<int64_t>(), 0);  // an untrained model's draws fail
+  EXPECT_EQ(sb["guard"]["max_retries"], 4);
 
   auto merge_error = [&](std::vector<fs::path> dirs, EvalOptions o) {
     o.out = fx.dir.path() / "bad-merge";
