@@ -51,10 +51,15 @@ Json guard_counts_json(const SampleStats& st) {
     by_test[guard_test_name(static_cast<GuardTest>(t))] =
         st.retries_by_test[static_cast<size_t>(t)];
   }
-  return {{"objects", st.objects},        {"resampled", st.retries},
-          {"resampled_by_test", by_test}, {"unresolved", st.unresolved},
-          {"dropped", st.dropped},        {"redrawn", st.redrawn},
-          {"snapped", st.snapped},        {"tables_added", st.tables_added}};
+  return {{"objects", st.objects},
+          {"resampled", st.retries},
+          {"resampled_by_test", by_test},
+          {"unresolved", st.unresolved},
+          {"dropped", st.dropped},
+          {"redrawn", st.redrawn},
+          {"snapped", st.snapped},
+          {"tables_added", st.tables_added},
+          {"classes_redrawn", st.classes_redrawn}};
 }
 void add_guard_counts(const Json& j, SampleStats& st) {
   st.objects += j.at("objects").get<int64_t>();
@@ -64,6 +69,7 @@ void add_guard_counts(const Json& j, SampleStats& st) {
   st.redrawn += j.value("redrawn", int64_t{0});
   st.snapped += j.value("snapped", int64_t{0});
   st.tables_added += j.value("tables_added", int64_t{0});
+  st.classes_redrawn += j.value("classes_redrawn", int64_t{0});
   const Json by_test = j.value("resampled_by_test", Json());
   if (!by_test.is_object()) return;
   for (int t = 0; t < kGuardTests; ++t) {

@@ -583,6 +583,13 @@ std::string format_report_markdown(const Json& r) {
       return std::string("-");
     return str(g, "redrawn");
   });
+  row("guard: objects whose class was drawn again (after half the retries)", "-",
+      [](const Json& s) {
+        const Json& g = s.contains("guard") ? s["guard"] : Json();
+        if (!g.is_object() || g.value("max_retries", 0) == 0 || !g.contains("classes_redrawn"))
+          return std::string("-");
+        return str(g, "classes_redrawn");
+      });
   row("guard: yaw draws turned onto the walls' directions (SamplingConfig::snap_yaw_deg)", "-",
       [](const Json& s) {
         const Json& g = s.contains("guard") ? s["guard"] : Json();

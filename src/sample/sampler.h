@@ -168,6 +168,10 @@ struct SampleStats {
   int64_t snapped = 0;       // yaw draws turned onto a wall direction (snap_yaw_deg; retries and
                              // the chairs' second pass each count)
   int64_t tables_added = 0;  // tables drawn for a set of chairs that had none (guard_chairs)
+  // Objects whose class the guard drew again (after max_retries / 2 retries with it): each
+  // can move the class histogram away from the model's (the lone key piece and a table
+  // awaited by chairs before it keep theirs).
+  int64_t classes_redrawn = 0;
   int64_t encoder_runs = 0;
   int64_t decoder_runs = 0;
   double seconds = 0;

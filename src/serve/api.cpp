@@ -190,6 +190,7 @@ Json stats_json(const SampleStats& s) {
           {"redrawn", s.redrawn},
           {"snapped", s.snapped},
           {"tables_added", s.tables_added},
+          {"classes_redrawn", s.classes_redrawn},
           {"encoder_runs", s.encoder_runs},
           {"decoder_runs", s.decoder_runs},
           {"seconds", s.seconds}};

@@ -480,6 +480,56 @@ TEST_F(SamplerTest, ChairTestDrawsATableForChairsThatHaveNone) {
   EXPECT_EQ(bad, 0);
 }
 
+// A table drawn after table chairs that have none keeps its class through every retry (the
+// chairs would stand at no table otherwise); the same table after other furniture is given
+// another class once half the retries failed (SampleStats::classes_redrawn counts it).
+TEST_F(SamplerTest, GuardKeepsTheClassOfATableThatChairsAwait) {
+  LoadedModel m = test::tiny_model();
+  {
+    torch::NoGradGuard no_grad;
+    auto bias = m.model->class_head->bias;  // (C + 1): every free object a desk
+    for (size_t c = 0; c < m.meta.object_types.size(); ++c)
+      bias[static_cast<int64_t>(c)] += m.meta.object_types[c] == "desk" ? 20.0 : -20.0;
+  }
+  Sampler desks(m, torch::kCPU);
+  // Two fixed objects in a 2 x 2 m room, then one free object: the untrained model's desks
+  // mostly fall off the floor, so half the retries fail.
+  auto run = [&](const std::string& fixed_label) {
+    std::vector<SampleRequest> reqs(16);
+    for (auto& r : reqs) {
+      r.floor = FloorPlan::from_points({{-1, -1}, {1, -1}, {1, 1}, {-1, 1}});
+      for (float x : {-0.6f, 0.6f}) {
+        r.condition.objects.push_back(ObjectCondition::from_object(
+            {fixed_label, {x, 0.4f, 0.6f}, {0.25f, 0.4f, 0.25f}, 0.0f}));
+      }
+      r.n_objects = 3;
+    }
+    SamplingConfig cfg;
+    cfg.seed = 5;
+    cfg.refresh = Refresh::kOnce;
+    cfg.max_retries = 8;
+    cfg.guard_orientation = false;  // the untrained model's yaws and heights are anything
+    cfg.guard_heights = false;
+    cfg.guard_rules = false;
+    cfg.guard_relations = false;
+    cfg.guard_chairs = false;
+    SampleStats st;
+    const auto layouts = desks.sample(reqs, cfg, &st);
+    int64_t others = 0;  // free objects of another class than a desk
+    for (const Layout& l : layouts) {
+      for (size_t i = 2; i < l.objects.size(); ++i) others += l.objects[i].label != "desk";
+    }
+    return std::make_pair(st, others);
+  };
+  const auto [chairs, chairs_others] = run("chair");
+  const auto [wardrobes, wardrobes_others] = run("wardrobe");
+  EXPECT_GT(chairs.retries, 16);  // the case: desks that do not fit at once
+  EXPECT_EQ(chairs.classes_redrawn, 0);
+  EXPECT_EQ(chairs_others, 0);
+  EXPECT_GT(wardrobes.classes_redrawn, 0);
+  EXPECT_EQ(wardrobes_others, 0);  // the bias draws a desk again: only the count tells
+}
+
 // SamplingConfig::snap_yaw_deg: with the guard, a drawn yaw near the walls' directions is put
 // on them but a chair's (the untrained model's yaws are spread, so some land within 5
 // degrees); the raw
