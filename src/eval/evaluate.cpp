@@ -59,7 +59,8 @@ Json guard_counts_json(const SampleStats& st) {
           {"redrawn", st.redrawn},
           {"snapped", st.snapped},
           {"tables_added", st.tables_added},
-          {"classes_redrawn", st.classes_redrawn}};
+          {"classes_redrawn", st.classes_redrawn},
+          {"classes_redrawn_by_label", st.classes_redrawn_by_label}};
 }
 void add_guard_counts(const Json& j, SampleStats& st) {
   st.objects += j.at("objects").get<int64_t>();
@@ -70,6 +71,9 @@ void add_guard_counts(const Json& j, SampleStats& st) {
   st.snapped += j.value("snapped", int64_t{0});
   st.tables_added += j.value("tables_added", int64_t{0});
   st.classes_redrawn += j.value("classes_redrawn", int64_t{0});
+  const Json by_label = j.value("classes_redrawn_by_label", Json::object());
+  for (const auto& [label, n] : by_label.items())
+    st.classes_redrawn_by_label[label] += n.get<int64_t>();
   const Json by_test = j.value("resampled_by_test", Json());
   if (!by_test.is_object()) return;
   for (int t = 0; t < kGuardTests; ++t) {

@@ -588,7 +588,14 @@ std::string format_report_markdown(const Json& r) {
         const Json& g = s.contains("guard") ? s["guard"] : Json();
         if (!g.is_object() || g.value("max_retries", 0) == 0 || !g.contains("classes_redrawn"))
           return std::string("-");
-        return str(g, "classes_redrawn");
+        std::vector<std::pair<int64_t, std::string>> by;  // the five classes given up most
+        const Json by_label = g.value("classes_redrawn_by_label", Json::object());
+        for (const auto& [label, n] : by_label.items()) by.emplace_back(-n.get<int64_t>(), label);
+        std::sort(by.begin(), by.end());
+        std::string top;
+        for (size_t i = 0; i < by.size() && i < 5; ++i)
+          top += (i > 0 ? ", " : "") + by[i].second + " " + std::to_string(-by[i].first);
+        return str(g, "classes_redrawn") + (top.empty() ? "" : " (" + top + ")");
       });
   row("guard: yaw draws turned onto the walls' directions (SamplingConfig::snap_yaw_deg)", "-",
       [](const Json& s) {

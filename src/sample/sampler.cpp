@@ -91,6 +91,7 @@ SampleStats& SampleStats::operator+=(const SampleStats& o) {
   snapped += o.snapped;
   tables_added += o.tables_added;
   classes_redrawn += o.classes_redrawn;
+  for (const auto& [label, n] : o.classes_redrawn_by_label) classes_redrawn_by_label[label] += n;
   encoder_runs += o.encoder_runs;
   decoder_runs += o.decoder_runs;
   seconds += o.seconds;
@@ -601,8 +602,7 @@ std::vector<Layout> Sampler::sample_pass(const std::vector<SampleRequest>& reque
   std::vector<GuardTest> why(static_cast<size_t>(b), GuardTest::kCollision);  // a redo's test
   // Objects left out of the layout (drop_unresolved), (B, K) host.
   std::vector<uint8_t> dropped(static_cast<size_t>(b * k), 0);
-  // Object j keeps its class through every retry: the lone key piece, a table awaited by chairs.
-  std::vector<uint8_t> keep_key(static_cast<size_t>(b));
+  std::vector<uint8_t> keep_key(static_cast<size_t>(b));  // object j is the room's lone key piece
   const int keep_class_attempts = cfg.max_retries / 2;
   // SamplingConfig::snap_yaw_deg: a drawn yaw this close to the walls' directions is put on them.
   const bool snap_yaw = cfg.max_retries > 0 && cfg.snap_yaw_deg > 0.0;
@@ -760,25 +760,6 @@ std::vector<Layout> Sampler::sample_pass(const std::vector<SampleRequest>& reque
         }
         return true;
       };
-      // A table (is_chair_table) drawn after table chairs that have none keeps its class
-      // through every retry too: redrawing it left the chairs at no table (a sixth of the
-      // living rooms' dining tables were lost so, docs/quality.md, session 29).
-      auto awaited_table = [&](int64_t bi) {
-        auto label = [&](int64_t i) -> std::string_view {
-          const int64_t c = cls_cpu[bi][i].item<int64_t>();
-          return c >= 0 && c < n_cls
-                     ? std::string_view(model_.meta.object_types[static_cast<size_t>(c)])
-                     : std::string_view();
-        };
-        if (!is_chair_table(label(j))) return false;
-        bool chairs = false;
-        for (int64_t i = 0; i < j; ++i) {
-          if (dropped[static_cast<size_t>(bi * k + i)] != 0) continue;
-          if (is_chair_table(label(i))) return false;
-          chairs |= is_table_chair(label(i));
-        }
-        return chairs;
-      };
       bool any_bad = false;
       for (int64_t bi = 0; bi < b; ++bi) {
         if (!redo[static_cast<size_t>(bi)]) continue;
@@ -846,12 +827,16 @@ std::vector<Layout> Sampler::sample_pass(const std::vector<SampleRequest>& reque
         // place of another class (a nightstand that did not fit) may be redrawn again;
         // locking it left beds that fit nowhere (1-object rooms of 1.5 x 2 m: 27 of 64
         // unresolved, now 10; ShippedBehaviour.GuardKeepsTheBeds...).
-        if (attempt == 0)
-          keep_key[static_cast<size_t>(bi)] = lone_key_piece(bi) || awaited_table(bi);
+        if (attempt == 0) keep_key[static_cast<size_t>(bi)] = lone_key_piece(bi);
         if (!p.is_fixed(bi, j, 0) && attempt + 1 > keep_class_attempts &&
             keep_key[static_cast<size_t>(bi)] == 0) {
           in.cond_cls.index_put_({bi, j}, mc.mask_token());
-          st.classes_redrawn += attempt == keep_class_attempts;  // the object's first redraw
+          if (attempt == keep_class_attempts) {  // the object's first redraw
+            ++st.classes_redrawn;
+            const int64_t c = cls_cpu[bi][j].item<int64_t>();
+            if (c >= 0 && c < n_cls)
+              ++st.classes_redrawn_by_label[model_.meta.object_types[static_cast<size_t>(c)]];
+          }
         }
         for (int64_t r = 1; r < kT; ++r) {
           if (!p.is_fixed(bi, j, r)) in.cond_masked.index_put_({bi, j, r - 1}, true);

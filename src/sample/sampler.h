@@ -16,6 +16,7 @@
 
 #include <array>
 #include <cstdint>
+#include <map>
 #include <optional>
 #include <random>
 #include <string>
@@ -172,6 +173,7 @@ struct SampleStats {
   // can move the class histogram away from the model's (the lone key piece and a table
   // awaited by chairs before it keep theirs).
   int64_t classes_redrawn = 0;
+  std::map<std::string, int64_t> classes_redrawn_by_label;  // ... by the class given up
   int64_t encoder_runs = 0;
   int64_t decoder_runs = 0;
   double seconds = 0;

@@ -480,27 +480,27 @@ TEST_F(SamplerTest, ChairTestDrawsATableForChairsThatHaveNone) {
   EXPECT_EQ(bad, 0);
 }
 
-// A table drawn after table chairs that have none keeps its class through every retry (the
-// chairs would stand at no table otherwise); the same table after other furniture is given
-// another class once half the retries failed (SampleStats::classes_redrawn counts it).
-TEST_F(SamplerTest, GuardKeepsTheClassOfATableThatChairsAwait) {
-  LoadedModel m = test::tiny_model();
-  {
-    torch::NoGradGuard no_grad;
-    auto bias = m.model->class_head->bias;  // (C + 1): every free object a desk
-    for (size_t c = 0; c < m.meta.object_types.size(); ++c)
-      bias[static_cast<int64_t>(c)] += m.meta.object_types[c] == "desk" ? 20.0 : -20.0;
-  }
-  Sampler desks(m, torch::kCPU);
-  // Two fixed objects in a 2 x 2 m room, then one free object: the untrained model's desks
-  // mostly fall off the floor, so half the retries fail.
-  auto run = [&](const std::string& fixed_label) {
+// After half the retries the guard draws an object's class again and counts it by the class
+// given up (SampleStats::classes_redrawn, ..._by_label); the room's lone key piece keeps its
+// class through every retry and is not counted.
+TEST_F(SamplerTest, GuardCountsTheClassesItDrawsAgainButKeepsTheKeyPiece) {
+  // Every free object of class `only`; two fixed wardrobes in a 2 x 2 m room, then one free
+  // object: the untrained model's draws mostly fall off the floor, so half the retries fail.
+  auto run = [&](const std::string& only) {
+    LoadedModel m = test::tiny_model();
+    {
+      torch::NoGradGuard no_grad;
+      auto bias = m.model->class_head->bias;  // (C + 1)
+      for (size_t c = 0; c < m.meta.object_types.size(); ++c)
+        bias[static_cast<int64_t>(c)] += m.meta.object_types[c] == only ? 20.0 : -20.0;
+    }
+    Sampler biased(m, torch::kCPU);
     std::vector<SampleRequest> reqs(16);
     for (auto& r : reqs) {
       r.floor = FloorPlan::from_points({{-1, -1}, {1, -1}, {1, 1}, {-1, 1}});
       for (float x : {-0.6f, 0.6f}) {
         r.condition.objects.push_back(ObjectCondition::from_object(
-            {fixed_label, {x, 0.4f, 0.6f}, {0.25f, 0.4f, 0.25f}, 0.0f}));
+            {"wardrobe", {x, 0.4f, 0.6f}, {0.25f, 0.4f, 0.25f}, 0.0f}));
       }
       r.n_objects = 3;
     }
@@ -512,22 +512,20 @@ TEST_F(SamplerTest, GuardKeepsTheClassOfATableThatChairsAwait) {
     cfg.guard_heights = false;
     cfg.guard_rules = false;
     cfg.guard_relations = false;
-    cfg.guard_chairs = false;
     SampleStats st;
-    const auto layouts = desks.sample(reqs, cfg, &st);
-    int64_t others = 0;  // free objects of another class than a desk
-    for (const Layout& l : layouts) {
-      for (size_t i = 2; i < l.objects.size(); ++i) others += l.objects[i].label != "desk";
-    }
-    return std::make_pair(st, others);
+    biased.sample(reqs, cfg, &st);
+    return st;
   };
-  const auto [chairs, chairs_others] = run("chair");
-  const auto [wardrobes, wardrobes_others] = run("wardrobe");
-  EXPECT_GT(chairs.retries, 16);  // the case: desks that do not fit at once
-  EXPECT_EQ(chairs.classes_redrawn, 0);
-  EXPECT_EQ(chairs_others, 0);
-  EXPECT_GT(wardrobes.classes_redrawn, 0);
-  EXPECT_EQ(wardrobes_others, 0);  // the bias draws a desk again: only the count tells
+  const SampleStats desks = run("desk");
+  EXPECT_GT(desks.retries, 16);  // the case: objects that do not fit at once
+  EXPECT_GT(desks.classes_redrawn, 0);
+  ASSERT_EQ(desks.classes_redrawn_by_label.size(), 1u);
+  EXPECT_EQ(desks.classes_redrawn_by_label.at("desk"), desks.classes_redrawn);
+  EXPECT_LE(desks.classes_redrawn, 16);        // once an object, not once a retry
+  const SampleStats beds = run("double_bed");  // the bedroom's key piece
+  EXPECT_GT(beds.retries, 16);
+  EXPECT_EQ(beds.classes_redrawn, 0);
+  EXPECT_TRUE(beds.classes_redrawn_by_label.empty());
 }
 
 // SamplingConfig::snap_yaw_deg: with the guard, a drawn yaw near the walls' directions is put
