@@ -328,6 +328,7 @@ Json shard_key(const EvalOptions& opts, const std::vector<System>& systems, cons
               {"guard_heights", opts.sampling.guard_heights},
               {"exact_retries", opts.sampling.exact_retries},
               {"guard_chairs", guard_choice_name(opts.sampling.guard_chairs)},
+              {"snap_yaw_deg", opts.sampling.snap_yaw_deg},
               {"nll", opts.nll}};
 }
 

@@ -208,6 +208,11 @@ TEST(Pipeline, ShardsMergeIntoTheUnshardedReport) {
   EXPECT_NE(merge_error({fx.dir.path() / "shard0", fx.dir.path() / "shard1"}, other_seed)
                 .find("other options"),
             std::string::npos);
+  EvalOptions other_snap = opts("x");  // the guard's yaw snap is part of the options too
+  other_snap.sampling.snap_yaw_deg = 2.0;
+  EXPECT_NE(merge_error({fx.dir.path() / "shard0", fx.dir.path() / "shard1"}, other_snap)
+                .find("other options"),
+            std::string::npos);
   EXPECT_NE(merge_error({fx.dir.path() / "whole"}, opts("x")).find("not a shard folder"),
             std::string::npos);
   EvalOptions both = opts("x");
