@@ -528,6 +528,72 @@ TEST_F(SamplerTest, GuardCountsTheClassesItDrawsAgainButKeepsTheKeyPiece) {
   EXPECT_TRUE(beds.classes_redrawn_by_label.empty());
 }
 
+// SamplingConfig::snap_wall_m: with the guard, a drawn wardrobe whose back is near the wall
+// behind it (or through it) is moved onto it; a fixed position is never moved; the raw
+// sampler is untouched.
+TEST_F(SamplerTest, GuardMovesWallObjectsNearTheirWallOntoIt) {
+  std::vector<SampleRequest> reqs(24);
+  for (auto& r : reqs) {
+    r.floor = floor;
+    for (int i = 0; i < 3; ++i) {  // wardrobes facing +z, their backs to the wall at z = -2
+      ObjectCondition oc;
+      oc.label = "wardrobe";
+      oc.values[kSx] = 0.5f;
+      oc.values[kSy] = 1.0f;
+      oc.values[kSz] = 0.3f;
+      oc.values[kTy] = 1.0f;
+      oc.values[kYaw] = 0.0f;
+      if (i == 2) {  // 0.1 m off the wall, fixed there
+        oc.values[kTx] = 0.5f;
+        oc.values[kTz] = -1.6f;
+      }
+      r.condition.objects.push_back(oc);
+    }
+    r.n_objects = 3;
+  }
+  auto against = [&](const std::vector<Layout>& ls, size_t from, size_t to) {
+    int n = 0;
+    for (const auto& l : ls) {
+      for (size_t i = from; i < to && i < l.objects.size(); ++i)
+        n += against_wall(l.objects[i], l.floor);
+    }
+    return n;
+  };
+  SamplingConfig cfg;
+  cfg.seed = 9;
+  cfg.refresh = Refresh::kOnce;
+  cfg.max_retries = 2;
+  cfg.drop_unresolved = false;    // the untrained model's objects are kept
+  cfg.guard_orientation = false;  // ... and only the snap brings them to the wall
+  cfg.guard_rules = false;
+  cfg.guard_relations = false;
+  cfg.guard_heights = false;
+  cfg.snap_wall_m = 0.0;
+  SampleStats st_off, st_on;
+  const auto off = sampler.sample(reqs, cfg, &st_off);
+  cfg.snap_wall_m = 0.6;
+  const auto on = sampler.sample(reqs, cfg, &st_on);
+  EXPECT_EQ(st_off.wall_snapped, 0);
+  EXPECT_GT(st_on.wall_snapped, 0);
+  EXPECT_GT(against(on, 0, 2), against(off, 0, 2));
+  for (const auto& l : on) {  // the fixed wardrobe stays 0.1 m off its wall
+    ASSERT_EQ(l.objects.size(), 3u);
+    EXPECT_FLOAT_EQ(l.objects[2].position.z, -1.6f);
+    EXPECT_FLOAT_EQ(l.objects[2].position.x, 0.5f);
+  }
+  cfg.max_retries = 0;  // the raw sampler: the same layouts either way
+  const auto raw_on = sampler.sample(reqs, cfg);
+  cfg.snap_wall_m = 0.0;
+  const auto raw_off = sampler.sample(reqs, cfg);
+  for (size_t i = 0; i < raw_on.size(); ++i) {
+    ASSERT_EQ(raw_on[i].objects.size(), raw_off[i].objects.size());
+    for (size_t o = 0; o < raw_on[i].objects.size(); ++o)
+      EXPECT_EQ(attr_values(raw_on[i].objects[o]), attr_values(raw_off[i].objects[o]));
+  }
+  cfg.snap_wall_m = 1.5;
+  EXPECT_THROW(cfg.validate(), InputError);
+}
+
 // SamplingConfig::snap_yaw_deg: with the guard, a drawn yaw near the walls' directions is put
 // on them but a chair's (the untrained model's yaws are spread, so some land within 5
 // degrees); the raw
