@@ -45,9 +45,9 @@ void report(const std::vector<Layout>& layouts, const std::vector<std::string>& 
       "{} left out and {} kept though still failing a test (a collision, the floor, a height, a "
       "wall or another relation); {} layouts drawn again for having several key pieces; {} "
       "yaws turned onto the walls' directions; {} tables drawn for chair sets that had none; {} "
-      "objects given another class after half the retries; {} wall objects moved onto their wall",
+      "objects given another class after half the retries",
       st.retries, by_test, st.dropped, st.unresolved, st.redrawn, st.snapped, st.tables_added,
-      st.classes_redrawn, st.wall_snapped);
+      st.classes_redrawn);
 }
 
 // The layouts of `reqs`, kDefaultSampleChunk requests per batched pass (time linear in

@@ -76,10 +76,6 @@ void add_guard_options(CLI::App& app, GuardArgs& a) {
                  "with the guard: a drawn yaw within DEG degrees of the floor plan's wall "
                  "directions is turned onto them (0 = off)")
       ->capture_default_str();
-  app.add_option("--snap-wall", a.snap_wall_m,
-                 "with the guard: a drawn wall-standing object whose back is within M metres of "
-                 "the wall behind it (or through it by as much) is moved onto it (0 = off)")
-      ->capture_default_str();
   app.add_flag("--keep-unresolved", a.keep_unresolved,
                "keep an object that is still implausible after the last retry (by default it is "
                "left out, unless the condition fixed it or it is the room's only bed, sofa or "
@@ -96,7 +92,6 @@ void GuardArgs::apply(SamplingConfig& c) const {
   c.drop_unresolved = !keep_unresolved;
   c.guard_chairs = parse_guard_choice(guard_chairs, "--guard-chairs");
   c.snap_yaw_deg = snap_yaw_deg;
-  c.snap_wall_m = snap_wall_m;
 }
 
 void add_output_options(CLI::App& app, OutputArgs& a, bool required) {

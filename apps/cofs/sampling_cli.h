@@ -35,7 +35,6 @@ struct GuardArgs {
   bool keep_unresolved = false;        // keep objects still implausible after the retries
   std::string guard_chairs = "model";  // the chair-at-table test: model (its checkpoint), on, off
   double snap_yaw_deg = kDefaultSnapYawDeg;  // a yaw this close to the walls is put on them
-  double snap_wall_m = kDefaultSnapWallM;    // a wall object this close to its wall is put on it
 
   // Sets the switches on `c` (InputError for a bad --guard-chairs).
   void apply(SamplingConfig& c) const;

@@ -60,8 +60,7 @@ Json guard_counts_json(const SampleStats& st) {
           {"snapped", st.snapped},
           {"tables_added", st.tables_added},
           {"classes_redrawn", st.classes_redrawn},
-          {"classes_redrawn_by_label", st.classes_redrawn_by_label},
-          {"wall_snapped", st.wall_snapped}};
+          {"classes_redrawn_by_label", st.classes_redrawn_by_label}};
 }
 void add_guard_counts(const Json& j, SampleStats& st) {
   st.objects += j.at("objects").get<int64_t>();
@@ -72,7 +71,6 @@ void add_guard_counts(const Json& j, SampleStats& st) {
   st.snapped += j.value("snapped", int64_t{0});
   st.tables_added += j.value("tables_added", int64_t{0});
   st.classes_redrawn += j.value("classes_redrawn", int64_t{0});
-  st.wall_snapped += j.value("wall_snapped", int64_t{0});
   const Json by_label = j.value("classes_redrawn_by_label", Json::object());
   for (const auto& [label, n] : by_label.items())
     st.classes_redrawn_by_label[label] += n.get<int64_t>();
@@ -331,7 +329,6 @@ Json shard_key(const EvalOptions& opts, const std::vector<System>& systems, cons
               {"exact_retries", opts.sampling.exact_retries},
               {"guard_chairs", guard_choice_name(opts.sampling.guard_chairs)},
               {"snap_yaw_deg", opts.sampling.snap_yaw_deg},
-              {"snap_wall_m", opts.sampling.snap_wall_m},
               {"nll", opts.nll}};
 }
 
@@ -759,7 +756,6 @@ Json evaluate_system(const EvalContext& c, size_t k, System& s, LoadedModel& lm,
     sj["guard"] = guard_counts_json(guard_stats);
     sj["guard"].update(Json{{"max_retries", c.opts.sampling.max_retries},
                             {"snap_yaw_deg", c.opts.sampling.snap_yaw_deg},
-                            {"snap_wall_m", c.opts.sampling.snap_wall_m},
                             {"drop_unresolved", c.opts.sampling.drop_unresolved},
                             {"orientation", c.opts.sampling.guard_orientation},
                             {"rules", c.opts.sampling.guard_rules},

@@ -75,9 +75,6 @@ void SamplingConfig::validate() const {
   if (max_retries < 0 || max_retries > 100) {
     throw InputError("max-retries must be in [0, 100], got " + std::to_string(max_retries));
   }
-  if (!(snap_wall_m >= 0.0 && snap_wall_m <= 1.0)) {
-    throw InputError("snap-wall must be in [0, 1] m, got " + std::to_string(snap_wall_m));
-  }
   if (!(snap_yaw_deg >= 0.0 && snap_yaw_deg < 45.0)) {
     throw InputError("snap-yaw must be in [0, 45) degrees, got " + std::to_string(snap_yaw_deg));
   }
@@ -94,7 +91,6 @@ SampleStats& SampleStats::operator+=(const SampleStats& o) {
   snapped += o.snapped;
   tables_added += o.tables_added;
   classes_redrawn += o.classes_redrawn;
-  wall_snapped += o.wall_snapped;
   for (const auto& [label, n] : o.classes_redrawn_by_label) classes_redrawn_by_label[label] += n;
   encoder_runs += o.encoder_runs;
   decoder_runs += o.decoder_runs;
@@ -611,8 +607,7 @@ std::vector<Layout> Sampler::sample_pass(const std::vector<SampleRequest>& reque
   // SamplingConfig::snap_yaw_deg: a drawn yaw this close to the walls' directions is put on them.
   const bool snap_yaw = cfg.max_retries > 0 && cfg.snap_yaw_deg > 0.0;
   const double snap_rad = deg_to_rad(cfg.snap_yaw_deg);
-  const double snap_m = cfg.max_retries > 0 ? cfg.snap_wall_m : 0.0;  // SamplingConfig::snap_wall_m
-  std::vector<uint8_t> snap_class(static_cast<size_t>(n_cls), 0);     // (C): not an angled seat
+  std::vector<uint8_t> snap_class(static_cast<size_t>(n_cls), 0);  // (C): not an angled seat
   for (int64_t c = 0; c < n_cls && snap_yaw; ++c)
     snap_class[static_cast<size_t>(c)] =
         !is_angled_seat(model_.meta.object_types[static_cast<size_t>(c)]);
@@ -642,45 +637,6 @@ std::vector<Layout> Sampler::sample_pass(const std::vector<SampleRequest>& reque
       }
     }
   }
-  // SamplingConfig::snap_wall_m: a drawn wall-standing object (is_wall_standing) whose back
-  // stands within snap_wall_m of the wall behind it, or pokes through it by as much, is moved
-  // straight back or forward onto it, kept only where that passes the rules' against-a-wall
-  // test (against_wall); its position tokens are rewritten. True when one moved.
-  auto snap_walls = [&](int64_t j) {
-    auto cls_j = in.seq_cls.select(1, j).to(torch::kCPU).contiguous();  // (B)
-    auto val_j = in.seq_val.select(1, j).to(torch::kCPU).contiguous();  // (B, 7)
-    bool moved = false;
-    for (int64_t bi = 0; bi < b; ++bi) {
-      if (!redo[static_cast<size_t>(bi)] || p.is_fixed(bi, j, 1 + kTx) ||
-          p.is_fixed(bi, j, 1 + kTz))
-        continue;
-      const int64_t c = cls_j[bi].item<int64_t>();
-      if (c < 0 || c >= n_cls) continue;
-      float* v = val_j.data_ptr<float>() + bi * kNumAttrs;
-      Object o = tok_.decode_object(c, v);
-      if (!is_wall_standing(o.label)) continue;
-      const FloorPlan& floor = requests[static_cast<size_t>(bi)].floor;
-      if (against_wall(o, floor)) continue;
-      const Vec2 back = rotate_yaw({0.0, -1.0}, o.yaw);  // unit, towards the object's back
-      const Vec2 mid = rotate_yaw({0.0, -static_cast<double>(o.half_size.z)}, o.yaw);
-      const Vec2 edge{o.position.x + mid.x, o.position.z + mid.z};  // the back edge's middle
-      // Inside the floor: the wall is ahead along `back`; through it: behind, along the front.
-      const bool inside = floor.contains(edge);
-      const Vec2 dir = inside ? back : Vec2{-back.x, -back.z};
-      const double d = ray_distance_to_boundary(floor, edge, dir);
-      if (!(d > 0.0 && d <= snap_m)) continue;
-      Object moved_o = o;
-      moved_o.position.x += static_cast<float>(dir.x * d);
-      moved_o.position.z += static_cast<float>(dir.z * d);
-      if (!against_wall(moved_o, floor)) continue;
-      v[kTx] = std::clamp(tok_.bounds.normalize(kTx, moved_o.position.x), -1.0f, 1.0f);
-      v[kTz] = std::clamp(tok_.bounds.normalize(kTz, moved_o.position.z), -1.0f, 1.0f);
-      ++st.wall_snapped;
-      moved = true;
-    }
-    if (moved) in.seq_val.select(1, j).copy_(val_j.to(device_));
-    return moved;
-  };
   for (int64_t j = 0; j < k; ++j) {
     std::fill(keep_key.begin(), keep_key.end(), 0);
     for (int64_t bi = 0; bi < b; ++bi) {
@@ -785,11 +741,6 @@ std::vector<Layout> Sampler::sample_pass(const std::vector<SampleRequest>& reque
         dirty = true;
       }
       if (cfg.max_retries == 0) break;
-      if (snap_m > 0.0 && snap_walls(j)) {
-        dirty = true;
-        // Positions after object j's first one read its moved tokens.
-        if (use_cache) cache.truncate(j * kT + 1);
-      }
       // Check the objects just sampled; resample the ones that collide or leave the floor.
       auto cls_cpu = in.seq_cls.to(torch::kCPU);
       auto val_cpu = in.seq_val.to(torch::kCPU).contiguous();

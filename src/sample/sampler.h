@@ -48,8 +48,6 @@ inline constexpr int kDefaultGuardRetries = 32;
 inline constexpr int kKeyPieceRedraws = 4;
 // SamplingConfig::snap_yaw_deg's default.
 inline constexpr double kDefaultSnapYawDeg = 5.0;
-// SamplingConfig::snap_wall_m's default.
-inline constexpr double kDefaultSnapWallM = 0.0;
 
 struct SamplingConfig {
   Refresh refresh = Refresh::kToken;
@@ -121,11 +119,6 @@ struct SamplingConfig {
   // shows in every render (docs/quality.md, session 27); 5 degrees is well below the angles a
   // designer gives on purpose.
   double snap_yaw_deg = kDefaultSnapYawDeg;
-  // With max_retries > 0: a drawn wall-standing object (is_wall_standing: a wardrobe, a TV
-  // stand, a shelf) whose back is within snap_wall_m metres of the wall behind it, or through
-  // it by as much, is moved onto it before the guard's tests and before the model reads it,
-  // where that passes the rules' against-a-wall test (SampleStats::wall_snapped; 0 = off).
-  double snap_wall_m = kDefaultSnapWallM;
   // With max_retries > 0 and refresh kToken: a retry of the guard re-runs the encoder once,
   // at the start of the object, as kObject does, instead of before every token (the
   // object's first draw stays exact). false: every retry as exact as the first draw.
@@ -181,7 +174,6 @@ struct SampleStats {
   // awaited by chairs before it keep theirs).
   int64_t classes_redrawn = 0;
   std::map<std::string, int64_t> classes_redrawn_by_label;  // ... by the class given up
-  int64_t wall_snapped = 0;  // wall objects moved onto the wall behind them (snap_wall_m)
   int64_t encoder_runs = 0;
   int64_t decoder_runs = 0;
   double seconds = 0;

@@ -191,7 +191,6 @@ Json stats_json(const SampleStats& s) {
           {"snapped", s.snapped},
           {"tables_added", s.tables_added},
           {"classes_redrawn", s.classes_redrawn},
-          {"wall_snapped", s.wall_snapped},
           {"encoder_runs", s.encoder_runs},
           {"decoder_runs", s.decoder_runs},
           {"seconds", s.seconds}};
@@ -228,8 +227,7 @@ constexpr const char* kSamplingFields[] = {"seed",
                                            "exact_retries",
                                            "drop_unresolved",
                                            "guard_chairs",
-                                           "snap_yaw_deg",
-                                           "snap_wall_m"};
+                                           "snap_yaw_deg"};
 
 // An endpoint's own fields followed by the sampling ones.
 std::vector<const char*> with_sampling_fields(std::initializer_list<const char*> own) {
@@ -260,7 +258,6 @@ SamplingConfig sampling_config(const Fields& f, const Deadline& deadline) {
   // Absent or null: the model's own choice (its checkpoint's guard_chairs).
   if (f.has("guard_chairs")) c.guard_chairs = f.boolean("guard_chairs", false);
   c.snap_yaw_deg = f.number("snap_yaw_deg", kDefaultSnapYawDeg, 0.0, 44.9);
-  c.snap_wall_m = f.number("snap_wall_m", kDefaultSnapWallM, 0.0, 1.0);
   c.validate();
   return c;
 }

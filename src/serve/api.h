@@ -11,10 +11,9 @@
 //                          max_retries, guard_orientation, guard_rules, guard_relations,
 //                          key_piece_first, guard_heights, exact_retries, drop_unresolved,
 //                          guard_chairs (absent: the model's choice), snap_yaw_deg,
-//                          snap_wall_m,
 //                          n_objects, condition} -> {layouts, stats: {..., retries,
 //                          dropped, unresolved, snapped, tables_added,
-//                          classes_redrawn, wall_snapped}}
+//                          classes_redrawn}}
 //   POST /api/complete    {scene, resample: [{index, lock: [attr]}], condition, add,
 //                          n, ...sampling} -> {layouts, stats}
 //   POST /api/query       {scene, object, top, heatmap: {grid, chunk}} -> {classes, heatmap}
