@@ -61,7 +61,7 @@ void add_guard_options(CLI::App& app, GuardArgs& a) {
                  "that stands at none, and draw one that no table came to again at the end "
                  "(two or more in a room without a table get one in the first one's place; "
                  "left out if it still stands at none): model (as the checkpoint records; on "
-                 "for the shipped dining model), on, off")
+                 "for the shipped dining and library models), on, off")
       ->capture_default_str();
   app.add_flag("--no-heights-guard", a.no_heights_guard,
                "the guard does not resample a floor object floating above the floor (cabinets, "
