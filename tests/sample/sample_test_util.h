@@ -58,6 +58,16 @@ inline LoadedModel tiny_model(int max_objects = 13) {
   return m;
 }
 
+// Adds by(label) to the class head's bias of each class of m: makes an untrained model draw
+// some classes and not others.
+template <class By>
+void bias_classes(LoadedModel& m, By by) {
+  torch::NoGradGuard no_grad;
+  auto bias = m.model->class_head->bias;  // (C + 1)
+  for (size_t c = 0; c < m.meta.object_types.size(); ++c)
+    bias[static_cast<int64_t>(c)] += by(m.meta.object_types[c]);
+}
+
 inline FloorPlan test_floor() {
   return FloorPlan::from_points({{-2.5, -2.0}, {2.5, -2.0}, {2.5, 2.0}, {-2.5, 2.0}});
 }

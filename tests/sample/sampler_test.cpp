@@ -427,15 +427,9 @@ TEST_F(SamplerTest, BadSamplingConfigIsAnInputError) {
 // random, with the class head's bias turned towards chairs and away from every table they go with.
 TEST_F(SamplerTest, ChairTestDrawsATableForChairsThatHaveNone) {
   LoadedModel m = test::tiny_model();
-  {
-    torch::NoGradGuard no_grad;
-    auto bias = m.model->class_head->bias;  // (C + 1)
-    for (size_t c = 0; c < m.meta.object_types.size(); ++c) {
-      const std::string& label = m.meta.object_types[c];
-      if (label == "chair") bias[static_cast<int64_t>(c)] += 4.0;
-      if (is_chair_table(label)) bias[static_cast<int64_t>(c)] -= 20.0;
-    }
-  }
+  test::bias_classes(m, [](const std::string& label) {
+    return label == "chair" ? 4.0 : is_chair_table(label) ? -20.0 : 0.0;
+  });
   Sampler chairs_model(m, torch::kCPU);
   std::vector<SampleRequest> reqs(48);
   for (auto& r : reqs) {  // a large room: chairs drawn at random mostly fit
@@ -488,12 +482,7 @@ TEST_F(SamplerTest, GuardCountsTheClassesItDrawsAgainButKeepsTheKeyPiece) {
   // object: the untrained model's draws mostly fall off the floor, so half the retries fail.
   auto run = [&](const std::string& only) {
     LoadedModel m = test::tiny_model();
-    {
-      torch::NoGradGuard no_grad;
-      auto bias = m.model->class_head->bias;  // (C + 1)
-      for (size_t c = 0; c < m.meta.object_types.size(); ++c)
-        bias[static_cast<int64_t>(c)] += m.meta.object_types[c] == only ? 20.0 : -20.0;
-    }
+    test::bias_classes(m, [&](const std::string& label) { return label == only ? 20.0 : -20.0; });
     Sampler biased(m, torch::kCPU);
     std::vector<SampleRequest> reqs(16);
     for (auto& r : reqs) {
