@@ -42,7 +42,6 @@ Json mean_std_json(const std::vector<double>& v, double scale = 1.0) {
   return Json{{"mean", m.mean}, {"std", m.std}, {"n", m.n}, {"values", s}};
 }
 
-// SampleStats::retries_by_test as {"collision": n, ...}, and back.
 // The guard's counts of one system as report.json and a shard's manifest spell them, and
 // their sum over shards (a count a shard written before it existed reads as 0).
 Json guard_counts_json(const SampleStats& st) {
