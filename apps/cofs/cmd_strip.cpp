@@ -5,6 +5,11 @@
 // average of its weights as the weights; --live copies the optimizer's own ones instead.
 // --guard-chairs on|off records in the copy whether the guard's chair-at-table test suits
 // the model (ModelMeta::guard_chairs: the default of generate, evaluate and the server).
+// --fit-footprint-quantile Q --data DIR re-measures the class footprints of the fit term
+// (network.translation_fit_footprint "class"; the trainer writes the 5th percentile of the
+// training rooms' half sizes) at quantile Q of DIR's training rooms: a larger footprint
+// makes the term steer a class away from more of the occupied floor (docs/quality.md,
+// session 30). The weights stay as they are.
 #include <spdlog/spdlog.h>
 
 #include <torch/torch.h>
@@ -16,6 +21,8 @@
 
 #include "command.h"
 #include "core/error.h"
+#include "data/dataset.h"
+#include "data/dataset_stats.h"
 #include "model/checkpoint.h"
 #include "sample/sampler.h"
 
@@ -28,7 +35,36 @@ struct StripArgs {
   bool half = false;
   bool live = false;
   std::string guard_chairs = "model";  // "model": as the input checkpoint has it
+  double fit_quantile = -1.0;  // < 0: the class footprints as the input has them
+  std::string data;            // dataset whose training rooms give them
 };
+
+// The fit term's class footprints at quantile q of the training rooms of `dir`, in the
+// checkpoint's class order; throws InputError where the model has no class fit term.
+void refit_class_footprints(cofs::ModelMeta& meta, const std::string& dir, double q) {
+  if (!meta.config.translation_fit || meta.config.translation_fit_footprint != "class") {
+    throw cofs::InputError(
+        "--fit-footprint-quantile: the model has no class footprint fit term "
+        "(network.translation_fit_footprint is '" +
+        meta.config.translation_fit_footprint + "')");
+  }
+  cofs::DatasetOptions dopt;
+  dopt.splits = {"train"};
+  const cofs::Dataset ds = cofs::Dataset::open(dir, dopt);
+  std::vector<cofs::Layout> rooms;
+  rooms.reserve(ds.size());
+  for (size_t i = 0; i < ds.size(); ++i) rooms.push_back(ds.load(i));
+  std::vector<double> fp = cofs::class_footprint_quantiles(rooms, meta.object_types, q);
+  const std::vector<double> old = meta.config.class_footprints;
+  meta.config.class_footprints = std::move(fp);
+  meta.config.class_footprint_quantile = q;
+  meta.config.validate();
+  for (size_t c = 0; c < meta.object_types.size() && 2 * c + 1 < old.size(); ++c) {
+    spdlog::info("footprint {}: half sizes {:.3f} x {:.3f} -> {:.3f} x {:.3f} m",
+                 meta.object_types[c], old[2 * c], old[2 * c + 1],
+                 meta.config.class_footprints[2 * c], meta.config.class_footprints[2 * c + 1]);
+  }
+}
 
 cofs::cli::Runner setup_strip(CLI::App& app) {
   auto a = std::make_shared<StripArgs>();
@@ -43,8 +79,20 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
                  "record the default of the guard's chair-at-table test in the copy: on, off, "
                  "or model (as the input has it)")
       ->capture_default_str();
+  app.add_option("--fit-footprint-quantile", a->fit_quantile,
+                 "re-measure the class fit term's footprints at this quantile (0-1) of the "
+                 "half sizes of --data's training rooms (the trainer's: 0.05)");
+  app.add_option("--data", a->data, "dataset for --fit-footprint-quantile");
   return [a]() {
     const std::optional<bool> chairs = cofs::parse_guard_choice(a->guard_chairs, "--guard-chairs");
+    if (a->fit_quantile > 1.0) {
+      throw cofs::InputError("--fit-footprint-quantile must be in [0, 1], got " +
+                             std::to_string(a->fit_quantile));
+    }
+    if (a->fit_quantile >= 0.0 && a->data.empty())
+      throw cofs::InputError("--fit-footprint-quantile needs --data DIR (its training rooms)");
+    if (a->fit_quantile < 0.0 && !a->data.empty())
+      throw cofs::InputError("--data is only read by --fit-footprint-quantile");
     std::error_code ec;
     if (fs::exists(a->output, ec) && fs::equivalent(a->input, a->output, ec)) {
       throw cofs::InputError(a->output +
@@ -57,6 +105,7 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
                              "writes them, in last.pt)");
     }
     if (chairs) m.meta.guard_chairs = *chairs;
+    if (a->fit_quantile >= 0.0) refit_class_footprints(m.meta, a->data, a->fit_quantile);
     cofs::save_checkpoint(a->output, m.model, m.meta, nullptr, a->half);
     cofs::load_checkpoint(a->output, torch::kCPU);  // what was written loads back
     spdlog::info("wrote {} ({} bytes, from {} bytes; guard_chairs {})", a->output,

@@ -52,6 +52,7 @@ const std::map<std::string, Field>& fields() {
       {"translation_fit", field(&ModelConfig::translation_fit)},
       {"translation_fit_footprint", field(&ModelConfig::translation_fit_footprint)},
       {"class_footprints", field(&ModelConfig::class_footprints)},
+      {"class_footprint_quantile", field(&ModelConfig::class_footprint_quantile)},
       {"class_overhead", field(&ModelConfig::class_overhead)},
   };
   return f;
@@ -177,6 +178,9 @@ void ModelConfig::validate() const {
                 "class_overhead[" + std::to_string(i) + "] must be 0 or 1, got " +
                     std::to_string(class_overhead[i]));
       }
+      require(class_footprint_quantile >= 0.0 && class_footprint_quantile <= 1.0,
+              "class_footprint_quantile must be in [0, 1], got " +
+                  std::to_string(class_footprint_quantile));
       for (size_t i = 0; i < class_footprints.size(); ++i) {
         require(std::isfinite(class_footprints[i]) && class_footprints[i] >= 0.0 &&
                     class_footprints[i] < 100.0,

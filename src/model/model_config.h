@@ -83,9 +83,14 @@ struct ModelConfig {
   // (model/occupancy.h: class_footprint_fit), so the paper's order (translation before size
   // and angle) keeps it: a bed drawn after a nightstand is unlikely where it would cover it.
   std::string translation_fit_footprint = "own";
-  // translation_fit_footprint "class": the 5th percentile of each class's half sizes x, z
-  // (metres) in the training rooms, 2 n_classes numbers, written by the trainer.
+  // translation_fit_footprint "class": the class_footprint_quantile of each class's half
+  // sizes x, z (metres) in the training rooms, 2 n_classes numbers, written by the trainer
+  // (and by `cofs strip --fit-footprint-quantile`).
   std::vector<double> class_footprints;
+  // The quantile class_footprints were measured at: 0.05 (a small footprint of the class)
+  // as the term was trained; larger ones at sampling cut the raw sampler's collisions and
+  // objects out of the floor at some cost in NLL (docs/quality.md, session 30).
+  double class_footprint_quantile = 0.05;
   // translation_fit_footprint "class": 1 for each class whose objects stand off the floor
   // (ceiling and pendant lamps: the median bottom above 1 m in the training rooms), 0 else;
   // written by the trainer, n_classes numbers or none (none: every class on the floor, as

@@ -299,11 +299,11 @@ void Trainer::load_data() {
   // The occupancy input's frame is the tokenizer's (written here, so it travels inside
   // the checkpoint).
   if (meta_.config.occupancy) meta_.config.occupancy_frame = meta_.tokenizer().occupancy_frame();
-  // The "class" footprint fit's sizes: a small footprint of each class, the 5th percentile
-  // of the training rooms' half sizes (they travel with the checkpoint).
+  // The "class" footprint fit's sizes: a small footprint of each class, by default the 5th
+  // percentile of the training rooms' half sizes (they travel with the checkpoint).
   if (meta_.config.translation_fit && meta_.config.translation_fit_footprint == "class") {
-    meta_.config.class_footprints =
-        class_footprint_quantiles(train_rooms_, stats.object_types, 0.05);
+    meta_.config.class_footprints = class_footprint_quantiles(
+        train_rooms_, stats.object_types, meta_.config.class_footprint_quantile);
     meta_.config.class_overhead = overhead_classes(train_rooms_, stats.object_types, 1.0);
   }
   meta_.config.validate();

@@ -300,4 +300,47 @@ TEST_F(Cli, StripWritesAWeightsOnlyCopyThatSamplesTheSame) {
   EXPECT_NE(bad_gen.output.find("--guard-chairs"), std::string::npos) << bad_gen.output;
 }
 
+// `cofs strip --fit-footprint-quantile Q --data DIR` (session 30): the class fit term's
+// footprints re-measured at quantile Q of DIR's training rooms, recorded in the copy, and
+// the copy samples other positions; bad combinations are refused before any work.
+TEST_F(Cli, StripRemeasuresTheClassFitFootprints) {
+  const std::string model = COFS_SOURCE_DIR "/models/bedroom.pt";
+  ASSERT_EQ(cofs("synth --room-type bedroom --rooms 40 --seed 5 --out " + path("d")).rc, 0);
+  const CliRun s = cofs("strip --half --fit-footprint-quantile 0.95 --data " + path("d") + " " +
+                        model + " -o " + path("fp.pt"));
+  ASSERT_EQ(s.rc, 0) << s.output;
+  EXPECT_NE(s.output.find("footprint double_bed: half sizes"), std::string::npos) << s.output;
+  const CliRun info = cofs("inspect --json " + path("fp.pt"));
+  ASSERT_EQ(info.rc, 0) << info.output;
+  EXPECT_NE(info.output.find("\"class_footprint_quantile\":0.95"), std::string::npos)
+      << info.output;
+  const std::string gen = " --objects 5 --max-retries 0 --seed 3 --no-png --out ";
+  ASSERT_EQ(cofs("generate --model " + model + gen + path("a")).rc, 0);
+  ASSERT_EQ(cofs("generate --model " + path("fp.pt") + gen + path("b")).rc, 0);
+  auto read = [](const std::string& p) {
+    std::ifstream in(p);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+  };
+  const std::string a = read(path("a/layout.json")), b = read(path("b/layout.json"));
+  ASSERT_FALSE(a.empty());
+  EXPECT_NE(a.substr(a.find("\"objects\"")), b.substr(b.find("\"objects\"")));
+  const struct {
+    std::string args, message;
+  } bad[] = {
+      {"--fit-footprint-quantile 0.5 " + model, "needs --data DIR"},
+      {"--data " + path("d") + " " + model, "--data is only read by --fit-footprint-quantile"},
+      {"--fit-footprint-quantile 1.5 --data " + path("d") + " " + model, "must be in [0, 1]"},
+      {"--fit-footprint-quantile 0.5 --data " + path("d") + " " COFS_SOURCE_DIR
+       "/models/diningroom.pt",
+       "has no class footprint fit term"},
+      {"--fit-footprint-quantile 0.5 --data " + path("nowhere") + " " + model, "nowhere"},
+  };
+  for (const auto& c : bad) {
+    const CliRun r = cofs("strip " + c.args + " -o " + path("x.pt"));
+    EXPECT_EQ(r.rc, 2) << c.args << "\n" << r.output;
+    EXPECT_NE(r.output.find(c.message), std::string::npos) << c.args << "\n" << r.output;
+    EXPECT_FALSE(fs::exists(path("x.pt"))) << c.args;
+  }
+}
+
 }  // namespace
