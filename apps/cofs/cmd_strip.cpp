@@ -35,8 +35,8 @@ struct StripArgs {
   bool half = false;
   bool live = false;
   std::string guard_chairs = "model";  // "model": as the input checkpoint has it
-  double fit_quantile = -1.0;  // < 0: the class footprints as the input has them
-  std::string data;            // dataset whose training rooms give them
+  double fit_quantile = -1.0;          // < 0: the class footprints as the input has them
+  std::string data;                    // dataset whose training rooms give them
 };
 
 // The fit term's class footprints at quantile q of the training rooms of `dir`, in the

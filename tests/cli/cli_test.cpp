@@ -330,8 +330,8 @@ TEST_F(Cli, StripRemeasuresTheClassFitFootprints) {
       {"--fit-footprint-quantile 0.5 " + model, "needs --data DIR"},
       {"--data " + path("d") + " " + model, "--data is only read by --fit-footprint-quantile"},
       {"--fit-footprint-quantile 1.5 --data " + path("d") + " " + model, "must be in [0, 1]"},
-      {"--fit-footprint-quantile 0.5 --data " + path("d") + " " COFS_SOURCE_DIR
-       "/models/diningroom.pt",
+      {"--fit-footprint-quantile 0.5 --data " + path("d") +
+           " " COFS_SOURCE_DIR "/models/diningroom.pt",
        "has no class footprint fit term"},
       {"--fit-footprint-quantile 0.5 --data " + path("nowhere") + " " + model, "nowhere"},
   };
