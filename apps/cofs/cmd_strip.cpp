@@ -5,11 +5,12 @@
 // average of its weights as the weights; --live copies the optimizer's own ones instead.
 // --guard-chairs on|off records in the copy whether the guard's chair-at-table test suits
 // the model (ModelMeta::guard_chairs: the default of generate, evaluate and the server).
-// --fit-footprint-quantile Q --data DIR re-measures the class footprints of the fit term
-// (network.translation_fit_footprint "class"; the trainer writes the 5th percentile of the
-// training rooms' half sizes) at quantile Q of DIR's training rooms: a larger footprint
-// makes the term steer a class away from more of the occupied floor (docs/quality.md,
-// session 30). The weights stay as they are.
+// --fit-footprint-quantile Q [--fit-footprint-quantile-z QZ] --data DIR re-measures the
+// class footprints of the fit term (network.translation_fit_footprint "class"; the trainer
+// writes the 5th percentile of the training rooms' half sizes) at quantile Q of DIR's
+// training rooms (the depths at QZ): a larger footprint makes the term steer a class away
+// from more of the occupied floor (docs/quality.md, session 30). The weights stay as they
+// are.
 #include <spdlog/spdlog.h>
 
 #include <torch/torch.h>
@@ -36,12 +37,14 @@ struct StripArgs {
   bool live = false;
   std::string guard_chairs = "model";  // "model": as the input checkpoint has it
   double fit_quantile = -1.0;          // < 0: the class footprints as the input has them
+  double fit_quantile_z = -1.0;        // < 0: as fit_quantile
   std::string data;                    // dataset whose training rooms give them
 };
 
-// The fit term's class footprints at quantile q of the training rooms of `dir`, in the
-// checkpoint's class order; throws InputError where the model has no class fit term.
-void refit_class_footprints(cofs::ModelMeta& meta, const std::string& dir, double q) {
+// The fit term's class footprints at quantile q (the depths at qz, q where negative) of the
+// training rooms of `dir`, in the checkpoint's class order; throws InputError where the
+// model has no class fit term.
+void refit_class_footprints(cofs::ModelMeta& meta, const std::string& dir, double q, double qz) {
   if (!meta.config.translation_fit || meta.config.translation_fit_footprint != "class") {
     throw cofs::InputError(
         "--fit-footprint-quantile: the model has no class footprint fit term "
@@ -54,10 +57,11 @@ void refit_class_footprints(cofs::ModelMeta& meta, const std::string& dir, doubl
   std::vector<cofs::Layout> rooms;
   rooms.reserve(ds.size());
   for (size_t i = 0; i < ds.size(); ++i) rooms.push_back(ds.load(i));
-  std::vector<double> fp = cofs::class_footprint_quantiles(rooms, meta.object_types, q);
+  std::vector<double> fp = cofs::class_footprint_quantiles(rooms, meta.object_types, q, qz);
   const std::vector<double> old = meta.config.class_footprints;
   meta.config.class_footprints = std::move(fp);
   meta.config.class_footprint_quantile = q;
+  meta.config.class_footprint_quantile_z = qz;
   meta.config.validate();
   for (size_t c = 0; c < meta.object_types.size() && 2 * c + 1 < old.size(); ++c) {
     spdlog::info("footprint {}: half sizes {:.3f} x {:.3f} -> {:.3f} x {:.3f} m",
@@ -82,6 +86,9 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
   app.add_option("--fit-footprint-quantile", a->fit_quantile,
                  "re-measure the class fit term's footprints at this quantile (0-1) of the "
                  "half sizes of --data's training rooms (the trainer's: 0.05)");
+  app.add_option("--fit-footprint-quantile-z", a->fit_quantile_z,
+                 "... and the footprints' depths (half sizes z) at this one (default: as "
+                 "--fit-footprint-quantile)");
   app.add_option("--data", a->data, "dataset for --fit-footprint-quantile");
   return [a]() {
     const std::optional<bool> chairs = cofs::parse_guard_choice(a->guard_chairs, "--guard-chairs");
@@ -89,6 +96,12 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
       throw cofs::InputError("--fit-footprint-quantile must be in [0, 1], got " +
                              std::to_string(a->fit_quantile));
     }
+    if (a->fit_quantile_z > 1.0) {
+      throw cofs::InputError("--fit-footprint-quantile-z must be in [0, 1], got " +
+                             std::to_string(a->fit_quantile_z));
+    }
+    if (a->fit_quantile_z >= 0.0 && a->fit_quantile < 0.0)
+      throw cofs::InputError("--fit-footprint-quantile-z needs --fit-footprint-quantile");
     if (a->fit_quantile >= 0.0 && a->data.empty())
       throw cofs::InputError("--fit-footprint-quantile needs --data DIR (its training rooms)");
     if (a->fit_quantile < 0.0 && !a->data.empty())
@@ -105,7 +118,8 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
                              "writes them, in last.pt)");
     }
     if (chairs) m.meta.guard_chairs = *chairs;
-    if (a->fit_quantile >= 0.0) refit_class_footprints(m.meta, a->data, a->fit_quantile);
+    if (a->fit_quantile >= 0.0)
+      refit_class_footprints(m.meta, a->data, a->fit_quantile, a->fit_quantile_z);
     cofs::save_checkpoint(a->output, m.model, m.meta, nullptr, a->half);
     cofs::load_checkpoint(a->output, torch::kCPU);  // what was written loads back
     spdlog::info("wrote {} ({} bytes, from {} bytes; guard_chairs {})", a->output,

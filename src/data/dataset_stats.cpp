@@ -365,16 +365,19 @@ double quantile_of(std::vector<float>& v, double q) {
 
 std::vector<double> class_footprint_quantiles(const std::vector<Layout>& rooms,
                                               const std::vector<std::string>& object_types,
-                                              double q) {
+                                              double q, double qz) {
   if (!(q >= 0.0 && q <= 1.0))
     throw InputError("class footprint quantile must be in [0, 1], got " + std::to_string(q));
+  if (qz < 0.0) qz = q;
+  if (!(qz <= 1.0))
+    throw InputError("class footprint quantile z must be in [0, 1], got " + std::to_string(qz));
   auto hx = values_by_type(rooms, object_types, [](const Object& o) { return o.half_size.x; });
   auto hz = values_by_type(rooms, object_types, [](const Object& o) { return o.half_size.z; });
   std::vector<double> out;
   out.reserve(2 * object_types.size());
   for (size_t i = 0; i < object_types.size(); ++i) {
     out.push_back(quantile_of(hx[i], q));
-    out.push_back(quantile_of(hz[i], q));
+    out.push_back(quantile_of(hz[i], qz));
   }
   return out;
 }

@@ -53,10 +53,11 @@ struct DatasetStats {
 // The q-quantile (0 <= q <= 1, the lower of the two at a tie) of the half sizes x and z
 // (metres, local axes) of each object type's objects in `rooms`, 2 numbers per entry of
 // object_types in its order (0, 0 for a type no room has; other labels are ignored).
-// ModelConfig::class_footprints (q = 0.05: a small footprint of the class).
+// ModelConfig::class_footprints (q = 0.05: a small footprint of the class). The z half
+// sizes at qz where qz >= 0, else at q.
 std::vector<double> class_footprint_quantiles(const std::vector<Layout>& rooms,
                                               const std::vector<std::string>& object_types,
-                                              double q);
+                                              double q, double qz = -1.0);
 
 // 1 for each object type whose objects stand off the floor in `rooms` (the median of their
 // bottoms, position y - half size y, above `height` metres: ceiling and pendant lamps), 0

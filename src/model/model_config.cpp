@@ -53,6 +53,7 @@ const std::map<std::string, Field>& fields() {
       {"translation_fit_footprint", field(&ModelConfig::translation_fit_footprint)},
       {"class_footprints", field(&ModelConfig::class_footprints)},
       {"class_footprint_quantile", field(&ModelConfig::class_footprint_quantile)},
+      {"class_footprint_quantile_z", field(&ModelConfig::class_footprint_quantile_z)},
       {"class_overhead", field(&ModelConfig::class_overhead)},
   };
   return f;
@@ -181,6 +182,10 @@ void ModelConfig::validate() const {
       require(class_footprint_quantile >= 0.0 && class_footprint_quantile <= 1.0,
               "class_footprint_quantile must be in [0, 1], got " +
                   std::to_string(class_footprint_quantile));
+      require(class_footprint_quantile_z <= 1.0,
+              "class_footprint_quantile_z must be in [0, 1] (or negative: as "
+              "class_footprint_quantile), got " +
+                  std::to_string(class_footprint_quantile_z));
       for (size_t i = 0; i < class_footprints.size(); ++i) {
         require(std::isfinite(class_footprints[i]) && class_footprints[i] >= 0.0 &&
                     class_footprints[i] < 100.0,

@@ -89,8 +89,12 @@ struct ModelConfig {
   std::vector<double> class_footprints;
   // The quantile class_footprints were measured at: 0.05 (a small footprint of the class)
   // as the term was trained; larger ones at sampling cut the raw sampler's collisions and
-  // objects out of the floor at some cost in NLL (docs/quality.md, session 30).
+  // objects out of the floor at some cost in NLL (docs/quality.md, session 30). The half
+  // sizes along z (the depth, the side a wall object turns to the wall) are measured at
+  // class_footprint_quantile_z, or at class_footprint_quantile where it is negative: a deep
+  // footprint keeps the class off the wall.
   double class_footprint_quantile = 0.05;
+  double class_footprint_quantile_z = -1.0;
   // translation_fit_footprint "class": 1 for each class whose objects stand off the floor
   // (ceiling and pendant lamps: the median bottom above 1 m in the training rooms), 0 else;
   // written by the trainer, n_classes numbers or none (none: every class on the floor, as

@@ -303,7 +303,8 @@ void Trainer::load_data() {
   // percentile of the training rooms' half sizes (they travel with the checkpoint).
   if (meta_.config.translation_fit && meta_.config.translation_fit_footprint == "class") {
     meta_.config.class_footprints = class_footprint_quantiles(
-        train_rooms_, stats.object_types, meta_.config.class_footprint_quantile);
+        train_rooms_, stats.object_types, meta_.config.class_footprint_quantile,
+        meta_.config.class_footprint_quantile_z);
     meta_.config.class_overhead = overhead_classes(train_rooms_, stats.object_types, 1.0);
   }
   meta_.config.validate();

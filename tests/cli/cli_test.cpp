@@ -314,6 +314,28 @@ TEST_F(Cli, StripRemeasuresTheClassFitFootprints) {
   ASSERT_EQ(info.rc, 0) << info.output;
   EXPECT_NE(info.output.find("\"class_footprint_quantile\":0.95"), std::string::npos)
       << info.output;
+  // The depths at their own quantile: the double bed as wide as above, less deep.
+  const CliRun z = cofs(
+      "strip --fit-footprint-quantile 0.95 --fit-footprint-quantile-z 0.05 "
+      "--data " +
+      path("d") + " " + model + " -o " + path("fpz.pt"));
+  ASSERT_EQ(z.rc, 0) << z.output;
+  auto bed = [](const std::string& log) {  // the new half sizes "x z" of the double bed
+    const size_t at = log.find("footprint double_bed: half sizes");
+    const size_t arrow = log.find("-> ", at);
+    if (at == std::string::npos || arrow == std::string::npos) return std::pair{0.0, 0.0};
+    double hx = 0, hz = 0;
+    std::sscanf(log.c_str() + arrow, "-> %lf x %lf", &hx, &hz);
+    return std::pair{hx, hz};
+  };
+  const auto [wide_x, wide_z] = bed(s.output);
+  const auto [z_x, z_z] = bed(z.output);
+  EXPECT_GT(wide_x, 0.5);
+  EXPECT_EQ(z_x, wide_x);
+  EXPECT_LT(z_z, wide_z - 0.01) << z.output;
+  EXPECT_NE(
+      cofs("inspect --json " + path("fpz.pt")).output.find("\"class_footprint_quantile_z\":0.05"),
+      std::string::npos);
   const std::string gen = " --objects 5 --max-retries 0 --seed 3 --no-png --out ";
   ASSERT_EQ(cofs("generate --model " + model + gen + path("a")).rc, 0);
   ASSERT_EQ(cofs("generate --model " + path("fp.pt") + gen + path("b")).rc, 0);
@@ -330,6 +352,8 @@ TEST_F(Cli, StripRemeasuresTheClassFitFootprints) {
       {"--fit-footprint-quantile 0.5 " + model, "needs --data DIR"},
       {"--data " + path("d") + " " + model, "--data is only read by --fit-footprint-quantile"},
       {"--fit-footprint-quantile 1.5 --data " + path("d") + " " + model, "must be in [0, 1]"},
+      {"--fit-footprint-quantile-z 0.05 --data " + path("d") + " " + model,
+       "--fit-footprint-quantile-z needs --fit-footprint-quantile"},
       {"--fit-footprint-quantile 0.5 --data " + path("d") +
            " " COFS_SOURCE_DIR "/models/diningroom.pt",
        "has no class footprint fit term"},
