@@ -97,6 +97,8 @@ class ModelConfig:
     translation_fit: bool = False  # the grid's footprint-fit term (needs sizes before translation)
     translation_fit_footprint: str = "own"  # "class": the class's median footprint, both quarter turns
     class_footprints: list = None  # "class": half sizes x, z (metres) per class
+    class_footprint_quantile: float = 0.05  # the quantile class_footprints were measured at
+    class_footprint_quantile_z: float = -1.0  # ... their depths (negative: as above)
     class_overhead: list = None  # "class": 1 for a ceiling class (left out of the term)
 
     @property
