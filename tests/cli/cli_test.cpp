@@ -260,6 +260,20 @@ TEST_F(Cli, FutureFurnitureInGlb) {
 
 namespace {
 
+// The options of a seeded raw `generate` of 5 objects, up to the output folder.
+const std::string kSampleArgs = " --objects 5 --max-retries 0 --seed 3 --no-png --out ";
+
+// The "objects" part of layout.json of that `generate` with `model` into `dir` (what
+// differs between two models' samples), or what went wrong.
+std::string sampled_objects(const std::string& model, const std::string& dir) {
+  const CliRun g = cofs("generate --model " + model + kSampleArgs + dir);
+  if (g.rc != 0) return "generate failed: " + g.output;
+  std::ifstream in(dir + "/layout.json");
+  const std::string json(std::istreambuf_iterator<char>(in), {});
+  const size_t at = json.find("\"objects\"");
+  return at == std::string::npos ? "no objects in: " + json : json.substr(at);
+}
+
 // `cofs strip`: a weights-only copy that loads and samples like the original, and it
 // refuses to overwrite its own input.
 TEST_F(Cli, StripWritesAWeightsOnlyCopyThatSamplesTheSame) {
@@ -270,16 +284,9 @@ TEST_F(Cli, StripWritesAWeightsOnlyCopyThatSamplesTheSame) {
   const CliRun self = cofs("strip " + path("copy.pt") + " -o " + path("copy.pt"));
   EXPECT_EQ(self.rc, 2) << self.output;
   EXPECT_NE(self.output.find("is the input checkpoint itself"), std::string::npos) << self.output;
-  const std::string gen = " --objects 5 --max-retries 0 --seed 3 --no-png --out ";
-  ASSERT_EQ(cofs("generate --model " + model + gen + path("a")).rc, 0);
-  ASSERT_EQ(cofs("generate --model " + path("copy.pt") + gen + path("b")).rc, 0);
-  auto read = [](const std::string& p) {
-    std::ifstream in(p);
-    return std::string(std::istreambuf_iterator<char>(in), {});
-  };
-  const std::string a = read(path("a/layout.json")), b = read(path("b/layout.json"));
-  EXPECT_FALSE(a.empty());
-  EXPECT_EQ(a.substr(a.find("\"objects\"")), b.substr(b.find("\"objects\"")));
+  const std::string a = sampled_objects(model, path("a"));
+  EXPECT_EQ(a.rfind("\"objects\"", 0), 0u) << a;
+  EXPECT_EQ(a, sampled_objects(path("copy.pt"), path("b")));
   const CliRun missing = cofs("strip " + path("nope.pt") + " -o " + path("x.pt"));
   EXPECT_EQ(missing.rc, 2) << missing.output;
   // --live needs a run with a weight average (train.Trainer.WeightAverage* checks the rest).
@@ -295,7 +302,8 @@ TEST_F(Cli, StripWritesAWeightsOnlyCopyThatSamplesTheSame) {
   const CliRun bad = cofs("strip --guard-chairs yes " + model + " -o " + path("y.pt"));
   EXPECT_EQ(bad.rc, 2) << bad.output;
   EXPECT_NE(bad.output.find("model, on or off"), std::string::npos) << bad.output;
-  const CliRun bad_gen = cofs("generate --model " + model + " --guard-chairs 1" + gen + path("c"));
+  const CliRun bad_gen =
+      cofs("generate --model " + model + " --guard-chairs 1" + kSampleArgs + path("c"));
   EXPECT_EQ(bad_gen.rc, 2) << bad_gen.output;
   EXPECT_NE(bad_gen.output.find("--guard-chairs"), std::string::npos) << bad_gen.output;
 }
@@ -336,16 +344,11 @@ TEST_F(Cli, StripRemeasuresTheClassFitFootprints) {
   EXPECT_NE(
       cofs("inspect --json " + path("fpz.pt")).output.find("\"class_footprint_quantile_z\":0.05"),
       std::string::npos);
-  const std::string gen = " --objects 5 --max-retries 0 --seed 3 --no-png --out ";
-  ASSERT_EQ(cofs("generate --model " + model + gen + path("a")).rc, 0);
-  ASSERT_EQ(cofs("generate --model " + path("fp.pt") + gen + path("b")).rc, 0);
-  auto read = [](const std::string& p) {
-    std::ifstream in(p);
-    return std::string(std::istreambuf_iterator<char>(in), {});
-  };
-  const std::string a = read(path("a/layout.json")), b = read(path("b/layout.json"));
-  ASSERT_FALSE(a.empty());
-  EXPECT_NE(a.substr(a.find("\"objects\"")), b.substr(b.find("\"objects\"")));
+  const std::string a = sampled_objects(model, path("a"));
+  const std::string b = sampled_objects(path("fp.pt"), path("b"));
+  ASSERT_EQ(a.rfind("\"objects\"", 0), 0u) << a;
+  ASSERT_EQ(b.rfind("\"objects\"", 0), 0u) << b;
+  EXPECT_NE(a, b);
   const struct {
     std::string args, message;
   } bad[] = {
