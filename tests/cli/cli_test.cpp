@@ -349,6 +349,11 @@ TEST_F(Cli, StripRemeasuresTheClassFitFootprints) {
   ASSERT_EQ(a.rfind("\"objects\"", 0), 0u) << a;
   ASSERT_EQ(b.rfind("\"objects\"", 0), 0u) << b;
   EXPECT_NE(a, b);
+  // A model without the class fit term: one step of the embedded configuration (every shipped
+  // model has the term since session 30).
+  const CliRun run = cofs("train --config " COFS_SOURCE_DIR "/configs/embedded.yaml --data " +
+                          path("d") + " --out " + path("run") + " --max-steps 1");
+  ASSERT_EQ(run.rc, 0) << run.output;
   const struct {
     std::string args, message;
   } bad[] = {
@@ -357,8 +362,7 @@ TEST_F(Cli, StripRemeasuresTheClassFitFootprints) {
       {"--fit-footprint-quantile 1.5 --data " + path("d") + " " + model, "must be in [0, 1]"},
       {"--fit-footprint-quantile-z 0.05 --data " + path("d") + " " + model,
        "--fit-footprint-quantile-z needs --fit-footprint-quantile"},
-      {"--fit-footprint-quantile 0.5 --data " + path("d") +
-           " " COFS_SOURCE_DIR "/models/diningroom.pt",
+      {"--fit-footprint-quantile 0.5 --data " + path("d") + " " + path("run/last.pt"),
        "has no class footprint fit term"},
       {"--fit-footprint-quantile 0.5 --data " + path("nowhere") + " " + model, "nowhere"},
   };

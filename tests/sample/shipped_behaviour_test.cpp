@@ -178,12 +178,14 @@ TEST(ShippedBehaviour, GuardLeavesOutWhatDoesNotFitButNeverAFixedObject) {
   EXPECT_EQ(objects + dropping.dropped, 12 * 7);
 }
 
-// The guard's height tests (SamplingConfig::guard_heights) with the shipped dining room
-// model, whose guarded rooms had chairs floating and lamps too low in 10-13 of 100 without
-// them: the rules checker's floating (for classes that do not hang on walls) and
-// lamp_height violations go to what the retries could not resolve.
+// The guard's height tests (SamplingConfig::guard_heights) where a shipped model floats
+// objects or hangs lamps too low without them: session 20's dining model did so in 10-13 of
+// 100 of its own rooms; session 30's models do not in these 32, so the library model on
+// dining floor plans (a request out of its room type, 14 violations) stands in. The rules
+// checker's floating (for classes that do not hang on walls) and lamp_height violations go
+// to what the retries could not resolve.
 TEST(ShippedBehaviour, HeightsGuardStandsFurnitureOnTheFloorAndHangsLampsHigh) {
-  const std::filesystem::path path = test::shipped_model("diningroom");
+  const std::filesystem::path path = test::shipped_model("library");
   ASSERT_TRUE(std::filesystem::exists(path)) << "the shipped model is missing: " << path;
   LoadedModel m = load_checkpoint(path, torch::kCPU);
   Sampler sampler(m, torch::kCPU);
