@@ -10,15 +10,19 @@
 // writes the 5th percentile of the training rooms' half sizes) at quantile Q of DIR's
 // training rooms (the depths at QZ): a larger footprint makes the term steer a class away
 // from more of the occupied floor (docs/quality.md, session 30). The weights stay as they
-// are.
+// are. --fit-footprint-class NAME=Q[,QZ] (repeatable) measures one class at its own
+// quantiles (ModelConfig::class_footprint_quantile_by_class; session 31).
 #include <spdlog/spdlog.h>
 
 #include <torch/torch.h>
 
 #include <filesystem>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "command.h"
 #include "core/error.h"
@@ -39,12 +43,42 @@ struct StripArgs {
   double fit_quantile = -1.0;          // < 0: the class footprints as the input has them
   double fit_quantile_z = -1.0;        // < 0: as fit_quantile
   std::string data;                    // dataset whose training rooms give them
+  std::vector<std::string> fit_class;  // NAME=Q[,QZ]: one class at its own quantiles
 };
+
+// "NAME=Q" or "NAME=Q,QZ" -> (NAME, {Q} or {Q, QZ}); throws InputError naming the text.
+std::pair<std::string, std::vector<double>> parse_class_quantile(const std::string& text) {
+  const std::string what =
+      "--fit-footprint-class expects NAME=Q or NAME=Q,QZ (quantiles in [0, 1]), got '" + text + "'";
+  const auto eq = text.find('=');
+  if (eq == std::string::npos || eq == 0 || eq + 1 == text.size()) throw cofs::InputError(what);
+  std::vector<double> qs;
+  size_t start = eq + 1;
+  while (true) {
+    const size_t comma = text.find(',', start);
+    const std::string item =
+        text.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+    size_t used = 0;
+    double v = 0.0;
+    try {
+      v = std::stod(item, &used);
+    } catch (const std::exception&) {
+      throw cofs::InputError(what);
+    }
+    if (used != item.size() || !(v >= 0.0 && v <= 1.0)) throw cofs::InputError(what);
+    qs.push_back(v);
+    if (comma == std::string::npos) break;
+    start = comma + 1;
+  }
+  if (qs.size() > 2) throw cofs::InputError(what);
+  return {text.substr(0, eq), qs};
+}
 
 // The fit term's class footprints at quantile q (the depths at qz, q where negative) of the
 // training rooms of `dir`, in the checkpoint's class order; throws InputError where the
 // model has no class fit term.
-void refit_class_footprints(cofs::ModelMeta& meta, const std::string& dir, double q, double qz) {
+void refit_class_footprints(cofs::ModelMeta& meta, const std::string& dir, double q, double qz,
+                            const std::map<std::string, std::vector<double>>& by_class) {
   if (!meta.config.translation_fit || meta.config.translation_fit_footprint != "class") {
     throw cofs::InputError(
         "--fit-footprint-quantile: the model has no class footprint fit term "
@@ -54,14 +88,16 @@ void refit_class_footprints(cofs::ModelMeta& meta, const std::string& dir, doubl
   cofs::DatasetOptions dopt;
   dopt.splits = {"train"};
   const cofs::Dataset ds = cofs::Dataset::open(dir, dopt);
-  std::vector<cofs::Layout> rooms;
-  rooms.reserve(ds.size());
-  for (size_t i = 0; i < ds.size(); ++i) rooms.push_back(ds.load(i));
-  std::vector<double> fp = cofs::class_footprint_quantiles(rooms, meta.object_types, q, qz);
+  // The rooms the trainer measures them on: those the model's capacity admits.
+  const std::vector<cofs::Layout> rooms =
+      ds.load_all(meta.config.max_objects, dir + " train", true);
+  std::vector<double> fp =
+      cofs::class_footprint_quantiles(rooms, meta.object_types, q, qz, by_class);
   const std::vector<double> old = meta.config.class_footprints;
   meta.config.class_footprints = std::move(fp);
   meta.config.class_footprint_quantile = q;
   meta.config.class_footprint_quantile_z = qz;
+  meta.config.class_footprint_quantile_by_class = by_class;
   meta.config.validate();
   for (size_t c = 0; c < meta.object_types.size() && 2 * c + 1 < old.size(); ++c) {
     spdlog::info("footprint {}: half sizes {:.3f} x {:.3f} -> {:.3f} x {:.3f} m",
@@ -89,6 +125,9 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
   app.add_option("--fit-footprint-quantile-z", a->fit_quantile_z,
                  "... and the footprints' depths (half sizes z) at this one (default: as "
                  "--fit-footprint-quantile)");
+  app.add_option("--fit-footprint-class", a->fit_class,
+                 "NAME=Q or NAME=Q,QZ: measure class NAME's footprint at its own quantiles "
+                 "(repeatable; needs --fit-footprint-quantile for the others)");
   app.add_option("--data", a->data, "dataset for --fit-footprint-quantile");
   return [a]() {
     const std::optional<bool> chairs = cofs::parse_guard_choice(a->guard_chairs, "--guard-chairs");
@@ -102,6 +141,14 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
     }
     if (a->fit_quantile_z >= 0.0 && a->fit_quantile < 0.0)
       throw cofs::InputError("--fit-footprint-quantile-z needs --fit-footprint-quantile");
+    std::map<std::string, std::vector<double>> by_class;
+    for (const auto& text : a->fit_class) {
+      auto [name, qs] = parse_class_quantile(text);
+      if (!by_class.emplace(name, qs).second)
+        throw cofs::InputError("--fit-footprint-class: class '" + name + "' given twice");
+    }
+    if (!by_class.empty() && a->fit_quantile < 0.0)
+      throw cofs::InputError("--fit-footprint-class needs --fit-footprint-quantile");
     if (a->fit_quantile >= 0.0 && a->data.empty())
       throw cofs::InputError("--fit-footprint-quantile needs --data DIR (its training rooms)");
     if (a->fit_quantile < 0.0 && !a->data.empty())
@@ -119,7 +166,7 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
     }
     if (chairs) m.meta.guard_chairs = *chairs;
     if (a->fit_quantile >= 0.0)
-      refit_class_footprints(m.meta, a->data, a->fit_quantile, a->fit_quantile_z);
+      refit_class_footprints(m.meta, a->data, a->fit_quantile, a->fit_quantile_z, by_class);
     cofs::save_checkpoint(a->output, m.model, m.meta, nullptr, a->half);
     cofs::load_checkpoint(a->output, torch::kCPU);  // what was written loads back
     spdlog::info("wrote {} ({} bytes, from {} bytes; guard_chairs {})", a->output,

@@ -2,6 +2,8 @@
 // dataset atomically (see dataset.h).
 #include "data/dataset.h"
 
+#include <spdlog/spdlog.h>
+
 #include <algorithm>
 #include <cmath>
 #include <set>
@@ -160,6 +162,27 @@ Dataset Dataset::open(const std::filesystem::path& dir, const DatasetOptions& op
     d.splits_.push_back(std::move(split));
   }
   return d;
+}
+
+std::vector<Layout> Dataset::load_all(int max_objects, const std::string& what, bool quiet) const {
+  std::vector<Layout> rooms;
+  rooms.reserve(size());
+  Progress progress("load " + what, static_cast<int64_t>(size()));
+  size_t dropped = 0;
+  for (size_t i = 0; i < size(); ++i) {
+    Layout l = load(i);
+    if (static_cast<int>(l.objects.size()) > max_objects) {
+      ++dropped;
+    } else {
+      rooms.push_back(std::move(l));
+    }
+    if (!quiet) progress.update();
+  }
+  if (!quiet) progress.finish();
+  if (dropped > 0) {
+    spdlog::warn("{}: skipped {} room(s) with more than {} objects", what, dropped, max_objects);
+  }
+  return rooms;
 }
 
 Layout Dataset::load(size_t i) const {

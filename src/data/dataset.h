@@ -39,6 +39,10 @@ class Dataset {
   std::filesystem::path room_path(size_t i) const { return dir_ / rooms_[i]; }
   const std::string& split_of(size_t i) const { return splits_[i]; }
   Layout load(size_t i) const;  // reads boxes.npz; errors name the room folder
+  // Every room, in order, less those with more than max_objects objects (a warning counts
+  // them): the rooms a model of that capacity trains on. `what` names the progress bar
+  // and the warning; quiet: no progress bar.
+  std::vector<Layout> load_all(int max_objects, const std::string& what, bool quiet = false) const;
   const DatasetStats& stats() const { return stats_; }
   const std::filesystem::path& dir() const { return dir_; }
 

@@ -363,21 +363,36 @@ double quantile_of(std::vector<float>& v, double q) {
 
 }  // namespace
 
-std::vector<double> class_footprint_quantiles(const std::vector<Layout>& rooms,
-                                              const std::vector<std::string>& object_types,
-                                              double q, double qz) {
+std::vector<double> class_footprint_quantiles(
+    const std::vector<Layout>& rooms, const std::vector<std::string>& object_types, double q,
+    double qz, const std::map<std::string, std::vector<double>>& by_class) {
   if (!(q >= 0.0 && q <= 1.0))
     throw InputError("class footprint quantile must be in [0, 1], got " + std::to_string(q));
   if (qz < 0.0) qz = q;
   if (!(qz <= 1.0))
     throw InputError("class footprint quantile z must be in [0, 1], got " + std::to_string(qz));
+  std::vector<std::pair<double, double>> at(object_types.size(), {q, qz});
+  for (const auto& [name, qs] : by_class) {
+    const auto it = std::find(object_types.begin(), object_types.end(), name);
+    if (it == object_types.end())
+      throw InputError("class footprint quantile for '" + name + "': no such class");
+    if (qs.empty() || qs.size() > 2)
+      throw InputError("class footprint quantile for '" + name +
+                       "': one quantile or two (widths, depths), got " + std::to_string(qs.size()));
+    for (double v : qs) {
+      if (!(v >= 0.0 && v <= 1.0))
+        throw InputError("class footprint quantile for '" + name + "' must be in [0, 1], got " +
+                         std::to_string(v));
+    }
+    at[static_cast<size_t>(it - object_types.begin())] = {qs[0], qs.back()};
+  }
   auto hx = values_by_type(rooms, object_types, [](const Object& o) { return o.half_size.x; });
   auto hz = values_by_type(rooms, object_types, [](const Object& o) { return o.half_size.z; });
   std::vector<double> out;
   out.reserve(2 * object_types.size());
   for (size_t i = 0; i < object_types.size(); ++i) {
-    out.push_back(quantile_of(hx[i], q));
-    out.push_back(quantile_of(hz[i], qz));
+    out.push_back(quantile_of(hx[i], at[i].first));
+    out.push_back(quantile_of(hz[i], at[i].second));
   }
   return out;
 }

@@ -54,10 +54,12 @@ struct DatasetStats {
 // (metres, local axes) of each object type's objects in `rooms`, 2 numbers per entry of
 // object_types in its order (0, 0 for a type no room has; other labels are ignored).
 // ModelConfig::class_footprints (q = 0.05: a small footprint of the class). The z half
-// sizes at qz where qz >= 0, else at q.
-std::vector<double> class_footprint_quantiles(const std::vector<Layout>& rooms,
-                                              const std::vector<std::string>& object_types,
-                                              double q, double qz = -1.0);
+// sizes at qz where qz >= 0, else at q. by_class overrides both for the classes it names
+// ({q} or {q, qz}, ModelConfig::class_footprint_quantile_by_class); a name not in
+// object_types, or a quantile outside [0, 1], is an InputError.
+std::vector<double> class_footprint_quantiles(
+    const std::vector<Layout>& rooms, const std::vector<std::string>& object_types, double q,
+    double qz = -1.0, const std::map<std::string, std::vector<double>>& by_class = {});
 
 // 1 for each object type whose objects stand off the floor in `rooms` (the median of their
 // bottoms, position y - half size y, above `height` metres: ceiling and pendant lamps), 0

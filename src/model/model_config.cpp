@@ -54,6 +54,7 @@ const std::map<std::string, Field>& fields() {
       {"class_footprints", field(&ModelConfig::class_footprints)},
       {"class_footprint_quantile", field(&ModelConfig::class_footprint_quantile)},
       {"class_footprint_quantile_z", field(&ModelConfig::class_footprint_quantile_z)},
+      {"class_footprint_quantile_by_class", field(&ModelConfig::class_footprint_quantile_by_class)},
       {"class_overhead", field(&ModelConfig::class_overhead)},
   };
   return f;
@@ -186,6 +187,17 @@ void ModelConfig::validate() const {
               "class_footprint_quantile_z must be in [0, 1] (or negative: as "
               "class_footprint_quantile), got " +
                   std::to_string(class_footprint_quantile_z));
+      for (const auto& [name, q] : class_footprint_quantile_by_class) {
+        require(!q.empty() && q.size() <= 2,
+                "class_footprint_quantile_by_class '" + name +
+                    "': one quantile (widths and depths) or two (widths, depths), got " +
+                    std::to_string(q.size()));
+        for (double v : q) {
+          require(v >= 0.0 && v <= 1.0, "class_footprint_quantile_by_class '" + name +
+                                            "': quantiles must be in [0, 1], got " +
+                                            std::to_string(v));
+        }
+      }
       for (size_t i = 0; i < class_footprints.size(); ++i) {
         require(std::isfinite(class_footprints[i]) && class_footprints[i] >= 0.0 &&
                     class_footprints[i] < 100.0,

@@ -11,6 +11,7 @@
 #pragma once
 
 #include <array>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -95,6 +96,11 @@ struct ModelConfig {
   // footprint keeps the class off the wall.
   double class_footprint_quantile = 0.05;
   double class_footprint_quantile_z = -1.0;
+  // Per-class exceptions to the two quantiles above: class name -> {q} (widths and depths)
+  // or {q, qz}, each in [0, 1]. A wide class footprint keeps a bed off its nightstands but a
+  // wardrobe off every wall too short for its widest kind (docs/quality.md, session 31).
+  // The names are checked against the class list where the footprints are measured.
+  std::map<std::string, std::vector<double>> class_footprint_quantile_by_class;
   // translation_fit_footprint "class": 1 for each class whose objects stand off the floor
   // (ceiling and pendant lamps: the median bottom above 1 m in the training rooms), 0 else;
   // written by the trainer, n_classes numbers or none (none: every class on the floor, as

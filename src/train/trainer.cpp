@@ -56,28 +56,6 @@ struct SignalScope {
   }
 };
 
-std::vector<Layout> load_rooms(const Dataset& ds, int max_objects, const std::string& what,
-                               bool quiet) {
-  std::vector<Layout> rooms;
-  rooms.reserve(ds.size());
-  Progress progress("load " + what, static_cast<int64_t>(ds.size()));
-  size_t dropped = 0;
-  for (size_t i = 0; i < ds.size(); ++i) {
-    Layout l = ds.load(i);
-    if (static_cast<int>(l.objects.size()) > max_objects) {
-      ++dropped;
-    } else {
-      rooms.push_back(std::move(l));
-    }
-    if (!quiet) progress.update();
-  }
-  if (!quiet) progress.finish();
-  if (dropped > 0) {
-    spdlog::warn("{}: skipped {} room(s) with more than {} objects", what, dropped, max_objects);
-  }
-  return rooms;
-}
-
 // Initialises `model` from another checkpoint: every tensor whose name and shape match is
 // copied; the class-dependent ones (class embedding, class head) are re-initialised from
 // N(0, 0.01) unless both models have the same class list (the supplement's transfer).
@@ -272,13 +250,13 @@ void Trainer::load_data() {
   if (max_objects <= 0)
     throw InputError(cfg_.dataset + ": cannot tell the maximum object count; set data.max_objects");
   const bool quiet = !show_progress();
-  train_rooms_ = load_rooms(train_ds, max_objects, "train", quiet);
+  train_rooms_ = train_ds.load_all(max_objects, "train", quiet);
   if (train_rooms_.empty()) throw InputError(cfg_.dataset + ": no training rooms");
   if (!cfg_.val_splits.empty()) {
     DatasetOptions vopt;
     vopt.splits = cfg_.val_splits;
     try {
-      val_rooms_ = load_rooms(Dataset::open(cfg_.dataset, vopt), max_objects, "val", quiet);
+      val_rooms_ = Dataset::open(cfg_.dataset, vopt).load_all(max_objects, "val", quiet);
     } catch (const InputError& e) {
       spdlog::warn("no validation: {}", e.what());
     }
@@ -304,7 +282,7 @@ void Trainer::load_data() {
   if (meta_.config.translation_fit && meta_.config.translation_fit_footprint == "class") {
     meta_.config.class_footprints = class_footprint_quantiles(
         train_rooms_, stats.object_types, meta_.config.class_footprint_quantile,
-        meta_.config.class_footprint_quantile_z);
+        meta_.config.class_footprint_quantile_z, meta_.config.class_footprint_quantile_by_class);
     meta_.config.class_overhead = overhead_classes(train_rooms_, stats.object_types, 1.0);
   }
   meta_.config.validate();

@@ -344,6 +344,21 @@ TEST_F(Cli, StripRemeasuresTheClassFitFootprints) {
   EXPECT_NE(
       cofs("inspect --json " + path("fpz.pt")).output.find("\"class_footprint_quantile_z\":0.05"),
       std::string::npos);
+  // One class at its own quantiles: the double bed's depth at 0.05, the others as above.
+  const CliRun own = cofs(
+      "strip --fit-footprint-quantile 0.95 --fit-footprint-class double_bed=0.95,0.05 --data " +
+      path("d") + " " + model + " -o " + path("fpc.pt"));
+  ASSERT_EQ(own.rc, 0) << own.output;
+  EXPECT_EQ(bed(own.output), bed(z.output));
+  const auto stand = [](const std::string& log) {  // the nightstand's line
+    const size_t at = log.find("footprint nightstand:");
+    return at == std::string::npos ? std::string() : log.substr(at, log.find('\n', at) - at);
+  };
+  EXPECT_EQ(stand(own.output), stand(s.output));
+  EXPECT_FALSE(stand(own.output).empty()) << own.output;
+  EXPECT_NE(cofs("inspect --json " + path("fpc.pt"))
+                .output.find("\"class_footprint_quantile_by_class\":{\"double_bed\":[0.95,0.05]}"),
+            std::string::npos);
   const std::string a = sampled_objects(model, path("a"));
   const std::string b = sampled_objects(path("fp.pt"), path("b"));
   ASSERT_EQ(a.rfind("\"objects\"", 0), 0u) << a;
@@ -365,6 +380,27 @@ TEST_F(Cli, StripRemeasuresTheClassFitFootprints) {
       {"--fit-footprint-quantile 0.5 --data " + path("d") + " " + path("run/last.pt"),
        "has no class footprint fit term"},
       {"--fit-footprint-quantile 0.5 --data " + path("nowhere") + " " + model, "nowhere"},
+      {"--fit-footprint-class wardrobe=0.5 --data " + path("d") + " " + model,
+       "--fit-footprint-class needs --fit-footprint-quantile"},
+      {"--fit-footprint-quantile 0.5 --fit-footprint-class wardrobe --data " + path("d") + " " +
+           model,
+       "expects NAME=Q or NAME=Q,QZ"},
+      {"--fit-footprint-quantile 0.5 --fit-footprint-class wardrobe=0.5,x --data " + path("d") +
+           " " + model,
+       "got 'wardrobe=0.5,x'"},
+      {"--fit-footprint-quantile 0.5 --fit-footprint-class wardrobe=0.5,0.2,0.1 --data " +
+           path("d") + " " + model,
+       "expects NAME=Q or NAME=Q,QZ"},
+      {"--fit-footprint-quantile 0.5 --fit-footprint-class wardrobe=1.5 --data " + path("d") + " " +
+           model,
+       "expects NAME=Q or NAME=Q,QZ"},
+      {"--fit-footprint-quantile 0.5 --fit-footprint-class piano=0.5 --data " + path("d") + " " +
+           model,
+       "'piano': no such class"},
+      {"--fit-footprint-quantile 0.5 --fit-footprint-class bed=0.5 --fit-footprint-class bed=0.2 "
+       "--data " +
+           path("d") + " " + model,
+       "class 'bed' given twice"},
   };
   for (const auto& c : bad) {
     const CliRun r = cofs("strip " + c.args + " -o " + path("x.pt"));

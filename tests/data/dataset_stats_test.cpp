@@ -95,6 +95,22 @@ TEST(DatasetStats, ClassFootprintQuantiles) {
   EXPECT_FLOAT_EQ(static_cast<float>(low[2]), 0.2f);
   EXPECT_FLOAT_EQ(static_cast<float>(low[3]), 0.2f);
   EXPECT_INPUT_ERROR(class_footprint_quantiles(rooms, types, 1.5), "quantile");
+  // Per-class quantiles (session 31): the nightstands at their smallest widths and largest
+  // depths, the bed and the sofa as the others.
+  const auto own = class_footprint_quantiles(rooms, types, 0.5, -1.0, {{"nightstand", {0.0, 1.0}}});
+  EXPECT_FLOAT_EQ(static_cast<float>(own[0]), 1.0f);
+  EXPECT_FLOAT_EQ(static_cast<float>(own[1]), 1.1f);
+  EXPECT_FLOAT_EQ(static_cast<float>(own[2]), 0.2f);
+  EXPECT_FLOAT_EQ(static_cast<float>(own[3]), 0.3f);
+  const auto one = class_footprint_quantiles(rooms, types, 0.5, -1.0, {{"nightstand", {1.0}}});
+  EXPECT_FLOAT_EQ(static_cast<float>(one[2]), 0.3f);  // one quantile: widths and depths
+  EXPECT_FLOAT_EQ(static_cast<float>(one[3]), 0.3f);
+  EXPECT_INPUT_ERROR(class_footprint_quantiles(rooms, types, 0.5, -1.0, {{"piano", {0.5}}}),
+                     "'piano': no such class");
+  EXPECT_INPUT_ERROR(class_footprint_quantiles(rooms, types, 0.5, -1.0, {{"sofa", {0.5, 2.0}}}),
+                     "'sofa' must be in [0, 1]");
+  EXPECT_INPUT_ERROR(class_footprint_quantiles(rooms, types, 0.5, -1.0, {{"sofa", {}}}),
+                     "one quantile or two");
 }
 
 // Classes whose objects hang above the floor (the median bottom above 1 m): left out of the

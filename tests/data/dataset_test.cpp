@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <chrono>
 
 #include "core/file_io.h"
@@ -63,6 +64,22 @@ TEST(Dataset, OpensAtissFixture) {
   const Dataset t = Dataset::open(fixture("atiss_bedroom"), test);
   ASSERT_EQ(t.size(), 1u);
   EXPECT_EQ(t.load(0).objects[0].label, "kids_bed");
+}
+
+// load_all: the rooms a model of a given capacity trains on, in order (the trainer's and
+// `cofs strip`'s loader).
+TEST(Dataset, LoadAllLeavesOutRoomsOverTheCapacity) {
+  const Dataset d = Dataset::open(fixture("atiss_bedroom"));
+  const size_t n0 = d.load(0).objects.size(), n1 = d.load(1).objects.size();
+  ASSERT_NE(n0, n1);
+  const auto all = d.load_all(64, "all", true);
+  ASSERT_EQ(all.size(), 2u);
+  EXPECT_EQ(all[0].scene_id, d.load(0).scene_id);
+  EXPECT_EQ(all[1].scene_id, d.load(1).scene_id);
+  const auto small = d.load_all(static_cast<int>(std::min(n0, n1)), "small", true);
+  ASSERT_EQ(small.size(), 1u);
+  EXPECT_EQ(small[0].objects.size(), std::min(n0, n1));
+  EXPECT_TRUE(d.load_all(static_cast<int>(std::min(n0, n1)) - 1, "none", true).empty());
 }
 
 void copy_fixture_dataset(const fs::path& to) {

@@ -99,6 +99,7 @@ class ModelConfig:
     class_footprints: list = None  # "class": half sizes x, z (metres) per class
     class_footprint_quantile: float = 0.05  # the quantile class_footprints were measured at
     class_footprint_quantile_z: float = -1.0  # ... their depths (negative: as above)
+    class_footprint_quantile_by_class: dict = None  # per-class {name: [q] or [q, qz]}
     class_overhead: list = None  # "class": 1 for a ceiling class (left out of the term)
 
     @property
