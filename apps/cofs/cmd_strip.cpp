@@ -12,6 +12,9 @@
 // from more of the occupied floor (docs/quality.md, session 30). The weights stay as they
 // are. --fit-footprint-class NAME=Q[,QZ] (repeatable) measures one class at its own
 // quantiles (ModelConfig::class_footprint_quantile_by_class; session 31).
+// --fit-weight-scale S multiplies the translation grid's fit_scale parameter by S: the fit
+// term's weight at every cell, exp(fit_gate(h)) times fit_scale, S times as strong (a
+// guidance scale on the learnt term; S = 1 leaves it as trained).
 #include <spdlog/spdlog.h>
 
 #include <torch/torch.h>
@@ -44,7 +47,27 @@ struct StripArgs {
   double fit_quantile_z = -1.0;        // < 0: as fit_quantile
   std::string data;                    // dataset whose training rooms give them
   std::vector<std::string> fit_class;  // NAME=Q[,QZ]: one class at its own quantiles
+  double fit_weight_scale = 1.0;       // times the grid's fit_scale
 };
+
+// Multiplies the translation grid's fit_scale parameter by `scale`; throws InputError where
+// the model has no fit term.
+void scale_fit_weight(cofs::LoadedModel& m, double scale) {
+  torch::NoGradGuard no_grad;
+  for (auto& p : m.model->named_parameters()) {
+    const std::string& name = p.key();
+    const std::string tail = "fit_scale";
+    if (name.size() < tail.size() ||
+        name.compare(name.size() - tail.size(), tail.size(), tail) != 0)
+      continue;
+    const double before = p.value().item<double>();
+    p.value().mul_(scale);
+    spdlog::info("{}: {:.4f} -> {:.4f}", name, before, p.value().item<double>());
+    return;
+  }
+  throw cofs::InputError(
+      "--fit-weight-scale: the model has no fit term (network.translation_fit is off)");
+}
 
 // "NAME=Q" or "NAME=Q,QZ" -> (NAME, {Q} or {Q, QZ}); throws InputError naming the text.
 std::pair<std::string, std::vector<double>> parse_class_quantile(const std::string& text) {
@@ -128,6 +151,8 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
   app.add_option("--fit-footprint-class", a->fit_class,
                  "NAME=Q or NAME=Q,QZ: measure class NAME's footprint at its own quantiles "
                  "(repeatable; needs --fit-footprint-quantile for the others)");
+  app.add_option("--fit-weight-scale", a->fit_weight_scale,
+                 "multiply the translation fit term's learnt weight (fit_scale) by this (> 0)");
   app.add_option("--data", a->data, "dataset for --fit-footprint-quantile");
   return [a]() {
     const std::optional<bool> chairs = cofs::parse_guard_choice(a->guard_chairs, "--guard-chairs");
@@ -141,6 +166,9 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
     }
     if (a->fit_quantile_z >= 0.0 && a->fit_quantile < 0.0)
       throw cofs::InputError("--fit-footprint-quantile-z needs --fit-footprint-quantile");
+    if (!(a->fit_weight_scale > 0.0 && a->fit_weight_scale < 1e3))
+      throw cofs::InputError("--fit-weight-scale must be in (0, 1000), got " +
+                             std::to_string(a->fit_weight_scale));
     std::map<std::string, std::vector<double>> by_class;
     for (const auto& text : a->fit_class) {
       auto [name, qs] = parse_class_quantile(text);
@@ -167,6 +195,7 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
     if (chairs) m.meta.guard_chairs = *chairs;
     if (a->fit_quantile >= 0.0)
       refit_class_footprints(m.meta, a->data, a->fit_quantile, a->fit_quantile_z, by_class);
+    if (a->fit_weight_scale != 1.0) scale_fit_weight(m, a->fit_weight_scale);
     cofs::save_checkpoint(a->output, m.model, m.meta, nullptr, a->half);
     cofs::load_checkpoint(a->output, torch::kCPU);  // what was written loads back
     spdlog::info("wrote {} ({} bytes, from {} bytes; guard_chairs {})", a->output,

@@ -310,7 +310,8 @@ TEST_F(Cli, StripWritesAWeightsOnlyCopyThatSamplesTheSame) {
 
 // `cofs strip --fit-footprint-quantile Q --data DIR` (session 30): the class fit term's
 // footprints re-measured at quantile Q of DIR's training rooms, recorded in the copy, and
-// the copy samples other positions; bad combinations are refused before any work.
+// the copy samples other positions; bad combinations are refused before any work. Also
+// --fit-footprint-class (one class at its own quantiles) and --fit-weight-scale (session 31).
 TEST_F(Cli, StripRemeasuresTheClassFitFootprints) {
   const std::string model = COFS_SOURCE_DIR "/models/bedroom.pt";
   ASSERT_EQ(cofs("synth --room-type bedroom --rooms 40 --seed 5 --out " + path("d")).rc, 0);
@@ -359,8 +360,18 @@ TEST_F(Cli, StripRemeasuresTheClassFitFootprints) {
   EXPECT_NE(cofs("inspect --json " + path("fpc.pt"))
                 .output.find("\"class_footprint_quantile_by_class\":{\"double_bed\":[0.95,0.05]}"),
             std::string::npos);
+  // --fit-weight-scale (session 31): the learnt fit_scale times S, the footprints as they were.
+  const CliRun fw = cofs("strip --fit-weight-scale 2 " + model + " -o " + path("fw.pt"));
+  ASSERT_EQ(fw.rc, 0) << fw.output;
+  double before = 0, after = 0;
+  const size_t at = fw.output.find("fit_scale: ");
+  ASSERT_NE(at, std::string::npos) << fw.output;
+  ASSERT_EQ(std::sscanf(fw.output.c_str() + at, "fit_scale: %lf -> %lf", &before, &after), 2);
+  EXPECT_GT(before, 0.1);
+  EXPECT_NEAR(after, 2.0 * before, 1e-3) << fw.output;
   const std::string a = sampled_objects(model, path("a"));
   const std::string b = sampled_objects(path("fp.pt"), path("b"));
+  EXPECT_NE(sampled_objects(path("fw.pt"), path("w")), a);
   ASSERT_EQ(a.rfind("\"objects\"", 0), 0u) << a;
   ASSERT_EQ(b.rfind("\"objects\"", 0), 0u) << b;
   EXPECT_NE(a, b);
@@ -397,6 +408,9 @@ TEST_F(Cli, StripRemeasuresTheClassFitFootprints) {
       {"--fit-footprint-quantile 0.5 --fit-footprint-class piano=0.5 --data " + path("d") + " " +
            model,
        "'piano': no such class"},
+      {"--fit-weight-scale 0 " + model, "--fit-weight-scale must be in (0, 1000)"},
+      {"--fit-weight-scale nan " + model, "--fit-weight-scale must be in (0, 1000)"},
+      {"--fit-weight-scale 2 " + path("run/last.pt"), "the model has no fit term"},
       {"--fit-footprint-quantile 0.5 --fit-footprint-class bed=0.5 --fit-footprint-class bed=0.2 "
        "--data " +
            path("d") + " " + model,
