@@ -53,20 +53,16 @@ struct StripArgs {
 // Multiplies the translation grid's fit_scale parameter by `scale`; throws InputError where
 // the model has no fit term.
 void scale_fit_weight(cofs::LoadedModel& m, double scale) {
-  torch::NoGradGuard no_grad;
-  for (auto& p : m.model->named_parameters()) {
-    const std::string& name = p.key();
-    const std::string tail = "fit_scale";
-    if (name.size() < tail.size() ||
-        name.compare(name.size() - tail.size(), tail.size(), tail) != 0)
-      continue;
-    const double before = p.value().item<double>();
-    p.value().mul_(scale);
-    spdlog::info("{}: {:.4f} -> {:.4f}", name, before, p.value().item<double>());
-    return;
+  auto& grid = m.model->translation_grid;
+  if (!grid || !grid->fit_scale.defined()) {
+    throw cofs::InputError(
+        "--fit-weight-scale: the model has no fit term (network.translation_fit is off)");
   }
-  throw cofs::InputError(
-      "--fit-weight-scale: the model has no fit term (network.translation_fit is off)");
+  torch::NoGradGuard no_grad;
+  const double before = grid->fit_scale.item<double>();
+  grid->fit_scale.mul_(scale);
+  spdlog::info("translation_grid.fit_scale: {:.4f} -> {:.4f}", before,
+               grid->fit_scale.item<double>());
 }
 
 // "NAME=Q" or "NAME=Q,QZ" -> (NAME, {Q} or {Q, QZ}); throws InputError naming the text.
