@@ -95,6 +95,7 @@ std::string ModelMeta::to_json() const {
   j["train_state"] = train_state.empty() ? Json::object() : Json::parse(train_state);
   j["train_config"] = train_config.empty() ? Json::object() : Json::parse(train_config);
   j["command"] = command;
+  j["derived_by"] = derived_by;
   j["sampling_defaults"] = Json{{"guard_chairs", guard_chairs}};
   return j.dump();
 }
@@ -120,6 +121,7 @@ ModelMeta ModelMeta::from_json(const std::string& text, const std::string& where
     m.train_state = j.value("train_state", Json::object()).dump();
     m.train_config = j.value("train_config", Json::object()).dump();
     m.command = j.value("command", "");
+    m.derived_by = j.value("derived_by", std::vector<std::string>{});
     if (j.contains("sampling_defaults")) {
       const Json& d = j.at("sampling_defaults");
       if (!d.is_object()) throw InputError("sampling_defaults: not an object");

@@ -32,6 +32,10 @@ struct ModelMeta {
   std::string train_state;                // JSON: step, epoch, best validation NLL, ...
   std::string train_config;               // JSON of the training config that made it
   std::string command;                    // command line that trained it
+  // Commands that rewrote the checkpoint after training, oldest first (`cofs strip`
+  // appends its own: re-measured footprints, a scaled fit weight, fp16), so a shipped
+  // file records every step that made it, not only its training run. Key "derived_by".
+  std::vector<std::string> derived_by;
   // Sampling defaults measured for this model and recorded with it (`cofs strip
   // --guard-chairs on|off`), used where a SamplingConfig leaves them open. Metadata key
   // "sampling_defaults"; a checkpoint without it gets these values.

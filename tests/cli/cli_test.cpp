@@ -299,6 +299,17 @@ TEST_F(Cli, StripWritesAWeightsOnlyCopyThatSamplesTheSame) {
   const CliRun info = cofs("inspect --json " + path("chairs.pt"));
   ASSERT_EQ(info.rc, 0) << info.output;
   EXPECT_NE(info.output.find("\"guard_chairs\":true"), std::string::npos) << info.output;
+  // Each strip appends its own command to the copy's derived_by (session 32): the chairs
+  // copy stripped again records both, oldest first, after the input's own.
+  ASSERT_EQ(cofs("strip --fit-weight-scale 1.5 " + path("chairs.pt") + " -o " + path("fw.pt")).rc,
+            0);
+  const std::string chained = cofs("inspect --json " + path("fw.pt")).output;
+  const size_t first = chained.find("\"cofs strip --half --guard-chairs on " + model);
+  const size_t second =
+      chained.find("\"cofs strip --fit-weight-scale 1.5 " + path("chairs.pt") + " -o ");
+  EXPECT_NE(first, std::string::npos) << chained;
+  EXPECT_NE(second, std::string::npos) << chained;
+  EXPECT_LT(first, second) << chained;
   const CliRun bad = cofs("strip --guard-chairs yes " + model + " -o " + path("y.pt"));
   EXPECT_EQ(bad.rc, 2) << bad.output;
   EXPECT_NE(bad.output.find("model, on or off"), std::string::npos) << bad.output;
