@@ -33,21 +33,6 @@ struct EvaluateArgs {
   EvalOptions opts;
 };
 
-// The command line as given (for the report).
-std::string command_line(const CLI::App& app) {
-  std::string c = "cofs evaluate";
-  for (const CLI::Option* o : app.get_options()) {
-    if (o->count() == 0 || o->get_name() == "--help") continue;
-    const std::string name = o->get_name(false, true);
-    if (o->get_expected_max() == 0) {  // a flag: its name alone (no "true")
-      c += " " + name;
-      continue;
-    }
-    for (const auto& v : o->results()) c += " " + name + " " + v;
-  }
-  return c;
-}
-
 COFS_COMMAND(
     "evaluate", "Evaluate checkpoints on a test split (KL, FID/KID, CAS, collisions, NLL, time)",
     [](CLI::App& app) {
@@ -184,7 +169,7 @@ COFS_COMMAND(
         opts.cas = !a->no_cas;
         opts.cas_sanity = !a->no_cas_sanity;
         opts.nll = !a->no_nll;
-        opts.command = command_line(app);
+        opts.command = cofs::cli::global_options().command_line;
         const EvalSummary s = run_evaluation(opts);
         if (!opts.shard.whole()) {
           std::cout << (s.report_dir / "shard.json").string() << "\n";

@@ -23,7 +23,6 @@
 #include <map>
 #include <memory>
 #include <optional>
-#include <sstream>
 #include <string>
 #include <utility>
 #include <vector>
@@ -50,22 +49,6 @@ struct StripArgs {
   std::vector<std::string> fit_class;  // NAME=Q[,QZ]: one class at its own quantiles
   double fit_weight_scale = 1.0;       // times the grid's fit_scale
 };
-
-// The command line, as ModelMeta::derived_by records it (options in a fixed order).
-std::string command_line(const StripArgs& a) {
-  std::ostringstream c;
-  c << "cofs strip";
-  if (a.half) c << " --half";
-  if (a.live) c << " --live";
-  if (a.guard_chairs != "model") c << " --guard-chairs " << a.guard_chairs;
-  if (a.fit_quantile >= 0.0) c << " --fit-footprint-quantile " << a.fit_quantile;
-  if (a.fit_quantile_z >= 0.0) c << " --fit-footprint-quantile-z " << a.fit_quantile_z;
-  for (const auto& f : a.fit_class) c << " --fit-footprint-class " << f;
-  if (a.fit_weight_scale != 1.0) c << " --fit-weight-scale " << a.fit_weight_scale;
-  if (!a.data.empty()) c << " --data " << a.data;
-  c << " " << a.input << " -o " << a.output;
-  return c.str();
-}
 
 // Multiplies the translation grid's fit_scale parameter by `scale`; throws InputError where
 // the model has no fit term.
@@ -209,7 +192,7 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
     if (a->fit_quantile >= 0.0)
       refit_class_footprints(m.meta, a->data, a->fit_quantile, a->fit_quantile_z, by_class);
     if (a->fit_weight_scale != 1.0) scale_fit_weight(m, a->fit_weight_scale);
-    m.meta.derived_by.push_back(command_line(*a));
+    m.meta.derived_by.push_back(cofs::cli::global_options().command_line);
     cofs::save_checkpoint(a->output, m.model, m.meta, nullptr, a->half);
     cofs::load_checkpoint(a->output, torch::kCPU);  // what was written loads back
     spdlog::info("wrote {} ({} bytes, from {} bytes; guard_chairs {})", a->output,

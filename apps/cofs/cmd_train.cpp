@@ -19,19 +19,6 @@ struct TrainArgs {
   cofs::DistOptions dist;
 };
 
-std::string command_line(const TrainArgs& a) {
-  std::string c = "cofs train";
-  if (!a.config.empty()) c += " --config " + a.config;
-  if (!a.data.empty()) c += " --data " + a.data;
-  c += " --out " + a.out;
-  for (const auto& s : a.sets) c += " --set " + s;
-  if (a.seed >= 0) c += " --seed " + std::to_string(a.seed);
-  if (a.max_steps >= 0) c += " --max-steps " + std::to_string(a.max_steps);
-  if (!a.init_from.empty()) c += " --init-from " + a.init_from;
-  if (a.device != "cpu") c += " --device " + a.device;
-  return c;
-}
-
 COFS_COMMAND("train", "Train a COFS model on an ATISS-format dataset", [](CLI::App& app) {
   auto a = std::make_shared<TrainArgs>();
   app.add_option("--config", a->config, "YAML config (configs/<room>.yaml)");
@@ -65,7 +52,7 @@ COFS_COMMAND("train", "Train a COFS model on an ATISS-format dataset", [](CLI::A
     opts.out_dir = a->out;
     opts.resume = a->resume;
     opts.device = a->device;
-    opts.command = command_line(*a);
+    opts.command = cofs::cli::global_options().command_line;
     std::unique_ptr<cofs::Communicator> comm;
     if (env.distributed()) {
       comm = std::make_unique<cofs::Communicator>(env, a->dist);

@@ -34,6 +34,9 @@ struct GlobalOptions {
   int threads = 0;    // 0 = all cores
   bool int8 = false;  // --int8: 8-bit linear layers for sampling (RuntimeConfig::int8)
   std::string log_level = "info";
+  // The command as typed: "cofs" and every argument after it, shell-quoted where needed (set
+  // by main before parsing; train's command.txt, strip's derived_by and evaluate's report).
+  std::string command_line;
 };
 GlobalOptions& global_options();
 

@@ -5,6 +5,8 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <cctype>
+#include <cstring>
 #include <cstdio>
 #include <map>
 
@@ -33,6 +35,18 @@ GlobalOptions& global_options() {
   return g;
 }
 
+// `arg` as a POSIX shell reads it back: as is when it holds only safe characters, else in
+// single quotes (a quote inside as '\'').
+std::string shell_quote(const std::string& arg) {
+  const bool safe = !arg.empty() && std::all_of(arg.begin(), arg.end(), [](unsigned char c) {
+    return std::isalnum(c) || std::strchr("_./=:,+-@%", c) != nullptr;
+  });
+  if (safe) return arg;
+  std::string q = "'";
+  for (char c : arg) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
 }  // namespace cofs::cli
 
 int main(int argc, char** argv) {
@@ -45,6 +59,8 @@ int main(int argc, char** argv) {
       "sample, evaluate"};
   app.require_subcommand(1);
   auto& g = cli::global_options();
+  g.command_line = "cofs";
+  for (int i = 1; i < argc; ++i) g.command_line += " " + cli::shell_quote(argv[i]);
   app.add_option("--threads", g.threads, "CPU threads for torch (0 = all cores)")
       ->capture_default_str();
   app.add_flag("--int8", g.int8,

@@ -127,8 +127,12 @@ TEST_F(Cli, EvaluateRecordsACommandLineThatRuns) {
   EXPECT_NE(recorded.find(" --no-relations-guard --"), std::string::npos) << recorded;
   EXPECT_NE(recorded.find(" --guard-chairs off"), std::string::npos) << recorded;
   EXPECT_EQ(recorded.find(" true"), std::string::npos) << recorded;
-  // Run again as recorded, into another folder.
-  const std::string again = recorded.replace(recorded.find(path("e")), path("e").size(), path("f"));
+  // The command as typed, global options too (cofs() puts --threads 1 first).
+  const std::string global = "--threads 1 ";
+  ASSERT_EQ(recorded.rfind(global, 0), 0u) << recorded;
+  // Run again as recorded, into another folder (cofs() adds the global option back).
+  std::string again = recorded.substr(global.size());
+  again.replace(again.find(path("e")), path("e").size(), path("f"));
   const CliRun r2 = cofs(again);
   EXPECT_EQ(r2.rc, 0) << again << "\n" << r2.output;
   EXPECT_TRUE(fs::exists(path("f/report.json")));
@@ -304,12 +308,17 @@ TEST_F(Cli, StripWritesAWeightsOnlyCopyThatSamplesTheSame) {
   ASSERT_EQ(cofs("strip --fit-weight-scale 1.5 " + path("chairs.pt") + " -o " + path("fw.pt")).rc,
             0);
   const std::string chained = cofs("inspect --json " + path("fw.pt")).output;
-  const size_t first = chained.find("\"cofs strip --half --guard-chairs on " + model);
-  const size_t second =
-      chained.find("\"cofs strip --fit-weight-scale 1.5 " + path("chairs.pt") + " -o ");
+  // The command as typed (session 33: main records argv; the tests run `cofs --threads 1`).
+  const size_t first = chained.find("\"cofs --threads 1 strip --half --guard-chairs on " + model);
+  const size_t second = chained.find("\"cofs --threads 1 strip --fit-weight-scale 1.5 " +
+                                     path("chairs.pt") + " -o ");
   EXPECT_NE(first, std::string::npos) << chained;
   EXPECT_NE(second, std::string::npos) << chained;
   EXPECT_LT(first, second) << chained;
+  // An argument the shell would split is recorded in single quotes, as typed back.
+  ASSERT_EQ(cofs("strip " + path("chairs.pt") + " -o '" + path("sp ace.pt") + "'").rc, 0);
+  const std::string quoted = cofs("inspect --json '" + path("sp ace.pt") + "'").output;
+  EXPECT_NE(quoted.find(" -o '" + path("sp ace.pt") + "'\""), std::string::npos) << quoted;
   const CliRun bad = cofs("strip --guard-chairs yes " + model + " -o " + path("y.pt"));
   EXPECT_EQ(bad.rc, 2) << bad.output;
   EXPECT_NE(bad.output.find("model, on or off"), std::string::npos) << bad.output;
