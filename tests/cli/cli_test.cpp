@@ -310,8 +310,8 @@ TEST_F(Cli, StripWritesAWeightsOnlyCopyThatSamplesTheSame) {
   const std::string chained = cofs("inspect --json " + path("fw.pt")).output;
   // The command as typed (session 33: main records argv; the tests run `cofs --threads 1`).
   const size_t first = chained.find("\"cofs --threads 1 strip --half --guard-chairs on " + model);
-  const size_t second = chained.find("\"cofs --threads 1 strip --fit-weight-scale 1.5 " +
-                                     path("chairs.pt") + " -o ");
+  const size_t second =
+      chained.find("\"cofs --threads 1 strip --fit-weight-scale 1.5 " + path("chairs.pt") + " -o ");
   EXPECT_NE(first, std::string::npos) << chained;
   EXPECT_NE(second, std::string::npos) << chained;
   EXPECT_LT(first, second) << chained;
