@@ -146,7 +146,8 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
                  "--fit-footprint-quantile)");
   app.add_option("--fit-footprint-class", a->fit_class,
                  "NAME=Q or NAME=Q,QZ: measure class NAME's footprint at its own quantiles "
-                 "(repeatable; needs --fit-footprint-quantile for the others)");
+                 "(repeatable; needs --fit-footprint-quantile for the others)")
+      ->allow_extra_args(false);  // one value per use: a checkpoint after it stays positional
   app.add_option("--fit-weight-scale", a->fit_weight_scale,
                  "multiply the translation fit term's learnt weight (fit_scale) by this (> 0)");
   app.add_option("--data", a->data, "dataset for --fit-footprint-quantile");

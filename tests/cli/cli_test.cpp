@@ -371,6 +371,12 @@ TEST_F(Cli, StripRemeasuresTheClassFitFootprints) {
       path("d") + " " + model + " -o " + path("fpc.pt"));
   ASSERT_EQ(own.rc, 0) << own.output;
   EXPECT_EQ(bed(own.output), bed(z.output));
+  // One value per --fit-footprint-class: the checkpoint may follow it (session 33).
+  const CliRun later =
+      cofs("strip --fit-footprint-quantile 0.95 --data " + path("d") +
+           " --fit-footprint-class double_bed=0.95,0.05 " + model + " -o " + path("fpc2.pt"));
+  ASSERT_EQ(later.rc, 0) << later.output;
+  EXPECT_EQ(bed(later.output), bed(own.output));
   const auto stand = [](const std::string& log) {  // the nightstand's line
     const size_t at = log.find("footprint nightstand:");
     return at == std::string::npos ? std::string() : log.substr(at, log.find('\n', at) - at);
