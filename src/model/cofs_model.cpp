@@ -70,6 +70,7 @@ CofsModelImpl::CofsModelImpl(const ModelConfig& cfg) : cfg_(cfg) {
   if (cfg_.occupancy) occupancy = register_module("occupancy", OccupancyEncoder(cfg_));
   if (cfg_.translation_grid > 0)
     translation_grid = register_module("translation_grid", TranslationGrid(cfg_));
+  if (cfg_.angle_fit) angle_fit = register_module("angle_fit", AngleFit(cfg_));
   encoder_layers = register_module("encoder_layers", nn::ModuleList());
   for (int i = 0; i < cfg_.n_encoder_layers; ++i) {
     encoder_layers->push_back(
@@ -503,14 +504,36 @@ torch::Tensor CofsModelImpl::grid_params(const torch::Tensor& h, int attr,
   return pad_mixture(p.view(shape), cfg_.mixture_components());  // (..., 3M)
 }
 
+namespace {
+
+// cfg.angle_fit: the yaw parameters p (..., 3M) of states h (..., D) reweighted by the floor
+// masks floor (N, 1, m, m) and the objects' values val (N, 7), N = the rows of h.
+torch::Tensor fit_angle(AngleFit& fit, const torch::Tensor& h, const torch::Tensor& p,
+                        const torch::Tensor& floor, const torch::Tensor& val) {
+  TORCH_CHECK(floor.defined() && val.defined(),
+              "mixture_params: the yaw with angle_fit needs the floor masks and the object's "
+              "values");
+  auto rows = h.reshape({-1, h.size(-1)});  // (N, D)
+  const int64_t n = rows.size(0);
+  TORCH_CHECK(floor.dim() == 4 && floor.size(0) == n && val.numel() == n * kNumAttrs,
+              "mixture_params: angle_fit needs floor masks (", n, ", 1, m, m) and values (", n,
+              ", 7), got ", floor.sizes(), " and ", val.sizes());
+  return fit->forward(rows, p.reshape({n, p.size(-1)}), floor, val.reshape({n, kNumAttrs}))
+      .view(p.sizes());  // (..., 3M)
+}
+
+}  // namespace
+
 torch::Tensor CofsModelImpl::mixture_params(const torch::Tensor& h, int attr,
-                                            const torch::Tensor& cells, const torch::Tensor& tx) {
+                                            const torch::Tensor& cells, const torch::Tensor& tx,
+                                            const torch::Tensor& floor, const torch::Tensor& val) {
   TORCH_CHECK(attr >= 0 && attr < kTokensPerObject - 1, "mixture_params: attr ", attr);
   const int64_t m = cfg_.mixture_components();
   if (translation_grid && (attr == kTx || attr == kTz)) return grid_params(h, attr, cells, tx);
   if (attr < 3) return pad_mixture(translation_head->forward(h), m);
   if (attr < 6) return pad_mixture(size_head->forward(h), m);
-  return pad_mixture(angle_head->forward(h), m);
+  auto p = pad_mixture(angle_head->forward(h), m);
+  return angle_fit ? fit_angle(angle_fit, h, p, floor, val) : p;
 }
 
 torch::Tensor CofsModelImpl::class_logits_step(const torch::Tensor& h) {
@@ -519,7 +542,9 @@ torch::Tensor CofsModelImpl::class_logits_step(const torch::Tensor& h) {
 
 torch::Tensor CofsModelImpl::mixture_params_step(const torch::Tensor& h, int attr,
                                                  const torch::Tensor& cells,
-                                                 const torch::Tensor& tx) {
+                                                 const torch::Tensor& tx,
+                                                 const torch::Tensor& floor,
+                                                 const torch::Tensor& val) {
   TORCH_CHECK(attr >= 0 && attr < kTokensPerObject - 1, "mixture_params_step: attr ", attr);
   if (translation_grid && (attr == kTx || attr == kTz)) return grid_params(h, attr, cells, tx);
   const size_t which = attr < 3 ? 0 : attr < 6 ? 1 : 2;
@@ -529,12 +554,13 @@ torch::Tensor CofsModelImpl::mixture_params_step(const torch::Tensor& h, int att
     auto& l = *head[i]->as<nn::Linear>();
     return linear_rows(x, l.weight, l.bias, pack_heads[which][i / 2]);
   };
-  return pad_mixture(lin(4, torch::relu(lin(2, torch::relu(lin(0, h))))),
-                     cfg_.mixture_components());  // (..., 3M)
+  auto p = pad_mixture(lin(4, torch::relu(lin(2, torch::relu(lin(0, h))))),
+                       cfg_.mixture_components());  // (..., 3M)
+  return attr == kYaw && angle_fit ? fit_angle(angle_fit, h, p, floor, val) : p;
 }
 
 ModelOutput CofsModelImpl::heads(const torch::Tensor& h, int64_t k, const torch::Tensor& cells,
-                                 const torch::Tensor& seq_val) {
+                                 const torch::Tensor& seq_val, const torch::Tensor& floor) {
   const int64_t b = h.size(0), d = cfg_.d_model;
   auto slots =
       h.narrow(1, 0, k * kTokensPerObject).view({b, k, kTokensPerObject, d});  // (B, K, 8, D)
@@ -547,6 +573,15 @@ ModelOutput CofsModelImpl::heads(const torch::Tensor& h, int64_t k, const torch:
   const int64_t m = cfg_.mixture_components();
   auto sizes = pad_mixture(size_head->forward(slots.narrow(2, 1 + kSx, 3)), m);    // (B, K, 3, 3M)
   auto angle = pad_mixture(angle_head->forward(slots.narrow(2, 1 + kYaw, 1)), m);  // (B, K, 1, 3M)
+  if (angle_fit) {
+    TORCH_CHECK(seq_val.defined() && seq_val.size(1) >= k && floor.defined(),
+                "heads: angle_fit needs the objects' values and the floor masks");
+    const int64_t mm = floor.size(-1);
+    auto f = floor.unsqueeze(1).expand({b, k, 1, mm, mm}).reshape({b * k, 1, mm, mm});
+    angle = fit_angle(angle_fit, slots.select(2, 1 + kYaw), angle.squeeze(2), f,
+                      seq_val.narrow(1, 0, k))
+                .unsqueeze(2);  // (B, K, 1, 3M)
+  }
   if (!translation_grid) {
     out.mix_params = torch::cat(
         {pad_mixture(translation_head->forward(slots.narrow(2, 1 + kTx, 3)), m), sizes, angle},
@@ -573,12 +608,13 @@ ModelOutput CofsModelImpl::forward(const ModelInput& in, const torch::Tensor& bo
   const torch::Tensor scene = occupancy_scene(in);
   if (!cfg_.occupancy)
     return heads(decode(memory, memory_mask, in.seq_cls, in.seq_val, k * kTokensPerObject + 1), k);
+  const torch::Tensor floor = scene.narrow(1, 0, 1);  // (B, 1, m, m): the floor masks
   // Objects 0..K (K: the end's position, which draws no translation: no cells for it).
   const OccupancyPass pass =
       occupancy_pass(in.seq_val, scene, 0, k, /*cells_of_last=*/false, in.seq_cls);
   auto h =
       decode(memory, memory_mask, in.seq_cls, in.seq_val, k * kTokensPerObject + 1, scene, &pass);
-  return heads(h, k, pass.cells, in.seq_val);
+  return heads(h, k, pass.cells, in.seq_val, floor);
 }
 
 TokenNll CofsModelImpl::token_nll(const ModelOutput& out, const ModelInput& in) const {

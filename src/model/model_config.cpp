@@ -56,6 +56,7 @@ const std::map<std::string, Field>& fields() {
       {"class_footprint_quantile_z", field(&ModelConfig::class_footprint_quantile_z)},
       {"class_footprint_quantile_by_class", field(&ModelConfig::class_footprint_quantile_by_class)},
       {"class_overhead", field(&ModelConfig::class_overhead)},
+      {"angle_fit", field(&ModelConfig::angle_fit)},
   };
   return f;
 }
@@ -151,6 +152,17 @@ void ModelConfig::validate() const {
       "translation_grid must be 0 (off) or in [2, 128], got " + std::to_string(translation_grid));
   require(translation_grid == 0 || occupancy,
           "translation_grid reads the occupancy raster: it needs occupancy: true");
+  if (angle_fit) {
+    require(occupancy, "angle_fit reads the floor mask in the occupancy frame: it needs "
+                       "occupancy: true");
+    const auto slots = decoder_slots();
+    const int yaw = slots[1 + kYaw];
+    require(slots[1 + kTx] < yaw && slots[1 + kTz] < yaw && slots[1 + kSx] < yaw &&
+                slots[1 + kSz] < yaw,
+            "angle_fit reads the object's position and sizes when it draws the yaw: "
+            "attribute_order must put angle after translation and size, got '" +
+                attribute_order + "'");
+  }
   if (translation_fit) {
     require(translation_grid > 0,
             "translation_fit weights the grid's cells: it needs "

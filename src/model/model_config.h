@@ -107,6 +107,15 @@ struct ModelConfig {
   // the term was first trained). The term's occupied floor leaves these out, as the
   // collision metric does, and their own term is zero.
   std::vector<int> class_overhead;
+  // Beyond the paper (docs/quality.md, session 34; model/angle_fit.h): the yaw mixture's
+  // component logits get minus w(h) times a penalty for the object's footprint (its drawn
+  // tx, tz, sx, sz) turned to the component's mean: how much further its back stands from the
+  // floor boundary than its nearest side (the orientation metric's test), and how far it
+  // pokes off the floor, both read from the floor mask. w(h) = angle_fit_scale
+  // exp(angle_fit_gate(h)) per decoder state (so a chair can learn to ignore it), starting
+  // at 1. Needs occupancy (its frame) and an attribute_order with angle after translation
+  // and size (the paper's).
+  bool angle_fit = false;
 
   // Components of every continuous token's mixture (the heads are padded to it):
   // n_mixtures, or the grid's G where larger.

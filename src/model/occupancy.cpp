@@ -22,6 +22,25 @@ torch::Tensor denorm(const torch::Tensor& v, const ModelConfig& c, int lo) {
 
 }  // namespace
 
+torch::Tensor frame_denormalize(const torch::Tensor& v, int attr, const ModelConfig& c) {
+  TORCH_CHECK(c.occupancy && c.occupancy_frame.size() == kSide + 1,
+              "frame_denormalize: the model has no occupancy frame");
+  const int lo = attr == kTx    ? kTxLo
+                 : attr == kTz  ? kTzLo
+                 : attr == kSx  ? kSxLo
+                 : attr == kSz  ? kSzLo
+                 : attr == kYaw ? kYawLo
+                                : -1;
+  TORCH_CHECK(lo >= 0, "frame_denormalize: the frame has no attribute ", attr);
+  return denorm(v, c, lo);
+}
+
+double frame_window_side(const ModelConfig& c) {
+  TORCH_CHECK(c.occupancy && c.occupancy_frame.size() == kSide + 1,
+              "frame_window_side: the model has no occupancy frame");
+  return c.occupancy_frame[kSide];
+}
+
 torch::Tensor footprint_coverage(const torch::Tensor& val, const ModelConfig& c) {
   TORCH_CHECK(c.occupancy && c.occupancy_frame.size() == kSide + 1,
               "footprint_coverage: the model has no occupancy frame");

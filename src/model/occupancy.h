@@ -30,6 +30,12 @@ namespace cofs {
 // each of the footprint's two axes, over one pixel (sub-pixel positions show).
 torch::Tensor footprint_coverage(const torch::Tensor& val, const ModelConfig& cfg);
 
+// cfg.occupancy_frame's map of normalised values v (any shape) of attribute attr (kTx, kTz,
+// kSx, kSz or kYaw) back to metres / radians, as AttrBounds::denormalize (v clamped to
+// [-1, 1]); frame_window_side: the floor mask's half-side in metres.
+torch::Tensor frame_denormalize(const torch::Tensor& v, int attr, const ModelConfig& cfg);
+double frame_window_side(const ModelConfig& cfg);
+
 // The per-layout part of the raster, (B, 2, m, m): the floor mask (B, 1, m, m) and the
 // union of the footprints that C fixes, of objects j < n_objects.
 torch::Tensor occupancy_scene(const torch::Tensor& floor, const torch::Tensor& cond_val,

@@ -711,8 +711,15 @@ std::vector<Layout> Sampler::sample_pass(const std::vector<SampleRequest>& reque
             }
             tx = in.seq_val.select(1, j).select(1, kTx);  // (B)
           }
-          auto params = (use_cache ? model_.model->mixture_params_step(h, attr, cells, tx)
-                                   : model_.model->mixture_params(h, attr, cells, tx))
+          // cfg.angle_fit: the yaw reads the floor and the object's drawn position and sizes.
+          torch::Tensor floor, val;
+          if (mc.angle_fit && attr == kYaw) {
+            floor = scene.narrow(1, 0, 1);  // (B, 1, m, m)
+            val = in.seq_val.select(1, j);  // (B, 7)
+          }
+          auto params = (use_cache
+                             ? model_.model->mixture_params_step(h, attr, cells, tx, floor, val)
+                             : model_.model->mixture_params(h, attr, cells, tx, floor, val))
                             .to(torch::kCPU)
                             .to(torch::kFloat);                                // (B, 3M)
           auto v = mixture_sample(params, cfg.temperature, gen).contiguous();  // (B) host

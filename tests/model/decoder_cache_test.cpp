@@ -4,7 +4,8 @@
 // time or several at once, when the memory changes between steps (the refresh modes),
 // after rows are dropped and after a truncation with changed tokens; post- and pre-norm;
 // batch 1 (matrix-vector products) and 3; with the object summary, another attribute
-// order, and the occupancy input (its per-object feature kept in the cache).
+// order, and the occupancy input (its per-object feature kept in the cache), the translation
+// grid and its fit, and the yaw fit.
 // Also: the split encoder (boundary feature passed in) is bit-identical to encode().
 #include <gtest/gtest.h>
 #include <torch/torch.h>
@@ -18,7 +19,7 @@ namespace {
 ModelConfig cache_config(bool norm_first, int decoder_layers, bool summary = false,
                          const std::string& order = "translation,size,angle",
                          bool occupancy = false, int grid = 0, bool fit = false,
-                         bool class_fit = false) {
+                         bool class_fit = false, bool angle_fit = false) {
   ModelConfig c;
   c.n_classes = 6;
   c.max_objects = 5;
@@ -40,6 +41,7 @@ ModelConfig cache_config(bool norm_first, int decoder_layers, bool summary = fal
   if (occupancy) c.occupancy_frame = {-3, 3, -3, 3, 0.1, 1.5, 0.1, 1.5, -M_PI, M_PI, 3.1};
   c.translation_grid = grid;
   c.translation_fit = fit;
+  c.angle_fit = angle_fit;
   if (class_fit) {  // the class's footprint, both quarter turns (any attribute order)
     c.translation_fit_footprint = "class";
     c.class_overhead.assign(static_cast<size_t>(c.n_classes), 0);
@@ -107,9 +109,16 @@ void expect_same_at(CofsModel& m, const torch::Tensor& cached_h, const torch::Te
   }
   for (int attr : {0, 2, 3, 6}) {
     if ((attr == 0 || attr == 2) && m->translation_grid && !grid) continue;
-    EXPECT_LT(max_diff(m->mixture_params_step(cached_h, attr, cached_cells, tx),
-                       m->mixture_params(ref, attr, cells, tx)),
-              1e-5)
+    torch::Tensor floor, val;  // the yaw fit reads the floor and the object's values
+    if (attr == kYaw && m->angle_fit) {
+      if (j >= in.seq_val.size(1)) continue;
+      floor = scene.narrow(1, 0, 1);
+      val = in.seq_val.select(1, j);
+    }
+    // The yaw fit's penalty (up to kAngleFitMax) reads the means: rounding shows a little more.
+    EXPECT_LT(max_diff(m->mixture_params_step(cached_h, attr, cached_cells, tx, floor, val),
+                       m->mixture_params(ref, attr, cells, tx, floor, val)),
+              floor.defined() ? 1e-4 : 1e-5)
         << what << " mixture " << attr << " at " << t;
   }
 }
@@ -117,10 +126,10 @@ void expect_same_at(CofsModel& m, const torch::Tensor& cached_h, const torch::Te
 // b = 1 exercises the matrix-vector path (one row per step), b = 3 the GEMM path.
 void run_all_modes(bool norm_first, int layers, int64_t b, bool summary = false,
                    const std::string& order = "translation,size,angle", bool occupancy = false,
-                   int grid = 0, bool fit = false, bool class_fit = false) {
+                   int grid = 0, bool fit = false, bool class_fit = false, bool angle_fit = false) {
   torch::NoGradGuard no_grad;
-  const ModelConfig c =
-      cache_config(norm_first, layers, summary, order, occupancy, grid, fit, class_fit);
+  const ModelConfig c = cache_config(norm_first, layers, summary, order, occupancy, grid, fit,
+                                     class_fit, angle_fit);
   torch::manual_seed(3);
   CofsModel m(c);
   randomise_summary(m);
@@ -130,7 +139,8 @@ void run_all_modes(bool norm_first, int layers, int64_t b, bool summary = false,
                            std::to_string(layers) + " layers, batch " + std::to_string(b) +
                            (summary ? ", object summary" : "") + (occupancy ? ", occupancy" : "") +
                            (grid > 0 ? ", grid " + std::to_string(grid) : "") +
-                           (fit ? (class_fit ? ", class fit" : ", fit") : "") + ", " + order;
+                           (fit ? (class_fit ? ", class fit" : ", fit") : "") +
+                           (angle_fit ? ", angle fit" : "") + ", " + order;
   const ModelInput in = random_input(c, b, k, 11);
   auto [memory, memory_mask] = m->encode(in);
   const torch::Tensor scene = m->occupancy_scene(in);  // (B, 2, m, m) or undefined
@@ -261,6 +271,8 @@ TEST(DecoderCache, MatchesUncachedDecoderWithTranslationGrid) {
     // The class footprint reads the object's class, drawn at its first position: in the
     // paper's order, computed when tx is drawn too.
     run_all_modes(false, 2, b, false, "translation,size,angle", true, 8, true, true);
+    // The yaw fit reads the floor and the object's drawn position and sizes.
+    run_all_modes(false, 2, b, false, "translation,size,angle", true, 8, true, true, true);
   }
 }
 

@@ -24,7 +24,7 @@ namespace {
 LoadedModel deeper_tiny_model(bool norm_first,
                               const std::string& attribute_order = "translation,size,angle",
                               bool occupancy = false, int grid = 0, bool fit = false,
-                              bool class_fit = false) {
+                              bool class_fit = false, bool angle_fit = false) {
   LoadedModel m = test::tiny_model();
   m.meta.config.n_decoder_layers = 3;
   m.meta.config.n_encoder_layers = 2;
@@ -34,6 +34,7 @@ LoadedModel deeper_tiny_model(bool norm_first,
   if (occupancy) m.meta.config.occupancy_frame = m.meta.tokenizer().occupancy_frame();
   m.meta.config.translation_grid = grid;
   m.meta.config.translation_fit = fit;
+  m.meta.config.angle_fit = angle_fit;
   if (class_fit) {  // the class's footprint, both quarter turns (any attribute order)
     m.meta.config.translation_fit_footprint = "class";
     m.meta.config.class_overhead.assign(static_cast<size_t>(m.meta.config.n_classes), 0);
@@ -195,7 +196,9 @@ double position_change(LoadedModel& model, const std::vector<SampleRequest>& req
   for (size_t i = 0; i < a.size(); ++i) {
     for (size_t j = 0; j < std::min(a[i].objects.size(), b[i].objects.size()); ++j) {
       const Vec3 &p = a[i].objects[j].position, &q = b[i].objects[j].position;
-      diff += axis == 0 ? std::abs(p.x - q.x) : std::abs(p.z - q.z);
+      diff += axis == 0      ? std::abs(p.x - q.x)
+              : axis == kYaw ? std::abs(a[i].objects[j].yaw - b[i].objects[j].yaw)
+                             : std::abs(p.z - q.z);
     }
   }
   return diff;
@@ -239,6 +242,28 @@ TEST(SamplerCache, SameLayoutsWithAndWithoutCacheWithTranslationGrid) {
               1e-3)
         << what;
   }
+}
+
+// The yaw fit (cfg.angle_fit): the penalty read when the yaw is drawn, from the floor and
+// the object's drawn position and sizes, the same with and without the cache; its weight
+// turns the objects.
+TEST(SamplerCache, SameLayoutsWithAndWithoutCacheWithAngleFit) {
+  LoadedModel model =
+      deeper_tiny_model(false, "translation,size,angle", true, 12, false, false, true);
+  const std::vector<SampleRequest> reqs = mixed_requests(model.meta);
+  check_cache_on_off(model, reqs, 0, "angle fit");
+  check_cache_on_off(model, reqs, 3, "angle fit, max-retries 3");
+  {  // narrow yaw components spread over the circle, so the fit has a choice to make
+    torch::NoGradGuard no_grad;
+    auto& last = *model.model->angle_head[4]->as<torch::nn::Linear>();
+    const int64_t k = model.meta.config.n_mixtures;
+    last.weight.mul_(0.1);
+    last.bias.narrow(0, k, k).copy_(torch::linspace(-0.9, 0.9, k));
+    last.bias.narrow(0, 0, k).zero_();
+    last.bias.narrow(0, 2 * k, k).fill_(-3.0);  // narrow components
+  }
+  EXPECT_GT(position_change(model, reqs, kYaw, [&] { model.model->angle_fit->scale.fill_(8.0); }),
+            1e-3);
 }
 
 // layout_nll is the refresh-token sampler's NLL with k given: decoder position t's token
