@@ -14,7 +14,8 @@
 // quantiles (ModelConfig::class_footprint_quantile_by_class; session 31).
 // --fit-weight-scale S multiplies the translation grid's fit_scale parameter by S: the fit
 // term's weight at every cell, exp(fit_gate(h)) times fit_scale, S times as strong (a
-// guidance scale on the learnt term; S = 1 leaves it as trained).
+// guidance scale on the learnt term; S = 1 leaves it as trained). --angle-fit-weight-scale S
+// does the same to the yaw fit's scale (network.angle_fit; session 34).
 #include <spdlog/spdlog.h>
 
 #include <torch/torch.h>
@@ -48,6 +49,7 @@ struct StripArgs {
   std::string data;                    // dataset whose training rooms give them
   std::vector<std::string> fit_class;  // NAME=Q[,QZ]: one class at its own quantiles
   double fit_weight_scale = 1.0;       // times the grid's fit_scale
+  double angle_weight_scale = 1.0;     // times the yaw fit's scale
 };
 
 // Multiplies the translation grid's fit_scale parameter by `scale`; throws InputError where
@@ -63,6 +65,20 @@ void scale_fit_weight(cofs::LoadedModel& m, double scale) {
   grid->fit_scale.mul_(scale);
   spdlog::info("translation_grid.fit_scale: {:.4f} -> {:.4f}", before,
                grid->fit_scale.item<double>());
+}
+
+// Multiplies the yaw fit's scale parameter by `scale`; throws InputError where the model has
+// no yaw fit.
+void scale_angle_fit_weight(cofs::LoadedModel& m, double scale) {
+  auto& fit = m.model->angle_fit;
+  if (!fit) {
+    throw cofs::InputError(
+        "--angle-fit-weight-scale: the model has no yaw fit (network.angle_fit is off)");
+  }
+  torch::NoGradGuard no_grad;
+  const double before = fit->scale.item<double>();
+  fit->scale.mul_(scale);
+  spdlog::info("angle_fit.scale: {:.4f} -> {:.4f}", before, fit->scale.item<double>());
 }
 
 // "NAME=Q" or "NAME=Q,QZ" -> (NAME, {Q} or {Q, QZ}); throws InputError naming the text.
@@ -150,6 +166,8 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
       ->allow_extra_args(false);  // one value per use: a checkpoint after it stays positional
   app.add_option("--fit-weight-scale", a->fit_weight_scale,
                  "multiply the translation fit term's learnt weight (fit_scale) by this (> 0)");
+  app.add_option("--angle-fit-weight-scale", a->angle_weight_scale,
+                 "multiply the yaw fit's learnt weight (angle_fit.scale) by this (> 0)");
   app.add_option("--data", a->data, "dataset for --fit-footprint-quantile");
   return [a]() {
     const std::optional<bool> chairs = cofs::parse_guard_choice(a->guard_chairs, "--guard-chairs");
@@ -166,6 +184,9 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
     if (!(a->fit_weight_scale > 0.0 && a->fit_weight_scale < 1e3))
       throw cofs::InputError("--fit-weight-scale must be in (0, 1000), got " +
                              std::to_string(a->fit_weight_scale));
+    if (!(a->angle_weight_scale > 0.0 && a->angle_weight_scale < 1e3))
+      throw cofs::InputError("--angle-fit-weight-scale must be in (0, 1000), got " +
+                             std::to_string(a->angle_weight_scale));
     std::map<std::string, std::vector<double>> by_class;
     for (const auto& text : a->fit_class) {
       auto [name, qs] = parse_class_quantile(text);
@@ -193,6 +214,7 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
     if (a->fit_quantile >= 0.0)
       refit_class_footprints(m.meta, a->data, a->fit_quantile, a->fit_quantile_z, by_class);
     if (a->fit_weight_scale != 1.0) scale_fit_weight(m, a->fit_weight_scale);
+    if (a->angle_weight_scale != 1.0) scale_angle_fit_weight(m, a->angle_weight_scale);
     m.meta.derived_by.push_back(cofs::cli::global_options().command_line);
     cofs::save_checkpoint(a->output, m.model, m.meta, nullptr, a->half);
     cofs::load_checkpoint(a->output, torch::kCPU);  // what was written loads back

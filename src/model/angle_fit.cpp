@@ -26,13 +26,16 @@ torch::Tensor wall_gaps(const torch::Tensor& floor, const torch::Tensor& val,
   const double side = frame_window_side(c), step = side / static_cast<double>(m);  // half a pixel
   const auto steps = static_cast<int64_t>(std::ceil(2.0 * std::sqrt(2.0) * side / step));
   auto opts = floor.options();
-  auto col = [&](int attr) { return frame_denormalize(val.select(1, attr), attr, c).to(opts.dtype()); };
+  auto col = [&](int attr) {
+    return frame_denormalize(val.select(1, attr), attr, c).to(opts.dtype());
+  };
   auto tx = col(kTx).view({n, 1, 1, 1}), tz = col(kTz).view({n, 1, 1, 1});  // (N, 1, 1, 1)
   auto hx = col(kSx).clamp_min(0.0).view({n, 1, 1}), hz = col(kSz).clamp_min(0.0).view({n, 1, 1});
   auto y = yaw.to(opts.dtype()).unsqueeze(-1);  // (N, A, 1)
   auto sn = y.sin(), cs = y.cos();
   // front_direction (layout/geometry.cpp) = (sin, cos); local +x (right) = (cos, -sin).
-  auto dx = torch::cat({-sn, sn, cs, -cs}, -1).unsqueeze(-1);  // (N, A, 4, 1): back front right left
+  auto dx =
+      torch::cat({-sn, sn, cs, -cs}, -1).unsqueeze(-1);  // (N, A, 4, 1): back front right left
   auto dz = torch::cat({-cs, cs, -sn, sn}, -1).unsqueeze(-1);
   auto d = torch::arange(steps, opts).add(0.5).mul(step).view({1, 1, 1, steps});  // (1, 1, 1, S)
   auto px = (tx + dx * d) / side;  // (N, A, 4, S) in the mask's [-1, 1]
@@ -48,8 +51,8 @@ torch::Tensor wall_gaps(const torch::Tensor& floor, const torch::Tensor& val,
   // within a pixel of it, as the side rays of a wardrobe against a wall do.
   auto inside = f.ge(0.5).to(opts.dtype());
   auto reach = inside.cumprod(-1).sum(-1).mul(step).view({n, a, 4});  // (N, A, 4) m
-  auto half = torch::stack({hz, hz, hx, hx}, -1).view({n, 1, 4});                // (N, 1, 4)
-  return reach - half;                                                          // (N, A, 4)
+  auto half = torch::stack({hz, hz, hx, hx}, -1).view({n, 1, 4});     // (N, 1, 4)
+  return reach - half;                                                // (N, A, 4)
 }
 
 torch::Tensor angle_fit_penalty(const torch::Tensor& gaps) {
@@ -88,7 +91,7 @@ torch::Tensor AngleFitImpl::forward(const torch::Tensor& h, const torch::Tensor&
     pen = angle_fit_penalty(wall_gaps(floor, val.detach(), yaw, cfg_)).to(params.dtype());
   }
   auto logits = params.narrow(1, 0, k) - weight(h).unsqueeze(1) * pen;  // (N, k)
-  return torch::cat({logits, params.narrow(1, k, 3 * mc - k)}, 1);       // (N, 3M')
+  return torch::cat({logits, params.narrow(1, k, 3 * mc - k)}, 1);      // (N, 3M')
 }
 
 }  // namespace cofs

@@ -153,8 +153,9 @@ void ModelConfig::validate() const {
   require(translation_grid == 0 || occupancy,
           "translation_grid reads the occupancy raster: it needs occupancy: true");
   if (angle_fit) {
-    require(occupancy, "angle_fit reads the floor mask in the occupancy frame: it needs "
-                       "occupancy: true");
+    require(occupancy,
+            "angle_fit reads the floor mask in the occupancy frame: it needs "
+            "occupancy: true");
     const auto slots = decoder_slots();
     const int yaw = slots[1 + kYaw];
     require(slots[1 + kTx] < yaw && slots[1 + kTz] < yaw && slots[1 + kSx] < yaw &&

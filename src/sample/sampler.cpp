@@ -717,11 +717,11 @@ std::vector<Layout> Sampler::sample_pass(const std::vector<SampleRequest>& reque
             floor = scene.narrow(1, 0, 1);  // (B, 1, m, m)
             val = in.seq_val.select(1, j);  // (B, 7)
           }
-          auto params = (use_cache
-                             ? model_.model->mixture_params_step(h, attr, cells, tx, floor, val)
-                             : model_.model->mixture_params(h, attr, cells, tx, floor, val))
-                            .to(torch::kCPU)
-                            .to(torch::kFloat);                                // (B, 3M)
+          auto params =
+              (use_cache ? model_.model->mixture_params_step(h, attr, cells, tx, floor, val)
+                         : model_.model->mixture_params(h, attr, cells, tx, floor, val))
+                  .to(torch::kCPU)
+                  .to(torch::kFloat);                                          // (B, 3M)
           auto v = mixture_sample(params, cfg.temperature, gen).contiguous();  // (B) host
           if (attr == kYaw && snap_yaw) {
             auto va = v.accessor<float, 1>();

@@ -406,6 +406,22 @@ TEST_F(Cli, StripRemeasuresTheClassFitFootprints) {
   const CliRun run = cofs("train --config " COFS_SOURCE_DIR "/configs/embedded.yaml --data " +
                           path("d") + " --out " + path("run") + " --max-steps 1");
   ASSERT_EQ(run.rc, 0) << run.output;
+  // --angle-fit-weight-scale (session 34): the yaw fit's scale times S, on a one-step model
+  // with it, and the copy samples (sample.SamplerCache.SameLayoutsWithAndWithoutCacheWithAngleFit:
+  // the scale turns the objects).
+  const CliRun yaw_run = cofs(
+      "train --config " COFS_SOURCE_DIR "/configs/embedded.yaml --data " + path("d") + " --out " +
+      path("yawrun") + " --max-steps 1 --set network.occupancy=true --set network.angle_fit=true");
+  ASSERT_EQ(yaw_run.rc, 0) << yaw_run.output;
+  const CliRun aw =
+      cofs("strip --angle-fit-weight-scale 8 " + path("yawrun/last.pt") + " -o " + path("aw.pt"));
+  ASSERT_EQ(aw.rc, 0) << aw.output;
+  const size_t at_a = aw.output.find("angle_fit.scale: ");
+  ASSERT_NE(at_a, std::string::npos) << aw.output;
+  ASSERT_EQ(std::sscanf(aw.output.c_str() + at_a, "angle_fit.scale: %lf -> %lf", &before, &after),
+            2);
+  EXPECT_NEAR(after, 8.0 * before, 1e-3) << aw.output;
+  EXPECT_EQ(sampled_objects(path("aw.pt"), path("aws")).rfind("\"objects\"", 0), 0u);
   const struct {
     std::string args, message;
   } bad[] = {
@@ -437,6 +453,8 @@ TEST_F(Cli, StripRemeasuresTheClassFitFootprints) {
       {"--fit-weight-scale 0 " + model, "--fit-weight-scale must be in (0, 1000)"},
       {"--fit-weight-scale nan " + model, "--fit-weight-scale must be in (0, 1000)"},
       {"--fit-weight-scale 2 " + path("run/last.pt"), "the model has no fit term"},
+      {"--angle-fit-weight-scale 0 " + model, "--angle-fit-weight-scale must be in (0, 1000)"},
+      {"--angle-fit-weight-scale 2 " + path("run/last.pt"), "the model has no yaw fit"},
       {"--fit-footprint-quantile 0.5 --fit-footprint-class bed=0.5 --fit-footprint-class bed=0.2 "
        "--data " +
            path("d") + " " + model,

@@ -16,8 +16,8 @@
 #include "model/angle_fit.h"
 #include "model/cofs_model.h"
 #include "model/mixture.h"
-#include "render/floor_mask.h"
 #include "model_fixtures.h"
+#include "render/floor_mask.h"
 #include "test_util.h"
 
 namespace cofs {
@@ -35,7 +35,9 @@ ModelConfig fit_config() {
   return c;
 }
 
-float norm(double v, double lo, double hi) { return static_cast<float>((v - lo) / (hi - lo) * 2 - 1); }
+float norm(double v, double lo, double hi) {
+  return static_cast<float>((v - lo) / (hi - lo) * 2 - 1);
+}
 
 // Values (7) of an object at (x, z) with half sizes (hx, hz), normalised in fit_config's frame.
 std::vector<float> values(double x, double z, double hx, double hz) {
@@ -100,8 +102,9 @@ TEST(AngleFit, GapsMatchTheFloorPlansRayDistances) {
     want.push_back({gap({-fr.x, -fr.z}, hz), gap(fr, hz), gap(r, hx), gap({-r.x, -r.z}, hx)});
     ++n;
   }
-  auto g = wall_gaps(mask_of(f, n), torch::tensor(vals).view({n, 7}), torch::tensor(yaws).view({n, 1}),
-                     c);  // (N, 1, 4)
+  auto g =
+      wall_gaps(mask_of(f, n), torch::tensor(vals).view({n, 7}), torch::tensor(yaws).view({n, 1}),
+                c);  // (N, 1, 4)
   ASSERT_EQ(g.sizes(), (std::vector<int64_t>{n, 1, 4}));
   const double pixel = 2 * kSide / 64, tolerance = 1.5 * pixel;
   int checked = 0;
@@ -203,7 +206,7 @@ TEST(AngleFit, TrainingAndSamplingHeadsAgree) {
                      m->occupancy_scene(in));  // (B, S, D)
   for (int64_t j = 0; j < k; ++j) {
     auto hy = h.select(1, j * kTokensPerObject + kTokensPerObject - 1);  // (B, D): the yaw slot
-    auto want = out.mix_params.select(1, j).select(1, kYaw);            // (B, 3M)
+    auto want = out.mix_params.select(1, j).select(1, kYaw);             // (B, 3M)
     auto got = m->mixture_params(hy, kYaw, {}, {}, in.floor, in.seq_val.select(1, j));
     EXPECT_TRUE(torch::allclose(got, want, 1e-5, 1e-5)) << "object " << j;
     auto plain = pad_mixture(m->angle_head->forward(hy), c.mixture_components());

@@ -128,8 +128,8 @@ void run_all_modes(bool norm_first, int layers, int64_t b, bool summary = false,
                    const std::string& order = "translation,size,angle", bool occupancy = false,
                    int grid = 0, bool fit = false, bool class_fit = false, bool angle_fit = false) {
   torch::NoGradGuard no_grad;
-  const ModelConfig c = cache_config(norm_first, layers, summary, order, occupancy, grid, fit,
-                                     class_fit, angle_fit);
+  const ModelConfig c =
+      cache_config(norm_first, layers, summary, order, occupancy, grid, fit, class_fit, angle_fit);
   torch::manual_seed(3);
   CofsModel m(c);
   randomise_summary(m);

@@ -462,5 +462,16 @@ TEST(ReferenceParity, ClassFootprintFitMatchesPlainPyTorch) {
   expect_reference_agrees(c, 20240609, "class fit, a ceiling class");
 }
 
+// The yaw fit (session 34): every yaw component weighed by its mean's wall gaps, the
+// reference marching each of the four rays on its own; with the grid and without it.
+TEST(ReferenceParity, AngleFitMatchesPlainPyTorch) {
+  if (!reference_available()) GTEST_SKIP() << kSkipMessage;
+  ModelConfig c = grid_parity_config();
+  c.angle_fit = true;
+  expect_reference_agrees(c, 20240610, "angle fit");
+  c.translation_grid = 0;
+  expect_reference_agrees(c, 20240611, "angle fit without the grid");
+}
+
 }  // namespace
 }  // namespace cofs

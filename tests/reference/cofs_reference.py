@@ -101,6 +101,7 @@ class ModelConfig:
     class_footprint_quantile_z: float = -1.0  # ... their depths (negative: as above)
     class_footprint_quantile_by_class: dict = None  # per-class {name: [q] or [q, qz]}
     class_overhead: list = None  # "class": 1 for a ceiling class (left out of the term)
+    angle_fit: bool = False  # the yaw fit: each yaw component's logit less w(h) * wall penalty
 
     @property
     def decoder_tokens(self):
@@ -364,6 +365,53 @@ def footprint_raster(val, c):
         ((hz[..., None, None] - w.abs()) / px + 0.5).clamp(0, 1)
 
 
+class AngleFit(nn.Module):
+    """Beyond the paper (angle_fit): each of the first n_mixtures yaw components' logits
+    less w(h) = scale * exp(gate(h)) times a penalty of its mean yaw, read from the floor
+    mask: march from the object's centre along its back, front, right and left in steps of
+    half a pixel until the bilinear sample drops below 0.5; gap = that reach less the half
+    depth (back, front) or width (sides); penalty = (relu(back - min(others) - 0.05) +
+    relu(-min(all))) / 0.1, capped at 20."""
+
+    def __init__(self, c):
+        super().__init__()
+        self.c = c
+        self.scale = nn.Parameter(torch.ones(1))
+        self.gate = nn.Linear(c.d_model, 1)
+
+    def unit(self, v, i):
+        f = self.c.occupancy_frame
+        return (v.clamp(-1, 1) + 1) * (0.5 * (f[2 * i + 1] - f[2 * i])) + f[2 * i]
+
+    def gaps(self, floor, val, yaw):
+        """floor (N, 1, m, m), val (N, 7), yaw (N, A) radians -> (N, A, 4) metres."""
+        side, m = self.c.occupancy_frame[10], self.c.mask_size
+        step = side / m
+        n_steps = math.ceil(2 * math.sqrt(2) * side / step)
+        tx, tz = self.unit(val[:, 0], 0)[:, None, None], self.unit(val[:, 2], 1)[:, None, None]
+        hx, hz = self.unit(val[:, 3], 2).clamp(min=0), self.unit(val[:, 5], 3).clamp(min=0)
+        d = (torch.arange(n_steps, dtype=torch.float32) + 0.5) * step  # (S)
+        sn, cs = torch.sin(yaw)[..., None], torch.cos(yaw)[..., None]  # (N, A, 1)
+        out = []
+        for (ux, uz), half in [((-sn, -cs), hz), ((sn, cs), hz), ((cs, -sn), hx), ((-cs, sn), hx)]:
+            px, pz = (tx + ux * d) / side, (tz + uz * d) / side  # (N, A, S)
+            samples = F.grid_sample(floor, torch.stack([px, pz], -1), mode="bilinear",
+                                    padding_mode="zeros", align_corners=False)[:, 0]  # (N, A, S)
+            reach = (samples >= 0.5).float().cumprod(-1).sum(-1) * step  # (N, A)
+            out.append(reach - half[:, None])
+        return torch.stack(out, -1)
+
+    def forward(self, h, params, floor, val):
+        k, M = self.c.n_mixtures, params.shape[-1] // 3
+        with torch.no_grad():
+            g = self.gaps(floor, val, self.unit(params[:, M:M + k], 4))
+            back, others = g[..., 0], g[..., 1:].min(-1).values
+            pen = ((back - others - 0.05).clamp(min=0) + (-torch.minimum(back, others)).clamp(min=0))
+            pen = (pen / 0.1).clamp(max=20.0)
+        w = self.scale * torch.exp(self.gate(h).squeeze(-1))  # (N)
+        return torch.cat([params[:, :k] - w[:, None] * pen, params[:, k:]], -1)
+
+
 def footprint_fit(free, val, G, c):
     """Beyond the paper (translation_fit): log(fit + 1e-3) (N, 1, G, G) for objects (N, 7)
     on free floor (N, 1, m, m): fit(r, i) = the mean of bilinear samples of `free` at 4 x 4
@@ -594,6 +642,8 @@ class Cofs(nn.Module):
             self.occupancy = OccupancyEncoder(c)
         if c.translation_grid:  # beyond the paper: tx and tz over the raster's cells
             self.translation_grid = TranslationGrid(c)
+        if c.angle_fit:  # beyond the paper: the yaw's components weighed by the walls
+            self.angle_fit = AngleFit(c)
 
         self.encoder_layers = nn.ModuleList(
             [EncoderLayer(d, c.n_heads, c.d_ff, c.dropout, c.norm_first) for _ in range(c.n_encoder_layers)])
@@ -699,19 +749,23 @@ class Cofs(nn.Module):
                 union = torch.maximum(union, cov[:, j])
         return torch.stack(feats, 1), (torch.stack(cells, 1) if cells else None)
 
-    def mixture(self, attr, h, cells=None, tx=None):
+    def mixture(self, attr, h, cells=None, tx=None, floor=None, val=None):
         """Mixture params (B, 3M) of attribute attr at decoder states h (B, D); the grid's tx
-        and tz read the object's cells (B, C_L, G, G), tz also its tx (B)."""
+        and tz read the object's cells (B, C_L, G, G), tz also its tx (B); with angle_fit the
+        yaw reads the floor (B, 1, m, m) and the object's values (B, 7)."""
         m = max(self.c.n_mixtures, self.c.translation_grid)
         if self.c.translation_grid and attr in (0, 2):
             grid = self.translation_grid
             return pad_mixture(grid.tx(h, cells) if attr == 0 else grid.tz(h, cells, tx), m)
-        return pad_mixture(self.head_for(attr)(h), m)
+        p = pad_mixture(self.head_for(attr)(h), m)
+        if attr == 6 and self.c.angle_fit:
+            p = self.angle_fit(h, p, floor, val)
+        return p
 
     def head_for(self, attr):
         return self.translation_head if attr < 3 else self.size_head if attr < 6 else self.angle_head
 
-    def heads(self, h, K, seq_val=None):
+    def heads(self, h, K, seq_val=None, floor=None):
         """h (B, 8K + 1, D) -> class logits (B, K + 1, C + 1), mixture params (B, K, 7, 3M).
         Position 8j predicts object j's class, 8j + r the token decoder_tokens[r] (in the
         paper's order attribute r - 1), 8K the EOS."""
@@ -720,16 +774,19 @@ class Cofs(nn.Module):
         order = self.c.decoder_tokens  # decoder slot r predicts token order[r]
         slots = slots[:, :, [order.index(t) for t in range(TOKENS_PER_OBJECT)]]  # fixed order
         cls_logits = self.class_head(torch.cat([slots[:, :, 0], h[:, K * TOKENS_PER_OBJECT:]], dim=1))
-        if not self.c.translation_grid:
+        if not self.c.translation_grid and not self.c.angle_fit:
             mix = torch.cat([self.translation_head(slots[:, :, 1:4]), self.size_head(slots[:, :, 4:7]),
                              self.angle_head(slots[:, :, 7:8])], dim=2)
             return cls_logits, mix
+        floors = None if floor is None else floor.repeat_interleave(K, 0)  # (B K, 1, m, m)
         # The grid's tx and tz per object (rows b, k flattened), tz given the true tx.
         mix = []
         for a in range(7):
             h_a = slots[:, :, 1 + a].reshape(B * K, -1)
-            cells = self.last_cells[:, :K].reshape(B * K, *self.last_cells.shape[2:])
-            mix.append(self.mixture(a, h_a, cells, seq_val[:, :, 0].reshape(-1)).view(B, K, -1))
+            cells = (self.last_cells[:, :K].reshape(B * K, *self.last_cells.shape[2:])
+                     if self.c.translation_grid else None)
+            mix.append(self.mixture(a, h_a, cells, seq_val[:, :, 0].reshape(-1), floors,
+                                    seq_val.reshape(B * K, 7)).view(B, K, -1))
         return cls_logits, torch.stack(mix, 2)
 
     def forward(self, inp):
@@ -737,7 +794,7 @@ class Cofs(nn.Module):
         K = inp.seq_cls.shape[1]
         scene = occupancy_scene(inp, self.c) if self.c.occupancy else None
         return self.heads(self.decode(memory, pad, inp.seq_cls, inp.seq_val, K * TOKENS_PER_OBJECT + 1, scene), K,
-                          inp.seq_val)
+                          inp.seq_val, scene[:, :1] if scene is not None else None)
 
     def token_nll(self, cls_logits, mix, inp):
         """Per-token NLL: class (B, K + 1) with its validity (slot j <= n: object j's class,
@@ -830,7 +887,8 @@ def sample(model, floor, counts, fixed=None, cls=None, val=None, refresh="token"
             else:
                 a = t_r - 1
                 cells = model.last_cells[:, j] if c.translation_grid else None  # object j's (decode set them)
-                drawn = mixture_sample(model.mixture(a, h, cells, seq_val[:, j, 0]), temperature, generator)
+                drawn = mixture_sample(model.mixture(a, h, cells, seq_val[:, j, 0], floor, seq_val[:, j]),
+                                       temperature, generator)
                 seq_val[:, j, a] = torch.where(act, drawn, seq_val[:, j, a])
                 cond_masked[:, j, a] &= ~act
             dirty = True
