@@ -19,9 +19,11 @@ torch::Tensor wall_gaps(const torch::Tensor& floor, const torch::Tensor& val,
   const int64_t n = val.size(0);
   TORCH_CHECK(yaw.dim() == 2 && yaw.size(0) == n, "wall_gaps: yaws (", n, ", A), got ",
               yaw.sizes());
-  TORCH_CHECK(floor.dim() == 4 && floor.size(0) == n && floor.size(1) == 1 && floor.size(2) == m &&
-                  floor.size(3) == m,
-              "wall_gaps: floor masks (", n, ", 1, ", m, ", ", m, "), got ", floor.sizes());
+  TORCH_CHECK(floor.dim() == 4 && floor.size(0) > 0 && n % floor.size(0) == 0 &&
+                  floor.size(1) == 1 && floor.size(2) == m && floor.size(3) == m,
+              "wall_gaps: floor masks (G, 1, ", m, ", ", m, ") with G dividing ", n, ", got ",
+              floor.sizes());
+  const int64_t g = floor.size(0);  // object i stands on floor i / (n / g)
   const int64_t a = yaw.size(1);
   const double side = frame_window_side(c), step = side / static_cast<double>(m);  // half a pixel
   const auto steps = static_cast<int64_t>(std::ceil(2.0 * std::sqrt(2.0) * side / step));
@@ -40,12 +42,12 @@ torch::Tensor wall_gaps(const torch::Tensor& floor, const torch::Tensor& val,
   auto d = torch::arange(steps, opts).add(0.5).mul(step).view({1, 1, 1, steps});  // (1, 1, 1, S)
   auto px = (tx + dx * d) / side;  // (N, A, 4, S) in the mask's [-1, 1]
   auto pz = (tz + dz * d) / side;
-  auto points = torch::stack({px, pz}, -1).view({n, a * 4, steps, 2});
+  auto points = torch::stack({px, pz}, -1).view({g, n / g * a * 4, steps, 2});
   auto f = nn::functional::grid_sample(floor.to(opts.dtype()), points,
                                        nn::functional::GridSampleFuncOptions()
                                            .mode(torch::kBilinear)
                                            .padding_mode(torch::kZeros)
-                                           .align_corners(false));  // (N, 1, A 4, S)
+                                           .align_corners(false));  // (G, 1, N/G A 4, S)
   // The first sample below one half (the mask's 0.5 contour: the boundary within half a pixel)
   // ends the ray. A soft product of the samples would stop a ray that runs along a wall
   // within a pixel of it, as the side rays of a wardrobe against a wall do.

@@ -28,8 +28,10 @@ constexpr double kAngleFitMax = 20.0;
 
 // Gaps (N, A, 4) in metres between the footprints of N objects (values val (N, 7), normalised
 // as the tokenizer writes them; tx, tz, sx, sz are read) turned to each of A yaws (N, A,
-// radians) and the boundary of floor (N, 1, m, m; the floor mask, 1 = floor, 0 beyond the
-// window) along the object's back, front, right and left, in that order (as
+// radians) and the boundary of floor (G, 1, m, m; the floor mask, 1 = floor, 0 beyond the
+// window; G divides N and object i stands on floor i / (N / G), so a batch's K objects share
+// their room's mask without a copy) along the object's back, front, right and left, in that
+// order (as
 // back_faces_nearest_wall): the distance from the centre to the first bilinear sample of the
 // mask below 0.5 (samples every half pixel, up to the window's diagonal) less the half depth
 // (back, front) or half width (right, left).
@@ -47,7 +49,8 @@ class AngleFitImpl : public torch::nn::Module {
   // The yaw head's mixture parameters params (N, 3M') (M' = cfg.mixture_components(), the
   // first cfg.n_mixtures real) with each real component's logit less weight(h) times the
   // penalty of its mean, for decoder states h (N, D) at the yaw slot, the floor masks floor
-  // (N, 1, m, m) and the objects' values val (N, 7). The means are read, not differentiated
+  // (G, 1, m, m; G divides N, as wall_gaps) and the objects' values val (N, 7). The means are
+  // read, not differentiated
   // through (the term reweights components; it does not move them).
   torch::Tensor forward(const torch::Tensor& h, const torch::Tensor& params,
                         const torch::Tensor& floor, const torch::Tensor& val);

@@ -507,7 +507,8 @@ torch::Tensor CofsModelImpl::grid_params(const torch::Tensor& h, int attr,
 namespace {
 
 // cfg.angle_fit: the yaw parameters p (..., 3M) of states h (..., D) reweighted by the floor
-// masks floor (N, 1, m, m) and the objects' values val (N, 7), N = the rows of h.
+// masks floor (G, 1, m, m; G divides N, each floor shared by N / G consecutive rows) and the
+// objects' values val (N, 7), N = the rows of h.
 torch::Tensor fit_angle(AngleFit& fit, const torch::Tensor& h, const torch::Tensor& p,
                         const torch::Tensor& floor, const torch::Tensor& val) {
   TORCH_CHECK(floor.defined() && val.defined(),
@@ -515,9 +516,10 @@ torch::Tensor fit_angle(AngleFit& fit, const torch::Tensor& h, const torch::Tens
               "values");
   auto rows = h.reshape({-1, h.size(-1)});  // (N, D)
   const int64_t n = rows.size(0);
-  TORCH_CHECK(floor.dim() == 4 && floor.size(0) == n && val.numel() == n * kNumAttrs,
-              "mixture_params: angle_fit needs floor masks (", n, ", 1, m, m) and values (", n,
-              ", 7), got ", floor.sizes(), " and ", val.sizes());
+  TORCH_CHECK(floor.dim() == 4 && floor.size(0) > 0 && n % floor.size(0) == 0 &&
+                  val.numel() == n * kNumAttrs,
+              "mixture_params: angle_fit needs floor masks (G, 1, m, m) with G dividing ", n,
+              " and values (", n, ", 7), got ", floor.sizes(), " and ", val.sizes());
   return fit->forward(rows, p.reshape({n, p.size(-1)}), floor, val.reshape({n, kNumAttrs}))
       .view(p.sizes());  // (..., 3M)
 }
@@ -574,11 +576,10 @@ ModelOutput CofsModelImpl::heads(const torch::Tensor& h, int64_t k, const torch:
   auto sizes = pad_mixture(size_head->forward(slots.narrow(2, 1 + kSx, 3)), m);    // (B, K, 3, 3M)
   auto angle = pad_mixture(angle_head->forward(slots.narrow(2, 1 + kYaw, 1)), m);  // (B, K, 1, 3M)
   if (angle_fit) {
-    TORCH_CHECK(seq_val.defined() && seq_val.size(1) >= k && floor.defined(),
-                "heads: angle_fit needs the objects' values and the floor masks");
-    const int64_t mm = floor.size(-1);
-    auto f = floor.unsqueeze(1).expand({b, k, 1, mm, mm}).reshape({b * k, 1, mm, mm});
-    angle = fit_angle(angle_fit, slots.select(2, 1 + kYaw), angle.squeeze(2), f,
+    TORCH_CHECK(seq_val.defined() && seq_val.size(1) >= k && floor.defined() && floor.size(0) == b,
+                "heads: angle_fit needs the objects' values and the floor masks (B, 1, m, m)");
+    // Rows b K .. b K + K - 1 share floor b: wall_gaps samples it without a copy per object.
+    angle = fit_angle(angle_fit, slots.select(2, 1 + kYaw), angle.squeeze(2), floor,
                       seq_val.narrow(1, 0, k))
                 .unsqueeze(2);  // (B, K, 1, 3M)
   }

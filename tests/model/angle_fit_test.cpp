@@ -142,6 +142,26 @@ TEST(AngleFit, PenaltyFavoursTheBackToTheNearestWall) {
   EXPECT_NEAR(angle_fit_penalty(off).item<double>(), 5.5, 1e-5);
 }
 
+// A floor shared by the objects of its room (G masks for N = G R objects, object i on floor
+// i / R, as the training heads pass a batch) gives the gaps of one mask per object, exactly;
+// G that does not divide N is refused.
+TEST(AngleFit, SharedFloorsGiveTheGapsOfOneMaskPerObject) {
+  const ModelConfig c = fit_config();
+  const FloorPlan rect = FloorPlan::from_points({{-1.5, -1}, {1.5, -1}, {1.5, 1}, {-1.5, 1}});
+  auto floors = torch::cat({mask_of(l_room(), 1), mask_of(rect, 1)}, 0);  // (2, 1, 64, 64)
+  const int64_t r = 3, n = 2 * r;
+  torch::manual_seed(4);
+  auto val = torch::rand({n, 7}) - 0.5;             // (N, 7): centres within 1.5 m of the middle
+  auto yaw = (torch::rand({n, 2}) * 2 - 1) * M_PI;  // (N, 2)
+  auto shared = wall_gaps(floors, val, yaw, c);     // (N, 2, 4)
+  auto own = wall_gaps(floors.repeat_interleave(r, 0), val, yaw, c);
+  ASSERT_EQ(shared.sizes(), (std::vector<int64_t>{n, 2, 4}));
+  EXPECT_TRUE(torch::equal(shared, own));
+  // The two rooms differ: the same object reads other gaps on the other floor.
+  EXPECT_FALSE(torch::equal(wall_gaps(floors.narrow(0, 0, 1), val, yaw, c), own));
+  EXPECT_THROW(wall_gaps(floors, val.narrow(0, 0, 5), yaw.narrow(0, 0, 5), c), c10::Error);
+}
+
 // Two components of equal weight, one at the back-to-the-wall yaw and one a quarter turn off:
 // the fit moves the mass to the first by exactly weight * penalty in logits, leaves the means
 // and scales alone, and the loss of the first yaw reaches its scale and gate.
