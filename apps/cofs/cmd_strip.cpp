@@ -15,7 +15,11 @@
 // --fit-weight-scale S multiplies the translation grid's fit_scale parameter by S: the fit
 // term's weight at every cell, exp(fit_gate(h)) times fit_scale, S times as strong (a
 // guidance scale on the learnt term; S = 1 leaves it as trained). --angle-fit-weight-scale S
-// does the same to the yaw fit's scale (network.angle_fit; session 34).
+// does the same to the yaw fit's scale (network.angle_fit; session 34). --angle-fit-overlap
+// on|off turns the yaw fit's overlap penalty (network.angle_fit_overlap, session 35: the area a
+// turned footprint covers of the floor objects drawn before it) on or off; on adds its weight
+// (overlap_scale 1, overlap_gate 0: untrained), off drops it; --angle-fit-overlap-weight-scale S
+// multiplies that weight by S.
 #include <spdlog/spdlog.h>
 
 #include <torch/torch.h>
@@ -50,6 +54,8 @@ struct StripArgs {
   std::vector<std::string> fit_class;  // NAME=Q[,QZ]: one class at its own quantiles
   double fit_weight_scale = 1.0;       // times the grid's fit_scale
   double angle_weight_scale = 1.0;     // times the yaw fit's scale
+  std::string angle_overlap;           // --angle-fit-overlap on|off (empty: as the input has it)
+  double overlap_weight_scale = 1.0;   // times the yaw fit's overlap_scale
 };
 
 // Multiplies the translation grid's fit_scale parameter by `scale`; throws InputError where
@@ -79,6 +85,23 @@ void scale_angle_fit_weight(cofs::LoadedModel& m, double scale) {
   const double before = fit->scale.item<double>();
   fit->scale.mul_(scale);
   spdlog::info("angle_fit.scale: {:.4f} -> {:.4f}", before, fit->scale.item<double>());
+}
+
+// A model of config `cfg` with every parameter and buffer of `from` that it has by name (the
+// others, e.g. a weight that cfg adds, as created).
+cofs::CofsModel copy_into(cofs::CofsModel& from, const cofs::ModelConfig& cfg) {
+  cofs::CofsModel to(cfg);
+  torch::NoGradGuard no_grad;
+  auto params = from->named_parameters();
+  for (auto& p : to->named_parameters()) {
+    if (const auto* src = params.find(p.key())) p.value().copy_(*src);
+  }
+  auto buffers = from->named_buffers();
+  for (auto& b : to->named_buffers()) {
+    if (const auto* src = buffers.find(b.key())) b.value().copy_(*src);
+  }
+  to->eval();
+  return to;
 }
 
 // "NAME=Q" or "NAME=Q,QZ" -> (NAME, {Q} or {Q, QZ}); throws InputError naming the text.
@@ -168,6 +191,12 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
                  "multiply the translation fit term's learnt weight (fit_scale) by this (> 0)");
   app.add_option("--angle-fit-weight-scale", a->angle_weight_scale,
                  "multiply the yaw fit's learnt weight (angle_fit.scale) by this (> 0)");
+  app.add_option("--angle-fit-overlap", a->angle_overlap,
+                 "on or off: the yaw fit also counts the area a turned footprint covers of the "
+                 "floor objects drawn before it (network.angle_fit_overlap; its weight starts "
+                 "at 1)");
+  app.add_option("--angle-fit-overlap-weight-scale", a->overlap_weight_scale,
+                 "multiply the yaw fit's overlap weight (angle_fit.overlap_scale) by this (> 0)");
   app.add_option("--data", a->data, "dataset for --fit-footprint-quantile");
   return [a]() {
     const std::optional<bool> chairs = cofs::parse_guard_choice(a->guard_chairs, "--guard-chairs");
@@ -187,6 +216,9 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
     if (!(a->angle_weight_scale > 0.0 && a->angle_weight_scale < 1e3))
       throw cofs::InputError("--angle-fit-weight-scale must be in (0, 1000), got " +
                              std::to_string(a->angle_weight_scale));
+    if (!(a->overlap_weight_scale > 0.0 && a->overlap_weight_scale < 1e3))
+      throw cofs::InputError("--angle-fit-overlap-weight-scale must be in (0, 1000), got " +
+                             std::to_string(a->overlap_weight_scale));
     std::map<std::string, std::vector<double>> by_class;
     for (const auto& text : a->fit_class) {
       auto [name, qs] = parse_class_quantile(text);
@@ -211,10 +243,36 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
                              "writes them, in last.pt)");
     }
     if (chairs) m.meta.guard_chairs = *chairs;
+    if (!a->angle_overlap.empty()) {
+      if (a->angle_overlap != "on" && a->angle_overlap != "off")
+        throw cofs::InputError("--angle-fit-overlap expects on or off, got '" + a->angle_overlap +
+                               "'");
+      if (!m.meta.config.angle_fit)
+        throw cofs::InputError(
+            "--angle-fit-overlap: the model has no yaw fit (network.angle_fit is off)");
+      if (m.meta.config.angle_fit_overlap != (a->angle_overlap == "on")) {
+        m.meta.config.angle_fit_overlap = a->angle_overlap == "on";
+        m.model = copy_into(m.model, m.meta.config);
+      }
+      spdlog::info("angle_fit_overlap: {}", a->angle_overlap);
+    }
     if (a->fit_quantile >= 0.0)
       refit_class_footprints(m.meta, a->data, a->fit_quantile, a->fit_quantile_z, by_class);
     if (a->fit_weight_scale != 1.0) scale_fit_weight(m, a->fit_weight_scale);
     if (a->angle_weight_scale != 1.0) scale_angle_fit_weight(m, a->angle_weight_scale);
+    if (a->overlap_weight_scale != 1.0) {
+      auto& fit = m.model->angle_fit;
+      if (!fit || !fit->overlap_gate) {
+        throw cofs::InputError(
+            "--angle-fit-overlap-weight-scale: the model has no overlap weight "
+            "(network.angle_fit_overlap is off; --angle-fit-overlap on adds it)");
+      }
+      torch::NoGradGuard no_grad;
+      const double before = fit->overlap_scale.item<double>();
+      fit->overlap_scale.mul_(a->overlap_weight_scale);
+      spdlog::info("angle_fit.overlap_scale: {:.4f} -> {:.4f}", before,
+                   fit->overlap_scale.item<double>());
+    }
     m.meta.derived_by.push_back(cofs::cli::global_options().command_line);
     cofs::save_checkpoint(a->output, m.model, m.meta, nullptr, a->half);
     cofs::load_checkpoint(a->output, torch::kCPU);  // what was written loads back

@@ -12,6 +12,10 @@
 // starts at 1 and the gate at zero. Components stay logistics, so the loss, sampling and
 // queries (model/mixture.h) are unchanged. Unlike the translation grid's fit term this
 // needs no new raster: the floor mask (B, 1, m, m) of the model input is enough.
+// cfg.angle_fit_overlap (session 35) adds, with its own weight, the area the footprint at the
+// component's mean covers of the floor objects drawn before it: of the raw collisions of the
+// shipped dining model, a quarter turn of the later object would undo 137 of 376 (93 of 175
+// dining tables), of the living model's 195 of 467.
 #pragma once
 
 #include <torch/nn/module.h>
@@ -42,6 +46,28 @@ torch::Tensor wall_gaps(const torch::Tensor& floor, const torch::Tensor& val,
 // relu(back - min(front, right, left) - 0.05) + relu(-min(back, front, right, left)).
 torch::Tensor angle_fit_penalty(const torch::Tensor& gaps);
 
+// cfg.angle_fit_overlap: the area (N, A) in m^2 that the footprints of N objects (values val
+// (N, 7): tx, tz, sx, sz) turned to each of A yaws (N, A, radians) cover of occupied (N, 1, m,
+// m; 1 = covered, the floor mask's frame): the mean of bilinear samples of `occupied` at
+// kOverlapPoints x kOverlapPoints points spread over the turned footprint, times its area.
+constexpr int64_t kOverlapPoints = 8;
+torch::Tensor footprint_overlap(const torch::Tensor& occupied, const torch::Tensor& val,
+                                const torch::Tensor& yaw, const ModelConfig& cfg);
+
+// Its penalty (N, A): the area in units of kFitOverlapUnit (0.05 m^2, the collision metric's
+// overlap), at most kAngleFitMax.
+torch::Tensor overlap_penalty(const torch::Tensor& area);
+
+// The yaw fit's floor input for objects j0..j1 of seq_cls (B, K'), seq_val (B, K', 7) on
+// floor (B, 1, m, m): the floor itself without cfg.angle_fit_overlap, else (B n, 2, m, m),
+// n = j1 - j0 + 1, object-major per layout: the floor mask and the union of the footprints of
+// the floor objects before object j (prefix_floor_occupancy), zero where object j is itself
+// a ceiling object (cfg.class_overhead) or no class (the end token): a lamp over a table
+// does not collide with it.
+torch::Tensor angle_fit_floor(const torch::Tensor& floor, const torch::Tensor& seq_cls,
+                              const torch::Tensor& seq_val, int64_t j0, int64_t j1,
+                              const ModelConfig& cfg);
+
 class AngleFitImpl : public torch::nn::Module {
  public:
   explicit AngleFitImpl(const ModelConfig& cfg);
@@ -49,16 +75,22 @@ class AngleFitImpl : public torch::nn::Module {
   // The yaw head's mixture parameters params (N, 3M') (M' = cfg.mixture_components(), the
   // first cfg.n_mixtures real) with each real component's logit less weight(h) times the
   // penalty of its mean, for decoder states h (N, D) at the yaw slot, the floor masks floor
-  // (G, 1, m, m; G divides N, as wall_gaps) and the objects' values val (N, 7). The means are
-  // read, not differentiated
+  // (G, 1, m, m; G divides N, as wall_gaps; with cfg.angle_fit_overlap (N, 2, m, m) as
+  // angle_fit_floor writes it) and the objects' values val (N, 7). The means are read, not
+  // differentiated
   // through (the term reweights components; it does not move them).
   torch::Tensor forward(const torch::Tensor& h, const torch::Tensor& params,
                         const torch::Tensor& floor, const torch::Tensor& val);
   // scale exp(gate(h)): (N).
   torch::Tensor weight(const torch::Tensor& h);
+  // cfg.angle_fit_overlap: the overlap penalty's own weight, overlap_scale
+  // exp(overlap_gate(h)) (N) (a table learns a weight for chairs, not for walls).
+  torch::Tensor overlap_weight(const torch::Tensor& h);
 
   torch::Tensor scale;              // "scale" (1): starts at 1
   torch::nn::Linear gate{nullptr};  // D -> 1, zero at creation
+  torch::Tensor overlap_scale;      // "overlap_scale" (1), with angle_fit_overlap: starts at 1
+  torch::nn::Linear overlap_gate{nullptr};  // D -> 1, zero at creation
 
  private:
   ModelConfig cfg_;

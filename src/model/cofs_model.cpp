@@ -576,9 +576,12 @@ ModelOutput CofsModelImpl::heads(const torch::Tensor& h, int64_t k, const torch:
   auto sizes = pad_mixture(size_head->forward(slots.narrow(2, 1 + kSx, 3)), m);    // (B, K, 3, 3M)
   auto angle = pad_mixture(angle_head->forward(slots.narrow(2, 1 + kYaw, 1)), m);  // (B, K, 1, 3M)
   if (angle_fit) {
-    TORCH_CHECK(seq_val.defined() && seq_val.size(1) >= k && floor.defined() && floor.size(0) == b,
-                "heads: angle_fit needs the objects' values and the floor masks (B, 1, m, m)");
-    // Rows b K .. b K + K - 1 share floor b: wall_gaps samples it without a copy per object.
+    TORCH_CHECK(seq_val.defined() && seq_val.size(1) >= k && floor.defined() &&
+                    (floor.size(0) == b || floor.size(0) == b * k),
+                "heads: angle_fit needs the objects' values and the floor masks (B, 1, m, m), "
+                "or angle_fit_floor's (B K, 2, m, m)");
+    // Rows b K .. b K + K - 1 share floor b: wall_gaps samples it without a copy per object
+    // (with angle_fit_overlap each row has its own: the objects drawn before it differ).
     angle = fit_angle(angle_fit, slots.select(2, 1 + kYaw), angle.squeeze(2), floor,
                       seq_val.narrow(1, 0, k))
                 .unsqueeze(2);  // (B, K, 1, 3M)
@@ -615,7 +618,9 @@ ModelOutput CofsModelImpl::forward(const ModelInput& in, const torch::Tensor& bo
       occupancy_pass(in.seq_val, scene, 0, k, /*cells_of_last=*/false, in.seq_cls);
   auto h =
       decode(memory, memory_mask, in.seq_cls, in.seq_val, k * kTokensPerObject + 1, scene, &pass);
-  return heads(h, k, pass.cells, in.seq_val, floor);
+  return heads(
+      h, k, pass.cells, in.seq_val,
+      cfg_.angle_fit ? angle_fit_floor(floor, in.seq_cls, in.seq_val, 0, k - 1, cfg_) : floor);
 }
 
 TokenNll CofsModelImpl::token_nll(const ModelOutput& out, const ModelInput& in) const {

@@ -57,6 +57,7 @@ const std::map<std::string, Field>& fields() {
       {"class_footprint_quantile_by_class", field(&ModelConfig::class_footprint_quantile_by_class)},
       {"class_overhead", field(&ModelConfig::class_overhead)},
       {"angle_fit", field(&ModelConfig::angle_fit)},
+      {"angle_fit_overlap", field(&ModelConfig::angle_fit_overlap)},
   };
   return f;
 }
@@ -164,6 +165,8 @@ void ModelConfig::validate() const {
             "attribute_order must put angle after translation and size, got '" +
                 attribute_order + "'");
   }
+  require(!angle_fit_overlap || angle_fit,
+          "angle_fit_overlap adds to the yaw fit's penalty: it needs angle_fit: true");
   if (translation_fit) {
     require(translation_grid > 0,
             "translation_fit weights the grid's cells: it needs "

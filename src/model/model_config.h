@@ -116,6 +116,12 @@ struct ModelConfig {
   // at 1. Needs occupancy (its frame) and an attribute_order with angle after translation
   // and size (the paper's).
   bool angle_fit = false;
+  // With angle_fit (session 35): the penalty also counts the area (in units of 0.05 m^2, the
+  // collision metric's overlap) that the footprint turned to the component's mean covers of
+  // the floor objects drawn before it (prefix_floor_occupancy), so of two quarter turns the
+  // one that does not run into a chair or a bed wins. Its own weight w_o(h) = overlap_scale
+  // exp(overlap_gate(h)), starting at 1 (cofs strip --angle-fit-overlap on adds it to a file).
+  bool angle_fit_overlap = false;
 
   // Components of every continuous token's mixture (the heads are padded to it):
   // n_mixtures, or the grid's G where larger.

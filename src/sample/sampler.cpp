@@ -13,6 +13,7 @@
 #include "layout/geometry.h"
 #include "layout/plausibility.h"
 #include "layout/room_type.h"
+#include "model/angle_fit.h"
 #include "model/mixture.h"
 
 namespace cofs {
@@ -714,7 +715,8 @@ std::vector<Layout> Sampler::sample_pass(const std::vector<SampleRequest>& reque
           // cfg.angle_fit: the yaw reads the floor and the object's drawn position and sizes.
           torch::Tensor floor, val;
           if (mc.angle_fit && attr == kYaw) {
-            floor = scene.narrow(1, 0, 1);  // (B, 1, m, m)
+            // (B, 1, m, m), or with angle_fit_overlap (B, 2, m, m): and the floor objects so far
+            floor = angle_fit_floor(scene.narrow(1, 0, 1), in.seq_cls, in.seq_val, j, j, mc);
             val = in.seq_val.select(1, j);  // (B, 7)
           }
           auto params =

@@ -422,6 +422,24 @@ TEST_F(Cli, StripRemeasuresTheClassFitFootprints) {
             2);
   EXPECT_NEAR(after, 8.0 * before, 1e-3) << aw.output;
   EXPECT_EQ(sampled_objects(path("aw.pt"), path("aws")).rfind("\"objects\"", 0), 0u);
+  // --angle-fit-overlap on (session 35): the config flag (and its weight, else the copy would
+  // not load) in the copy, which samples; off drops them again.
+  const CliRun ov = cofs("strip --angle-fit-overlap on --angle-fit-overlap-weight-scale 3 " +
+                         path("yawrun/last.pt") + " -o " + path("ov.pt"));
+  ASSERT_EQ(ov.rc, 0) << ov.output;
+  EXPECT_NE(ov.output.find("angle_fit.overlap_scale: 1.0000 -> 3.0000"), std::string::npos)
+      << ov.output;
+  const CliRun ov_meta = cofs("inspect " + path("ov.pt"));
+  EXPECT_NE(ov_meta.output.find("\"angle_fit_overlap\": true"), std::string::npos)
+      << ov_meta.output;
+  EXPECT_EQ(sampled_objects(path("ov.pt"), path("ovs")).rfind("\"objects\"", 0), 0u);
+  const CliRun ov_off =
+      cofs("strip --angle-fit-overlap off " + path("ov.pt") + " -o " + path("ovoff.pt"));
+  ASSERT_EQ(ov_off.rc, 0) << ov_off.output;
+  const CliRun off_meta = cofs("inspect " + path("ovoff.pt"));
+  EXPECT_NE(off_meta.output.find("\"angle_fit_overlap\": false"), std::string::npos)
+      << off_meta.output;
+  EXPECT_EQ(sampled_objects(path("ovoff.pt"), path("ovoffs")).rfind("\"objects\"", 0), 0u);
   const struct {
     std::string args, message;
   } bad[] = {
@@ -455,6 +473,10 @@ TEST_F(Cli, StripRemeasuresTheClassFitFootprints) {
       {"--fit-weight-scale 2 " + path("run/last.pt"), "the model has no fit term"},
       {"--angle-fit-weight-scale 0 " + model, "--angle-fit-weight-scale must be in (0, 1000)"},
       {"--angle-fit-weight-scale 2 " + path("run/last.pt"), "the model has no yaw fit"},
+      {"--angle-fit-overlap yes " + model, "--angle-fit-overlap expects on or off, got 'yes'"},
+      {"--angle-fit-overlap on " + path("run/last.pt"), "the model has no yaw fit"},
+      {"--angle-fit-overlap-weight-scale 2 " + path("yawrun/last.pt"), "has no overlap weight"},
+      {"--angle-fit-overlap-weight-scale -1 " + model, "must be in (0, 1000)"},
       {"--fit-footprint-quantile 0.5 --fit-footprint-class bed=0.5 --fit-footprint-class bed=0.2 "
        "--data " +
            path("d") + " " + model,

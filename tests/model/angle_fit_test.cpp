@@ -2,8 +2,9 @@
 // geometry (layout/geometry.h: ray_distance_to_boundary) on the network's own floor mask of
 // an L-shaped room; its penalty (zero for the back to the nearest wall, positive for a side
 // or the front to it, and for a footprint off the floor); that it moves mass between the yaw
-// mixture's components by their means, and that the loss reaches its scale and gate; and
-// that the training heads and the sampler's head give the same yaw parameters.
+// mixture's components by their means, and that the loss reaches its scale and gate; the
+// overlap with the objects drawn before (angle_fit_overlap); and that the training heads and
+// the sampler's head give the same yaw parameters.
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
@@ -202,12 +203,53 @@ TEST(AngleFit, MovesMassToTheComponentWhoseMeanFaces) {
   EXPECT_GT(fit->gate->bias.grad().abs().item<double>(), 0.0);
 }
 
+// angle_fit_overlap: the area a turned footprint covers of the objects drawn before it. A
+// 2 x 1 m table at the origin; a 2 x 0.6 m object centred 1.5 m along x covers 0.5 x 0.6 m
+// of it at yaw 0 and none turned a quarter; the penalty adds the area in 0.05 m^2 units.
+TEST(AngleFit, OverlapCountsTheAreaOverEarlierObjects) {
+  ModelConfig c = fit_config();
+  c.angle_fit_overlap = true;
+  c.validate();
+  EXPECT_TRUE(ModelConfig::from_json(c.to_json(), "x").angle_fit_overlap);
+  auto table = torch::tensor(values(0.0, 0.0, 1.0, 0.5)).view({1, 1, 7});
+  auto other = torch::tensor(values(1.5, 0.0, 1.0, 0.3)).view({1, 1, 7});
+  auto seq_val = torch::cat({table, other}, 1);  // (1, 2, 7)
+  auto seq_cls = torch::zeros({1, 2}, torch::kLong);
+  auto floors = angle_fit_floor(mask_of(l_room(), 1), seq_cls, seq_val, 0, 1, c);  // (2, 2, m, m)
+  ASSERT_EQ(floors.sizes(), (std::vector<int64_t>{2, 2, 64, 64}));
+  EXPECT_EQ(floors.select(1, 1)[0].sum().item<double>(), 0.0);  // nothing before the first
+  auto yaw =
+      torch::tensor({0.0f, static_cast<float>(M_PI / 2), static_cast<float>(M_PI)}).view({1, 3});
+  auto area = footprint_overlap(floors.narrow(0, 1, 1).narrow(1, 1, 1), seq_val.select(1, 1), yaw,
+                                c);  // (1, 3)
+  EXPECT_NEAR(area[0][0].item<double>(), 0.30, 0.04) << area;
+  EXPECT_NEAR(area[0][1].item<double>(), 0.0, 1e-6) << area;
+  EXPECT_NEAR(area[0][2].item<double>(), 0.30, 0.04) << area;  // a half turn: the same footprint
+  EXPECT_TRUE(torch::allclose(overlap_penalty(area), area / kFitOverlapUnit, 1e-5, 1e-5));
+  EXPECT_NEAR(overlap_penalty(torch::full({1}, 10.0)).item<double>(), kAngleFitMax, 1e-6);
+  // A ceiling class (class_overhead) or no class reads no occupancy: a lamp over a table.
+  c.class_overhead.assign(static_cast<size_t>(c.n_classes), 0);
+  c.class_overhead[1] = 1;
+  auto lamp_cls = torch::tensor({0, 1}, torch::kLong).view({1, 2});
+  auto lamp = angle_fit_floor(mask_of(l_room(), 1), lamp_cls, seq_val, 1, 2, c);  // (2, 2, m, m)
+  EXPECT_EQ(lamp.select(1, 1).sum().item<double>(), 0.0);  // object 1 a lamp; 2 past K'
+  EXPECT_TRUE(torch::equal(lamp.select(1, 0), floors.select(1, 0)));
+  // The overlap's own weight starts at 1 and changes the logits only where it covers.
+  AngleFit fit(c);
+  ASSERT_TRUE(fit->overlap_gate);
+  EXPECT_NEAR(fit->overlap_weight(torch::zeros({1, c.d_model})).item<double>(), 1.0, 1e-6);
+  c.angle_fit = false;
+  test::expect_input_error([&] { c.validate(); }, "angle_fit_overlap");
+}
+
 // forward()'s yaw parameters (the training heads, all objects at once) equal the sampler's
-// head on the decoder state at each object's yaw slot with the floor and the object's values.
-TEST(AngleFit, TrainingAndSamplingHeadsAgree) {
+// head on the decoder state at each object's yaw slot with the floor and the object's values
+// (with angle_fit_overlap: and the objects before it, angle_fit_floor).
+void expect_heads_agree(bool overlap) {
   torch::NoGradGuard no_grad;
   ModelConfig c = fit_config();
   c.mask_size = 64;
+  c.angle_fit_overlap = overlap;
   torch::manual_seed(2);
   CofsModel m(c);
   m->eval();
@@ -224,15 +266,30 @@ TEST(AngleFit, TrainingAndSamplingHeadsAgree) {
   auto [memory, mask] = m->encode(in);
   auto h = m->decode(memory, mask, in.seq_cls, in.seq_val, k * kTokensPerObject + 1,
                      m->occupancy_scene(in));  // (B, S, D)
+  int overlapped = 0;
   for (int64_t j = 0; j < k; ++j) {
     auto hy = h.select(1, j * kTokensPerObject + kTokensPerObject - 1);  // (B, D): the yaw slot
     auto want = out.mix_params.select(1, j).select(1, kYaw);             // (B, 3M)
-    auto got = m->mixture_params(hy, kYaw, {}, {}, in.floor, in.seq_val.select(1, j));
+    auto floor = angle_fit_floor(in.floor, in.seq_cls, in.seq_val, j, j, c);
+    auto got = m->mixture_params(hy, kYaw, {}, {}, floor, in.seq_val.select(1, j));
     EXPECT_TRUE(torch::allclose(got, want, 1e-5, 1e-5)) << "object " << j;
     auto plain = pad_mixture(m->angle_head->forward(hy), c.mixture_components());
     EXPECT_FALSE(torch::allclose(got, plain, 1e-3, 1e-3)) << "object " << j << ": no fit";
+    if (overlap && j > 0) {  // the objects before it change the penalty
+      auto empty = torch::cat({in.floor, torch::zeros_like(in.floor)}, 1);  // nothing before
+      auto without = m->mixture_params(hy, kYaw, {}, {}, empty, in.seq_val.select(1, j));
+      overlapped += !torch::allclose(got, without, 1e-4, 1e-4);
+    }
   }
+  if (overlap) EXPECT_GT(overlapped, 0);
   EXPECT_THROW(m->mixture_params(h.select(1, 7), kYaw), c10::Error);  // the fit needs its inputs
+}
+
+TEST(AngleFit, TrainingAndSamplingHeadsAgree) {
+  expect_heads_agree(false);
+}
+TEST(AngleFit, TrainingAndSamplingHeadsAgreeWithOverlap) {
+  expect_heads_agree(true);
 }
 
 }  // namespace

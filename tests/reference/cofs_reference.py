@@ -102,6 +102,7 @@ class ModelConfig:
     class_footprint_quantile_by_class: dict = None  # per-class {name: [q] or [q, qz]}
     class_overhead: list = None  # "class": 1 for a ceiling class (left out of the term)
     angle_fit: bool = False  # the yaw fit: each yaw component's logit less w(h) * wall penalty
+    angle_fit_overlap: bool = False  # ... plus the area over the floor objects drawn before
 
     @property
     def decoder_tokens(self):
@@ -642,6 +643,8 @@ class Cofs(nn.Module):
             self.occupancy = OccupancyEncoder(c)
         if c.translation_grid:  # beyond the paper: tx and tz over the raster's cells
             self.translation_grid = TranslationGrid(c)
+        if c.angle_fit_overlap:
+            raise NotImplementedError("the reference has no angle_fit_overlap")
         if c.angle_fit:  # beyond the paper: the yaw's components weighed by the walls
             self.angle_fit = AngleFit(c)
 

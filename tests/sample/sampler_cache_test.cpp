@@ -24,7 +24,8 @@ namespace {
 LoadedModel deeper_tiny_model(bool norm_first,
                               const std::string& attribute_order = "translation,size,angle",
                               bool occupancy = false, int grid = 0, bool fit = false,
-                              bool class_fit = false, bool angle_fit = false) {
+                              bool class_fit = false, bool angle_fit = false,
+                              bool angle_overlap = false) {
   LoadedModel m = test::tiny_model();
   m.meta.config.n_decoder_layers = 3;
   m.meta.config.n_encoder_layers = 2;
@@ -35,6 +36,7 @@ LoadedModel deeper_tiny_model(bool norm_first,
   m.meta.config.translation_grid = grid;
   m.meta.config.translation_fit = fit;
   m.meta.config.angle_fit = angle_fit;
+  m.meta.config.angle_fit_overlap = angle_overlap;
   if (class_fit) {  // the class's footprint, both quarter turns (any attribute order)
     m.meta.config.translation_fit_footprint = "class";
     m.meta.config.class_overhead.assign(static_cast<size_t>(m.meta.config.n_classes), 0);
@@ -264,6 +266,39 @@ TEST(SamplerCache, SameLayoutsWithAndWithoutCacheWithAngleFit) {
   }
   EXPECT_GT(position_change(model, reqs, kYaw, [&] { model.model->angle_fit->scale.fill_(8.0); }),
             1e-3);
+}
+
+// angle_fit_overlap (the area a turned footprint covers of the objects drawn before it): the
+// same layouts with and without the cache, and other yaws than the same weights without it.
+TEST(SamplerCache, SameLayoutsWithAndWithoutCacheWithAngleFitOverlap) {
+  auto make = [](bool overlap) {
+    LoadedModel m =
+        deeper_tiny_model(false, "translation,size,angle", true, 12, false, false, true, overlap);
+    torch::NoGradGuard no_grad;  // narrow yaw components over the circle, a strong weight
+    auto& last = *m.model->angle_head[4]->as<torch::nn::Linear>();
+    const int64_t k = m.meta.config.n_mixtures;
+    last.weight.mul_(0.1);
+    last.bias.narrow(0, k, k).copy_(torch::linspace(-0.9, 0.9, k));
+    last.bias.narrow(0, 0, k).zero_();
+    last.bias.narrow(0, 2 * k, k).fill_(-3.0);
+    m.model->angle_fit->scale.fill_(8.0);
+    return m;
+  };
+  LoadedModel with = make(true), without = make(false);
+  const std::vector<SampleRequest> reqs = mixed_requests(with.meta);
+  check_cache_on_off(with, reqs, 0, "angle fit overlap");
+  check_cache_on_off(with, reqs, 3, "angle fit overlap, max-retries 3");
+  SamplingConfig cfg;
+  cfg.seed = 5;
+  cfg.max_retries = 0;
+  const auto a = Sampler(with, torch::kCPU).sample(reqs, cfg);
+  const auto b = Sampler(without, torch::kCPU).sample(reqs, cfg);
+  double change = 0.0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    for (size_t j = 0; j < std::min(a[i].objects.size(), b[i].objects.size()); ++j)
+      change = std::max(change, std::abs(double(a[i].objects[j].yaw - b[i].objects[j].yaw)));
+  }
+  EXPECT_GT(change, 1e-3) << "the overlap changed no yaw";
 }
 
 // layout_nll is the refresh-token sampler's NLL with k given: decoder position t's token
