@@ -463,7 +463,8 @@ TEST(ReferenceParity, ClassFootprintFitMatchesPlainPyTorch) {
 }
 
 // The yaw fit (session 34): every yaw component weighed by its mean's wall gaps, the
-// reference marching each of the four rays on its own; with the grid and without it.
+// reference marching each of the four rays on its own; with the grid and without it; with
+// the overlap term (angle_fit_overlap), the reference sampling each point on its own.
 TEST(ReferenceParity, AngleFitMatchesPlainPyTorch) {
   if (!reference_available()) GTEST_SKIP() << kSkipMessage;
   ModelConfig c = grid_parity_config();
@@ -471,6 +472,14 @@ TEST(ReferenceParity, AngleFitMatchesPlainPyTorch) {
   expect_reference_agrees(c, 20240610, "angle fit");
   c.translation_grid = 0;
   expect_reference_agrees(c, 20240611, "angle fit without the grid");
+  // Session 35: the overlap with the floor objects before, its own weight, a ceiling class.
+  c = grid_parity_config();
+  c.angle_fit = true;
+  c.angle_fit_overlap = true;
+  expect_reference_agrees(c, 20240612, "angle fit with overlap");
+  c.class_overhead.assign(static_cast<size_t>(c.n_classes), 0);
+  c.class_overhead[1] = 1;
+  expect_reference_agrees(c, 20240613, "angle fit with overlap, a ceiling class");
 }
 
 }  // namespace

@@ -379,6 +379,9 @@ class AngleFit(nn.Module):
         self.c = c
         self.scale = nn.Parameter(torch.ones(1))
         self.gate = nn.Linear(c.d_model, 1)
+        if c.angle_fit_overlap:  # the overlap with the floor objects before, its own weight
+            self.overlap_scale = nn.Parameter(torch.ones(1))
+            self.overlap_gate = nn.Linear(c.d_model, 1)
 
     def unit(self, v, i):
         f = self.c.occupancy_frame
@@ -402,15 +405,67 @@ class AngleFit(nn.Module):
             out.append(reach - half[:, None])
         return torch.stack(out, -1)
 
+    def overlap(self, occupied, val, yaw, P=8):
+        """angle_fit_overlap: the area (N, A) m^2 that each object's footprint turned to each
+        yaw covers of occupied (N, 1, m, m): bilinear samples at P x P points of the turned
+        footprint, their mean times its area."""
+        side = self.c.occupancy_frame[10]
+        tx, tz = self.unit(val[:, 0], 0), self.unit(val[:, 2], 1)
+        hx, hz = self.unit(val[:, 3], 2).clamp(min=0), self.unit(val[:, 5], 3).clamp(min=0)
+        areas = []
+        for a in range(yaw.shape[1]):
+            cs, sn = torch.cos(yaw[:, a]), torch.sin(yaw[:, a])
+            pts = []
+            for i in range(P):
+                for j in range(P):
+                    lx = ((i + 0.5) * 2 / P - 1) * hx  # along the object's right
+                    lz = ((j + 0.5) * 2 / P - 1) * hz  # along its front
+                    pts.append(torch.stack([(tx + lx * cs + lz * sn) / side,
+                                            (tz - lx * sn + lz * cs) / side], -1))
+            grid = torch.stack(pts, 1)[:, None]  # (N, 1, P^2, 2)
+            s = F.grid_sample(occupied, grid, mode="bilinear", padding_mode="zeros",
+                              align_corners=False)  # (N, 1, 1, P^2)
+            areas.append(s.mean((1, 2, 3)) * 4 * hx * hz)
+        return torch.stack(areas, 1)
+
     def forward(self, h, params, floor, val):
         k, M = self.c.n_mixtures, params.shape[-1] // 3
         with torch.no_grad():
-            g = self.gaps(floor, val, self.unit(params[:, M:M + k], 4))
+            yaw = self.unit(params[:, M:M + k], 4)
+            g = self.gaps(floor[:, :1], val, yaw)
             back, others = g[..., 0], g[..., 1:].min(-1).values
             pen = ((back - others - 0.05).clamp(min=0) + (-torch.minimum(back, others)).clamp(min=0))
             pen = (pen / 0.1).clamp(max=20.0)
+            if self.c.angle_fit_overlap:
+                over = (self.overlap(floor[:, 1:2], val, yaw) / 0.05).clamp(max=20.0)
         w = self.scale * torch.exp(self.gate(h).squeeze(-1))  # (N)
-        return torch.cat([params[:, :k] - w[:, None] * pen, params[:, k:]], -1)
+        logits = params[:, :k] - w[:, None] * pen
+        if self.c.angle_fit_overlap:
+            logits = logits - (self.overlap_scale * torch.exp(self.overlap_gate(h).squeeze(-1)))[:, None] * over
+        return torch.cat([logits, params[:, k:]], -1)
+
+
+def angle_fit_floor(floor, seq_cls, seq_val, j, c):
+    """The yaw fit's floor input for object j: floor (B, 1, m, m), and with angle_fit_overlap
+    also the union of the footprints of the floor objects before j (ceiling classes left out),
+    zero where object j itself is a ceiling object: (B, 2, m, m)."""
+    if not c.angle_fit_overlap:
+        return floor
+    C = c.n_classes
+    over = c.class_overhead or [0] * C
+
+    def on_floor(ci, none):  # none: what an index outside [0, C) counts as
+        table = torch.tensor([not o for o in over] + [none], dtype=torch.bool)
+        return table[torch.where((ci >= 0) & (ci < C), ci, torch.full_like(ci, C))]
+
+    cov = footprint_raster(seq_val[:, :j], c)  # (B, j, m, m)
+    union = torch.zeros_like(floor[:, 0])
+    for i in range(j):  # earlier objects: any but a ceiling class occupies the floor
+        keep = on_floor(seq_cls[:, i], True)
+        union = torch.where(keep[:, None, None], torch.maximum(union, cov[:, i]), union)
+    own = (on_floor(seq_cls[:, j], False).float() if j < seq_cls.shape[1]
+           else torch.zeros(floor.shape[0]))
+    return torch.cat([floor, (union * own[:, None, None])[:, None]], 1)
 
 
 def footprint_fit(free, val, G, c):
@@ -643,8 +698,6 @@ class Cofs(nn.Module):
             self.occupancy = OccupancyEncoder(c)
         if c.translation_grid:  # beyond the paper: tx and tz over the raster's cells
             self.translation_grid = TranslationGrid(c)
-        if c.angle_fit_overlap:
-            raise NotImplementedError("the reference has no angle_fit_overlap")
         if c.angle_fit:  # beyond the paper: the yaw's components weighed by the walls
             self.angle_fit = AngleFit(c)
 
@@ -768,7 +821,7 @@ class Cofs(nn.Module):
     def head_for(self, attr):
         return self.translation_head if attr < 3 else self.size_head if attr < 6 else self.angle_head
 
-    def heads(self, h, K, seq_val=None, floor=None):
+    def heads(self, h, K, seq_val=None, floor=None, seq_cls=None):
         """h (B, 8K + 1, D) -> class logits (B, K + 1, C + 1), mixture params (B, K, 7, 3M).
         Position 8j predicts object j's class, 8j + r the token decoder_tokens[r] (in the
         paper's order attribute r - 1), 8K the EOS."""
@@ -781,7 +834,9 @@ class Cofs(nn.Module):
             mix = torch.cat([self.translation_head(slots[:, :, 1:4]), self.size_head(slots[:, :, 4:7]),
                              self.angle_head(slots[:, :, 7:8])], dim=2)
             return cls_logits, mix
-        floors = None if floor is None else floor.repeat_interleave(K, 0)  # (B K, 1, m, m)
+        floors = None if floor is None else torch.stack(
+            [angle_fit_floor(floor, seq_cls, seq_val, j, self.c) for j in range(K)], 1
+        ).reshape(B * K, -1, *floor.shape[2:])  # (B K, 1 or 2, m, m)
         # The grid's tx and tz per object (rows b, k flattened), tz given the true tx.
         mix = []
         for a in range(7):
@@ -797,7 +852,7 @@ class Cofs(nn.Module):
         K = inp.seq_cls.shape[1]
         scene = occupancy_scene(inp, self.c) if self.c.occupancy else None
         return self.heads(self.decode(memory, pad, inp.seq_cls, inp.seq_val, K * TOKENS_PER_OBJECT + 1, scene), K,
-                          inp.seq_val, scene[:, :1] if scene is not None else None)
+                          inp.seq_val, scene[:, :1] if scene is not None else None, inp.seq_cls)
 
     def token_nll(self, cls_logits, mix, inp):
         """Per-token NLL: class (B, K + 1) with its validity (slot j <= n: object j's class,
@@ -890,7 +945,8 @@ def sample(model, floor, counts, fixed=None, cls=None, val=None, refresh="token"
             else:
                 a = t_r - 1
                 cells = model.last_cells[:, j] if c.translation_grid else None  # object j's (decode set them)
-                drawn = mixture_sample(model.mixture(a, h, cells, seq_val[:, j, 0], floor, seq_val[:, j]),
+                f = angle_fit_floor(floor, seq_cls, seq_val, j, c) if a == 6 else floor
+                drawn = mixture_sample(model.mixture(a, h, cells, seq_val[:, j, 0], f, seq_val[:, j]),
                                        temperature, generator)
                 seq_val[:, j, a] = torch.where(act, drawn, seq_val[:, j, a])
                 cond_masked[:, j, a] &= ~act
