@@ -19,7 +19,8 @@
 // on|off turns the yaw fit's overlap penalty (network.angle_fit_overlap, session 35: the area a
 // turned footprint covers of the floor objects drawn before it) on or off; on adds its weight
 // (overlap_scale 1, overlap_gate 0: untrained), off drops it; --angle-fit-overlap-weight-scale S
-// multiplies that weight by S.
+// multiplies that weight by S. --angle-fit on|off adds the yaw fit itself (untrained) to a model
+// without it, or drops it; --angle-fit-weight-scale 0 then leaves only the overlap term.
 #include <spdlog/spdlog.h>
 
 #include <torch/torch.h>
@@ -54,6 +55,7 @@ struct StripArgs {
   std::vector<std::string> fit_class;  // NAME=Q[,QZ]: one class at its own quantiles
   double fit_weight_scale = 1.0;       // times the grid's fit_scale
   double angle_weight_scale = 1.0;     // times the yaw fit's scale
+  std::string angle_fit;               // --angle-fit on|off (empty: as the input has it)
   std::string angle_overlap;           // --angle-fit-overlap on|off (empty: as the input has it)
   double overlap_weight_scale = 1.0;   // times the yaw fit's overlap_scale
 };
@@ -189,8 +191,12 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
       ->allow_extra_args(false);  // one value per use: a checkpoint after it stays positional
   app.add_option("--fit-weight-scale", a->fit_weight_scale,
                  "multiply the translation fit term's learnt weight (fit_scale) by this (> 0)");
+  app.add_option("--angle-fit", a->angle_fit,
+                 "on or off: add the yaw fit (network.angle_fit; its weights start untrained: "
+                 "scale 1, gate 0) to a model without it, or drop it (and its overlap term)");
   app.add_option("--angle-fit-weight-scale", a->angle_weight_scale,
-                 "multiply the yaw fit's learnt weight (angle_fit.scale) by this (> 0)");
+                 "multiply the yaw fit's learnt weight (angle_fit.scale) by this (>= 0; 0 turns "
+                 "its wall penalty off, leaving the overlap term's)");
   app.add_option("--angle-fit-overlap", a->angle_overlap,
                  "on or off: the yaw fit also counts the area a turned footprint covers of the "
                  "floor objects drawn before it (network.angle_fit_overlap; its weight starts "
@@ -213,8 +219,8 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
     if (!(a->fit_weight_scale > 0.0 && a->fit_weight_scale < 1e3))
       throw cofs::InputError("--fit-weight-scale must be in (0, 1000), got " +
                              std::to_string(a->fit_weight_scale));
-    if (!(a->angle_weight_scale > 0.0 && a->angle_weight_scale < 1e3))
-      throw cofs::InputError("--angle-fit-weight-scale must be in (0, 1000), got " +
+    if (!(a->angle_weight_scale >= 0.0 && a->angle_weight_scale < 1e3))
+      throw cofs::InputError("--angle-fit-weight-scale must be in [0, 1000), got " +
                              std::to_string(a->angle_weight_scale));
     if (!(a->overlap_weight_scale > 0.0 && a->overlap_weight_scale < 1e3))
       throw cofs::InputError("--angle-fit-overlap-weight-scale must be in (0, 1000), got " +
@@ -243,6 +249,18 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
                              "writes them, in last.pt)");
     }
     if (chairs) m.meta.guard_chairs = *chairs;
+    if (!a->angle_fit.empty()) {
+      if (a->angle_fit != "on" && a->angle_fit != "off")
+        throw cofs::InputError("--angle-fit expects on or off, got '" + a->angle_fit + "'");
+      const bool on = a->angle_fit == "on";
+      if (m.meta.config.angle_fit != on) {
+        m.meta.config.angle_fit = on;
+        if (!on) m.meta.config.angle_fit_overlap = false;
+        m.meta.config.validate();  // on: it needs occupancy and the paper's attribute order
+        m.model = copy_into(m.model, m.meta.config);
+      }
+      spdlog::info("angle_fit: {}", a->angle_fit);
+    }
     if (!a->angle_overlap.empty()) {
       if (a->angle_overlap != "on" && a->angle_overlap != "off")
         throw cofs::InputError("--angle-fit-overlap expects on or off, got '" + a->angle_overlap +

@@ -436,6 +436,13 @@ TEST_F(Cli, StripRemeasuresTheClassFitFootprints) {
   const CliRun ov_off =
       cofs("strip --angle-fit-overlap off " + path("ov.pt") + " -o " + path("ovoff.pt"));
   ASSERT_EQ(ov_off.rc, 0) << ov_off.output;
+  // --angle-fit on adds the yaw fit to a model without it; weight scale 0 leaves the overlap.
+  const CliRun add =
+      cofs("strip --angle-fit on --angle-fit-weight-scale 0 --angle-fit-overlap on " + model +
+           " -o " + path("add.pt"));
+  ASSERT_EQ(add.rc, 0) << add.output;
+  EXPECT_NE(add.output.find("angle_fit.scale: 1.0000 -> 0.0000"), std::string::npos) << add.output;
+  EXPECT_EQ(sampled_objects(path("add.pt"), path("adds")).rfind("\"objects\"", 0), 0u);
   const CliRun off_meta = cofs("inspect " + path("ovoff.pt"));
   EXPECT_NE(off_meta.output.find("\"angle_fit_overlap\": false"), std::string::npos)
       << off_meta.output;
@@ -471,7 +478,9 @@ TEST_F(Cli, StripRemeasuresTheClassFitFootprints) {
       {"--fit-weight-scale 0 " + model, "--fit-weight-scale must be in (0, 1000)"},
       {"--fit-weight-scale nan " + model, "--fit-weight-scale must be in (0, 1000)"},
       {"--fit-weight-scale 2 " + path("run/last.pt"), "the model has no fit term"},
-      {"--angle-fit-weight-scale 0 " + model, "--angle-fit-weight-scale must be in (0, 1000)"},
+      {"--angle-fit-weight-scale -1 " + model, "--angle-fit-weight-scale must be in [0, 1000)"},
+      {"--angle-fit maybe " + model, "--angle-fit expects on or off, got 'maybe'"},
+      {"--angle-fit on " + path("run/last.pt"), "it needs occupancy: true"},
       {"--angle-fit-weight-scale 2 " + path("run/last.pt"), "the model has no yaw fit"},
       {"--angle-fit-overlap yes " + model, "--angle-fit-overlap expects on or off, got 'yes'"},
       {"--angle-fit-overlap on " + path("run/last.pt"), "the model has no yaw fit"},
