@@ -436,10 +436,16 @@ TEST_F(Cli, StripRemeasuresTheClassFitFootprints) {
   const CliRun ov_off =
       cofs("strip --angle-fit-overlap off " + path("ov.pt") + " -o " + path("ovoff.pt"));
   ASSERT_EQ(ov_off.rc, 0) << ov_off.output;
-  // --angle-fit on adds the yaw fit to a model without it; weight scale 0 leaves the overlap.
+  // --angle-fit off drops the yaw fit (the shipped bedroom has it since session 35), on adds it
+  // back untrained (scale 1); weight scale 0 leaves the overlap term alone.
+  const CliRun drop = cofs("strip --angle-fit off " + model + " -o " + path("noyaw.pt"));
+  ASSERT_EQ(drop.rc, 0) << drop.output;
+  const CliRun drop_meta = cofs("inspect " + path("noyaw.pt"));
+  EXPECT_NE(drop_meta.output.find("\"angle_fit\": false"), std::string::npos) << drop_meta.output;
+  EXPECT_NE(drop_meta.output.find("\"angle_fit_overlap\": false"), std::string::npos);
   const CliRun add =
-      cofs("strip --angle-fit on --angle-fit-weight-scale 0 --angle-fit-overlap on " + model +
-           " -o " + path("add.pt"));
+      cofs("strip --angle-fit on --angle-fit-weight-scale 0 --angle-fit-overlap on " +
+           path("noyaw.pt") + " -o " + path("add.pt"));
   ASSERT_EQ(add.rc, 0) << add.output;
   EXPECT_NE(add.output.find("angle_fit.scale: 1.0000 -> 0.0000"), std::string::npos) << add.output;
   EXPECT_EQ(sampled_objects(path("add.pt"), path("adds")).rfind("\"objects\"", 0), 0u);
