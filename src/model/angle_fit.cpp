@@ -4,7 +4,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <vector>
 
 #include "layout/layout.h"
 #include "model/occupancy.h"
@@ -121,11 +120,7 @@ torch::Tensor angle_fit_floor(const torch::Tensor& floor, const torch::Tensor& s
   auto occ = prefix_floor_occupancy(seq_cls, seq_val, j0, j1, c).to(floor.dtype());  // (B, n, m, m)
   // Object j's own class: on the floor (1) or not (0: a ceiling class, none, past K').
   const int64_t k = c.n_classes, have = std::clamp<int64_t>(seq_cls.size(1) - j0, 0, n);
-  std::vector<float> floor_class(static_cast<size_t>(k) + 1, 1.0f);  // row k: not a class
-  floor_class[static_cast<size_t>(k)] = 0.0f;
-  for (int64_t i = 0; i < k && !c.class_overhead.empty(); ++i)
-    floor_class[static_cast<size_t>(i)] = c.class_overhead[static_cast<size_t>(i)] ? 0.0f : 1.0f;
-  auto table = torch::tensor(floor_class, floor.options());  // (C + 1)
+  auto table = floor_class_table(c, 0.0f, floor.options());  // (C + 1); row k: not a class
   auto cls = torch::full({b, n}, k, seq_cls.options().dtype(torch::kLong));
   if (have > 0) cls.narrow(1, 0, have).copy_(seq_cls.narrow(1, j0, have));
   cls = torch::where((cls >= 0) & (cls < k), cls, torch::full_like(cls, k));

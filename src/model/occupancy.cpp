@@ -213,6 +213,16 @@ torch::Tensor running_union(const torch::Tensor& cov, int64_t j0) {
 
 }  // namespace
 
+torch::Tensor floor_class_table(const ModelConfig& c, float none,
+                                const torch::TensorOptions& opts) {
+  const int64_t k = c.n_classes;
+  std::vector<float> floor_class(static_cast<size_t>(k) + 1, 1.0f);
+  floor_class[static_cast<size_t>(k)] = none;
+  for (int64_t i = 0; i < k && !c.class_overhead.empty(); ++i)
+    floor_class[static_cast<size_t>(i)] = c.class_overhead[static_cast<size_t>(i)] ? 0.0f : 1.0f;
+  return torch::tensor(floor_class, opts);  // (C + 1)
+}
+
 torch::Tensor prefix_floor_occupancy(const torch::Tensor& seq_cls, const torch::Tensor& seq_val,
                                      int64_t j0, int64_t j1, const ModelConfig& c) {
   if (c.class_overhead.empty()) return prefix_occupancy(seq_val, j0, j1, c);
@@ -222,10 +232,7 @@ torch::Tensor prefix_floor_occupancy(const torch::Tensor& seq_cls, const torch::
       "prefix_floor_occupancy: objects [", j0, ", ", j1, "] of ", seq_val.size(1), " values and ",
       seq_cls.size(1), " classes");
   if (j1 == 0) return torch::zeros({b, 1, m, m}, seq_val.options());
-  std::vector<float> floor_class(static_cast<size_t>(k) + 1, 1.0f);  // row k: not a class
-  for (int64_t i = 0; i < k; ++i)
-    floor_class[static_cast<size_t>(i)] = c.class_overhead[static_cast<size_t>(i)] ? 0.0f : 1.0f;
-  auto table = torch::tensor(floor_class, seq_val.options());  // (C + 1)
+  auto table = floor_class_table(c, 1.0f, seq_val.options());  // (C + 1); row k: not a class
   auto cls = seq_cls.narrow(1, 0, j1).to(torch::kLong);
   cls = torch::where((cls >= 0) & (cls < k), cls, torch::full_like(cls, k));
   auto on_floor = table.index_select(0, cls.reshape({-1})).view({b, j1, 1, 1});

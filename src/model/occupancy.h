@@ -72,6 +72,12 @@ torch::Tensor class_footprint_fit(const torch::Tensor& free, const torch::Tensor
 // K' >= j1 objects -> (B, j1 - j0 + 1, m, m).
 // The same union for the class footprint's fit term, of the objects on the floor only
 // (cfg.class_overhead leaves ceiling objects out; classes seq_cls (B, K'')).
+// Which classes stand on the floor: (C + 1) of 1 (a floor class) and 0 (a ceiling class,
+// cfg.class_overhead; none listed: every class on the floor), with `none` at row C (no class:
+// an index outside [0, C) is read there).
+torch::Tensor floor_class_table(const ModelConfig& cfg, float none,
+                                const torch::TensorOptions& opts);
+
 torch::Tensor prefix_floor_occupancy(const torch::Tensor& seq_cls, const torch::Tensor& seq_val,
                                      int64_t j0, int64_t j1, const ModelConfig& cfg);
 
