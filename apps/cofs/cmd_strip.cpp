@@ -257,7 +257,6 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
         m.meta.config.angle_fit = on;
         if (!on) m.meta.config.angle_fit_overlap = false;
         m.meta.config.validate();  // on: it needs occupancy and the paper's attribute order
-        m.model = copy_into(m.model, m.meta.config);
       }
       spdlog::info("angle_fit: {}", a->angle_fit);
     }
@@ -268,12 +267,13 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
       if (!m.meta.config.angle_fit)
         throw cofs::InputError(
             "--angle-fit-overlap: the model has no yaw fit (network.angle_fit is off)");
-      if (m.meta.config.angle_fit_overlap != (a->angle_overlap == "on")) {
-        m.meta.config.angle_fit_overlap = a->angle_overlap == "on";
-        m.model = copy_into(m.model, m.meta.config);
-      }
+      m.meta.config.angle_fit_overlap = a->angle_overlap == "on";
       spdlog::info("angle_fit_overlap: {}", a->angle_overlap);
     }
+    // One model of the new config (the yaw fit or its overlap weight added or dropped).
+    if (m.meta.config.angle_fit != m.model->config().angle_fit ||
+        m.meta.config.angle_fit_overlap != m.model->config().angle_fit_overlap)
+      m.model = copy_into(m.model, m.meta.config);
     if (a->fit_quantile >= 0.0)
       refit_class_footprints(m.meta, a->data, a->fit_quantile, a->fit_quantile_z, by_class);
     if (a->fit_weight_scale != 1.0) scale_fit_weight(m, a->fit_weight_scale);
