@@ -21,6 +21,10 @@
 // (overlap_scale 1, overlap_gate 0: untrained), off drops it; --angle-fit-overlap-weight-scale S
 // multiplies that weight by S. --angle-fit on|off adds the yaw fit itself (untrained) to a model
 // without it, or drops it; --angle-fit-weight-scale 0 then leaves only the overlap term.
+// --angle-fit-walls all|wall_standing picks the classes the wall penalty applies to
+// (network.angle_fit_walls, session 36: wall_standing = beds and wall furniture, the classes
+// of the orientation metric; all = every class, the gate left to learn that a chair ignores
+// walls).
 #include <spdlog/spdlog.h>
 
 #include <torch/torch.h>
@@ -37,6 +41,7 @@
 #include "core/error.h"
 #include "data/dataset.h"
 #include "data/dataset_stats.h"
+#include "layout/room_type.h"
 #include "model/checkpoint.h"
 #include "sample/sampler.h"
 
@@ -57,7 +62,8 @@ struct StripArgs {
   double angle_weight_scale = 1.0;     // times the yaw fit's scale
   std::string angle_fit;               // --angle-fit on|off (empty: as the input has it)
   std::string angle_overlap;           // --angle-fit-overlap on|off (empty: as the input has it)
-  double overlap_weight_scale = 1.0;   // times the yaw fit's overlap_scale
+  std::string angle_walls;  // --angle-fit-walls all|wall_standing (empty: as the input has it)
+  double overlap_weight_scale = 1.0;  // times the yaw fit's overlap_scale
 };
 
 // Multiplies the translation grid's fit_scale parameter by `scale`; throws InputError where
@@ -203,6 +209,9 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
                  "at 1)");
   app.add_option("--angle-fit-overlap-weight-scale", a->overlap_weight_scale,
                  "multiply the yaw fit's overlap weight (angle_fit.overlap_scale) by this (> 0)");
+  app.add_option("--angle-fit-walls", a->angle_walls,
+                 "all or wall_standing: the classes the yaw fit's wall penalty applies to "
+                 "(network.angle_fit_walls; wall_standing: beds and wall furniture only)");
   app.add_option("--data", a->data, "dataset for --fit-footprint-quantile");
   return [a]() {
     const std::optional<bool> chairs = cofs::parse_guard_choice(a->guard_chairs, "--guard-chairs");
@@ -270,9 +279,25 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
       m.meta.config.angle_fit_overlap = a->angle_overlap == "on";
       spdlog::info("angle_fit_overlap: {}", a->angle_overlap);
     }
-    // One model of the new config (the yaw fit or its overlap weight added or dropped).
+    if (!a->angle_walls.empty()) {
+      if (!m.meta.config.angle_fit)
+        throw cofs::InputError(
+            "--angle-fit-walls: the model has no yaw fit (network.angle_fit is off)");
+      m.meta.config.angle_fit_walls = a->angle_walls;
+      m.meta.config.angle_fit_wall_classes = a->angle_walls == "wall_standing"
+                                                 ? cofs::wall_standing_flags(m.meta.object_types)
+                                                 : std::vector<int>{};
+      m.meta.config.validate();  // names a value other than all or wall_standing
+      int n = 0;
+      for (int f : m.meta.config.angle_fit_wall_classes) n += f;
+      spdlog::info("angle_fit_walls: {} ({} classes)", a->angle_walls,
+                   a->angle_walls == "wall_standing" ? n : m.meta.config.n_classes);
+    }
+    // One model of the new config (the yaw fit or its overlap weight added or dropped, its
+    // wall classes changed).
     if (m.meta.config.angle_fit != m.model->config().angle_fit ||
-        m.meta.config.angle_fit_overlap != m.model->config().angle_fit_overlap)
+        m.meta.config.angle_fit_overlap != m.model->config().angle_fit_overlap ||
+        m.meta.config.angle_fit_walls != m.model->config().angle_fit_walls)
       m.model = copy_into(m.model, m.meta.config);
     if (a->fit_quantile >= 0.0)
       refit_class_footprints(m.meta, a->data, a->fit_quantile, a->fit_quantile_z, by_class);

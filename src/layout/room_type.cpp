@@ -169,4 +169,11 @@ bool is_wall_standing(std::string_view label) {
   return is_bed(label) || is_wall_furniture(label);
 }
 
+std::vector<int> wall_standing_flags(const std::vector<std::string>& labels) {
+  std::vector<int> flags;
+  flags.reserve(labels.size());
+  for (const auto& l : labels) flags.push_back(is_wall_standing(l) ? 1 : 0);
+  return flags;
+}
+
 }  // namespace cofs

@@ -46,6 +46,9 @@ bool is_bed(std::string_view label);
 bool is_wall_furniture(std::string_view label);
 // is_bed or is_wall_furniture: the objects of the orientation metric.
 bool is_wall_standing(std::string_view label);
+// is_wall_standing of each of labels, as 1 / 0 (a model's per-class table: the classes the
+// yaw fit's wall penalty applies to, network.angle_fit_walls "wall_standing").
+std::vector<int> wall_standing_flags(const std::vector<std::string>& labels);
 // Chairs of the chair-faces-table rule: dining, plain, Chinese and dressing chairs.
 bool is_chair(std::string_view label);
 // Chairs that come with a table (the chair_at_table rule): dining, plain and dressing

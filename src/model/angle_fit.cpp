@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "layout/layout.h"
 #include "model/occupancy.h"
@@ -154,7 +155,8 @@ torch::Tensor AngleFitImpl::overlap_weight(const torch::Tensor& h) {
 }
 
 torch::Tensor AngleFitImpl::forward(const torch::Tensor& h, const torch::Tensor& params,
-                                    const torch::Tensor& floor, const torch::Tensor& val) {
+                                    const torch::Tensor& floor, const torch::Tensor& val,
+                                    const torch::Tensor& cls) {
   const int64_t mc = cfg_.mixture_components(), k = cfg_.n_mixtures;
   TORCH_CHECK(params.dim() == 2 && params.size(1) == 3 * mc, "angle_fit: mixture parameters (N, ",
               3 * mc, "), got ", params.sizes());
@@ -174,6 +176,19 @@ torch::Tensor AngleFitImpl::forward(const torch::Tensor& h, const torch::Tensor&
                  .to(params.dtype());
     } else {
       pen = angle_fit_penalty(wall_gaps(floor, v, yaw, cfg_));
+    }
+    if (cfg_.angle_fit_walls == "wall_standing") {
+      const int64_t c = cfg_.n_classes;
+      TORCH_CHECK(cls.defined() && cls.numel() == params.size(0),
+                  "angle_fit: angle_fit_walls 'wall_standing' needs the objects' classes (",
+                  params.size(0), ")");
+      std::vector<float> walls(cfg_.angle_fit_wall_classes.begin(),
+                               cfg_.angle_fit_wall_classes.end());
+      walls.push_back(0.0f);                             // row c: no class (the end token), no wall
+      auto table = torch::tensor(walls, pen.options());  // (C + 1)
+      auto k_cls = cls.reshape({-1}).to(pen.device(), torch::kLong);
+      k_cls = torch::where((k_cls >= 0) & (k_cls < c), k_cls, torch::full_like(k_cls, c));
+      pen = pen * table.index_select(0, k_cls).unsqueeze(1);  // (N, k)
     }
     pen = pen.to(params.dtype());
   }

@@ -15,7 +15,9 @@
 // cfg.angle_fit_overlap (session 35) adds, with its own weight, the area the footprint at the
 // component's mean covers of the floor objects drawn before it: of the raw collisions of the
 // shipped dining model, a quarter turn of the later object would undo 137 of 376 (93 of 175
-// dining tables), of the living model's 195 of 467.
+// dining tables), of the living model's 195 of 467. cfg.angle_fit_walls "wall_standing"
+// (session 36) keeps the wall part to beds and wall furniture: untrained, applied to every
+// class, it cost the living model 0.36 nats of NLL per token (chairs and sofas turned to walls).
 #pragma once
 
 #include <torch/nn/module.h>
@@ -77,10 +79,12 @@ class AngleFitImpl : public torch::nn::Module {
   // penalty of its mean, for decoder states h (N, D) at the yaw slot, the floor masks floor
   // (G, 1, m, m; G divides N, as wall_gaps; with cfg.angle_fit_overlap (N, 2, m, m) as
   // angle_fit_floor writes it) and the objects' values val (N, 7). The means are read, not
-  // differentiated
-  // through (the term reweights components; it does not move them).
+  // differentiated through (the term reweights components; it does not move them). With
+  // cfg.angle_fit_walls "wall_standing" the wall part counts only for the objects whose class
+  // cls (N; the class token, drawn before the yaw) angle_fit_wall_classes lists.
   torch::Tensor forward(const torch::Tensor& h, const torch::Tensor& params,
-                        const torch::Tensor& floor, const torch::Tensor& val);
+                        const torch::Tensor& floor, const torch::Tensor& val,
+                        const torch::Tensor& cls = {});
   // scale exp(gate(h)): (N).
   torch::Tensor weight(const torch::Tensor& h);
   // cfg.angle_fit_overlap: the overlap penalty's own weight, overlap_scale

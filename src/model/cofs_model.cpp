@@ -508,9 +508,10 @@ namespace {
 
 // cfg.angle_fit: the yaw parameters p (..., 3M) of states h (..., D) reweighted by the floor
 // masks floor (G, 1, m, m; G divides N, each floor shared by N / G consecutive rows) and the
-// objects' values val (N, 7), N = the rows of h.
+// objects' values val (N, 7) and classes cls (N, or undefined), N = the rows of h.
 torch::Tensor fit_angle(AngleFit& fit, const torch::Tensor& h, const torch::Tensor& p,
-                        const torch::Tensor& floor, const torch::Tensor& val) {
+                        const torch::Tensor& floor, const torch::Tensor& val,
+                        const torch::Tensor& cls) {
   TORCH_CHECK(floor.defined() && val.defined(),
               "mixture_params: the yaw with angle_fit needs the floor masks and the object's "
               "values");
@@ -520,7 +521,9 @@ torch::Tensor fit_angle(AngleFit& fit, const torch::Tensor& h, const torch::Tens
                   val.numel() == n * kNumAttrs,
               "mixture_params: angle_fit needs floor masks (G, 1, m, m) with G dividing ", n,
               " and values (", n, ", 7), got ", floor.sizes(), " and ", val.sizes());
-  return fit->forward(rows, p.reshape({n, p.size(-1)}), floor, val.reshape({n, kNumAttrs}))
+  return fit
+      ->forward(rows, p.reshape({n, p.size(-1)}), floor, val.reshape({n, kNumAttrs}),
+                cls.defined() ? cls.reshape({-1}) : cls)
       .view(p.sizes());  // (..., 3M)
 }
 
@@ -528,25 +531,24 @@ torch::Tensor fit_angle(AngleFit& fit, const torch::Tensor& h, const torch::Tens
 
 torch::Tensor CofsModelImpl::mixture_params(const torch::Tensor& h, int attr,
                                             const torch::Tensor& cells, const torch::Tensor& tx,
-                                            const torch::Tensor& floor, const torch::Tensor& val) {
+                                            const torch::Tensor& floor, const torch::Tensor& val,
+                                            const torch::Tensor& cls) {
   TORCH_CHECK(attr >= 0 && attr < kTokensPerObject - 1, "mixture_params: attr ", attr);
   const int64_t m = cfg_.mixture_components();
   if (translation_grid && (attr == kTx || attr == kTz)) return grid_params(h, attr, cells, tx);
   if (attr < 3) return pad_mixture(translation_head->forward(h), m);
   if (attr < 6) return pad_mixture(size_head->forward(h), m);
   auto p = pad_mixture(angle_head->forward(h), m);
-  return angle_fit ? fit_angle(angle_fit, h, p, floor, val) : p;
+  return angle_fit ? fit_angle(angle_fit, h, p, floor, val, cls) : p;
 }
 
 torch::Tensor CofsModelImpl::class_logits_step(const torch::Tensor& h) {
   return linear_rows(h, class_head->weight, class_head->bias, pack_class);
 }
 
-torch::Tensor CofsModelImpl::mixture_params_step(const torch::Tensor& h, int attr,
-                                                 const torch::Tensor& cells,
-                                                 const torch::Tensor& tx,
-                                                 const torch::Tensor& floor,
-                                                 const torch::Tensor& val) {
+torch::Tensor CofsModelImpl::mixture_params_step(
+    const torch::Tensor& h, int attr, const torch::Tensor& cells, const torch::Tensor& tx,
+    const torch::Tensor& floor, const torch::Tensor& val, const torch::Tensor& cls) {
   TORCH_CHECK(attr >= 0 && attr < kTokensPerObject - 1, "mixture_params_step: attr ", attr);
   if (translation_grid && (attr == kTx || attr == kTz)) return grid_params(h, attr, cells, tx);
   const size_t which = attr < 3 ? 0 : attr < 6 ? 1 : 2;
@@ -558,11 +560,12 @@ torch::Tensor CofsModelImpl::mixture_params_step(const torch::Tensor& h, int att
   };
   auto p = pad_mixture(lin(4, torch::relu(lin(2, torch::relu(lin(0, h))))),
                        cfg_.mixture_components());  // (..., 3M)
-  return attr == kYaw && angle_fit ? fit_angle(angle_fit, h, p, floor, val) : p;
+  return attr == kYaw && angle_fit ? fit_angle(angle_fit, h, p, floor, val, cls) : p;
 }
 
 ModelOutput CofsModelImpl::heads(const torch::Tensor& h, int64_t k, const torch::Tensor& cells,
-                                 const torch::Tensor& seq_val, const torch::Tensor& floor) {
+                                 const torch::Tensor& seq_val, const torch::Tensor& floor,
+                                 const torch::Tensor& seq_cls) {
   const int64_t b = h.size(0), d = cfg_.d_model;
   auto slots =
       h.narrow(1, 0, k * kTokensPerObject).view({b, k, kTokensPerObject, d});  // (B, K, 8, D)
@@ -582,9 +585,10 @@ ModelOutput CofsModelImpl::heads(const torch::Tensor& h, int64_t k, const torch:
                 "or angle_fit_floor's (B K, 2, m, m)");
     // Rows b K .. b K + K - 1 share floor b: wall_gaps samples it without a copy per object
     // (with angle_fit_overlap each row has its own: the objects drawn before it differ).
-    angle = fit_angle(angle_fit, slots.select(2, 1 + kYaw), angle.squeeze(2), floor,
-                      seq_val.narrow(1, 0, k))
-                .unsqueeze(2);  // (B, K, 1, 3M)
+    angle =
+        fit_angle(angle_fit, slots.select(2, 1 + kYaw), angle.squeeze(2), floor,
+                  seq_val.narrow(1, 0, k), seq_cls.defined() ? seq_cls.narrow(1, 0, k) : seq_cls)
+            .unsqueeze(2);  // (B, K, 1, 3M)
   }
   if (!translation_grid) {
     out.mix_params = torch::cat(
@@ -620,7 +624,8 @@ ModelOutput CofsModelImpl::forward(const ModelInput& in, const torch::Tensor& bo
       decode(memory, memory_mask, in.seq_cls, in.seq_val, k * kTokensPerObject + 1, scene, &pass);
   return heads(
       h, k, pass.cells, in.seq_val,
-      cfg_.angle_fit ? angle_fit_floor(floor, in.seq_cls, in.seq_val, 0, k - 1, cfg_) : floor);
+      cfg_.angle_fit ? angle_fit_floor(floor, in.seq_cls, in.seq_val, 0, k - 1, cfg_) : floor,
+      in.seq_cls);
 }
 
 TokenNll CofsModelImpl::token_nll(const ModelOutput& out, const ModelInput& in) const {

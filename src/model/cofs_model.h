@@ -162,23 +162,27 @@ class CofsModelImpl : public torch::nn::Module {
   // With cfg.translation_grid, tx and tz (attr 0 and 2) read the object's cell features
   // `cells` (B, C_L, G, G) for h (B, D), and tz also the object's `tx` (B). With
   // cfg.angle_fit the yaw (attr 6) reads the floor masks `floor` (B, 1, m, m) and the
-  // object's values `val` (B, 7) (its tx, tz, sx, sz), for h (B, D).
+  // object's values `val` (B, 7) (its tx, tz, sx, sz) and, with cfg.angle_fit_walls
+  // "wall_standing", its class `cls` (B), for h (B, D).
   torch::Tensor class_logits(const torch::Tensor& h);  // (..., C + 1)
   torch::Tensor mixture_params(const torch::Tensor& h, int attr, const torch::Tensor& cells = {},
                                const torch::Tensor& tx = {}, const torch::Tensor& floor = {},
-                               const torch::Tensor& val = {});  // (..., 3M), attr in 0..6
+                               const torch::Tensor& val = {},
+                               const torch::Tensor& cls = {});  // (..., 3M), attr in 0..6
   // The same heads for the cached sampler, equal up to float rounding (through
   // linear_rows: a single row is a matrix-vector product).
   torch::Tensor class_logits_step(const torch::Tensor& h);  // (..., C + 1)
   torch::Tensor mixture_params_step(const torch::Tensor& h, int attr,
                                     const torch::Tensor& cells = {}, const torch::Tensor& tx = {},
-                                    const torch::Tensor& floor = {},
-                                    const torch::Tensor& val = {});  // (..., 3M)
+                                    const torch::Tensor& floor = {}, const torch::Tensor& val = {},
+                                    const torch::Tensor& cls = {});  // (..., 3M)
   // Heads for full sequences from decoder states (B, 8K + 1, D); with cfg.translation_grid
   // `cells` (B, K' >= K, C_L, G, G) of the objects and seq_val (B, K, 7) (tz reads tx);
-  // with cfg.angle_fit seq_val and the floor masks `floor` (B, 1, m, m).
+  // with cfg.angle_fit seq_val and the floor masks `floor` (B, 1, m, m) (and seq_cls (B, K'
+  // >= K) with cfg.angle_fit_walls "wall_standing").
   ModelOutput heads(const torch::Tensor& h, int64_t k, const torch::Tensor& cells = {},
-                    const torch::Tensor& seq_val = {}, const torch::Tensor& floor = {});
+                    const torch::Tensor& seq_val = {}, const torch::Tensor& floor = {},
+                    const torch::Tensor& seq_cls = {});
   // The grid's tx / tz parameters (..., 3M) for h (..., D), cells (..., C_L, G, G), tx (...).
   torch::Tensor grid_params(const torch::Tensor& h, int attr, const torch::Tensor& cells,
                             const torch::Tensor& tx = {});

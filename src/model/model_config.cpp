@@ -58,12 +58,22 @@ const std::map<std::string, Field>& fields() {
       {"class_overhead", field(&ModelConfig::class_overhead)},
       {"angle_fit", field(&ModelConfig::angle_fit)},
       {"angle_fit_overlap", field(&ModelConfig::angle_fit_overlap)},
+      {"angle_fit_walls", field(&ModelConfig::angle_fit_walls)},
+      {"angle_fit_wall_classes", field(&ModelConfig::angle_fit_wall_classes)},
   };
   return f;
 }
 
 void require(bool ok, const std::string& what) {
   if (!ok) throw InputError("model config: " + what);
+}
+
+// Each of a per-class table's entries is 0 or 1.
+void require_flags(const std::vector<int>& flags, const std::string& name) {
+  for (size_t i = 0; i < flags.size(); ++i) {
+    require(flags[i] == 0 || flags[i] == 1,
+            name + "[" + std::to_string(i) + "] must be 0 or 1, got " + std::to_string(flags[i]));
+  }
 }
 
 // The attribute groups of attribute_order: name, first attribute, attributes.
@@ -167,6 +177,15 @@ void ModelConfig::validate() const {
   }
   require(!angle_fit_overlap || angle_fit,
           "angle_fit_overlap adds to the yaw fit's penalty: it needs angle_fit: true");
+  require(angle_fit_walls == "all" || angle_fit_walls == "wall_standing",
+          "angle_fit_walls must be 'all' or 'wall_standing', got '" + angle_fit_walls + "'");
+  if (angle_fit && angle_fit_walls == "wall_standing") {
+    require(angle_fit_wall_classes.size() == static_cast<size_t>(n_classes),
+            "angle_fit_walls 'wall_standing' needs angle_fit_wall_classes: one 0 / 1 per class (" +
+                std::to_string(n_classes) + "), got " +
+                std::to_string(angle_fit_wall_classes.size()));
+    require_flags(angle_fit_wall_classes, "angle_fit_wall_classes");
+  }
   if (translation_fit) {
     require(translation_grid > 0,
             "translation_fit weights the grid's cells: it needs "
@@ -191,11 +210,7 @@ void ModelConfig::validate() const {
       require(class_overhead.empty() || class_overhead.size() == static_cast<size_t>(n_classes),
               "class_overhead: one 0 / 1 per class (" + std::to_string(n_classes) +
                   ") or none, got " + std::to_string(class_overhead.size()));
-      for (size_t i = 0; i < class_overhead.size(); ++i) {
-        require(class_overhead[i] == 0 || class_overhead[i] == 1,
-                "class_overhead[" + std::to_string(i) + "] must be 0 or 1, got " +
-                    std::to_string(class_overhead[i]));
-      }
+      require_flags(class_overhead, "class_overhead");
       require(class_footprint_quantile >= 0.0 && class_footprint_quantile <= 1.0,
               "class_footprint_quantile must be in [0, 1], got " +
                   std::to_string(class_footprint_quantile));

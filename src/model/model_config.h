@@ -122,6 +122,14 @@ struct ModelConfig {
   // one that does not run into a chair or a bed wins. Its own weight w_o(h) = overlap_scale
   // exp(overlap_gate(h)), starting at 1 (cofs strip --angle-fit-overlap on adds it to a file).
   bool angle_fit_overlap = false;
+  // With angle_fit (session 36): which classes the wall part of the penalty applies to.
+  // "all" (as session 34 trained it; the gate must learn that a chair faces its table, not a
+  // wall) or "wall_standing": only the classes of the orientation metric (is_wall_standing:
+  // beds and wall furniture), listed in angle_fit_wall_classes.
+  std::string angle_fit_walls = "all";
+  // angle_fit_walls "wall_standing": 1 for each class the wall part applies to, 0 else,
+  // n_classes numbers, written by the trainer (and by `cofs strip --angle-fit-walls`).
+  std::vector<int> angle_fit_wall_classes;
 
   // Components of every continuous token's mixture (the heads are padded to it):
   // n_mixtures, or the grid's G where larger.

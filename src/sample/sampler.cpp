@@ -713,15 +713,16 @@ std::vector<Layout> Sampler::sample_pass(const std::vector<SampleRequest>& reque
             tx = in.seq_val.select(1, j).select(1, kTx);  // (B)
           }
           // cfg.angle_fit: the yaw reads the floor and the object's drawn position and sizes.
-          torch::Tensor floor, val;
+          torch::Tensor floor, val, cls;
           if (mc.angle_fit && attr == kYaw) {
             // (B, 1, m, m), or with angle_fit_overlap (B, 2, m, m): and the floor objects so far
             floor = angle_fit_floor(scene.narrow(1, 0, 1), in.seq_cls, in.seq_val, j, j, mc);
             val = in.seq_val.select(1, j);  // (B, 7)
+            cls = in.seq_cls.select(1, j);  // (B): the class, drawn before the yaw
           }
           auto params =
-              (use_cache ? model_.model->mixture_params_step(h, attr, cells, tx, floor, val)
-                         : model_.model->mixture_params(h, attr, cells, tx, floor, val))
+              (use_cache ? model_.model->mixture_params_step(h, attr, cells, tx, floor, val, cls)
+                         : model_.model->mixture_params(h, attr, cells, tx, floor, val, cls))
                   .to(torch::kCPU)
                   .to(torch::kFloat);                                          // (B, 3M)
           auto v = mixture_sample(params, cfg.temperature, gen).contiguous();  // (B) host

@@ -285,6 +285,9 @@ void Trainer::load_data() {
         meta_.config.class_footprint_quantile_z, meta_.config.class_footprint_quantile_by_class);
     meta_.config.class_overhead = overhead_classes(train_rooms_, stats.object_types, 1.0);
   }
+  // The yaw fit's wall classes (angle_fit_walls "wall_standing"): beds and wall furniture.
+  if (meta_.config.angle_fit && meta_.config.angle_fit_walls == "wall_standing")
+    meta_.config.angle_fit_wall_classes = wall_standing_flags(stats.object_types);
   meta_.config.validate();
   meta_.object_counts.assign(static_cast<size_t>(max_objects) + 1, 0);
   for (const auto& r : train_rooms_) meta_.object_counts[r.objects.size()] += 1;

@@ -409,10 +409,18 @@ TEST_F(Cli, StripRemeasuresTheClassFitFootprints) {
   // --angle-fit-weight-scale (session 34): the yaw fit's scale times S, on a one-step model
   // with it, and the copy samples (sample.SamplerCache.SameLayoutsWithAndWithoutCacheWithAngleFit:
   // the scale turns the objects).
-  const CliRun yaw_run = cofs(
-      "train --config " COFS_SOURCE_DIR "/configs/embedded.yaml --data " + path("d") + " --out " +
-      path("yawrun") + " --max-steps 1 --set network.occupancy=true --set network.angle_fit=true");
+  const CliRun yaw_run =
+      cofs("train --config " COFS_SOURCE_DIR "/configs/embedded.yaml --data " + path("d") +
+           " --out " + path("yawrun") +
+           " --max-steps 1 --set network.occupancy=true --set network.angle_fit=true --set "
+           "network.angle_fit_walls=wall_standing");
   ASSERT_EQ(yaw_run.rc, 0) << yaw_run.output;
+  // The trainer writes the wall classes' table (session 36): one flag per class.
+  const CliRun yaw_meta = cofs("inspect " + path("yawrun/last.pt"));
+  EXPECT_NE(yaw_meta.output.find("\"angle_fit_walls\": \"wall_standing\""), std::string::npos)
+      << yaw_meta.output;
+  EXPECT_NE(yaw_meta.output.find("\"angle_fit_wall_classes\": [\n"), std::string::npos)
+      << yaw_meta.output;  // not empty
   const CliRun aw =
       cofs("strip --angle-fit-weight-scale 8 " + path("yawrun/last.pt") + " -o " + path("aw.pt"));
   ASSERT_EQ(aw.rc, 0) << aw.output;
@@ -449,6 +457,17 @@ TEST_F(Cli, StripRemeasuresTheClassFitFootprints) {
   ASSERT_EQ(add.rc, 0) << add.output;
   EXPECT_NE(add.output.find("angle_fit.scale: 1.0000 -> 0.0000"), std::string::npos) << add.output;
   EXPECT_EQ(sampled_objects(path("add.pt"), path("adds")).rfind("\"objects\"", 0), 0u);
+  // --angle-fit-walls wall_standing (session 36): the wall part for beds and wall furniture
+  // only, its class table in the copy, which samples.
+  const CliRun walls =
+      cofs("strip --angle-fit-walls wall_standing " + path("add.pt") + " -o " + path("walls.pt"));
+  ASSERT_EQ(walls.rc, 0) << walls.output;
+  EXPECT_NE(walls.output.find("angle_fit_walls: wall_standing ("), std::string::npos)
+      << walls.output;
+  const CliRun walls_meta = cofs("inspect " + path("walls.pt"));
+  EXPECT_NE(walls_meta.output.find("\"angle_fit_walls\": \"wall_standing\""), std::string::npos)
+      << walls_meta.output;
+  EXPECT_EQ(sampled_objects(path("walls.pt"), path("wallss")).rfind("\"objects\"", 0), 0u);
   const CliRun off_meta = cofs("inspect " + path("ovoff.pt"));
   EXPECT_NE(off_meta.output.find("\"angle_fit_overlap\": false"), std::string::npos)
       << off_meta.output;
@@ -492,6 +511,8 @@ TEST_F(Cli, StripRemeasuresTheClassFitFootprints) {
       {"--angle-fit-overlap on " + path("run/last.pt"), "the model has no yaw fit"},
       {"--angle-fit-overlap-weight-scale 2 " + path("yawrun/last.pt"), "has no overlap weight"},
       {"--angle-fit-overlap-weight-scale -1 " + model, "must be in (0, 1000)"},
+      {"--angle-fit-walls beds " + model, "angle_fit_walls must be 'all' or 'wall_standing'"},
+      {"--angle-fit-walls all " + path("run/last.pt"), "the model has no yaw fit"},
       {"--fit-footprint-quantile 0.5 --fit-footprint-class bed=0.5 --fit-footprint-class bed=0.2 "
        "--data " +
            path("d") + " " + model,

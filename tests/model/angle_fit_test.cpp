@@ -14,6 +14,7 @@
 #include "core/error.h"
 #include "layout/geometry.h"
 #include "layout/layout.h"
+#include "layout/room_type.h"
 #include "model/angle_fit.h"
 #include "model/cofs_model.h"
 #include "model/mixture.h"
@@ -245,11 +246,16 @@ TEST(AngleFit, OverlapCountsTheAreaOverEarlierObjects) {
 // forward()'s yaw parameters (the training heads, all objects at once) equal the sampler's
 // head on the decoder state at each object's yaw slot with the floor and the object's values
 // (with angle_fit_overlap: and the objects before it, angle_fit_floor).
-void expect_heads_agree(bool overlap) {
+void expect_heads_agree(bool overlap, bool walls = false) {
   torch::NoGradGuard no_grad;
   ModelConfig c = fit_config();
   c.mask_size = 64;
   c.angle_fit_overlap = overlap;
+  if (walls) {  // the wall part for the even classes only
+    c.angle_fit_walls = "wall_standing";
+    for (int i = 0; i < c.n_classes; ++i) c.angle_fit_wall_classes.push_back(i % 2 == 0);
+    c.validate();
+  }
   torch::manual_seed(2);
   CofsModel m(c);
   m->eval();
@@ -271,17 +277,25 @@ void expect_heads_agree(bool overlap) {
     auto hy = h.select(1, j * kTokensPerObject + kTokensPerObject - 1);  // (B, D): the yaw slot
     auto want = out.mix_params.select(1, j).select(1, kYaw);             // (B, 3M)
     auto floor = angle_fit_floor(in.floor, in.seq_cls, in.seq_val, j, j, c);
-    auto got = m->mixture_params(hy, kYaw, {}, {}, floor, in.seq_val.select(1, j));
+    auto cls = in.seq_cls.select(1, j);  // (B)
+    auto got = m->mixture_params(hy, kYaw, {}, {}, floor, in.seq_val.select(1, j), cls);
     EXPECT_TRUE(torch::allclose(got, want, 1e-5, 1e-5)) << "object " << j;
     auto plain = pad_mixture(m->angle_head->forward(hy), c.mixture_components());
-    EXPECT_FALSE(torch::allclose(got, plain, 1e-3, 1e-3)) << "object " << j << ": no fit";
+    for (int64_t bi = 0; bi < b; ++bi) {  // the wall part moves the yaws of the wall classes
+      const bool fitted = !walls || cls[bi].item<int64_t>() % 2 == 0;
+      if (!fitted && overlap) continue;  // the overlap term alone: zero where nothing is near
+      EXPECT_EQ(!torch::allclose(got[bi], plain[bi], 1e-3, 1e-3), fitted)
+          << "object " << j << " of layout " << bi << ", class " << cls[bi].item<int64_t>();
+    }
     if (overlap && j > 0) {  // the objects before it change the penalty
       auto empty = torch::cat({in.floor, torch::zeros_like(in.floor)}, 1);  // nothing before
-      auto without = m->mixture_params(hy, kYaw, {}, {}, empty, in.seq_val.select(1, j));
+      auto without = m->mixture_params(hy, kYaw, {}, {}, empty, in.seq_val.select(1, j), cls);
       overlapped += !torch::allclose(got, without, 1e-4, 1e-4);
     }
   }
-  if (overlap) EXPECT_GT(overlapped, 0);
+  if (overlap) {
+    EXPECT_GT(overlapped, 0);
+  }
   EXPECT_THROW(m->mixture_params(h.select(1, 7), kYaw), c10::Error);  // the fit needs its inputs
 }
 
@@ -290,6 +304,52 @@ TEST(AngleFit, TrainingAndSamplingHeadsAgree) {
 }
 TEST(AngleFit, TrainingAndSamplingHeadsAgreeWithOverlap) {
   expect_heads_agree(true);
+}
+TEST(AngleFit, TrainingAndSamplingHeadsAgreeWithWallClasses) {
+  expect_heads_agree(false, true);
+  expect_heads_agree(true, true);
+}
+
+// angle_fit_walls "wall_standing": the wall part of the penalty counts only for the classes
+// angle_fit_wall_classes lists; another class (or none: the end token) keeps the head's own
+// yaw logits, and the fit needs the classes.
+TEST(AngleFit, WallClassesLeaveTheOtherClassesToTheHead) {
+  ModelConfig c = fit_config();
+  c.n_mixtures = 2;
+  c.angle_fit_walls = "wall_standing";
+  test::expect_input_error([&] { c.validate(); }, "angle_fit_wall_classes");
+  c.angle_fit_wall_classes.assign(static_cast<size_t>(c.n_classes), 0);
+  c.angle_fit_wall_classes[1] = 1;
+  c.validate();
+  EXPECT_EQ(ModelConfig::from_json(c.to_json(), "x").angle_fit_wall_classes,
+            c.angle_fit_wall_classes);
+  c.angle_fit_wall_classes[0] = 2;
+  test::expect_input_error([&] { c.validate(); }, "angle_fit_wall_classes[0]");
+  c.angle_fit_wall_classes[0] = 0;
+  c.angle_fit_walls = "beds";
+  test::expect_input_error([&] { c.validate(); }, "angle_fit_walls");
+  c.angle_fit_walls = "wall_standing";
+  EXPECT_EQ(wall_standing_flags({"wardrobe", "dining_chair", "double_bed", "coffee_table"}),
+            (std::vector<int>{1, 0, 1, 0}));
+
+  torch::manual_seed(1);
+  AngleFit fit(c);
+  const int64_t mc = c.mixture_components();
+  auto params = torch::zeros({1, 3 * mc});
+  params[0][mc] = norm(M_PI / 2, -M_PI, M_PI);  // back to the wall
+  params[0][mc + 1] = norm(0.0, -M_PI, M_PI);   // a side through it
+  params.narrow(1, 2 * mc, mc).fill_(-4.0);
+  auto h = torch::zeros({1, c.d_model});
+  auto v = torch::tensor(values(-2.2, 1.0, 1.0, 0.3)).view({1, 7});
+  auto floor = mask_of(l_room(), 1);
+  auto of = [&](int64_t cls) { return fit->forward(h, params, floor, v, torch::tensor({cls})); };
+  auto pen = angle_fit_penalty(
+      wall_gaps(floor, v, frame_denormalize(params.narrow(1, mc, mc), kYaw, c), c));  // (1, 2)
+  EXPECT_TRUE(torch::allclose(of(1).narrow(1, 0, mc), -pen, 1e-5, 1e-5));  // a wall class
+  EXPECT_GT(pen.max().item<double>(), 5.0);
+  EXPECT_TRUE(torch::equal(of(0), params));                     // not one: the head's own
+  EXPECT_TRUE(torch::equal(of(c.n_classes), params));           // the end token
+  EXPECT_THROW(fit->forward(h, params, floor, v), c10::Error);  // the classes are needed
 }
 
 }  // namespace

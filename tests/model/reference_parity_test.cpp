@@ -480,6 +480,12 @@ TEST(ReferenceParity, AngleFitMatchesPlainPyTorch) {
   c.class_overhead.assign(static_cast<size_t>(c.n_classes), 0);
   c.class_overhead[1] = 1;
   expect_reference_agrees(c, 20240613, "angle fit with overlap, a ceiling class");
+  // Session 36: the wall part for some classes only.
+  c.angle_fit_walls = "wall_standing";
+  c.angle_fit_wall_classes.assign(static_cast<size_t>(c.n_classes), 0);
+  c.angle_fit_wall_classes[0] = 1;
+  c.angle_fit_wall_classes[2] = 1;
+  expect_reference_agrees(c, 20240614, "angle fit with overlap, wall classes");
 }
 
 }  // namespace

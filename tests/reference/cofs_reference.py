@@ -103,6 +103,8 @@ class ModelConfig:
     class_overhead: list = None  # "class": 1 for a ceiling class (left out of the term)
     angle_fit: bool = False  # the yaw fit: each yaw component's logit less w(h) * wall penalty
     angle_fit_overlap: bool = False  # ... plus the area over the floor objects drawn before
+    angle_fit_walls: str = "all"  # "wall_standing": the wall part for angle_fit_wall_classes only
+    angle_fit_wall_classes: list = None  # "wall_standing": 1 for a class the wall part applies to
 
     @property
     def decoder_tokens(self):
@@ -428,7 +430,7 @@ class AngleFit(nn.Module):
             areas.append(s.mean((1, 2, 3)) * 4 * hx * hz)
         return torch.stack(areas, 1)
 
-    def forward(self, h, params, floor, val):
+    def forward(self, h, params, floor, val, cls=None):
         k, M = self.c.n_mixtures, params.shape[-1] // 3
         with torch.no_grad():
             yaw = self.unit(params[:, M:M + k], 4)
@@ -436,6 +438,10 @@ class AngleFit(nn.Module):
             back, others = g[..., 0], g[..., 1:].min(-1).values
             pen = ((back - others - 0.05).clamp(min=0) + (-torch.minimum(back, others)).clamp(min=0))
             pen = (pen / 0.1).clamp(max=20.0)
+            if self.c.angle_fit_walls == "wall_standing":  # the wall part for these classes only
+                C = self.c.n_classes
+                walls = torch.tensor(self.c.angle_fit_wall_classes + [0], dtype=pen.dtype)
+                pen = pen * walls[torch.where((cls >= 0) & (cls < C), cls, torch.full_like(cls, C))][:, None]
             if self.c.angle_fit_overlap:
                 over = (self.overlap(floor[:, 1:2], val, yaw) / 0.05).clamp(max=20.0)
         w = self.scale * torch.exp(self.gate(h).squeeze(-1))  # (N)
@@ -805,17 +811,17 @@ class Cofs(nn.Module):
                 union = torch.maximum(union, cov[:, j])
         return torch.stack(feats, 1), (torch.stack(cells, 1) if cells else None)
 
-    def mixture(self, attr, h, cells=None, tx=None, floor=None, val=None):
+    def mixture(self, attr, h, cells=None, tx=None, floor=None, val=None, cls=None):
         """Mixture params (B, 3M) of attribute attr at decoder states h (B, D); the grid's tx
         and tz read the object's cells (B, C_L, G, G), tz also its tx (B); with angle_fit the
-        yaw reads the floor (B, 1, m, m) and the object's values (B, 7)."""
+        yaw reads the floor (B, 1, m, m), the object's values (B, 7) and class (B)."""
         m = max(self.c.n_mixtures, self.c.translation_grid)
         if self.c.translation_grid and attr in (0, 2):
             grid = self.translation_grid
             return pad_mixture(grid.tx(h, cells) if attr == 0 else grid.tz(h, cells, tx), m)
         p = pad_mixture(self.head_for(attr)(h), m)
         if attr == 6 and self.c.angle_fit:
-            p = self.angle_fit(h, p, floor, val)
+            p = self.angle_fit(h, p, floor, val, cls)
         return p
 
     def head_for(self, attr):
@@ -844,7 +850,8 @@ class Cofs(nn.Module):
             cells = (self.last_cells[:, :K].reshape(B * K, *self.last_cells.shape[2:])
                      if self.c.translation_grid else None)
             mix.append(self.mixture(a, h_a, cells, seq_val[:, :, 0].reshape(-1), floors,
-                                    seq_val.reshape(B * K, 7)).view(B, K, -1))
+                                    seq_val.reshape(B * K, 7),
+                                    None if seq_cls is None else seq_cls[:, :K].reshape(-1)).view(B, K, -1))
         return cls_logits, torch.stack(mix, 2)
 
     def forward(self, inp):
@@ -946,7 +953,8 @@ def sample(model, floor, counts, fixed=None, cls=None, val=None, refresh="token"
                 a = t_r - 1
                 cells = model.last_cells[:, j] if c.translation_grid else None  # object j's (decode set them)
                 f = angle_fit_floor(floor, seq_cls, seq_val, j, c) if a == 6 else floor
-                drawn = mixture_sample(model.mixture(a, h, cells, seq_val[:, j, 0], f, seq_val[:, j]),
+                drawn = mixture_sample(model.mixture(a, h, cells, seq_val[:, j, 0], f, seq_val[:, j],
+                                                     seq_cls[:, j]),
                                        temperature, generator)
                 seq_val[:, j, a] = torch.where(act, drawn, seq_val[:, j, a])
                 cond_masked[:, j, a] &= ~act

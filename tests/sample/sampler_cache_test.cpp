@@ -25,7 +25,7 @@ LoadedModel deeper_tiny_model(bool norm_first,
                               const std::string& attribute_order = "translation,size,angle",
                               bool occupancy = false, int grid = 0, bool fit = false,
                               bool class_fit = false, bool angle_fit = false,
-                              bool angle_overlap = false) {
+                              bool angle_overlap = false, bool angle_walls = false) {
   LoadedModel m = test::tiny_model();
   m.meta.config.n_decoder_layers = 3;
   m.meta.config.n_encoder_layers = 2;
@@ -37,6 +37,11 @@ LoadedModel deeper_tiny_model(bool norm_first,
   m.meta.config.translation_fit = fit;
   m.meta.config.angle_fit = angle_fit;
   m.meta.config.angle_fit_overlap = angle_overlap;
+  if (angle_walls) {  // the yaw fit's wall part for the even classes only
+    m.meta.config.angle_fit_walls = "wall_standing";
+    for (int i = 0; i < m.meta.config.n_classes; ++i)
+      m.meta.config.angle_fit_wall_classes.push_back(i % 2 == 0);
+  }
   if (class_fit) {  // the class's footprint, both quarter turns (any attribute order)
     m.meta.config.translation_fit_footprint = "class";
     m.meta.config.class_overhead.assign(static_cast<size_t>(m.meta.config.n_classes), 0);
@@ -271,9 +276,9 @@ TEST(SamplerCache, SameLayoutsWithAndWithoutCacheWithAngleFit) {
 // angle_fit_overlap (the area a turned footprint covers of the objects drawn before it): the
 // same layouts with and without the cache, and other yaws than the same weights without it.
 TEST(SamplerCache, SameLayoutsWithAndWithoutCacheWithAngleFitOverlap) {
-  auto make = [](bool overlap) {
-    LoadedModel m =
-        deeper_tiny_model(false, "translation,size,angle", true, 12, false, false, true, overlap);
+  auto make = [](bool overlap, bool walls = false) {
+    LoadedModel m = deeper_tiny_model(false, "translation,size,angle", true, 12, false, false, true,
+                                      overlap, walls);
     torch::NoGradGuard no_grad;  // narrow yaw components over the circle, a strong weight
     auto& last = *m.model->angle_head[4]->as<torch::nn::Linear>();
     const int64_t k = m.meta.config.n_mixtures;
@@ -299,6 +304,18 @@ TEST(SamplerCache, SameLayoutsWithAndWithoutCacheWithAngleFitOverlap) {
       change = std::max(change, std::abs(double(a[i].objects[j].yaw - b[i].objects[j].yaw)));
   }
   EXPECT_GT(change, 1e-3) << "the overlap changed no yaw";
+  // angle_fit_walls "wall_standing" (session 36): the classes reach the fit on both paths, and
+  // the odd classes lose their wall penalty.
+  LoadedModel walls = make(true, true);
+  check_cache_on_off(walls, reqs, 0, "angle fit overlap, wall classes");
+  check_cache_on_off(walls, reqs, 3, "angle fit overlap, wall classes, max-retries 3");
+  const auto c = Sampler(walls, torch::kCPU).sample(reqs, cfg);
+  change = 0.0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    for (size_t j = 0; j < std::min(a[i].objects.size(), c[i].objects.size()); ++j)
+      change = std::max(change, std::abs(double(a[i].objects[j].yaw - c[i].objects[j].yaw)));
+  }
+  EXPECT_GT(change, 1e-3) << "the wall classes changed no yaw";
 }
 
 // layout_nll is the refresh-token sampler's NLL with k given: decoder position t's token
