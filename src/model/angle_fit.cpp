@@ -111,6 +111,19 @@ torch::Tensor footprint_overlap(const torch::Tensor& occupied, const torch::Tens
   return f.squeeze(1).mean(-1) * (4.0 * hx * hz).view({n, 1});             // (N, A) m^2
 }
 
+namespace {
+
+// The rows of a per-class table (C + 1; row C: not a class) for class ids cls (any shape, on
+// the table's device), flattened: an id outside [0, C) (the end token, padding) reads row C.
+torch::Tensor class_rows(const torch::Tensor& table, const torch::Tensor& cls) {
+  const int64_t c = table.size(0) - 1;
+  auto ids = cls.reshape({-1}).to(table.device(), torch::kLong);
+  ids = torch::where((ids >= 0) & (ids < c), ids, torch::full_like(ids, c));
+  return table.index_select(0, ids);  // (numel of cls)
+}
+
+}  // namespace
+
 torch::Tensor angle_fit_floor(const torch::Tensor& floor, const torch::Tensor& seq_cls,
                               const torch::Tensor& seq_val, int64_t j0, int64_t j1,
                               const ModelConfig& c) {
@@ -124,8 +137,7 @@ torch::Tensor angle_fit_floor(const torch::Tensor& floor, const torch::Tensor& s
   auto table = floor_class_table(c, 0.0f, floor.options());  // (C + 1); row k: not a class
   auto cls = torch::full({b, n}, k, seq_cls.options().dtype(torch::kLong));
   if (have > 0) cls.narrow(1, 0, have).copy_(seq_cls.narrow(1, j0, have));
-  cls = torch::where((cls >= 0) & (cls < k), cls, torch::full_like(cls, k));
-  auto own = table.index_select(0, cls.reshape({-1})).view({b, n, 1, 1});  // (B, n, 1, 1)
+  auto own = class_rows(table, cls).view({b, n, 1, 1});  // (B, n, 1, 1)
   return torch::stack({floor.expand({b, n, m, m}), occ * own}, 2).reshape({b * n, 2, m, m});
 }
 
@@ -178,17 +190,14 @@ torch::Tensor AngleFitImpl::forward(const torch::Tensor& h, const torch::Tensor&
       pen = angle_fit_penalty(wall_gaps(floor, v, yaw, cfg_));
     }
     if (cfg_.angle_fit_walls == "wall_standing") {
-      const int64_t c = cfg_.n_classes;
       TORCH_CHECK(cls.defined() && cls.numel() == params.size(0),
                   "angle_fit: angle_fit_walls 'wall_standing' needs the objects' classes (",
                   params.size(0), ")");
       std::vector<float> walls(cfg_.angle_fit_wall_classes.begin(),
                                cfg_.angle_fit_wall_classes.end());
-      walls.push_back(0.0f);                             // row c: no class (the end token), no wall
+      walls.push_back(0.0f);                             // row C: no class (the end token), no wall
       auto table = torch::tensor(walls, pen.options());  // (C + 1)
-      auto k_cls = cls.reshape({-1}).to(pen.device(), torch::kLong);
-      k_cls = torch::where((k_cls >= 0) & (k_cls < c), k_cls, torch::full_like(k_cls, c));
-      pen = pen * table.index_select(0, k_cls).unsqueeze(1);  // (N, k)
+      pen = pen * class_rows(table, cls).unsqueeze(1);   // (N, k)
     }
     pen = pen.to(params.dtype());
   }
