@@ -430,48 +430,40 @@ TEST_F(Cli, StripRemeasuresTheClassFitFootprints) {
             2);
   EXPECT_NEAR(after, 8.0 * before, 1e-3) << aw.output;
   EXPECT_EQ(sampled_objects(path("aw.pt"), path("aws")).rfind("\"objects\"", 0), 0u);
+  // Strips `args` into NAME.pt; the copy's metadata has `meta` and the copy samples.
+  auto strip_checked = [&](const std::string& args, const std::string& name,
+                           const std::string& meta) {
+    const CliRun copy = cofs("strip " + args + " -o " + path(name + ".pt"));
+    EXPECT_EQ(copy.rc, 0) << copy.output;
+    const CliRun meta_out = cofs("inspect " + path(name + ".pt"));
+    EXPECT_NE(meta_out.output.find(meta), std::string::npos) << meta_out.output;
+    EXPECT_EQ(sampled_objects(path(name + ".pt"), path(name + "s")).rfind("\"objects\"", 0), 0u);
+    return copy;
+  };
   // --angle-fit-overlap on (session 35): the config flag (and its weight, else the copy would
   // not load) in the copy, which samples; off drops them again.
-  const CliRun ov = cofs("strip --angle-fit-overlap on --angle-fit-overlap-weight-scale 3 " +
-                         path("yawrun/last.pt") + " -o " + path("ov.pt"));
-  ASSERT_EQ(ov.rc, 0) << ov.output;
+  const CliRun ov = strip_checked(
+      "--angle-fit-overlap on --angle-fit-overlap-weight-scale 3 " + path("yawrun/last.pt"), "ov",
+      "\"angle_fit_overlap\": true");
   EXPECT_NE(ov.output.find("angle_fit.overlap_scale: 1.0000 -> 3.0000"), std::string::npos)
       << ov.output;
-  const CliRun ov_meta = cofs("inspect " + path("ov.pt"));
-  EXPECT_NE(ov_meta.output.find("\"angle_fit_overlap\": true"), std::string::npos)
-      << ov_meta.output;
-  EXPECT_EQ(sampled_objects(path("ov.pt"), path("ovs")).rfind("\"objects\"", 0), 0u);
-  const CliRun ov_off =
-      cofs("strip --angle-fit-overlap off " + path("ov.pt") + " -o " + path("ovoff.pt"));
-  ASSERT_EQ(ov_off.rc, 0) << ov_off.output;
+  strip_checked("--angle-fit-overlap off " + path("ov.pt"), "ovoff",
+                "\"angle_fit_overlap\": false");
   // --angle-fit off drops the yaw fit (the shipped bedroom has it since session 35), on adds it
   // back untrained (scale 1); weight scale 0 leaves the overlap term alone.
-  const CliRun drop = cofs("strip --angle-fit off " + model + " -o " + path("noyaw.pt"));
-  ASSERT_EQ(drop.rc, 0) << drop.output;
+  strip_checked("--angle-fit off " + model, "noyaw", "\"angle_fit\": false");
   const CliRun drop_meta = cofs("inspect " + path("noyaw.pt"));
-  EXPECT_NE(drop_meta.output.find("\"angle_fit\": false"), std::string::npos) << drop_meta.output;
   EXPECT_NE(drop_meta.output.find("\"angle_fit_overlap\": false"), std::string::npos);
-  const CliRun add =
-      cofs("strip --angle-fit on --angle-fit-weight-scale 0 --angle-fit-overlap on " +
-           path("noyaw.pt") + " -o " + path("add.pt"));
-  ASSERT_EQ(add.rc, 0) << add.output;
+  const CliRun add = strip_checked(
+      "--angle-fit on --angle-fit-weight-scale 0 --angle-fit-overlap on " + path("noyaw.pt"), "add",
+      "\"angle_fit\": true");
   EXPECT_NE(add.output.find("angle_fit.scale: 1.0000 -> 0.0000"), std::string::npos) << add.output;
-  EXPECT_EQ(sampled_objects(path("add.pt"), path("adds")).rfind("\"objects\"", 0), 0u);
   // --angle-fit-walls wall_standing (session 36): the wall part for beds and wall furniture
   // only, its class table in the copy, which samples.
-  const CliRun walls =
-      cofs("strip --angle-fit-walls wall_standing " + path("add.pt") + " -o " + path("walls.pt"));
-  ASSERT_EQ(walls.rc, 0) << walls.output;
+  const CliRun walls = strip_checked("--angle-fit-walls wall_standing " + path("add.pt"), "walls",
+                                     "\"angle_fit_walls\": \"wall_standing\"");
   EXPECT_NE(walls.output.find("angle_fit_walls: wall_standing ("), std::string::npos)
       << walls.output;
-  const CliRun walls_meta = cofs("inspect " + path("walls.pt"));
-  EXPECT_NE(walls_meta.output.find("\"angle_fit_walls\": \"wall_standing\""), std::string::npos)
-      << walls_meta.output;
-  EXPECT_EQ(sampled_objects(path("walls.pt"), path("wallss")).rfind("\"objects\"", 0), 0u);
-  const CliRun off_meta = cofs("inspect " + path("ovoff.pt"));
-  EXPECT_NE(off_meta.output.find("\"angle_fit_overlap\": false"), std::string::npos)
-      << off_meta.output;
-  EXPECT_EQ(sampled_objects(path("ovoff.pt"), path("ovoffs")).rfind("\"objects\"", 0), 0u);
   const struct {
     std::string args, message;
   } bad[] = {
