@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <initializer_list>
 #include <iterator>
 #include <random>
 #include <string>
@@ -430,38 +431,42 @@ TEST_F(Cli, StripRemeasuresTheClassFitFootprints) {
             2);
   EXPECT_NEAR(after, 8.0 * before, 1e-3) << aw.output;
   EXPECT_EQ(sampled_objects(path("aw.pt"), path("aws")).rfind("\"objects\"", 0), 0u);
-  // Strips `args` into NAME.pt; the copy's metadata has `meta` and the copy samples.
+  // Strips `args` into NAME.pt (its run in *copy); the copy's metadata has each of `meta` and
+  // the copy samples. Called through ASSERT_NO_FATAL_FAILURE: a failed strip stops the test.
   auto strip_checked = [&](const std::string& args, const std::string& name,
-                           const std::string& meta) {
-    const CliRun copy = cofs("strip " + args + " -o " + path(name + ".pt"));
-    EXPECT_EQ(copy.rc, 0) << copy.output;
+                           std::initializer_list<std::string> meta, CliRun* copy) {
+    *copy = cofs("strip " + args + " -o " + path(name + ".pt"));
+    ASSERT_EQ(copy->rc, 0) << copy->output;
     const CliRun meta_out = cofs("inspect " + path(name + ".pt"));
-    EXPECT_NE(meta_out.output.find(meta), std::string::npos) << meta_out.output;
+    for (const std::string& m : meta) {
+      EXPECT_NE(meta_out.output.find(m), std::string::npos) << m << "\n" << meta_out.output;
+    }
     EXPECT_EQ(sampled_objects(path(name + ".pt"), path(name + "s")).rfind("\"objects\"", 0), 0u);
-    return copy;
   };
   // --angle-fit-overlap on (session 35): the config flag (and its weight, else the copy would
   // not load) in the copy, which samples; off drops them again.
-  const CliRun ov = strip_checked(
+  CliRun ov, ov_off, drop, add, walls;
+  ASSERT_NO_FATAL_FAILURE(strip_checked(
       "--angle-fit-overlap on --angle-fit-overlap-weight-scale 3 " + path("yawrun/last.pt"), "ov",
-      "\"angle_fit_overlap\": true");
+      {"\"angle_fit_overlap\": true"}, &ov));
   EXPECT_NE(ov.output.find("angle_fit.overlap_scale: 1.0000 -> 3.0000"), std::string::npos)
       << ov.output;
-  strip_checked("--angle-fit-overlap off " + path("ov.pt"), "ovoff",
-                "\"angle_fit_overlap\": false");
+  ASSERT_NO_FATAL_FAILURE(strip_checked("--angle-fit-overlap off " + path("ov.pt"), "ovoff",
+                                        {"\"angle_fit_overlap\": false"}, &ov_off));
   // --angle-fit off drops the yaw fit (the shipped bedroom has it since session 35), on adds it
   // back untrained (scale 1); weight scale 0 leaves the overlap term alone.
-  strip_checked("--angle-fit off " + model, "noyaw", "\"angle_fit\": false");
-  const CliRun drop_meta = cofs("inspect " + path("noyaw.pt"));
-  EXPECT_NE(drop_meta.output.find("\"angle_fit_overlap\": false"), std::string::npos);
-  const CliRun add = strip_checked(
+  ASSERT_NO_FATAL_FAILURE(strip_checked("--angle-fit off " + model, "noyaw",
+                                        {"\"angle_fit\": false", "\"angle_fit_overlap\": false"},
+                                        &drop));
+  ASSERT_NO_FATAL_FAILURE(strip_checked(
       "--angle-fit on --angle-fit-weight-scale 0 --angle-fit-overlap on " + path("noyaw.pt"), "add",
-      "\"angle_fit\": true");
+      {"\"angle_fit\": true"}, &add));
   EXPECT_NE(add.output.find("angle_fit.scale: 1.0000 -> 0.0000"), std::string::npos) << add.output;
   // --angle-fit-walls wall_standing (session 36): the wall part for beds and wall furniture
   // only, its class table in the copy, which samples.
-  const CliRun walls = strip_checked("--angle-fit-walls wall_standing " + path("add.pt"), "walls",
-                                     "\"angle_fit_walls\": \"wall_standing\"");
+  ASSERT_NO_FATAL_FAILURE(strip_checked("--angle-fit-walls wall_standing " + path("add.pt"),
+                                        "walls", {"\"angle_fit_walls\": \"wall_standing\""},
+                                        &walls));
   EXPECT_NE(walls.output.find("angle_fit_walls: wall_standing ("), std::string::npos)
       << walls.output;
   const struct {
