@@ -24,7 +24,11 @@
 // --angle-fit-walls all|wall_standing picks the classes the wall penalty applies to
 // (network.angle_fit_walls, session 36: wall_standing = beds and wall furniture, the classes
 // of the orientation metric; all = every class, the gate left to learn that a chair ignores
-// walls).
+// walls). --translation-grid G evaluates the translation grid (network.translation_grid) at G x G
+// cells: its weights are per-cell 1x1 maps and a bilinear query of cell features and cell
+// positions, the components' offsets and scales are in units of the cell, so the trained
+// weights carry over; only the cell centres (buffers) are recomputed (session 38: a finer
+// grid puts the fit term's look at the occupied floor at finer steps).
 #include <spdlog/spdlog.h>
 
 #include <torch/torch.h>
@@ -64,6 +68,7 @@ struct StripArgs {
   std::string angle_overlap;           // --angle-fit-overlap on|off (empty: as the input has it)
   std::string angle_walls;  // --angle-fit-walls all|wall_standing (empty: as the input has it)
   double overlap_weight_scale = 1.0;  // times the yaw fit's overlap_scale
+  int translation_grid = 0;           // > 0: the grid's G (0: as the input has it)
 };
 
 // Multiplies the translation grid's fit_scale parameter by `scale`; throws InputError where
@@ -96,7 +101,8 @@ void scale_angle_fit_weight(cofs::LoadedModel& m, double scale) {
 }
 
 // A model of config `cfg` with every parameter and buffer of `from` that it has by name (the
-// others, e.g. a weight that cfg adds, as created).
+// others, e.g. a weight that cfg adds, as created). The translation grid's buffers (its cell
+// centres and their features) follow cfg's G: where G changed they stay as created.
 cofs::CofsModel copy_into(cofs::CofsModel& from, const cofs::ModelConfig& cfg) {
   cofs::CofsModel to(cfg);
   torch::NoGradGuard no_grad;
@@ -106,7 +112,14 @@ cofs::CofsModel copy_into(cofs::CofsModel& from, const cofs::ModelConfig& cfg) {
   }
   auto buffers = from->named_buffers();
   for (auto& b : to->named_buffers()) {
-    if (const auto* src = buffers.find(b.key())) b.value().copy_(*src);
+    const auto* src = buffers.find(b.key());
+    if (src == nullptr) continue;
+    if (src->sizes() != b.value().sizes()) {
+      TORCH_CHECK(b.key().rfind("translation_grid.", 0) == 0, "copy_into: buffer ", b.key(), " is ",
+                  src->sizes(), " in the input and ", b.value().sizes(), " in the copy");
+      continue;
+    }
+    b.value().copy_(*src);
   }
   to->eval();
   return to;
@@ -212,6 +225,8 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
   app.add_option("--angle-fit-walls", a->angle_walls,
                  "all or wall_standing: the classes the yaw fit's wall penalty applies to "
                  "(network.angle_fit_walls; wall_standing: beds and wall furniture only)");
+  app.add_option("--translation-grid", a->translation_grid,
+                 "evaluate the translation grid at G x G cells (its weights carry over)");
   app.add_option("--data", a->data, "dataset for --fit-footprint-quantile");
   return [a]() {
     const std::optional<bool> chairs = cofs::parse_guard_choice(a->guard_chairs, "--guard-chairs");
@@ -293,9 +308,20 @@ cofs::cli::Runner setup_strip(CLI::App& app) {
       spdlog::info("angle_fit_walls: {} ({} classes)", a->angle_walls,
                    a->angle_walls == "wall_standing" ? n : m.meta.config.n_classes);
     }
+    if (a->translation_grid != 0) {
+      if (m.meta.config.translation_grid == 0)
+        throw cofs::InputError(
+            "--translation-grid: the model has no translation grid (network.translation_grid is "
+            "0)");
+      spdlog::info("translation_grid: {} -> {}", m.meta.config.translation_grid,
+                   a->translation_grid);
+      m.meta.config.translation_grid = a->translation_grid;
+      m.meta.config.validate();  // names a G outside [2, 128]
+    }
     // One model of the new config (the yaw fit or its overlap weight added or dropped, its
-    // wall classes changed).
-    if (m.meta.config.angle_fit != m.model->config().angle_fit ||
+    // wall classes changed, the grid's G changed).
+    if (m.meta.config.translation_grid != m.model->config().translation_grid ||
+        m.meta.config.angle_fit != m.model->config().angle_fit ||
         m.meta.config.angle_fit_overlap != m.model->config().angle_fit_overlap ||
         m.meta.config.angle_fit_walls != m.model->config().angle_fit_walls)
       m.model = copy_into(m.model, m.meta.config);

@@ -469,9 +469,17 @@ TEST_F(Cli, StripRemeasuresTheClassFitFootprints) {
                                         &walls));
   EXPECT_NE(walls.output.find("angle_fit_walls: wall_standing ("), std::string::npos)
       << walls.output;
+  // --translation-grid G (session 38): the grid evaluated at G x G cells, its weights carried
+  // over and its cell centres recomputed; the copy samples.
+  CliRun fine;
+  ASSERT_NO_FATAL_FAILURE(
+      strip_checked("--translation-grid 64 " + model, "g64", {"\"translation_grid\": 64"}, &fine));
+  EXPECT_NE(fine.output.find("translation_grid: 32 -> 64"), std::string::npos) << fine.output;
   const struct {
     std::string args, message;
   } bad[] = {
+      {"--translation-grid 500 " + model, "translation_grid must be 0 (off) or in [2, 128]"},
+      {"--translation-grid 64 " + path("run/last.pt"), "has no translation grid"},
       {"--fit-footprint-quantile 0.5 " + model, "needs --data DIR"},
       {"--data " + path("d") + " " + model, "--data is only read by --fit-footprint-quantile"},
       {"--fit-footprint-quantile 1.5 --data " + path("d") + " " + model, "must be in [0, 1]"},
