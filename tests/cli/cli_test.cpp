@@ -470,11 +470,15 @@ TEST_F(Cli, StripRemeasuresTheClassFitFootprints) {
   EXPECT_NE(walls.output.find("angle_fit_walls: wall_standing ("), std::string::npos)
       << walls.output;
   // --translation-grid G (session 38): the grid evaluated at G x G cells, its weights carried
-  // over and its cell centres recomputed; the copy samples.
-  CliRun fine;
-  ASSERT_NO_FATAL_FAILURE(
-      strip_checked("--translation-grid 64 " + model, "g64", {"\"translation_grid\": 64"}, &fine));
-  EXPECT_NE(fine.output.find("translation_grid: 32 -> 64"), std::string::npos) << fine.output;
+  // over and its cell centres recomputed; the copy samples. From the shipped file (G 64 since
+  // session 39) to 48, then that copy back to 64.
+  CliRun coarse, fine;
+  ASSERT_NO_FATAL_FAILURE(strip_checked("--translation-grid 48 " + model, "g48",
+                                        {"\"translation_grid\": 48"}, &coarse));
+  EXPECT_NE(coarse.output.find(" -> 48"), std::string::npos) << coarse.output;
+  ASSERT_NO_FATAL_FAILURE(strip_checked("--translation-grid 64 " + path("g48.pt"), "g64",
+                                        {"\"translation_grid\": 64"}, &fine));
+  EXPECT_NE(fine.output.find("translation_grid: 48 -> 64"), std::string::npos) << fine.output;
   const struct {
     std::string args, message;
   } bad[] = {
