@@ -70,9 +70,9 @@ def overlap(a, b):
     return abs(area(inter)) if len(inter) >= 3 else 0.0
 
 
-def floor_objects(dirs):
-    """Per cofs-scene JSON under `dirs` (recursively, in name order), its floor objects in
-    draw order; other JSON files are skipped."""
+def scenes(dirs):
+    """Each cofs-scene JSON under `dirs` (recursively, in name order), parsed; other JSON
+    files are skipped."""
     for d in dirs:
         for f in sorted(pathlib.Path(d).rglob("*.json")):
             try:
@@ -80,7 +80,13 @@ def floor_objects(dirs):
             except (OSError, ValueError):
                 continue
             if scene.get("format") == "cofs-scene":
-                yield [o for o in scene["objects"] if o["class"] not in CEILING]
+                yield scene
+
+
+def floor_objects(dirs):
+    """Per cofs-scene JSON under `dirs` (as `scenes`), its floor objects in draw order."""
+    for scene in scenes(dirs):
+        yield [o for o in scene["objects"] if o["class"] not in CEILING]
 
 
 def main(dirs):

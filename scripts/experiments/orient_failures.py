@@ -12,11 +12,13 @@ wall. Prints the kinds, the failures per class and a seeded sample of (class, ba
 gaps in metres. Usage: orient_failures.py DIR... [--classes a,b,c]
 """
 import collections
-import glob
-import json
 import math
+import pathlib
 import random
 import sys
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+from draw_order import scenes  # noqa: E402
 
 # The bedroom's wall-standing classes (the report's by_class rows with a "wall" count) and
 # the other room types' wall furniture; --classes replaces them.
@@ -55,11 +57,9 @@ def main(argv):
         sys.exit(__doc__)
     kinds, failing, total, gaps = (collections.Counter(), collections.Counter(),
                                    collections.Counter(), [])
-    files = [f for d in dirs for f in glob.glob(d + '/**/*.json', recursive=True)]
-    for f in sorted(files):
-        scene = json.load(open(f))
-        if 'floor' not in scene or 'objects' not in scene:
-            continue
+    rooms = 0
+    for scene in scenes(dirs):
+        rooms += 1
         polys = scene['floor']['polygons']
         for o in scene['objects']:
             if o['class'] not in classes:
@@ -89,7 +89,7 @@ def main(argv):
             kinds[kind] += 1
             gaps.append((o['class'], round(g['back'], 2), round(side, 2), round(g['front'], 2)))
     n, bad = sum(total.values()), sum(failing.values())
-    print(f'{len(files)} scenes, {n} wall objects, {bad} failing '
+    print(f'{rooms} scenes, {n} wall objects, {bad} failing '
           f'({100.0 * (n - bad) / max(n, 1):.1f}% with the back to the nearest wall)')
     for k, v in kinds.most_common():
         print(f'  {v:5d}  {k}')
